@@ -1,0 +1,37 @@
+"""rover-nfs: routes around static obstacles for ArduPilot rovers, and their MAVLink upload.
+
+Layout (each layer imports only those above it):
+
+- :mod:`rover_nfs.geodesy`: local east/north metres ⇄ WGS84 (``LocalFrame``).
+- :mod:`rover_nfs.geometry`: convex obstacles, inflation by clearance, blocked-segment tests,
+  the spatial index.
+- :mod:`rover_nfs.planning`: Next First Search, the exact visibility-graph planner, ``Route``.
+- :mod:`rover_nfs.maps`: the ``Map`` model and its file formats.
+- :mod:`rover_nfs.cli`: the ``rover-nfs`` command, the only part that prints.
+
+The simulated rover is the separate package :mod:`sitl`.
+"""
+
+from rover_nfs.errors import InputError, LinkError, MapError, NoRouteError, RoverNfsError
+from rover_nfs.geodesy import GeoOrigin, LocalFrame
+from rover_nfs.maps.model import Map, Obstacle
+from rover_nfs.planning.route import ExactTrace, NfsTrace, Route
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "ExactTrace",
+    "GeoOrigin",
+    "InputError",
+    "LinkError",
+    "LocalFrame",
+    "Map",
+    "MapError",
+    "NfsTrace",
+    "NoRouteError",
+    "Obstacle",
+    "Route",
+    "RoverNfsError",
+    "RoverNfsError",
+    "__version__",
+]

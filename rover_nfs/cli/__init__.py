@@ -1,0 +1,1 @@
+"""The ``rover-nfs`` command line: one module per subcommand, the only layer that prints."""

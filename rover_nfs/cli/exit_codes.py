@@ -1,0 +1,20 @@
+"""Exit codes of the ``rover-nfs`` command: one per kind of failure, so scripts can branch."""
+
+from enum import IntEnum
+
+__all__ = ["ExitCode"]
+
+
+class ExitCode(IntEnum):
+    """What ``rover-nfs`` returns to the shell."""
+
+    OK = 0
+    INTERNAL_ERROR = 1  #: a bug: please report it with the message printed
+    USAGE = 2  #: bad command-line arguments (argparse's own code)
+    BAD_INPUT = 3  #: a map, mission or key file that cannot be used
+    NO_ROUTE = 4  #: the planner proved there is no collision-free route
+    LINK_ERROR = 5  #: the vehicle could not be reached, or stopped answering
+    VEHICLE_REJECTED = 6  #: the vehicle answered, and refused (NACK, DENIED, NO_SPACE, ...)
+    VERIFY_FAILED = 7  #: read-back after upload differs from what was sent
+    VEHICLE_FAULT = 8  #: during a run: fence breach, unexpected mode change, vehicle error
+    INTERRUPTED = 130  #: stopped by Ctrl-C (the vehicle is told to HOLD first)

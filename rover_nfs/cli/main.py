@@ -1,0 +1,85 @@
+"""Entry point of ``rover-nfs``: builds the subcommand parser and maps errors to exit codes.
+
+Each subcommand lives in its own module with two functions: ``register(subparsers)`` adds its
+parser and sets ``handler`` (a callable taking the parsed arguments and returning an exit code).
+Errors the package raises on purpose become one clear line on stderr and their own exit code;
+anything else is a bug and is reported as such, still without a traceback unless
+``ROVER_NFS_DEBUG=1``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import sys
+from collections.abc import Sequence
+
+from rover_nfs.cli.exit_codes import ExitCode
+from rover_nfs.errors import InputError, LinkError, NoRouteError, RoverNfsError
+
+#: Subcommand modules, in the order ``--help`` lists them.
+SUBCOMMANDS = ("plan", "sitl")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="rover-nfs",
+        description=(
+            "Plan short, safe routes around static obstacles with Next First Search and "
+            "upload them to an ArduPilot rover as a MAVLink mission and geofence."
+        ),
+        epilog="Run 'rover-nfs COMMAND --help' for the options of one command.",
+    )
+    from rover_nfs import __version__
+
+    parser.add_argument("--version", action="version", version=f"rover-nfs {__version__}")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in SUBCOMMANDS:
+        module = importlib.import_module(f"rover_nfs.cli.{name}_cmd")
+        module.register(subparsers)
+    return parser
+
+
+def error_exit_code(error: BaseException) -> ExitCode:
+    """The exit code for an error the package raised on purpose."""
+    if isinstance(error, InputError):
+        return ExitCode.BAD_INPUT
+    if isinstance(error, NoRouteError):
+        return ExitCode.NO_ROUTE
+    if isinstance(error, LinkError):
+        return ExitCode.LINK_ERROR
+    # Subsystems may attach their own code (transfer rejections, verification, run faults).
+    code = getattr(error, "exit_code", None)
+    if isinstance(code, int):
+        return ExitCode(code)
+    return ExitCode.INTERNAL_ERROR
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help(sys.stderr)
+        return ExitCode.USAGE
+    try:
+        return int(args.handler(args))
+    except KeyboardInterrupt:
+        print("rover-nfs: interrupted", file=sys.stderr)
+        return ExitCode.INTERRUPTED
+    except RoverNfsError as error:
+        print(f"rover-nfs {args.command}: error: {error}", file=sys.stderr)
+        return error_exit_code(error)
+    except Exception as error:  # a bug: say so plainly, and how to see the traceback
+        if os.environ.get("ROVER_NFS_DEBUG") == "1":
+            raise
+        print(
+            f"rover-nfs {args.command}: internal error: {type(error).__name__}: {error}\n"
+            "This is a bug in rover-nfs. Run again with ROVER_NFS_DEBUG=1 for the traceback.",
+            file=sys.stderr,
+        )
+        return ExitCode.INTERNAL_ERROR
+
+
+if __name__ == "__main__":
+    sys.exit(main())

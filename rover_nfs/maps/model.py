@@ -1,0 +1,159 @@
+"""The map model: a field boundary, static obstacles, optional start/goal and geographic origin.
+
+Everything is in a local metric frame: x east, y north, metres. A map is immutable; the file
+formats in this package turn text into a :class:`Map` and back, and the planners read it.
+Geometry is validated here, once, so that no planner meets a polygon it cannot use.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+
+import shapely
+from shapely.geometry import Polygon
+from shapely.validation import explain_validity
+
+from rover_nfs.errors import MapError
+from rover_nfs.geodesy import GeoOrigin
+
+__all__ = ["Map", "Obstacle", "Point", "make_polygon"]
+
+Point = tuple[float, float]
+
+
+def _check_point(value: object, field_path: str) -> Point:
+    if (
+        not isinstance(value, (list, tuple))
+        or len(value) != 2
+        or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+    ):
+        raise MapError("expected a point [x, y] of two numbers", field=field_path, value=value)
+    x, y = float(value[0]), float(value[1])
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise MapError("coordinates must be finite numbers", field=field_path, value=value)
+    return (x, y)
+
+
+def make_polygon(points: object, field_path: str) -> Polygon:
+    """A valid, counter-clockwise shapely polygon from a list of [x, y] points, or a MapError.
+
+    A closing point equal to the first is accepted and dropped. Fewer than three distinct
+    points, zero area and self-intersection are errors that name ``field_path``.
+    """
+    if not isinstance(points, (list, tuple)):
+        raise MapError("expected a list of [x, y] points", field=field_path, value=points)
+    coords = [_check_point(p, f"{field_path}[{i}]") for i, p in enumerate(points)]
+    if len(coords) >= 2 and coords[0] == coords[-1]:
+        coords = coords[:-1]
+    if len(set(coords)) < 3:
+        raise MapError(
+            "a polygon needs at least 3 distinct points", field=field_path, value=len(set(coords))
+        )
+    poly = Polygon(coords)
+    if not poly.is_valid:
+        raise MapError(
+            f"polygon is not simple ({explain_validity(poly)})", field=field_path
+        )
+    if poly.area <= 0.0:
+        raise MapError("polygon has zero area", field=field_path)
+    return shapely.orient_polygons(poly)  # exterior counter-clockwise
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """One static obstacle: a simple polygon in local metres, with a user-facing id."""
+
+    id: str
+    polygon: Polygon
+
+    @property
+    def is_convex(self) -> bool:
+        """True when the polygon equals its convex hull (to 1e-9 of its area)."""
+        hull = self.polygon.convex_hull
+        return bool(hull.area - self.polygon.area <= 1e-9 * max(hull.area, 1.0))
+
+
+@dataclass(frozen=True)
+class Map:
+    """A field: optional boundary, obstacles, optional start/goal and geographic origin.
+
+    ``boundary`` is the polygon the rover must stay inside (``None``: unbounded).
+    ``origin`` ties local (0, 0) to WGS84; maps read from geographic formats always have one.
+    Obstacle ids are unique; :meth:`create` checks that and the geometry.
+    """
+
+    obstacles: tuple[Obstacle, ...] = ()
+    boundary: Polygon | None = None
+    start: Point | None = None
+    goal: Point | None = None
+    origin: GeoOrigin | None = None
+    name: str | None = field(default=None, compare=False)
+
+    @classmethod
+    def create(
+        cls,
+        obstacles: Iterable[Obstacle | Sequence[Point] | Polygon] = (),
+        *,
+        boundary: Polygon | Sequence[Point] | None = None,
+        start: Point | None = None,
+        goal: Point | None = None,
+        origin: GeoOrigin | None = None,
+        name: str | None = None,
+    ) -> Map:
+        """Build a checked map from obstacles given as :class:`Obstacle`, polygons or point lists.
+
+        Unnamed obstacles get ids ``obstacle-1``, ``obstacle-2``, ... in order.
+
+        >>> m = Map.create([[(0, 0), (2, 0), (2, 1), (0, 1)]], start=(-1, 0.5), goal=(3, 0.5))
+        >>> m.obstacles[0].id, m.obstacles[0].polygon.area
+        ('obstacle-1', 2.0)
+        """
+        built: list[Obstacle] = []
+        for i, item in enumerate(obstacles):
+            if isinstance(item, Obstacle):
+                built.append(item)
+            elif isinstance(item, Polygon):
+                built.append(Obstacle(f"obstacle-{i + 1}", make_polygon(
+                    list(item.exterior.coords), f"obstacles[{i}]")))
+            else:
+                built.append(Obstacle(f"obstacle-{i + 1}", make_polygon(item, f"obstacles[{i}]")))
+        seen: dict[str, int] = {}
+        for i, obs in enumerate(built):
+            if obs.id in seen:
+                raise MapError(
+                    f"duplicate obstacle id (also obstacles[{seen[obs.id]}])",
+                    field=f"obstacles[{i}].id",
+                    value=obs.id,
+                )
+            seen[obs.id] = i
+        if boundary is not None and not isinstance(boundary, Polygon):
+            boundary = make_polygon(list(boundary), "boundary")
+        checked_start = _check_point(start, "start") if start is not None else None
+        checked_goal = _check_point(goal, "goal") if goal is not None else None
+        return cls(
+            obstacles=tuple(built),
+            boundary=boundary,
+            start=checked_start,
+            goal=checked_goal,
+            origin=origin,
+            name=name,
+        )
+
+    def obstacle(self, obstacle_id: str) -> Obstacle:
+        """The obstacle with this id (KeyError if none)."""
+        for obs in self.obstacles:
+            if obs.id == obstacle_id:
+                return obs
+        raise KeyError(obstacle_id)
+
+    def with_endpoints(self, start: Point | None = None, goal: Point | None = None) -> Map:
+        """A copy with start and/or goal replaced (``None`` keeps the map's own)."""
+        from dataclasses import replace
+
+        return replace(
+            self,
+            start=start if start is not None else self.start,
+            goal=goal if goal is not None else self.goal,
+        )
