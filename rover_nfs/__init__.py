@@ -15,6 +15,7 @@ The simulated rover is the separate package :mod:`sitl`.
 from rover_nfs.errors import InputError, LinkError, MapError, NoRouteError, RoverNfsError
 from rover_nfs.geodesy import GeoOrigin, LocalFrame
 from rover_nfs.maps.model import Map, Obstacle
+from rover_nfs.planning import Planner, PreparedMap, plan, prepare
 from rover_nfs.planning.route import ExactTrace, NfsTrace, Route
 
 __version__ = "0.1.0"
@@ -30,8 +31,11 @@ __all__ = [
     "NfsTrace",
     "NoRouteError",
     "Obstacle",
+    "Planner",
+    "PreparedMap",
     "Route",
     "RoverNfsError",
-    "RoverNfsError",
     "__version__",
+    "plan",
+    "prepare",
 ]

@@ -52,12 +52,11 @@ def make_polygon(points: object, field_path: str) -> Polygon:
             "a polygon needs at least 3 distinct points", field=field_path, value=len(set(coords))
         )
     poly = Polygon(coords)
-    if not poly.is_valid:
-        raise MapError(
-            f"polygon is not simple ({explain_validity(poly)})", field=field_path
-        )
+    # Area first: GEOS reports collinear points as a self-intersection, which misleads.
     if poly.area <= 0.0:
         raise MapError("polygon has zero area", field=field_path)
+    if not poly.is_valid:
+        raise MapError(f"polygon is not simple ({explain_validity(poly)})", field=field_path)
     return shapely.orient_polygons(poly)  # exterior counter-clockwise
 
 

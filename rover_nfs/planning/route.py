@@ -32,7 +32,9 @@ class NfsTrace:
 
     ``fallback`` is ``None`` when NFS itself produced the route, otherwise the name of the
     planner that did (``"exact"``) with ``fallback_reason`` saying why NFS gave up.
-    ``skipped_nodes`` counts temporary sources removed by the shortcut pass (``nfs`` only).
+    ``skipped_nodes`` counts temporary sources removed by the shortcut pass and
+    ``refined_saving_m`` the metres the re-routing among the obstacles met saved (both ``nfs``
+    only; see :mod:`rover_nfs.planning.refine`).
     """
 
     steps: tuple[NfsStep, ...] = ()
@@ -40,6 +42,7 @@ class NfsTrace:
     fallback: str | None = None
     fallback_reason: str | None = None
     skipped_nodes: int = 0
+    refined_saving_m: float = 0.0
     segment_queries: int = 0
 
     @property
@@ -63,6 +66,7 @@ class NfsTrace:
             "fallback": self.fallback,
             "fallback_reason": self.fallback_reason,
             "skipped_nodes": self.skipped_nodes,
+            "refined_saving_m": self.refined_saving_m,
             "segment_queries": self.segment_queries,
         }
 

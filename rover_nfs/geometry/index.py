@@ -1,0 +1,286 @@
+"""The blocked-segment test and the spatial index behind it.
+
+:class:`SegmentIndex` holds the obstacles the planners test legs against (already inflated by
+the clearance) and answers, for a segment P→Q, which of them it passes through the *interior*
+of, ordered by where it enters them. Touching a corner or running along an edge is not
+blocked; :data:`~rover_nfs.geometry.polygons.NODE_OFFSET_M` explains the tolerance.
+
+How a query avoids looking at every obstacle: obstacles are registered in a uniform grid by
+their bounding boxes (about one obstacle per cell), a segment visits only the cells it crosses,
+and only the obstacles registered there are tested. Convex obstacles are tested exactly with
+the Cyrus–Beck clipping of the segment against their edge half-planes, vectorised over the
+candidates; non-convex ones (the exact planner keeps true shapes) go to GEOS.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator, Sequence
+
+import numpy as np
+import numpy.typing as npt
+import shapely
+from shapely.geometry import LineString, Point, Polygon
+
+from rover_nfs.geometry.polygons import ring_vertices
+
+__all__ = ["Crossing", "SegmentIndex"]
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+
+#: A leg must run at least this far (metres) through an obstacle's interior to count as blocked.
+INTERIOR_TOLERANCE_M = 1e-9
+
+Crossing = tuple[int, float, float]  # (obstacle index, t_enter, t_exit), t in [0, 1] along P→Q
+
+
+class SegmentIndex:
+    """Obstacles as polygons in local metres, with fast "what does P→Q pass through" queries.
+
+    >>> from shapely.geometry import box
+    >>> index = SegmentIndex([box(0, 0, 1, 1), box(3, 0, 4, 1)])
+    >>> [i for i, _, _ in index.crossings((-1.0, 0.5), (5.0, 0.5))]
+    [0, 1]
+    >>> index.blocked((-1.0, 1.0), (5.0, 1.0))  # runs along the top edges: not blocked
+    False
+    """
+
+    def __init__(self, polygons: Sequence[Polygon]) -> None:
+        self.polygons: tuple[Polygon, ...] = tuple(polygons)
+        n = len(self.polygons)
+        self._convex = np.zeros(n, dtype=bool)
+        rings = [ring_vertices(p) for p in self.polygons]
+        for i, (poly, ring) in enumerate(zip(self.polygons, rings, strict=True)):
+            hull_area = poly.convex_hull.area
+            self._convex[i] = hull_area - poly.area <= 1e-12 * max(hull_area, 1.0) and len(
+                poly.interiors
+            ) == 0
+        width = max((len(r) for r in rings), default=3)
+        # Edge half-planes n·x < c of each convex polygon; padding rows (n = 0, c = 1) always hold.
+        self._normals = np.zeros((n, width, 2))
+        self._offsets = np.ones((n, width))
+        for i, ring in enumerate(rings):
+            if not self._convex[i]:
+                continue
+            edges = np.roll(ring, -1, axis=0) - ring
+            normals = np.column_stack([edges[:, 1], -edges[:, 0]])  # outward for CCW rings
+            self._normals[i, : len(ring)] = normals
+            self._offsets[i, : len(ring)] = np.einsum("ij,ij->i", normals, ring)
+        # The same half-planes as plain Python tuples, with each polygon's bounding circle: a
+        # query meets only a handful of candidates, for which scalar code beats numpy's
+        # per-call overhead.
+        self._planes: list[list[tuple[float, float, float]]] = [
+            [(float(a), float(b), float(c)) for (a, b), c in zip(
+                self._normals[i, : len(rings[i])], self._offsets[i, : len(rings[i])], strict=True
+            )]
+            if self._convex[i] else []
+            for i in range(n)
+        ]
+        self._circles: list[tuple[float, float, float]] = []
+        for ring in rings:
+            cx, cy = (float(v) for v in ring.mean(axis=0))
+            radius = float(np.max(np.hypot(ring[:, 0] - cx, ring[:, 1] - cy)))
+            self._circles.append((cx, cy, radius * (1 + 1e-9) + 1e-9))
+        self._prepared: dict[int, Polygon] = {}
+        for i in np.flatnonzero(~self._convex):
+            poly = self.polygons[int(i)]
+            shapely.prepare(poly)
+            self._prepared[int(i)] = poly
+        self._build_grid()
+
+    # -- grid -------------------------------------------------------------------------------
+
+    def _build_grid(self) -> None:
+        n = len(self.polygons)
+        if n == 0:
+            self._cell_m = 1.0
+            self._origin = np.zeros(2)
+            self._nx = self._ny = 1
+            self._cells = [[]]
+            return
+        bounds = shapely.bounds(np.asarray(self.polygons, dtype=object))
+        xmin, ymin = bounds[:, 0].min(), bounds[:, 1].min()
+        xmax, ymax = bounds[:, 2].max(), bounds[:, 3].max()
+        width_m = max(xmax - xmin, 1e-9)
+        height_m = max(ymax - ymin, 1e-9)
+        # About one obstacle per cell: queries then test few obstacles, and a long segment
+        # visits O(sqrt(n)) cells.
+        cell_m = math.sqrt(width_m * height_m / n)
+        cell_m = max(cell_m, width_m / 1024.0, height_m / 1024.0, 1e-6)
+        self._cell_m = cell_m
+        self._origin = np.array([xmin, ymin])
+        self._nx = max(1, math.ceil(width_m / cell_m))
+        self._ny = max(1, math.ceil(height_m / cell_m))
+        ix0 = np.clip(((bounds[:, 0] - xmin) // cell_m).astype(np.int64), 0, self._nx - 1)
+        iy0 = np.clip(((bounds[:, 1] - ymin) // cell_m).astype(np.int64), 0, self._ny - 1)
+        ix1 = np.clip(((bounds[:, 2] - xmin) // cell_m).astype(np.int64), 0, self._nx - 1)
+        iy1 = np.clip(((bounds[:, 3] - ymin) // cell_m).astype(np.int64), 0, self._ny - 1)
+        cells: list[list[int]] = [[] for _ in range(self._nx * self._ny)]
+        for i in range(n):
+            for iy in range(int(iy0[i]), int(iy1[i]) + 1):
+                row = iy * self._nx
+                for ix in range(int(ix0[i]), int(ix1[i]) + 1):
+                    cells[row + ix].append(i)
+        self._cells: list[list[int]] = cells
+
+    def candidates(self, p: Sequence[float], q: Sequence[float]) -> IntArray:
+        """Indices of the obstacles registered in the grid cells that segment P→Q crosses."""
+        found: set[int] = set()
+        cells = self._cells
+        for cell in self._cells_on_segment(p, q):
+            found.update(cells[cell])
+        return np.fromiter(found, dtype=np.int64, count=len(found))
+
+    def _cells_on_segment(self, p: Sequence[float], q: Sequence[float]) -> Iterator[int]:
+        """Grid cells whose interior segment P→Q passes through, from P (Amanatides–Woo)."""
+        if not self.polygons:
+            return
+        cell = self._cell_m
+        x0, y0 = float(self._origin[0]), float(self._origin[1])
+        nx, ny = self._nx, self._ny
+        px, py = float(p[0]), float(p[1])
+        dx, dy = float(q[0]) - px, float(q[1]) - py
+        # Clip the segment to the grid's box (Liang–Barsky).
+        t_lo, t_hi = 0.0, 1.0
+        for start, delta, low, high in ((px, dx, x0, x0 + nx * cell), (py, dy, y0, y0 + ny * cell)):
+            if delta == 0.0:
+                if start < low or start > high:
+                    return
+                continue
+            ta, tb = (low - start) / delta, (high - start) / delta
+            if ta > tb:
+                ta, tb = tb, ta
+            if ta > t_lo:
+                t_lo = ta
+            if tb < t_hi:
+                t_hi = tb
+            if t_lo > t_hi:
+                return
+        # Walk from the clipped start, one cell boundary at a time.
+        fx = (px + t_lo * dx - x0) / cell
+        fy = (py + t_lo * dy - y0) / cell
+        ix = min(max(int(fx), 0), nx - 1)
+        iy = min(max(int(fy), 0), ny - 1)
+        ex = (px + t_hi * dx - x0) / cell
+        ey = (py + t_hi * dy - y0) / cell
+        ix_end = min(max(int(ex), 0), nx - 1)
+        iy_end = min(max(int(ey), 0), ny - 1)
+        step_x = 1 if dx > 0 else -1
+        step_y = 1 if dy > 0 else -1
+        inf = math.inf
+        if dx != 0.0:
+            next_x = x0 + (ix + (1 if dx > 0 else 0)) * cell
+            t_max_x = (next_x - px) / dx
+            t_delta_x = cell / abs(dx)
+        else:
+            t_max_x = t_delta_x = inf
+        if dy != 0.0:
+            next_y = y0 + (iy + (1 if dy > 0 else 0)) * cell
+            t_max_y = (next_y - py) / dy
+            t_delta_y = cell / abs(dy)
+        else:
+            t_max_y = t_delta_y = inf
+        yield iy * nx + ix
+        # Bounded: a segment crosses at most nx + ny cell boundaries.
+        for _ in range(nx + ny + 2):
+            if ix == ix_end and iy == iy_end:
+                break
+            if t_max_x < t_max_y:
+                if t_max_x > t_hi:
+                    break
+                ix += step_x
+                t_max_x += t_delta_x
+            else:
+                if t_max_y > t_hi:
+                    break
+                iy += step_y
+                t_max_y += t_delta_y
+            if not (0 <= ix < nx and 0 <= iy < ny):
+                break
+            yield iy * nx + ix
+
+    # -- exact tests --------------------------------------------------------------------------
+
+    def crossings(self, p: Sequence[float], q: Sequence[float]) -> list[Crossing]:
+        """Obstacles whose interior segment P→Q passes through, ordered by entry along P→Q.
+
+        Each item is ``(index, t_enter, t_exit)`` with ``t`` the fraction of the way from P
+        to Q.
+        """
+        found: list[Crossing] = []
+        for i in self.candidates(p, q).tolist():
+            hit = self._crossing(i, p, q)
+            if hit is not None:
+                found.append(hit)
+        found.sort(key=lambda c: (c[1], c[0]))
+        return found
+
+    def blocked(self, p: Sequence[float], q: Sequence[float]) -> bool:
+        """True when segment P→Q passes through the interior of any obstacle.
+
+        Walks the cells from P and stops at the first blocking obstacle, so a leg blocked near
+        its start costs little.
+        """
+        tested: set[int] = set()
+        cells = self._cells
+        for cell in self._cells_on_segment(p, q):
+            for i in cells[cell]:
+                if i in tested:
+                    continue
+                tested.add(i)
+                if self._crossing(i, p, q) is not None:
+                    return True
+        return False
+
+    def _crossing(self, i: int, p: Sequence[float], q: Sequence[float]) -> Crossing | None:
+        if not self._convex[i]:
+            return self._general_crossing(i, p, q)
+        px, py = float(p[0]), float(p[1])
+        dx, dy = float(q[0]) - px, float(q[1]) - py
+        # Bounding-circle rejection: distance from the centre to the segment.
+        cx, cy, r = self._circles[i]
+        length_sq = dx * dx + dy * dy
+        if length_sq > 0.0:
+            t = ((cx - px) * dx + (cy - py) * dy) / length_sq
+            t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+        else:
+            t = 0.0
+        ex, ey = px + t * dx - cx, py + t * dy - cy
+        if ex * ex + ey * ey >= r * r:
+            return None
+        # Cyrus–Beck: clip P + t·d, t in [0, 1], to the open half-planes n·x < c.
+        t_enter, t_exit = 0.0, 1.0
+        for nx, ny, c in self._planes[i]:
+            num = c - (nx * px + ny * py)
+            den = nx * dx + ny * dy
+            if den > 0.0:
+                bound = num / den
+                if bound < t_exit:
+                    t_exit = bound
+            elif den < 0.0:
+                bound = num / den
+                if bound > t_enter:
+                    t_enter = bound
+            elif num <= 0.0:
+                return None  # parallel to this edge and on or outside it
+            if t_enter >= t_exit:
+                return None
+        if length_sq == 0.0 or (t_exit - t_enter) * math.sqrt(length_sq) > INTERIOR_TOLERANCE_M:
+            return (i, t_enter, t_exit)
+        return None
+
+    def _general_crossing(self, i: int, p: Sequence[float], q: Sequence[float]) -> Crossing | None:
+        poly = self._prepared[i]
+        if tuple(p) == tuple(q):
+            return (i, 0.0, 0.0) if poly.contains_properly(Point(p)) else None
+        line = LineString([p, q])
+        if not shapely.relate_pattern(poly, line, "T********"):
+            return None
+        inside = poly.intersection(line)
+        if inside.length <= INTERIOR_TOLERANCE_M:
+            return None
+        length_m = line.length
+        parts = getattr(inside, "geoms", [inside])
+        t_values = [line.project(Point(c)) / length_m for g in parts for c in g.coords]
+        return (i, min(t_values), max(t_values))

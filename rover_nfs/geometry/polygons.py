@@ -1,0 +1,90 @@
+"""Polygon helpers: inflation that keeps convex shapes convex, vertex rings, convex hulls.
+
+Inflation uses a mitred offset (``join_style="mitre"``): for a convex polygon the result is
+the intersection of the edge half-planes pushed out by the clearance, which contains the
+rounded (Minkowski) offset, so any path outside it keeps the clearance, and a rectangle stays a
+rectangle with four corners. Corners sharper than the mitre limit are bevelled; the bevel
+still lies at least ``clearance_m`` from the corner (GEOS places it ``mitre_limit × clearance``
+out), so containment holds there too.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import numpy.typing as npt
+import shapely
+from shapely.geometry import Polygon
+
+__all__ = ["MITRE_LIMIT", "NODE_OFFSET_M", "convex_hull_indices", "inflate", "ring_vertices"]
+
+FloatArray = npt.NDArray[np.float64]
+
+#: Ratio of mitre length to offset beyond which a corner is bevelled. 2.0 keeps every corner
+#: of 60° or more (all rectangle corners) sharp.
+MITRE_LIMIT = 2.0
+
+#: Route corners (nodes) are placed this far outside the inflated obstacles that legs are tested
+#: against. That gap is the tolerance of the blocked-segment test: a leg that grazes a corner or
+#: runs along an edge passes about a micrometre clear instead of exactly on the boundary, so
+#: floating-point rounding can never turn a grazing leg into a blocked one, nor let a leg
+#: scrape below the clearance.
+NODE_OFFSET_M = 1e-6
+
+
+def inflate(polygon: Polygon, distance_m: float) -> Polygon:
+    """``polygon`` grown by ``distance_m`` with mitred corners (``distance_m`` ≥ 0)."""
+    if distance_m <= 0.0:
+        return polygon
+    grown = polygon.buffer(distance_m, join_style="mitre", mitre_limit=MITRE_LIMIT)
+    return shapely.orient_polygons(grown)
+
+
+def ring_vertices(polygon: Polygon) -> FloatArray:
+    """The exterior's vertices, counter-clockwise, without the closing repeat, as (n, 2)."""
+    ring = shapely.orient_polygons(polygon).exterior
+    coords = np.asarray(ring.coords, dtype=np.float64)[:-1]
+    # Drop repeated and collinear vertices: they are no corners and would only add nodes.
+    keep = []
+    n = len(coords)
+    for i in range(n):
+        a, b, c = coords[i - 1], coords[i], coords[(i + 1) % n]
+        cross = (b[0] - a[0]) * (c[1] - b[1]) - (b[1] - a[1]) * (c[0] - b[0])
+        scale = np.hypot(*(b - a)) * np.hypot(*(c - b))
+        if scale > 0.0 and abs(cross) > 1e-12 * scale:
+            keep.append(i)
+    return coords[keep]
+
+
+def convex_hull_indices(points: Sequence[Sequence[float]] | FloatArray) -> list[int]:
+    """Indices of the convex hull's vertices of ``points`` (n × 2), counter-clockwise.
+
+    Andrew's monotone chain; collinear points on the hull's edges are left out, and duplicate
+    points appear once (the lowest index wins).
+    """
+    pts = [(float(x), float(y)) for x, y in points]  # plain floats: this runs per core step
+    order = sorted(range(len(pts)), key=lambda i: (pts[i][0], pts[i][1], i))
+    unique: list[int] = []
+    for i in order:
+        if unique and pts[unique[-1]] == pts[i]:
+            continue
+        unique.append(i)
+    if len(unique) <= 2:
+        return unique
+
+    def cross(o: int, a: int, b: int) -> float:
+        (ox, oy), (ax, ay), (bx, by) = pts[o], pts[a], pts[b]
+        return (ax - ox) * (by - oy) - (ay - oy) * (bx - ox)
+
+    lower: list[int] = []
+    for i in unique:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], i) <= 0.0:
+            lower.pop()
+        lower.append(i)
+    upper: list[int] = []
+    for i in reversed(unique):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], i) <= 0.0:
+            upper.pop()
+        upper.append(i)
+    return lower[:-1] + upper[:-1]

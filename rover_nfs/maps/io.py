@@ -1,0 +1,216 @@
+"""Map files: read and write a :class:`Map` in any of the supported formats.
+
+This is the only module of the map formats that touches files. It picks the format, turns
+operating-system and decoding failures into :class:`MapError` naming the file, and puts the
+file name into every error the pure parsers raise.
+
+Formats (names for the ``format`` arguments):
+
+``"local-json"``
+    :mod:`rover_nfs.maps.local_json`, extension ``.json``
+``"geojson"``
+    :mod:`rover_nfs.maps.geojson`, extension ``.geojson``
+``"qgc-plan"``
+    :mod:`rover_nfs.maps.qgc_plan`, extension ``.plan``
+
+When reading, the content decides first (:func:`detect_format`), the extension second.
+Files are UTF-8 (a leading byte-order mark is allowed) and at most :data:`MAX_MAP_FILE_BYTES`.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import stat
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from rover_nfs.errors import MapError
+from rover_nfs.maps.geojson import dump_geojson, parse_geojson
+from rover_nfs.maps.local_json import dump_local_json, parse_local_json
+from rover_nfs.maps.model import Map
+from rover_nfs.maps.qgc_plan import dump_qgc_plan_geofence, parse_qgc_plan
+
+__all__ = ["FORMATS", "MAX_MAP_FILE_BYTES", "detect_format", "load_map", "save_map"]
+
+MAX_MAP_FILE_BYTES = 20 * 1024 * 1024
+"""Largest map file read (bytes): far above any real field, small enough to parse quickly."""
+
+FORMATS = ("local-json", "geojson", "qgc-plan")
+"""The format names :func:`load_map` and :func:`save_map` accept."""
+
+_EXTENSIONS = {".json": "local-json", ".geojson": "geojson", ".plan": "qgc-plan"}
+_PARSERS: dict[str, Callable[..., Map]] = {
+    "local-json": parse_local_json,
+    "geojson": parse_geojson,
+    "qgc-plan": parse_qgc_plan,
+}
+_DUMPERS: dict[str, Callable[[Map], dict[str, Any]]] = {
+    "local-json": dump_local_json,
+    "geojson": dump_geojson,
+    "qgc-plan": dump_qgc_plan_geofence,
+}
+
+PathLike = str | os.PathLike[str]
+
+
+def _accepted() -> str:
+    extensions = ", ".join(f"{ext} ({name})" for ext, name in _EXTENSIONS.items())
+    return f"accepted formats: {', '.join(FORMATS)}; extensions: {extensions}"
+
+
+def _check_format(format: str, source: str) -> str:
+    if format not in FORMATS:
+        raise MapError(f"unknown map format ({_accepted()})", source=source, value=format)
+    return format
+
+
+def _format_from_extension(path: PathLike) -> str | None:
+    return _EXTENSIONS.get(Path(path).suffix.lower())
+
+
+def detect_format(data: object, path: PathLike | None = None) -> str:
+    """The format name of decoded map JSON ``data``: from its content, else from ``path``.
+
+    A JSON object with ``"fileType": "Plan"`` is a QGroundControl plan, one with
+    ``"type": "FeatureCollection"`` GeoJSON, and one with a ``"frame"`` key local JSON.
+
+    >>> detect_format({"type": "FeatureCollection", "features": []})
+    'geojson'
+    >>> detect_format({}, "field.plan")
+    'qgc-plan'
+    """
+    if isinstance(data, dict):
+        if data.get("fileType") == "Plan":
+            return "qgc-plan"
+        if data.get("type") == "FeatureCollection":
+            return "geojson"
+        if "frame" in data:
+            return "local-json"
+    by_extension = None if path is None else _format_from_extension(path)
+    if by_extension is None:
+        raise MapError(f"cannot tell the map format from the content or the extension "
+                       f"({_accepted()})", source=None if path is None else str(path))
+    return by_extension
+
+
+def _read_text(path: Path, source: str) -> str:
+    try:
+        info = os.stat(path)
+    except FileNotFoundError:
+        raise MapError("map file not found", source=source) from None
+    except PermissionError:
+        raise MapError("permission denied reading the map file", source=source) from None
+    except OSError as err:
+        raise MapError(f"cannot read the map file ({err.strerror or err})", source=source
+                       ) from None
+    if stat.S_ISDIR(info.st_mode):
+        raise MapError("is a directory, not a map file", source=source)
+    if not stat.S_ISREG(info.st_mode):
+        raise MapError("is not a regular file", source=source)
+    if info.st_size > MAX_MAP_FILE_BYTES:
+        raise MapError(f"map file is {info.st_size} bytes, more than the limit of "
+                       f"{MAX_MAP_FILE_BYTES} bytes", source=source)
+    try:
+        with open(path, "rb") as file:
+            # One byte over the limit tells a file that grew since the stat.
+            raw = file.read(MAX_MAP_FILE_BYTES + 1)
+    except PermissionError:
+        raise MapError("permission denied reading the map file", source=source) from None
+    except OSError as err:
+        raise MapError(f"cannot read the map file ({err.strerror or err})", source=source
+                       ) from None
+    if len(raw) > MAX_MAP_FILE_BYTES:
+        raise MapError(f"map file is more than the limit of {MAX_MAP_FILE_BYTES} bytes",
+                       source=source)
+    try:
+        text = raw.decode("utf-8-sig")  # utf-8-sig: UTF-8, with or without a byte-order mark
+    except UnicodeDecodeError as err:
+        line = raw.count(b"\n", 0, err.start) + 1
+        raise MapError(f"not UTF-8 text (byte 0x{raw[err.start]:02x} at offset {err.start})",
+                       source=source, line=line) from None
+    if not text.strip():
+        raise MapError("map file is empty", source=source)
+    return text
+
+
+def load_map(path: PathLike, *, format: str | None = None) -> Map:
+    """Read the map in file ``path``.
+
+    Parameters
+    ----------
+    path
+        The map file.
+    format
+        One of :data:`FORMATS`; ``None`` picks it with :func:`detect_format`.
+
+    Raises
+    ------
+    MapError
+        For every failure: missing or unreadable file, a file over :data:`MAX_MAP_FILE_BYTES`,
+        an empty, non-UTF-8 or invalid JSON file (with line and column), an unknown format, or
+        a bad map. ``source`` is always ``str(path)``.
+    """
+    source = str(path)
+    if format is not None:
+        _check_format(format, source)
+    text = _read_text(Path(path), source)
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise MapError(f"invalid JSON: {err.msg} (column {err.colno})", source=source,
+                       line=err.lineno) from None
+    except RecursionError:
+        raise MapError("invalid JSON: nested too deeply", source=source) from None
+    fmt = format if format is not None else detect_format(data, path)
+    try:
+        return _PARSERS[fmt](data, source=source)
+    except MapError as err:
+        raise err.with_source(source) from None
+
+
+def save_map(map: Map, path: PathLike, *, format: str | None = None) -> None:
+    """Write ``map`` to file ``path`` as UTF-8 JSON, replacing the file if it exists.
+
+    Parameters
+    ----------
+    map
+        The map to write.
+    path
+        The file to write.
+    format
+        One of :data:`FORMATS`; ``None`` picks it from the extension.
+
+    Raises
+    ------
+    MapError
+        For an unknown format, a map the format cannot hold (GeoJSON and .plan need
+        ``map.origin``) or a file that cannot be written; ``source`` is ``str(path)``.
+    """
+    source = str(path)
+    if format is None:
+        format = _format_from_extension(path)
+        if format is None:
+            raise MapError(f"cannot tell the map format from the extension ({_accepted()})",
+                           source=source)
+    _check_format(format, source)
+    try:
+        data = _DUMPERS[format](map)
+        # allow_nan=False: a NaN written as bare NaN would not be JSON for other readers.
+        text = json.dumps(data, indent=2, ensure_ascii=False, allow_nan=False) + "\n"
+    except MapError as err:
+        raise err.with_source(source) from None
+    except ValueError as err:
+        raise MapError(f"map holds a value JSON cannot represent ({err})", source=source
+                       ) from None
+    try:
+        with open(path, "w", encoding="utf-8") as file:
+            file.write(text)
+    except IsADirectoryError:
+        raise MapError("is a directory, not a map file", source=source) from None
+    except PermissionError:
+        raise MapError("permission denied writing the map file", source=source) from None
+    except OSError as err:
+        raise MapError(f"cannot write the map file ({err.strerror or err})", source=source
+                       ) from None

@@ -1,0 +1,21 @@
+"""Planning: Next First Search, the exact visibility-graph planner, and the ``Route`` result.
+
+:func:`plan` is the one entry point; :func:`prepare` inflates and indexes a map once so that
+many queries can reuse it.
+"""
+
+from rover_nfs.planning.api import Planner, plan
+from rover_nfs.planning.route import ExactTrace, NfsStep, NfsTrace, Route, path_length_m
+from rover_nfs.planning.scene import PreparedMap, prepare
+
+__all__ = [
+    "ExactTrace",
+    "NfsStep",
+    "NfsTrace",
+    "Planner",
+    "PreparedMap",
+    "Route",
+    "path_length_m",
+    "plan",
+    "prepare",
+]

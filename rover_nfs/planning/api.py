@@ -1,0 +1,156 @@
+"""``plan()``: one call for every planner, with endpoint checks and the NFS fallback."""
+
+from __future__ import annotations
+
+import enum
+from collections.abc import Sequence
+
+from rover_nfs.errors import MapError, NoRouteError
+from rover_nfs.maps.model import Map
+from rover_nfs.maps.model import Point as XY
+from rover_nfs.planning.exact import plan_exact
+from rover_nfs.planning.nfs import NfsFailure, plan_nfs
+from rover_nfs.planning.refine import refine_among_met_obstacles
+from rover_nfs.planning.route import NfsTrace, Route, path_length_m
+from rover_nfs.planning.scene import PreparedMap, prepare
+
+__all__ = ["Planner", "plan"]
+
+
+class Planner(enum.StrEnum):
+    """The planners :func:`plan` offers."""
+
+    NFS = "nfs"  #: NFS, pulled taut and re-routed among the obstacles it met (never longer)
+    NFS_PAPER = "nfs-paper"  #: NFS exactly as the paper describes it
+    EXACT = "exact"  #: the true shortest route (visibility graph, A*)
+
+    @classmethod
+    def parse(cls, value: str | Planner) -> Planner:
+        try:
+            return cls(value)
+        except ValueError:
+            choices = ", ".join(repr(p.value) for p in cls)
+            raise ValueError(f"unknown planner {value!r}; choose one of {choices}") from None
+
+
+def _point(value: Sequence[float] | None, name: str, fallback: XY | None) -> XY:
+    chosen = value if value is not None else fallback
+    if chosen is None:
+        raise MapError(f"no {name} given, and the map has none", field=name)
+    if len(chosen) != 2:
+        raise MapError(f"{name} must be a point (x, y)", field=name, value=chosen)
+    return (float(chosen[0]), float(chosen[1]))
+
+
+def plan(
+    map_: Map | PreparedMap,
+    start: Sequence[float] | None = None,
+    goal: Sequence[float] | None = None,
+    *,
+    planner: str | Planner = Planner.NFS,
+    clearance_m: float | None = None,
+    fallback: bool = True,
+) -> Route:
+    """Plan a route from ``start`` to ``goal`` (local metres) around the map's obstacles.
+
+    Parameters
+    ----------
+    map_
+        A :class:`Map`, or a :class:`PreparedMap` from :func:`prepare` to reuse across queries.
+    start, goal
+        ``(x, y)`` in metres; default to the map's own start and goal.
+    planner
+        ``"nfs"`` (default), ``"nfs-paper"`` or ``"exact"``.
+    clearance_m
+        Distance every leg keeps from every obstacle and from the boundary (default 0; with a
+        prepared map, the clearance it was prepared with, which this must match if given).
+    fallback
+        When NFS gives up (a cycle, or both detours leave the boundary), plan with the exact
+        planner instead and record it in ``route.trace.fallback``. With ``False`` the failure
+        is raised as :class:`NoRouteError`.
+
+    Raises
+    ------
+    NoRouteError
+        The start or goal is inside an obstacle or outside the boundary, or the goal is cut off.
+    MapError
+        No start/goal given and the map has none.
+    """
+    chosen = Planner.parse(planner)
+    if isinstance(map_, PreparedMap):
+        if clearance_m is not None and clearance_m != map_.clearance_m:
+            raise ValueError(
+                f"the map was prepared with clearance_m={map_.clearance_m:g}; "
+                f"got clearance_m={clearance_m:g}"
+            )
+        prepared = map_
+    else:
+        prepared = prepare(map_, 0.0 if clearance_m is None else clearance_m)
+    s = _point(start, "start", prepared.map.start)
+    d = _point(goal, "goal", prepared.map.goal)
+    prepared.check_endpoint("start", s)
+    prepared.check_endpoint("goal", d)
+
+    if chosen is Planner.EXACT:
+        upper_bound_m = None
+        try:
+            upper_bound_m = _nfs_route_length(prepared, s, d)
+        except NfsFailure:
+            pass
+        try:
+            result = plan_exact(prepared.exact_scene, s, d, upper_bound_m=upper_bound_m)
+        except NoRouteError:
+            if upper_bound_m is None:
+                raise
+            # A bound from a valid route can never hide the optimum; searching once more
+            # without it only guards against that promise being broken by rounding.
+            result = plan_exact(prepared.exact_scene, s, d)
+        return Route(
+            points=result.points,
+            planner=chosen.value,
+            clearance_m=prepared.clearance_m,
+            trace=result.trace,
+            warnings=tuple(prepared.warnings),
+        )
+
+    scene = prepared.nfs_scene
+    try:
+        if scene.obstacle_containing(s) or scene.obstacle_containing(d):
+            raise NfsFailure("the start or goal lies inside the convex hull of merged obstacles")
+        nfs = plan_nfs(scene, s, d, shortcut=chosen is Planner.NFS)
+        if chosen is Planner.NFS:
+            nfs = refine_among_met_obstacles(scene, nfs)
+    except NfsFailure as failure:
+        if not fallback:
+            raise NoRouteError(f"NFS gave up: {failure.reason}") from None
+        exact = plan_exact(prepared.exact_scene, s, d)
+        trace = NfsTrace(
+            steps=failure.steps,
+            fallback=Planner.EXACT.value,
+            fallback_reason=failure.reason,
+            segment_queries=failure.queries,
+        )
+        return Route(
+            points=exact.points,
+            planner=chosen.value,
+            clearance_m=prepared.clearance_m,
+            trace=trace,
+            warnings=tuple(prepared.warnings),
+        )
+    return Route(
+        points=nfs.points,
+        planner=chosen.value,
+        clearance_m=prepared.clearance_m,
+        trace=nfs.trace,
+        warnings=tuple(prepared.warnings),
+    )
+
+
+def _nfs_route_length(prepared: PreparedMap, start: XY, goal: XY) -> float:
+    """Length of NFS's taut route: valid on the exact view too (hulls contain the true shapes),
+    so an upper bound for the exact search."""
+    scene = prepared.nfs_scene
+    if scene.obstacle_containing(start) or scene.obstacle_containing(goal):
+        raise NfsFailure("endpoint inside a merged hull")
+    return path_length_m(plan_nfs(scene, start, goal, shortcut=True).points)
+

@@ -1,0 +1,168 @@
+"""The exact planner: the true shortest route on the inflated map.
+
+The shortest route among polygonal obstacles bends only at convex obstacle corners (and reflex
+corners of the boundary), so it is a shortest path in the visibility graph of those nodes plus
+start and goal. This module searches that graph with A* without building it:
+
+- **Bitangent pruning.** A shortest path leaves a corner only along a line that keeps both of
+  the corner's neighbours on one side (a tangent); an edge that is not tangent at both ends is
+  never used. The test is vectorised over all nodes.
+- **Lazy edges.** Candidate edges go on the heap unchecked; an edge is tested for visibility only
+  when it is popped (lazy weighted A*). Most candidate edges are never popped, so most are never
+  tested. With the Euclidean heuristic (consistent) the first valid pop of a node is optimal.
+- **Upper bound.** Given the length of any valid route (NFS's), a candidate whose
+  ``g + edge + h`` exceeds it cannot be on a shortest route and is never pushed: the search
+  stays in an ellipse around start and goal.
+
+Visibility tests go through :class:`~rover_nfs.geometry.SegmentIndex`, so no test looks at
+every obstacle.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from rover_nfs.errors import NoRouteError
+from rover_nfs.maps.model import Point as XY
+from rover_nfs.planning.route import ExactTrace
+from rover_nfs.planning.scene import Scene
+
+__all__ = ["ExactResult", "SearchBudgetExceeded", "VisibilityNodes", "plan_exact"]
+
+
+class SearchBudgetExceeded(Exception):
+    """The search tested more edges than its ``max_edge_checks`` allowed."""
+
+FloatArray = npt.NDArray[np.float64]
+
+#: Slack on the upper bound. The bound usually comes from NFS's route on the convex-hull view,
+#: whose corners sit up to a few NODE_OFFSET_M away from the exact view's (the offset direction
+#: at a corner depends on the edges beside it), so the exact optimum can exceed that route's
+#: length by micrometres. A tenth of a millimetre covers that with room to spare and prunes
+#: nothing that matters.
+_BOUND_SLACK_M = 1e-4
+
+
+@dataclass(frozen=True)
+class ExactResult:
+    points: tuple[XY, ...]
+    trace: ExactTrace
+
+
+class VisibilityNodes:
+    """The corners of a scene with their ring neighbours, as arrays for vectorised tests.
+
+    ``subset`` limits the corners to those of the given obstacle indices (boundary corners are
+    always included); legs are still tested against every obstacle.
+    """
+
+    def __init__(self, scene: Scene, subset: Iterable[int] | None = None) -> None:
+        table = scene.corner_table
+        if subset is None:
+            rows = slice(None)
+        else:
+            rows = np.isin(table.obstacle, np.fromiter(subset, dtype=np.int64))
+        self.xy: FloatArray = np.vstack([table.xy[rows], scene.boundary_nodes])
+        self.prev: FloatArray = np.vstack([table.prev[rows], scene.boundary_ring_prev])
+        self.next: FloatArray = np.vstack([table.next[rows], scene.boundary_ring_next])
+
+    def __len__(self) -> int:
+        return len(self.xy)
+
+
+def _cross(ax: FloatArray, ay: FloatArray, bx: FloatArray, by: FloatArray) -> FloatArray:
+    return ax * by - ay * bx
+
+
+def plan_exact(
+    scene: Scene,
+    start: XY,
+    goal: XY,
+    *,
+    nodes: VisibilityNodes | None = None,
+    upper_bound_m: float | None = None,
+    max_edge_checks: int | None = None,
+) -> ExactResult:
+    """Shortest route from ``start`` to ``goal`` on ``scene`` (both already checked free).
+
+    ``nodes`` restricts the corners searched (default: all); ``upper_bound_m`` prunes every
+    candidate that cannot beat a known route; ``max_edge_checks`` bounds the work (raises
+    :class:`SearchBudgetExceeded`). Raises :class:`NoRouteError` when the goal cannot be
+    reached (within the bound, if one is given).
+    """
+    start = (float(start[0]), float(start[1]))
+    goal = (float(goal[0]), float(goal[1]))
+    if scene.visible(start, goal):
+        return ExactResult((start, goal), ExactTrace(nodes=0, expanded=1, edges_checked=1))
+    vis = nodes if nodes is not None else VisibilityNodes(scene)
+    n = len(vis)
+    # Node n is the goal, node n + 1 the start: the goal has no tangent constraint.
+    xy = np.vstack([vis.xy, [goal], [start]])
+    goal_id, start_id = n, n + 1
+    h = np.hypot(xy[:, 0] - goal[0], xy[:, 1] - goal[1])
+    # Tangent at v: both ring neighbours of v on one side of the line u→v (checked per u).
+    vprev_dx = np.concatenate([vis.prev[:, 0] - vis.xy[:, 0], [0.0]])
+    vprev_dy = np.concatenate([vis.prev[:, 1] - vis.xy[:, 1], [0.0]])
+    vnext_dx = np.concatenate([vis.next[:, 0] - vis.xy[:, 0], [0.0]])
+    vnext_dy = np.concatenate([vis.next[:, 1] - vis.xy[:, 1], [0.0]])
+    bound = math.inf if upper_bound_m is None else upper_bound_m * (1 + 1e-9) + _BOUND_SLACK_M
+    closed = np.zeros(n + 2, dtype=bool)
+    parent = np.full(n + 2, -1, dtype=np.int64)
+    heap: list[tuple[float, float, int, int]] = [(h[start_id], 0.0, start_id, -1)]
+    expanded = 0
+    checked = 0
+    while heap:
+        _f, g, u, par = heapq.heappop(heap)
+        if closed[u]:
+            continue
+        if par >= 0:
+            checked += 1
+            if max_edge_checks is not None and checked > max_edge_checks:
+                raise SearchBudgetExceeded(f"more than {max_edge_checks} edges tested")
+            a = (float(xy[par, 0]), float(xy[par, 1]))
+            b = (float(xy[u, 0]), float(xy[u, 1]))
+            if not scene.visible(a, b):
+                continue
+        closed[u] = True
+        parent[u] = par
+        if u == goal_id:
+            break
+        expanded += 1
+        ux, uy = xy[u]
+        dx = xy[: n + 1, 0] - ux
+        dy = xy[: n + 1, 1] - uy
+        ok = ~closed[: n + 1]
+        # Tangent at v (the goal's zero offsets always pass).
+        c1 = _cross(dx, dy, vprev_dx, vprev_dy)
+        c2 = _cross(dx, dy, vnext_dx, vnext_dy)
+        ok &= (c1 * c2) >= 0.0
+        if u < n:
+            # Tangent at u: u's own neighbours on one side of u→v.
+            pdx, pdy = vis.prev[u, 0] - ux, vis.prev[u, 1] - uy
+            ndx, ndy = vis.next[u, 0] - ux, vis.next[u, 1] - uy
+            ok &= (_cross(dx, dy, pdx, pdy) * _cross(dx, dy, ndx, ndy)) >= 0.0
+        dist = np.hypot(dx, dy)
+        g_new = g + dist
+        f_new = g_new + h[: n + 1]
+        ok &= f_new <= bound
+        for v in np.flatnonzero(ok).tolist():
+            heapq.heappush(heap, (float(f_new[v]), float(g_new[v]), v, u))
+    if not closed[goal_id]:
+        raise NoRouteError(
+            f"no route from ({start[0]:g}, {start[1]:g}) to ({goal[0]:g}, {goal[1]:g}): the goal "
+            "is cut off by obstacles or the boundary"
+        )
+    path = [goal_id]
+    while path[-1] != start_id:
+        path.append(int(parent[path[-1]]))
+    points = tuple((float(xy[i, 0]), float(xy[i, 1])) for i in reversed(path))
+    return ExactResult(
+        points,
+        ExactTrace(nodes=n, expanded=expanded, edges_checked=checked, upper_bound_m=upper_bound_m),
+    )

@@ -1,0 +1,208 @@
+"""Next First Search: the paper's planner, made precise (see docs/NFS.md of the project).
+
+The core step overcomes one convex obstacle O on the way from S to T: the shortest path around
+O goes along one of the two chains of the convex hull of {S, T} ∪ corners(O); the shorter chain
+that stays inside the boundary wins. This is the general form of the paper's four cases.
+
+The procedure then alternates two loops:
+
+1. *Back-chaining*: from the current source toward a target (first the goal), take the obstacle
+   in the way nearest the target, overcome it, and make the last corner before the target the
+   new target; repeat until the source sees the target. The targets found are the temporary
+   destinations.
+2. *Advance*: the last temporary destination found (the first on the path from the source) is
+   the next temporary source. Repeat from it toward the goal until a source sees the goal.
+
+Termination, which the paper leaves open: a temporary destination repeated within one
+back-chain, a temporary source repeated, or more core steps than ``max_core_steps`` stop the
+search with :class:`NfsFailure`; the caller decides what to do (``rover_nfs.plan`` falls back to
+the exact planner and says so in the trace).
+
+``shortcut=True`` adds one improvement beyond the paper: the finished route is pulled taut by
+dropping every temporary source that the route can skip (a later point is directly visible).
+By the triangle inequality that never lengthens the route.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from rover_nfs.geometry import convex_hull_indices
+from rover_nfs.maps.model import Point as XY
+from rover_nfs.planning.route import NfsStep, NfsTrace, path_length_m
+from rover_nfs.planning.scene import Scene
+
+__all__ = ["NfsFailure", "NfsResult", "overcome_obstacle", "plan_nfs"]
+
+
+class NfsFailure(Exception):
+    """NFS could not finish (cycle, step limit, both detours outside the boundary, ...)."""
+
+    def __init__(self, reason: str, steps: tuple[NfsStep, ...] = (), queries: int = 0) -> None:
+        super().__init__(reason)
+        self.reason = reason
+        self.steps = steps
+        self.queries = queries
+
+
+@dataclass(frozen=True)
+class NfsResult:
+    points: tuple[XY, ...]
+    trace: NfsTrace
+    #: Indices (into ``scene.obstacles``) of every obstacle found in the way during the search.
+    met_obstacles: frozenset[int]
+
+
+def _as_xy(p: object) -> XY:
+    a = np.asarray(p, dtype=np.float64)
+    return (float(a[0]), float(a[1]))
+
+
+def overcome_obstacle(scene: Scene, obstacle: int, source: XY, target: XY) -> list[XY]:
+    """The corners of the shorter way around ``scene.obstacles[obstacle]`` from source to target.
+
+    Returns the corners in order from the source, excluding source and target. Raises
+    :class:`NfsFailure` when neither side stays inside the boundary, or when source or target
+    is not a vertex of the hull (it lies within the node offset of the obstacle).
+    """
+    # A source or target that is itself a corner of O appears once, as the source or target.
+    corners = [p for p in scene.obstacles[obstacle].node_points if p != source and p != target]
+    points = [*corners, source, target]
+    s_idx, t_idx = len(corners), len(corners) + 1
+    hull = convex_hull_indices(points)
+    if s_idx not in hull or t_idx not in hull:
+        raise NfsFailure(
+            f"source {source} or target {target} lies on the convex hull of obstacle "
+            f"{scene.obstacles[obstacle].label!r}: the core step is undefined there"
+        )
+    start = hull.index(s_idx)
+    ring = hull[start:] + hull[:start]
+    t_pos = ring.index(t_idx)
+    sides = [ring[1:t_pos], list(reversed(ring[t_pos + 1 :]))]
+    best: list[XY] | None = None
+    best_length_m = math.inf
+    for side in sides:
+        chain = [points[i] for i in side]
+        full = [source, *chain, target]
+        if not all(scene.inside_boundary(p) for p in chain):
+            continue
+        if not scene.boundary_is_convex and not all(
+            scene.segment_inside_boundary(a, b) for a, b in zip(full, full[1:], strict=False)
+        ):
+            continue
+        length_m = path_length_m(full)
+        if length_m < best_length_m:
+            best, best_length_m = chain, length_m
+    if best is None:
+        raise NfsFailure(
+            f"both ways around obstacle {scene.obstacles[obstacle].label!r} leave the boundary"
+        )
+    return best
+
+
+def plan_nfs(
+    scene: Scene,
+    start: XY,
+    goal: XY,
+    *,
+    shortcut: bool = False,
+    max_core_steps: int | None = None,
+) -> NfsResult:
+    """Plan with NFS on ``scene`` (start and goal already checked to be in free space)."""
+    start, goal = _as_xy(start), _as_xy(goal)
+    budget = max_core_steps if max_core_steps is not None else 20 * (scene.node_count + 10)
+    core_steps = 0
+    queries = 0
+    steps: list[NfsStep] = []
+    met: set[int] = set()
+    route = [start]
+    visited_sources = {start}
+    source = start
+    while True:
+        target = goal
+        destinations: list[XY] = []
+        seen_targets = {goal}
+        while True:
+            queries += 1
+            in_way = scene.index.crossings(source, target)
+            if not in_way:
+                if not scene.segment_inside_boundary(source, target):
+                    raise NfsFailure(
+                        f"the leg {source} → {target} leaves the boundary and no obstacle "
+                        "explains it (non-convex boundary)",
+                        tuple(steps),
+                        queries,
+                    )
+                break
+            met.update(c[0] for c in in_way)
+            nearest_target = max(in_way, key=lambda c: (c[2], c[1]))[0]
+            core_steps += 1
+            if core_steps > budget:
+                raise NfsFailure(f"no route after {budget} core steps", tuple(steps), queries)
+            try:
+                chain = overcome_obstacle(scene, nearest_target, source, target)
+            except NfsFailure as failure:
+                raise NfsFailure(failure.reason, tuple(steps), queries) from None
+            if not chain:
+                raise NfsFailure(
+                    f"obstacle {scene.obstacles[nearest_target].label!r} blocks {source} → "
+                    f"{target} but no corner lies between them",
+                    tuple(steps),
+                    queries,
+                )
+            new_target = chain[-1]
+            if new_target in seen_targets:
+                raise NfsFailure(
+                    f"temporary destination {new_target} repeated: back-chaining cycles",
+                    tuple(steps),
+                    queries,
+                )
+            seen_targets.add(new_target)
+            destinations.append(new_target)
+            target = new_target
+        if not destinations:
+            steps.append(NfsStep(source, (), goal))
+            route.append(goal)
+            break
+        next_source = destinations[-1]
+        steps.append(NfsStep(source, tuple(destinations), next_source))
+        if next_source in visited_sources:
+            raise NfsFailure(
+                f"temporary source {next_source} repeated: the advance cycles", tuple(steps), queries
+            )
+        visited_sources.add(next_source)
+        route.append(next_source)
+        source = next_source
+    sources = tuple(route[1:-1])
+    skipped = 0
+    if shortcut:
+        route, skipped, extra = _pull_taut(scene, route)
+        queries += extra
+    trace = NfsTrace(
+        steps=tuple(steps),
+        temporary_sources=sources,
+        skipped_nodes=skipped,
+        segment_queries=queries,
+    )
+    return NfsResult(points=tuple(route), trace=trace, met_obstacles=frozenset(met))
+
+
+def _pull_taut(scene: Scene, route: list[XY]) -> tuple[list[XY], int, int]:
+    """Drop every point the route can skip: from each kept point jump to the farthest visible."""
+    out = [route[0]]
+    i = 0
+    queries = 0
+    last = len(route) - 1
+    while i < last:
+        j = last
+        while j > i + 1:
+            queries += 1
+            if scene.visible(route[i], route[j]):
+                break
+            j -= 1
+        out.append(route[j])
+        i = j
+    return out, len(route) - len(out), queries

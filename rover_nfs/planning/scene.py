@@ -1,0 +1,374 @@
+"""A map prepared for planning: obstacles inflated, merged, indexed; nodes and boundary ready.
+
+:func:`prepare` turns a :class:`~rover_nfs.maps.model.Map` and a clearance into a
+:class:`PreparedMap`, which holds two views of the same field:
+
+- the **exact view**: each obstacle inflated by the clearance with its true shape, obstacles
+  that touch or overlap after inflation united into one;
+- the **NFS view**: the same, with every obstacle replaced by its convex hull (NFS works on
+  convex polygons) and hulls that then touch or overlap merged again, until none do.
+
+Each view owns a :class:`Scene`: the blocking polygons behind a
+:class:`~rover_nfs.geometry.SegmentIndex`, the nodes (route corners, placed
+:data:`~rover_nfs.geometry.NODE_OFFSET_M` outside the blocking polygons) and the boundary
+shrunk by the clearance. Preparing costs far more than a query, so a map is prepared once and
+queried many times.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+import numpy.typing as npt
+import shapely
+from shapely.geometry import LineString, Point, Polygon
+from shapely.geometry.base import BaseGeometry
+from shapely.strtree import STRtree
+
+from rover_nfs.errors import NoRouteError
+from rover_nfs.geometry import NODE_OFFSET_M, SegmentIndex, inflate, ring_vertices
+from rover_nfs.maps.model import Map
+from rover_nfs.maps.model import Point as XY
+
+__all__ = ["PreparedMap", "Scene", "SceneObstacle", "prepare"]
+
+FloatArray = npt.NDArray[np.float64]
+
+#: Obstacles closer than this after inflation count as touching and are merged: a gap that
+#: narrow could never be driven through, and keeping it would put nodes of one obstacle
+#: inside another.
+MERGE_GAP_M = 4 * NODE_OFFSET_M
+
+
+@dataclass(frozen=True)
+class SceneObstacle:
+    """One obstacle as a planner sees it.
+
+    ``ids`` are the map obstacles it stands for (several when merged). ``blocking`` is the
+    inflated polygon legs are tested against; ``ring`` the vertices of the node polygon (the
+    blocking polygon grown by NODE_OFFSET_M), counter-clockwise; ``convex_mask`` marks the
+    ring vertices that are corners a shortest path can bend around.
+    """
+
+    ids: tuple[str, ...]
+    blocking: Polygon
+    ring: FloatArray
+    convex_mask: npt.NDArray[np.bool_]
+    #: The convex corners of the node polygon, counter-clockwise, as (k, 2).
+    nodes: FloatArray
+    #: The same corners as plain tuples, for the per-step code of NFS.
+    node_points: tuple[XY, ...]
+
+    @property
+    def label(self) -> str:
+        return "+".join(self.ids)
+
+
+def _ring_and_convexity(polygon: Polygon) -> tuple[FloatArray, npt.NDArray[np.bool_]]:
+    """The exterior's vertices (counter-clockwise) and which of them turn left (convex)."""
+    ring = ring_vertices(polygon)
+    prev = np.roll(ring, 1, axis=0)
+    nxt = np.roll(ring, -1, axis=0)
+    cross = (ring[:, 0] - prev[:, 0]) * (nxt[:, 1] - ring[:, 1]) - (ring[:, 1] - prev[:, 1]) * (
+        nxt[:, 0] - ring[:, 0]
+    )
+    return ring, cross > 0.0
+
+
+def _make_obstacle(ids: tuple[str, ...], blocking: Polygon) -> SceneObstacle:
+    ring, mask = _ring_and_convexity(inflate(blocking, NODE_OFFSET_M))
+    nodes = ring[mask]
+    return SceneObstacle(
+        ids=ids,
+        blocking=blocking,
+        ring=ring,
+        convex_mask=mask,
+        nodes=nodes,
+        node_points=tuple((float(x), float(y)) for x, y in nodes),
+    )
+
+
+def _components(polygons: list[Polygon], gap_m: float) -> list[list[int]]:
+    """Groups of indices of polygons that are within ``gap_m`` of each other, transitively."""
+    n = len(polygons)
+    parent = list(range(n))
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    if n:
+        tree = STRtree(polygons)
+        left, right = tree.query(polygons, predicate="dwithin", distance=gap_m)
+        for a, b in zip(left.tolist(), right.tolist(), strict=True):
+            if a != b:
+                ra, rb = find(a), find(b)
+                if ra != rb:
+                    parent[ra] = rb
+    groups: dict[int, list[int]] = {}
+    for i in range(n):
+        groups.setdefault(find(i), []).append(i)
+    return sorted(groups.values())
+
+
+def _as_polygon(geom: BaseGeometry) -> Polygon:
+    """A single polygon without holes: holes are enclosed, unreachable pockets."""
+    if isinstance(geom, Polygon):
+        return Polygon(geom.exterior)
+    parts = [g for g in getattr(geom, "geoms", []) if isinstance(g, Polygon)]
+    if len(parts) == 1:
+        return Polygon(parts[0].exterior)
+    return Polygon(geom.convex_hull.exterior)
+
+
+@dataclass(frozen=True)
+class CornerTable:
+    """Every usable obstacle corner of a scene (convex, inside the boundary), as arrays.
+
+    Row ``k`` is corner ``xy[k]`` of obstacle ``obstacle[k]``, with its ring neighbours
+    ``prev[k]`` and ``next[k]`` (for the tangent test of the exact planner).
+    """
+
+    xy: FloatArray
+    prev: FloatArray
+    next: FloatArray
+    obstacle: npt.NDArray[np.int64]
+
+
+@dataclass(frozen=True)
+class Scene:
+    """Obstacles, nodes and boundary of one view of a prepared map (see module docstring)."""
+
+    obstacles: tuple[SceneObstacle, ...]
+    boundary: Polygon | None
+    boundary_nodes: FloatArray
+    boundary_ring_prev: FloatArray
+    boundary_ring_next: FloatArray
+    index: SegmentIndex = field(repr=False)
+
+    @classmethod
+    def build(cls, obstacles: list[SceneObstacle], boundary: Polygon | None) -> Scene:
+        nodes = np.zeros((0, 2))
+        prev = np.zeros((0, 2))
+        nxt = np.zeros((0, 2))
+        if boundary is not None:
+            shapely.prepare(boundary)
+            inner = boundary.buffer(-NODE_OFFSET_M, join_style="mitre", mitre_limit=2.0)
+            if isinstance(inner, Polygon) and not inner.is_empty:
+                ring, convex = _ring_and_convexity(inner)
+                # Free space lies inside the boundary, so the corners a path bends around are
+                # the boundary's reflex vertices.
+                reflex = ~convex
+                nodes = ring[reflex]
+                prev = np.roll(ring, 1, axis=0)[reflex]
+                nxt = np.roll(ring, -1, axis=0)[reflex]
+        return cls(
+            obstacles=tuple(obstacles),
+            boundary=boundary,
+            boundary_nodes=nodes,
+            boundary_ring_prev=prev,
+            boundary_ring_next=nxt,
+            index=SegmentIndex([o.blocking for o in obstacles]),
+        )
+
+    @cached_property
+    def corner_table(self) -> CornerTable:
+        xy, prev, nxt, owner = [], [], [], []
+        for i, obstacle in enumerate(self.obstacles):
+            ring, mask = obstacle.ring, obstacle.convex_mask
+            inside = np.array([self.inside_boundary((float(x), float(y))) for x, y in ring])
+            keep = mask & inside
+            xy.append(ring[keep])
+            prev.append(np.roll(ring, 1, axis=0)[keep])
+            nxt.append(np.roll(ring, -1, axis=0)[keep])
+            owner.append(np.full(int(keep.sum()), i, dtype=np.int64))
+        if not xy:
+            empty = np.zeros((0, 2))
+            return CornerTable(empty, empty, empty, np.zeros(0, dtype=np.int64))
+        return CornerTable(np.vstack(xy), np.vstack(prev), np.vstack(nxt), np.concatenate(owner))
+
+    @cached_property
+    def corner_owner(self) -> dict[XY, int]:
+        """Which obstacle each corner belongs to."""
+        return {p: i for i, o in enumerate(self.obstacles) for p in o.node_points}
+
+    @cached_property
+    def node_count(self) -> int:
+        return sum(len(o.nodes) for o in self.obstacles)
+
+    @cached_property
+    def boundary_is_convex(self) -> bool:
+        if self.boundary is None:
+            return True
+        hull = self.boundary.convex_hull
+        return bool(hull.area - self.boundary.area <= 1e-12 * max(hull.area, 1.0))
+
+    @cached_property
+    def _boundary_half_planes(self) -> list[tuple[float, float, float]]:
+        """(nx, ny, c) with n·x <= c inside, for a convex boundary (tested per node, in Python)."""
+        assert self.boundary is not None
+        ring = ring_vertices(self.boundary).tolist()
+        planes = []
+        for (ax, ay), (bx, by) in zip(ring, ring[1:] + ring[:1], strict=True):
+            nx, ny = by - ay, -(bx - ax)
+            norm = math.hypot(nx, ny)
+            planes.append((nx / norm, ny / norm, (nx * ax + ny * ay) / norm))
+        return planes
+
+    def inside_boundary(self, p: XY) -> bool:
+        """True when ``p`` is inside or on the (shrunk) boundary."""
+        if self.boundary is None:
+            return True
+        if self.boundary_is_convex:
+            x, y = p
+            # Tolerance far below NODE_OFFSET_M, so nodes on the inside never fail it.
+            return all(nx * x + ny * y <= c + 1e-9 for nx, ny, c in self._boundary_half_planes)
+        return bool(self.boundary.covers(Point(p)))
+
+    def segment_inside_boundary(self, p: XY, q: XY) -> bool:
+        if self.boundary is None:
+            return True
+        if self.boundary_is_convex:
+            return self.inside_boundary(p) and self.inside_boundary(q)
+        return bool(self.boundary.covers(LineString([p, q])))
+
+    def visible(self, p: XY, q: XY) -> bool:
+        """True when the leg P→Q is free: through no obstacle, and inside the boundary."""
+        return self.segment_inside_boundary(p, q) and not self.index.blocked(p, q)
+
+    def obstacle_containing(self, p: XY) -> SceneObstacle | None:
+        """The obstacle whose blocking polygon's interior holds ``p``, if any."""
+        for i, _t0, _t1 in self.index.crossings(p, p):
+            return self.obstacles[i]
+        return None
+
+
+class PreparedMap:
+    """A map inflated by ``clearance_m`` and indexed, ready for many queries.
+
+    Use :func:`prepare` to make one. ``warnings`` says what preparation changed about the map
+    (merged obstacles, hulls of non-convex ones), in words a user can act on.
+    """
+
+    def __init__(self, map_: Map, clearance_m: float) -> None:
+        if not (math.isfinite(clearance_m) and clearance_m >= 0.0):
+            raise ValueError(f"clearance_m must be a finite number >= 0, got {clearance_m!r}")
+        self.map = map_
+        self.clearance_m = float(clearance_m)
+        self._inflated = [inflate(o.polygon, self.clearance_m) for o in map_.obstacles]
+        self._inflated_tree = STRtree(self._inflated) if self._inflated else None
+        self.boundary: Polygon | None = None
+        if map_.boundary is not None:
+            shrunk = map_.boundary
+            if self.clearance_m > 0.0:
+                shrunk = map_.boundary.buffer(
+                    -self.clearance_m, join_style="mitre", mitre_limit=2.0
+                )
+            if shrunk.is_empty:
+                raise NoRouteError(
+                    f"the boundary leaves no room: shrunk by the clearance of "
+                    f"{self.clearance_m:g} m nothing of it is left"
+                )
+            self.boundary = _as_polygon(shrunk) if not isinstance(shrunk, Polygon) else shrunk
+        self.warnings: list[str] = []
+        self._exact_clusters = self._cluster_exact()
+
+    def _cluster_exact(self) -> list[tuple[tuple[str, ...], Polygon]]:
+        ids = [o.id for o in self.map.obstacles]
+        clusters: list[tuple[tuple[str, ...], Polygon]] = []
+        for group in _components(self._inflated, MERGE_GAP_M):
+            names = tuple(ids[i] for i in group)
+            if len(group) == 1:
+                clusters.append((names, self._inflated[group[0]]))
+                continue
+            # Grow each part by the merge gap so parts that only touch overlap and unite into
+            # one polygon instead of a multipolygon joined at a point.
+            united = shapely.union_all(
+                [inflate(self._inflated[i], MERGE_GAP_M) for i in group]
+            )
+            clusters.append((names, shapely.orient_polygons(_as_polygon(united))))
+            self.warnings.append(
+                f"obstacles {', '.join(repr(n) for n in names)} touch or overlap after "
+                f"inflation by {self.clearance_m:g} m: merged into one (the gap between them "
+                "is too narrow to drive)"
+            )
+        return clusters
+
+    @cached_property
+    def exact_scene(self) -> Scene:
+        """True shapes (merged where touching): what the exact planner searches."""
+        return Scene.build(
+            [_make_obstacle(names, poly) for names, poly in self._exact_clusters], self.boundary
+        )
+
+    @cached_property
+    def nfs_scene(self) -> Scene:
+        """Convex hulls, merged until none touch: what NFS searches."""
+        items: list[tuple[tuple[str, ...], Polygon]] = []
+        for names, poly in self._exact_clusters:
+            hull = poly.convex_hull
+            if hull.area - poly.area > 1e-9 * max(hull.area, 1.0):
+                self.warnings.append(
+                    f"obstacle {'+'.join(names)!r} is not convex: NFS plans around its convex "
+                    "hull (the exact planner uses its true shape)"
+                )
+            items.append((names, shapely.orient_polygons(Polygon(hull.exterior))))
+        while True:
+            groups = _components([p for _, p in items], MERGE_GAP_M)
+            if all(len(g) == 1 for g in groups):
+                break
+            merged: list[tuple[tuple[str, ...], Polygon]] = []
+            for group in groups:
+                if len(group) == 1:
+                    merged.append(items[group[0]])
+                    continue
+                names = tuple(n for i in group for n in items[i][0])
+                hull = shapely.union_all([items[i][1] for i in group]).convex_hull
+                merged.append((names, shapely.orient_polygons(Polygon(hull.exterior))))
+                self.warnings.append(
+                    f"convex hulls of {', '.join(repr(n) for n in names)} overlap: NFS treats "
+                    "them as one obstacle"
+                )
+            items = merged
+        return Scene.build([_make_obstacle(n, p) for n, p in items], self.boundary)
+
+    def check_endpoint(self, name: str, point: XY) -> None:
+        """Raise :class:`NoRouteError` when ``point`` (start or goal) cannot be driven to."""
+        x, y = point
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise ValueError(f"{name} must be finite, got {point!r}")
+        where = f"{name} ({x:g}, {y:g})"
+        if self.boundary is not None and not self.boundary.covers(Point(point)):
+            margin = f" or within {self.clearance_m:g} m of it" if self.clearance_m else ""
+            raise NoRouteError(f"{where} is outside the boundary{margin}")
+        if self._inflated_tree is not None:
+            for i in self._inflated_tree.query(Point(point), predicate="intersects").tolist():
+                poly = self._inflated[i]
+                if poly.contains_properly(Point(point)) or poly.boundary.distance(
+                    Point(point)
+                ) < NODE_OFFSET_M:
+                    obstacle_id = self.map.obstacles[i].id
+                    margin = f" or within its clearance of {self.clearance_m:g} m" if (
+                        self.clearance_m
+                    ) else ""
+                    raise NoRouteError(
+                        f"{where} is inside obstacle {obstacle_id!r}{margin}",
+                        obstacle_id=obstacle_id,
+                    )
+        enclosing = self.exact_scene.obstacle_containing(point)
+        if enclosing is not None:
+            raise NoRouteError(
+                f"{where} is enclosed by obstacles {enclosing.label} (they touch or overlap "
+                "after inflation and leave no way out)",
+                obstacle_id=enclosing.ids[0],
+            )
+
+
+def prepare(map_: Map, clearance_m: float = 0.0) -> PreparedMap:
+    """Inflate, merge and index ``map_`` for planning with ``clearance_m`` (metres)."""
+    return PreparedMap(map_, clearance_m)

@@ -1,0 +1,113 @@
+"""What the planners say when there is no route, and how NFS handles the boundary."""
+
+from __future__ import annotations
+
+import pytest
+from shapely.geometry import Polygon, box
+
+from planning_checks import assert_route_valid
+from rover_nfs import Map, MapError, NoRouteError, Obstacle, plan, prepare
+
+
+def crate_map() -> Map:
+    return Map.create(
+        [Obstacle("crate-1", box(10, 10, 14, 14)), Obstacle("shed", box(20, 0, 26, 6))],
+        boundary=box(0, -10, 40, 30),
+    )
+
+
+@pytest.mark.parametrize("planner", ["nfs", "nfs-paper", "exact"])
+def test_start_inside_obstacle_names_it(planner: str) -> None:
+    with pytest.raises(NoRouteError, match="start \\(12, 12\\) is inside obstacle 'crate-1'") as err:
+        plan(crate_map(), (12, 12), (35, 20), planner=planner)
+    assert err.value.obstacle_id == "crate-1"
+
+
+def test_goal_within_clearance_says_so() -> None:
+    with pytest.raises(NoRouteError, match="goal .* inside obstacle 'shed' or within its clearance"):
+        plan(crate_map(), (2, 2), (27.5, 3), clearance_m=2.0)
+
+
+def test_goal_outside_boundary() -> None:
+    with pytest.raises(NoRouteError, match="goal \\(50, 0\\) is outside the boundary"):
+        plan(crate_map(), (2, 2), (50, 0))
+    with pytest.raises(NoRouteError, match="or within 1 m of it"):
+        plan(crate_map(), (2, 2), (39.5, 0), clearance_m=1.0)
+
+
+def test_goal_enclosed_by_touching_obstacles() -> None:
+    walls = [box(0, 0, 10, 1), box(9, 0, 10, 10), box(0, 9, 10, 10), box(0, 0, 1, 10)]
+    with pytest.raises(NoRouteError, match="enclosed by obstacles"):
+        plan(Map.create(walls), (-5, 5), (5, 5), planner="exact")
+
+
+@pytest.mark.parametrize("planner", ["nfs", "exact"])
+def test_goal_cut_off_by_wall_across_the_field(planner: str) -> None:
+    field = Map.create([box(19, -20, 21, 50)], boundary=box(0, 0, 40, 30))
+    with pytest.raises(NoRouteError, match="cut off"):
+        plan(field, (5, 5), (35, 5), planner=planner)
+
+
+def test_nfs_without_fallback_reports_why_it_gave_up() -> None:
+    field = Map.create([box(19, -20, 21, 50)], boundary=box(0, 0, 40, 30))
+    with pytest.raises(NoRouteError, match="NFS gave up: both ways around obstacle"):
+        plan(field, (5, 5), (35, 5), planner="nfs-paper", fallback=False)
+
+
+def test_nfs_takes_the_other_side_when_the_short_one_leaves_the_boundary() -> None:
+    # The obstacle nearly touches the top of the field: over it is shorter, but closed.
+    field = Map.create([box(10, 4, 14, 19.5)], boundary=box(0, 0, 30, 20))
+    for planner in ("nfs-paper", "nfs", "exact"):
+        route = plan(field, (5, 15), (25, 15), planner=planner, clearance_m=1.0)
+        assert_route_valid(field, route.points, 1.0)
+        assert all(y < 4 for _x, y in route.points[1:-1]), route.points
+        if planner != "exact":
+            assert route.trace.fallback is None
+
+
+def test_nfs_falls_back_to_exact_and_says_so() -> None:
+    # A U-shaped field: the straight leg leaves the boundary without any obstacle in the way,
+    # which NFS cannot resolve; the exact planner goes around the inner corner.
+    u_field = Polygon([(0, 0), (30, 0), (30, 30), (20, 30), (20, 10), (10, 10), (10, 30), (0, 30)])
+    field = Map.create([], boundary=u_field)
+    route = plan(field, (5, 25), (25, 25), planner="nfs")
+    assert route.trace.fallback == "exact"
+    assert "leaves the boundary" in (route.trace.fallback_reason or "")
+    assert_route_valid(field, route.points, 0.0)
+    exact = plan(field, (5, 25), (25, 25), planner="exact")
+    assert route.points == exact.points
+
+
+def test_missing_start_is_a_map_error() -> None:
+    with pytest.raises(MapError, match="no start given"):
+        plan(crate_map(), goal=(30, 20))
+
+
+def test_unknown_planner_lists_choices() -> None:
+    with pytest.raises(ValueError, match="choose one of 'nfs', 'nfs-paper', 'exact'"):
+        plan(crate_map(), (2, 2), (35, 20), planner="dijkstra")
+
+
+def test_negative_clearance_is_refused() -> None:
+    with pytest.raises(ValueError, match="clearance_m must be a finite number >= 0"):
+        prepare(crate_map(), -1.0)
+
+
+def test_prepared_map_refuses_a_different_clearance() -> None:
+    prepared = prepare(crate_map(), 1.0)
+    with pytest.raises(ValueError, match="prepared with clearance_m=1"):
+        plan(prepared, (2, 2), (35, 20), clearance_m=2.0)
+
+
+def test_merging_is_reported_as_a_warning() -> None:
+    field = Map.create([Obstacle("a", box(0, 0, 4, 4)), Obstacle("b", box(5, 0, 9, 4))])
+    route = plan(field, (-5, 2), (15, 2), clearance_m=1.0)
+    assert any("'a', 'b' touch or overlap" in w for w in route.warnings)
+    assert_route_valid(field, route.points, 1.0)
+
+
+def test_clearance_zero_route_may_graze_corners() -> None:
+    field = Map.create([box(0, 0, 4, 4)])
+    route = plan(field, (-2, -2), (6, 6))
+    assert_route_valid(field, route.points, 0.0)
+    assert len(route.points) == 3  # around one corner
