@@ -52,8 +52,9 @@ def make_polygon(points: object, field_path: str) -> Polygon:
             "a polygon needs at least 3 distinct points", field=field_path, value=len(set(coords))
         )
     poly = Polygon(coords)
-    # Area first: GEOS reports collinear points as a self-intersection, which misleads.
-    if poly.area <= 0.0:
+    # All points on one line first: GEOS calls that a self-intersection, which misleads. (A
+    # bow-tie's lobes cancel to zero signed area too, so test the hull, not the polygon.)
+    if poly.convex_hull.area <= 0.0:
         raise MapError("polygon has zero area", field=field_path)
     if not poly.is_valid:
         raise MapError(f"polygon is not simple ({explain_validity(poly)})", field=field_path)
