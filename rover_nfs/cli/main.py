@@ -19,7 +19,7 @@ from rover_nfs.cli.exit_codes import ExitCode
 from rover_nfs.errors import InputError, LinkError, NoRouteError, RoverNfsError
 
 #: Subcommand modules, in the order ``--help`` lists them.
-SUBCOMMANDS = ("plan", "sitl")
+SUBCOMMANDS = ("plan",)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -67,6 +67,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("rover-nfs: interrupted", file=sys.stderr)
         return ExitCode.INTERRUPTED
+    except BrokenPipeError:
+        # The reader (``| head``) went away: not an error of ours; say nothing more.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return ExitCode.OK
     except RoverNfsError as error:
         print(f"rover-nfs {args.command}: error: {error}", file=sys.stderr)
         return error_exit_code(error)

@@ -1,0 +1,47 @@
+"""Argument types and loaders shared by the subcommands (points, distances, maps)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+from rover_nfs.maps.model import Map
+
+__all__ = ["load_map_argument", "metres", "point_xy"]
+
+
+def point_xy(text: str) -> tuple[float, float]:
+    """``X,Y`` in metres (east, north), for ``--start`` and ``--goal``."""
+    parts = text.split(",")
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        x, y = float(parts[0]), float(parts[1])
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected X,Y in metres, e.g. 12.5,-3 (got {text!r})"
+        ) from None
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise argparse.ArgumentTypeError(f"coordinates must be finite (got {text!r})")
+    return (x, y)
+
+
+def metres(text: str) -> float:
+    """A distance in metres, finite and not negative."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a distance in metres (got {text!r})") from None
+    if not math.isfinite(value) or value < 0.0:
+        raise argparse.ArgumentTypeError(f"must be a finite distance >= 0 (got {text!r})")
+    return value
+
+
+def load_map_argument(text: str) -> Map:
+    """A map file, or a built-in example written ``example:NAME``."""
+    from rover_nfs.examples import EXAMPLE_PREFIX, load_example
+    from rover_nfs.maps.io import load_map
+
+    if text.startswith(EXAMPLE_PREFIX):
+        return load_example(text[len(EXAMPLE_PREFIX):])
+    return load_map(text)

@@ -1,0 +1,97 @@
+"""Pictures of maps and routes (PNG, SVG or PDF by the file's extension), with matplotlib.
+
+The picture shows the boundary, each obstacle as given (filled) and as inflated by the
+clearance (dashed), the route, NFS's temporary destinations and sources, and optionally a
+driven track beside the planned route. matplotlib runs on its file-only backend, so no display
+is needed.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+from shapely.geometry import Polygon
+
+from rover_nfs.maps.model import Map
+from rover_nfs.maps.model import Point as XY
+from rover_nfs.planning.route import NfsTrace, Route
+from rover_nfs.planning.scene import PreparedMap
+
+__all__ = ["plot_route"]
+
+
+def _outline(ax, polygon: Polygon, **style) -> None:  # type: ignore[no-untyped-def]
+    xs, ys = polygon.exterior.xy
+    ax.plot(xs, ys, **style)
+
+
+def plot_route(
+    map_: Map,
+    route: Route | None,
+    path: str | Path,
+    *,
+    prepared: PreparedMap | None = None,
+    driven_track: Sequence[XY] | None = None,
+    title: str | None = None,
+) -> Path:
+    """Draw ``map_`` with ``route`` (and ``driven_track``) into the picture file ``path``."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    fig, ax = plt.subplots(figsize=(10, 8), dpi=110)
+    try:
+        if map_.boundary is not None:
+            _outline(ax, map_.boundary, color="black", linewidth=1.5, label="boundary")
+        clearance_m = route.clearance_m if route is not None else 0.0
+        if prepared is None and clearance_m > 0.0:
+            from rover_nfs.planning.scene import prepare
+
+            prepared = prepare(map_, clearance_m)
+        for i, obstacle in enumerate(map_.obstacles):
+            xs, ys = obstacle.polygon.exterior.xy
+            ax.fill(xs, ys, color="0.55", alpha=0.8, label="obstacle" if i == 0 else None)
+        if prepared is not None and prepared.clearance_m > 0.0:
+            for i, obstacle in enumerate(prepared.exact_scene.obstacles):
+                _outline(
+                    ax,
+                    obstacle.blocking,
+                    color="tab:red",
+                    linestyle="--",
+                    linewidth=0.8,
+                    label=f"inflated by {prepared.clearance_m:g} m" if i == 0 else None,
+                )
+        if route is not None:
+            xs = [p[0] for p in route.points]
+            ys = [p[1] for p in route.points]
+            ax.plot(xs, ys, "-o", color="tab:green", linewidth=2, markersize=4,
+                    label=f"route ({route.planner}, {route.length_m:.1f} m)")
+            trace = route.trace
+            if isinstance(trace, NfsTrace) and trace.fallback is None:
+                dests = trace.temporary_destinations
+                if dests:
+                    ax.plot([p[0] for p in dests], [p[1] for p in dests], "x", color="tab:orange",
+                            markersize=7, label="temporary destinations")
+                srcs = trace.temporary_sources
+                if srcs:
+                    ax.plot([p[0] for p in srcs], [p[1] for p in srcs], "o", mfc="none",
+                            color="tab:blue", markersize=9, label="temporary sources")
+            ax.plot(*route.start, "s", color="tab:blue", markersize=8, label="start")
+            ax.plot(*route.goal, "*", color="tab:purple", markersize=12, label="goal")
+        if driven_track:
+            ax.plot([p[0] for p in driven_track], [p[1] for p in driven_track], "-",
+                    color="tab:cyan", linewidth=1.2, label="driven")
+        ax.set_aspect("equal")
+        ax.set_xlabel("east (m)")
+        ax.set_ylabel("north (m)")
+        ax.grid(True, linewidth=0.3)
+        ax.set_title(title or (map_.name or "rover-nfs route"))
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0.0)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(path, bbox_inches="tight")
+    finally:
+        plt.close(fig)
+    return path
