@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import platform
 from importlib import metadata
@@ -21,10 +22,8 @@ def cpu_model() -> str:
 def describe() -> str:
     versions = []
     for package in ("numpy", "shapely", "pymavlink"):
-        try:
+        with contextlib.suppress(metadata.PackageNotFoundError):
             versions.append(f"{package} {metadata.version(package)}")
-        except metadata.PackageNotFoundError:
-            pass
     return (
         f"machine: {cpu_model()}, {os.cpu_count()} cores, {platform.system()} "
         f"{platform.machine()}; Python {platform.python_version()}; {', '.join(versions)}"

@@ -20,11 +20,11 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from machine import describe  # noqa: E402
-from shapely.geometry import LineString  # noqa: E402
+from machine import describe
+from shapely.geometry import LineString
 
-from rover_nfs import plan, prepare  # noqa: E402
-from rover_nfs.testing import random_endpoints, random_field  # noqa: E402
+from rover_nfs import plan, prepare
+from rover_nfs.testing import random_endpoints, random_field
 
 CLEARANCE_M = 1.0
 PLANNERS = ("nfs", "nfs-paper", "exact")

@@ -64,7 +64,7 @@ class InputError(RoverNfsError, ValueError):
             where.append(f"line {self.line}")
         if self.field:
             where.append(self.field)
-        text = ": ".join(where + [self.reason]) if where else self.reason
+        text = ": ".join([*where, self.reason]) if where else self.reason
         if self.has_value:
             text += f" (got {_show_value(self.value)})"
         return text
@@ -85,7 +85,7 @@ class MapError(InputError):
 
 
 class NoRouteError(RoverNfsError):
-    """No collision-free route exists; the message says why (enclosed goal, start in obstacle, ...)."""
+    """No collision-free route exists; the message says why (goal enclosed, start in obstacle)."""
 
     def __init__(self, reason: str, *, obstacle_id: str | None = None) -> None:
         self.reason = reason

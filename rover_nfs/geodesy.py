@@ -29,7 +29,9 @@ class GeoOrigin:
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.lat_deg) and -90.0 <= self.lat_deg <= 90.0):
-            raise ValueError(f"origin latitude must be within [-90, 90] degrees, got {self.lat_deg!r}")
+            raise ValueError(
+                f"origin latitude must be within [-90, 90] degrees, got {self.lat_deg!r}"
+            )
         if not (np.isfinite(self.lon_deg) and -180.0 <= self.lon_deg <= 180.0):
             raise ValueError(
                 f"origin longitude must be within [-180, 180] degrees, got {self.lon_deg!r}"

@@ -55,10 +55,10 @@ def plot_route(
             xs, ys = obstacle.polygon.exterior.xy
             ax.fill(xs, ys, color="0.55", alpha=0.8, label="obstacle" if i == 0 else None)
         if prepared is not None and prepared.clearance_m > 0.0:
-            for i, obstacle in enumerate(prepared.exact_scene.obstacles):
+            for i, inflated in enumerate(prepared.exact_scene.obstacles):
                 _outline(
                     ax,
-                    obstacle.blocking,
+                    inflated.blocking,
                     color="tab:red",
                     linestyle="--",
                     linewidth=0.8,

@@ -15,6 +15,7 @@ from shapely.affinity import rotate, translate
 from shapely.geometry import Point, Polygon, box
 from shapely.strtree import STRtree
 
+from rover_nfs.geometry import inflate
 from rover_nfs.maps.model import Map, Obstacle
 
 __all__ = ["random_endpoints", "random_field"]
@@ -86,7 +87,8 @@ def random_endpoints(
         xmin, ymin, xmax, ymax = shapely.union_all([o.polygon for o in map_.obstacles]).bounds
     inner = (xmin + clearance_m + 1, ymin + clearance_m + 1, xmax - clearance_m - 1,
              ymax - clearance_m - 1)
-    grown = [o.polygon.buffer(clearance_m + 0.01) for o in map_.obstacles]
+    # The planner inflates with mitred corners, which reach further than a round buffer.
+    grown = [inflate(o.polygon, clearance_m + 0.01) for o in map_.obstacles]
     tree = STRtree(grown) if grown else None
     span = math.hypot(xmax - xmin, ymax - ymin)
 
@@ -96,7 +98,7 @@ def random_endpoints(
             if tree is None or not len(tree.query(Point(p), predicate="intersects")):
                 return p
 
-    pairs = []
+    pairs: list[tuple[tuple[float, float], tuple[float, float]]] = []
     while len(pairs) < count:
         a, b = free_point(), free_point()
         if math.dist(a, b) >= span / 2.0:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import heapq
+import itertools
 import math
 
 import shapely
@@ -17,7 +18,7 @@ CHECK_TOLERANCE_M = 1e-7
 def assert_route_valid(map_: Map, points, clearance_m: float) -> None:
     """Every leg keeps ``clearance_m`` from every original obstacle and from the boundary."""
     assert len(points) >= 2
-    for a, b in zip(points, points[1:], strict=False):
+    for a, b in itertools.pairwise(points):
         leg = LineString([a, b]) if a != b else Point(a)
         for obstacle in map_.obstacles:
             gap_m = leg.distance(obstacle.polygon)

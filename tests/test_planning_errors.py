@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import pytest
+from planning_checks import assert_route_valid
 from shapely.geometry import Polygon, box
 
-from planning_checks import assert_route_valid
 from rover_nfs import Map, MapError, NoRouteError, Obstacle, plan, prepare
 
 
@@ -18,13 +18,15 @@ def crate_map() -> Map:
 
 @pytest.mark.parametrize("planner", ["nfs", "nfs-paper", "exact"])
 def test_start_inside_obstacle_names_it(planner: str) -> None:
-    with pytest.raises(NoRouteError, match="start \\(12, 12\\) is inside obstacle 'crate-1'") as err:
+    expected = r"start \(12, 12\) is inside obstacle 'crate-1'"
+    with pytest.raises(NoRouteError, match=expected) as err:
         plan(crate_map(), (12, 12), (35, 20), planner=planner)
     assert err.value.obstacle_id == "crate-1"
 
 
 def test_goal_within_clearance_says_so() -> None:
-    with pytest.raises(NoRouteError, match="goal .* inside obstacle 'shed' or within its clearance"):
+    expected = r"goal .* inside obstacle 'shed' or within its clearance"
+    with pytest.raises(NoRouteError, match=expected):
         plan(crate_map(), (2, 2), (27.5, 3), clearance_m=2.0)
 
 

@@ -10,10 +10,10 @@ import math
 
 import numpy as np
 import pytest
+from planning_checks import assert_route_valid, brute_force_length_m
 from shapely.affinity import rotate, translate
 from shapely.geometry import Polygon, box
 
-from planning_checks import assert_route_valid, brute_force_length_m
 from rover_nfs import Map, NoRouteError, plan, prepare
 from rover_nfs.testing import random_endpoints, random_field
 

@@ -10,7 +10,7 @@ from typing import Any
 
 from rover_nfs.cli.arguments import load_map_argument, metres, point_xy
 from rover_nfs.cli.exit_codes import ExitCode
-from rover_nfs.planning import Planner, plan, prepare
+from rover_nfs.planning import NfsTrace, Planner, plan, prepare
 
 DESCRIPTION = """\
 Plan a route from START to GOAL around the obstacles of MAP.
@@ -86,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"warning: {warning}", file=sys.stderr)
     trace = route.trace
     note = ""
-    if getattr(trace, "fallback", None):
+    if isinstance(trace, NfsTrace) and trace.fallback:
         note = f" (NFS gave up: {trace.fallback_reason}; route from the {trace.fallback} planner)"
     print(
         f"{route.planner}: {len(route.points) - 2} corners, {route.length_m:.2f} m, "

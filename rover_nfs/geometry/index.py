@@ -51,7 +51,7 @@ class SegmentIndex:
         n = len(self.polygons)
         self._convex = np.zeros(n, dtype=bool)
         rings = [ring_vertices(p) for p in self.polygons]
-        for i, (poly, ring) in enumerate(zip(self.polygons, rings, strict=True)):
+        for i, poly in enumerate(self.polygons):
             hull_area = poly.convex_hull.area
             self._convex[i] = hull_area - poly.area <= 1e-12 * max(hull_area, 1.0) and len(
                 poly.interiors
@@ -83,10 +83,9 @@ class SegmentIndex:
             radius = float(np.max(np.hypot(ring[:, 0] - cx, ring[:, 1] - cy)))
             self._circles.append((cx, cy, radius * (1 + 1e-9) + 1e-9))
         self._prepared: dict[int, Polygon] = {}
-        for i in np.flatnonzero(~self._convex):
-            poly = self.polygons[int(i)]
-            shapely.prepare(poly)
-            self._prepared[int(i)] = poly
+        for k in np.flatnonzero(~self._convex).tolist():
+            shapely.prepare(self.polygons[k])
+            self._prepared[k] = self.polygons[k]
         self._build_grid()
 
     # -- grid -------------------------------------------------------------------------------
@@ -94,10 +93,10 @@ class SegmentIndex:
     def _build_grid(self) -> None:
         n = len(self.polygons)
         if n == 0:
-            self._cell_m = 1.0
+            self._cell_m: float = 1.0
             self._origin = np.zeros(2)
             self._nx = self._ny = 1
-            self._cells = [[]]
+            self._cells: list[list[int]] = [[]]
             return
         bounds = shapely.bounds(np.asarray(self.polygons, dtype=object))
         xmin, ymin = bounds[:, 0].min(), bounds[:, 1].min()
@@ -122,7 +121,7 @@ class SegmentIndex:
                 row = iy * self._nx
                 for ix in range(int(ix0[i]), int(ix1[i]) + 1):
                     cells[row + ix].append(i)
-        self._cells: list[list[int]] = cells
+        self._cells = cells
 
     def candidates(self, p: Sequence[float], q: Sequence[float]) -> IntArray:
         """Indices of the obstacles registered in the grid cells that segment P→Q crosses."""

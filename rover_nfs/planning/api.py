@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import enum
 from collections.abc import Sequence
 
@@ -93,10 +94,8 @@ def plan(
 
     if chosen is Planner.EXACT:
         upper_bound_m = None
-        try:
+        with contextlib.suppress(NfsFailure):
             upper_bound_m = _nfs_route_length(prepared, s, d)
-        except NfsFailure:
-            pass
         try:
             result = plan_exact(prepared.exact_scene, s, d, upper_bound_m=upper_bound_m)
         except NoRouteError:

@@ -64,10 +64,11 @@ class VisibilityNodes:
 
     def __init__(self, scene: Scene, subset: Iterable[int] | None = None) -> None:
         table = scene.corner_table
-        if subset is None:
-            rows = slice(None)
-        else:
-            rows = np.isin(table.obstacle, np.fromiter(subset, dtype=np.int64))
+        rows = (
+            np.ones(len(table.obstacle), dtype=bool)
+            if subset is None
+            else np.isin(table.obstacle, np.fromiter(subset, dtype=np.int64))
+        )
         self.xy: FloatArray = np.vstack([table.xy[rows], scene.boundary_nodes])
         self.prev: FloatArray = np.vstack([table.prev[rows], scene.boundary_ring_prev])
         self.next: FloatArray = np.vstack([table.next[rows], scene.boundary_ring_next])

@@ -25,6 +25,7 @@ By the triangle inequality that never lengthens the route.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -90,7 +91,7 @@ def overcome_obstacle(scene: Scene, obstacle: int, source: XY, target: XY) -> li
         if not all(scene.inside_boundary(p) for p in chain):
             continue
         if not scene.boundary_is_convex and not all(
-            scene.segment_inside_boundary(a, b) for a, b in zip(full, full[1:], strict=False)
+            scene.segment_inside_boundary(a, b) for a, b in itertools.pairwise(full)
         ):
             continue
         length_m = path_length_m(full)
@@ -171,7 +172,9 @@ def plan_nfs(
         steps.append(NfsStep(source, tuple(destinations), next_source))
         if next_source in visited_sources:
             raise NfsFailure(
-                f"temporary source {next_source} repeated: the advance cycles", tuple(steps), queries
+                f"temporary source {next_source} repeated: the advance cycles",
+                tuple(steps),
+                queries,
             )
         visited_sources.add(next_source)
         route.append(next_source)

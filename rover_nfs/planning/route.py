@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -13,7 +14,7 @@ __all__ = ["ExactTrace", "NfsStep", "NfsTrace", "Route", "path_length_m"]
 
 def path_length_m(points: Sequence[Point]) -> float:
     """Sum of the straight legs between consecutive points, in metres."""
-    return math.fsum(math.dist(a, b) for a, b in zip(points, points[1:], strict=False))
+    return math.fsum(math.dist(a, b) for a, b in itertools.pairwise(points))
 
 
 @dataclass(frozen=True)

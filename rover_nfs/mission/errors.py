@@ -1,0 +1,32 @@
+"""Errors of the mission layer: bad missions, fences ArduPilot cannot take, failed read-backs."""
+
+from __future__ import annotations
+
+from rover_nfs.errors import InputError, RoverNfsError
+
+__all__ = ["FenceError", "MissionError", "VerifyError"]
+
+#: Exit code of a read-back that differs from what was sent (``rover_nfs.cli.exit_codes``).
+EXIT_VERIFY_FAILED = 7
+
+
+class MissionError(InputError):
+    """A mission (object or file) that cannot be used: bad item, bad file, bad parameter."""
+
+
+class FenceError(InputError):
+    """A fence that cannot be built or would not fit the vehicle's limits; names the polygon."""
+
+
+class VerifyError(RoverNfsError):
+    """The mission read back from the vehicle differs from the one sent.
+
+    ``difference`` is the first :class:`~rover_nfs.mission.verify.Difference` found;
+    ``exit_code`` is what the CLI returns (7).
+    """
+
+    exit_code = EXIT_VERIFY_FAILED
+
+    def __init__(self, difference: object) -> None:
+        self.difference = difference
+        super().__init__(f"read-back differs from what was sent: {difference}")

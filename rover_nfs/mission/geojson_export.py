@@ -1,0 +1,103 @@
+"""GeoJSON (RFC 7946) export of a mission's route and waypoints, a fence and rally points.
+
+Coordinates are [longitude, latitude] (RFC 7946 §3.1.1), altitude left out; polygon rings are
+closed and their exterior is counter-clockwise (the right-hand rule of §3.1.6). GeoJSON has no
+circle, so a fence circle is a Point with a ``radius_m`` property. Every feature has a
+``kind`` property: ``route``, ``home``, ``waypoint``, ``fence_inclusion``,
+``fence_exclusion``, ``fence_circle_inclusion``, ``fence_circle_exclusion``,
+``fence_return_point`` or ``rally_point``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+from rover_nfs.mission.fence import Fence, FencePolygon, Rally
+from rover_nfs.mission.model import Command, Mission
+
+__all__ = ["dumps_geojson", "save_geojson", "to_geojson"]
+
+_NAV_COMMANDS_WITH_POSITION = frozenset({int(Command.NAV_WAYPOINT)})
+
+
+def _point(lat_deg: float, lon_deg: float) -> dict[str, Any]:
+    return {"type": "Point", "coordinates": [lon_deg, lat_deg]}
+
+
+def _feature(geometry: dict[str, Any], **properties: Any) -> dict[str, Any]:
+    return {"type": "Feature", "geometry": geometry, "properties": properties}
+
+
+def _ring_ccw(polygon: FencePolygon) -> list[list[float]]:
+    ring = [[lon, lat] for lat, lon in polygon.vertices]
+    # Shoelace in (lon, lat): positive area is counter-clockwise. Fine at field scale.
+    area2 = sum(a[0] * b[1] - b[0] * a[1] for a, b in zip(ring, ring[1:] + ring[:1],
+                                                           strict=True))
+    if area2 < 0:
+        ring.reverse()
+    return [*ring, ring[0]]
+
+
+def to_geojson(
+    mission: Mission | None = None,
+    *,
+    fence: Fence | None = None,
+    rally: Rally | None = None,
+) -> dict[str, Any]:
+    """A FeatureCollection of the route (LineString through home and the waypoints), one Point
+    per positional item, the fence's polygons, circles and return point, and rally points."""
+    features: list[dict[str, Any]] = []
+    if mission is not None:
+        line: list[list[float]] = []
+        for seq, item in enumerate(mission.items):
+            if not item.is_global:
+                continue
+            is_home = mission.home_seq0 and seq == 0
+            if is_home or item.command in _NAV_COMMANDS_WITH_POSITION:
+                line.append([item.lon_deg, item.lat_deg])
+            features.append(_feature(
+                _point(item.lat_deg, item.lon_deg),
+                kind="home" if is_home else "waypoint", seq=seq, command=item.command,
+                alt_m=item.alt_m,
+            ))
+        if len(line) >= 2:
+            features.insert(0, _feature({"type": "LineString", "coordinates": line},
+                                        kind="route"))
+    if fence is not None:
+        for i, polygon in enumerate(fence.polygons):
+            features.append(_feature(
+                {"type": "Polygon", "coordinates": [_ring_ccw(polygon)]},
+                kind="fence_inclusion" if polygon.inclusion else "fence_exclusion",
+                index=i, name=polygon.name,
+            ))
+        for i, circle in enumerate(fence.circles):
+            features.append(_feature(
+                _point(*circle.center),
+                kind="fence_circle_inclusion" if circle.inclusion else "fence_circle_exclusion",
+                index=i, radius_m=circle.radius_m,
+            ))
+        if fence.return_point is not None:
+            rp = fence.return_point
+            features.append(_feature(_point(rp.lat_deg, rp.lon_deg), kind="fence_return_point",
+                                     alt_m=rp.alt_m))
+    if rally is not None:
+        for i, point in enumerate(rally.points):
+            features.append(_feature(_point(point.lat_deg, point.lon_deg), kind="rally_point",
+                                     index=i, alt_m=point.alt_m))
+    return {"type": "FeatureCollection", "features": features}
+
+
+def dumps_geojson(mission: Mission | None = None, *, fence: Fence | None = None,
+                  rally: Rally | None = None) -> str:
+    """:func:`to_geojson` as text."""
+    return json.dumps(to_geojson(mission, fence=fence, rally=rally), indent=2,
+                      allow_nan=False) + "\n"
+
+
+def save_geojson(path: str | os.PathLike[str], mission: Mission | None = None, *,
+                 fence: Fence | None = None, rally: Rally | None = None) -> None:
+    """Write :func:`to_geojson` to ``path``."""
+    Path(path).write_text(dumps_geojson(mission, fence=fence, rally=rally), encoding="utf-8")

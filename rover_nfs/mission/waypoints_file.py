@@ -1,0 +1,139 @@
+"""The QGC WPL 110 ``.waypoints`` text format (Mission Planner, MAVProxy, QGroundControl).
+
+A first line ``QGC WPL 110``, then one item per line, tab separated::
+
+    INDEX CURRENT FRAME COMMAND PARAM1 PARAM2 PARAM3 PARAM4 X/LAT Y/LON Z/ALT AUTOCONTINUE
+
+Line 0 is home, as every ArduPilot ground station writes it: :func:`parse_waypoints` returns a
+mission with ``home_seq0`` set (pass ``home_seq0=False`` for a file meant for a vehicle that
+does not reserve seq 0). Numbers are written with Python's shortest exact representation, so
+a file read back gives the very same floats (and far more than the 1e-7° the wire keeps; the
+``%f`` of many tools keeps only six decimals, 11 cm of latitude).
+
+:func:`parse_waypoints` / :func:`dump_waypoints` work on text; :func:`load_waypoints` /
+:func:`save_waypoints` are the thin file wrappers.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+from rover_nfs.errors import InputError
+from rover_nfs.mission.errors import MissionError
+from rover_nfs.mission.model import Mission, MissionItem, MissionType
+
+__all__ = ["HEADER", "dump_waypoints", "load_waypoints", "parse_waypoints", "save_waypoints"]
+
+HEADER = "QGC WPL 110"
+_FIELDS = ("index", "current", "frame", "command", "param1", "param2", "param3", "param4",
+           "x/latitude", "y/longitude", "z/altitude", "autocontinue")
+
+
+def _format_number(value: float) -> str:
+    """Shortest text that reads back as exactly ``value``, never in exponent notation."""
+    if math.isnan(value):
+        return "nan"
+    text = repr(float(value))
+    if "e" in text or "E" in text:
+        text = f"{value:.17f}".rstrip("0").rstrip(".")
+    return text
+
+
+def dump_waypoints(mission: Mission) -> str:
+    """The mission as QGC WPL 110 text (tab separated, ``\\n`` line ends).
+
+    The format keeps home at line 0, so the mission must have ``home_seq0`` set (build it with
+    ``home_seq0=True`` or add one with :meth:`Mission.with_home`).
+    """
+    if mission.mission_type != MissionType.MISSION:
+        raise MissionError("the .waypoints format holds flight-plan missions only",
+                           value=mission.mission_type.name)
+    if not mission.home_seq0:
+        raise MissionError(
+            "a .waypoints file keeps home at line 0; give the mission a home item first "
+            "(Mission.with_home)")
+    lines = [HEADER]
+    for seq, item in enumerate(mission.items):
+        current = 1 if seq == 0 else 0  # as Mission Planner marks home
+        fields = [
+            str(seq), str(current), str(item.frame), str(item.command),
+            *(_format_number(v) for v in (item.param1, item.param2, item.param3, item.param4,
+                                          item.lat_deg, item.lon_deg, item.alt_m)),
+            str(int(item.autocontinue)),
+        ]
+        lines.append("\t".join(fields))
+    return "\n".join(lines) + "\n"
+
+
+def _parse_int(text: str, name: str, line: int) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise MissionError("expected an integer", line=line, field=name, value=text) from None
+
+
+def _parse_float(text: str, name: str, line: int) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise MissionError("expected a number", line=line, field=name, value=text) from None
+
+
+def parse_waypoints(text: str, *, source: str | None = None, home_seq0: bool = True) -> Mission:
+    """A mission from QGC WPL 110 text; errors name the line (1-based) and the field."""
+    try:
+        return _parse(text, home_seq0)
+    except InputError as error:
+        raise (error.with_source(source) if source else error) from None
+
+
+def _parse(text: str, home_seq0: bool) -> Mission:
+    lines = text.splitlines()
+    if not lines or lines[0].strip() != HEADER:
+        raise MissionError(f"not a waypoints file: the first line must be {HEADER!r}", line=1,
+                           value=lines[0] if lines else "")
+    items: list[MissionItem] = []
+    for line_no, raw in enumerate(lines[1:], start=2):
+        stripped = raw.strip()
+        if not stripped or stripped.startswith("#"):
+            continue
+        # Tabs by the format; any whitespace, as MAVProxy and Mission Planner accept.
+        parts = stripped.split()
+        if len(parts) != len(_FIELDS):
+            raise MissionError(f"expected {len(_FIELDS)} tab-separated fields", line=line_no,
+                               value=len(parts))
+        seq = _parse_int(parts[0], "index", line_no)
+        if seq != len(items):
+            raise MissionError(f"items must be numbered 0, 1, 2, ...: expected {len(items)}",
+                               line=line_no, field="index", value=seq)
+        _parse_int(parts[1], "current", line_no)  # checked, not kept: uploads send current=0
+        autocontinue = _parse_int(parts[11], "autocontinue", line_no)
+        if autocontinue not in (0, 1):
+            raise MissionError("autocontinue must be 0 or 1", line=line_no,
+                               field="autocontinue", value=autocontinue)
+        values = [_parse_float(parts[i], _FIELDS[i], line_no) for i in range(4, 11)]
+        try:
+            items.append(MissionItem(
+                command=_parse_int(parts[3], "command", line_no),
+                frame=_parse_int(parts[2], "frame", line_no),
+                param1=values[0], param2=values[1], param3=values[2], param4=values[3],
+                lat_deg=values[4], lon_deg=values[5], alt_m=values[6],
+                autocontinue=bool(autocontinue),
+            ))
+        except MissionError as error:
+            raise MissionError(error.reason, line=line_no, field=error.field,
+                               **({"value": error.value} if error.has_value else {})) from None
+    return Mission(tuple(items), MissionType.MISSION, home_seq0=home_seq0 and bool(items))
+
+
+def load_waypoints(path: str | os.PathLike[str], *, home_seq0: bool = True) -> Mission:
+    """Read a ``.waypoints`` file (see :func:`parse_waypoints`)."""
+    text = Path(path).read_text(encoding="utf-8")
+    return parse_waypoints(text, source=str(path), home_seq0=home_seq0)
+
+
+def save_waypoints(path: str | os.PathLike[str], mission: Mission) -> None:
+    """Write a ``.waypoints`` file (see :func:`dump_waypoints`)."""
+    Path(path).write_text(dump_waypoints(mission), encoding="utf-8")

@@ -1,0 +1,85 @@
+"""Errors of mission transfers: what the vehicle answered, or that it did not answer.
+
+Each :class:`TransferError` carries the public ``result`` (:class:`MissionResult`) and the
+``exit_code`` the CLI returns; the subclasses also are the built-in kind they really are
+where there is one (a timeout is a :class:`TimeoutError`).
+:class:`TransferStateError` is a mistake of the caller (starting a transfer while one is
+running, or using a transfer after it failed), in the manner of h11's ``LocalProtocolError``.
+"""
+
+from __future__ import annotations
+
+from rover_nfs.errors import RoverNfsError
+from rover_nfs.protocol.results import MissionResult
+
+__all__ = [
+    "EXIT_INTERRUPTED",
+    "EXIT_LINK_ERROR",
+    "EXIT_VEHICLE_REJECTED",
+    "TransferCancelledError",
+    "TransferError",
+    "TransferStateError",
+    "TransferTimeoutError",
+    "VehicleRejectedError",
+]
+
+# The CLI's exit codes (rover_nfs.cli.exit_codes.ExitCode); repeated here because the protocol
+# layer must not import the CLI. A test checks they agree.
+EXIT_LINK_ERROR = 5
+EXIT_VEHICLE_REJECTED = 6
+EXIT_INTERRUPTED = 130
+
+
+class TransferError(RoverNfsError):
+    """A transfer ended without success.
+
+    ``result`` is the vehicle's ``MAV_MISSION_RESULT`` (or ``TIMEOUT``), ``reason`` the
+    sentence shown to the user, ``operation`` and ``mission_type`` what was being done,
+    ``seq`` the item concerned (or ``None``), and ``maybe_completed`` is True when every item
+    had reached the vehicle and only the final acknowledgement is missing: a read-back tells.
+    """
+
+    exit_code: int = EXIT_LINK_ERROR
+
+    def __init__(
+        self,
+        reason: str,
+        *,
+        result: MissionResult,
+        operation: str,
+        mission_type: int,
+        seq: int | None = None,
+        maybe_completed: bool = False,
+    ) -> None:
+        self.reason = reason
+        self.result = result
+        self.operation = operation
+        self.mission_type = mission_type
+        self.seq = seq
+        self.maybe_completed = maybe_completed
+        super().__init__(reason)
+
+    def __str__(self) -> str:
+        return self.reason
+
+
+class VehicleRejectedError(TransferError):
+    """The vehicle answered with an error (NACK, DENIED, NO_SPACE, ...)."""
+
+    exit_code = EXIT_VEHICLE_REJECTED
+
+
+class TransferTimeoutError(TransferError, TimeoutError):
+    """The vehicle stopped answering (or cancelled the transfer because it stopped hearing us)."""
+
+    exit_code = EXIT_LINK_ERROR
+
+
+class TransferCancelledError(TransferError):
+    """The transfer was cancelled on our side."""
+
+    exit_code = EXIT_INTERRUPTED
+
+
+class TransferStateError(RoverNfsError, RuntimeError):
+    """A call that the transfer's state does not allow (a programming error of the caller)."""
