@@ -14,6 +14,7 @@ The simulated rover is the separate package :mod:`sitl`.
 
 from rover_nfs.errors import InputError, LinkError, MapError, NoRouteError, RoverNfsError
 from rover_nfs.geodesy import GeoOrigin, LocalFrame
+from rover_nfs.maps import load_map, save_map
 from rover_nfs.maps.model import Map, Obstacle
 from rover_nfs.planning import Planner, PreparedMap, plan, prepare
 from rover_nfs.planning.route import ExactTrace, NfsTrace, Route
@@ -36,6 +37,8 @@ __all__ = [
     "Route",
     "RoverNfsError",
     "__version__",
+    "load_map",
     "plan",
     "prepare",
+    "save_map",
 ]

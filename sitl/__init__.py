@@ -1,0 +1,53 @@
+"""sitl: a simulated ArduPilot Rover that speaks MAVLink, for testing ground stations.
+
+An independent program (``python -m sitl``, ``rover-nfs sitl``) that behaves on the wire like
+ArduPilot Rover: heartbeats and telemetry, the mission protocol for missions, fences and rally
+points with ArduPilot's quirks, parameters, commands and modes, a rover that drives missions
+in AUTO cutting corners within ``WP_RADIUS``, a collision monitor and a fault-injecting link.
+It shares no protocol code with the ground side.
+
+Python API::
+
+    from sitl import SimulatedRover, SitlConfig, FaultConfig
+
+    config = SitlConfig(listen=["tcp:127.0.0.1:0"], speedup=20.0, ekf_delay_s=0.5,
+                        faults=FaultConfig(loss=0.2, seed=1))
+    with SimulatedRover(config) as rover:
+        url = rover.endpoints[0]          # "tcp:127.0.0.1:<the real port>"
+        ...                               # connect a ground station to url
+        state = rover.wait_for(lambda s: s.ekf_ready, timeout_s=5)
+        state.mode, state.armed, state.mission_items, state.track
+
+- :class:`SitlConfig`: every option (the CLI's flags as fields); :class:`FaultConfig`: loss,
+  duplication, reordering, latency and baud rate of the link, seeded.
+- :class:`SimulatedRover`: ``start()``/``stop()`` (idempotent; stop joins the thread and
+  closes every socket) or a ``with`` block; ``endpoints``; ``state`` (a :class:`RoverState`
+  snapshot); ``wait_for(predicate, timeout_s)``; ``set_param(name, value)``; ``summary()``.
+- Clocks: :class:`RealClock` (``speedup``) and :class:`ManualClock` (moves only when told).
+
+Layout, one job per module: :mod:`sitl.clock` (simulated time), :mod:`sitl.codec` (the
+MAVLink 2 dialect and unit conversions), :mod:`sitl.mission_items` (how items are stored and
+read back), :mod:`sitl.mission_server` (the mission protocol state machine),
+:mod:`sitl.params` (parameters), :mod:`sitl.kinematics` (rover motion),
+:mod:`sitl.navigation` (running a mission in AUTO), :mod:`sitl.geofence`,
+:mod:`sitl.telemetry`, :mod:`sitl.collision`, :mod:`sitl.vehicle` (the autopilot: modes,
+arming, commands), :mod:`sitl.faults` (the faulty link), :mod:`sitl.transport` (sockets),
+:mod:`sitl.server` (the runtime) and :mod:`sitl.cli` (the command line). Everything except
+transport, server and cli is sans-I/O and reads no clock.
+"""
+
+from sitl.clock import ManualClock, RealClock, SimClock
+from sitl.faults import FaultConfig
+from sitl.mission_items import StoredItem
+from sitl.server import RoverState, SimulatedRover, SitlConfig
+
+__all__ = [
+    "FaultConfig",
+    "ManualClock",
+    "RealClock",
+    "RoverState",
+    "SimClock",
+    "SimulatedRover",
+    "SitlConfig",
+    "StoredItem",
+]

@@ -19,7 +19,7 @@ from rover_nfs.cli.exit_codes import ExitCode
 from rover_nfs.errors import InputError, LinkError, NoRouteError, RoverNfsError
 
 #: Subcommand modules, in the order ``--help`` lists them.
-SUBCOMMANDS = ("plan",)
+SUBCOMMANDS = ("plan", "sitl")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -17,7 +17,14 @@ import numpy.typing as npt
 import shapely
 from shapely.geometry import Polygon
 
-__all__ = ["MITRE_LIMIT", "NODE_OFFSET_M", "convex_hull_indices", "inflate", "ring_vertices"]
+__all__ = [
+    "MITRE_LIMIT",
+    "NODE_OFFSET_M",
+    "convex_hull_indices",
+    "extend_convex_ring",
+    "inflate",
+    "ring_vertices",
+]
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -35,7 +42,8 @@ NODE_OFFSET_M = 1e-6
 
 def inflate(polygon: Polygon, distance_m: float) -> Polygon:
     """``polygon`` grown by ``distance_m`` with mitred corners (``distance_m`` ≥ 0)."""
-    if distance_m <= 0.0:
+    # GEOS returns an empty polygon for subnormal distances; nothing below a picometre is real.
+    if distance_m <= 1e-12:
         return polygon
     grown = polygon.buffer(distance_m, join_style="mitre", mitre_limit=MITRE_LIMIT)
     return shapely.orient_polygons(grown)
@@ -88,3 +96,41 @@ def convex_hull_indices(points: Sequence[Sequence[float]] | FloatArray) -> list[
             upper.pop()
         upper.append(i)
     return lower[:-1] + upper[:-1]
+
+
+def extend_convex_ring(
+    ring: Sequence[tuple[float, float]], point: tuple[float, float]
+) -> list[tuple[float, float]] | None:
+    """The convex hull of a convex counter-clockwise ``ring`` and one more ``point``.
+
+    The edges that ``point`` sees from outside form one run; they are replaced by the two
+    edges to ``point``. Returns the new ring (counter-clockwise, starting anywhere), or
+    ``None`` when ``point`` sees no edge (it lies inside the ring or on its boundary).
+    Linear in the ring's size, with no sorting: it runs once or twice per NFS core step.
+    """
+    n = len(ring)
+    px, py = point
+    sees = []
+    for i in range(n):
+        ax, ay = ring[i]
+        bx, by = ring[(i + 1) % n]
+        sees.append((bx - ax) * (py - ay) - (by - ay) * (px - ax) < 0.0)
+    if not any(sees):
+        return None
+    if all(sees):
+        return None  # not a convex counter-clockwise ring
+    # First seen edge after an unseen one, and the last seen edge of that run.
+    first = next(i for i in range(n) if sees[i] and not sees[i - 1])
+    last = first
+    while sees[(last + 1) % n]:
+        last = (last + 1) % n
+    # Keep vertices from the end of the last seen edge round to the start of the first one.
+    out = []
+    i = (last + 1) % n
+    while True:
+        out.append(ring[i])
+        if i == first:
+            break
+        i = (i + 1) % n
+    out.append(point)
+    return out

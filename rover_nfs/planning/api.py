@@ -11,7 +11,7 @@ from rover_nfs.maps.model import Map
 from rover_nfs.maps.model import Point as XY
 from rover_nfs.planning.exact import plan_exact
 from rover_nfs.planning.nfs import NfsFailure, plan_nfs
-from rover_nfs.planning.refine import refine_among_met_obstacles
+from rover_nfs.planning.refine import plan_nfs_improved
 from rover_nfs.planning.route import NfsTrace, Route, path_length_m
 from rover_nfs.planning.scene import PreparedMap, prepare
 
@@ -21,7 +21,9 @@ __all__ = ["Planner", "plan"]
 class Planner(enum.StrEnum):
     """The planners :func:`plan` offers."""
 
-    NFS = "nfs"  #: NFS, pulled taut and re-routed among the obstacles it met (never longer)
+    #: NFS pulled taut, with a reverse pass and re-routing among the obstacles met (never longer
+    #: than ``nfs-paper``; see :mod:`rover_nfs.planning.refine`)
+    NFS = "nfs"
     NFS_PAPER = "nfs-paper"  #: NFS exactly as the paper describes it
     EXACT = "exact"  #: the true shortest route (visibility graph, A*)
 
@@ -116,9 +118,10 @@ def plan(
     try:
         if scene.obstacle_containing(s) or scene.obstacle_containing(d):
             raise NfsFailure("the start or goal lies inside the convex hull of merged obstacles")
-        nfs = plan_nfs(scene, s, d, shortcut=chosen is Planner.NFS)
         if chosen is Planner.NFS:
-            nfs = refine_among_met_obstacles(scene, nfs)
+            nfs = plan_nfs_improved(scene, s, d)
+        else:
+            nfs = plan_nfs(scene, s, d)
     except NfsFailure as failure:
         if not fallback:
             raise NoRouteError(f"NFS gave up: {failure.reason}") from None

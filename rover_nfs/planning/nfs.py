@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rover_nfs.geometry import convex_hull_indices
+from rover_nfs.geometry.polygons import extend_convex_ring
 from rover_nfs.maps.model import Point as XY
 from rover_nfs.planning.route import NfsStep, NfsTrace, path_length_m
 from rover_nfs.planning.scene import Scene
@@ -71,22 +71,21 @@ def overcome_obstacle(scene: Scene, obstacle: int, source: XY, target: XY) -> li
     """
     # A source or target that is itself a corner of O appears once, as the source or target.
     corners = [p for p in scene.obstacles[obstacle].node_points if p != source and p != target]
-    points = [*corners, source, target]
-    s_idx, t_idx = len(corners), len(corners) + 1
-    hull = convex_hull_indices(points)
-    if s_idx not in hull or t_idx not in hull:
+    with_source = extend_convex_ring(corners, source) if len(corners) >= 3 else None
+    hull = extend_convex_ring(with_source, target) if with_source is not None else None
+    if hull is None:
         raise NfsFailure(
             f"source {source} or target {target} lies on the convex hull of obstacle "
             f"{scene.obstacles[obstacle].label!r}: the core step is undefined there"
         )
-    start = hull.index(s_idx)
+    start = hull.index(source)
     ring = hull[start:] + hull[:start]
-    t_pos = ring.index(t_idx)
+    t_pos = ring.index(target)
     sides = [ring[1:t_pos], list(reversed(ring[t_pos + 1 :]))]
     best: list[XY] | None = None
     best_length_m = math.inf
     for side in sides:
-        chain = [points[i] for i in side]
+        chain = side
         full = [source, *chain, target]
         if not all(scene.inside_boundary(p) for p in chain):
             continue

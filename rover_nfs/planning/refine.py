@@ -1,14 +1,19 @@
-"""NFS's improvement beyond the paper: re-route optimally among the obstacles NFS met.
+"""NFS's improvements beyond the paper: a reverse pass, and re-routing among the obstacles met.
 
 NFS chooses the side of each obstacle from that obstacle alone, so it can pass a group of
-obstacles on a side that is locally shorter but longer overall. The obstacles it found in the
-way mark the corridor that matters; the exact search restricted to their corners (legs still
-tested against every obstacle), bounded by NFS's own route length, finds the best route through
-that corridor. It is kept only when it is shorter, so the result is never worse than NFS's.
+obstacles on a side that is locally shorter but longer overall. Two cheap repairs, both
+bounded in work and both kept only when they shorten the route (so ``nfs`` is never longer than
+``nfs-paper``):
 
-The re-routing is bounded: after :data:`MAX_REFINE_EDGE_CHECKS` leg tests it gives up and NFS's
-taut route stands. On maps of a few dozen obstacles it finishes far below the bound; on maps of
-hundreds, where the corridor holds many corners, the bound keeps an NFS query in milliseconds.
+1. **Reverse pass.** NFS from the goal back to the start meets the obstacles from the other
+   end, often on the other side; it runs when the forward pass was cheap (at most
+   :data:`REVERSE_PASS_MAX_QUERIES` segment queries), which holds on maps of up to a few hundred
+   obstacles.
+2. **Re-routing.** The obstacles found in the way by either pass mark the corridor that
+   matters. The exact search restricted to their corners (legs still tested against every
+   obstacle), bounded by the best NFS route's length, finds the best route through that
+   corridor; it gives up after :data:`MAX_REFINE_EDGE_CHECKS` leg tests, and the taut NFS
+   route stands.
 """
 
 from __future__ import annotations
@@ -16,40 +21,58 @@ from __future__ import annotations
 from dataclasses import replace
 
 from rover_nfs.errors import NoRouteError
+from rover_nfs.maps.model import Point as XY
 from rover_nfs.planning.exact import SearchBudgetExceeded, VisibilityNodes, plan_exact
-from rover_nfs.planning.nfs import NfsResult
+from rover_nfs.planning.nfs import NfsFailure, NfsResult, plan_nfs
 from rover_nfs.planning.route import path_length_m
 from rover_nfs.planning.scene import Scene
 
-__all__ = ["MAX_REFINE_EDGE_CHECKS", "refine_among_met_obstacles"]
+__all__ = ["MAX_REFINE_EDGE_CHECKS", "REVERSE_PASS_MAX_QUERIES", "plan_nfs_improved"]
 
 #: Leg tests the re-routing may spend before it keeps NFS's own route.
 MAX_REFINE_EDGE_CHECKS = 150
 
+#: The reverse pass runs only when the forward pass used at most this many segment queries.
+REVERSE_PASS_MAX_QUERIES = 64
 
-def refine_among_met_obstacles(scene: Scene, result: NfsResult) -> NfsResult:
-    """``result`` or, when shorter, the best route through the corners of the obstacles met."""
-    if not result.met_obstacles:
-        return result
-    length_m = path_length_m(result.points)
-    try:
-        best = plan_exact(
-            scene,
-            result.points[0],
-            result.points[-1],
-            nodes=VisibilityNodes(scene, subset=result.met_obstacles),
-            upper_bound_m=length_m,
-            max_edge_checks=MAX_REFINE_EDGE_CHECKS,
-        )
-    except (NoRouteError, SearchBudgetExceeded):
-        # Nothing better within the bound, or not found within the budget: NFS's route stands.
-        return result
-    saved_m = length_m - path_length_m(best.points)
-    if saved_m <= 1e-9 * length_m:
-        return result
+
+def plan_nfs_improved(scene: Scene, start: XY, goal: XY) -> NfsResult:
+    """NFS pulled taut, with the reverse pass and the re-routing (see module docstring)."""
+    forward = plan_nfs(scene, start, goal, shortcut=True)
+    best_points = forward.points
+    met = set(forward.met_obstacles)
+    queries = forward.trace.segment_queries
+    if forward.trace.segment_queries <= REVERSE_PASS_MAX_QUERIES:
+        try:
+            reverse = plan_nfs(scene, goal, start, shortcut=True)
+        except NfsFailure:
+            reverse = None
+        if reverse is not None:
+            queries += reverse.trace.segment_queries
+            met |= reverse.met_obstacles
+            if path_length_m(reverse.points) < path_length_m(best_points):
+                best_points = tuple(reversed(reverse.points))
+    length_m = path_length_m(best_points)
+    if met:
+        try:
+            rerouted = plan_exact(
+                scene,
+                start,
+                goal,
+                nodes=VisibilityNodes(scene, subset=met),
+                upper_bound_m=length_m,
+                max_edge_checks=MAX_REFINE_EDGE_CHECKS,
+            )
+            queries += rerouted.trace.edges_checked
+            if path_length_m(rerouted.points) < length_m:
+                best_points = rerouted.points
+        except (NoRouteError, SearchBudgetExceeded):
+            # Nothing better within the bound, or not found within the budget.
+            queries += MAX_REFINE_EDGE_CHECKS
+    saved_m = path_length_m(forward.points) - path_length_m(best_points)
     trace = replace(
-        result.trace,
-        refined_saving_m=saved_m,
-        segment_queries=result.trace.segment_queries + best.trace.edges_checked,
+        forward.trace,
+        refined_saving_m=max(saved_m, 0.0),
+        segment_queries=queries,
     )
-    return replace(result, points=best.points, trace=trace)
+    return NfsResult(points=best_points, trace=trace, met_obstacles=frozenset(met))

@@ -34,8 +34,9 @@ class NfsTrace:
     ``fallback`` is ``None`` when NFS itself produced the route, otherwise the name of the
     planner that did (``"exact"``) with ``fallback_reason`` saying why NFS gave up.
     ``skipped_nodes`` counts temporary sources removed by the shortcut pass and
-    ``refined_saving_m`` the metres the re-routing among the obstacles met saved (both ``nfs``
-    only; see :mod:`rover_nfs.planning.refine`).
+    ``refined_saving_m`` the metres the improvements beyond the paper saved against the forward
+    taut route (both ``nfs`` only; see :mod:`rover_nfs.planning.refine`). ``steps`` and
+    ``temporary_sources`` are always those of the forward pass.
     """
 
     steps: tuple[NfsStep, ...] = ()

@@ -1,0 +1,522 @@
+"""The vehicle side of the MAVLink mission protocol, for mission, fence and rally items.
+
+A sans-I/O state machine in the manner of h11: it contains no networking code at all and never
+reads a clock. Feed it each decoded message with the :class:`Peer` it came from and the current
+time (:meth:`MissionServer.handle`), call :meth:`MissionServer.update` with the time whenever
+:meth:`MissionServer.next_deadline_s` has passed, and send the :class:`Outgoing` messages both
+return.
+
+It reproduces ArduPilot's ``MissionItemProtocol`` (see ``shared/docs/MAVLINK.md``):
+
+- upload: ``MISSION_COUNT`` → the vehicle requests each item with ``MISSION_REQUEST`` (or
+  ``MISSION_REQUEST_INT`` with ``request_int=True``) → ``MISSION_ACK``;
+- it re-requests the awaited item after ``rerequest_s`` (1 s) without a request sent, and
+  cancels after ``upload_timeout_s`` (8 s) without an item, with ``OPERATION_CANCELLED`` and a
+  STATUSTEXT "Mission upload timeout";
+- missions and rally points are not uploaded atomically: ``MISSION_COUNT`` truncates the stored
+  list at once and each item replaces the stored one as it arrives, so an aborted upload leaves
+  old and new items mixed. The fence is staged and replaced on completion, as ArduPilot does;
+- an item out of sequence gets ``INVALID_SEQUENCE`` and the upload goes on; an item from a
+  ground station other than the uploader gets ``DENIED``; an item the vehicle cannot store
+  (unsupported frame or command, bad coordinates) ends the upload with that result;
+- while an upload runs, a second ground station's ``MISSION_COUNT``, and every download or
+  partial write, gets ``DENIED``; the uploader itself may restart with a new count;
+- a count above capacity gets ``NO_SPACE`` and STATUSTEXT "Only 655 items are supported";
+- mission item 0 is home: it is stored but reads back as the vehicle's current home (frame 0);
+- ``MISSION_WRITE_PARTIAL_LIST`` rewrites a range; ``MISSION_CLEAR_ALL`` clears (refused with
+  ``ERROR`` while the mission is running); a float ``MISSION_ITEM`` is accepted with the
+  STATUSTEXT "got MISSION_ITEM; GCS should send MISSION_ITEM_INT".
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+from sitl.codec import MavMessage, mavlink
+from sitl.mission_items import (
+    FENCE,
+    MISSION,
+    RALLY,
+    ItemIn,
+    StoredItem,
+    fence_item_from,
+    item_in_from_message,
+    mission_item_from,
+    rally_item_from,
+)
+
+__all__ = [
+    "FENCE",
+    "MISSION",
+    "RALLY",
+    "MissionServer",
+    "MissionServerConfig",
+    "Outgoing",
+    "Peer",
+    "StoredItem",
+]
+
+_ACCEPTED = mavlink.MAV_MISSION_ACCEPTED
+_ERROR = mavlink.MAV_MISSION_ERROR
+_UNSUPPORTED = mavlink.MAV_MISSION_UNSUPPORTED
+_NO_SPACE = mavlink.MAV_MISSION_NO_SPACE
+_INVALID_SEQUENCE = mavlink.MAV_MISSION_INVALID_SEQUENCE
+_DENIED = mavlink.MAV_MISSION_DENIED
+_CANCELLED = mavlink.MAV_MISSION_OPERATION_CANCELLED
+
+_WARNING = mavlink.MAV_SEVERITY_WARNING
+_INFO = mavlink.MAV_SEVERITY_INFO
+
+
+@dataclass(frozen=True, slots=True)
+class Peer:
+    """Where a message came from: the runtime's link id and the sender's MAVLink identity."""
+
+    link: int
+    sysid: int
+    compid: int
+
+
+@dataclass(frozen=True, slots=True)
+class Outgoing:
+    """A message to send, on one link or (``link is None``) on every link."""
+
+    message: MavMessage
+    link: int | None
+
+
+@dataclass(frozen=True)
+class MissionServerConfig:
+    """Settings of the mission server; defaults are ArduPilot Rover SITL's."""
+
+    sysid: int = 1
+    """Our MAVLink system id; messages targeted at another system are ignored."""
+    compid: int = 1
+    """Our component id (``MAV_COMP_ID_AUTOPILOT1``); target component 0 (all) is accepted too."""
+    mission_capacity_items: int = 655
+    """Most mission items (home included) the vehicle stores; past it, NO_SPACE."""
+    fence_capacity_items: int = 200
+    """Most fence items."""
+    rally_capacity_items: int = 20
+    """Most rally points."""
+    request_int: bool = False
+    """Request items with MISSION_REQUEST_INT (as PX4 and MAVSDK vehicles do) instead of
+    ArduPilot's deprecated MISSION_REQUEST."""
+    rerequest_s: float = 1.0
+    """Re-send the request for the awaited item after this long without one sent."""
+    upload_timeout_s: float = 8.0
+    """Cancel an upload after this long without an item."""
+
+
+_NAMES = {MISSION: "Mission", FENCE: "Fence", RALLY: "Rally"}
+
+
+@dataclass
+class _Upload:
+    """An upload (or partial write) in progress for one mission type."""
+
+    peer: Peer
+    request_i: int
+    request_last: int
+    last_receive_s: float
+    last_request_s: float
+    count: int
+    count_before: int
+    float_warning_sent: bool = False
+    staged: list[StoredItem | None] = field(default_factory=list)  # fence only
+
+
+def _statustext(severity: int, text: str) -> MavMessage:
+    return mavlink.MAVLink_statustext_message(severity, text.encode("ascii")[:50])
+
+
+class MissionServer:
+    """The mission protocol of one simulated vehicle, for mission types 0, 1 and 2."""
+
+    def __init__(
+        self,
+        config: MissionServerConfig | None = None,
+        *,
+        guided_handler: Callable[[StoredItem], bool] | None = None,
+    ) -> None:
+        self.config = config or MissionServerConfig()
+        self._items: dict[int, list[StoredItem]] = {MISSION: [], FENCE: [], RALLY: []}
+        self._uploads: dict[int, _Upload | None] = {MISSION: None, FENCE: None, RALLY: None}
+        self._float_request_warned: dict[int, bool] = {MISSION: False, FENCE: False, RALLY: False}
+        self._home = StoredItem(mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL,
+                                (0.0, 0.0, 0.0, 0.0), 0, 0, 0.0)
+        self._guided_handler = guided_handler
+        #: Set by the vehicle while a mission runs (AUTO): clearing is refused then.
+        self.mission_running = False
+        #: Incremented whenever stored items of any type change.
+        self.revision = 0
+
+    # -- state the vehicle reads and sets -------------------------------------------------
+
+    def set_home(self, lat_e7: int, lon_e7: int, alt_m: float) -> None:
+        """The vehicle's home, which mission item 0 reads back as (absolute altitude, frame 0)."""
+        self._home = StoredItem(mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL,
+                                (0.0, 0.0, 0.0, 0.0), lat_e7, lon_e7, alt_m)
+
+    def items(self, mission_type: int = MISSION) -> tuple[StoredItem, ...]:
+        """The stored items as they read back; for missions, index 0 is the current home."""
+        stored = self._items[mission_type]
+        if mission_type == MISSION and stored:
+            return (self._home, *stored[1:])
+        return tuple(stored)
+
+    def count(self, mission_type: int = MISSION) -> int:
+        """How many items a download would report."""
+        return len(self._items[mission_type])
+
+    def uploading(self, mission_type: int = MISSION) -> bool:
+        """True while an upload of this type is in progress."""
+        return self._uploads[mission_type] is not None
+
+    # -- input ----------------------------------------------------------------------------
+
+    def handle(self, message: MavMessage, peer: Peer, now_s: float) -> list[Outgoing]:
+        """Process one received mission-protocol message; returns what to send.
+
+        Messages of other kinds, and messages targeted at another system or component,
+        are ignored (an empty list).
+        """
+        kind = message.get_type()
+        handler = self._HANDLERS.get(kind)
+        if handler is None or not self._targets_us(message):
+            return []
+        mission_type = int(getattr(message, "mission_type", MISSION))
+        if kind == "MISSION_CLEAR_ALL" and mission_type == mavlink.MAV_MISSION_TYPE_ALL:
+            out: list[Outgoing] = []
+            for each in (MISSION, FENCE, RALLY):
+                out += self._clear(each, peer, now_s)
+            return out
+        if mission_type not in self._items:
+            return [self._ack(peer, _UNSUPPORTED, mission_type)]
+        return handler(self, message, mission_type, peer, now_s)
+
+    def update(self, now_s: float) -> list[Outgoing]:
+        """Retries and timeouts due at ``now_s``."""
+        out: list[Outgoing] = []
+        for mission_type, upload in self._uploads.items():
+            if upload is None:
+                continue
+            if now_s - upload.last_receive_s > self.config.upload_timeout_s:
+                self._uploads[mission_type] = None
+                out.append(Outgoing(
+                    _statustext(_WARNING, f"{_NAMES[mission_type]} upload timeout"),
+                    upload.peer.link,
+                ))
+                out.append(self._ack(upload.peer, _CANCELLED, mission_type))
+            elif now_s - upload.last_request_s > self.config.rerequest_s:
+                out.append(self._request(upload, mission_type, now_s))
+        return out
+
+    def next_deadline_s(self) -> float | None:
+        """When :meth:`update` next has something to do (``None``: nothing pending)."""
+        deadlines = []
+        for upload in self._uploads.values():
+            if upload is not None:
+                deadlines.append(upload.last_request_s + self.config.rerequest_s)
+                deadlines.append(upload.last_receive_s + self.config.upload_timeout_s)
+        # A small margin: the comparisons in update() are strict, as ArduPilot's are.
+        return min(deadlines) + 1e-3 if deadlines else None
+
+    # -- helpers --------------------------------------------------------------------------
+
+    def _targets_us(self, message: MavMessage) -> bool:
+        target_system = getattr(message, "target_system", 0)
+        target_component = getattr(message, "target_component", 0)
+        return target_system in (0, self.config.sysid) and target_component in (
+            0, self.config.compid,
+        )
+
+    def _ack(self, peer: Peer, result: int, mission_type: int) -> Outgoing:
+        return Outgoing(
+            mavlink.MAVLink_mission_ack_message(peer.sysid, peer.compid, result, mission_type),
+            peer.link,
+        )
+
+    def _capacity(self, mission_type: int) -> int:
+        return {
+            MISSION: self.config.mission_capacity_items,
+            FENCE: self.config.fence_capacity_items,
+            RALLY: self.config.rally_capacity_items,
+        }[mission_type]
+
+    def _request(self, upload: _Upload, mission_type: int, now_s: float) -> Outgoing:
+        upload.last_request_s = now_s
+        peer = upload.peer
+        if self.config.request_int:
+            message = mavlink.MAVLink_mission_request_int_message(
+                peer.sysid, peer.compid, upload.request_i, mission_type)
+        else:
+            message = mavlink.MAVLink_mission_request_message(
+                peer.sysid, peer.compid, upload.request_i, mission_type)
+        return Outgoing(message, peer.link)
+
+    def _denied_if_other_uploader(
+        self, mission_type: int, peer: Peer
+    ) -> list[Outgoing] | None:
+        """DENIED when another ground station is uploading; cancels the peer's own upload."""
+        upload = self._uploads[mission_type]
+        if upload is None:
+            return None
+        if (upload.peer.sysid, upload.peer.compid) != (peer.sysid, peer.compid):
+            return [self._ack(peer, _DENIED, mission_type)]
+        self._uploads[mission_type] = None
+        return None
+
+    def _changed(self) -> None:
+        self.revision += 1
+
+    # -- message handlers -----------------------------------------------------------------
+
+    def _on_count(
+        self, message: MavMessage, mission_type: int, peer: Peer, now_s: float
+    ) -> list[Outgoing]:
+        denied = self._denied_if_other_uploader(mission_type, peer)
+        if denied is not None:
+            return denied
+        count = int(message.count)
+        capacity = self._capacity(mission_type)
+        if count > capacity:
+            return [
+                self._ack(peer, _NO_SPACE, mission_type),
+                Outgoing(_statustext(_WARNING, f"Only {capacity} items are supported"), None),
+            ]
+        stored = self._items[mission_type]
+        count_before = len(stored)
+        upload = _Upload(peer, 0, count - 1, now_s, now_s, count, count_before)
+        if mission_type == FENCE:
+            # The fence is staged and written on completion; the stored fence stays until then.
+            upload.staged = [None] * count
+        elif len(stored) > count:
+            # Not atomic: the stored list is cut to the new length at once.
+            del stored[count:]
+            self._changed()
+        if count == 0:
+            self._uploads[mission_type] = upload
+            return self._complete(mission_type, upload)
+        self._uploads[mission_type] = upload
+        return [self._request(upload, mission_type, now_s)]
+
+    def _on_write_partial(
+        self, message: MavMessage, mission_type: int, peer: Peer, now_s: float
+    ) -> list[Outgoing]:
+        if self._uploads[mission_type] is not None:
+            return [self._ack(peer, _DENIED, mission_type)]
+        start, end = int(message.start_index), int(message.end_index)
+        count = len(self._items[mission_type])
+        if start > count or end > count or end < start:
+            return [
+                Outgoing(_statustext(_WARNING, "Flight plan update rejected"), None),
+                self._ack(peer, _ERROR, mission_type),
+            ]
+        upload = _Upload(peer, start, end, now_s, now_s, count, count)
+        if mission_type == FENCE:
+            upload.staged = list(self._items[FENCE])
+        self._uploads[mission_type] = upload
+        return [self._request(upload, mission_type, now_s)]
+
+    def _on_item(
+        self, message: MavMessage, mission_type: int, peer: Peer, now_s: float
+    ) -> list[Outgoing]:
+        item = item_in_from_message(message)
+        out: list[Outgoing] = []
+        if item.conversion_result != _ACCEPTED:
+            return [self._ack(peer, item.conversion_result, mission_type)]
+        if mission_type == MISSION and item.current in (2, 3):
+            return self._on_guided_item(item, peer)
+        upload = self._uploads[mission_type]
+        if item.from_float_message and (upload is None or not upload.float_warning_sent):
+            if upload is not None:
+                upload.float_warning_sent = True
+            out.append(Outgoing(
+                _statustext(_WARNING, "got MISSION_ITEM; GCS should send MISSION_ITEM_INT"), None
+            ))
+        if upload is None:
+            return [*out, self._ack(peer, _ERROR, mission_type)]
+        if item.seq != upload.request_i:
+            # Not terminal: a duplicate or early item is refused and the upload goes on.
+            return [*out, self._ack(peer, _INVALID_SEQUENCE, mission_type)]
+        if (peer.sysid, peer.compid) != (upload.peer.sysid, upload.peer.compid):
+            return [*out, self._ack(peer, _DENIED, mission_type)]
+        result = self._store(mission_type, upload, item)
+        if result != _ACCEPTED:
+            self._uploads[mission_type] = None
+            return [*out, self._ack(peer, result, mission_type)]
+        upload.last_receive_s = now_s
+        upload.request_i += 1
+        if upload.request_i > upload.request_last:
+            return out + self._complete(mission_type, upload)
+        return [*out, self._request(upload, mission_type, now_s)]
+
+    def _on_guided_item(self, item: ItemIn, peer: Peer) -> list[Outgoing]:
+        # current=2 is a guided-mode goto, current=3 an altitude change: not part of a mission.
+        result, stored = mission_item_from(item)
+        if result == _ACCEPTED and stored is not None and item.current == 2:
+            accepted = self._guided_handler is not None and self._guided_handler(stored)
+            result = _ACCEPTED if accepted else _ERROR
+        return [self._ack(peer, result, MISSION)]
+
+    def _store(self, mission_type: int, upload: _Upload, item: ItemIn) -> int:
+        if mission_type == MISSION:
+            result, stored = mission_item_from(item)
+            if result == _ACCEPTED and stored is not None and stored.command == (
+                mavlink.MAV_CMD_DO_JUMP
+            ):
+                target = int(stored.params[0])
+                items_now = len(self._items[MISSION])
+                if target == 0 or (target >= items_now and target > upload.request_last):
+                    result = _ERROR
+        elif mission_type == FENCE:
+            result, stored = fence_item_from(item)
+        else:
+            result, stored = rally_item_from(item)
+        if result != _ACCEPTED or stored is None:
+            return result
+        if mission_type == FENCE:
+            if item.seq >= len(upload.staged):
+                return _INVALID_SEQUENCE
+            upload.staged[item.seq] = stored
+            return _ACCEPTED
+        items = self._items[mission_type]
+        if mission_type == RALLY and item.seq >= self._capacity(RALLY):
+            return _ERROR
+        if item.seq < len(items):
+            items[item.seq] = stored
+        elif item.seq == len(items):
+            items.append(stored)
+        else:
+            return _ERROR
+        self._changed()
+        return _ACCEPTED
+
+    def _complete(self, mission_type: int, upload: _Upload) -> list[Outgoing]:
+        self._uploads[mission_type] = None
+        peer = upload.peer
+        out: list[Outgoing] = []
+        if mission_type == FENCE:
+            staged = upload.staged
+            if any(s is None for s in staged) or not _fence_is_valid(staged):
+                return [self._ack(peer, _ERROR, FENCE)]
+            self._items[FENCE] = [s for s in staged if s is not None]
+            self._changed()
+        elif mission_type == MISSION:
+            stored = self._items[MISSION]
+            if upload.count == 1 and upload.count_before == 0 and len(stored) == 1:
+                # Observed on ArduPilot Rover SITL (MAVLINK.md): count=1 into an empty
+                # mission reads back as two items, home and a copy of it.
+                stored.append(stored[0])
+                self._changed()
+            out.append(Outgoing(_statustext(_INFO, "Flight plan received"), peer.link))
+        else:
+            out.append(Outgoing(_statustext(_INFO, "Rally points received"), peer.link))
+        out.append(self._ack(peer, _ACCEPTED, mission_type))
+        return out
+
+    def _on_request_list(
+        self, message: MavMessage, mission_type: int, peer: Peer, now_s: float
+    ) -> list[Outgoing]:
+        if self._uploads[mission_type] is not None:
+            return [self._ack(peer, _DENIED, mission_type)]
+        count = len(self._items[mission_type])
+        return [Outgoing(
+            mavlink.MAVLink_mission_count_message(peer.sysid, peer.compid, count, mission_type),
+            peer.link,
+        )]
+
+    def _on_request(
+        self, message: MavMessage, mission_type: int, peer: Peer, now_s: float
+    ) -> list[Outgoing]:
+        if self._uploads[mission_type] is not None:
+            return [self._ack(peer, _DENIED, mission_type)]
+        seq = int(message.seq)
+        stored = self._items[mission_type]
+        if mission_type == MISSION and seq == 0:
+            item: StoredItem = self._home  # always readable, even from an empty mission
+        elif seq < len(stored):
+            item = stored[seq]
+        else:
+            # Tell the ground station the real size, then refuse.
+            return [
+                Outgoing(mavlink.MAVLink_mission_count_message(
+                    peer.sysid, peer.compid, len(stored), mission_type), peer.link),
+                self._ack(peer, _INVALID_SEQUENCE, mission_type),
+            ]
+        out: list[Outgoing] = []
+        if message.get_type() == "MISSION_REQUEST_INT":
+            reply = item.to_item_int(seq, mission_type, peer.sysid, peer.compid)
+        else:
+            reply = item.to_item_float(seq, mission_type, peer.sysid, peer.compid)
+            if not self._float_request_warned[mission_type]:
+                self._float_request_warned[mission_type] = True
+                out.append(Outgoing(
+                    _statustext(_WARNING, "got MISSION_REQUEST; use MISSION_REQUEST_INT!"), None
+                ))
+        out.append(Outgoing(reply, peer.link))
+        return out
+
+    def _on_clear_all(
+        self, message: MavMessage, mission_type: int, peer: Peer, now_s: float
+    ) -> list[Outgoing]:
+        return self._clear(mission_type, peer, now_s)
+
+    def _clear(self, mission_type: int, peer: Peer, now_s: float) -> list[Outgoing]:
+        denied = self._denied_if_other_uploader(mission_type, peer)
+        if denied is not None:
+            return denied
+        if mission_type == MISSION and self.mission_running:
+            return [self._ack(peer, _ERROR, mission_type)]
+        if self._items[mission_type]:
+            self._items[mission_type] = []
+            self._changed()
+        return [self._ack(peer, _ACCEPTED, mission_type)]
+
+    def _on_ignored(
+        self, message: MavMessage, mission_type: int, peer: Peer, now_s: float
+    ) -> list[Outgoing]:
+        # The ground station's ACK ending a download needs no answer; partial-list
+        # downloads are not supported by ArduPilot and get none either.
+        return []
+
+    _HANDLERS: ClassVar[dict[str, Callable[[MissionServer, MavMessage, int, Peer, float],
+                                           list[Outgoing]]]] = {
+        "MISSION_COUNT": _on_count,
+        "MISSION_ITEM_INT": _on_item,
+        "MISSION_ITEM": _on_item,
+        "MISSION_REQUEST_LIST": _on_request_list,
+        "MISSION_REQUEST_INT": _on_request,
+        "MISSION_REQUEST": _on_request,
+        "MISSION_CLEAR_ALL": _on_clear_all,
+        "MISSION_WRITE_PARTIAL_LIST": _on_write_partial,
+        "MISSION_ACK": _on_ignored,
+        "MISSION_REQUEST_PARTIAL_LIST": _on_ignored,
+    }
+
+
+def _fence_is_valid(items: list[StoredItem | None]) -> bool:
+    """Polygon vertices come in runs of ``param1`` (at least 3) consecutive items."""
+    i = 0
+    vertex_commands = (
+        mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+        mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
+    )
+    while i < len(items):
+        item = items[i]
+        if item is None:
+            return False
+        if item.command in vertex_commands:
+            n = int(item.params[0])
+            run = items[i:i + n]
+            if n < 3 or len(run) < n or any(
+                r is None or r.command != item.command or int(r.params[0]) != n for r in run
+            ):
+                return False
+            i += n
+        else:
+            i += 1
+    return True

@@ -1,0 +1,409 @@
+"""The runtime: sockets, the fault-injecting link and the clock around a :class:`Vehicle`.
+
+:class:`SimulatedRover` runs one selector loop in a background thread. Each turn it advances
+the vehicle to the clock's time, moves packets through each connection's fault channels,
+and sleeps until the next socket event, vehicle deadline or packet delivery. The vehicle is a
+sans-I/O machine (:mod:`sitl.vehicle`); everything that touches a socket is here.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import math
+import selectors
+import socket
+import threading
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import TracebackType
+
+from rover_nfs.geodesy import GeoOrigin, LocalFrame
+from rover_nfs.maps.model import Map
+from sitl.clock import RealClock, SimClock
+from sitl.codec import Decoder, Encoder, MavMessage
+from sitl.collision import CollisionEvent, CollisionMonitor
+from sitl.faults import FaultConfig, FaultyChannel
+from sitl.mission_items import FENCE, MISSION, RALLY, StoredItem
+from sitl.mission_server import MissionServer, MissionServerConfig, Outgoing, Peer
+from sitl.params import ParamStore
+from sitl.transport import Connection, Listener, parse_endpoint
+from sitl.vehicle import MODE_NAMES, Vehicle, VehicleConfig
+
+__all__ = ["RoverState", "SimulatedRover", "SitlConfig"]
+
+log = logging.getLogger("sitl")
+
+#: ArduPilot SITL's default location (CMAC, Canberra): lat, lon, alt above MSL, heading.
+DEFAULT_HOME = (-35.363262, 149.165237, 584.0, 353.0)
+
+
+@dataclass(frozen=True)
+class SitlConfig:
+    """Everything a simulated rover is started with (the CLI options, as fields)."""
+
+    listen: Sequence[str] = ("tcp:127.0.0.1:5760",)
+    """Endpoints to serve (``tcp:``, ``udp:``/``udpin:``, ``udpout:``); port 0 picks a free one."""
+    home: tuple[float, float, float, float] = DEFAULT_HOME
+    """Start and home: latitude °, longitude °, altitude m above MSL, heading °."""
+    speedup: float = 1.0
+    """Simulated seconds per wall second (ignored when ``clock`` is given)."""
+    clock: SimClock | None = None
+    """A clock to run on instead of ``RealClock(speedup)`` (e.g. :class:`sitl.ManualClock`)."""
+    ekf_delay_s: float = 3.0
+    """Simulated seconds until the EKF has a position (AUTO refused until then)."""
+    boot_s: float = 1.0
+    """Simulated seconds of custom mode 16 (initialising) after start."""
+    request_int: bool = False
+    """Request upload items with MISSION_REQUEST_INT instead of ArduPilot's MISSION_REQUEST."""
+    faults: FaultConfig = field(default_factory=FaultConfig)
+    """What the link does to packets, both directions."""
+    field_map: Map | None = None
+    """Map for the collision monitor (local metres; its origin, or home if it has none)."""
+    summary_path: str | None = None
+    """Write the JSON run summary here when stopped."""
+    params: Mapping[str, float] = field(default_factory=dict)
+    """Parameter values to start with, e.g. ``{"WP_RADIUS": 1.0}``."""
+    mission_capacity_items: int = 655
+    """Mission storage (home included); larger counts get NO_SPACE."""
+    sysid: int = 1
+    """MAVLink system id of the vehicle."""
+
+    def __post_init__(self) -> None:
+        if isinstance(self.listen, str):
+            object.__setattr__(self, "listen", (self.listen,))
+        object.__setattr__(self, "listen", tuple(self.listen))
+        if not self.listen:
+            raise ValueError("at least one listen endpoint is needed")
+        for text in self.listen:
+            parse_endpoint(text)  # fail early, with the reason
+        if len(self.home) != 4:
+            raise ValueError(f"home must be (lat, lon, alt, heading), got {self.home!r}")
+        if not self.speedup > 0:
+            raise ValueError(f"speedup must be positive, got {self.speedup!r}")
+
+
+@dataclass(frozen=True)
+class RoverState:
+    """A consistent snapshot of the simulated rover, for tests and monitors."""
+
+    time_s: float
+    mode: int
+    mode_name: str
+    armed: bool
+    ekf_ready: bool
+    lat_deg: float
+    lon_deg: float
+    x_east_m: float
+    y_north_m: float
+    heading_deg: float
+    speed_m_s: float
+    mission_items: tuple[StoredItem, ...]
+    fence_items: tuple[StoredItem, ...]
+    rally_items: tuple[StoredItem, ...]
+    mission_current: int
+    mission_running: bool
+    mission_complete: bool
+    uploading: bool
+    reached: tuple[int, ...]
+    statustexts: tuple[tuple[float, str], ...]
+    collisions: tuple[CollisionEvent, ...]
+    fence_breaches: tuple[tuple[float, str], ...]
+    track: tuple[tuple[float, float, float], ...]  #: (t_s, x_m, y_m) in the map frame
+    params: Mapping[str, float]
+    connections: int
+
+
+@dataclass
+class _Link:
+    connection: Connection
+    decoder: Decoder
+    inbound: FaultyChannel[MavMessage]
+    outbound: FaultyChannel[bytes]
+
+
+class SimulatedRover:
+    """A simulated ArduPilot Rover serving MAVLink on sockets, in a background thread.
+
+    Use it as a context manager, or call :meth:`start` and :meth:`stop` (idempotent).
+    """
+
+    def __init__(self, config: SitlConfig | None = None) -> None:
+        self.config = c = config or SitlConfig()
+        self.clock: SimClock = c.clock if c.clock is not None else RealClock(c.speedup)
+        lat, lon, alt, heading = c.home
+        self.params = ParamStore(overrides=dict(c.params))
+        self.params.set("SYSID_THISMAV", c.sysid)
+        self.missions = MissionServer(MissionServerConfig(
+            sysid=c.sysid, request_int=c.request_int,
+            mission_capacity_items=c.mission_capacity_items,
+        ))
+        field_map = c.field_map if c.field_map is not None else Map()
+        self.collision = CollisionMonitor(field_map)
+        map_frame = LocalFrame(field_map.origin) if field_map.origin is not None else None
+        self.vehicle = Vehicle(
+            VehicleConfig(home_lat_deg=lat, home_lon_deg=lon, home_alt_m=alt,
+                          home_heading_deg=heading, sysid=c.sysid,
+                          boot_s=c.boot_s, ekf_delay_s=c.ekf_delay_s),
+            params=self.params, missions=self.missions, collision=self.collision,
+            collision_frame=map_frame, start_s=self.clock.now_s(),
+        )
+        self._home_frame = LocalFrame(GeoOrigin(lat, lon, alt))
+        self._encoder = Encoder(c.sysid, 1)
+        self._lock = threading.RLock()
+        self._listeners: list[Listener] = []
+        self._links: dict[int, _Link] = {}
+        self._selector: selectors.BaseSelector | None = None
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+        self._wake_r: socket.socket | None = None
+        self._wake_w: socket.socket | None = None
+        self._stopped = False
+        self.error: BaseException | None = None
+
+    # -- lifecycle ------------------------------------------------------------------------
+
+    def __enter__(self) -> SimulatedRover:
+        self.start()
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.stop()
+
+    def start(self) -> SimulatedRover:
+        """Bind every endpoint and start the loop thread; returns self."""
+        if self._thread is not None:
+            return self
+        try:
+            for text in self.config.listen:
+                self._listeners.append(Listener(parse_endpoint(text)))
+        except OSError:
+            for listener in self._listeners:
+                listener.close()
+            self._listeners.clear()
+            raise
+        self._selector = selectors.DefaultSelector()
+        self._wake_r, self._wake_w = socket.socketpair()
+        self._wake_r.setblocking(False)
+        self._selector.register(self._wake_r, selectors.EVENT_READ, None)
+        for listener in self._listeners:
+            if listener.connection is not None:
+                self._add_link(listener.connection)
+            else:
+                self._selector.register(listener.sock, selectors.EVENT_READ, listener)
+        self._thread = threading.Thread(target=self._run, name="sitl-rover", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        """Stop the thread, close every socket, write the summary if asked; idempotent."""
+        if self._stopped:
+            return
+        self._stopped = True
+        self._stop.set()
+        if self._wake_w is not None:
+            with contextlib.suppress(OSError):
+                self._wake_w.send(b"x")
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+        for link in list(self._links.values()):
+            link.connection.close()
+        self._links.clear()
+        for listener in self._listeners:
+            listener.close()
+        for sock in (self._wake_r, self._wake_w):
+            if sock is not None:
+                sock.close()
+        if self._selector is not None:
+            self._selector.close()
+        if self.config.summary_path:
+            self.write_summary(self.config.summary_path)
+
+    @property
+    def endpoints(self) -> list[str]:
+        """The endpoints being served, with the real ports (``tcp:127.0.0.1:40123``)."""
+        return [listener.url for listener in self._listeners]
+
+    # -- API for tests and monitors -------------------------------------------------------
+
+    @property
+    def state(self) -> RoverState:
+        """A consistent snapshot of the rover now."""
+        with self._lock:
+            v = self.vehicle
+            pose = v.unicycle.pose
+            lat, lon = v.position_deg()
+            return RoverState(
+                time_s=self.clock.now_s() - v._start_s,
+                mode=v.mode, mode_name=MODE_NAMES.get(v.mode, str(v.mode)),
+                armed=v.armed, ekf_ready=v.ekf_ready, lat_deg=lat, lon_deg=lon,
+                x_east_m=pose.x_east_m, y_north_m=pose.y_north_m,
+                heading_deg=pose.heading_deg, speed_m_s=pose.speed_m_s,
+                mission_items=self.missions.items(MISSION),
+                fence_items=self.missions.items(FENCE),
+                rally_items=self.missions.items(RALLY),
+                mission_current=v.executor.current_index,
+                mission_running=v.executor.running, mission_complete=v.executor.complete,
+                uploading=any(self.missions.uploading(t) for t in (MISSION, FENCE, RALLY)),
+                reached=tuple(v.events.reached),
+                statustexts=tuple(v.events.statustexts),
+                collisions=tuple(v.events.collisions),
+                fence_breaches=tuple(v.events.fence_breaches),
+                track=tuple(self.collision.track),
+                params=self.params.as_dict(),
+                connections=sum(1 for link in self._links.values()
+                                if not link.connection.closed),
+            )
+
+    def wait_for(
+        self, predicate: Callable[[RoverState], bool], timeout_s: float = 10.0,
+        poll_s: float = 0.01,
+    ) -> RoverState:
+        """Wait (wall time) until ``predicate(state)``; TimeoutError with the last state."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            state = self.state
+            if predicate(state):
+                return state
+            if self.error is not None:
+                raise RuntimeError("the simulated rover's loop failed") from self.error
+            if time.monotonic() >= deadline:
+                raise TimeoutError(
+                    f"condition not met within {timeout_s} s; last state: mode "
+                    f"{state.mode_name}, armed {state.armed}, ekf {state.ekf_ready}, "
+                    f"current {state.mission_current}, t {state.time_s:.1f} s"
+                )
+            time.sleep(poll_s)
+
+    def set_param(self, name: str, value: float) -> float:
+        """Set a parameter directly (not over MAVLink); returns the stored value."""
+        with self._lock:
+            return self.params.set(name, value)
+
+    def summary(self) -> dict[str, object]:
+        """The run summary: collisions, driven track, reached waypoints, texts, breaches."""
+        with self._lock:
+            data = self.collision.summary()
+            v = self.vehicle
+            data.update({
+                "home": {"lat_deg": self.config.home[0], "lon_deg": self.config.home[1],
+                         "alt_m": self.config.home[2]},
+                "duration_s": self.clock.now_s() - v._start_s,
+                "reached": list(v.events.reached),
+                "mission_complete": v.executor.complete,
+                "fence_breaches": [{"t_s": t, "fence": f} for t, f in v.events.fence_breaches],
+                "statustexts": [{"t_s": t, "text": s} for t, s in v.events.statustexts],
+            })
+            return data
+
+    def write_summary(self, path: str | Path) -> None:
+        """Write :meth:`summary` as JSON."""
+        Path(path).write_text(json.dumps(self.summary(), indent=2) + "\n", encoding="utf-8")
+
+    # -- the loop -------------------------------------------------------------------------
+
+    def _add_link(self, connection: Connection) -> None:
+        assert self._selector is not None
+        seed_base = connection.id * 2
+        self._links[connection.id] = _Link(
+            connection, Decoder(),
+            FaultyChannel(self.config.faults, seed_base),
+            FaultyChannel(self.config.faults, seed_base + 1),
+        )
+        self._selector.register(connection.sock, selectors.EVENT_READ, connection)
+
+    def _drop_link(self, link_id: int) -> None:
+        link = self._links.pop(link_id, None)
+        if link is None or self._selector is None:
+            return
+        with contextlib.suppress(KeyError, ValueError, OSError):
+            self._selector.unregister(link.connection.sock)
+        link.connection.close()
+        if link.connection.datagram:
+            log.warning("UDP endpoint %s closed", link.connection.spec.url())
+
+    def _send(self, outgoing: list[Outgoing], wall_s: float) -> None:
+        for item in outgoing:
+            data = self._encoder.encode(item.message)
+            targets = (self._links.values() if item.link is None
+                       else [self._links[item.link]] if item.link in self._links else [])
+            for link in targets:
+                link.outbound.push(data, len(data), wall_s)
+
+    def _run(self) -> None:
+        try:
+            while not self._stop.is_set():
+                self._turn()
+        except BaseException as error:  # keep it for wait_for() and the CLI, then stop
+            self.error = error
+            log.exception("simulated rover loop failed")
+
+    def _turn(self) -> None:
+        assert self._selector is not None
+        wall_s = time.monotonic()
+        with self._lock:
+            now_s = self.clock.now_s()
+            self._send(self.vehicle.update(now_s), wall_s)
+            for link_id, link in list(self._links.items()):
+                for message in link.inbound.pop_due(wall_s):
+                    peer = Peer(link_id, message.get_srcSystem(), message.get_srcComponent())
+                    self._send(self.vehicle.handle(message, peer, now_s), wall_s)
+                for data in link.outbound.pop_due(wall_s):
+                    link.connection.send(data)
+                if link.connection.closed:
+                    self._drop_link(link_id)
+            timeout_s = self._timeout_s(now_s, wall_s)
+        events = self._selector.select(timeout_s)
+        wall_s = time.monotonic()
+        with self._lock:
+            for key, _mask in events:
+                if key.data is None:
+                    with contextlib.suppress(OSError):
+                        self._wake_r.recv(64)  # type: ignore[union-attr]
+                elif isinstance(key.data, Listener):
+                    connection = key.data.accept()
+                    if connection is not None:
+                        self._add_link(connection)
+                else:
+                    self._read(key.data, wall_s)
+            for link_id, link in list(self._links.items()):
+                if link.connection.wants_write:
+                    link.connection.flush()
+                if link.connection.closed:
+                    self._drop_link(link_id)
+
+    def _read(self, connection: Connection, wall_s: float) -> None:
+        link = self._links.get(connection.id)
+        if link is None:
+            return
+        for _ in range(64):  # drain a burst of datagrams, but stay responsive
+            data = connection.receive()
+            if data is None:
+                self._drop_link(connection.id)  # the ground station disconnected
+                return
+            if not data:
+                return
+            for message in link.decoder.feed(data):
+                link.inbound.push(message, len(message.get_msgbuf()), wall_s)
+            if not connection.datagram:
+                return
+
+    def _timeout_s(self, now_s: float, wall_s: float) -> float:
+        deadline_s = self.vehicle.next_deadline_s()
+        timeout = self.clock.wall_delay_s(deadline_s - now_s)
+        for link in self._links.values():
+            if link.connection.wants_write:
+                timeout = min(timeout, 0.005)
+            for channel in (link.inbound, link.outbound):
+                due = channel.next_due_s()
+                if due is not None:
+                    timeout = min(timeout, due - wall_s)
+        if math.isnan(timeout):
+            timeout = 0.01
+        return min(max(timeout, 0.0), 0.05)

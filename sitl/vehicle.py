@@ -1,0 +1,599 @@
+"""The simulated autopilot: modes, arming, boot, commands, driving, fence and telemetry.
+
+:class:`Vehicle` is the whole ArduPilot-like vehicle as a sans-I/O machine. The runtime
+(:mod:`sitl.server`) feeds it every decoded message with its :class:`Peer` and the simulated
+time, calls :meth:`Vehicle.update` as time passes, and sends the :class:`Outgoing` messages
+both return. It dispatches mission-protocol messages to :class:`MissionServer`, parameter
+messages to :class:`ParamStore`, and handles the rest itself:
+
+- boot: custom mode 16 (initialising) for ``boot_s``, then ``INITIAL_MODE`` (MANUAL); the
+  GPS has a fix at once but the EKF has a position (and home is set) only after
+  ``ekf_delay_s``. Until then arming is accepted in MANUAL/HOLD but AUTO, GUIDED and RTL are
+  refused with "Flight mode change failed" and ``COMMAND_ACK`` FAILED, as ArduPilot does;
+- modes MANUAL 0, HOLD 4, AUTO 10, RTL 11, GUIDED 15 (``MAV_CMD_DO_SET_MODE`` or ``SET_MODE``);
+  AUTO needs a mission ("No Mission. Can't set AUTO.");
+- ``MAV_CMD_COMPONENT_ARM_DISARM`` (refused in AUTO with no mission, with a STATUSTEXT
+  saying so), ``MAV_CMD_MISSION_START``, ``MAV_CMD_DO_SET_MISSION_CURRENT`` and
+  ``MISSION_SET_CURRENT``, ``MAV_CMD_REQUEST_MESSAGE``, ``MAV_CMD_GET_HOME_POSITION``,
+  ``MAV_CMD_SET_MESSAGE_INTERVAL``; everything else gets ``COMMAND_ACK`` UNSUPPORTED;
+- with ``FENCE_ENABLE=1`` a breach of the uploaded fence (or of ``FENCE_RADIUS`` around home)
+  triggers ``FENCE_ACTION`` (0 report, 1 RTL, 2 HOLD).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from rover_nfs.geodesy import GeoOrigin, LocalFrame
+from sitl.codec import MavMessage, deg_to_e7, e7_to_deg, mavlink
+from sitl.collision import CollisionEvent, CollisionMonitor
+from sitl.geofence import Geofence
+from sitl.kinematics import LegCommand, MotionLimits, Pose, Unicycle, follow_leg
+from sitl.mission_items import MISSION, StoredItem
+from sitl.mission_server import MissionServer, Outgoing, Peer
+from sitl.navigation import MissionExecutor, NavContext
+from sitl.params import ParamStore
+from sitl.telemetry import (
+    AUTO,
+    GUIDED,
+    HOLD,
+    INITIALISING,
+    MANUAL,
+    RTL,
+    TelemetryScheduler,
+    TelemetryView,
+    autopilot_version,
+    global_position_int,
+    gps_raw_int,
+    heartbeat,
+    home_position,
+    sys_status,
+)
+
+__all__ = [
+    "AUTO",
+    "GUIDED",
+    "HOLD",
+    "INITIALISING",
+    "MANUAL",
+    "MODE_NAMES",
+    "RTL",
+    "Vehicle",
+    "VehicleConfig",
+]
+
+MODE_NAMES = {MANUAL: "MANUAL", HOLD: "HOLD", AUTO: "AUTO", RTL: "RTL", GUIDED: "GUIDED",
+              INITIALISING: "INITIALISING"}
+_POSITION_MODES = {AUTO, RTL, GUIDED}
+
+_R = mavlink
+_ACCEPTED = _R.MAV_RESULT_ACCEPTED
+_FAILED = _R.MAV_RESULT_FAILED
+_DENIED = _R.MAV_RESULT_DENIED
+_UNSUPPORTED = _R.MAV_RESULT_UNSUPPORTED
+_FORCE_ARM_MAGIC = 21196  # param2 of ARM_DISARM that skips the checks, as on ArduPilot
+
+_MISSION_MESSAGES = {
+    "MISSION_COUNT", "MISSION_ITEM", "MISSION_ITEM_INT", "MISSION_REQUEST_LIST",
+    "MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_CLEAR_ALL", "MISSION_ACK",
+    "MISSION_WRITE_PARTIAL_LIST", "MISSION_REQUEST_PARTIAL_LIST",
+}
+_PARAM_MESSAGES = {"PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET"}
+
+
+@dataclass(frozen=True)
+class VehicleConfig:
+    """Where the rover starts and how it boots."""
+
+    home_lat_deg: float = -35.363262
+    """Home (and start) latitude; the default is ArduPilot SITL's CMAC field."""
+    home_lon_deg: float = 149.165237
+    home_alt_m: float = 584.0
+    """Home altitude above mean sea level."""
+    home_heading_deg: float = 353.0
+    sysid: int = 1
+    compid: int = 1
+    boot_s: float = 1.0
+    """How long heartbeats report custom mode 16 (initialising)."""
+    ekf_delay_s: float = 3.0
+    """When the EKF has a position (and home is set), in simulated seconds after boot."""
+    physics_step_s: float = 0.05
+    """Integration step of the rover's motion."""
+
+
+@dataclass
+class _Fix:
+    """Latest computed geographic position (kept so telemetry does not recompute it)."""
+
+    lat_deg: float
+    lon_deg: float
+
+
+@dataclass
+class VehicleEvents:
+    """What happened, for the runtime's state snapshot and summary."""
+
+    statustexts: list[tuple[float, str]] = field(default_factory=list)
+    collisions: list[CollisionEvent] = field(default_factory=list)
+    reached: list[int] = field(default_factory=list)
+    fence_breaches: list[tuple[float, str]] = field(default_factory=list)
+
+
+def _text(text: str, severity: int = _R.MAV_SEVERITY_INFO) -> MavMessage:
+    return mavlink.MAVLink_statustext_message(severity, text.encode("ascii")[:50])
+
+
+class Vehicle:
+    """One simulated ArduPilot Rover; see the module docstring."""
+
+    def __init__(
+        self,
+        config: VehicleConfig | None = None,
+        *,
+        params: ParamStore | None = None,
+        missions: MissionServer | None = None,
+        collision: CollisionMonitor | None = None,
+        collision_frame: LocalFrame | None = None,
+        start_s: float = 0.0,
+    ) -> None:
+        self.config = c = config or VehicleConfig()
+        self.params = params or ParamStore()
+        self.missions = missions or MissionServer()
+        self.missions._guided_handler = self._accept_guided_target
+        self.frame = LocalFrame(GeoOrigin(c.home_lat_deg, c.home_lon_deg, c.home_alt_m))
+        self.mode = INITIALISING
+        self.armed = False
+        self.ekf_ready = False
+        self.home_set = False
+        self.unicycle = Unicycle(Pose(0.0, 0.0, c.home_heading_deg % 360.0, 0.0), MotionLimits())
+        self.executor = MissionExecutor()
+        self.telemetry = TelemetryScheduler()
+        self.events = VehicleEvents()
+        self.collision = collision
+        self._to_map_xy = self._affine_to(collision_frame)
+        self.geofence = Geofence()
+        self._fence_revision = -1
+        self._fence_breached = False
+        self._booted = False
+        self._auto_waiting_to_start = False
+        self._guided_target_xy: tuple[float, float] | None = None
+        self._guided_origin_xy = (0.0, 0.0)
+        self._physics_s = start_s
+        self._last_mission_current = (-1, -1)
+        self._fix = _Fix(c.home_lat_deg, c.home_lon_deg)
+        self._fix_pose: Pose | None = None
+        self._start_s = start_s
+
+    # -- geometry -------------------------------------------------------------------------
+
+    def _affine_to(
+        self, other: LocalFrame | None
+    ) -> Callable[[float, float], tuple[float, float]]:
+        """Home-local metres → ``other``'s local metres (identity when ``other`` is None).
+
+        An affine map fitted on three points: both are tangent planes a few km apart at most,
+        so the error is far below a centimetre, and it avoids a geodetic solve per step.
+        """
+        if other is None:
+            return lambda x, y: (x, y)
+        pts = [(0.0, 0.0), (100.0, 0.0), (0.0, 100.0)]
+        mapped = []
+        for x, y in pts:
+            lat, lon = self.frame.to_latlon(x, y)
+            mx, my = other.to_local(float(lat), float(lon))
+            mapped.append((float(mx), float(my)))
+        (ox, oy), (ex, ey), (nx, ny) = mapped
+        a, b = (ex - ox) / 100.0, (nx - ox) / 100.0
+        cc, d = (ey - oy) / 100.0, (ny - oy) / 100.0
+        return lambda x, y: (ox + a * x + b * y, oy + cc * x + d * y)
+
+    def _to_local(self, lat_e7: int, lon_e7: int) -> tuple[float, float]:
+        x, y = self.frame.to_local(e7_to_deg(lat_e7), e7_to_deg(lon_e7))
+        return float(x), float(y)
+
+    def position_deg(self) -> tuple[float, float]:
+        """The rover's (lat, lon), recomputed when it has moved."""
+        pose = self.unicycle.pose
+        if self._fix_pose is None or (pose.x_east_m, pose.y_north_m) != (
+            self._fix_pose.x_east_m, self._fix_pose.y_north_m
+        ):
+            lat, lon = self.frame.to_latlon(pose.x_east_m, pose.y_north_m)
+            self._fix = _Fix(float(lat), float(lon))
+            self._fix_pose = pose
+        return self._fix.lat_deg, self._fix.lon_deg
+
+    # -- views ----------------------------------------------------------------------------
+
+    def view(self, now_s: float) -> TelemetryView:
+        """The state telemetry is built from."""
+        c = self.config
+        lat, lon = self.position_deg()
+        pose = self.unicycle.pose
+        return TelemetryView(
+            now_s=now_s - self._start_s, mode=self.mode, armed=self.armed,
+            ekf_ready=self.ekf_ready, lat_deg=lat, lon_deg=lon, alt_amsl_m=c.home_alt_m,
+            home_alt_m=c.home_alt_m, heading_deg=pose.heading_deg, speed_m_s=pose.speed_m_s,
+            home=(c.home_lat_deg, c.home_lon_deg, c.home_alt_m) if self.home_set else None,
+            fence_enabled=self.params.get("FENCE_ENABLE") >= 1,
+            fence_breached=self._fence_breached,
+        )
+
+    def _nav_context(self) -> NavContext:
+        speed = self.params.get("WP_SPEED")
+        if speed <= 0:
+            speed = self.params.get("CRUISE_SPEED", 2.0)
+        return NavContext(
+            wp_radius_m=max(self.params.get("WP_RADIUS", 2.0), 0.1),
+            speed_m_s=speed,
+            accel_max_m_s2=max(self.params.get("ATC_ACCEL_MAX", 1.0), 0.05),
+            home_xy=(0.0, 0.0),
+            to_local=self._to_local,
+        )
+
+    def _mission_items(self) -> tuple[StoredItem, ...]:
+        return self.missions.items(MISSION)
+
+    def _mission_present(self) -> bool:
+        return self.missions.count(MISSION) > 1
+
+    # -- input ----------------------------------------------------------------------------
+
+    def handle(self, message: MavMessage, peer: Peer, now_s: float) -> list[Outgoing]:
+        """Process one received message; returns what to send."""
+        kind = message.get_type()
+        if kind in _MISSION_MESSAGES:
+            return self.missions.handle(message, peer, now_s)
+        if kind in _PARAM_MESSAGES:
+            if not self._targets_us(message):
+                return []
+            return [Outgoing(m, peer.link) for m in self.params.handle(message)]
+        if kind in ("COMMAND_LONG", "COMMAND_INT"):
+            if not self._targets_us(message):
+                return []
+            return self._on_command(message, peer, now_s)
+        if kind == "SET_MODE":
+            if getattr(message, "target_system", 0) not in (0, self.config.sysid):
+                return []
+            result, out = self._set_mode_common(
+                int(message.base_mode), int(message.custom_mode), now_s)
+            # ArduPilot acks the SET_MODE message with a COMMAND_ACK whose command is 11.
+            ack = mavlink.MAVLink_command_ack_message(
+                mavlink.MAVLINK_MSG_ID_SET_MODE, result, 0, 0, peer.sysid, peer.compid)
+            return [*out, Outgoing(ack, peer.link)]
+        if kind == "MISSION_SET_CURRENT":
+            if not self._targets_us(message):
+                return []
+            _ok, out = self._set_current(int(message.seq), now_s)
+            return out
+        return []
+
+    def _targets_us(self, message: MavMessage) -> bool:
+        return getattr(message, "target_system", 0) in (0, self.config.sysid) and getattr(
+            message, "target_component", 0) in (0, self.config.compid)
+
+    def _on_command(self, message: MavMessage, peer: Peer, now_s: float) -> list[Outgoing]:
+        command = int(message.command)
+        p = [float(message.param1), float(message.param2), float(message.param3),
+             float(message.param4)]
+        out: list[Outgoing] = []
+        result = _UNSUPPORTED
+        if command == _R.MAV_CMD_COMPONENT_ARM_DISARM:
+            result, out = self._arm_disarm(p[0], p[1], now_s)
+        elif command == _R.MAV_CMD_DO_SET_MODE:
+            result, out = self._set_mode_common(int(p[0]), int(p[1]), now_s)
+        elif command == _R.MAV_CMD_MISSION_START:
+            result, out = self._mission_start(now_s)
+        elif command == _R.MAV_CMD_DO_SET_MISSION_CURRENT:
+            ok, out = self._set_current(int(p[0]), now_s)
+            result = _ACCEPTED if ok else _FAILED
+        elif command == _R.MAV_CMD_GET_HOME_POSITION:
+            home = home_position(self.view(now_s))
+            if home is not None:
+                out.append(Outgoing(home, peer.link))
+            result = _ACCEPTED if home is not None else _FAILED
+        elif command == _R.MAV_CMD_REQUEST_MESSAGE:
+            reply = self._requested_message(int(p[0]), now_s)
+            if reply is not None:
+                out.append(Outgoing(reply, peer.link))
+            result = _ACCEPTED if reply is not None else _FAILED
+        elif command == _R.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            out.append(Outgoing(autopilot_version(), peer.link))
+            result = _ACCEPTED
+        elif command == _R.MAV_CMD_SET_MESSAGE_INTERVAL:
+            result = self._set_interval(int(p[0]), p[1])
+        ack = mavlink.MAVLink_command_ack_message(command, result, 0, 0, peer.sysid, peer.compid)
+        return [*out, Outgoing(ack, peer.link)]
+
+    def _requested_message(self, message_id: int, now_s: float) -> MavMessage | None:
+        view = self.view(now_s)
+        builders: dict[int, Callable[[], MavMessage | None]] = {
+            _R.MAVLINK_MSG_ID_HOME_POSITION: lambda: home_position(view),
+            _R.MAVLINK_MSG_ID_HEARTBEAT: lambda: heartbeat(view),
+            _R.MAVLINK_MSG_ID_SYS_STATUS: lambda: sys_status(view),
+            _R.MAVLINK_MSG_ID_GPS_RAW_INT: lambda: gps_raw_int(view),
+            _R.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: lambda: global_position_int(view),
+            _R.MAVLINK_MSG_ID_AUTOPILOT_VERSION: autopilot_version,
+            _R.MAVLINK_MSG_ID_MISSION_CURRENT: lambda: self.executor.current_message(
+                self.missions.count(MISSION)),
+        }
+        builder = builders.get(message_id)
+        return builder() if builder is not None else None
+
+    def _set_interval(self, message_id: int, interval_us: float) -> int:
+        names = {
+            _R.MAVLINK_MSG_ID_HEARTBEAT: "HEARTBEAT",
+            _R.MAVLINK_MSG_ID_SYS_STATUS: "SYS_STATUS",
+            _R.MAVLINK_MSG_ID_GPS_RAW_INT: "GPS_RAW_INT",
+            _R.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: "GLOBAL_POSITION_INT",
+            _R.MAVLINK_MSG_ID_MISSION_CURRENT: "MISSION_CURRENT",
+        }
+        name = names.get(message_id)
+        if name is None:
+            return _FAILED
+        if interval_us == 0:
+            from sitl.telemetry import DEFAULT_RATES_HZ
+
+            self.telemetry.set_interval(name, 1.0 / DEFAULT_RATES_HZ[name])
+        elif interval_us < 0:
+            self.telemetry.set_interval(name, None)
+        else:
+            self.telemetry.set_interval(name, interval_us * 1e-6)
+        return _ACCEPTED
+
+    # -- arming and modes -----------------------------------------------------------------
+
+    def _arm_disarm(self, arm: float, magic: float, now_s: float) -> tuple[int, list[Outgoing]]:
+        if arm == 0.0:
+            if not self.armed:
+                return _ACCEPTED, []
+            self.armed = False
+            if self.mode != AUTO:
+                self.executor.reset()  # Rover resets the mission on disarm outside AUTO
+            return _ACCEPTED, [Outgoing(_text("Throttle disarmed"), None)]
+        if arm != 1.0:
+            return _DENIED, []
+        if self.armed:
+            return _ACCEPTED, []
+        if int(magic) != _FORCE_ARM_MAGIC:
+            reason = self._prearm_failure()
+            if reason is not None:
+                return _FAILED, [Outgoing(
+                    _text(f"PreArm: {reason}", _R.MAV_SEVERITY_CRITICAL), None)]
+        self.armed = True
+        return _ACCEPTED, [Outgoing(_text("Throttle armed"), None)]
+
+    def _prearm_failure(self) -> str | None:
+        if self.mode == INITIALISING:
+            return "Mode not armable"
+        if self.mode == AUTO and not self._mission_present():
+            return "AUTO mode requires a mission"
+        if self.mode in _POSITION_MODES and not self.ekf_ready:
+            return "Need Position Estimate"
+        if self.params.get("WP_SPEED") < 0:
+            return "WP_SPEED too low"
+        return None
+
+    def _set_mode_common(
+        self, base_mode: int, custom_mode: int, now_s: float
+    ) -> tuple[int, list[Outgoing]]:
+        if not base_mode & _R.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            return _DENIED, []
+        ok, out = self.set_mode(custom_mode, now_s)
+        return (_ACCEPTED if ok else _FAILED), out
+
+    def set_mode(self, mode: int, now_s: float) -> tuple[bool, list[Outgoing]]:
+        """Switch mode as Rover's ``set_mode`` does; returns (success, messages)."""
+        if mode == self.mode:
+            return True, []
+        out: list[Outgoing] = []
+        if mode not in MODE_NAMES or mode == INITIALISING:
+            return False, [Outgoing(_text(f"No such mode {mode}", _R.MAV_SEVERITY_WARNING),
+                                    None)]
+        refused = mode in _POSITION_MODES and not self.ekf_ready
+        if mode == AUTO and not refused and not self._mission_present():
+            out.append(Outgoing(_text("No Mission. Can't set AUTO.", _R.MAV_SEVERITY_NOTICE),
+                                None))
+            refused = True
+        if refused:
+            out.append(Outgoing(_text("Flight mode change failed", _R.MAV_SEVERITY_WARNING),
+                                None))
+            return False, out
+        if self.mode == AUTO:
+            self.executor.stop()
+        self.mode = mode
+        if mode == AUTO:
+            self._auto_waiting_to_start = True
+        if mode in (RTL, GUIDED):
+            pose = self.unicycle.pose
+            self._guided_origin_xy = (pose.x_east_m, pose.y_north_m)
+        if mode == GUIDED:
+            self._guided_target_xy = None
+        out.append(Outgoing(heartbeat(self.view(now_s)), None))  # ArduPilot sends one at once
+        return True, out
+
+    def _mission_start(self, now_s: float) -> tuple[int, list[Outgoing]]:
+        if self.mode == AUTO:
+            if self.executor.complete:
+                self._auto_waiting_to_start = True
+            return _ACCEPTED, []
+        ok, out = self.set_mode(AUTO, now_s)
+        return (_ACCEPTED if ok else _FAILED), out
+
+    def _set_current(self, seq: int, now_s: float) -> tuple[bool, list[Outgoing]]:
+        ok, messages = self.executor.set_current(
+            seq, self._mission_items(), now_s, self.unicycle.pose, self._nav_context())
+        return ok, self._broadcast(messages, now_s)
+
+    def _accept_guided_target(self, item: StoredItem) -> bool:
+        if self.mode != GUIDED or not item.has_location:
+            return False
+        pose = self.unicycle.pose
+        self._guided_origin_xy = (pose.x_east_m, pose.y_north_m)
+        self._guided_target_xy = self._to_local(item.lat_e7, item.lon_e7)
+        return True
+
+    # -- time -----------------------------------------------------------------------------
+
+    def _broadcast(self, messages: list[MavMessage], now_s: float) -> list[Outgoing]:
+        out = []
+        for m in messages:
+            if m.get_type() == "STATUSTEXT":
+                from sitl.codec import text_field
+
+                self.events.statustexts.append((now_s, text_field(m.text)))
+            elif m.get_type() == "MISSION_ITEM_REACHED":
+                self.events.reached.append(int(m.seq))
+            out.append(Outgoing(m, None))
+        return out
+
+    def update(self, now_s: float) -> list[Outgoing]:
+        """Advance the simulation to ``now_s``; returns telemetry and event messages."""
+        out: list[Outgoing] = []
+        elapsed_s = now_s - self._start_s
+        if not self._booted and elapsed_s >= self.config.boot_s:
+            self._booted = True
+            initial = int(self.params.get("INITIAL_MODE", MANUAL))
+            self.mode = initial if initial in (MANUAL, HOLD) else MANUAL
+            out.append(Outgoing(heartbeat(self.view(now_s)), None))
+        if not self.ekf_ready and elapsed_s >= self.config.ekf_delay_s:
+            self.ekf_ready = True
+            self.home_set = True
+            c = self.config
+            self.missions.set_home(deg_to_e7(c.home_lat_deg), deg_to_e7(c.home_lon_deg),
+                                   c.home_alt_m)
+            out += self._broadcast([_text("EKF3 IMU0 is using GPS")], now_s)
+            home = home_position(self.view(now_s))
+            if home is not None:
+                out.append(Outgoing(home, None))
+        out += self.missions.update(now_s)
+        out += self._physics(now_s)
+        out += self._telemetry(now_s)
+        return out
+
+    def next_deadline_s(self) -> float:
+        """The next simulated time at which :meth:`update` has work."""
+        deadlines = [self._physics_s + self.config.physics_step_s,
+                     self.telemetry.next_deadline_s()]
+        mission_deadline = self.missions.next_deadline_s()
+        if mission_deadline is not None:
+            deadlines.append(mission_deadline)
+        return min(deadlines)
+
+    def _physics(self, now_s: float) -> list[Outgoing]:
+        out: list[Outgoing] = []
+        step_s = self.config.physics_step_s
+        # Bound the work per call: after a long stall the simulation lags rather than spins.
+        for _ in range(4000):
+            if self._physics_s + step_s > now_s:
+                break
+            self._physics_s += step_s
+            out += self._physics_step(self._physics_s, step_s)
+        else:
+            self._physics_s = now_s
+        return out
+
+    def _physics_step(self, t_s: float, dt_s: float) -> list[Outgoing]:
+        out: list[Outgoing] = []
+        pose = self.unicycle.pose
+        self.unicycle.limits = MotionLimits(
+            speed_max_m_s=max(self._nav_context().speed_m_s,
+                              self.executor.speed_override_m_s or 0.0),
+            accel_max_m_s2=max(self.params.get("ATC_ACCEL_MAX", 1.0), 0.05),
+            turn_rate_max_deg_s=max(self.params.get("ATC_STR_RAT_MAX", 120.0), 1.0),
+        )
+        command: LegCommand | None = None
+        if self.mode == AUTO and self.ekf_ready:
+            ctx = self._nav_context()
+            items = self._mission_items()
+            if self._auto_waiting_to_start:
+                self._auto_waiting_to_start = False
+                restart = self.params.get("MIS_RESTART") >= 1
+                out += self._broadcast(
+                    self.executor.start_or_resume(restart, items, t_s, pose, ctx), t_s)
+            if self.armed:
+                command, messages = self.executor.update(items, t_s, pose, ctx)
+                out += self._broadcast(messages, t_s)
+        elif self.mode == RTL and self.armed:
+            command = self._drive_to((0.0, 0.0), self._guided_origin_xy)
+        elif self.mode == GUIDED and self.armed and self._guided_target_xy is not None:
+            command = self._drive_to(self._guided_target_xy, self._guided_origin_xy)
+        self.missions.mission_running = self.mode == AUTO and self.executor.running
+        if command is None or not self.armed:
+            command = LegCommand(pose.heading_deg, 0.0)
+        new_pose = self.unicycle.step(dt_s, command)
+        out += self._watch(t_s, new_pose)
+        return out
+
+    def _drive_to(
+        self, destination_xy: tuple[float, float], origin_xy: tuple[float, float]
+    ) -> LegCommand | None:
+        pose = self.unicycle.pose
+        ctx = self._nav_context()
+        if math.hypot(destination_xy[0] - pose.x_east_m,
+                      destination_xy[1] - pose.y_north_m) <= ctx.wp_radius_m:
+            return None
+        return follow_leg(pose, origin_xy, destination_xy, speed_m_s=ctx.speed_m_s,
+                          accel_max_m_s2=ctx.accel_max_m_s2,
+                          lookahead_m=max(ctx.wp_radius_m, 1.0), stop_at_destination=True)
+
+    def _watch(self, t_s: float, pose: Pose) -> list[Outgoing]:
+        """Collision monitor and fence, after each step."""
+        out: list[Outgoing] = []
+        if self.collision is not None:
+            mx, my = self._to_map_xy(pose.x_east_m, pose.y_north_m)
+            for event in self.collision.update(t_s - self._start_s, mx, my):
+                self.events.collisions.append(event)
+                out += self._broadcast([_text(event.describe(), _R.MAV_SEVERITY_CRITICAL)], t_s)
+        if self.params.get("FENCE_ENABLE") >= 1:
+            if self._fence_revision != self.missions.revision:
+                self._fence_revision = self.missions.revision
+                self.geofence.load(self.missions.items(1), self._to_local)
+            breach = self.geofence.breach(
+                (pose.x_east_m, pose.y_north_m), int(self.params.get("FENCE_TYPE", 6)),
+                self.params.get("FENCE_RADIUS", 300.0))
+            if breach is not None and not self._fence_breached:
+                self.events.fence_breaches.append((t_s, breach))
+                out += self._broadcast(
+                    [_text(f"{breach} fence breached", _R.MAV_SEVERITY_CRITICAL)], t_s)
+                out += self._fence_action(t_s)
+            self._fence_breached = breach is not None
+        else:
+            self._fence_breached = False
+        return out
+
+    def _fence_action(self, t_s: float) -> list[Outgoing]:
+        action = int(self.params.get("FENCE_ACTION", 1))
+        if not self.armed or action == 0:
+            return []
+        pose = self.unicycle.pose
+        self._guided_origin_xy = (pose.x_east_m, pose.y_north_m)
+        if action == 1:
+            ok, out = self.set_mode(RTL, t_s)
+            if ok:
+                return out
+        _ok, out = self.set_mode(HOLD, t_s)
+        return out
+
+    def _telemetry(self, now_s: float) -> list[Outgoing]:
+        due = self.telemetry.due(now_s)
+        count = self.missions.count(MISSION)
+        current = (self.executor.current_index, int(self.executor.state(count)))
+        changed = current != self._last_mission_current
+        self._last_mission_current = current
+        if not due and not changed:
+            return []
+        view = self.view(now_s)
+        out: list[Outgoing] = []
+        builders = {
+            "HEARTBEAT": heartbeat, "SYS_STATUS": sys_status, "GPS_RAW_INT": gps_raw_int,
+            "GLOBAL_POSITION_INT": global_position_int,
+        }
+        for name in due:
+            if name == "MISSION_CURRENT":
+                continue
+            out.append(Outgoing(builders[name](view), None))
+        if "MISSION_CURRENT" in due or changed:
+            out.append(Outgoing(self.executor.current_message(count), None))
+        return out
