@@ -7,6 +7,9 @@ Layout (each layer imports only those above it):
   the spatial index.
 - :mod:`rover_nfs.planning`: Next First Search, the exact visibility-graph planner, ``Route``.
 - :mod:`rover_nfs.maps`: the ``Map`` model and its file formats.
+- :mod:`rover_nfs.mission`: missions, fences, rally points, their files and read-back
+  verification.
+- :mod:`rover_nfs.protocol`: the MAVLink mission transfer as a sans-I/O state machine.
 - :mod:`rover_nfs.cli`: the ``rover-nfs`` command, the only part that prints.
 
 The simulated rover is the separate package :mod:`sitl`.

@@ -26,6 +26,7 @@ from rover_nfs.maps.model import Map
 from rover_nfs.mission.errors import FenceError, MissionError
 from rover_nfs.mission.fence import Fence, FencePolygon
 from rover_nfs.mission.model import (
+    Command,
     Frame,
     Mission,
     MissionItem,
@@ -110,8 +111,8 @@ def route_to_mission(
     items: list[MissionItem] = []
     if home_seq0:
         items.append(MissionItem(
-            command=16, frame=Frame.GLOBAL, lat_deg=float(lats[0]), lon_deg=float(lons[0]),
-            alt_m=frame.origin.alt_m,
+            command=Command.NAV_WAYPOINT, frame=Frame.GLOBAL, lat_deg=float(lats[0]),
+            lon_deg=float(lons[0]), alt_m=frame.origin.alt_m,
         ))
     if speed_m_s is not None:
         speed = _check_number(speed_m_s, "speed_m_s")

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import os
+from decimal import Decimal
 from pathlib import Path
 
 from rover_nfs.errors import InputError
@@ -37,7 +38,9 @@ def _format_number(value: float) -> str:
         return "nan"
     text = repr(float(value))
     if "e" in text or "E" in text:
-        text = f"{value:.17f}".rstrip("0").rstrip(".")
+        # Decimal spells the same shortest digits out in full (2.2e-16 → 0.00…022), which
+        # every reader parses back to the same float; a fixed "%.17f" would round them away.
+        text = format(Decimal(text), "f")
     return text
 
 

@@ -78,7 +78,7 @@ class TransferComplete:
 
 @dataclass(frozen=True, slots=True)
 class TransferFailed:
-    """The operation ended without success; the transfer refuses further calls.
+    """The operation ended without success; the transfer refuses to start another.
 
     ``by_vehicle`` tells a vehicle's answer from a local decision (timeout, cancel);
     ``maybe_completed`` that every item reached the vehicle and only the final acknowledgement

@@ -182,6 +182,7 @@ class Upload(MissionOperation):
         self.last_sent_seq = -1
         self.last_sent_at_s = -math.inf
         self.final_item_sends = 0
+        self.vehicle_ended = False
 
     def start(self, now_s: float) -> None:
         self._send_count(now_s)
@@ -202,12 +203,13 @@ class Upload(MissionOperation):
         if kind in ("MISSION_REQUEST", "MISSION_REQUEST_INT"):
             self._on_request(int(message.seq), now_s)
         elif kind == "MISSION_ACK":
-            self._on_ack(MissionResult.from_wire(message.type))
+            self._on_ack(MissionResult.from_wire(message.type), now_s)
 
     def _on_request(self, seq: int, now_s: float) -> None:
         if not 0 <= seq < self.total:
             return  # nothing we could send; the vehicle will ask again or give up
         self.retries = 0
+        self.vehicle_ended = False  # it is receiving after all
         if seq > self.highest_requested:
             self.highest_requested = seq
             self._progress(now_s)
@@ -221,7 +223,7 @@ class Upload(MissionOperation):
         self._send_item(seq, now_s)
         self.context.emit(ItemRequested(self.mission_type, seq, self.total))
 
-    def _on_ack(self, result: MissionResult) -> None:
+    def _on_ack(self, result: MissionResult, now_s: float) -> None:
         if result is MissionResult.ACCEPTED:
             if self.total == 0 or self.final_item_sends > 0:
                 self.context.emit(Progress(self.operation, self.mission_type, self.total,
@@ -232,14 +234,14 @@ class Upload(MissionOperation):
         if result is MissionResult.INVALID_SEQUENCE:
             self._nack(result)  # ArduPilot's answer to a duplicate item; the upload goes on
             return
-        last = self.total - 1
-        if result is MissionResult.ERROR and self.final_item_sends >= 2:
-            # ArduPilot answers ERROR to an item that arrives after its upload has ended: we
-            # sent the last item again because the final ACCEPTED did not arrive.
-            self._fail(result, f"the final acknowledgement of the {self.type_word} upload was "
-                               "lost (the vehicle answered MAV_MISSION_ERROR to the resent last "
-                               "item, as it does once an upload has ended): read it back to "
-                               "confirm", by_vehicle=True, seq=last, maybe_completed=True)
+        if result is MissionResult.ERROR and self.final_item_sends > 0:
+            # ArduPilot answers ERROR to any item that arrives once its upload has ended, and
+            # after our last item that end may be our success, its ACCEPTED late (overtaken)
+            # or lost. Resending would only bring more ERRORs: wait one timeout for the
+            # ACCEPTED, then report that only a read-back can tell.
+            if not self.vehicle_ended:
+                self.vehicle_ended = True
+                self.resend_at_s = now_s + self.config.operation_timeout_s
             return
         item_word = _ITEM_WORDS[self.mission_type]
         if result is MissionResult.OPERATION_CANCELLED:
@@ -260,7 +262,13 @@ class Upload(MissionOperation):
         self._fail(result, reason, by_vehicle=True, seq=seq)
 
     def _resend(self, now_s: float) -> None:
-        if self.requested:
+        if self.vehicle_ended:
+            self._fail(MissionResult.ERROR,
+                       f"the final acknowledgement of the {self.type_word} upload did not "
+                       "arrive (the vehicle answers MAV_MISSION_ERROR: its upload has ended, "
+                       "perhaps completed): read it back to confirm", by_vehicle=True,
+                       seq=self.total - 1, maybe_completed=True)
+        elif self.requested:
             self._send_item(self.last_sent_seq, now_s)
         else:
             self._send_count(now_s)

@@ -24,8 +24,10 @@ returns and handles what ``events()`` returns. A loop can be this short::
 What it accepts: only messages from ``target_system`` (and ``target_component``, unless that
 is 0), addressed to our own ids or to everyone, and of the running operation's mission type;
 anything else (another vehicle, a spoofed system id, another GCS's transfer, telemetry) is
-ignored. After a failure the transfer refuses every further call except the read-only ones,
-in the manner of h11's connection: the vehicle's state is unknown, so start a new transfer.
+ignored. After a failure the transfer refuses to start another operation (in the manner of
+h11's connection, it raises :class:`TransferStateError`): the vehicle's state is unknown, so
+start a new transfer. Messages and timers fed to it after the failure are ignored and it sends
+nothing more, so a loop need not check its state between ``receive`` and ``handle_timer``.
 """
 
 from __future__ import annotations
@@ -153,7 +155,9 @@ class MissionTransfer:
         self._start(SetCurrent(self._context, seq, now_s), now_s)
 
     def _start(self, operation: MissionOperation, now_s: float) -> None:
-        self._check_usable("start an operation")
+        if self._state is TransferState.FAILED:
+            raise TransferStateError("this transfer has failed and the vehicle's state is "
+                                     "unknown: start a new transfer")
         if self._state is TransferState.BUSY:
             raise TransferStateError(
                 f"a {self.operation.value if self.operation else ''} is running; wait for it "
@@ -166,13 +170,11 @@ class MissionTransfer:
 
     def receive(self, message: Message, now_s: float) -> None:
         """Handle one message received from the link (anything not for us is ignored)."""
-        self._check_usable("receive")
         if self._operation is not None and self._concerns_us(message, self._operation):
             self._operation.receive(message, now_s)
 
     def handle_timer(self, now_s: float) -> None:
         """Resend or give up if a deadline has passed (calling it early does nothing)."""
-        self._check_usable("handle a timer")
         if self._operation is not None:
             self._operation.handle_timer(now_s)
 
@@ -184,11 +186,6 @@ class MissionTransfer:
             self._operation.cancel(now_s)
 
     # -- internals ---------------------------------------------------------------------------
-
-    def _check_usable(self, doing: str) -> None:
-        if self._state is TransferState.FAILED:
-            raise TransferStateError(f"cannot {doing}: this transfer has failed; the vehicle's "
-                                     "state is unknown, start a new transfer")
 
     def _concerns_us(self, message: Message, operation: MissionOperation) -> bool:
         kind = message.get_type()

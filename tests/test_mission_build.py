@@ -1,0 +1,176 @@
+"""Route → mission and map → fence, including ArduPilot's fence limits."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from shapely.geometry import Polygon
+
+from rover_nfs.geodesy import GeoOrigin, LocalFrame
+from rover_nfs.maps.model import Map
+from rover_nfs.mission import (
+    Command,
+    Fence,
+    FenceCircle,
+    FenceError,
+    FencePolygon,
+    FenceReturnPoint,
+    Frame,
+    MissionError,
+    MissionType,
+    Rally,
+    RallyPoint,
+    map_to_fence,
+    route_to_mission,
+)
+from rover_nfs.planning.route import ExactTrace, Route
+
+FRAME = LocalFrame(GeoOrigin(52.0, 5.0, 12.5))
+
+
+def route(*points: tuple[float, float]) -> Route:
+    return Route(tuple(points), "exact", 2.0, ExactTrace())
+
+
+def test_route_becomes_home_plus_one_waypoint_per_point_after_the_start() -> None:
+    r = route((0.0, 0.0), (30.0, 0.0), (30.0, 40.0))
+    mission = route_to_mission(r, FRAME, alt_m=1.0, hold_s=2.0, acceptance_radius_m=1.5)
+    assert mission.home_seq0 and mission.mission_type == MissionType.MISSION
+    home, *wps = mission.items
+    assert (home.command, home.frame, home.alt_m) == (16, Frame.GLOBAL, 12.5)
+    assert (home.lat_deg, home.lon_deg) == pytest.approx((52.0, 5.0), abs=1e-12)
+    assert [w.command for w in wps] == [16, 16]
+    assert all(w.frame == Frame.GLOBAL_RELATIVE_ALT_INT and w.alt_m == 1.0 for w in wps)
+    assert all(w.param1 == 2.0 and w.param2 == 1.5 for w in wps)
+    for w, (x, y) in zip(wps, r.points[1:], strict=True):
+        back = FRAME.to_local(w.lat_deg, w.lon_deg)
+        assert math.dist((float(back[0]), float(back[1])), (x, y)) < 1e-6
+
+
+def test_generic_vehicle_gets_waypoints_from_seq_0_and_speed_comes_first() -> None:
+    mission = route_to_mission(route((0, 0), (5, 5)), FRAME, home_seq0=False, speed_m_s=1.2)
+    assert not mission.home_seq0
+    assert [i.command for i in mission.items] == [Command.DO_CHANGE_SPEED, 16]
+    speed = mission.items[0]
+    assert (speed.param1, speed.param2, speed.frame) == (1.0, 1.2, Frame.MISSION)
+
+
+@pytest.mark.parametrize("options, field", [
+    ({"speed_m_s": 0.0}, "speed_m_s"),
+    ({"hold_s": -1.0}, "hold_s"),
+    ({"alt_m": math.nan}, "alt_m"),
+    ({"acceptance_radius_m": -0.1}, "acceptance_radius_m"),
+])
+def test_route_options_are_checked(options: dict, field: str) -> None:
+    with pytest.raises(MissionError) as info:
+        route_to_mission(route((0, 0), (5, 5)), FRAME, **options)
+    assert info.value.field == field
+
+
+def test_route_needs_two_points() -> None:
+    with pytest.raises(MissionError):
+        route_to_mission(route((0, 0)), FRAME)
+
+
+def local_polygon(polygon: FencePolygon) -> Polygon:
+    lats = np.array([v[0] for v in polygon.vertices])
+    lons = np.array([v[1] for v in polygon.vertices])
+    xs, ys = FRAME.to_local(lats, lons)
+    return Polygon(np.column_stack([xs, ys]))
+
+
+FIELD = Map.create(
+    [[(10, 10), (20, 10), (20, 14), (10, 14)], [(40, 0), (46, 0), (43, 9)],
+     [(60, 60), (70, 60), (65, 62), (70, 70), (60, 70)]],  # the last is not convex
+    boundary=[(-50, -50), (120, -50), (120, 120), (-50, 120)],
+)
+
+
+@pytest.mark.parametrize("clearance_m", [0.0, 0.5, 3.0])
+def test_fence_is_boundary_plus_inflated_obstacles_that_contain_them(clearance_m) -> None:
+    fence = map_to_fence(FIELD, clearance_m=clearance_m, frame=FRAME)
+    boundary, *exclusions = fence.polygons
+    assert boundary.inclusion and boundary.name == "boundary" and len(boundary.vertices) == 4
+    assert [p.name for p in exclusions] == ["obstacle-1", "obstacle-2", "obstacle-3"]
+    for polygon, obstacle in zip(exclusions, FIELD.obstacles, strict=True):
+        assert not polygon.inclusion
+        fence_local = local_polygon(polygon)
+        assert fence_local.contains(obstacle.polygon)  # after the 1e-7° rounding
+        assert fence_local.contains(obstacle.polygon.convex_hull.buffer(clearance_m * 0.999))
+        # the mitre keeps it tight: a cut corner lies about mitre_limit × clearance out
+        assert fence_local.hausdorff_distance(obstacle.polygon.convex_hull) <= (
+            2.1 * (clearance_m + 0.02) + 1e-3)
+        assert fence_local.exterior.is_ccw is False  # clockwise, as QGroundControl writes
+
+
+def test_sharp_corner_is_cut_by_the_mitre_limit() -> None:
+    spike = Map.create([[(0, 0), (10, 0), (0, 1)]])  # a ~6° corner at (10, 0)
+    (polygon,) = map_to_fence(spike, clearance_m=2.0, frame=FRAME).polygons
+    assert len(polygon.vertices) > 3  # cut corners add vertices
+
+
+def circle_map(n_vertices: int, count: int = 1) -> Map:
+    obstacles = []
+    for k in range(count):
+        angles = np.linspace(0, 2 * math.pi, n_vertices, endpoint=False)
+        obstacles.append([(100 * k + 10 * math.cos(a), 10 * math.sin(a)) for a in angles])
+    return Map.create(obstacles)
+
+
+def test_too_many_points_in_one_polygon_names_it() -> None:
+    with pytest.raises(FenceError) as info:
+        map_to_fence(circle_map(80), clearance_m=1.0, frame=FRAME)
+    assert info.value.field == "obstacles[0]" and "obstacle-1" in str(info.value)
+    assert "at most 70 per polygon" in str(info.value)
+    fence = map_to_fence(circle_map(80), clearance_m=1.0, frame=FRAME,
+                         max_points_per_polygon=100)
+    assert len(fence.polygons[0].vertices) == 80
+
+
+def test_too_many_nodes_in_total() -> None:
+    with pytest.raises(FenceError, match="nodes") as info:
+        map_to_fence(circle_map(60, count=5), clearance_m=1.0, frame=FRAME)
+    assert "254" in str(info.value) and "obstacle-" in str(info.value)
+    assert len(map_to_fence(circle_map(60, count=4), clearance_m=1.0, frame=FRAME)
+               .polygons) == 4
+
+
+def test_negative_clearance_is_refused() -> None:
+    with pytest.raises(MissionError):
+        map_to_fence(FIELD, clearance_m=-1.0, frame=FRAME)
+
+
+def test_fence_items_round_trip() -> None:
+    fence = Fence(
+        (FencePolygon(((52.0, 5.0), (52.0, 5.001), (52.001, 5.001)), inclusion=False),
+         FencePolygon(((51.9, 4.9), (51.9, 5.1), (52.1, 5.1), (52.1, 4.9)), inclusion=True)),
+        (FenceCircle((52.0005, 5.0005), 7.5, inclusion=False),),
+        FenceReturnPoint(52.0002, 5.0002, 10.0),
+    )
+    mission = fence.to_mission()
+    assert mission.mission_type == MissionType.FENCE and len(mission) == 9
+    commands = [i.command for i in mission.items]
+    assert commands == [5001] * 4 + [5002] * 3 + [5004, 5000]  # inclusions first
+    assert [i.param1 for i in mission.items[:7]] == [4.0] * 4 + [3.0] * 3
+    back = Fence.from_mission(mission.canonical())
+    assert [p.inclusion for p in back.polygons] == [True, False]
+    assert back.circles[0].radius_m == 7.5 and back.return_point is not None
+
+
+def test_fence_decoding_errors_name_the_item() -> None:
+    mission = Fence((FencePolygon(((52.0, 5.0), (52.0, 5.1), (52.1, 5.1)), True),)).to_mission()
+    from rover_nfs.mission import Mission
+    broken = Mission(mission.items[:2], MissionType.FENCE)
+    with pytest.raises(FenceError) as info:
+        Fence.from_mission(broken)
+    assert info.value.field == "items[0]"
+
+
+def test_rally_round_trip() -> None:
+    rally = Rally((RallyPoint(52.0, 5.0, 15.0), RallyPoint(52.01, 5.01, 20.0)))
+    mission = rally.to_mission()
+    assert mission.mission_type == MissionType.RALLY
+    assert [i.command for i in mission.items] == [Command.NAV_RALLY_POINT] * 2
+    assert Rally.from_mission(mission) == rally
