@@ -8,12 +8,21 @@ SIGINT or SIGTERM, :func:`main` does both and returns the exit code.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import signal
 import sys
 import threading
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from pathlib import Path
 from types import FrameType
 
+from sitl.ardupilot import (
+    ARDUPILOT_BIN_ENV,
+    ArduPilotConfig,
+    ArduPilotSitl,
+    ArduPilotSitlError,
+    binary_from_env,
+)
 from sitl.faults import FaultConfig
 from sitl.server import DEFAULT_HOME, SimulatedRover, SitlConfig
 from sitl.transport import parse_endpoint
@@ -98,6 +107,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--param", action="append", type=_param, default=[],
                         metavar="NAME=VALUE", help="set a parameter at start (repeatable)")
     parser.add_argument("--sysid", type=int, default=1, help="MAVLink system id (1)")
+    real = parser.add_argument_group(
+        "real ArduPilot SITL (instead of the built-in simulator)")
+    real.add_argument("--ardupilot", metavar="PATH",
+                      help="run this ArduPilot Rover SITL binary (ardurover) instead; also "
+                           f"taken from ${ARDUPILOT_BIN_ENV} when set. It serves MAVLink on "
+                           "the TCP port of the first --listen (default 5760)")
+    real.add_argument("--defaults", action="append", default=[], metavar="FILE",
+                      help="ArduPilot parameter file for --ardupilot, e.g. rover.parm "
+                           "(repeatable)")
+    real.add_argument("--builtin", action="store_true",
+                      help=f"use the built-in simulator even when ${ARDUPILOT_BIN_ENV} is set")
     faults = parser.add_argument_group("link faults (both directions, per packet)")
     faults.add_argument("--seed", type=int, default=0, help="seed of the fault decisions (0)")
     faults.add_argument("--loss", type=_probability, default=0.0, help="loss probability")
@@ -143,14 +163,53 @@ def config_from_args(args: argparse.Namespace) -> SitlConfig:
     )
 
 
+def _run_ardupilot(args: argparse.Namespace, binary: Path, stop: threading.Event) -> int:
+    listen = (args.listen or ["tcp:127.0.0.1:5760"])[0]
+    endpoint = parse_endpoint(listen)
+    if endpoint.kind != "tcp" or endpoint.host not in ("127.0.0.1", "localhost", "0.0.0.0"):
+        print(f"sitl: error: --ardupilot serves on a TCP port: use --listen tcp:127.0.0.1:PORT "
+              f"(got {listen})", file=sys.stderr)
+        return EXIT_USAGE
+    config = ArduPilotConfig(
+        binary=binary, home=args.home, port=endpoint.port, speedup=args.speedup,
+        defaults=tuple(Path(p) for p in args.defaults),
+    )
+    try:
+        with ArduPilotSitl(config) as sitl:
+            print(f"sitl: ArduPilot SITL {binary} serving MAVLink on {sitl.endpoint}",
+                  file=sys.stderr, flush=True)
+            while not stop.wait(0.2):
+                if not sitl.running:
+                    print("sitl: ArduPilot SITL exited", file=sys.stderr)
+                    return 1
+    except ArduPilotSitlError as error:
+        print(f"sitl: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print("sitl: stopped", file=sys.stderr, flush=True)
+    return EXIT_OK
+
+
 def run(args: argparse.Namespace, *, stop_event: threading.Event | None = None) -> int:
     """Start a rover from ``args`` and serve until SIGINT/SIGTERM (or ``stop_event``)."""
+    binary = None if getattr(args, "builtin", False) else binary_from_env(
+        getattr(args, "ardupilot", None))
+    if binary is not None:
+        stop_real = stop_event or threading.Event()
+        with _signals_set(stop_real):
+            return _run_ardupilot(args, binary, stop_real)
     try:
         config = config_from_args(args)
     except (OSError, ValueError, KeyError) as error:
         print(f"sitl: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
     stop = stop_event or threading.Event()
+    with _signals_set(stop):
+        return _serve(config, stop)
+
+
+@contextlib.contextmanager
+def _signals_set(stop: threading.Event) -> Iterator[None]:
+    """SIGINT and SIGTERM set ``stop`` while inside (only in the main thread)."""
 
     def on_signal(signum: int, frame: FrameType | None) -> None:
         stop.set()
@@ -159,6 +218,14 @@ def run(args: argparse.Namespace, *, stop_event: threading.Event | None = None) 
     if threading.current_thread() is threading.main_thread():
         for sig in (signal.SIGINT, signal.SIGTERM):
             previous[sig] = signal.signal(sig, on_signal)
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def _serve(config: SitlConfig, stop: threading.Event) -> int:
     rover = SimulatedRover(config)
     try:
         try:
@@ -175,8 +242,6 @@ def run(args: argparse.Namespace, *, stop_event: threading.Event | None = None) 
         return EXIT_OK
     finally:
         rover.stop()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
         print("sitl: stopped", file=sys.stderr, flush=True)
 
 
