@@ -5,9 +5,15 @@ from __future__ import annotations
 import argparse
 import math
 
+from pathlib import Path
+
+from rover_nfs.maps.local_json import MAX_LOCAL_DISTANCE_M
 from rover_nfs.maps.model import Map
 
-__all__ = ["load_map_argument", "metres", "point_xy"]
+__all__ = ["PICTURE_SUFFIXES", "load_map_argument", "metres", "picture_path", "point_xy"]
+
+#: The picture formats ``--plot`` writes, by file extension.
+PICTURE_SUFFIXES = (".png", ".svg", ".pdf")
 
 
 def point_xy(text: str) -> tuple[float, float]:
@@ -23,6 +29,11 @@ def point_xy(text: str) -> tuple[float, float]:
         ) from None
     if not (math.isfinite(x) and math.isfinite(y)):
         raise argparse.ArgumentTypeError(f"coordinates must be finite (got {text!r})")
+    if math.hypot(x, y) > MAX_LOCAL_DISTANCE_M:
+        raise argparse.ArgumentTypeError(
+            f"point is more than {MAX_LOCAL_DISTANCE_M / 1000.0:g} km from the map origin "
+            f"(got {text!r})"
+        )
     return (x, y)
 
 
@@ -34,7 +45,22 @@ def metres(text: str) -> float:
         raise argparse.ArgumentTypeError(f"expected a distance in metres (got {text!r})") from None
     if not math.isfinite(value) or value < 0.0:
         raise argparse.ArgumentTypeError(f"must be a finite distance >= 0 (got {text!r})")
+    if value > MAX_LOCAL_DISTANCE_M:
+        raise argparse.ArgumentTypeError(
+            f"must be at most {MAX_LOCAL_DISTANCE_M:g} m, the size of the largest map "
+            f"(got {text!r})"
+        )
     return value
+
+
+def picture_path(text: str) -> str:
+    """A picture file name for ``--plot``: its extension picks the format."""
+    if Path(text).suffix.lower() not in PICTURE_SUFFIXES:
+        raise argparse.ArgumentTypeError(
+            f"the picture's extension picks its format: use one of "
+            f"{', '.join(PICTURE_SUFFIXES)} (got {text!r})"
+        )
+    return text
 
 
 def load_map_argument(text: str) -> Map:

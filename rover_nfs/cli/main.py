@@ -57,8 +57,17 @@ def error_exit_code(error: BaseException) -> ExitCode:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``rover-nfs`` with ``argv`` (default: ``sys.argv[1:]``); return the exit code.
+
+    Bad arguments, ``--help`` and ``--version`` return their code too (argparse's exit is
+    caught), so that callers in the same process get a code and never an exception.
+    """
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exit_:
+        code = exit_.code
+        return code if isinstance(code, int) else ExitCode.OK if code is None else ExitCode.USAGE
     if args.command is None:
         parser.print_help(sys.stderr)
         return ExitCode.USAGE

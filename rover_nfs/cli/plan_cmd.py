@@ -8,8 +8,9 @@ import sys
 import time
 from typing import Any
 
-from rover_nfs.cli.arguments import load_map_argument, metres, point_xy
+from rover_nfs.cli.arguments import load_map_argument, metres, picture_path, point_xy
 from rover_nfs.cli.exit_codes import ExitCode
+from rover_nfs.errors import InputError
 from rover_nfs.planning import NfsTrace, Planner, plan, prepare
 
 DESCRIPTION = """\
@@ -56,7 +57,7 @@ def register(subparsers: Any) -> None:
                              "rover's width plus a margin (default: 0)")
     parser.add_argument("--json", action="store_true",
                         help="print one JSON object instead of text")
-    parser.add_argument("--plot", metavar="FILE",
+    parser.add_argument("--plot", metavar="FILE", type=picture_path,
                         help="draw map and route into FILE (.png, .svg or .pdf)")
     parser.set_defaults(handler=run)
 
@@ -74,7 +75,11 @@ def run(args: argparse.Namespace) -> int:
     if args.plot:
         from rover_nfs.plotting import plot_route
 
-        plot_route(map_, route, args.plot, prepared=prepared)
+        try:
+            plot_route(map_, route, args.plot, prepared=prepared)
+        except OSError as err:
+            raise InputError(f"cannot write the picture ({err.strerror or err})",
+                             source=args.plot) from None
     if args.json:
         out = route.to_json()
         out["time_s"] = elapsed_s

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import stat
 from collections.abc import Callable
 from pathlib import Path
@@ -98,6 +99,8 @@ def detect_format(data: object, path: PathLike | None = None) -> str:
 def _read_text(path: Path, source: str) -> str:
     try:
         info = os.stat(path)
+    except ValueError:  # a NUL byte in the name: no file can be called that
+        raise MapError("not a valid file name", source=source) from None
     except FileNotFoundError:
         raise MapError("map file not found", source=source) from None
     except PermissionError:
@@ -135,6 +138,49 @@ def _read_text(path: Path, source: str) -> str:
     return text
 
 
+def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    """A JSON object's members as a dict; a key given twice is an error, not a silent loss."""
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise _DuplicateKey(key)
+        out[key] = value
+    return out
+
+
+class _DuplicateKey(Exception):
+    def __init__(self, key: str) -> None:
+        super().__init__(key)
+        self.key = key
+
+
+def _line_of_duplicate(text: str, key: str) -> int | None:
+    """The line of the second ``"key":`` in ``text`` (a good guess, for the error message)."""
+    needle = json.dumps(key)
+    first = text.find(needle)
+    second = text.find(needle, first + len(needle)) if first >= 0 else -1
+    return None if second < 0 else text.count("\n", 0, second) + 1
+
+
+def _decode_json(text: str, source: str) -> Any:
+    try:
+        return json.loads(text, object_pairs_hook=_unique_keys)
+    except json.JSONDecodeError as err:
+        raise MapError(f"invalid JSON: {err.msg} (column {err.colno})", source=source,
+                       line=err.lineno) from None
+    except _DuplicateKey as dup:
+        raise MapError(f"key {dup.key!r} appears twice in one JSON object (one would be "
+                       "ignored)", source=source, line=_line_of_duplicate(text, dup.key)
+                       ) from None
+    except RecursionError:
+        raise MapError("invalid JSON: nested too deeply", source=source) from None
+    except ValueError:  # an integer literal longer than Python converts (4300 digits)
+        long_number = re.search(r"\d{1000,}", text)
+        line = None if long_number is None else text.count("\n", 0, long_number.start()) + 1
+        raise MapError("invalid JSON: a number has too many digits to read", source=source,
+                       line=line) from None
+
+
 def load_map(path: PathLike, *, format: str | None = None) -> Map:
     """Read the map in file ``path``.
 
@@ -156,13 +202,7 @@ def load_map(path: PathLike, *, format: str | None = None) -> Map:
     if format is not None:
         _check_format(format, source)
     text = _read_text(Path(path), source)
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise MapError(f"invalid JSON: {err.msg} (column {err.colno})", source=source,
-                       line=err.lineno) from None
-    except RecursionError:
-        raise MapError("invalid JSON: nested too deeply", source=source) from None
+    data = _decode_json(text, source)
     fmt = format if format is not None else detect_format(data, path)
     try:
         return _PARSERS[fmt](data, source=source)

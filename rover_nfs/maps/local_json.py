@@ -17,6 +17,8 @@ A local JSON map is written directly in the planner's metric frame (x east, y no
 
 Only ``frame`` is required; ``null`` for an optional key means the same as leaving it out.
 Unknown keys are errors, so that a misspelt ``"obstacle"`` cannot silently drop the obstacles.
+Every point (and rectangle centre) must lie within :data:`MAX_LOCAL_DISTANCE_M` of (0, 0),
+as points of the geographic formats must lie near their origin.
 
 This module has no I/O: :func:`parse_local_json` takes decoded JSON, :func:`dump_local_json`
 returns a JSON-ready dict; :mod:`rover_nfs.maps.io` reads and writes the files.
@@ -39,7 +41,12 @@ from rover_nfs.errors import MapError
 from rover_nfs.geodesy import GeoOrigin
 from rover_nfs.maps.model import Map, Obstacle, Point, make_polygon
 
-__all__ = ["dump_local_json", "parse_local_json", "rectangle_corners"]
+__all__ = ["MAX_LOCAL_DISTANCE_M", "dump_local_json", "parse_local_json", "rectangle_corners"]
+
+MAX_LOCAL_DISTANCE_M = 50_000.0
+"""How far (m) from local (0, 0) a point of a local map may lie: a rover field is far smaller,
+and the geographic formats allow the same distance from their origin. A point further out is
+almost always a typo (a missing decimal point, a latitude written in metres)."""
 
 _TOP_KEYS = ("frame", "name", "origin", "boundary", "obstacles", "start", "goal")
 _ORIGIN_KEYS = ("lat_deg", "lon_deg", "alt_m")
@@ -148,11 +155,23 @@ def check_string(value: object, path: str) -> str:
     return value
 
 
-def check_point(value: object, path: str) -> Point:
-    """``value`` as an ``[x, y]`` pair of finite numbers."""
+def check_pair(value: object, path: str) -> tuple[float, float]:
+    """``value`` as an ``[a, b]`` pair of finite numbers."""
     if not isinstance(value, list) or len(value) != 2:
         raise MapError("expected a point [x, y] of two numbers", field=path, value=value)
     return (check_number(value[0], join_path(path, 0)), check_number(value[1], join_path(path, 1)))
+
+
+def check_point(value: object, path: str) -> Point:
+    """``value`` as an ``[x, y]`` point of a local map, within :data:`MAX_LOCAL_DISTANCE_M`."""
+    x, y = check_pair(value, path)
+    distance_m = math.hypot(x, y)
+    if distance_m > MAX_LOCAL_DISTANCE_M:
+        raise MapError(
+            f"point is {distance_m / 1000.0:.4g} km from local (0, 0) (limit "
+            f"{MAX_LOCAL_DISTANCE_M / 1000.0:g} km); coordinates are metres east and north",
+            field=path, value=value)
+    return (x, y)
 
 
 def check_lat_deg(value: object, path: str) -> float:
@@ -224,11 +243,14 @@ def _parse_rectangle(value: object, path: str) -> Polygon:
     rect = check_object(value, path, required=("center", "size"), optional=("heading_deg",))
     center = check_point(rect["center"], join_path(path, "center"))
     size_path = join_path(path, "size")
-    length_m, width_m = check_point(rect["size"], size_path)
+    length_m, width_m = check_pair(rect["size"], size_path)
     for i, side_m in enumerate((length_m, width_m)):
         if side_m <= 0.0:
             raise MapError("rectangle sides must be > 0 m", field=join_path(size_path, i),
                            value=rect["size"][i])
+        if side_m > 2.0 * MAX_LOCAL_DISTANCE_M:
+            raise MapError(f"rectangle sides must be at most {2.0 * MAX_LOCAL_DISTANCE_M:g} m",
+                           field=join_path(size_path, i), value=rect["size"][i])
     heading = rect.get("heading_deg")
     heading_deg = 0.0 if heading is None else check_number(heading, join_path(path, "heading_deg"))
     return make_polygon(rectangle_corners(center, length_m, width_m, heading_deg), path)

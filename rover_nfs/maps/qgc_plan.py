@@ -52,6 +52,7 @@ from shapely.geometry import Polygon
 from rover_nfs.errors import MapError
 from rover_nfs.geodesy import GeoOrigin, LocalFrame
 from rover_nfs.maps.geojson import (
+    MAX_DISTANCE_FROM_ORIGIN_M,
     LatLon,
     bounding_box_centre,
     check_not_collinear,
@@ -164,6 +165,9 @@ def _parse_circle_zone(value: object, path: str) -> _Zone:
     radius_m = check_number(circle["radius"], radius_path)
     if radius_m <= 0.0:
         raise MapError("circle radius must be > 0 m", field=radius_path, value=circle["radius"])
+    if radius_m > MAX_DISTANCE_FROM_ORIGIN_M:
+        raise MapError(f"circle radius must be at most {MAX_DISTANCE_FROM_ORIGIN_M:g} m",
+                       field=radius_path, value=circle["radius"])
     return _Zone(circle_path, _check_inclusion(entry, path), [(lat_deg, lon_deg)],
                  [center_path], radius_m)
 

@@ -23,7 +23,8 @@ Phases, in order:
 ``DRIVING``
     Until the last waypoint is reached (``MISSION_ITEM_REACHED``). The vehicle leaving AUTO or
     disarming on its own, or a status text of severity ERROR or worse, ends the run as a
-    vehicle fault (on an error text the run asks for HOLD first); no heartbeat for
+    vehicle fault (on an error text the run asks for HOLD first, except on a fence breach,
+    where the vehicle's own FENCE_ACTION is left to act); no heartbeat for
     ``link_timeout_s`` is a lost link: HOLD is sent in case the link recovers, and the run
     fails.
 ``STOPPING``
