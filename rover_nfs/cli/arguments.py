@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import math
-
 from pathlib import Path
 
 from rover_nfs.maps.local_json import MAX_LOCAL_DISTANCE_M

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import re
 import sys
 from collections.abc import Sequence
 
@@ -56,6 +57,25 @@ def error_exit_code(error: BaseException) -> ExitCode:
     return ExitCode.INTERNAL_ERROR
 
 
+#: A value such as ``-30,5`` or ``-35.36,149.16,10``: numbers separated by commas, the first
+#: negative. argparse takes any such token for an option, since it is not a plain number.
+_NEGATIVE_LIST = re.compile(r"-\d*\.?\d+(?:[eE][-+]?\d+)?(?:,[-+]?\d*\.?\d+(?:[eE][-+]?\d+)?)+")
+
+
+def attach_negative_values(argv: Sequence[str]) -> list[str]:
+    """``argv`` with ``--opt -30,5`` written ``--opt=-30,5``, so that argparse reads the
+    negative coordinates as the option's value instead of as an unknown option."""
+    out: list[str] = []
+    for token in argv:
+        previous = out[-1] if out else ""
+        if (_NEGATIVE_LIST.fullmatch(token) and previous.startswith("--") and "=" not in previous
+                and "--" not in out):
+            out[-1] = f"{previous}={token}"
+        else:
+            out.append(token)
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``rover-nfs`` with ``argv`` (default: ``sys.argv[1:]``); return the exit code.
 
@@ -64,7 +84,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     parser = build_parser()
     try:
-        args = parser.parse_args(argv)
+        args = parser.parse_args(attach_negative_values(sys.argv[1:] if argv is None else argv))
     except SystemExit as exit_:
         code = exit_.code
         return code if isinstance(code, int) else ExitCode.OK if code is None else ExitCode.USAGE

@@ -64,6 +64,10 @@ def register(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     map_ = load_map_argument(args.map)
+    for name, given, own in (("start", args.start, map_.start), ("goal", args.goal, map_.goal)):
+        if given is None and own is None:
+            raise InputError(f"the map has no {name}: give one with --{name} X,Y",
+                             source=args.map, field=name)
     started = time.perf_counter()
     prepared = prepare(map_, args.clearance)
     # Build both views now, so the planning time below is the query alone.

@@ -18,9 +18,13 @@ from shapely.validation import explain_validity
 from rover_nfs.errors import MapError
 from rover_nfs.geodesy import GeoOrigin
 
-__all__ = ["Map", "Obstacle", "Point", "make_polygon"]
+__all__ = ["MAX_EXTENT_M", "Map", "Obstacle", "Point", "make_polygon"]
 
 Point = tuple[float, float]
+
+#: Largest coordinate magnitude (metres from the origin) a map may use: far beyond any field,
+#: and far below where squaring a coordinate overflows a float.
+MAX_EXTENT_M = 1e7
 
 
 def _check_point(value: object, field_path: str) -> Point:
@@ -33,6 +37,9 @@ def _check_point(value: object, field_path: str) -> Point:
     x, y = float(value[0]), float(value[1])
     if not (math.isfinite(x) and math.isfinite(y)):
         raise MapError("coordinates must be finite numbers", field=field_path, value=value)
+    if max(abs(x), abs(y)) > MAX_EXTENT_M:
+        raise MapError(f"coordinates must be within {MAX_EXTENT_M:g} m of the origin",
+                       field=field_path, value=value)
     return (x, y)
 
 

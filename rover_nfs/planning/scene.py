@@ -28,9 +28,9 @@ from shapely.geometry import LineString, Point, Polygon
 from shapely.geometry.base import BaseGeometry
 from shapely.strtree import STRtree
 
-from rover_nfs.errors import NoRouteError
+from rover_nfs.errors import MapError, NoRouteError
 from rover_nfs.geometry import NODE_OFFSET_M, SegmentIndex, inflate, ring_vertices
-from rover_nfs.maps.model import Map
+from rover_nfs.maps.model import MAX_EXTENT_M, Map
 from rover_nfs.maps.model import Point as XY
 
 __all__ = ["PreparedMap", "Scene", "SceneObstacle", "prepare"]
@@ -256,8 +256,12 @@ class PreparedMap:
     """
 
     def __init__(self, map_: Map, clearance_m: float) -> None:
-        if not (math.isfinite(clearance_m) and clearance_m >= 0.0):
-            raise ValueError(f"clearance_m must be a finite number >= 0, got {clearance_m!r}")
+        if not (math.isfinite(clearance_m) and 0.0 <= clearance_m <= MAX_EXTENT_M):
+            raise ValueError(
+                f"clearance_m must be a finite number >= 0 and at most {MAX_EXTENT_M:g} m, "
+                f"got {clearance_m!r}"
+            )
+        _check_extent(map_)
         self.map = map_
         self.clearance_m = float(clearance_m)
         self._inflated = [inflate(o.polygon, self.clearance_m) for o in map_.obstacles]
@@ -342,6 +346,9 @@ class PreparedMap:
         x, y = point
         if not (math.isfinite(x) and math.isfinite(y)):
             raise ValueError(f"{name} must be finite, got {point!r}")
+        if max(abs(x), abs(y)) > MAX_EXTENT_M:
+            raise MapError(f"{name} is beyond {MAX_EXTENT_M:g} m from the origin", field=name,
+                           value=point)
         where = f"{name} ({x:g}, {y:g})"
         if self.boundary is not None and not self.boundary.covers(Point(point)):
             margin = f" or within {self.clearance_m:g} m of it" if self.clearance_m else ""
@@ -366,6 +373,19 @@ class PreparedMap:
                 f"{where} is enclosed by obstacles {enclosing.label} (they touch or overlap "
                 "after inflation and leave no way out)",
                 obstacle_id=enclosing.ids[0],
+            )
+
+
+def _check_extent(map_: Map) -> None:
+    shapes = [(f"obstacle {o.id!r}", o.polygon) for o in map_.obstacles]
+    if map_.boundary is not None:
+        shapes.append(("the boundary", map_.boundary))
+    for name, shape in shapes:
+        if max(abs(v) for v in shape.bounds) > MAX_EXTENT_M:
+            raise MapError(
+                f"{name} reaches beyond {MAX_EXTENT_M:g} m from the origin: local coordinates "
+                "are metres from the map's origin",
+                value=shape.bounds,
             )
 
 
