@@ -9,4 +9,13 @@
   (it turns once within ``WP_RADIUS``) still keep the clearance asked for.
 - :mod:`~rover_nfs.run.progress` and :mod:`~rover_nfs.run.record`: distance left, and the run
   record written at the end (plan, mission, driven track, picture).
+- :mod:`~rover_nfs.run.params`, :mod:`~rover_nfs.run.driver`: the I/O: parameters, and the loop
+  that runs the sequencer over a vehicle link.
+- :mod:`~rover_nfs.run.field`: :class:`FieldRun`, the Python API for field run scripts.
 """
+
+from rover_nfs.run.driver import RunResult
+from rover_nfs.run.field import FieldRun, hold
+from rover_nfs.run.sequencer import RunConfig
+
+__all__ = ["FieldRun", "RunConfig", "RunResult", "hold"]

@@ -1,0 +1,170 @@
+"""End to end over loopback: map → plan → upload → arm → AUTO → goal, against the simulated
+rover, which cuts corners within WP_RADIUS as ArduPilot Rover does."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from run_fixtures import CuttableRelay, closest_approach_m, rover_on_start
+
+from rover_nfs.cli.exit_codes import ExitCode
+from rover_nfs.cli.main import main
+from rover_nfs.examples import load_example
+from rover_nfs.link import connect
+from rover_nfs.run import FieldRun, RunConfig
+from rover_nfs.run.corners import corner_allowance
+
+CLEARANCE_M = 1.0
+
+
+@pytest.mark.parametrize("name", ["paper", "field"])
+def test_rover_reaches_the_goal_keeping_the_clearance_at_corners(name: str,
+                                                                 tmp_path: Path) -> None:
+    map_ = load_example(name)
+    with rover_on_start(map_) as rover, FieldRun(connect(rover.endpoints[0]), map_,
+                                                 clearance_m=CLEARANCE_M) as run:
+        route = run.plan()
+        assert run.planning_clearance_m == pytest.approx(CLEARANCE_M + 1.0)  # + WP_RADIUS
+        run.upload()
+        result = run.start()
+        paths = run.write_record(tmp_path / name, result)
+        state = rover.state
+    assert result.outcome == "complete", result.reason
+    assert state.mission_complete
+    assert not state.collisions, state.collisions
+    # The simulated rover's own track, in the map's frame: the truth, independent of telemetry.
+    track = [(x, y) for _t, x, y in state.track]
+    assert len(track) > 50
+    approach_m = closest_approach_m(map_, track)
+    assert approach_m >= CLEARANCE_M, f"driven {approach_m:.3f} m from an obstacle"
+    # It really cut the corners: it passed well inside at least one planned corner.
+    assert max(min(((x - cx) ** 2 + (y - cy) ** 2) ** 0.5 for x, y in track)
+               for cx, cy in route.points[1:-1]) > 0.3
+    for kind in ("plan", "mission", "track_csv", "picture", "summary"):
+        assert paths[kind].exists()
+
+
+def test_without_the_corner_allowance_the_cut_corners_come_too_close() -> None:
+    # The same run planned with the bare clearance: the corners the rover cuts break it. This is
+    # what the allowance is for, and shows the simulated rover cuts corners as Rover does.
+    map_ = load_example("paper")
+    with rover_on_start(map_, wp_radius_m=2.0) as rover, FieldRun(
+            connect(rover.endpoints[0]), map_, clearance_m=CLEARANCE_M) as run:
+        run.allowance = corner_allowance(0.0)
+        run.plan()
+        run.upload()
+        result = run.start()
+        track = [(x, y) for _t, x, y in rover.state.track]
+    assert result.outcome == "complete"
+    assert closest_approach_m(map_, track) < CLEARANCE_M - 0.2
+
+
+def test_run_waits_for_the_ekf_before_arming_and_auto() -> None:
+    map_ = load_example("paper")
+    with rover_on_start(map_, ekf_delay_s=20.0) as rover, FieldRun(
+            connect(rover.endpoints[0]), map_, clearance_m=CLEARANCE_M) as run:
+        run.plan(start=map_.start)  # planning does not need the EKF; arming and AUTO do
+        run.upload()
+        result = run.start()
+        texts = [text for _t, text in rover.state.statustexts]
+    assert result.outcome == "complete", result.reason
+    # It never tried AUTO too early: the refusal ArduPilot gives was never provoked.
+    assert not any("Flight mode change failed" in t for t in texts)
+    assert any("EKF3 IMU0 is using GPS" in t for t in texts)
+
+
+def _wait(predicate, timeout_s: float = 30.0, what: str = "") -> None:
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > deadline:
+            pytest.fail(f"timed out waiting for {what}")
+        time.sleep(0.05)
+
+
+def test_ctrl_c_holds_the_rover_and_exits_130(tmp_path: Path) -> None:
+    map_ = load_example("field")
+    with rover_on_start(map_, speedup=5.0) as rover:
+        process = subprocess.Popen(
+            [sys.executable, "-m", "rover_nfs.cli.main", "run", "example:field", "--connect",
+             rover.endpoints[0], "--record", str(tmp_path / "rec")],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        )
+        try:
+            _wait(lambda: rover.state.mode == 10 and rover.state.speed_m_s > 0.5, 60,
+                  "the rover to drive in AUTO")
+            process.send_signal(signal.SIGINT)
+            out, err = process.communicate(timeout=60)
+        finally:
+            if process.poll() is None:
+                process.kill()
+                process.communicate()
+        assert rover.state.mode == 4  # HOLD
+    assert process.returncode == ExitCode.INTERRUPTED, err
+    assert "stopped: interrupted (Ctrl-C); the rover is in HOLD" in out
+    assert "Traceback" not in err
+    assert (tmp_path / "rec" / "track.csv").exists()
+
+
+def test_lost_link_holds_the_rover_when_it_returns_and_exits_5() -> None:
+    map_ = load_example("field")
+    with rover_on_start(map_, speedup=5.0) as rover:
+        relay = CuttableRelay(int(rover.endpoints[0].rsplit(":", 1)[1]))
+        try:
+            config = RunConfig(link_timeout_s=1.5, stop_timeout_s=20.0)
+            with FieldRun(connect(relay.url), map_, clearance_m=CLEARANCE_M,
+                          run_config=config) as run:
+                run.plan()
+                run.upload()
+                cut_at: list[float] = []
+
+                def outage(sequencer) -> None:
+                    if sequencer.driving_since_s is not None and not cut_at:
+                        if time.monotonic() - sequencer.driving_since_s > 1.0:
+                            cut_at.append(time.monotonic())
+                            relay.cut.set()
+                    if cut_at and time.monotonic() - cut_at[0] > 3.0:
+                        relay.cut.clear()  # back in range: the HOLD being repeated gets through
+
+                result = run.start(on_tick=outage)
+        finally:
+            relay.close()
+        assert rover.state.mode == 4
+    assert result.outcome == "failed" and result.exit_code == ExitCode.LINK_ERROR
+    assert "link lost" in (result.reason or "") and result.holding
+
+
+def test_rover_nfs_run_cli_reaches_the_goal(tmp_path: Path, capsys) -> None:
+    map_ = load_example("paper")
+    with rover_on_start(map_) as rover:
+        code = main(["run", "example:paper", "--connect", rover.endpoints[0], "--record",
+                     str(tmp_path / "rec"), "--quiet"])
+    out = capsys.readouterr().out
+    assert code == ExitCode.OK, out
+    assert "planned with 2 m = clearance 1 m + WP_RADIUS 1 m" in out
+    assert "done: 4 waypoints" in out
+
+
+def test_run_against_nothing_is_a_link_error(capsys) -> None:
+    import socket
+
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    code = main(["run", "example:paper", "--connect", f"tcp:127.0.0.1:{port}", "--timeout", "1"])
+    assert code == ExitCode.LINK_ERROR
+    assert "127.0.0.1" in capsys.readouterr().err
+
+
+def test_demo_runs_both_maps(tmp_path: Path, capsys) -> None:
+    code = main(["demo", "--out", str(tmp_path), "--speedup", "25", "--quiet"])
+    out = capsys.readouterr().out
+    assert code == ExitCode.OK, out
+    assert out.count("collision monitor: no contact with any obstacle") == 2
+    assert (tmp_path / "paper" / "route.png").exists() and (tmp_path / "field" / "route.png").exists()
