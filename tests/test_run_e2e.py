@@ -125,10 +125,10 @@ def test_lost_link_holds_the_rover_when_it_returns_and_exits_5() -> None:
                 cut_at: list[float] = []
 
                 def outage(sequencer) -> None:
-                    if sequencer.driving_since_s is not None and not cut_at:
-                        if time.monotonic() - sequencer.driving_since_s > 1.0:
-                            cut_at.append(time.monotonic())
-                            relay.cut.set()
+                    driving = sequencer.driving_since_s
+                    if driving is not None and not cut_at and time.monotonic() - driving > 1.0:
+                        cut_at.append(time.monotonic())
+                        relay.cut.set()
                     if cut_at and time.monotonic() - cut_at[0] > 3.0:
                         relay.cut.clear()  # back in range: the HOLD being repeated gets through
 
@@ -167,4 +167,5 @@ def test_demo_runs_both_maps(tmp_path: Path, capsys) -> None:
     out = capsys.readouterr().out
     assert code == ExitCode.OK, out
     assert out.count("collision monitor: no contact with any obstacle") == 2
-    assert (tmp_path / "paper" / "route.png").exists() and (tmp_path / "field" / "route.png").exists()
+    for name in ("paper", "field"):
+        assert (tmp_path / name / "route.png").exists()
