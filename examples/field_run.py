@@ -1,0 +1,73 @@
+#!/usr/bin/env python3
+"""A field run script: copy it, edit the settings below, run it beside the rover.
+
+It connects to the rover, plans a route from where the rover stands to GOAL around the
+obstacles of MAP, uploads the mission (and the map as a geofence), verifies it by read-back,
+arms, switches to AUTO, follows the rover to the goal, and writes a run record. Ctrl-C puts the
+rover in HOLD. Everything it does is also ``rover-nfs run``; a script lets you add your own
+steps (a second goal, a photo at the end, a log line to your own system).
+
+Try it against the simulated rover first:
+
+    rover-nfs sitl --map paddock.json &          # serves tcp:127.0.0.1:5760
+    python examples/field_run.py --connect tcp:127.0.0.1:5760
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from datetime import datetime
+
+from rover_nfs import RoverNfsError, load_map
+from rover_nfs.run import FieldRun
+from rover_nfs.run.sequencer import Event, RunSequencer
+
+# --- settings: edit these ------------------------------------------------------------------
+#: The telemetry radio on the rover's TELEM port (SiK radios default to 57600 baud). Over
+#: Wi-Fi or a companion computer use e.g. "udp:0.0.0.0:14550"; for SITL "tcp:127.0.0.1:5760".
+CONNECT = "/dev/ttyUSB0,57600"
+#: The map of the field: local JSON, GeoJSON or a QGroundControl .plan geofence, with an origin.
+MAP = "paddock.json"
+#: Where to drive, in the map's metres (x east, y north); None: the map's own goal.
+GOAL: tuple[float, float] | None = None
+#: Metres the rover's centre keeps from every obstacle: half its width plus a margin.
+CLEARANCE_M = 1.5
+#: Driving speed (None: the rover's WP_SPEED).
+SPEED_M_S: float | None = 1.5
+#: Upload the map as a geofence too (exclusion zones around the obstacles) and enable it.
+FENCE = True
+# -----------------------------------------------------------------------------------------
+
+
+def report(event: Event, sequencer: RunSequencer) -> None:
+    print(f"{datetime.now():%H:%M:%S}  {type(event).__name__}: {event}")
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description="Drive the rover across the field.")
+    parser.add_argument("--connect", default=CONNECT, help=f"link (default {CONNECT})")
+    parser.add_argument("--map", default=MAP, help=f"map file (default {MAP})")
+    args = parser.parse_args()
+    try:
+        field = load_map(args.map)
+        with FieldRun.connect(args.connect, field, clearance_m=CLEARANCE_M,
+                              speed_m_s=SPEED_M_S, fence=FENCE) as run:
+            print(f"connected: {run.link.vehicle.describe()}")
+            route = run.plan(goal=GOAL)
+            print(f"route: {route.length_m:.1f} m, {len(route.points) - 2} corners "
+                  f"(planned with {run.planning_clearance_m:g} m clearance)")
+            for upload in run.upload():
+                print(f"upload: {upload.summary}")
+            result = run.start(on_event=report)
+            record = f"run-{datetime.now():%Y%m%d-%H%M%S}"
+            run.write_record(record, result)
+            print(f"{result.outcome}: {result.reason or 'goal reached'}; record in {record}/")
+            return result.exit_code
+    except RoverNfsError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return getattr(error, "exit_code", 1)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,56 @@
+"""The whole job against a real ArduPilot Rover SITL (opt-in).
+
+Set ``ARDUPILOT_SITL_BIN`` to an ``ardurover`` SITL binary (``./waf configure --board sitl &&
+./waf rover`` in an ArduPilot checkout: ``build/sitl/bin/ardurover``), and optionally
+``ARDUPILOT_SITL_DEFAULTS`` to parameter files (comma separated, e.g.
+``Tools/autotest/default_params/rover.parm``). Without the binary these tests are skipped.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+from run_fixtures import closest_approach_m
+
+from rover_nfs.examples import load_example
+from rover_nfs.geodesy import LocalFrame
+from rover_nfs.link import connect
+from rover_nfs.run import FieldRun, RunConfig
+from sitl.ardupilot import ARDUPILOT_BIN_ENV, ArduPilotConfig, ArduPilotSitl
+
+BINARY = os.environ.get(ARDUPILOT_BIN_ENV)
+
+pytestmark = [
+    pytest.mark.ardupilot,
+    pytest.mark.skipif(
+        not BINARY,
+        reason=f"set {ARDUPILOT_BIN_ENV} to an ArduPilot Rover SITL binary (ardurover) to run "
+               "the whole job against real ArduPilot",
+    ),
+]
+
+
+@pytest.mark.timeout(600)
+def test_whole_job_against_ardupilot_sitl(tmp_path: Path) -> None:
+    map_ = load_example("paper")
+    assert map_.origin is not None and map_.start is not None and BINARY
+    lat, lon = LocalFrame(map_.origin).to_latlon(*map_.start)
+    defaults = tuple(Path(p) for p in os.environ.get("ARDUPILOT_SITL_DEFAULTS", "").split(",")
+                     if p)
+    config = ArduPilotConfig(binary=Path(BINARY), home=(float(lat), float(lon),
+                                                        map_.origin.alt_m, 0.0),
+                             port=0, speedup=5.0, defaults=defaults, workdir=tmp_path)
+    with ArduPilotSitl(config) as sitl:
+        link = connect(sitl.endpoint, timeout_s=60.0)
+        with FieldRun(link, map_, clearance_m=1.0,
+                      run_config=RunConfig(ready_timeout_s=180.0)) as run:
+            run.plan()
+            for report in run.upload():
+                assert report.verified
+            result = run.start()
+            run.write_record(tmp_path / "record", result)
+    assert result.outcome == "complete", result.reason
+    track = [(p.x_m, p.y_m) for p in result.track]
+    assert closest_approach_m(map_, track) >= 1.0
