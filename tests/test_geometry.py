@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import shapely
 from hypothesis import given, settings
@@ -58,11 +60,13 @@ convex_polygons = st.builds(
 points = st.tuples(st.floats(-40, 40), st.floats(-40, 40))
 
 
-@settings(max_examples=400, deadline=None)
+@settings(max_examples=400, deadline=None, derandomize=True)
 @given(st.lists(convex_polygons, min_size=1, max_size=4), points, points)
 def test_blocked_agrees_with_geos(polygons, p, q) -> None:
     index = SegmentIndex(polygons)
-    if p == q:
+    if math.dist(p, q) < 1e-6:
+        # GEOS measures a sub-micrometre segment as length 0; the index treats it as the
+        # point it is (blocked when inside). Points are tested on their own above.
         return
     line = LineString([p, q])
     expected = any(
@@ -79,7 +83,7 @@ def test_blocked_agrees_with_geos(polygons, p, q) -> None:
         assert index.blocked(p, q) == expected
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=200, deadline=None, derandomize=True)
 @given(convex_polygons, st.floats(0.0, 5.0))
 def test_inflation_contains_the_round_offset_and_stays_convex(polygon, clearance_m) -> None:
     grown = inflate(polygon, clearance_m)

@@ -119,3 +119,18 @@ def test_fence_and_rally_read_back() -> None:
     assert first_difference(rally, back) is None  # whole metres
     assert first_difference(rally, Mission(back.items, MissionType.FENCE)).field == \
         "mission_type"
+
+
+def test_ardupilot_do_command_read_back_with_frame_0_verifies() -> None:
+    # Regression: ArduPilot (AP_Mission::mission_cmd_to_mavlink_int) sets the frame of a
+    # read-back item only for commands that store a location, so a DO_CHANGE_SPEED sent in
+    # MAV_FRAME_MISSION reads back with frame 0; that was reported as a difference.
+    sent = Mission((HOME, MissionItem.change_speed(1.5), MissionItem.waypoint(52.0, 5.0)),
+                   home_seq0=True)
+    back = Mission((HOME, replace(MissionItem.change_speed(1.5), frame=Frame.GLOBAL),
+                    replace(MissionItem.waypoint(52.0, 5.0), frame=Frame.GLOBAL_RELATIVE_ALT)))
+    assert first_difference(sent, back) is None
+    # A generic vehicle must return the frame it was sent, and a waypoint keeps its frame.
+    assert first_difference(sent, back, ardupilot=False).field == "frame"
+    moved = Mission((HOME, back.items[1], replace(back.items[2], frame=Frame.GLOBAL)))
+    assert first_difference(sent, moved).field == "frame"

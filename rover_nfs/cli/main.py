@@ -20,7 +20,7 @@ from rover_nfs.cli.exit_codes import ExitCode
 from rover_nfs.errors import InputError, LinkError, NoRouteError, RoverNfsError
 
 #: Subcommand modules, in the order ``--help`` lists them.
-SUBCOMMANDS = ("plan", "sitl")
+SUBCOMMANDS = ("demo", "plan", "run", "sitl", "mission", "upload", "download", "clear")
 
 
 def build_parser() -> argparse.ArgumentParser:

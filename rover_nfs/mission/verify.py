@@ -13,7 +13,8 @@ accepted too: seq 0 of a flight plan is the vehicle's current home, whatever was
 there; altitudes are kept in whole centimetres (rally points: whole metres; fence items: not
 at all); autocontinue always reads back 1; parameters it does not store read back 0 (params
 2–4 of a Rover waypoint, param4 of ``DO_CHANGE_SPEED``, the unused params of fence and rally
-items); and a single uploaded item (home alone) reads back as home plus a copy.
+items); an item sent in a non-global frame (a DO command) reads back with frame 0; and a
+single uploaded item (home alone) reads back as home plus a copy.
 """
 
 from __future__ import annotations
@@ -93,7 +94,10 @@ def _item_differences(
     if sent.command != back.command:
         yield Difference(seq, "command", sent.command, back.command)
         return  # the other fields mean something else now
-    if not frames_equivalent(sent.frame, back.frame):
+    # ArduPilot sets a read-back item's frame only for commands it stores a location for; the
+    # others (DO_CHANGE_SPEED, sent in MAV_FRAME_MISSION) read back with frame 0.
+    if not frames_equivalent(sent.frame, back.frame) and not (
+            ardupilot and not sent.is_global and back.frame == Frame.GLOBAL):
         yield Difference(seq, "frame", sent.frame, back.frame)
     unstored = _ARDUPILOT_UNSTORED_PARAMS.get(sent.command, frozenset()) if ardupilot \
         else frozenset()

@@ -1,0 +1,271 @@
+"""Mission upload time to the simulated rover: rover-nfs's link against the link-bound minimum
+and against the loop a pymavlink user writes.
+
+For 10, 100 and 700 items, over plain loopback TCP and over the simulated rover's 57600-baud
+radio model (``FaultConfig(baud=57600)``: 10 bits a byte, both directions), it times:
+
+- **rover-nfs**: ``VehicleLink.upload(mission, verify=False)``, from ``MISSION_COUNT`` to the
+  final ``MISSION_ACK`` (the read-back is timed apart, as ``+verify``);
+- **baseline**: pymavlink's ``mavwp.MAVWPLoader`` reading the same ``.waypoints`` file, then a
+  plain loop answering each ``MISSION_REQUEST``/``_REQUEST_INT`` with the item asked for
+  until the ``MISSION_ACK`` (written below, as its documentation and examples suggest);
+- **link bound**: the bytes the upload needs on the wire (``MISSION_COUNT``, per item the
+  vehicle's ``MISSION_REQUEST`` and our ``MISSION_ITEM_INT``, the final ``MISSION_ACK``, each
+  packed by pymavlink in MAVLink 2) over the byte rate. The protocol is stop-and-wait, so the
+  two directions never overlap and this is a floor no client can beat.
+
+The rover runs in a child process with its clock at speedup 1 (timing runs need real time),
+fresh for each link model and size. Targets: within 1.3x of the link bound at 57600 baud, and
+faster than the baseline over loopback.
+
+Usage: ``python benchmarks/upload.py [--repeats N] [--sizes 10,100,700]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from machine import describe
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from rover_nfs.link import VehicleLink, connect
+from rover_nfs.mission import Frame, Mission, MissionItem, save_waypoints
+from rover_nfs.protocol import codec
+
+HOME_LAT_DEG, HOME_LON_DEG, HOME_ALT_M = -35.363262, 149.165237, 584.0
+BAUD = 57600
+TARGET_RATIO_TO_BOUND = 1.3
+#: Both clients wait this long after connecting before the timed upload, so that each starts
+#: on a quiet link (a new connection first gets the rover's telemetry burst).
+SETTLE_S = 0.2
+
+# The simulated rover in its own process (so that it does not share our interpreter), told
+# its configuration as JSON; it prints its endpoint and serves until its stdin closes.
+_ROVER_CHILD = """
+import json, sys
+from sitl import FaultConfig, SimulatedRover, SitlConfig
+options = json.loads(sys.argv[1])
+config = SitlConfig(listen=["tcp:127.0.0.1:0"], speedup=1.0, boot_s=0.0, ekf_delay_s=0.0,
+                    mission_capacity_items=options["capacity"],
+                    faults=FaultConfig(baud=options["baud"]))
+with SimulatedRover(config) as rover:
+    print(rover.endpoints[0], flush=True)
+    sys.stdin.read()
+"""
+
+
+@contextmanager
+def simulated_rover(*, baud: int | None, capacity: int) -> Iterator[str]:
+    """A simulated rover in a child process; yields its ``tcp:`` URL, always stops it."""
+    child = subprocess.Popen(
+        [sys.executable, "-c", _ROVER_CHILD, json.dumps({"baud": baud, "capacity": capacity})],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        assert child.stdout is not None
+        url = child.stdout.readline().strip()
+        if not url.startswith("tcp:"):
+            raise RuntimeError(f"the simulated rover did not start (said {url!r})")
+        yield url
+    finally:
+        if child.stdin is not None:
+            child.stdin.close()
+        try:
+            child.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            child.kill()
+            child.wait(timeout=5)
+
+
+def flight_plan(n_items: int) -> Mission:
+    """Home plus waypoints along a line, ``n_items`` in all."""
+    home = MissionItem(command=16, frame=Frame.GLOBAL, lat_deg=HOME_LAT_DEG,
+                       lon_deg=HOME_LON_DEG, alt_m=HOME_ALT_M)
+    waypoints = (MissionItem.waypoint(HOME_LAT_DEG + 1.3e-5 * i, HOME_LON_DEG + 7e-6 * i, 0.0)
+                 for i in range(1, n_items))
+    return Mission((home, *waypoints), home_seq0=True)
+
+
+def wire_bytes(mission: Mission) -> int:
+    """Bytes the upload puts on the wire, both directions, as pymavlink packs them in MAVLink 2
+    (which drops trailing zero bytes of a payload, so sizes depend on the values)."""
+    gcs = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)
+    vehicle = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
+    total = len(codec.count(len(mission), 0, 1, 1).pack(gcs))
+    for seq, item in enumerate(mission.items):
+        # ArduPilot asks with the deprecated MISSION_REQUEST (MAVLINK.md); same size as _INT.
+        total += len(mavlink2.MAVLink_mission_request_message(255, 190, seq, 0).pack(vehicle))
+        total += len(codec.item_int(item, seq, 0, 1, 1).pack(gcs))
+    total += len(mavlink2.MAVLink_mission_ack_message(255, 190, 0, 0).pack(vehicle))
+    return total
+
+
+def baseline_upload_s(url: str, waypoints_path: str) -> float:
+    """The upload a pymavlink user writes: mavutil, mavwp, and a request loop."""
+    from pymavlink import mavutil, mavwp
+
+    master = mavutil.mavlink_connection(url, source_system=255, source_component=190)
+    try:
+        if master.wait_heartbeat(timeout=10) is None:
+            raise RuntimeError("baseline: no heartbeat")
+        loader = mavwp.MAVWPLoader(target_system=master.target_system,
+                                   target_component=master.target_component)
+        loader.load(waypoints_path)
+        time.sleep(SETTLE_S)
+        started = time.perf_counter()
+        master.mav.mission_count_send(master.target_system, master.target_component,
+                                      loader.count())
+        while True:
+            message = master.recv_match(
+                type=["MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK"],
+                blocking=True, timeout=10)
+            if message is None:
+                raise RuntimeError("baseline: the vehicle stopped answering")
+            if message.get_type() == "MISSION_ACK":
+                if message.type != mavlink2.MAV_MISSION_ACCEPTED:
+                    raise RuntimeError(f"baseline: vehicle answered {message.type}")
+                return time.perf_counter() - started
+            master.mav.send(loader.wp(message.seq))
+    finally:
+        master.close()
+
+
+@dataclass
+class Row:
+    link: str
+    items: int
+    ours_s: list[float]
+    verify_s: list[float]
+    baseline_s: list[float]
+    bound_s: float | None
+    turnaround_s: list[float]
+
+
+class TurnaroundClock:
+    """Times our side of each exchange (a request received → its item sent), by wrapping the
+    link's connection; what is left of an upload's time is the link and the vehicle."""
+
+    def __init__(self, link: VehicleLink) -> None:
+        self.samples: list[float] = []
+        self._requested_s: float | None = None
+        receive, send = link.connection.receive, link.connection.send
+
+        def timed_receive(until_s: float) -> Any:
+            message = receive(until_s)
+            if message is not None and message.get_type() in ("MISSION_REQUEST",
+                                                               "MISSION_REQUEST_INT"):
+                self._requested_s = time.perf_counter()
+            return message
+
+        def timed_send(message: Any) -> None:
+            send(message)
+            if message.get_type() == "MISSION_ITEM_INT" and self._requested_s is not None:
+                self.samples.append(time.perf_counter() - self._requested_s)
+                self._requested_s = None
+
+        link.connection.receive = timed_receive  # type: ignore[method-assign]
+        link.connection.send = timed_send  # type: ignore[method-assign]
+
+
+def measure(link_name: str, baud: int | None, n_items: int, repeats: int,
+            workdir: Path) -> Row:
+    """Time ``repeats`` uploads of each client, alternating which goes first; each run opens
+    its own connection (not timed), so that no idle client shares the rover meanwhile."""
+    mission = flight_plan(n_items)
+    path = workdir / f"m{n_items}.waypoints"
+    save_waypoints(path, mission)
+    ours: list[float] = []
+    baseline: list[float] = []
+    turnaround: list[float] = []
+
+    def run_ours() -> None:
+        with connect(url, timeout_s=10.0) as link:
+            clock = TurnaroundClock(link)
+            time.sleep(SETTLE_S)
+            report = link.upload(mission, verify=False)
+            assert report.acknowledged
+            ours.append(report.elapsed_s)
+            turnaround.extend(clock.samples)
+
+    with simulated_rover(baud=baud, capacity=max(1000, n_items + 1)) as url:
+        for i in range(repeats):
+            if i % 2 == 0:
+                run_ours()
+                baseline.append(baseline_upload_s(url, str(path)))
+            else:
+                baseline.append(baseline_upload_s(url, str(path)))
+                run_ours()
+        with connect(url, timeout_s=10.0) as link:
+            started = time.perf_counter()
+            assert link.upload(mission, verify=True).verified
+            verify = [time.perf_counter() - started]
+    bound = wire_bytes(mission) * 10.0 / baud if baud is not None else None
+    return Row(link_name, n_items, ours, verify, baseline, bound, turnaround)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--repeats", type=int, default=5,
+                        help=f"runs per case at {BAUD} baud (median shown; default 5)")
+    parser.add_argument("--loopback-repeats", type=int, default=15,
+                        help="runs per case over loopback, which are quick (default 15)")
+    parser.add_argument("--sizes", default="10,100,700", help="mission sizes (items)")
+    args = parser.parse_args()
+    sizes = [int(s) for s in args.sizes.split(",")]
+    print(describe())
+    print(f"simulated rover: child process, speedup 1, TCP loopback; {args.loopback_repeats} "
+          f"(loopback) or {args.repeats} ({BAUD} baud) runs per case, the two clients "
+          "alternating; median (min) in seconds; +verify: one upload with its read-back")
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for link_name, baud in (("loopback", None), (f"{BAUD} baud", BAUD)):
+            for n_items in sizes:
+                repeats = args.repeats if baud is not None else args.loopback_repeats
+                rows.append(measure(link_name, baud, n_items, repeats, Path(tmp)))
+    header = (f"{'link':<11} {'items':>5}  {'rover-nfs':>17}  {'+verify':>7}  "
+              f"{'baseline':>17}  {'link bound':>10}  {'ours/bound':>10}  {'ours/base':>9}")
+    print(header)
+    print("-" * len(header))
+    verdicts = []
+    for row in rows:
+        ours, base = statistics.median(row.ours_s), statistics.median(row.baseline_s)
+        bound = f"{row.bound_s:10.3f}" if row.bound_s is not None else f"{'-':>10}"
+        ratio = f"{ours / row.bound_s:10.2f}" if row.bound_s is not None else f"{'-':>10}"
+        print(f"{row.link:<11} {row.items:>5}  {ours:8.3f} ({min(row.ours_s):6.3f})  "
+              f"{statistics.median(row.verify_s):7.3f}  {base:8.3f} ({min(row.baseline_s):6.3f})"
+              f"  {bound}  {ratio}  {ours / base:9.2f}")
+        if row.bound_s is not None:
+            verdicts.append((f"{row.link}, {row.items} items: within {TARGET_RATIO_TO_BOUND}x "
+                             f"of the link bound ({ours / row.bound_s:.2f}x)",
+                             ours <= TARGET_RATIO_TO_BOUND * row.bound_s))
+        else:
+            verdicts.append((f"{row.link}, {row.items} items: faster than the baseline "
+                             f"({ours * 1e3:.1f} ms vs {base * 1e3:.1f} ms)", ours < base))
+    print()
+    print("per item, rover-nfs: whole exchange / our part (request received -> item sent)"
+          " / the wire's minimum; the rest is the simulated rover's turnaround (and, at "
+          f"{BAUD} baud, its telemetry sharing the downlink)")
+    for row in rows:
+        per_item_ms = statistics.median(row.ours_s) / row.items * 1e3
+        ours_ms = statistics.median(row.turnaround_s) * 1e3
+        wire = f"{row.bound_s / row.items * 1e3:.3f} ms" if row.bound_s is not None else "-"
+        print(f"  {row.link:<11} {row.items:>5} items: {per_item_ms:.3f} ms / {ours_ms:.3f} ms /"
+              f" {wire}")
+    print()
+    for text, ok in verdicts:
+        print(f"{'PASS' if ok else 'FAIL'}  {text}")
+    return 0 if all(ok for _, ok in verdicts) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,77 @@
+"""``rover-nfs download``: read a vehicle's mission (and fence) into a file."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from rover_nfs.cli.exit_codes import ExitCode
+from rover_nfs.cli.transfer_common import (
+    TRANSFER_EXIT_CODES,
+    ProgressBars,
+    add_link_arguments,
+    file_with_suffix,
+    open_link,
+)
+from rover_nfs.errors import InputError
+from rover_nfs.mission import Fence, MissionType, Plan, save_plan, save_waypoints
+from rover_nfs.mission.geojson_export import save_geojson
+from rover_nfs.mission.waypoints_file import HEADER as WAYPOINTS_HEADER
+
+DESCRIPTION = """\
+Download the mission of the vehicle on --connect into FILE: .waypoints (QGC WPL 110, home at
+line 0), .plan (QGroundControl; with --fence, the geofence too) or .geojson (route and fence).
+"""
+
+EPILOG = TRANSFER_EXIT_CODES.replace(
+    "  0 done (accepted by the vehicle, and read back and matched unless --no-verify)\n",
+    "  0 done\n") + """
+examples:
+  rover-nfs download --connect tcp:127.0.0.1:5760 -o onboard.waypoints
+  rover-nfs download --connect udp:0.0.0.0:14550 -o onboard.plan --fence
+"""
+
+_SUFFIXES = (".waypoints", ".plan", ".geojson")
+
+
+def register(subparsers: Any) -> None:
+    parser = subparsers.add_parser(
+        "download",
+        help="download a vehicle's mission (and fence) into a file",
+        description=DESCRIPTION,
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("-o", "--output", required=True, metavar="FILE",
+                        type=file_with_suffix(*_SUFFIXES),
+                        help="where to write it: .waypoints, .plan or .geojson")
+    parser.add_argument("--fence", action="store_true",
+                        help="download the geofence too (needs a .plan or .geojson FILE)")
+    add_link_arguments(parser)
+    parser.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    suffix = Path(args.output).suffix.lower()
+    if args.fence and suffix == ".waypoints":
+        raise InputError("a .waypoints file holds no fence: write a .plan or .geojson to "
+                         "download the fence too", source=args.output)
+    with open_link(args) as link, ProgressBars(enabled=not args.quiet) as bars:
+        mission = link.download(MissionType.MISSION, progress=bars)
+        fence = Fence.from_mission(link.download(MissionType.FENCE, progress=bars)) \
+            if args.fence else None
+    if suffix == ".waypoints":
+        if mission.items:
+            save_waypoints(args.output, mission)
+        else:  # the format needs a home line only when there are items
+            Path(args.output).write_text(WAYPOINTS_HEADER + "\n", encoding="utf-8")
+    elif suffix == ".plan":
+        save_plan(args.output, Plan(mission, fence))
+    else:
+        save_geojson(args.output, mission, fence=fence)
+    what = f"{len(mission)} mission items"
+    if fence is not None:
+        what += f" and a fence of {len(fence.polygons)} polygons, {len(fence.circles)} circles"
+    print(f"downloaded {what} to {args.output}")
+    return ExitCode.OK

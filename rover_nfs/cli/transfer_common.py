@@ -1,0 +1,164 @@
+"""What the transfer subcommands (upload, download, clear) share: the connection options,
+opening the link, progress bars on stderr, map origins and the help text on exit codes."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+from rover_nfs.errors import MapError
+from rover_nfs.geodesy import LocalFrame
+from rover_nfs.link import DEFAULT_RETRIES, VehicleLink, connect, link_config
+from rover_nfs.maps.model import Map
+from rover_nfs.mission.model import MissionType
+from rover_nfs.protocol import Operation, Progress
+
+__all__ = [
+    "TRANSFER_EXIT_CODES",
+    "ProgressBars",
+    "add_link_arguments",
+    "file_with_suffix",
+    "map_frame",
+    "open_link",
+    "positive_number",
+]
+
+TRANSFER_EXIT_CODES = """\
+exit codes:
+  0 done (accepted by the vehicle, and read back and matched unless --no-verify)
+  2 bad arguments, 3 bad file or map, 5 no vehicle or no answer on the link,
+  6 the vehicle refused, 7 read-back differs from what was sent, 130 interrupted,
+  1 internal error
+"""
+
+DEFAULT_TIMEOUT_S = 10.0
+
+_TYPE_WORDS = {MissionType.MISSION: "mission", MissionType.FENCE: "fence",
+               MissionType.RALLY: "rally"}
+_OPERATION_WORDS = {Operation.UPLOAD: "upload", Operation.DOWNLOAD: "read-back"}
+
+
+def _system_id(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a system id 1..255 (got {text!r})") from None
+    if not 1 <= value <= 255:
+        raise argparse.ArgumentTypeError(f"a system id is within 1..255 (got {text!r})")
+    return value
+
+
+def _retries(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number (got {text!r})") from None
+    if not 0 <= value <= 100:
+        raise argparse.ArgumentTypeError(f"retries must be within 0..100 (got {text!r})")
+    return value
+
+
+def positive_number(text: str) -> float:
+    """A finite number above 0 (seconds, metres per second)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number (got {text!r})") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number above 0 (got {text!r})")
+    return value
+
+
+def add_link_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--connect``, ``--target-system``, ``--timeout``, ``--retries``, ``--quiet``."""
+    group = parser.add_argument_group("link")
+    group.add_argument("--connect", required=True, metavar="URL",
+                       help="the vehicle's link: tcp:HOST:PORT, udp:HOST:PORT (listen), "
+                            "udpout:HOST:PORT (send to), or a serial device such as "
+                            "/dev/ttyUSB0,57600")
+    group.add_argument("--target-system", type=_system_id, metavar="N",
+                       help="the vehicle's MAVLink system id (default: the first vehicle heard)")
+    group.add_argument("--timeout", type=positive_number, default=DEFAULT_TIMEOUT_S,
+                       metavar="S", help="seconds to wait for the vehicle's heartbeat "
+                                         f"(default: {DEFAULT_TIMEOUT_S:g})")
+    group.add_argument("--retries", type=_retries, default=DEFAULT_RETRIES, metavar="N",
+                       help="times one message is sent again without an answer before giving "
+                            f"up (default: {DEFAULT_RETRIES}, for lossy telemetry radios; "
+                            "the MAVLink spec suggests 5 for good links)")
+    group.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+
+
+def open_link(args: argparse.Namespace) -> VehicleLink:
+    """Connect as the link options say, and say which vehicle answered."""
+    link = connect(args.connect, target_system=args.target_system, timeout_s=args.timeout,
+                   config=link_config(retries=args.retries))
+    print(f"vehicle: {link.vehicle.describe()} on {link.url}")
+    return link
+
+
+def file_with_suffix(*allowed: str) -> Callable[[str], str]:
+    """An argparse type: a file name whose extension (one of ``allowed``) picks its format."""
+
+    def check(text: str) -> str:
+        if Path(text).suffix.lower() not in allowed:
+            raise argparse.ArgumentTypeError(
+                f"the extension picks the format: use one of {', '.join(allowed)} "
+                f"(got {text!r})")
+        return text
+
+    return check
+
+
+def map_frame(map_: Map, name: str) -> LocalFrame:
+    """The frame tying the map's metres to WGS84; a clear error when the map has no origin."""
+    if map_.origin is None:
+        raise MapError("the map has no geographic origin, so its local metres cannot become "
+                       "latitudes and longitudes: add an \"origin\" {\"lat_deg\", \"lon_deg\", "
+                       "\"alt_m\"} to the map (or use a GeoJSON or .plan map)", source=name)
+    return LocalFrame(map_.origin)
+
+
+class ProgressBars:
+    """One tqdm bar on stderr per operation (upload, read-back), as progress comes in.
+
+    Disabled with ``enabled=False`` (``--quiet``) and whenever stderr is not a terminal.
+    """
+
+    def __init__(self, *, enabled: bool) -> None:
+        self.enabled = enabled and sys.stderr.isatty()
+        self._bar: Any = None
+        self._key: tuple[Operation, MissionType] | None = None
+
+    def __call__(self, event: Progress) -> None:
+        if not self.enabled:
+            return
+        key = (event.operation, event.mission_type)
+        if key != self._key or self._bar is None:
+            self.close()
+            from tqdm import tqdm
+
+            label = f"{_TYPE_WORDS[event.mission_type]} " \
+                    f"{_OPERATION_WORDS.get(event.operation, event.operation.value)}"
+            self._bar = tqdm(total=event.total, desc=label, unit="item", file=sys.stderr,
+                             leave=False, dynamic_ncols=True)
+            self._key = key
+        if self._bar.total != event.total:
+            self._bar.total = event.total
+        self._bar.update(max(event.done - self._bar.n, 0))
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+        self._bar, self._key = None, None
+
+    def __enter__(self) -> ProgressBars:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()

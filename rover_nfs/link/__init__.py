@@ -1,0 +1,52 @@
+"""The link: mission transfers with a real vehicle over a pymavlink connection.
+
+The only part of the package that does I/O on a vehicle link. It opens a connection string,
+finds the vehicle by its heartbeat, and runs the sans-I/O
+:class:`~rover_nfs.protocol.MissionTransfer` in a short loop with a deadline on every wait.
+It never prints; callers (the CLI, field scripts) report. Typical use::
+
+    from rover_nfs.link import connect
+    from rover_nfs.mission import MissionType
+
+    with connect("tcp:127.0.0.1:5760", timeout_s=10) as link:
+        report = link.upload(link.mission_for_vehicle(mission))   # verified by read-back
+        print(report.summary)
+        fence = link.download(MissionType.FENCE)
+
+Layout:
+
+- :mod:`~rover_nfs.link.connection`: connection strings → :class:`MavConnection` (MAVLink 2,
+  ArduPilot dialect, deadlines, errors as :class:`~rover_nfs.errors.LinkError`);
+- :mod:`~rover_nfs.link.discovery`: :func:`find_vehicle` and :class:`VehicleInfo`;
+- :mod:`~rover_nfs.link.vehicle`: :func:`connect` and :class:`VehicleLink` (upload, download,
+  clear, set current);
+- :mod:`~rover_nfs.link.report`, :mod:`~rover_nfs.link.errors`: what an upload reports.
+"""
+
+from rover_nfs.link.connection import MavConnection, open_connection
+from rover_nfs.link.discovery import VehicleInfo, find_vehicle
+from rover_nfs.link.errors import UploadUnconfirmedError
+from rover_nfs.link.report import UploadReport
+from rover_nfs.link.vehicle import (
+    DEFAULT_RETRIES,
+    DEFAULT_UPLOAD_ATTEMPTS,
+    ProgressCallback,
+    VehicleLink,
+    connect,
+    link_config,
+)
+
+__all__ = [
+    "DEFAULT_RETRIES",
+    "DEFAULT_UPLOAD_ATTEMPTS",
+    "MavConnection",
+    "ProgressCallback",
+    "UploadReport",
+    "UploadUnconfirmedError",
+    "VehicleInfo",
+    "VehicleLink",
+    "connect",
+    "find_vehicle",
+    "link_config",
+    "open_connection",
+]

@@ -1,0 +1,286 @@
+"""Opening a pymavlink connection string, and moving MAVLink 2 messages over it with deadlines.
+
+Owns every use of ``pymavlink.mavutil`` in the package. :func:`open_connection` accepts the
+connection strings ground stations use:
+
+- ``tcp:HOST:PORT``: connect to a TCP server (ArduPilot SITL's 5760, a MAVProxy output);
+- ``udp:HOST:PORT`` / ``udpin:HOST:PORT``: listen on a UDP port, answer whoever sends to it;
+- ``udpout:HOST:PORT``: send to a UDP port (a vehicle listening there) and read its replies;
+- a serial device, optionally with its baud rate: ``/dev/ttyUSB0,57600`` (default 57600,
+  the rate of SiK telemetry radios).
+
+Whatever the transport, the codec is pymavlink's generated ``ardupilotmega`` dialect in
+MAVLink 2, set on the connection itself: pymavlink's process-wide choice (the ``MAVLINK20``
+environment variable, which ``mavutil`` would also set by itself on the first MAVLink 2 byte it
+sees) is neither read nor changed. Messages are decoded by that codec; MAVLink 1 packets from
+older radios decode too.
+
+:class:`MavConnection` has no blocking call without a deadline: :meth:`MavConnection.receive`
+waits at most until the time it is given, and writes are bounded. Socket and serial errors
+become :class:`~rover_nfs.errors.LinkError` with a message that names the connection string.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import os
+import select
+import socket
+import time
+from collections import deque
+from typing import Any
+
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from rover_nfs.errors import LinkError
+from rover_nfs.protocol.codec import Message
+
+__all__ = [
+    "DEFAULT_SERIAL_BAUD",
+    "GCS_COMPONENT_ID",
+    "GCS_SYSTEM_ID",
+    "MavConnection",
+    "open_connection",
+]
+
+#: Ground stations conventionally use system 255 and ``MAV_COMP_ID_MISSIONPLANNER``.
+GCS_SYSTEM_ID = 255
+GCS_COMPONENT_ID = mavlink2.MAV_COMP_ID_MISSIONPLANNER
+#: SiK telemetry radios' default air and serial rate.
+DEFAULT_SERIAL_BAUD = 57600
+
+_UDP_KINDS = ("udp", "udpin", "udpout")
+_READ_CHUNK_BYTES = 4096
+#: A write that cannot make progress for this long means the peer stopped reading.
+_WRITE_TIMEOUT_S = 5.0
+_FORMS = "tcp:HOST:PORT, udp:HOST:PORT, udpin:HOST:PORT, udpout:HOST:PORT or a serial " \
+         "device such as /dev/ttyUSB0,57600"
+
+
+class _PeerClosedError(ConnectionResetError):
+    """The other end closed the stream."""
+
+
+class _TcpLink(mavutil.mavtcp):
+    """pymavlink's TCP link with a connect deadline, raising where pymavlink prints.
+
+    pymavlink connects without a timeout (an unreachable host blocks for minutes), prints
+    and sleeps between attempts, prints and carries on at EOF, and writes with ``send``, which
+    may write part of a message on a non-blocking socket.
+    """
+
+    def __init__(self, address: str, *, connect_timeout_s: float) -> None:
+        self._connect_timeout_s = connect_timeout_s
+        super().__init__(address, autoreconnect=False, source_system=GCS_SYSTEM_ID,
+                         source_component=GCS_COMPONENT_ID, retries=0)
+
+    def do_connect(self) -> None:
+        self.port = socket.create_connection(self.destination_addr,
+                                             timeout=self._connect_timeout_s)
+        self.port.setblocking(False)
+        mavutil.set_close_on_exec(self.port.fileno())
+        self.port.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+
+    def handle_eof(self) -> None:
+        raise _PeerClosedError(errno.ECONNRESET, "the other end closed the TCP connection")
+
+    def handle_disconnect(self) -> None:
+        raise _PeerClosedError(errno.ECONNRESET, "the TCP connection was reset")
+
+    def write(self, buf: bytes) -> None:
+        view = memoryview(bytes(buf))
+        deadline_s = time.monotonic() + _WRITE_TIMEOUT_S
+        while view:
+            try:
+                sent = self.port.send(view)
+            except (BlockingIOError, InterruptedError):
+                remaining_s = deadline_s - time.monotonic()
+                if remaining_s <= 0:
+                    raise TimeoutError(errno.ETIMEDOUT, "the other end stopped reading") from None
+                select.select([], [self.port], [], remaining_s)
+                continue
+            view = view[sent:]
+
+
+class _SerialLink(mavutil.mavserial):
+    """pymavlink's serial link, raising on a failed write where pymavlink prints and drops."""
+
+    def write(self, buf: bytes) -> None:
+        self.port.write(bytes(buf))
+
+
+def _describe_os_error(error: BaseException) -> str:
+    if isinstance(error, ConnectionRefusedError):
+        return "connection refused (is the vehicle or simulator running and listening there?)"
+    if isinstance(error, BrokenPipeError | ConnectionResetError) and not isinstance(
+            error, _PeerClosedError):
+        return "the other end closed the connection"
+    if isinstance(error, TimeoutError | socket.timeout):
+        return "timed out"
+    if isinstance(error, socket.gaierror):
+        return f"unknown host ({error.strerror or error})"
+    if isinstance(error, OSError) and error.strerror:
+        return error.strerror[0].lower() + error.strerror[1:]
+    return str(error) or type(error).__name__
+
+
+def _parse_host_port(url: str, rest: str) -> tuple[str, int]:
+    host, sep, port_text = rest.rpartition(":")
+    if not sep or not host:
+        raise LinkError(f"bad connection string {url!r}: expected {_FORMS}")
+    try:
+        port = int(port_text)
+    except ValueError:
+        raise LinkError(f"bad connection string {url!r}: the port must be a number") from None
+    if not 0 <= port <= 65535:
+        raise LinkError(f"bad connection string {url!r}: the port must be within 0..65535")
+    return host, port
+
+
+def _open_raw(url: str, connect_timeout_s: float) -> Any:
+    kind, sep, rest = url.partition(":")
+    if sep and kind == "tcp":
+        host, port = _parse_host_port(url, rest)
+        return _TcpLink(f"{host}:{port}", connect_timeout_s=connect_timeout_s)
+    if sep and kind in _UDP_KINDS:
+        host, port = _parse_host_port(url, rest)
+        # udp: means "listen", as in MAVProxy and ArduPilot's documentation.
+        return mavutil.mavlink_connection(
+            f"{'udpout' if kind == 'udpout' else 'udpin'}:{host}:{port}",
+            source_system=GCS_SYSTEM_ID, source_component=GCS_COMPONENT_ID)
+    if ":" in url or not url:
+        raise LinkError(f"bad connection string {url!r}: expected {_FORMS}")
+    device, _, baud_text = url.partition(",")
+    try:
+        baud = int(baud_text) if baud_text else DEFAULT_SERIAL_BAUD
+    except ValueError:
+        raise LinkError(f"bad connection string {url!r}: the baud rate must be a number "
+                        "(e.g. /dev/ttyUSB0,57600)") from None
+    if not os.path.exists(device):
+        raise LinkError(f"cannot open {url}: no such serial device {device!r}")
+    return _SerialLink(device, baud=baud, autoreconnect=False, source_system=GCS_SYSTEM_ID,
+                       source_component=GCS_COMPONENT_ID)
+
+
+def open_connection(url: str, *, connect_timeout_s: float = 10.0) -> MavConnection:
+    """Open ``url`` (see the module docstring for the forms); :class:`LinkError` if it fails.
+
+    A TCP connect waits at most ``connect_timeout_s``. UDP needs no handshake, so a UDP
+    connection opens even when nothing is there: finding the vehicle tells.
+    """
+    try:
+        raw = _open_raw(url, connect_timeout_s)
+    except LinkError:
+        raise
+    except ImportError:
+        raise LinkError(f"cannot open {url}: serial ports need the pyserial package") from None
+    except (OSError, ValueError) as error:  # pyserial's SerialException is an OSError
+        raise LinkError(f"cannot open {url}: {_describe_os_error(error)}") from None
+    return MavConnection(raw, url)
+
+
+class MavConnection:
+    """One open link: send and receive MAVLink 2 messages (ArduPilot dialect), with deadlines.
+
+    ``url`` is the connection string it was opened with; messages it could not decode (bad
+    CRC, partial packets) are dropped. Use :func:`open_connection` to make one.
+    """
+
+    def __init__(self, raw: Any, url: str) -> None:
+        self.url = url
+        self._raw = raw
+        # The codec of this connection alone: MAVLink 2, ArduPilot's dialect. Clearing
+        # first_byte stops mavutil from switching the process-wide dialect on its own.
+        self._mav = mavlink2.MAVLink(raw, srcSystem=GCS_SYSTEM_ID,
+                                     srcComponent=GCS_COMPONENT_ID)
+        self._mav.robust_parsing = True
+        raw.mav = self._mav
+        raw.WIRE_PROTOCOL_VERSION = "2.0"
+        raw.first_byte = False
+        self._fd: int | None = raw.fd
+        self._inbox: deque[Message] = deque()
+        self.closed = False
+        self.bytes_sent = 0
+        self.bytes_received = 0
+
+    @property
+    def local_address(self) -> tuple[str, int] | None:
+        """The local (host, port) of a socket connection (``None`` for serial or unbound)."""
+        port = getattr(self._raw, "port", None)
+        if not isinstance(port, socket.socket):
+            return None
+        with contextlib.suppress(OSError):
+            host, number = port.getsockname()[:2]
+            return (str(host), int(number)) if number else None
+        return None
+
+    def send(self, message: Message) -> None:
+        """Pack ``message`` with this connection's ids and sequence number, and write it."""
+        self._check_open()
+        try:
+            before = self._mav.total_bytes_sent
+            self._mav.send(message)
+            self.bytes_sent += self._mav.total_bytes_sent - before
+        except OSError as error:
+            raise self._error("sending", error) from None
+
+    def receive(self, until_s: float) -> Message | None:
+        """The next decoded message, waiting until ``until_s`` (``time.monotonic()`` seconds)
+        at the latest; ``None`` when nothing arrived by then."""
+        self._check_open()
+        while True:
+            if self._inbox:
+                return self._inbox.popleft()
+            got_bytes = self._read_available()
+            if self._inbox:
+                continue
+            remaining_s = until_s - time.monotonic()
+            if remaining_s <= 0:
+                return None  # checked after every read, so a flood of noise cannot hold us
+            if not got_bytes:
+                self._wait_readable(remaining_s)
+
+    def close(self) -> None:
+        """Close the socket or serial port; safe to call more than once."""
+        if self.closed:
+            return
+        self.closed = True
+        with contextlib.suppress(OSError):
+            self._raw.close()
+
+    # -- internals ---------------------------------------------------------------------------
+
+    def _check_open(self) -> None:
+        if self.closed:
+            raise LinkError(f"the connection to {self.url} is closed")
+
+    def _error(self, what: str, error: BaseException) -> LinkError:
+        self.close()
+        return LinkError(f"{what} on {self.url} failed: {_describe_os_error(error)}")
+
+    def _read_available(self) -> bool:
+        """Read what has arrived into the inbox; False when nothing had."""
+        try:
+            data = self._raw.recv(_READ_CHUNK_BYTES)
+        except OSError as error:
+            raise self._error("receiving", error) from None
+        if not data:
+            return False
+        if isinstance(data, str):  # pymavlink's UDP reader returns "" for "nothing"
+            data = data.encode("latin-1")
+        self.bytes_received += len(data)
+        for message in self._mav.parse_buffer(data) or ():
+            if message.get_type() != "BAD_DATA":
+                self._inbox.append(message)
+        return True
+
+    def _wait_readable(self, timeout_s: float) -> None:
+        if self._fd is None:  # a serial port without a selectable descriptor (Windows)
+            time.sleep(min(timeout_s, 0.002))
+            return
+        try:
+            select.select([self._fd], [], [], timeout_s)
+        except (OSError, ValueError) as error:
+            raise self._error("receiving", error) from None

@@ -1,0 +1,289 @@
+"""A vehicle on a link: mission transfers run over a pymavlink connection, and their outcome.
+
+:func:`connect` opens a connection string and finds the vehicle by its heartbeat;
+:class:`VehicleLink` runs one :class:`~rover_nfs.protocol.MissionTransfer` per operation in a
+short loop (send what the machine says, hand it what arrives, wake it at its deadline) and
+sends our heartbeat once a second meanwhile. The machine decides everything about the
+protocol; this module adds what needs the link: the clock, restarting an upload the vehicle
+cancelled, and reading a mission back to confirm an upload whose final acknowledgement was lost.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from collections import Counter
+from collections.abc import Callable
+from types import TracebackType
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from rover_nfs.errors import LinkError
+from rover_nfs.link.connection import (
+    GCS_COMPONENT_ID,
+    GCS_SYSTEM_ID,
+    MavConnection,
+    open_connection,
+)
+from rover_nfs.link.discovery import HEARTBEAT_INTERVAL_S, VehicleInfo, find_vehicle, gcs_heartbeat
+from rover_nfs.link.errors import UploadUnconfirmedError
+from rover_nfs.link.report import UploadReport
+from rover_nfs.mission.errors import MissionError, VerifyError
+from rover_nfs.mission.model import Mission, MissionType
+from rover_nfs.mission.verify import first_difference
+from rover_nfs.protocol import (
+    MissionResult,
+    MissionTransfer,
+    Progress,
+    TransferComplete,
+    TransferConfig,
+    TransferError,
+    TransferFailed,
+    TransferTimeoutError,
+)
+from rover_nfs.protocol.codec import Message
+
+__all__ = ["DEFAULT_RETRIES", "DEFAULT_UPLOAD_ATTEMPTS", "ProgressCallback", "VehicleLink",
+           "connect", "link_config"]
+
+#: Retries per message before a transfer gives up. The MAVLink spec's 5 is meant for good
+#: links; on a radio losing 20 % each way an exchange fails with q = 0.36, and a download of
+#: n items fails with about n·q^(retries+1): 22 % for 100 items with 5 retries, 0.13 % with
+#: 10 (0.9 % for 700 items). The price is a later verdict on a vehicle that is really gone:
+#: 11 silent timeouts, 16.5 s for a whole operation, 2.75 s for a downloaded item.
+DEFAULT_RETRIES = 10
+#: Upload attempts when the vehicle cancels (ArduPilot does after 8 s without an item, which
+#: at 20 % loss each way befalls about 3 % of 100-item uploads; the retry starts afresh).
+DEFAULT_UPLOAD_ATTEMPTS = 3
+#: How many of the vehicle's warnings to quote in an error.
+_TEXTS_KEPT = 3
+#: How long to wait for the vehicle's reason after it refused (radios add ~0.1 s).
+_TEXT_GRACE_S = 0.3
+
+ProgressCallback = Callable[[Progress], None]
+"""Called with each :class:`~rover_nfs.protocol.Progress` of an operation (upload, then the
+read-back download when verifying)."""
+
+_TYPE_WORDS = {MissionType.MISSION: "mission", MissionType.FENCE: "fence",
+               MissionType.RALLY: "rally"}
+
+
+def link_config(*, retries: int = DEFAULT_RETRIES) -> TransferConfig:
+    """The spec's timeouts with the link's retry count (see :data:`DEFAULT_RETRIES`)."""
+    return TransferConfig(max_retries=retries)
+
+
+class VehicleLink:
+    """Mission transfers with one vehicle over one connection; use :func:`connect`.
+
+    One operation at a time; each call blocks until it ends, for at most the transfer's
+    retry budget (``config``). A context manager: leaving the block closes the connection.
+    """
+
+    def __init__(self, connection: MavConnection, vehicle: VehicleInfo, *,
+                 config: TransferConfig | None = None,
+                 upload_attempts: int = DEFAULT_UPLOAD_ATTEMPTS) -> None:
+        if upload_attempts < 1:
+            raise ValueError(f"upload_attempts must be at least 1, got {upload_attempts!r}")
+        self.connection = connection
+        self.vehicle = vehicle
+        self.config = config if config is not None else link_config()
+        self.upload_attempts = upload_attempts
+        self._next_heartbeat_s = time.monotonic()
+
+    @property
+    def url(self) -> str:
+        return self.connection.url
+
+    def __enter__(self) -> VehicleLink:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Close the connection (idempotent)."""
+        self.connection.close()
+
+    # -- operations --------------------------------------------------------------------------
+
+    def mission_for_vehicle(self, mission: Mission) -> Mission:
+        """``mission`` numbered as this vehicle expects: ArduPilot keeps home at seq 0, other
+        autopilots get the waypoints from seq 0 (the home item is dropped)."""
+        return mission if self.vehicle.is_ardupilot else mission.without_home()
+
+    def upload(self, mission: Mission, *, verify: bool = True,
+               progress: ProgressCallback | None = None) -> UploadReport:
+        """Upload ``mission`` (its ``mission_type`` says which list) and confirm it.
+
+        Success needs the vehicle's final ``ACCEPTED``; with ``verify`` the mission is then
+        read back and must match. If that ``ACCEPTED`` is lost the mission is read back even
+        without ``verify``, and the upload counts as done only if the read-back matches.
+        Raises :class:`~rover_nfs.protocol.TransferError` (rejected, no answer, cancelled),
+        :class:`~rover_nfs.mission.VerifyError` (read-back differs) or :class:`LinkError`.
+        """
+        self._check_numbering(mission)
+        started_s = time.monotonic()
+        sent: Counter[str] = Counter()
+        restarts = 0
+        acknowledged = True
+        while True:
+            try:
+                self._run(lambda t, now_s: t.start_upload(mission, now_s), progress, sent)
+            except TransferTimeoutError as error:
+                if error.maybe_completed:
+                    acknowledged = False  # every item went out; only a read-back can tell
+                elif (error.result is MissionResult.OPERATION_CANCELLED
+                      and restarts + 1 < self.upload_attempts):
+                    restarts += 1  # the vehicle gave up hearing us; it takes a new count
+                    continue
+                else:
+                    raise
+            break
+        verified = False
+        if verify or not acknowledged:
+            self._confirm(mission, acknowledged, progress)
+            verified = True
+        retries = (sent["MISSION_COUNT"] - 1) + max(sent["MISSION_ITEM_INT"] - len(mission), 0)
+        return UploadReport(mission.mission_type, len(mission), time.monotonic() - started_s,
+                            mission.content_hash(), acknowledged, verified, retries, restarts)
+
+    def download(self, mission_type: MissionType = MissionType.MISSION, *,
+                 progress: ProgressCallback | None = None) -> Mission:
+        """The vehicle's list of ``mission_type``; for ArduPilot flight plans seq 0 is home."""
+        home_seq0 = self.vehicle.is_ardupilot
+        done = self._run(lambda t, now_s: t.start_download(mission_type, now_s,
+                                                           home_seq0=home_seq0), progress)
+        assert done.mission is not None  # a completed download always carries its mission
+        return done.mission
+
+    def clear(self, mission_type: MissionType = MissionType.MISSION) -> None:
+        """Delete the vehicle's list of ``mission_type``."""
+        self._run(lambda t, now_s: t.start_clear(mission_type, now_s))
+
+    def set_current(self, seq: int) -> None:
+        """Make flight-plan item ``seq`` the vehicle's current one."""
+        self._run(lambda t, now_s: t.start_set_current(seq, now_s))
+
+    # -- internals ---------------------------------------------------------------------------
+
+    def _check_numbering(self, mission: Mission) -> None:
+        if mission.mission_type != MissionType.MISSION or not mission.items:
+            return
+        if self.vehicle.is_ardupilot and not mission.home_seq0:
+            raise MissionError("ArduPilot takes seq 0 of a flight plan as home, so this "
+                               "mission's first item would be lost: give it a home item "
+                               "(Mission.with_home)")
+        if not self.vehicle.is_ardupilot and mission.home_seq0:
+            raise MissionError(f"the vehicle ({self.vehicle.describe()}) is not ArduPilot and "
+                               "keeps no home at seq 0: upload mission_for_vehicle(mission)")
+
+    def _confirm(self, mission: Mission, acknowledged: bool,
+                 progress: ProgressCallback | None) -> None:
+        """Read ``mission``'s list back; raise unless it matches what was sent."""
+        try:
+            read_back = self.download(mission.mission_type, progress=progress)
+        except TransferError as error:
+            if acknowledged:
+                raise
+            raise TransferTimeoutError(
+                f"the final acknowledgement of the {_TYPE_WORDS[mission.mission_type]} upload "
+                f"was lost, and reading it back to confirm failed: {error}",
+                result=error.result, operation="upload", mission_type=int(mission.mission_type),
+                maybe_completed=True) from error
+        difference = first_difference(mission, read_back, ardupilot=self.vehicle.is_ardupilot)
+        if difference is not None:
+            raise VerifyError(difference) if acknowledged else UploadUnconfirmedError(difference)
+
+    def _run(self, start: Callable[[MissionTransfer, float], None],
+             progress: ProgressCallback | None = None,
+             sent: Counter[str] | None = None) -> TransferComplete:
+        """Run one operation to its end: the short loop around the sans-I/O machine."""
+        transfer = MissionTransfer(self.config, self.vehicle.system_id,
+                                   self.vehicle.component_id, GCS_SYSTEM_ID, GCS_COMPONENT_ID)
+        sent = sent if sent is not None else Counter()
+        texts: list[str] = []
+        start(transfer, time.monotonic())
+        try:
+            while True:
+                for message in transfer.messages_to_send():
+                    self.connection.send(message)
+                    sent[message.get_type()] += 1
+                for event in transfer.events():
+                    if isinstance(event, TransferComplete):
+                        return event
+                    if isinstance(event, TransferFailed):
+                        if event.by_vehicle and not texts:
+                            self._await_text(texts)
+                        raise _quoting(event.error(), texts)
+                    if isinstance(event, Progress) and progress is not None:
+                        progress(event)
+                now_s = time.monotonic()
+                if now_s >= self._next_heartbeat_s:
+                    self.connection.send(gcs_heartbeat())
+                    self._next_heartbeat_s = now_s + HEARTBEAT_INTERVAL_S
+                deadline_s = transfer.next_deadline_s()
+                until_s = self._next_heartbeat_s if deadline_s is None else min(
+                    deadline_s, self._next_heartbeat_s)
+                message = self.connection.receive(until_s)
+                now_s = time.monotonic()
+                if message is not None:
+                    self._note_text(message, texts)
+                    transfer.receive(message, now_s)  # it ignores what is not for it
+                transfer.handle_timer(now_s)
+        except KeyboardInterrupt:
+            # Tell the vehicle (an upload or download it is serving stops at once), then stop.
+            transfer.cancel(time.monotonic())
+            with contextlib.suppress(LinkError):
+                for message in transfer.messages_to_send():
+                    self.connection.send(message)
+            raise
+
+    def _await_text(self, texts: list[str]) -> None:
+        """Listen a moment for the warning that follows a refusal (ArduPilot sends its
+        ``MISSION_ACK`` first, then the STATUSTEXT saying why)."""
+        until_s = time.monotonic() + _TEXT_GRACE_S
+        while not texts:
+            message = self.connection.receive(until_s)
+            if message is None:
+                return
+            self._note_text(message, texts)
+
+    def _note_text(self, message: Message, texts: list[str]) -> None:
+        """Keep the vehicle's warnings: they often say why it refused ("Only 655 items are
+        supported")."""
+        if (message.get_type() == "STATUSTEXT"
+                and message.get_srcSystem() == self.vehicle.system_id
+                and message.severity <= mavlink2.MAV_SEVERITY_WARNING):
+            texts.append(str(message.text))
+            del texts[:-_TEXTS_KEPT]
+
+
+def _quoting(error: TransferError, texts: list[str]) -> TransferError:
+    if texts:
+        quoted = "; ".join(dict.fromkeys(texts))  # in order, without repeats
+        error.reason = f"{error.reason} (the vehicle said: {quoted})"
+    return error
+
+
+def connect(url: str, *, target_system: int | None = None, timeout_s: float = 10.0,
+            config: TransferConfig | None = None) -> VehicleLink:
+    """Open ``url`` and find the vehicle on it by its heartbeat, within ``timeout_s``.
+
+    ``url`` is a pymavlink connection string (``tcp:HOST:PORT``, ``udp:``/``udpin:HOST:PORT``,
+    ``udpout:HOST:PORT``, ``/dev/ttyUSB0,57600``); ``target_system`` picks a vehicle by
+    system id (default: the first vehicle heard); ``config`` sets the transfers' timeouts
+    and retries (default :func:`link_config`). Raises :class:`LinkError` naming ``url``.
+    """
+    if target_system is not None and not 1 <= target_system <= 255:
+        raise ValueError(f"target_system must be within 1..255, got {target_system!r}")
+    if not timeout_s > 0:
+        raise ValueError(f"timeout_s must be positive, got {timeout_s!r}")
+    connection = open_connection(url, connect_timeout_s=timeout_s)
+    try:
+        vehicle = find_vehicle(connection, target_system=target_system, timeout_s=timeout_s)
+    except BaseException:
+        connection.close()
+        raise
+    return VehicleLink(connection, vehicle, config=config)

@@ -1,0 +1,16 @@
+"""Test-suite settings shared by every module."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from hypothesis import settings
+
+# Property tests draw the same examples on every run (CI must not flake on a new random
+# draw) and keep no example database in the clone.
+settings.register_profile("rover-nfs", derandomize=True, database=None, deadline=None)
+settings.load_profile("rover-nfs")
+
+# Helper modules beside the tests (planning_checks, run_fixtures, sitl_fixtures) import by name.
+sys.path.insert(0, str(Path(__file__).resolve().parent))

@@ -1,0 +1,151 @@
+"""``rover-nfs mission``, ``upload``, ``download`` and ``clear`` end to end against the simulated
+rover: files written, what is printed, and an exit code per kind of failure."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from pymavlink import mavwp
+from sitl_fixtures import start_rover  # noqa: F401
+from test_link_connection import closed_tcp_port
+from test_link_transfer import drop_first_accepted_ack, flight_plan, udp_proxy  # noqa: F401
+
+from rover_nfs.cli.exit_codes import ExitCode
+from rover_nfs.cli.main import main
+from rover_nfs.mission import load_plan, load_waypoints, save_waypoints
+
+FIELD_MAP = str(Path(__file__).parent / "data" / "maps" / "field.json")
+
+
+def run_cli(*args: str, timeout_s: float = 60.0) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "rover_nfs.cli.main", *args],
+                          capture_output=True, text=True, timeout=timeout_s)
+
+
+def test_mission_writes_waypoints_plan_and_geojson(tmp_path: Path, capsys) -> None:
+    outputs = [tmp_path / "m.waypoints", tmp_path / "m.plan", tmp_path / "m.geojson"]
+    code = main(["mission", FIELD_MAP, "--clearance", "1", "--speed", "1.5", "--fence",
+                 *(arg for path in outputs for arg in ("-o", str(path)))])
+    assert code == ExitCode.OK
+    out = capsys.readouterr().out
+    assert out.startswith("route: nfs, ") and f"wrote {outputs[0]}: " in out
+    mission = load_waypoints(outputs[0])
+    assert mission.home_seq0 and mission.items[1].command == 178  # DO_CHANGE_SPEED 1.5 m/s
+    loader = mavwp.MAVWPLoader()
+    assert loader.load(str(outputs[0])) == len(mission)
+    plan = load_plan(outputs[1])
+    assert plan.fence is not None and len(plan.fence.polygons) == 4  # boundary + 3 obstacles
+    assert len(plan.mission) == len(mission)
+    kinds = {f["properties"]["kind"] for f in json.loads(outputs[2].read_text())["features"]}
+    assert {"route", "home", "waypoint", "fence_inclusion", "fence_exclusion"} <= kinds
+
+
+def test_mission_needs_a_map_origin(tmp_path: Path, capsys) -> None:
+    map_path = tmp_path / "no-origin.json"
+    map_path.write_text(json.dumps({"frame": "local", "start": [0, 0], "goal": [10, 0]}))
+    code = main(["mission", str(map_path), "-o", str(tmp_path / "m.waypoints")])
+    assert code == ExitCode.BAD_INPUT
+    assert "the map has no geographic origin" in capsys.readouterr().err
+    assert not (tmp_path / "m.waypoints").exists()
+
+
+def test_mission_fence_needs_a_file_that_holds_one(tmp_path: Path, capsys) -> None:
+    code = main(["mission", FIELD_MAP, "--fence", "-o", str(tmp_path / "m.waypoints")])
+    assert code == ExitCode.BAD_INPUT
+    assert "a .waypoints file holds no fence" in capsys.readouterr().err
+
+
+def test_upload_download_clear_round_trip(start_rover, tmp_path: Path, capsys) -> None:  # noqa: F811
+    rover = start_rover(speedup=20.0)
+    url = rover.endpoints[0]
+    mission_file = tmp_path / "m.waypoints"
+    assert main(["mission", FIELD_MAP, "--clearance", "1", "-o", str(mission_file)]) == 0
+    capsys.readouterr()
+    assert main(["upload", str(mission_file), "--connect", url, "--fence", FIELD_MAP,
+                 "--clearance", "1"]) == ExitCode.OK
+    out = capsys.readouterr().out.splitlines()
+    assert out[0] == f"vehicle: ArduPilot GROUND_ROVER, system 1 component 1 on {url}"
+    assert out[1].startswith("fence: ") and out[1].endswith("read-back matches: upload verified")
+    assert out[3].startswith("mission: ")
+    assert rover.state.fence_items and len(rover.state.mission_items) == len(
+        load_waypoints(mission_file))
+
+    downloaded = tmp_path / "onboard.plan"
+    assert main(["download", "--connect", url, "-o", str(downloaded), "--fence"]) == 0
+    plan = load_plan(downloaded)
+    assert plan.fence is not None and len(plan.fence.polygons) == 4
+    assert len(plan.mission) == len(load_waypoints(mission_file))
+    assert main(["clear", "--connect", url, "--fence"]) == ExitCode.OK
+    assert "cleared the mission\ncleared the fence" in capsys.readouterr().out
+    assert rover.state.mission_items == () and rover.state.fence_items == ()
+    empty = tmp_path / "empty.waypoints"
+    assert main(["download", "--connect", url, "-o", str(empty)]) == 0
+    assert empty.read_text() == "QGC WPL 110\n"
+
+
+def test_upload_over_capacity_says_what_the_vehicle_answered(
+        start_rover, tmp_path: Path, capsys) -> None:  # noqa: F811
+    rover = start_rover(speedup=20.0)
+    mission_file = tmp_path / "big.waypoints"
+    save_waypoints(mission_file, flight_plan(700))
+    code = main(["upload", str(mission_file), "--connect", rover.endpoints[0]])
+    assert code == ExitCode.VEHICLE_REJECTED == 6
+    assert capsys.readouterr().err == (
+        "rover-nfs upload: error: vehicle rejected the mission upload of 700 items: "
+        "MAV_MISSION_NO_SPACE (the vehicle said: Only 655 items are supported)\n")
+
+
+def test_upload_with_a_lost_final_ack_and_no_verify_is_confirmed_by_read_back(
+        start_rover, udp_proxy, tmp_path: Path, capsys) -> None:  # noqa: F811
+    rover = start_rover(speedup=20.0, listen=["udpin:127.0.0.1:0"])
+    proxy = udp_proxy(rover.endpoints[0], drop_first_accepted_ack())
+    mission_file = tmp_path / "m.waypoints"
+    save_waypoints(mission_file, flight_plan(12))
+    # With the spec's 1.5 s timeouts: the last item is sent again, the rover answers ERROR
+    # (its upload has ended), and after one more timeout the read-back decides.
+    code = main(["upload", str(mission_file), "--connect", proxy.url, "--no-verify", "-q"])
+    assert code == ExitCode.OK
+    assert "mission: final ACK lost; read-back matches: upload verified" in \
+        capsys.readouterr().out
+
+
+def test_bad_mission_file_fails_before_connecting(tmp_path: Path, capsys) -> None:
+    mission_file = tmp_path / "bad.waypoints"
+    mission_file.write_text("QGC WPL 110\n0\t1\t0\t16\n")
+    code = main(["upload", str(mission_file), "--connect", "tcp:127.0.0.1:1"])
+    assert code == ExitCode.BAD_INPUT
+    assert "bad.waypoints: line 2: expected 12 tab-separated fields" in capsys.readouterr().err
+
+
+def test_no_vehicle_exits_5_without_a_traceback(tmp_path: Path) -> None:
+    mission_file = tmp_path / "m.waypoints"
+    save_waypoints(mission_file, flight_plan(3))
+    url = f"tcp:127.0.0.1:{closed_tcp_port()}"
+    result = run_cli("upload", str(mission_file), "--connect", url, "--timeout", "1")
+    assert result.returncode == ExitCode.LINK_ERROR == 5
+    assert result.stderr == f"rover-nfs upload: error: cannot open {url}: connection refused " \
+                            "(is the vehicle or simulator running and listening there?)\n"
+    assert result.stdout == ""
+
+
+def test_subprocess_upload_to_the_simulated_rover(start_rover, tmp_path: Path) -> None:  # noqa: F811
+    rover = start_rover(speedup=20.0)
+    mission_file = tmp_path / "m.waypoints"
+    save_waypoints(mission_file, flight_plan(30))
+    result = run_cli("upload", str(mission_file), "--connect", rover.endpoints[0])
+    assert result.returncode == 0, result.stderr
+    assert "Traceback" not in result.stderr and result.stderr == ""  # stderr is no TTY: no bar
+    assert "mission: 30 mission items uploaded in " in result.stdout
+    assert len(rover.state.mission_items) == 30
+
+
+@pytest.mark.parametrize("command", ["mission", "upload", "download", "clear"])
+def test_help_lists_examples_and_exit_codes(command: str) -> None:
+    result = run_cli(command, "--help")
+    assert result.returncode == 0 and "Traceback" not in result.stderr
+    assert "exit codes:" in result.stdout and "examples:" in result.stdout
+    assert f"rover-nfs {command} " in result.stdout
