@@ -82,8 +82,9 @@ def plot_route(
             ax.plot(*route.start, "s", color="tab:blue", markersize=8, label="start")
             ax.plot(*route.goal, "*", color="tab:purple", markersize=12, label="goal")
         if driven_track:
+            # On top and thin, so the corners it cuts show against the planned route.
             ax.plot([p[0] for p in driven_track], [p[1] for p in driven_track], "-",
-                    color="tab:cyan", linewidth=1.2, label="driven")
+                    color="black", linewidth=0.9, zorder=5, label="driven")
         ax.set_aspect("equal")
         ax.set_xlabel("east (m)")
         ax.set_ylabel("north (m)")
