@@ -169,3 +169,19 @@ def test_demo_runs_both_maps(tmp_path: Path, capsys) -> None:
     assert out.count("collision monitor: no contact with any obstacle") == 2
     for name in ("paper", "field"):
         assert (tmp_path / name / "route.png").exists()
+
+
+def test_fence_breach_during_the_run_is_reported_with_its_own_code() -> None:
+    # Planned without the corner allowance, the cut corner enters the fence around obstacle 1;
+    # the simulated rover's fence action (RTL) takes over and the run says why it ended.
+    map_ = load_example("paper")
+    with rover_on_start(map_, wp_radius_m=2.0) as rover, FieldRun(
+            connect(rover.endpoints[0]), map_, clearance_m=CLEARANCE_M, fence=True) as run:
+        run.allowance = corner_allowance(0.0)
+        run.plan()
+        run.upload()
+        result = run.start()
+        mode = rover.state.mode_name
+    assert result.outcome == "failed" and result.exit_code == ExitCode.VEHICLE_FAULT
+    assert "fence breach" in (result.reason or "")
+    assert mode == "RTL"  # the vehicle's own fence action was left to act
