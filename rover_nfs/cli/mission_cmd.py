@@ -8,13 +8,13 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from rover_nfs.cli.arguments import load_map_argument, metres, point_xy
+from rover_nfs.cli.arguments import add_planning_arguments, load_map_argument
 from rover_nfs.cli.exit_codes import ExitCode
 from rover_nfs.cli.transfer_common import file_with_suffix, map_frame, positive_number
 from rover_nfs.errors import InputError
 from rover_nfs.mission import Plan, map_to_fence, route_to_mission, save_plan, save_waypoints
 from rover_nfs.mission.geojson_export import save_geojson
-from rover_nfs.planning import Planner, plan
+from rover_nfs.planning import plan
 
 DESCRIPTION = """\
 Plan a route from START to GOAL around the obstacles of MAP, as `rover-nfs plan` does, and write
@@ -58,19 +58,13 @@ def register(subparsers: Any) -> None:
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("map", metavar="MAP", help="map file, or example:paper / example:field")
+    add_planning_arguments(
+        parser, clearance_default_m=0.0,
+        clearance_help="metres every leg keeps from obstacles and the boundary, and the "
+                       "fence adds around each obstacle (default: 0)")
     parser.add_argument("-o", "--output", action="append", required=True, metavar="FILE",
                         type=file_with_suffix(*_SUFFIXES),
                         help="file to write (.waypoints, .plan or .geojson); may be repeated")
-    parser.add_argument("--start", type=point_xy, metavar="X,Y",
-                        help="start in metres (default: the map's start)")
-    parser.add_argument("--goal", type=point_xy, metavar="X,Y",
-                        help="goal in metres (default: the map's goal)")
-    parser.add_argument("--planner", choices=[p.value for p in Planner], default="nfs",
-                        help="planner to use (default: nfs)")
-    parser.add_argument("--clearance", type=metres, default=0.0, metavar="M",
-                        help="metres every leg keeps from obstacles and the boundary, and the "
-                             "fence adds around each obstacle (default: 0)")
     parser.add_argument("--speed", type=positive_number, metavar="M/S",
                         help="ground speed for the mission (a DO_CHANGE_SPEED before the first "
                              "waypoint; default: the rover's WP_SPEED)")

@@ -8,10 +8,10 @@ import sys
 import time
 from typing import Any
 
-from rover_nfs.cli.arguments import load_map_argument, metres, picture_path, point_xy
+from rover_nfs.cli.arguments import add_planning_arguments, load_map_argument, picture_path
 from rover_nfs.cli.exit_codes import ExitCode
 from rover_nfs.errors import InputError
-from rover_nfs.planning import NfsTrace, Planner, plan, prepare
+from rover_nfs.planning import NfsTrace, plan, prepare
 
 DESCRIPTION = """\
 Plan a route from START to GOAL around the obstacles of MAP.
@@ -45,16 +45,10 @@ def register(subparsers: Any) -> None:
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("map", metavar="MAP", help="map file, or example:paper / example:field")
-    parser.add_argument("--start", type=point_xy, metavar="X,Y",
-                        help="start in metres (default: the map's start)")
-    parser.add_argument("--goal", type=point_xy, metavar="X,Y",
-                        help="goal in metres (default: the map's goal)")
-    parser.add_argument("--planner", choices=[p.value for p in Planner], default="nfs",
-                        help="planner to use (default: nfs)")
-    parser.add_argument("--clearance", type=metres, default=0.0, metavar="M",
-                        help="metres every leg keeps from obstacles and the boundary: half the "
-                             "rover's width plus a margin (default: 0)")
+    add_planning_arguments(
+        parser, clearance_default_m=0.0,
+        clearance_help="metres every leg keeps from obstacles and the boundary: half the "
+                       "rover's width plus a margin (default: 0)")
     parser.add_argument("--json", action="store_true",
                         help="print one JSON object instead of text")
     parser.add_argument("--plot", metavar="FILE", type=picture_path,

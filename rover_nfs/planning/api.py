@@ -12,7 +12,7 @@ from rover_nfs.maps.model import Point as XY
 from rover_nfs.planning.exact import plan_exact
 from rover_nfs.planning.nfs import NfsFailure, plan_nfs
 from rover_nfs.planning.refine import plan_nfs_improved
-from rover_nfs.planning.route import NfsTrace, Route, path_length_m
+from rover_nfs.planning.route import ExactTrace, NfsTrace, Route, path_length_m
 from rover_nfs.planning.scene import PreparedMap, prepare
 
 __all__ = ["Planner", "plan"]
@@ -94,6 +94,10 @@ def plan(
     prepared.check_endpoint("start", s)
     prepared.check_endpoint("goal", d)
 
+    def route(points: tuple[XY, ...], trace: NfsTrace | ExactTrace) -> Route:
+        return Route(points=points, planner=chosen.value, clearance_m=prepared.clearance_m,
+                     trace=trace, warnings=tuple(prepared.warnings))
+
     if chosen is Planner.EXACT:
         upper_bound_m = None
         with contextlib.suppress(NfsFailure):
@@ -106,22 +110,14 @@ def plan(
             # A bound from a valid route can never hide the optimum; searching once more
             # without it only guards against that promise being broken by rounding.
             result = plan_exact(prepared.exact_scene, s, d)
-        return Route(
-            points=result.points,
-            planner=chosen.value,
-            clearance_m=prepared.clearance_m,
-            trace=result.trace,
-            warnings=tuple(prepared.warnings),
-        )
+        return route(result.points, result.trace)
 
     scene = prepared.nfs_scene
     try:
         if scene.obstacle_containing(s) or scene.obstacle_containing(d):
             raise NfsFailure("the start or goal lies inside the convex hull of merged obstacles")
-        if chosen is Planner.NFS:
-            nfs = plan_nfs_improved(scene, s, d)
-        else:
-            nfs = plan_nfs(scene, s, d)
+        improved = chosen is Planner.NFS
+        nfs = plan_nfs_improved(scene, s, d) if improved else plan_nfs(scene, s, d)
     except NfsFailure as failure:
         if not fallback:
             raise NoRouteError(f"NFS gave up: {failure.reason}") from None
@@ -132,20 +128,8 @@ def plan(
             fallback_reason=failure.reason,
             segment_queries=failure.queries,
         )
-        return Route(
-            points=exact.points,
-            planner=chosen.value,
-            clearance_m=prepared.clearance_m,
-            trace=trace,
-            warnings=tuple(prepared.warnings),
-        )
-    return Route(
-        points=nfs.points,
-        planner=chosen.value,
-        clearance_m=prepared.clearance_m,
-        trace=nfs.trace,
-        warnings=tuple(prepared.warnings),
-    )
+        return route(exact.points, trace)
+    return route(nfs.points, nfs.trace)
 
 
 def _nfs_route_length(prepared: PreparedMap, start: XY, goal: XY) -> float:
