@@ -182,6 +182,7 @@ def test_an_accepted_mode_change_is_not_believed_until_the_heartbeat_shows_it() 
     assert isinstance(failed, RunFailed) and failed.exit_code == 6
     assert "did not switch to AUTO" in failed.reason and "MANUAL" in failed.reason
     assert not any(isinstance(e, ModeConfirmed) for e in events)
+    assert not rover.armed  # not left armed in a manual mode
 
 
 def test_stop_during_the_mission_holds_and_confirms() -> None:

@@ -9,10 +9,12 @@ second Ctrl-C while stopping gives up at once.
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from rover_nfs.errors import LinkError
 from rover_nfs.geodesy import LocalFrame
 from rover_nfs.link import VehicleLink
 from rover_nfs.link.discovery import gcs_heartbeat
@@ -101,6 +103,9 @@ def run_sequencer(
                 raise
             interrupted = True
             sequencer.stop("interrupted (Ctrl-C)", clock(), exit_code=EXIT_INTERRUPTED)
+    with contextlib.suppress(LinkError):  # last words (a disarm after a refused AUTO)
+        for message in sequencer.messages_to_send():
+            link.connection.send(message)
     for event in sequencer.events():  # a stop can finish the run before the loop drains it
         if isinstance(event, (MissionComplete, Stopped, RunFailed)):
             ended.append(event)

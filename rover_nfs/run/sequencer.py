@@ -375,8 +375,10 @@ class RunSequencer:
             if now_s >= self._pending.deadline_s:
                 reason = self._last_text("Flight mode change failed") or self._last_text(
                     "No Mission") or f"still in {mode_name(s.custom_mode or 0)}"
-                self._fail(f"the vehicle did not switch to AUTO ({reason})", EXIT_REJECTED,
-                           now_s)
+                # Armed but not driving: don't leave it armed in a manual mode.
+                self._out.append(arm_command(self.target, arm=False))
+                self._fail(f"the vehicle did not switch to AUTO ({reason}); disarmed",
+                           EXIT_REJECTED, now_s)
                 return
             if self._due(now_s):
                 self._out.append(set_mode_command(self.target, RoverMode.AUTO))
