@@ -54,14 +54,11 @@ def ring_vertices(polygon: Polygon) -> FloatArray:
     ring = shapely.orient_polygons(polygon).exterior
     coords = np.asarray(ring.coords, dtype=np.float64)[:-1]
     # Drop repeated and collinear vertices: they are no corners and would only add nodes.
-    keep = []
-    n = len(coords)
-    for i in range(n):
-        a, b, c = coords[i - 1], coords[i], coords[(i + 1) % n]
-        cross = (b[0] - a[0]) * (c[1] - b[1]) - (b[1] - a[1]) * (c[0] - b[0])
-        scale = np.hypot(*(b - a)) * np.hypot(*(c - b))
-        if scale > 0.0 and abs(cross) > 1e-12 * scale:
-            keep.append(i)
+    incoming = coords - np.roll(coords, 1, axis=0)
+    outgoing = np.roll(coords, -1, axis=0) - coords
+    cross = incoming[:, 0] * outgoing[:, 1] - incoming[:, 1] * outgoing[:, 0]
+    scale = np.hypot(incoming[:, 0], incoming[:, 1]) * np.hypot(outgoing[:, 0], outgoing[:, 1])
+    keep = (scale > 0.0) & (np.abs(cross) > 1e-12 * scale)
     return coords[keep]
 
 
