@@ -37,6 +37,8 @@ CLEARANCE_M = 1.5
 SPEED_M_S: float | None = 1.5
 #: Upload the map as a geofence too (exclusion zones around the obstacles) and enable it.
 FENCE = True
+#: MAVLink 2 signing: a key file (32 bytes, or 64 hex digits) or a passphrase; None: unsigned.
+SIGNING_KEY: str | None = None
 # -----------------------------------------------------------------------------------------
 
 
@@ -52,8 +54,12 @@ def main() -> int:
     try:
         field = load_map(args.map)
         with FieldRun.connect(args.connect, field, clearance_m=CLEARANCE_M,
-                              speed_m_s=SPEED_M_S, fence=FENCE) as run:
+                              speed_m_s=SPEED_M_S, fence=FENCE,
+                              signing_key=SIGNING_KEY) as run:
             print(f"connected: {run.link.vehicle.describe()}")
+            warning = run.link.signing_warning()
+            if warning:
+                print(f"warning: {warning}")
             route = run.plan(goal=GOAL)
             print(f"route: {route.length_m:.1f} m, {len(route.points) - 2} corners "
                   f"(planned with {run.planning_clearance_m:g} m clearance)")

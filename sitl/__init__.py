@@ -26,8 +26,9 @@ Python API::
 - Clocks: :class:`RealClock` (``speedup``) and :class:`ManualClock` (moves only when told).
 
 Layout, one job per module: :mod:`sitl.clock` (simulated time), :mod:`sitl.codec` (the
-MAVLink 2 dialect and unit conversions), :mod:`sitl.mission_items` (how items are stored and
-read back), :mod:`sitl.mission_server` (the mission protocol state machine),
+MAVLink 2 dialect and unit conversions), :mod:`sitl.signing` (MAVLink 2 signing:
+``SitlConfig(signing_key=...)``, ``SETUP_SIGNING``), :mod:`sitl.mission_items` (how items are
+stored and read back), :mod:`sitl.mission_server` (the mission protocol state machine),
 :mod:`sitl.params` (parameters), :mod:`sitl.kinematics` (rover motion),
 :mod:`sitl.navigation` (running a mission in AUTO), :mod:`sitl.geofence`,
 :mod:`sitl.telemetry`, :mod:`sitl.collision`, :mod:`sitl.vehicle` (the autopilot: modes,

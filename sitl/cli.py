@@ -25,6 +25,7 @@ from sitl.ardupilot import (
 )
 from sitl.faults import FaultConfig
 from sitl.server import DEFAULT_HOME, SimulatedRover, SitlConfig
+from sitl.signing import load_key
 from sitl.transport import parse_endpoint
 
 __all__ = ["add_arguments", "build_parser", "config_from_args", "main", "run"]
@@ -87,6 +88,14 @@ def _param(text: str) -> tuple[str, float]:
     return name.strip().upper(), float(value)
 
 
+def _signing_key(text: str) -> bytes:
+    # ArgumentTypeError: for a ValueError argparse would quote the value, i.e. the key.
+    try:
+        return load_key(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the simulated rover's options to ``parser``."""
     parser.add_argument("--listen", action="append", type=_endpoint, metavar="ADDRESS",
@@ -107,6 +116,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--param", action="append", type=_param, default=[],
                         metavar="NAME=VALUE", help="set a parameter at start (repeatable)")
     parser.add_argument("--sysid", type=int, default=1, help="MAVLink system id (1)")
+    parser.add_argument("--signing-key", type=_signing_key, metavar="FILE|PASSPHRASE",
+                        help="MAVLink 2 signing, as after ArduPilot's SETUP_SIGNING: sign "
+                             "everything, ignore unsigned or wrongly signed messages. A file "
+                             "of 32 raw bytes or 64 hex digits, or a passphrase (SHA-256, as "
+                             "MAVProxy's 'signing setup')")
     real = parser.add_argument_group(
         "real ArduPilot SITL (instead of the built-in simulator)")
     real.add_argument("--ardupilot", metavar="PATH",
@@ -158,12 +172,17 @@ def config_from_args(args: argparse.Namespace) -> SitlConfig:
         request_int=args.request_int, summary_path=args.summary,
         field_map=field_map,  # type: ignore[arg-type]
         params=dict(args.param), sysid=args.sysid,
+        signing_key=getattr(args, "signing_key", None),
         faults=FaultConfig(loss=args.loss, dup=args.dup, reorder=args.reorder,
                            latency_ms=args.latency_ms, baud=args.baud, seed=args.seed),
     )
 
 
 def _run_ardupilot(args: argparse.Namespace, binary: Path, stop: threading.Event) -> int:
+    if getattr(args, "signing_key", None) is not None:
+        print("sitl: error: --signing-key is for the built-in simulator; a real ArduPilot "
+              "takes its key by SETUP_SIGNING", file=sys.stderr)
+        return EXIT_USAGE
     listen = (args.listen or ["tcp:127.0.0.1:5760"])[0]
     endpoint = parse_endpoint(listen)
     if endpoint.kind != "tcp" or endpoint.host not in ("127.0.0.1", "localhost", "0.0.0.0"):
@@ -233,8 +252,9 @@ def _serve(config: SitlConfig, stop: threading.Event) -> int:
         except OSError as error:
             print(f"sitl: error: cannot listen: {error}", file=sys.stderr)
             return EXIT_LINK
+        signed = ", signed (MAVLink 2 signing)" if config.signing_key is not None else ""
         for url in rover.endpoints:
-            print(f"sitl: serving MAVLink on {url}", file=sys.stderr, flush=True)
+            print(f"sitl: serving MAVLink on {url}{signed}", file=sys.stderr, flush=True)
         while not stop.wait(0.2):
             if rover.error is not None:
                 print(f"sitl: internal error: {rover.error!r}", file=sys.stderr)

@@ -58,12 +58,16 @@ def text_field(value: bytes | str) -> str:
 
 
 class Encoder:
-    """Packs messages as one MAVLink 2 system/component, keeping one sequence counter."""
+    """Packs messages as one MAVLink 2 system/component, keeping one sequence counter.
 
-    def __init__(self, sysid: int, compid: int) -> None:
+    ``mav`` is a codec of that system/component to pack with instead of a plain one (a signing
+    one from :mod:`sitl.signing`)."""
+
+    def __init__(self, sysid: int, compid: int, *, mav: Any = None) -> None:
         self.sysid = sysid
         self.compid = compid
-        self._mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+        self._mav = mav if mav is not None else mavlink.MAVLink(
+            None, srcSystem=sysid, srcComponent=compid)
 
     def encode(self, message: MavMessage) -> bytes:
         """The wire bytes of ``message``; advances the packet sequence number."""
@@ -75,11 +79,12 @@ class Encoder:
 class Decoder:
     """Turns a byte stream (or datagrams) into messages; one per connection, as it keeps state.
 
-    Bad CRCs and unknown message ids are dropped silently, as an autopilot does.
+    Bad CRCs and unknown message ids are dropped silently, as an autopilot does; so are
+    messages that a signing ``mav`` (from :mod:`sitl.signing`) refuses.
     """
 
-    def __init__(self) -> None:
-        self._mav = mavlink.MAVLink(None)
+    def __init__(self, mav: Any = None) -> None:
+        self._mav = mav if mav is not None else mavlink.MAVLink(None)
         self._mav.robust_parsing = True
 
     def feed(self, data: bytes) -> list[MavMessage]:

@@ -22,6 +22,9 @@ It reproduces ArduPilot's ``MissionItemProtocol`` (see ``shared/docs/MAVLINK.md`
 - while an upload runs, a second ground station's ``MISSION_COUNT``, and every download or
   partial write, gets ``DENIED``; the uploader itself may restart with a new count;
 - a count above capacity gets ``NO_SPACE`` and STATUSTEXT "Only 655 items are supported";
+- a reboot (:meth:`MissionServer.reboot`) forgets the upload in progress and keeps what it
+  had written; the stale upload's items that still arrive get ``MAV_MISSION_ERROR``, the
+  answer to any item outside an upload;
 - mission item 0 is home: it is stored but reads back as the vehicle's current home (frame 0);
 - ``MISSION_WRITE_PARTIAL_LIST`` rewrites a range; ``MISSION_CLEAR_ALL`` clears (refused with
   ``ERROR`` while the mission is running); a float ``MISSION_ITEM`` is accepted with the
@@ -125,6 +128,7 @@ class _Upload:
     count: int
     count_before: int
     float_warning_sent: bool = False
+    first_i: int = 0  # the first seq requested (a partial write starts past 0)
     staged: list[StoredItem | None] = field(default_factory=list)  # fence only
 
 
@@ -174,6 +178,28 @@ class MissionServer:
     def uploading(self, mission_type: int = MISSION) -> bool:
         """True while an upload of this type is in progress."""
         return self._uploads[mission_type] is not None
+
+    def items_received(self, mission_type: int = MISSION) -> int:
+        """How many items the upload in progress has stored so far (0 when none runs)."""
+        upload = self._uploads[mission_type]
+        if upload is None:
+            return 0
+        return upload.request_i - upload.first_i
+
+    def reboot(self) -> None:
+        """Forget every transfer in progress, as a rebooted ArduPilot does.
+
+        The stored items stay exactly as written so far: ArduPilot writes each item to
+        storage as it arrives (and the count at ``MISSION_COUNT``), so a reboot mid-upload
+        leaves the mission truncated, or old and new items mixed. The fence was only staged
+        and is lost. Items of the stale upload that still arrive afterwards get
+        ``MAV_MISSION_ERROR``, as any item outside a receive does
+        (``GCS_MAVLINK::handle_mission_item``: ``if (!prot->receiving)`` → ERROR).
+        """
+        for mission_type in self._uploads:
+            self._uploads[mission_type] = None
+            self._float_request_warned[mission_type] = False
+        self.mission_running = False
 
     # -- input ----------------------------------------------------------------------------
 
@@ -315,7 +341,7 @@ class MissionServer:
                 Outgoing(_statustext(_WARNING, "Flight plan update rejected"), None),
                 self._ack(peer, _ERROR, mission_type),
             ]
-        upload = _Upload(peer, start, end, now_s, now_s, count, count)
+        upload = _Upload(peer, start, end, now_s, now_s, count, count, first_i=start)
         if mission_type == FENCE:
             upload.staged = list(self._items[FENCE])
         self._uploads[mission_type] = upload

@@ -30,6 +30,7 @@ from sitl.faults import FaultConfig, FaultyChannel
 from sitl.mission_items import FENCE, MISSION, RALLY, StoredItem
 from sitl.mission_server import MissionServer, MissionServerConfig, Outgoing, Peer
 from sitl.params import ParamStore
+from sitl.signing import KEY_BYTES, VehicleSigning
 from sitl.transport import Connection, Listener, parse_endpoint
 from sitl.vehicle import MODE_NAMES, Vehicle, VehicleConfig
 
@@ -71,6 +72,14 @@ class SitlConfig:
     """Mission storage (home included); larger counts get NO_SPACE."""
     sysid: int = 1
     """MAVLink system id of the vehicle."""
+    signing_key: bytes | None = field(default=None, repr=False)
+    """MAVLink 2 signing key (32 bytes; see :mod:`sitl.signing`): sign everything sent, drop
+    what arrives unsigned or wrongly signed. Never shown in the repr."""
+    reboot_s: float = 2.0
+    """Simulated seconds a rebooting vehicle is silent before it boots again."""
+    reboot_after_items: int | None = None
+    """Reboot once, when this many items of a mission upload have been stored (a scripted
+    mid-transfer reboot; :meth:`SimulatedRover.schedule_reboot` arms it again)."""
 
     def __post_init__(self) -> None:
         if isinstance(self.listen, str):
@@ -84,6 +93,14 @@ class SitlConfig:
             raise ValueError(f"home must be (lat, lon, alt, heading), got {self.home!r}")
         if not self.speedup > 0:
             raise ValueError(f"speedup must be positive, got {self.speedup!r}")
+        if self.signing_key is not None and len(self.signing_key) != KEY_BYTES:
+            raise ValueError(f"signing_key must be {KEY_BYTES} bytes, "
+                             f"got {len(self.signing_key)}")
+        if not self.reboot_s >= 0:
+            raise ValueError(f"reboot_s must not be negative, got {self.reboot_s!r}")
+        if self.reboot_after_items is not None and self.reboot_after_items < 0:
+            raise ValueError(
+                f"reboot_after_items must not be negative, got {self.reboot_after_items!r}")
 
 
 @dataclass(frozen=True)
@@ -115,6 +132,7 @@ class RoverState:
     track: tuple[tuple[float, float, float], ...]  #: (t_s, x_m, y_m) in the map frame
     params: Mapping[str, float]
     connections: int
+    reboots: int = 0  #: how many times the vehicle has rebooted
 
 
 @dataclass
@@ -147,12 +165,15 @@ class SimulatedRover:
         self.vehicle = Vehicle(
             VehicleConfig(home_lat_deg=lat, home_lon_deg=lon, home_alt_m=alt,
                           home_heading_deg=heading, sysid=c.sysid,
-                          boot_s=c.boot_s, ekf_delay_s=c.ekf_delay_s),
+                          boot_s=c.boot_s, ekf_delay_s=c.ekf_delay_s, reboot_s=c.reboot_s),
             params=self.params, missions=self.missions, collision=self.collision,
             collision_frame=map_frame, start_s=self.clock.now_s(),
         )
+        self.vehicle.reboot_after_items = c.reboot_after_items
         self._home_frame = LocalFrame(GeoOrigin(lat, lon, alt))
-        self._encoder = Encoder(c.sysid, 1)
+        #: The key and signing state of every connection (``signing.rejected`` counts drops).
+        self.signing = VehicleSigning(c.signing_key, unix_time_s=time.time())
+        self._encoder = Encoder(c.sysid, 1, mav=self.signing.codec(c.sysid, 1))
         self._lock = threading.RLock()
         self._listeners: list[Listener] = []
         self._links: dict[int, _Link] = {}
@@ -259,6 +280,7 @@ class SimulatedRover:
                 params=self.params.as_dict(),
                 connections=sum(1 for link in self._links.values()
                                 if not link.connection.closed),
+                reboots=v.reboots,
             )
 
     def wait_for(
@@ -280,6 +302,36 @@ class SimulatedRover:
                     f"current {state.mission_current}, t {state.time_s:.1f} s"
                 )
             time.sleep(poll_s)
+
+    def reboot(self) -> None:
+        """Reboot the vehicle now, as ArduPilot after a power cycle (see
+        :meth:`sitl.vehicle.Vehicle.reboot`): silent for ``reboot_s``, then the boot sequence
+        again; an upload in progress is forgotten with what it had written so far.
+
+        Connections stay open. The socket stands for the ground station's radio (or the
+        serial/UDP link of a companion computer), and that link does not break when the
+        autopilot behind it restarts: the ground station sees silence, then heartbeats
+        again. Packets already on the link are still delivered; those arriving while the
+        vehicle is down are lost.
+        """
+        with self._lock:
+            self.vehicle.reboot(self.clock.now_s())
+        self._wake()
+
+    def schedule_reboot(self, after_items: int | None) -> None:
+        """Reboot once, as soon as ``after_items`` items of a mission upload have been
+        stored (``0``: just after its ``MISSION_COUNT``; ``None``: disarm). The trigger stays
+        armed until an upload reaches it."""
+        if after_items is not None and after_items < 0:
+            raise ValueError(f"after_items must not be negative, got {after_items!r}")
+        with self._lock:
+            self.vehicle.reboot_after_items = after_items
+
+    def _wake(self) -> None:
+        """Make the loop recompute its sleep (its deadline may have moved)."""
+        if self._wake_w is not None and not self._stopped:
+            with contextlib.suppress(OSError):
+                self._wake_w.send(b"x")
 
     def set_param(self, name: str, value: float) -> float:
         """Set a parameter directly (not over MAVLink); returns the stored value."""
@@ -312,7 +364,7 @@ class SimulatedRover:
         assert self._selector is not None
         seed_base = connection.id * 2
         self._links[connection.id] = _Link(
-            connection, Decoder(),
+            connection, Decoder(self.signing.codec()),
             FaultyChannel(self.config.faults, seed_base),
             FaultyChannel(self.config.faults, seed_base + 1),
         )
@@ -329,6 +381,8 @@ class SimulatedRover:
             log.warning("UDP endpoint %s closed", link.connection.spec.url())
 
     def _send(self, outgoing: list[Outgoing], wall_s: float) -> None:
+        if outgoing:
+            self.signing.advance(time.time())
         for item in outgoing:
             data = self._encoder.encode(item.message)
             targets = (self._links.values() if item.link is None
@@ -352,6 +406,8 @@ class SimulatedRover:
             self._send(self.vehicle.update(now_s), wall_s)
             for link_id, link in list(self._links.items()):
                 for message in link.inbound.pop_due(wall_s):
+                    if self.signing.handle_setup(message, self.config.sysid, time.time()):
+                        continue  # signing belongs to the link, not the sans-I/O vehicle
                     peer = Peer(link_id, message.get_srcSystem(), message.get_srcComponent())
                     self._send(self.vehicle.handle(message, peer, now_s), wall_s)
                 for data in link.outbound.pop_due(wall_s):

@@ -16,6 +16,12 @@ messages to :class:`ParamStore`, and handles the rest itself:
   saying so), ``MAV_CMD_MISSION_START``, ``MAV_CMD_DO_SET_MISSION_CURRENT`` and
   ``MISSION_SET_CURRENT``, ``MAV_CMD_REQUEST_MESSAGE``, ``MAV_CMD_GET_HOME_POSITION``,
   ``MAV_CMD_SET_MESSAGE_INTERVAL``; everything else gets ``COMMAND_ACK`` UNSUPPORTED;
+- :meth:`Vehicle.reboot` (a power cycle or watchdog reset): the vehicle is silent for
+  ``reboot_s`` (no heartbeat, every message it is sent is lost), then boots as at start
+  (custom mode 16 for ``boot_s``, the EKF after ``ekf_delay_s``), disarmed, with stream
+  rates back at their defaults and any transfer in progress forgotten; the stored mission
+  is what had been written (:meth:`MissionServer.reboot`). ``reboot_after_items`` arms a
+  one-shot reboot at the moment that many items of a mission upload have been stored;
 - with ``FENCE_ENABLE=1`` a breach of the uploaded fence (or of ``FENCE_RADIUS`` around home)
   triggers ``FENCE_ACTION`` (0 report, 1 RTL, 2 HOLD).
 """
@@ -24,7 +30,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from rover_nfs.geodesy import GeoOrigin, LocalFrame
 from sitl.codec import MavMessage, deg_to_e7, e7_to_deg, mavlink
@@ -101,6 +107,9 @@ class VehicleConfig:
     """When the EKF has a position (and home is set), in simulated seconds after boot."""
     physics_step_s: float = 0.05
     """Integration step of the rover's motion."""
+    reboot_s: float = 2.0
+    """How long a rebooting vehicle is silent (bootloader and start-up, before the first
+    heartbeat), in simulated seconds; then ``boot_s`` and ``ekf_delay_s`` run again."""
 
 
 @dataclass
@@ -165,6 +174,15 @@ class Vehicle:
         self._fix = _Fix(c.home_lat_deg, c.home_lon_deg)
         self._fix_pose: Pose | None = None
         self._start_s = start_s
+        #: When the current boot began (``_start_s`` stays the start of the whole run).
+        self._boot_at_s = start_s
+        #: While rebooting: until when the vehicle is silent (``None``: it is running).
+        self._down_until_s: float | None = None
+        #: How many times the vehicle has rebooted.
+        self.reboots = 0
+        #: One-shot trigger: reboot as soon as this many items of a mission upload have been
+        #: stored (``0``: right after its ``MISSION_COUNT``); ``None``: disarmed.
+        self.reboot_after_items: int | None = None
 
     # -- geometry -------------------------------------------------------------------------
 
@@ -212,7 +230,7 @@ class Vehicle:
         lat, lon = self.position_deg()
         pose = self.unicycle.pose
         return TelemetryView(
-            now_s=now_s - self._start_s, mode=self.mode, armed=self.armed,
+            now_s=now_s - self._boot_at_s, mode=self.mode, armed=self.armed,
             ekf_ready=self.ekf_ready, lat_deg=lat, lon_deg=lon, alt_amsl_m=c.home_alt_m,
             home_alt_m=c.home_alt_m, heading_deg=pose.heading_deg, speed_m_s=pose.speed_m_s,
             home=(c.home_lat_deg, c.home_lon_deg, c.home_alt_m) if self.home_set else None,
@@ -242,9 +260,18 @@ class Vehicle:
 
     def handle(self, message: MavMessage, peer: Peer, now_s: float) -> list[Outgoing]:
         """Process one received message; returns what to send."""
+        if self.rebooting(now_s):
+            return []  # nothing runs to hear it: the message is lost, as on the real thing
         kind = message.get_type()
         if kind in _MISSION_MESSAGES:
-            return self.missions.handle(message, peer, now_s)
+            out = self.missions.handle(message, peer, now_s)
+            trigger = self.reboot_after_items
+            if trigger is not None and self.missions.uploading(MISSION) and (
+                    self.missions.items_received(MISSION) >= trigger):
+                self.reboot_after_items = None
+                self.reboot(now_s)
+                return []  # the autopilot died before it could answer
+            return out
         if kind in _PARAM_MESSAGES:
             if not self._targets_us(message):
                 return []
@@ -448,10 +475,43 @@ class Vehicle:
             out.append(Outgoing(m, None))
         return out
 
+    def rebooting(self, now_s: float) -> bool:
+        """True while the vehicle is silent after :meth:`reboot`."""
+        return self._down_until_s is not None and now_s < self._down_until_s
+
+    def reboot(self, now_s: float) -> None:
+        """Reboot now, as ArduPilot after a power cycle, watchdog or ``PREFLIGHT_REBOOT``.
+
+        What survives is what ArduPilot keeps in storage: the parameters and the items
+        written so far (a mission upload in progress is forgotten half-written, see
+        :meth:`MissionServer.reboot`). Everything in RAM starts afresh: mode, arming, the
+        EKF and home, the running mission, stream rates. The rover stops where it is.
+        """
+        self.reboots += 1
+        self.missions.reboot()
+        self._down_until_s = now_s + self.config.reboot_s
+        self._boot_at_s = self._down_until_s
+        self.mode = INITIALISING
+        self.armed = False
+        self.ekf_ready = False
+        self.home_set = False
+        self._booted = False
+        self._auto_waiting_to_start = False
+        self._guided_target_xy = None
+        self.executor = MissionExecutor()
+        self.telemetry = TelemetryScheduler()
+        self._last_mission_current = (-1, -1)
+        self.unicycle.pose = replace(self.unicycle.pose, speed_m_s=0.0)
+
     def update(self, now_s: float) -> list[Outgoing]:
         """Advance the simulation to ``now_s``; returns telemetry and event messages."""
+        if self._down_until_s is not None:
+            if now_s < self._down_until_s:
+                self._physics_s = now_s  # a powered-down rover neither moves nor reports
+                return []
+            self._down_until_s = None
         out: list[Outgoing] = []
-        elapsed_s = now_s - self._start_s
+        elapsed_s = now_s - self._boot_at_s
         if not self._booted and elapsed_s >= self.config.boot_s:
             self._booted = True
             initial = int(self.params.get("INITIAL_MODE", MANUAL))
@@ -474,6 +534,8 @@ class Vehicle:
 
     def next_deadline_s(self) -> float:
         """The next simulated time at which :meth:`update` has work."""
+        if self._down_until_s is not None:
+            return self._down_until_s
         deadlines = [self._physics_s + self.config.physics_step_s,
                      self.telemetry.next_deadline_s()]
         mission_deadline = self.missions.next_deadline_s()

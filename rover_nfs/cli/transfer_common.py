@@ -11,9 +11,10 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any
 
-from rover_nfs.errors import MapError
+from rover_nfs.errors import InputError, MapError
 from rover_nfs.geodesy import LocalFrame
 from rover_nfs.link import DEFAULT_RETRIES, VehicleLink, connect, link_config
+from rover_nfs.link.signing import SigningKey, load_signing_key
 from rover_nfs.maps.model import Map
 from rover_nfs.mission.model import MissionType
 from rover_nfs.protocol import Operation, Progress
@@ -74,8 +75,17 @@ def positive_number(text: str) -> float:
     return value
 
 
+def _signing_key(text: str) -> SigningKey:
+    # ArgumentTypeError, not ValueError: argparse would quote the value (the key) otherwise.
+    try:
+        return load_signing_key(text)
+    except InputError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
 def add_link_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--connect``, ``--target-system``, ``--timeout``, ``--retries``, ``--quiet``."""
+    """``--connect``, ``--target-system``, ``--timeout``, ``--retries``, ``--signing-key``,
+    ``--quiet``."""
     group = parser.add_argument_group("link")
     group.add_argument("--connect", required=True, metavar="URL",
                        help="the vehicle's link: tcp:HOST:PORT, udp:HOST:PORT (listen), "
@@ -90,14 +100,23 @@ def add_link_arguments(parser: argparse.ArgumentParser) -> None:
                        help="times one message is sent again without an answer before giving "
                             f"up (default: {DEFAULT_RETRIES}, for lossy telemetry radios; "
                             "the MAVLink spec suggests 5 for good links)")
+    group.add_argument("--signing-key", type=_signing_key, metavar="FILE|PASSPHRASE",
+                       help="sign our messages with this MAVLink 2 key, as the vehicle's "
+                            "SETUP_SIGNING key: a file of 32 raw bytes or 64 hex digits, or "
+                            "a passphrase (SHA-256, as MAVProxy's 'signing setup'); warns when "
+                            "the vehicle's replies are not signed")
     group.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
 
 
 def open_link(args: argparse.Namespace) -> VehicleLink:
     """Connect as the link options say, and say which vehicle answered."""
     link = connect(args.connect, target_system=args.target_system, timeout_s=args.timeout,
-                   config=link_config(retries=args.retries))
+                   config=link_config(retries=args.retries),
+                   signing_key=getattr(args, "signing_key", None))
     print(f"vehicle: {link.vehicle.describe()} on {link.url}")
+    warning = link.signing_warning()
+    if warning is not None:
+        print(f"warning: {warning}", file=sys.stderr)
     return link
 
 

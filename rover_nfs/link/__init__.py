@@ -20,7 +20,8 @@ Layout:
 - :mod:`~rover_nfs.link.discovery`: :func:`find_vehicle` and :class:`VehicleInfo`;
 - :mod:`~rover_nfs.link.vehicle`: :func:`connect` and :class:`VehicleLink` (upload, download,
   clear, set current);
-- :mod:`~rover_nfs.link.report`, :mod:`~rover_nfs.link.errors`: what an upload reports.
+- :mod:`~rover_nfs.link.report`, :mod:`~rover_nfs.link.errors`: what an upload reports;
+- :mod:`~rover_nfs.link.signing`: MAVLink 2 signing keys (``connect(..., signing_key=...)``).
 """
 
 from rover_nfs.link.connection import MavConnection, open_connection

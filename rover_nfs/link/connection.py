@@ -35,6 +35,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from rover_nfs.errors import LinkError
+from rover_nfs.link.signing import ReceivedSignatures, SigningKey, new_codec, refresh_timestamp
 from rover_nfs.protocol.codec import Message
 
 __all__ = [
@@ -164,11 +165,13 @@ def _open_raw(url: str, connect_timeout_s: float) -> Any:
                        source_component=GCS_COMPONENT_ID)
 
 
-def open_connection(url: str, *, connect_timeout_s: float = 10.0) -> MavConnection:
+def open_connection(url: str, *, connect_timeout_s: float = 10.0,
+                    signing_key: SigningKey | None = None) -> MavConnection:
     """Open ``url`` (see the module docstring for the forms); :class:`LinkError` if it fails.
 
     A TCP connect waits at most ``connect_timeout_s``. UDP needs no handshake, so a UDP
-    connection opens even when nothing is there: finding the vehicle tells.
+    connection opens even when nothing is there: finding the vehicle tells. With
+    ``signing_key`` the connection signs what it sends (see :mod:`rover_nfs.link.signing`).
     """
     try:
         raw = _open_raw(url, connect_timeout_s)
@@ -178,7 +181,7 @@ def open_connection(url: str, *, connect_timeout_s: float = 10.0) -> MavConnecti
         raise LinkError(f"cannot open {url}: serial ports need the pyserial package") from None
     except (OSError, ValueError) as error:  # pyserial's SerialException is an OSError
         raise LinkError(f"cannot open {url}: {_describe_os_error(error)}") from None
-    return MavConnection(raw, url)
+    return MavConnection(raw, url, signing_key=signing_key)
 
 
 class MavConnection:
@@ -186,15 +189,17 @@ class MavConnection:
 
     ``url`` is the connection string it was opened with; messages it could not decode (bad
     CRC, partial packets) are dropped. Use :func:`open_connection` to make one.
+    With ``signing_key`` it signs what it sends and drops what is signed wrongly;
+    :attr:`signatures` counts what arrived signed, unsigned and signed wrongly.
     """
 
-    def __init__(self, raw: Any, url: str) -> None:
+    def __init__(self, raw: Any, url: str, *, signing_key: SigningKey | None = None) -> None:
         self.url = url
         self._raw = raw
         # The codec of this connection alone: MAVLink 2, ArduPilot's dialect. Clearing
         # first_byte stops mavutil from switching the process-wide dialect on its own.
-        self._mav = mavlink2.MAVLink(raw, srcSystem=GCS_SYSTEM_ID,
-                                     srcComponent=GCS_COMPONENT_ID)
+        self._mav = new_codec(raw, GCS_SYSTEM_ID, GCS_COMPONENT_ID, signing_key)
+        self.signatures = ReceivedSignatures(self._mav, key_set=signing_key is not None)
         self._mav.robust_parsing = True
         raw.mav = self._mav
         raw.WIRE_PROTOCOL_VERSION = "2.0"
@@ -221,6 +226,7 @@ class MavConnection:
         self._check_open()
         try:
             before = self._mav.total_bytes_sent
+            refresh_timestamp(self._mav, time.time())
             self._mav.send(message)
             self.bytes_sent += self._mav.total_bytes_sent - before
         except OSError as error:
@@ -272,7 +278,7 @@ class MavConnection:
             data = data.encode("latin-1")
         self.bytes_received += len(data)
         for message in self._mav.parse_buffer(data) or ():
-            if message.get_type() != "BAD_DATA":
+            if message.get_type() != "BAD_DATA" and self.signatures.keep(message):
                 self._inbox.append(message)
         return True
 

@@ -28,6 +28,7 @@ from rover_nfs.link.connection import (
 from rover_nfs.link.discovery import HEARTBEAT_INTERVAL_S, VehicleInfo, find_vehicle, gcs_heartbeat
 from rover_nfs.link.errors import UploadUnconfirmedError
 from rover_nfs.link.report import UploadReport
+from rover_nfs.link.signing import SigningKey
 from rover_nfs.mission.errors import MissionError, VerifyError
 from rover_nfs.mission.model import Mission, MissionType
 from rover_nfs.mission.verify import first_difference
@@ -40,11 +41,12 @@ from rover_nfs.protocol import (
     TransferError,
     TransferFailed,
     TransferTimeoutError,
+    VehicleRejectedError,
 )
 from rover_nfs.protocol.codec import Message
 
-__all__ = ["DEFAULT_RETRIES", "DEFAULT_UPLOAD_ATTEMPTS", "ProgressCallback", "VehicleLink",
-           "connect", "link_config"]
+__all__ = ["DEFAULT_RETRIES", "DEFAULT_UPLOAD_ATTEMPTS", "UNSIGNED_REPLIES_WARNING",
+           "ProgressCallback", "VehicleLink", "connect", "link_config"]
 
 #: Retries per message before a transfer gives up. The MAVLink spec's 5 is meant for good
 #: links; on a radio losing 20 % each way an exchange fails with q = 0.36, and a download of
@@ -66,6 +68,9 @@ read-back download when verifying)."""
 
 _TYPE_WORDS = {MissionType.MISSION: "mission", MissionType.FENCE: "fence",
                MissionType.RALLY: "rally"}
+#: What :meth:`VehicleLink.signing_warning` says, once, on a signed link whose vehicle does not
+#: sign: its replies could come from anyone on the link.
+UNSIGNED_REPLIES_WARNING = "the vehicle's replies are not signed"
 
 
 def link_config(*, retries: int = DEFAULT_RETRIES) -> TransferConfig:
@@ -90,10 +95,28 @@ class VehicleLink:
         self.config = config if config is not None else link_config()
         self.upload_attempts = upload_attempts
         self._next_heartbeat_s = time.monotonic()
+        self._signing_warned = False
 
     @property
     def url(self) -> str:
         return self.connection.url
+
+    @property
+    def unsigned_replies(self) -> int:
+        """Messages from the vehicle's system that arrived unsigned (counted on a signed link
+        only; telemetry radios' own RADIO_STATUS excluded)."""
+        signatures = self.connection.signatures
+        return signatures.unsigned_by_system[self.vehicle.system_id] if signatures.key_set else 0
+
+    def signing_warning(self) -> str | None:
+        """:data:`UNSIGNED_REPLIES_WARNING` the first time it applies (a signing key is set and
+        the vehicle has replied unsigned), then None: for the caller to show once."""
+        if self._signing_warned or not self.unsigned_replies:
+            return None
+        self._signing_warned = True
+        count = self.unsigned_replies
+        return f"{UNSIGNED_REPLIES_WARNING} ({count} unsigned message{'s' * (count != 1)} " \
+               f"from system {self.vehicle.system_id}; it may not have the key)"
 
     def __enter__(self) -> VehicleLink:
         return self
@@ -140,6 +163,16 @@ class VehicleLink:
                     continue
                 else:
                     raise
+            except VehicleRejectedError as error:
+                # ArduPilot answers an item with MAV_MISSION_ERROR when it is no longer
+                # receiving: it rebooted, or it cancelled and that CANCELLED was lost. Its real
+                # refusals of an item carry their own codes (INVALID_PARAMn, UNSUPPORTED_FRAME,
+                # NO_SPACE ...), so a generic ERROR starts the upload again, within the limit.
+                if (error.result is MissionResult.ERROR
+                        and restarts + 1 < self.upload_attempts):
+                    restarts += 1
+                    continue
+                raise
             break
         verified = False
         if verify or not acknowledged:
@@ -216,7 +249,7 @@ class VehicleLink:
                     if isinstance(event, TransferFailed):
                         if event.by_vehicle and not texts:
                             self._await_text(texts)
-                        raise _quoting(event.error(), texts)
+                        raise self._hinting(_quoting(event.error(), texts))
                     if isinstance(event, Progress) and progress is not None:
                         progress(event)
                 now_s = time.monotonic()
@@ -250,6 +283,13 @@ class VehicleLink:
                 return
             self._note_text(message, texts)
 
+    def _hinting(self, error: TransferError) -> TransferError:
+        """Add why the vehicle may not hear us, when signatures tell (one side signs)."""
+        hint = self.connection.signatures.failure_hint()
+        if hint is not None and isinstance(error, TransferTimeoutError):
+            error.reason = f"{error.reason} ({hint})"
+        return error
+
     def _note_text(self, message: Message, texts: list[str]) -> None:
         """Keep the vehicle's warnings: they often say why it refused ("Only 655 items are
         supported")."""
@@ -268,21 +308,31 @@ def _quoting(error: TransferError, texts: list[str]) -> TransferError:
 
 
 def connect(url: str, *, target_system: int | None = None, timeout_s: float = 10.0,
-            config: TransferConfig | None = None) -> VehicleLink:
+            config: TransferConfig | None = None,
+            signing_key: SigningKey | None = None) -> VehicleLink:
     """Open ``url`` and find the vehicle on it by its heartbeat, within ``timeout_s``.
 
     ``url`` is a pymavlink connection string (``tcp:HOST:PORT``, ``udp:``/``udpin:HOST:PORT``,
     ``udpout:HOST:PORT``, ``/dev/ttyUSB0,57600``); ``target_system`` picks a vehicle by
     system id (default: the first vehicle heard); ``config`` sets the transfers' timeouts
-    and retries (default :func:`link_config`). Raises :class:`LinkError` naming ``url``.
+    and retries (default :func:`link_config`); ``signing_key`` signs what we send (MAVLink 2
+    signing; see :meth:`VehicleLink.signing_warning`). Raises :class:`LinkError` naming ``url``.
     """
     if target_system is not None and not 1 <= target_system <= 255:
         raise ValueError(f"target_system must be within 1..255, got {target_system!r}")
     if not timeout_s > 0:
         raise ValueError(f"timeout_s must be positive, got {timeout_s!r}")
-    connection = open_connection(url, connect_timeout_s=timeout_s)
+    connection = open_connection(url, connect_timeout_s=timeout_s, signing_key=signing_key)
     try:
         vehicle = find_vehicle(connection, target_system=target_system, timeout_s=timeout_s)
+    except LinkError:
+        connection.close()
+        hint = connection.signatures.failure_hint()
+        if hint is None or not connection.signatures.key_set:
+            raise
+        # Heartbeats that fail the signature check were dropped: say so rather than "nothing".
+        raise LinkError(f"no vehicle heartbeat with a valid signature on {url} within "
+                        f"{timeout_s:g} s: {hint}") from None
     except BaseException:
         connection.close()
         raise

@@ -14,11 +14,13 @@ upload / count sent  REQUEST or REQUEST_INT seq               send ITEM_INT seq;
 upload / items       REQUEST or REQUEST_INT seq (any again)   send ITEM_INT seq
 upload / items       ACK ACCEPTED after the last item sent    complete
 upload / any         ACK INVALID_SEQUENCE                     report, carry on
+upload / count sent  ACK ERROR, 1st/2nd                       ignore (stale: late upload item)
 upload / any         ACK other error                          fail (vehicle rejected)
 upload / any         timeout                                  resend COUNT or the last item
 download / list      COUNT n                                  request 0 (n = 0: ACK, complete)
 download / items     ITEM_INT or ITEM, seq = expected         keep; request next or ACK, done
 download / items     item with another seq                    drop (ahead: re-request)
+download / any       ACK ERROR, 1st/2nd since the last item   ignore (stale: late upload item)
 download / any       ACK error (not INVALID_SEQUENCE)         fail (vehicle rejected)
 download / any       timeout                                  resend REQUEST_LIST or request
 clear                ACK ACCEPTED / ACK error                 complete / fail
@@ -63,6 +65,9 @@ _ITEM_WORDS = {MissionType.MISSION: "", MissionType.FENCE: "fence ",
 _MAV_RESULT_ACCEPTED = 0
 _MAV_RESULT_UNSUPPORTED = 3
 _MAV_RESULT_IN_PROGRESS = 5
+#: MAV_MISSION_ERRORs a download (or an upload not yet asked for an item) lets pass as stale
+#: answers to an earlier upload's late items before it takes one as a refusal.
+_STALE_ERRORS_TOLERATED = 2
 _COMMAND_REFUSALS = {1: MissionResult.DENIED, 2: MissionResult.DENIED,
                      3: MissionResult.UNSUPPORTED, 6: MissionResult.OPERATION_CANCELLED}
 
@@ -183,6 +188,7 @@ class Upload(MissionOperation):
         self.last_sent_at_s = -math.inf
         self.final_item_sends = 0
         self.vehicle_ended = False
+        self.stale_errors = 0
 
     def start(self, now_s: float) -> None:
         self._send_count(now_s)
@@ -243,6 +249,14 @@ class Upload(MissionOperation):
                 self.vehicle_ended = True
                 self.resend_at_s = now_s + self.config.operation_timeout_s
             return
+        if result is MissionResult.ERROR and not self.requested and (
+                self.stale_errors < _STALE_ERRORS_TOLERATED):
+            # No item asked for yet, so none of ours was refused, and ArduPilot answers a
+            # mission count with a request, DENIED or NO_SPACE: this ERROR answers a late item
+            # of the upload before (any item outside an upload gets one). The count's timer
+            # resends; the third such ERROR is taken as a refusal.
+            self.stale_errors += 1
+            return
         item_word = _ITEM_WORDS[self.mission_type]
         if result is MissionResult.OPERATION_CANCELLED:
             self._fail(result, f"the vehicle cancelled the {self.type_word} upload "
@@ -299,6 +313,7 @@ class Download(MissionOperation):
         self.home_seq0 = home_seq0
         self.total: int | None = None
         self.items: list[MissionItem] = []
+        self.errors_since_item = 0
 
     def start(self, now_s: float) -> None:
         self._send_list(now_s)
@@ -323,6 +338,15 @@ class Download(MissionOperation):
                 return  # nothing of ours to accept: stale
             if result is MissionResult.INVALID_SEQUENCE:
                 self._nack(result)
+                return
+            if result is MissionResult.ERROR and (
+                    self.errors_since_item < _STALE_ERRORS_TOLERATED):
+                # ArduPilot answers ERROR to every upload item that arrives when no upload
+                # runs, so a late or duplicated item of the upload just before (ours, when
+                # this download reads it back) brings an ERROR that is not about us. Its
+                # download refuses with ERROR only when it cannot read an item, and then to
+                # every request again: fail at the third without an item in between.
+                self.errors_since_item += 1
                 return
             self._fail(result, f"vehicle refused the {self.type_word} download: "
                                f"{result.mavlink_name}", by_vehicle=True,
@@ -358,6 +382,7 @@ class Download(MissionOperation):
                                             f"{seq}: {error}", by_vehicle=True, seq=seq)
             return
         self.items.append(item)
+        self.errors_since_item = 0
         self._progress(now_s)
         self.context.emit(Progress(self.operation, self.mission_type, len(self.items),
                                    self.total))

@@ -30,6 +30,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from rover_nfs.errors import LinkError, MapError
 from rover_nfs.geodesy import LocalFrame
 from rover_nfs.link import UploadReport, VehicleLink, connect
+from rover_nfs.link.signing import load_signing_key
 from rover_nfs.maps.model import Map
 from rover_nfs.mission import Mission, dump_waypoints, map_to_fence, route_to_mission
 from rover_nfs.planning import Planner, PreparedMap, Route, plan, prepare
@@ -103,9 +104,14 @@ class FieldRun:
 
     @classmethod
     def connect(cls, url: str, map_: Map, *, target_system: int | None = None,
-                timeout_s: float = 30.0, **options: Any) -> FieldRun:
-        """Open ``url``, find the vehicle by its heartbeat, and make a run for ``map_``."""
-        link = connect(url, target_system=target_system, timeout_s=timeout_s)
+                timeout_s: float = 30.0, signing_key: str | None = None,
+                **options: Any) -> FieldRun:
+        """Open ``url``, find the vehicle by its heartbeat, and make a run for ``map_``.
+
+        ``signing_key`` (a key file or a passphrase) turns on MAVLink 2 signing.
+        """
+        key = load_signing_key(signing_key) if signing_key is not None else None
+        link = connect(url, target_system=target_system, timeout_s=timeout_s, signing_key=key)
         try:
             return cls(link, map_, **options)
         except BaseException:
