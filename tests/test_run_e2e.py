@@ -182,6 +182,6 @@ def test_fence_breach_during_the_run_is_reported_with_its_own_code() -> None:
         run.upload()
         result = run.start()
         mode = rover.state.mode_name
-    assert result.outcome == "failed" and result.exit_code == ExitCode.VEHICLE_FAULT
+    assert result.outcome == "failed" and result.exit_code == ExitCode.FENCE_BREACH
     assert "fence breach" in (result.reason or "")
     assert mode == "RTL"  # the vehicle's own fence action was left to act

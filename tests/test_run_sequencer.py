@@ -235,9 +235,24 @@ def test_fence_breach_is_reported_and_the_fence_action_left_alone() -> None:
 
     events = drive(make(rover), rover, on_tick=breach)
     failed = events[-1]
-    assert isinstance(failed, RunFailed) and failed.exit_code == 8
-    assert "fence" in failed.reason
+    assert isinstance(failed, RunFailed) and failed.exit_code == 9
+    assert "fence breach: Polygon fence breached" in failed.reason
     assert not [c for t, c, _p1, p2 in rover.commands if t >= 7.0 and p2 == RoverMode.HOLD]
+
+
+def test_fence_breach_shown_by_the_heartbeat_before_its_text_is_still_a_breach() -> None:
+    rover = FakeRover(ekf_ready_s=2.0, waypoints=30)
+
+    def breach(now, seq, rover):
+        if seq.phase is Phase.DRIVING and now >= 7.0 and rover.mode == RoverMode.AUTO:
+            rover.mode = RoverMode.RTL  # the next heartbeat shows it
+        if rover.mode == RoverMode.RTL and 8.5 <= now < 8.55:  # after the 8 s heartbeat
+            rover.text("Polygon fence breached", M.MAV_SEVERITY_CRITICAL)
+
+    events = drive(make(rover), rover, on_tick=breach)
+    failed = events[-1]
+    assert isinstance(failed, RunFailed) and failed.exit_code == 9
+    assert "fence breach" in failed.reason and "now in RTL" in failed.reason
 
 
 def test_error_text_while_driving_holds_the_vehicle() -> None:

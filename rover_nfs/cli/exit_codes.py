@@ -16,5 +16,6 @@ class ExitCode(IntEnum):
     LINK_ERROR = 5  #: the vehicle could not be reached, or stopped answering
     VEHICLE_REJECTED = 6  #: the vehicle answered, and refused (NACK, DENIED, NO_SPACE, ...)
     VERIFY_FAILED = 7  #: read-back after upload differs from what was sent
-    VEHICLE_FAULT = 8  #: during a run: fence breach, unexpected mode change, vehicle error
+    VEHICLE_FAULT = 8  #: during a run: unexpected mode change or disarm, vehicle error
+    FENCE_BREACH = 9  #: during a run: the vehicle breached its geofence
     INTERRUPTED = 130  #: stopped by Ctrl-C (the vehicle is told to HOLD first)

@@ -48,7 +48,8 @@ EPILOG = """\
 exit codes:
   0 goal reached, 2 bad arguments, 3 bad map, 4 no route, 5 link lost or vehicle silent,
   6 vehicle refused (upload, arming, AUTO), 7 read-back differs, 8 vehicle fault during the
-  run (left AUTO by itself, fence breach, error), 130 stopped by Ctrl-C (rover in HOLD)
+  run (left AUTO or disarmed by itself, an error it reported), 9 fence breach,
+  130 stopped by Ctrl-C (rover in HOLD)
 
 examples:
   rover-nfs run field.json --connect tcp:127.0.0.1:5760 --goal 120,40 --clearance 1.5

@@ -23,8 +23,8 @@ Phases, in order:
 ``DRIVING``
     Until the last waypoint is reached (``MISSION_ITEM_REACHED``). The vehicle leaving AUTO or
     disarming on its own, or a status text of severity ERROR or worse, ends the run as a
-    vehicle fault (on an error text the run asks for HOLD first, except on a fence breach,
-    where the vehicle's own FENCE_ACTION is left to act); no heartbeat for
+    vehicle fault (on an error text the run asks for HOLD first); a fence breach has its own
+    exit code, and the vehicle's own FENCE_ACTION is left to act; no heartbeat for
     ``link_timeout_s`` is a lost link: HOLD is sent in case the link recovers, and the run
     fails.
 ``STOPPING``
@@ -69,6 +69,7 @@ Message = Any
 EXIT_LINK = 5
 EXIT_REJECTED = 6
 EXIT_VEHICLE_FAULT = 8
+EXIT_FENCE_BREACH = 9
 EXIT_INTERRUPTED = 130
 
 
@@ -193,6 +194,8 @@ class RunSequencer:
         self._stop_reason: str | None = None
         self._stop_exit: int = EXIT_INTERRUPTED
         self._texts_seen = 0
+        self._driving_texts_from = 0
+        self._left_auto_s: float | None = None
         self._now_s = 0.0
         self._seen_reached: set[int] = set()
         self.failure: RunFailed | None = None
@@ -366,6 +369,7 @@ class RunSequencer:
             if s.custom_mode == RoverMode.AUTO:
                 self._events.append(ModeConfirmed(RoverMode.AUTO, now_s))
                 self._driving_since_s = now_s
+                self._driving_texts_from = len(s.texts)
                 self._enter(Phase.DRIVING, now_s, deadline_s=float("inf"))
                 self._pending.next_send_s = float("inf")
                 return
@@ -388,9 +392,12 @@ class RunSequencer:
                 started = self._driving_since_s if self._driving_since_s is not None else now_s
                 self._events.append(MissionComplete(now_s, now_s - started))
                 return
-            if error_text is not None and "fence" in error_text.lower():
+            breach = self._fence_text_while_driving()
+            if breach is not None:
                 # The vehicle's own fence action (FENCE_ACTION) is under way: don't override it.
-                self._fail(f"fence breach: {error_text}", EXIT_VEHICLE_FAULT, now_s)
+                now_in = "" if s.custom_mode == RoverMode.AUTO else (
+                    f"; the vehicle is now in {mode_name(s.custom_mode or 0)}")
+                self._fail(f"fence breach: {breach}{now_in}", EXIT_FENCE_BREACH, now_s)
                 return
             if error_text is not None:
                 self.stop(f"the vehicle reported an error: {error_text}", now_s,
@@ -400,16 +407,21 @@ class RunSequencer:
                 self._fail("the vehicle disarmed during the mission", EXIT_VEHICLE_FAULT, now_s)
                 return
             if s.custom_mode != RoverMode.AUTO:
-                mode = mode_name(s.custom_mode or 0)
-                breach = self._last_text_containing("fence")
-                why = f" ({breach})" if breach else ""
-                self._fail(f"the vehicle left AUTO by itself: now {mode}{why}",
-                           EXIT_VEHICLE_FAULT, now_s)
+                # The heartbeat may show the fence action before the breach's status text
+                # arrives: give the text one retry interval to say why.
+                if self._left_auto_s is None:
+                    self._left_auto_s = now_s
+                    self._pending.next_send_s = now_s + self.config.retry_interval_s
+                elif now_s >= self._left_auto_s + self.config.retry_interval_s - 1e-9:
+                    self._fail(
+                        f"the vehicle left AUTO by itself: now {mode_name(s.custom_mode or 0)}",
+                        EXIT_VEHICLE_FAULT, now_s)
                 return
 
-    def _last_text_containing(self, word: str) -> str | None:
-        for text in reversed(self.state.texts):
-            if word in text.text.lower():
+    def _fence_text_while_driving(self) -> str | None:
+        """The vehicle's word of a fence breach since the mission started, if any."""
+        for text in self.state.texts[self._driving_texts_from:]:
+            if "fence" in text.text.lower() and text.is_error:
                 return text.text
         return None
 
