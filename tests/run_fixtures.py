@@ -17,12 +17,13 @@ from sitl import SimulatedRover, SitlConfig
 
 @contextlib.contextmanager
 def rover_on_start(map_: Map, *, speedup: float = 20.0, ekf_delay_s: float = 5.0,
-                   wp_radius_m: float = 1.0, **config) -> Iterator[SimulatedRover]:
+                   wp_radius_m: float = 1.0, listen: tuple[str, ...] = ("tcp:127.0.0.1:0",),
+                   **config) -> Iterator[SimulatedRover]:
     """A simulated rover standing on ``map_.start``, watching ``map_`` for collisions."""
     assert map_.origin is not None and map_.start is not None
     lat, lon = LocalFrame(map_.origin).to_latlon(*map_.start)
     rover = SimulatedRover(SitlConfig(
-        listen=("tcp:127.0.0.1:0",), home=(float(lat), float(lon), map_.origin.alt_m, 0.0),
+        listen=listen, home=(float(lat), float(lon), map_.origin.alt_m, 0.0),
         speedup=speedup, ekf_delay_s=ekf_delay_s, field_map=map_,
         params={"WP_RADIUS": wp_radius_m}, **config))
     rover.start()

@@ -185,3 +185,32 @@ def test_fence_breach_during_the_run_is_reported_with_its_own_code() -> None:
     assert result.outcome == "failed" and result.exit_code == ExitCode.FENCE_BREACH
     assert "fence breach" in (result.reason or "")
     assert mode == "RTL"  # the vehicle's own fence action was left to act
+
+
+def test_vehicle_switching_to_hold_by_itself_ends_the_run_with_the_fault_code() -> None:
+    # A second ground station (on the rover's second port) puts it in HOLD mid-mission: to this
+    # run, the vehicle left AUTO by itself.
+    from rover_nfs.link import open_connection
+    from rover_nfs.run.commands import RoverMode, set_mode_command
+
+    map_ = load_example("field")
+    with rover_on_start(map_, speedup=5.0, listen=("tcp:127.0.0.1:0", "tcp:127.0.0.1:0")) as rover:
+        other = open_connection(rover.endpoints[1])
+        try:
+            with FieldRun(connect(rover.endpoints[0]), map_, clearance_m=CLEARANCE_M) as run:
+                run.plan()
+                run.upload()
+                sent: list[float] = []
+
+                def other_gcs(sequencer) -> None:
+                    driving = sequencer.driving_since_s
+                    if driving is not None and not sent and time.monotonic() - driving > 1.0:
+                        other.send(set_mode_command((1, 1), RoverMode.HOLD))
+                        sent.append(time.monotonic())
+
+                result = run.start(on_tick=other_gcs)
+        finally:
+            other.close()
+        assert rover.state.mode == RoverMode.HOLD
+    assert result.outcome == "failed" and result.exit_code == ExitCode.VEHICLE_FAULT
+    assert result.reason == "the vehicle left AUTO by itself: now HOLD"
