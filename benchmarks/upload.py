@@ -16,7 +16,8 @@ radio model (``FaultConfig(baud=57600)``: 10 bits a byte, both directions), it t
 
 The rover runs in a child process with its clock at speedup 1 (timing runs need real time),
 fresh for each link model and size. Targets: within 1.3x of the link bound at 57600 baud, and
-faster than the baseline over loopback.
+faster than the baseline over loopback (the median, over pairs of runs made back to back, of
+ours/baseline below 1: on a shared machine a slow moment slows both runs of a pair alike).
 
 Usage: ``python benchmarks/upload.py [--repeats N] [--sizes 10,100,700]``
 """
@@ -110,8 +111,10 @@ def wire_bytes(mission: Mission) -> int:
     return total
 
 
-def baseline_upload_s(url: str, waypoints_path: str) -> float:
-    """The upload a pymavlink user writes: mavutil, mavwp, and a request loop."""
+def baseline_upload_s(url: str, waypoints_path: str,
+                      turnaround: list[float] | None = None) -> float:
+    """The upload a pymavlink user writes: mavutil, mavwp, and a request loop. Appends to
+    ``turnaround`` its part of each exchange (request returned by recv_match -> item sent)."""
     from pymavlink import mavutil, mavwp
 
     master = mavutil.mavlink_connection(url, source_system=255, source_component=190)
@@ -135,7 +138,10 @@ def baseline_upload_s(url: str, waypoints_path: str) -> float:
                 if message.type != mavlink2.MAV_MISSION_ACCEPTED:
                     raise RuntimeError(f"baseline: vehicle answered {message.type}")
                 return time.perf_counter() - started
+            requested_s = time.perf_counter()
             master.mav.send(loader.wp(message.seq))
+            if turnaround is not None:
+                turnaround.append(time.perf_counter() - requested_s)
     finally:
         master.close()
 
@@ -149,6 +155,12 @@ class Row:
     baseline_s: list[float]
     bound_s: float | None
     turnaround_s: list[float]
+    baseline_turnaround_s: list[float]
+
+    def paired_ratios(self) -> list[float]:
+        """ours/baseline of each pair of runs made back to back: a slow moment of the
+        machine slows both runs of a pair, so these scatter less than the medians' ratio."""
+        return [o / b for o, b in zip(self.ours_s, self.baseline_s, strict=True)]
 
 
 class TurnaroundClock:
@@ -187,6 +199,7 @@ def measure(link_name: str, baud: int | None, n_items: int, repeats: int,
     ours: list[float] = []
     baseline: list[float] = []
     turnaround: list[float] = []
+    baseline_turnaround: list[float] = []
 
     def run_ours() -> None:
         with connect(url, timeout_s=10.0) as link:
@@ -201,16 +214,17 @@ def measure(link_name: str, baud: int | None, n_items: int, repeats: int,
         for i in range(repeats):
             if i % 2 == 0:
                 run_ours()
-                baseline.append(baseline_upload_s(url, str(path)))
+                baseline.append(baseline_upload_s(url, str(path), baseline_turnaround))
             else:
-                baseline.append(baseline_upload_s(url, str(path)))
+                baseline.append(baseline_upload_s(url, str(path), baseline_turnaround))
                 run_ours()
         with connect(url, timeout_s=10.0) as link:
             started = time.perf_counter()
             assert link.upload(mission, verify=True).verified
             verify = [time.perf_counter() - started]
     bound = wire_bytes(mission) * 10.0 / baud if baud is not None else None
-    return Row(link_name, n_items, ours, verify, baseline, bound, turnaround)
+    return Row(link_name, n_items, ours, verify, baseline, bound, turnaround,
+               baseline_turnaround)
 
 
 def main() -> int:
@@ -220,47 +234,63 @@ def main() -> int:
     parser.add_argument("--loopback-repeats", type=int, default=15,
                         help="runs per case over loopback, which are quick (default 15)")
     parser.add_argument("--sizes", default="10,100,700", help="mission sizes (items)")
+    parser.add_argument("--links", default="loopback,radio",
+                        help=f"which links: loopback, radio ({BAUD} baud) or both (default)")
     args = parser.parse_args()
     sizes = [int(s) for s in args.sizes.split(",")]
+    links = {name.strip() for name in args.links.split(",")}
+    if not links or not links <= {"loopback", "radio"}:
+        parser.error(f"--links takes loopback, radio or both, got {args.links!r}")
     print(describe())
     print(f"simulated rover: child process, speedup 1, TCP loopback; {args.loopback_repeats} "
           f"(loopback) or {args.repeats} ({BAUD} baud) runs per case, the two clients "
           "alternating; median (min) in seconds; +verify: one upload with its read-back")
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        for link_name, baud in (("loopback", None), (f"{BAUD} baud", BAUD)):
+        for key, link_name, baud in (("loopback", "loopback", None),
+                                     ("radio", f"{BAUD} baud", BAUD)):
+            if key not in links:
+                continue
             for n_items in sizes:
                 repeats = args.repeats if baud is not None else args.loopback_repeats
                 rows.append(measure(link_name, baud, n_items, repeats, Path(tmp)))
     header = (f"{'link':<11} {'items':>5}  {'rover-nfs':>17}  {'+verify':>7}  "
-              f"{'baseline':>17}  {'link bound':>10}  {'ours/bound':>10}  {'ours/base':>9}")
+              f"{'baseline':>17}  {'link bound':>10}  {'ours/bound':>10}  {'ours/base':>9}  "
+              f"{'faster':>7}")
     print(header)
     print("-" * len(header))
     verdicts = []
     for row in rows:
         ours, base = statistics.median(row.ours_s), statistics.median(row.baseline_s)
+        paired = statistics.median(row.paired_ratios())
+        faster = sum(r < 1.0 for r in row.paired_ratios())
         bound = f"{row.bound_s:10.3f}" if row.bound_s is not None else f"{'-':>10}"
         ratio = f"{ours / row.bound_s:10.2f}" if row.bound_s is not None else f"{'-':>10}"
         print(f"{row.link:<11} {row.items:>5}  {ours:8.3f} ({min(row.ours_s):6.3f})  "
               f"{statistics.median(row.verify_s):7.3f}  {base:8.3f} ({min(row.baseline_s):6.3f})"
-              f"  {bound}  {ratio}  {ours / base:9.2f}")
+              f"  {bound}  {ratio}  {paired:9.2f}  {faster:>3}/{len(row.ours_s):<3}")
         if row.bound_s is not None:
             verdicts.append((f"{row.link}, {row.items} items: within {TARGET_RATIO_TO_BOUND}x "
                              f"of the link bound ({ours / row.bound_s:.2f}x)",
                              ours <= TARGET_RATIO_TO_BOUND * row.bound_s))
         else:
             verdicts.append((f"{row.link}, {row.items} items: faster than the baseline "
-                             f"({ours * 1e3:.1f} ms vs {base * 1e3:.1f} ms)", ours < base))
+                             f"(median of paired ratios {paired:.2f}; faster in {faster} of "
+                             f"{len(row.ours_s)} pairs)", paired < 1.0))
+    print("ours/base: median over pairs of runs made back to back of ours/baseline; "
+          "faster: in how many pairs ours was")
     print()
-    print("per item, rover-nfs: whole exchange / our part (request received -> item sent)"
-          " / the wire's minimum; the rest is the simulated rover's turnaround (and, at "
-          f"{BAUD} baud, its telemetry sharing the downlink)")
+    print("per item: whole exchange of rover-nfs / the client's own part (request received "
+          "-> item sent) for rover-nfs and for the baseline / the wire's minimum; the rest is "
+          f"the simulated rover's turnaround (and, at {BAUD} baud, its telemetry sharing the "
+          "downlink)")
     for row in rows:
         per_item_ms = statistics.median(row.ours_s) / row.items * 1e3
         ours_ms = statistics.median(row.turnaround_s) * 1e3
+        base_ms = statistics.median(row.baseline_turnaround_s) * 1e3
         wire = f"{row.bound_s / row.items * 1e3:.3f} ms" if row.bound_s is not None else "-"
-        print(f"  {row.link:<11} {row.items:>5} items: {per_item_ms:.3f} ms / {ours_ms:.3f} ms /"
-              f" {wire}")
+        print(f"  {row.link:<11} {row.items:>5} items: {per_item_ms:.3f} ms / {ours_ms:.3f} ms"
+              f" vs {base_ms:.3f} ms / {wire}")
     print()
     for text, ok in verdicts:
         print(f"{'PASS' if ok else 'FAIL'}  {text}")

@@ -36,6 +36,9 @@ from sitl.vehicle import MODE_NAMES, Vehicle, VehicleConfig
 
 __all__ = ["RoverState", "SimulatedRover", "SitlConfig"]
 
+#: select(2)'s FD_SETSIZE on Linux and macOS.
+_SELECT_FD_LIMIT = 1024
+
 log = logging.getLogger("sitl")
 
 #: ArduPilot SITL's default location (CMAC, Canberra): lat, lon, alt above MSL, heading.
@@ -209,15 +212,15 @@ class SimulatedRover:
                 listener.close()
             self._listeners.clear()
             raise
-        self._selector = selectors.DefaultSelector()
+        self._selector = selectors.SelectSelector()
         self._wake_r, self._wake_w = socket.socketpair()
         self._wake_r.setblocking(False)
-        self._selector.register(self._wake_r, selectors.EVENT_READ, None)
+        self._register(self._wake_r, None)
         for listener in self._listeners:
             if listener.connection is not None:
                 self._add_link(listener.connection)
             else:
-                self._selector.register(listener.sock, selectors.EVENT_READ, listener)
+                self._register(listener.sock, listener)
         self._thread = threading.Thread(target=self._run, name="sitl-rover", daemon=True)
         self._thread.start()
         return self
@@ -368,7 +371,26 @@ class SimulatedRover:
             FaultyChannel(self.config.faults, seed_base),
             FaultyChannel(self.config.faults, seed_base + 1),
         )
-        self._selector.register(connection.sock, selectors.EVENT_READ, connection)
+        self._register(connection.sock, connection)
+
+    def _register(self, sock: socket.socket, data: object) -> None:
+        """Watch ``sock`` for reading.
+
+        The loop waits with select(2), whose timeout has microsecond resolution: epoll and poll
+        take whole milliseconds, and epoll woke about 2 ms late on an 8 ms wait on Linux, which
+        would make the radio model deliver every packet late (a 57600-baud exchange takes about
+        11 ms). select only takes descriptors below ``FD_SETSIZE``; a process with more files
+        open than that gets the platform's default selector instead.
+        """
+        assert self._selector is not None
+        if (isinstance(self._selector, selectors.SelectSelector)
+                and sock.fileno() >= _SELECT_FD_LIMIT):
+            fallback = selectors.DefaultSelector()
+            for key in self._selector.get_map().values():
+                fallback.register(key.fileobj, key.events, key.data)
+            self._selector.close()
+            self._selector = fallback
+        self._selector.register(sock, selectors.EVENT_READ, data)
 
     def _drop_link(self, link_id: int) -> None:
         link = self._links.pop(link_id, None)

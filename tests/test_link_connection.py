@@ -3,10 +3,11 @@ a vehicle that is not there, one that hangs up, bad strings; MAVLink 2 without p
 
 from __future__ import annotations
 
+import contextlib
 import os
 import socket
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 
 import pytest
 from pymavlink import mavutil
@@ -17,8 +18,11 @@ from rover_nfs.cli.exit_codes import ExitCode
 from rover_nfs.cli.main import error_exit_code
 from rover_nfs.errors import LinkError
 from rover_nfs.link import VehicleInfo, VehicleLink, connect, find_vehicle, open_connection
+from rover_nfs.link.connection import MavConnection
+from rover_nfs.link.discovery import gcs_heartbeat
 from rover_nfs.link.errors import UploadUnconfirmedError
 from rover_nfs.mission import Difference, Mission, MissionError, MissionItem
+from rover_nfs.protocol import codec
 
 
 @pytest.fixture
@@ -147,3 +151,50 @@ def test_unconfirmed_upload_error_says_the_upload_did_not_complete() -> None:
     assert str(error) == ("final ACK lost; read-back differs from what was sent: item 4 "
                           "lat_deg: sent 52.0000000, read back 51.0000000; the upload did not "
                           "complete")
+
+
+def packets_sent(actions: Callable[[MavConnection], None]) -> list[bytes]:
+    """The datagrams a connection puts on the wire while ``actions`` runs."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sink:
+        sink.bind(("127.0.0.1", 0))
+        connection = open_connection(f"udpout:127.0.0.1:{sink.getsockname()[1]}")
+        try:
+            actions(connection)
+            sent = connection.bytes_sent
+        finally:
+            connection.close()
+        sink.settimeout(0.5)
+        packets = []
+        with contextlib.suppress(TimeoutError):
+            while True:
+                packets.append(sink.recv(4096))
+        assert sum(map(len, packets)) == sent
+        return packets
+
+
+def test_a_prepared_message_goes_out_as_if_packed_when_sent() -> None:
+    item = codec.item_int(MissionItem.waypoint(52.0, 5.0, 1.5), 3, 0, 1, 1)
+    other = codec.item_int(MissionItem.waypoint(52.1, 5.1, 1.5), 4, 0, 1, 1)
+    heartbeat = gcs_heartbeat()
+
+    def plain(connection: MavConnection) -> None:
+        for message in (item, heartbeat, item, other, item):
+            connection.send(message)
+
+    def prepared(connection: MavConnection) -> None:
+        connection.prepare(item)
+        connection.prepare(item)  # again: nothing changes
+        connection.send(item)  # the packed bytes
+        connection.prepare(item)
+        connection.send(heartbeat)  # something else first: the packing is stale
+        connection.send(item)
+        connection.prepare(item)
+        connection.send(other)  # another message than the one prepared
+        connection.prepare(item)
+        connection.send(item)
+
+    expected = packets_sent(plain)
+    assert len(expected) == 5
+    assert packets_sent(prepared) == expected
+    decoder = mav.MAVLink(None)
+    assert [decoder.decode(bytearray(p)).get_seq() for p in expected] == [0, 1, 2, 3, 4]

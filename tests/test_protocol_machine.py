@@ -113,6 +113,36 @@ def test_upload_reports_requests_and_progress_in_order() -> None:
     assert isinstance(events[5], TransferComplete)
 
 
+def test_expected_message_is_what_the_next_expected_request_gets() -> None:
+    transfer, _ = started_upload(3)
+    transfer.messages_to_send()
+    for seq in range(3):
+        expected = transfer.expected_message()
+        assert expected is not None and expected.seq == seq
+        transfer.receive(request(seq), 0.1 * (seq + 1))
+        (sent,) = transfer.messages_to_send()
+        assert sent is expected  # the very object, so a link's packing of it can be used
+    assert transfer.expected_message() is None  # only the ACK is to come
+    transfer.receive(ack(0), 0.5)
+    assert transfer.expected_message() is None
+    transfer.start_download(MissionType.MISSION, 1.0)
+    assert transfer.expected_message() is None  # a download's next request depends on replies
+
+
+def test_expected_message_changes_nothing() -> None:
+    asked, _ = started_upload(2)
+    quiet, _ = started_upload(2)
+    for _ in range(5):
+        asked.expected_message()
+    for transfer in (asked, quiet):
+        transfer.receive(request(0), 0.1)
+        transfer.handle_timer(5.0)  # the item's resend
+    assert types(asked.messages_to_send()) == types(quiet.messages_to_send()) == [
+        "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM_INT"]
+    assert asked.events() == quiet.events()
+    assert asked.next_deadline_s() == quiet.next_deadline_s()
+
+
 def test_upload_ignores_an_accepted_before_the_last_item_was_sent() -> None:
     transfer, _ = started_upload(3)
     transfer.receive(request(0), 0.1)

@@ -3,6 +3,7 @@ codec: TCP and UDP, reconnects, two clients at once, uploads, a second GCS, AUTO
 
 from __future__ import annotations
 
+import os
 import socket
 import time
 
@@ -183,3 +184,26 @@ def test_manual_clock_drives_simulated_time() -> None:
         clock.advance(3.5)
         state = rover.wait_for(lambda s: s.ekf_ready, 3.0)
         assert state.mode_name == "MANUAL" and state.time_s == pytest.approx(3.5)
+
+
+def test_serves_when_descriptors_exceed_the_select_limit(start_rover) -> None:  # noqa: F811
+    # The loop waits with select(2) for its microsecond timeouts; descriptors at or above
+    # FD_SETSIZE (1024) make it switch to the platform's selector instead of failing.
+    import resource
+
+    soft, _hard = resource.getrlimit(resource.RLIMIT_NOFILE)
+    if soft < 1200:
+        pytest.skip(f"needs at least 1200 open files allowed, the limit is {soft}")
+    filler: list[int] = []
+    try:
+        while not filler or filler[-1] < 1030:
+            filler.append(os.open(os.devnull, os.O_RDONLY))
+        rover = start_rover(listen=["tcp:127.0.0.1:0", "udpin:127.0.0.1:0"])
+        tcp, udp = connect(rover, 0), connect(rover, 1)
+        assert tcp.sock.fileno() > 1024 and udp.sock.fileno() > 1024
+        assert tcp.upload(square_items()) == mav.MAV_MISSION_ACCEPTED
+        assert udp.recv("HEARTBEAT", 3.0) is not None
+        assert len(rover.state.mission_items) == 4
+    finally:
+        for fd in filler:
+            os.close(fd)

@@ -206,6 +206,8 @@ class MavConnection:
         raw.first_byte = False
         self._fd: int | None = raw.fd
         self._inbox: deque[Message] = deque()
+        #: (message, the packet sequence number it was packed with, its bytes): see prepare().
+        self._prepared: tuple[Message, int, bytes] | None = None
         self.closed = False
         self.bytes_sent = 0
         self.bytes_received = 0
@@ -224,13 +226,34 @@ class MavConnection:
     def send(self, message: Message) -> None:
         """Pack ``message`` with this connection's ids and sequence number, and write it."""
         self._check_open()
+        prepared, self._prepared = self._prepared, None
         try:
+            if (prepared is not None and prepared[0] is message
+                    and prepared[1] == self._mav.seq):
+                self._write_packed(prepared[2])
+                return
             before = self._mav.total_bytes_sent
             refresh_timestamp(self._mav, time.time())
             self._mav.send(message)
             self.bytes_sent += self._mav.total_bytes_sent - before
         except OSError as error:
             raise self._error("sending", error) from None
+
+    def prepare(self, message: Message) -> None:
+        """Pack ``message`` now, for a :meth:`send` of it that may come next.
+
+        Meant for the message a transfer expects to send next (an upload's next item), while
+        the vehicle is still working out its request: packing is then no longer part of the
+        round trip. The bytes are used only if ``message`` is the very next one sent (the
+        packet sequence number is in them); otherwise it is packed afresh. Signed links always
+        pack at send time, as the signature carries the time of sending.
+        """
+        if self.closed or self.signatures.key_set:
+            return
+        seq = self._mav.seq
+        prepared = self._prepared
+        if prepared is None or prepared[0] is not message or prepared[1] != seq:
+            self._prepared = (message, seq, bytes(message.pack(self._mav)))
 
     def receive(self, until_s: float) -> Message | None:
         """The next decoded message, waiting until ``until_s`` (``time.monotonic()`` seconds)
@@ -239,14 +262,13 @@ class MavConnection:
         while True:
             if self._inbox:
                 return self._inbox.popleft()
-            got_bytes = self._read_available()
-            if self._inbox:
-                continue
-            remaining_s = until_s - time.monotonic()
-            if remaining_s <= 0:
+            # Wait first, then read: in the mission protocol's ping-pong the answer is rarely
+            # there yet when we ask, and a read that finds nothing costs a system call more.
+            if not self._wait_readable(max(until_s - time.monotonic(), 0.0)):
+                return None
+            self._read_available()
+            if not self._inbox and time.monotonic() >= until_s:
                 return None  # checked after every read, so a flood of noise cannot hold us
-            if not got_bytes:
-                self._wait_readable(remaining_s)
 
     def close(self) -> None:
         """Close the socket or serial port; safe to call more than once."""
@@ -266,27 +288,38 @@ class MavConnection:
         self.close()
         return LinkError(f"{what} on {self.url} failed: {_describe_os_error(error)}")
 
-    def _read_available(self) -> bool:
-        """Read what has arrived into the inbox; False when nothing had."""
+    def _write_packed(self, packet: bytes) -> None:
+        """Write a packet packed by :meth:`prepare`, counting it as pymavlink's send does."""
+        self._raw.write(packet)
+        mav = self._mav
+        mav.seq = (mav.seq + 1) % 256
+        mav.total_packets_sent += 1
+        mav.total_bytes_sent += len(packet)
+        self.bytes_sent += len(packet)
+
+    def _read_available(self) -> None:
+        """Read what has arrived into the inbox."""
         try:
             data = self._raw.recv(_READ_CHUNK_BYTES)
         except OSError as error:
             raise self._error("receiving", error) from None
         if not data:
-            return False
+            return
         if isinstance(data, str):  # pymavlink's UDP reader returns "" for "nothing"
             data = data.encode("latin-1")
         self.bytes_received += len(data)
         for message in self._mav.parse_buffer(data) or ():
             if message.get_type() != "BAD_DATA" and self.signatures.keep(message):
                 self._inbox.append(message)
-        return True
 
-    def _wait_readable(self, timeout_s: float) -> None:
-        if self._fd is None:  # a serial port without a selectable descriptor (Windows)
+    def _wait_readable(self, timeout_s: float) -> bool:
+        """Wait at most ``timeout_s`` for bytes; False when none came. A serial port without
+        a selectable descriptor (Windows) is polled: True after a short sleep."""
+        if self._fd is None:
             time.sleep(min(timeout_s, 0.002))
-            return
+            return True
         try:
-            select.select([self._fd], [], [], timeout_s)
+            readable, _, _ = select.select([self._fd], [], [], timeout_s)
         except (OSError, ValueError) as error:
             raise self._error("receiving", error) from None
+        return bool(readable)

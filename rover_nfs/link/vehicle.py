@@ -94,7 +94,9 @@ class VehicleLink:
         self.vehicle = vehicle
         self.config = config if config is not None else link_config()
         self.upload_attempts = upload_attempts
-        self._next_heartbeat_s = time.monotonic()
+        # A link is made once find_vehicle() has heard the vehicle, sending our heartbeat as
+        # it listened: the next is due a second later.
+        self._next_heartbeat_s = time.monotonic() + HEARTBEAT_INTERVAL_S
         self._signing_warned = False
 
     @property
@@ -259,6 +261,9 @@ class VehicleLink:
                 deadline_s = transfer.next_deadline_s()
                 until_s = self._next_heartbeat_s if deadline_s is None else min(
                     deadline_s, self._next_heartbeat_s)
+                expected = transfer.expected_message()
+                if expected is not None:
+                    self.connection.prepare(expected)  # packed while the vehicle works
                 message = self.connection.receive(until_s)
                 now_s = time.monotonic()
                 if message is not None:

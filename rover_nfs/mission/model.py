@@ -21,9 +21,11 @@ from __future__ import annotations
 import hashlib
 import math
 import struct
+from array import array
 from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
 from enum import IntEnum
+from typing import NamedTuple
 
 from rover_nfs.mission.errors import MissionError
 
@@ -135,8 +137,7 @@ def _float32_bytes(value: float) -> bytes:
     return _CANONICAL_NAN32 if math.isnan(value) else struct.pack("<f", value)
 
 
-@dataclass(frozen=True, slots=True)
-class WireFields:
+class WireFields(NamedTuple):
     """The numeric fields of a ``MISSION_ITEM_INT`` as they go on the wire (without seq)."""
 
     command: int
@@ -265,18 +266,12 @@ class MissionItem:
             x, y = degrees_to_e7(self.lat_deg), degrees_to_e7(self.lon_deg)
         else:
             x, y = round(self.lat_deg), round(self.lon_deg)
-        return WireFields(
-            command=self.command,
-            frame=self.frame,
-            param1=float32(self.param1),
-            param2=float32(self.param2),
-            param3=float32(self.param3),
-            param4=float32(self.param4),
-            x=x,
-            y=y,
-            z=float32(self.alt_m),
-            autocontinue=int(self.autocontinue),
-        )
+        # One C conversion to float32 for the five float fields (the same nearest rounding as
+        # float32() on each): this runs for every item of every upload, inside the exchange.
+        p1, p2, p3, p4, z = array("f", (self.param1, self.param2, self.param3, self.param4,
+                                        self.alt_m))
+        return WireFields(self.command, self.frame, p1, p2, p3, p4, x, y, z,
+                          int(self.autocontinue))
 
     @classmethod
     def from_wire(cls, fields: WireFields) -> MissionItem:

@@ -1,8 +1,9 @@
 """Mission items ⇄ pymavlink messages, and the builders of every message the transfer sends.
 
-Messages are instances of ``pymavlink.dialects.v20.ardupilotmega``'s classes, made fresh for
-each send and never changed afterwards: the link packs them with its own ``MAVLink`` object
-(``mav.send(message)``), which sets the source ids and sequence numbers. Importing the dialect
+Messages are instances of ``pymavlink.dialects.v20.ardupilotmega``'s classes whose fields are
+never changed once built (an upload builds its items once and sends an item again as the same
+object): the link packs them with its own ``MAVLink`` object (``mav.send(message)``), which
+sets the source ids and sequence numbers. Importing the dialect
 module directly, rather than through ``mavutil``, keeps the choice of MAVLink 2 free of
 process-wide environment variables.
 """

@@ -110,6 +110,11 @@ class MissionOperation:
         self._fail(MissionResult.OPERATION_CANCELLED,
                    f"{self.operation.value} of the {self.type_word} cancelled", by_vehicle=False)
 
+    def expected_message(self) -> Message | None:
+        """What this operation will send next if the vehicle answers as expected (None: not
+        known); sending stays with :meth:`receive` and the timer."""
+        return None
+
     def next_deadline_s(self) -> float | None:
         if self.resend_at_s is None:
             return self.stall_at_s
@@ -182,6 +187,9 @@ class Upload(MissionOperation):
         super().__init__(context, mission.mission_type, now_s)
         self.items = mission.items
         self.total = len(mission.items)
+        # Each item's message, built once: by expected_message() while the vehicle is still
+        # working out its request when the link asks for it, else when it is first sent.
+        self.item_messages: list[Message | None] = [None] * self.total
         self.requested = False
         self.highest_requested = -1
         self.last_sent_seq = -1
@@ -193,12 +201,26 @@ class Upload(MissionOperation):
     def start(self, now_s: float) -> None:
         self._send_count(now_s)
 
+    def expected_message(self) -> Message | None:
+        if self.vehicle_ended:
+            return None
+        seq = self.last_sent_seq + 1 if self.requested else 0
+        return self._item_message(seq) if seq < self.total else None
+
+    def _item_message(self, seq: int) -> Message:
+        message = self.item_messages[seq]
+        if message is None:
+            message = codec.item_int(self.items[seq], seq, self.mission_type,
+                                     *self._addressed())
+            self.item_messages[seq] = message
+        return message
+
     def _send_count(self, now_s: float) -> None:
         self._send(codec.count(self.total, self.mission_type, *self._addressed()))
         self.resend_at_s = now_s + self.config.operation_timeout_s
 
     def _send_item(self, seq: int, now_s: float) -> None:
-        self._send(codec.item_int(self.items[seq], seq, self.mission_type, *self._addressed()))
+        self._send(self._item_message(seq))
         self.last_sent_seq, self.last_sent_at_s = seq, now_s
         if seq == self.total - 1:
             self.final_item_sends += 1

@@ -119,6 +119,12 @@ class MissionTransfer:
         """When :meth:`handle_timer` must next be called (``None``: nothing is running)."""
         return self._operation.next_deadline_s() if self._operation is not None else None
 
+    def expected_message(self) -> Message | None:
+        """The message this transfer expects to send next, if the vehicle answers as it should
+        (during an upload: the next item), or ``None``. Nothing is sent or changed: a link may
+        prepare (pack) it while it waits, so that its answer goes out sooner."""
+        return self._operation.expected_message() if self._operation is not None else None
+
     def messages_to_send(self) -> list[Message]:
         """The messages to send now, in order (pymavlink message objects); clears the queue."""
         out, self._outbox[:] = list(self._outbox), []
