@@ -8,8 +8,10 @@ blocked; :data:`~rover_nfs.geometry.polygons.NODE_OFFSET_M` explains the toleran
 How a query avoids looking at every obstacle: obstacles are registered in a uniform grid by
 their bounding boxes (about one obstacle per cell), a segment visits only the cells it crosses,
 and only the obstacles registered there are tested. Convex obstacles are tested exactly with
-the Cyrus–Beck clipping of the segment against their edge half-planes, vectorised over the
-candidates; non-convex ones (the exact planner keeps true shapes) go to GEOS.
+the Cyrus–Beck clipping of the segment against their edge half-planes, in scalar code after a
+bounding-circle rejection (numpy over the candidates of even a long segment across 1000
+obstacles, about 75, was slower: its per-call overhead outweighs the loop); non-convex ones (the
+exact planner keeps true shapes) go to GEOS.
 """
 
 from __future__ import annotations

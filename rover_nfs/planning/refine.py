@@ -13,7 +13,10 @@ bounded in work and both kept only when they shorten the route (so ``nfs`` is ne
    matters. The exact search restricted to their corners (legs still tested against every
    obstacle), bounded by the best NFS route's length, finds the best route through that
    corridor; it gives up after :data:`MAX_REFINE_EDGE_CHECKS` leg tests, and the taut NFS
-   route stands.
+   route stands. It runs only when the passes met at most :data:`MAX_REROUTE_OBSTACLES`
+   obstacles: among more, the search never finished within its budget on the benchmark's maps
+   (``benchmarks/planning.py``: none of the 15 queries at 1000 obstacles, 8 of 15 at 400 with
+   every success at 16 or fewer), and only spent the time of its leg tests.
 """
 
 from __future__ import annotations
@@ -27,10 +30,14 @@ from rover_nfs.planning.nfs import NfsFailure, NfsResult, plan_nfs
 from rover_nfs.planning.route import path_length_m
 from rover_nfs.planning.scene import Scene
 
-__all__ = ["MAX_REFINE_EDGE_CHECKS", "REVERSE_PASS_MAX_QUERIES", "plan_nfs_improved"]
+__all__ = ["MAX_REFINE_EDGE_CHECKS", "MAX_REROUTE_OBSTACLES", "REVERSE_PASS_MAX_QUERIES",
+           "plan_nfs_improved"]
 
 #: Leg tests the re-routing may spend before it keeps NFS's own route.
 MAX_REFINE_EDGE_CHECKS = 150
+
+#: The re-routing runs only when the passes met at most this many obstacles.
+MAX_REROUTE_OBSTACLES = 16
 
 #: The reverse pass runs only when the forward pass used at most this many segment queries.
 REVERSE_PASS_MAX_QUERIES = 64
@@ -53,7 +60,7 @@ def plan_nfs_improved(scene: Scene, start: XY, goal: XY) -> NfsResult:
             if path_length_m(reverse.points) < path_length_m(best_points):
                 best_points = tuple(reversed(reverse.points))
     length_m = path_length_m(best_points)
-    if met:
+    if 0 < len(met) <= MAX_REROUTE_OBSTACLES:
         try:
             rerouted = plan_exact(
                 scene,

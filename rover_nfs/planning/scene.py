@@ -178,19 +178,20 @@ class Scene:
 
     @cached_property
     def corner_table(self) -> CornerTable:
-        xy, prev, nxt, owner = [], [], [], []
-        for i, obstacle in enumerate(self.obstacles):
-            ring, mask = obstacle.ring, obstacle.convex_mask
-            inside = np.array([self.inside_boundary((float(x), float(y))) for x, y in ring])
-            keep = mask & inside
-            xy.append(ring[keep])
-            prev.append(np.roll(ring, 1, axis=0)[keep])
-            nxt.append(np.roll(ring, -1, axis=0)[keep])
-            owner.append(np.full(int(keep.sum()), i, dtype=np.int64))
-        if not xy:
+        """Built once per scene, for all corners at once (a map of 1000 obstacles has 4000)."""
+        rings = [o.ring for o in self.obstacles]
+        if not rings:
             empty = np.zeros((0, 2))
             return CornerTable(empty, empty, empty, np.zeros(0, dtype=np.int64))
-        return CornerTable(np.vstack(xy), np.vstack(prev), np.vstack(nxt), np.concatenate(owner))
+        lengths = np.array([len(r) for r in rings], dtype=np.int64)
+        starts = np.cumsum(lengths) - lengths
+        owner = np.repeat(np.arange(len(rings), dtype=np.int64), lengths)
+        local = np.arange(int(lengths.sum()), dtype=np.int64) - starts[owner]
+        xy = np.vstack(rings)
+        prev = xy[starts[owner] + (local - 1) % lengths[owner]]
+        nxt = xy[starts[owner] + (local + 1) % lengths[owner]]
+        keep = np.concatenate([o.convex_mask for o in self.obstacles]) & self.inside_boundary_all(xy)
+        return CornerTable(xy[keep], prev[keep], nxt[keep], owner[keep])
 
     @cached_property
     def corner_owner(self) -> dict[XY, int]:
@@ -229,6 +230,18 @@ class Scene:
             # Tolerance far below NODE_OFFSET_M, so nodes on the inside never fail it.
             return all(nx * x + ny * y <= c + 1e-9 for nx, ny, c in self._boundary_half_planes)
         return bool(self.boundary.covers(Point(p)))
+
+    def inside_boundary_all(self, xy: FloatArray) -> npt.NDArray[np.bool_]:
+        """:meth:`inside_boundary` for each row of ``xy`` (n, 2), with the same arithmetic."""
+        if self.boundary is None:
+            return np.ones(len(xy), dtype=bool)
+        if self.boundary_is_convex:
+            inside = np.ones(len(xy), dtype=bool)
+            for nx, ny, c in self._boundary_half_planes:
+                inside &= nx * xy[:, 0] + ny * xy[:, 1] <= c + 1e-9
+            return inside
+        # For a point, intersecting a polygon is being covered by it.
+        return np.asarray(shapely.intersects_xy(self.boundary, xy[:, 0], xy[:, 1]), dtype=bool)
 
     def segment_inside_boundary(self, p: XY, q: XY) -> bool:
         if self.boundary is None:
@@ -306,9 +319,11 @@ class PreparedMap:
     @cached_property
     def exact_scene(self) -> Scene:
         """True shapes (merged where touching): what the exact planner searches."""
-        return Scene.build(
+        scene = Scene.build(
             [_make_obstacle(names, poly) for names, poly in self._exact_clusters], self.boundary
         )
+        _ = scene.corner_table  # part of preparing the map, not of its first query
+        return scene
 
     @cached_property
     def nfs_scene(self) -> Scene:
@@ -339,7 +354,9 @@ class PreparedMap:
                     "them as one obstacle"
                 )
             items = merged
-        return Scene.build([_make_obstacle(n, p) for n, p in items], self.boundary)
+        scene = Scene.build([_make_obstacle(n, p) for n, p in items], self.boundary)
+        _ = scene.corner_table  # the re-routing of NFS searches it (planning/refine.py)
+        return scene
 
     def check_endpoint(self, name: str, point: XY) -> None:
         """Raise :class:`NoRouteError` when ``point`` (start or goal) cannot be driven to."""

@@ -1,0 +1,63 @@
+"""A prepared scene's corner table: every usable corner of every obstacle, built at once."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from shapely.geometry import Polygon, box
+
+from rover_nfs import prepare
+from rover_nfs.maps.model import Map, Obstacle
+from rover_nfs.planning.scene import Scene
+from rover_nfs.testing import random_field
+
+
+def corners_one_by_one(scene: Scene) -> tuple[np.ndarray, ...]:
+    """The corner table's definition, corner by corner: convex ring vertices inside the
+    boundary, with their ring neighbours and owner."""
+    xy, prev, nxt, owner = [], [], [], []
+    for i, obstacle in enumerate(scene.obstacles):
+        ring = obstacle.ring
+        for k in range(len(ring)):
+            point = (float(ring[k, 0]), float(ring[k, 1]))
+            if obstacle.convex_mask[k] and scene.inside_boundary(point):
+                xy.append(ring[k])
+                prev.append(ring[k - 1])
+                nxt.append(ring[(k + 1) % len(ring)])
+                owner.append(i)
+    return np.array(xy), np.array(prev), np.array(nxt), np.array(owner)
+
+
+def l_shaped_field() -> Map:
+    # A non-convex boundary (an L), obstacles near its inner corner, one reaching outside it.
+    boundary = Polygon([(0, 0), (60, 0), (60, 25), (25, 25), (25, 60), (0, 60)])
+    obstacles = (
+        Obstacle("a", box(10, 10, 15, 16)),
+        Obstacle("b", Polygon([(30, 5), (40, 8), (35, 15)])),
+        Obstacle("c", box(20, 20, 30, 30)),  # its corner (30, 30) lies outside the L
+        Obstacle("d", Polygon([(5, 40), (15, 40), (15, 50), (10, 45), (5, 50)])),  # not convex
+    )
+    return Map(obstacles=obstacles, boundary=boundary)
+
+
+@pytest.mark.parametrize("field", ["l-shaped", "random"])
+@pytest.mark.parametrize("clearance_m", [0.0, 1.0])
+def test_corner_table_holds_each_usable_corner_once(field: str, clearance_m: float) -> None:
+    map_ = l_shaped_field() if field == "l-shaped" else random_field(60, seed=4)
+    prepared = prepare(map_, clearance_m)
+    for scene in (prepared.nfs_scene, prepared.exact_scene):
+        table = scene.corner_table
+        want_xy, want_prev, want_next, want_owner = corners_one_by_one(scene)
+        assert np.array_equal(table.xy, want_xy)
+        assert np.array_equal(table.prev, want_prev)
+        assert np.array_equal(table.next, want_next)
+        assert np.array_equal(table.obstacle, want_owner)
+    if field == "l-shaped":  # the boundary did leave corners out
+        total = sum(int(o.convex_mask.sum()) for o in prepared.exact_scene.obstacles)
+        assert len(prepared.exact_scene.corner_table.xy) < total
+
+
+def test_corner_tables_are_built_when_the_map_is_prepared() -> None:
+    prepared = prepare(random_field(30, seed=1), 1.0)
+    for scene in (prepared.nfs_scene, prepared.exact_scene):
+        assert "corner_table" in vars(scene)  # cached already: no query pays for it
