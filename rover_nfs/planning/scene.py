@@ -190,7 +190,8 @@ class Scene:
         xy = np.vstack(rings)
         prev = xy[starts[owner] + (local - 1) % lengths[owner]]
         nxt = xy[starts[owner] + (local + 1) % lengths[owner]]
-        keep = np.concatenate([o.convex_mask for o in self.obstacles]) & self.inside_boundary_all(xy)
+        convex = np.concatenate([o.convex_mask for o in self.obstacles])
+        keep = convex & self.inside_boundary_all(xy)
         return CornerTable(xy[keep], prev[keep], nxt[keep], owner[keep])
 
     @cached_property
