@@ -84,6 +84,7 @@ class SegmentIndex:
             cx, cy = (float(v) for v in ring.mean(axis=0))
             radius = float(np.max(np.hypot(ring[:, 0] - cx, ring[:, 1] - cy)))
             self._circles.append((cx, cy, radius * (1 + 1e-9) + 1e-9))
+        self._convex_flags: list[bool] = self._convex.tolist()
         self._prepared: dict[int, Polygon] = {}
         for k in np.flatnonzero(~self._convex).tolist():
             shapely.prepare(self.polygons[k])
@@ -127,11 +128,17 @@ class SegmentIndex:
 
     def candidates(self, p: Sequence[float], q: Sequence[float]) -> IntArray:
         """Indices of the obstacles registered in the grid cells that segment P→Q crosses."""
-        found: set[int] = set()
+        return np.fromiter(self._candidates_along(p, q), dtype=np.int64)
+
+    def _candidates_along(self, p: Sequence[float], q: Sequence[float]) -> Iterator[int]:
+        """Each obstacle registered in a cell that P→Q crosses, once, in the order met from P."""
+        tested: set[int] = set()
         cells = self._cells
         for cell in self._cells_on_segment(p, q):
-            found.update(cells[cell])
-        return np.fromiter(found, dtype=np.int64, count=len(found))
+            for i in cells[cell]:
+                if i not in tested:
+                    tested.add(i)
+                    yield i
 
     def _cells_on_segment(self, p: Sequence[float], q: Sequence[float]) -> Iterator[int]:
         """Grid cells whose interior segment P→Q passes through, from P (Amanatides–Woo)."""
@@ -210,8 +217,9 @@ class SegmentIndex:
         to Q.
         """
         found: list[Crossing] = []
-        for i in self.candidates(p, q).tolist():
-            hit = self._crossing(i, p, q)
+        segment = _Segment(p, q)
+        for i in self._candidates_along(p, q):
+            hit = self._crossing(i, segment)
             if hit is not None:
                 found.append(hit)
         found.sort(key=lambda c: (c[1], c[0]))
@@ -223,25 +231,15 @@ class SegmentIndex:
         Walks the cells from P and stops at the first blocking obstacle, so a leg blocked near
         its start costs little.
         """
-        tested: set[int] = set()
-        cells = self._cells
-        for cell in self._cells_on_segment(p, q):
-            for i in cells[cell]:
-                if i in tested:
-                    continue
-                tested.add(i)
-                if self._crossing(i, p, q) is not None:
-                    return True
-        return False
+        segment = _Segment(p, q)
+        return any(self._crossing(i, segment) is not None for i in self._candidates_along(p, q))
 
-    def _crossing(self, i: int, p: Sequence[float], q: Sequence[float]) -> Crossing | None:
-        if not self._convex[i]:
-            return self._general_crossing(i, p, q)
-        px, py = float(p[0]), float(p[1])
-        dx, dy = float(q[0]) - px, float(q[1]) - py
+    def _crossing(self, i: int, s: _Segment) -> Crossing | None:
+        if not self._convex_flags[i]:
+            return self._general_crossing(i, s.p, s.q)
+        px, py, dx, dy, length_sq = s.px, s.py, s.dx, s.dy, s.length_sq
         # Bounding-circle rejection: distance from the centre to the segment.
         cx, cy, r = self._circles[i]
-        length_sq = dx * dx + dy * dy
         if length_sq > 0.0:
             t = ((cx - px) * dx + (cy - py) * dy) / length_sq
             t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
@@ -285,3 +283,15 @@ class SegmentIndex:
         parts = getattr(inside, "geoms", [inside])
         t_values = [line.project(Point(c)) / length_m for g in parts for c in g.coords]
         return (i, min(t_values), max(t_values))
+
+
+class _Segment:
+    """A query segment P→Q as the floats every candidate test needs, converted once."""
+
+    __slots__ = ("dx", "dy", "length_sq", "p", "px", "py", "q")
+
+    def __init__(self, p: Sequence[float], q: Sequence[float]) -> None:
+        self.p, self.q = p, q
+        self.px, self.py = float(p[0]), float(p[1])
+        self.dx, self.dy = float(q[0]) - self.px, float(q[1]) - self.py
+        self.length_sq = self.dx * self.dx + self.dy * self.dy
