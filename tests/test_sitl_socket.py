@@ -106,10 +106,12 @@ def test_second_gcs_is_denied_during_upload_over_sockets(start_rover) -> None:  
 
 
 def test_upload_timeout_is_reported_on_the_wire(start_rover) -> None:  # noqa: F811
-    rover = start_rover(speedup=20.0)
+    # At speed-up 8 the re-requests come every 0.125 s of wall time: far enough apart that a
+    # busy machine (tests run in parallel) does not make the rover's loop skip one.
+    rover = start_rover(speedup=8.0)
     gcs = connect(rover)
     gcs.send(mav.MAVLink_mission_count_message(1, 1, 3, 0))
-    ack = gcs.recv("MISSION_ACK", 3.0)
+    ack = gcs.recv("MISSION_ACK", 5.0)
     assert ack is not None and ack.type == mav.MAV_MISSION_OPERATION_CANCELLED
     requests = [m for m in gcs.received if m.get_type() == "MISSION_REQUEST"]
     assert len(requests) >= 5 and {m.seq for m in requests} == {0}

@@ -24,7 +24,7 @@ import numpy.typing as npt
 import shapely
 from shapely.geometry import LineString, Point, Polygon
 
-from rover_nfs.geometry.polygons import ring_vertices
+from rover_nfs.geometry.polygons import ring_next, ring_vertices
 
 __all__ = ["Crossing", "SegmentIndex"]
 
@@ -65,7 +65,7 @@ class SegmentIndex:
         for i, ring in enumerate(rings):
             if not self._convex[i]:
                 continue
-            edges = np.roll(ring, -1, axis=0) - ring
+            edges = ring_next(ring) - ring
             normals = np.column_stack([edges[:, 1], -edges[:, 0]])  # outward for CCW rings
             self._normals[i, : len(ring)] = normals
             self._offsets[i, : len(ring)] = np.einsum("ij,ij->i", normals, ring)

@@ -23,6 +23,9 @@ __all__ = [
     "convex_hull_indices",
     "extend_convex_ring",
     "inflate",
+    "inflate_all",
+    "ring_next",
+    "ring_previous",
     "ring_vertices",
 ]
 
@@ -42,11 +45,28 @@ NODE_OFFSET_M = 1e-6
 
 def inflate(polygon: Polygon, distance_m: float) -> Polygon:
     """``polygon`` grown by ``distance_m`` with mitred corners (``distance_m`` ≥ 0)."""
+    return inflate_all([polygon], distance_m)[0]
+
+
+def inflate_all(polygons: Sequence[Polygon], distance_m: float) -> list[Polygon]:
+    """:func:`inflate` for each of ``polygons``, in one call to GEOS for them all."""
     # GEOS returns an empty polygon for subnormal distances; nothing below a picometre is real.
     if distance_m <= 1e-12:
-        return polygon
-    grown = polygon.buffer(distance_m, join_style="mitre", mitre_limit=MITRE_LIMIT)
-    return shapely.orient_polygons(grown)
+        return list(polygons)
+    grown = shapely.buffer(np.asarray(polygons, dtype=object), distance_m, join_style="mitre",
+                           mitre_limit=MITRE_LIMIT)
+    return list(shapely.orient_polygons(grown))
+
+
+def ring_previous(ring: FloatArray) -> FloatArray:
+    """Each row's predecessor around the ring (``np.roll(ring, 1, axis=0)``, without its
+    overhead: preparing a map of 1000 obstacles calls this thousands of times)."""
+    return np.concatenate((ring[-1:], ring[:-1]))
+
+
+def ring_next(ring: FloatArray) -> FloatArray:
+    """Each row's successor around the ring (``np.roll(ring, -1, axis=0)``)."""
+    return np.concatenate((ring[1:], ring[:1]))
 
 
 def ring_vertices(polygon: Polygon) -> FloatArray:
@@ -54,8 +74,8 @@ def ring_vertices(polygon: Polygon) -> FloatArray:
     ring = shapely.orient_polygons(polygon).exterior
     coords = np.asarray(ring.coords, dtype=np.float64)[:-1]
     # Drop repeated and collinear vertices: they are no corners and would only add nodes.
-    incoming = coords - np.roll(coords, 1, axis=0)
-    outgoing = np.roll(coords, -1, axis=0) - coords
+    incoming = coords - ring_previous(coords)
+    outgoing = ring_next(coords) - coords
     cross = incoming[:, 0] * outgoing[:, 1] - incoming[:, 1] * outgoing[:, 0]
     scale = np.hypot(incoming[:, 0], incoming[:, 1]) * np.hypot(outgoing[:, 0], outgoing[:, 1])
     keep = (scale > 0.0) & (np.abs(cross) > 1e-12 * scale)

@@ -29,7 +29,15 @@ from shapely.geometry.base import BaseGeometry
 from shapely.strtree import STRtree
 
 from rover_nfs.errors import MapError, NoRouteError
-from rover_nfs.geometry import NODE_OFFSET_M, SegmentIndex, inflate, ring_vertices
+from rover_nfs.geometry import (
+    NODE_OFFSET_M,
+    SegmentIndex,
+    inflate,
+    inflate_all,
+    ring_next,
+    ring_previous,
+    ring_vertices,
+)
 from rover_nfs.maps.model import MAX_EXTENT_M, Map
 from rover_nfs.maps.model import Point as XY
 
@@ -70,16 +78,24 @@ class SceneObstacle:
 def _ring_and_convexity(polygon: Polygon) -> tuple[FloatArray, npt.NDArray[np.bool_]]:
     """The exterior's vertices (counter-clockwise) and which of them turn left (convex)."""
     ring = ring_vertices(polygon)
-    prev = np.roll(ring, 1, axis=0)
-    nxt = np.roll(ring, -1, axis=0)
+    prev = ring_previous(ring)
+    nxt = ring_next(ring)
     cross = (ring[:, 0] - prev[:, 0]) * (nxt[:, 1] - ring[:, 1]) - (ring[:, 1] - prev[:, 1]) * (
         nxt[:, 0] - ring[:, 0]
     )
     return ring, cross > 0.0
 
 
-def _make_obstacle(ids: tuple[str, ...], blocking: Polygon) -> SceneObstacle:
-    ring, mask = _ring_and_convexity(inflate(blocking, NODE_OFFSET_M))
+def _make_obstacles(items: list[tuple[tuple[str, ...], Polygon]]) -> list[SceneObstacle]:
+    """Scene obstacles for (ids, blocking polygon) pairs; their node rings in one GEOS call."""
+    grown = inflate_all([blocking for _, blocking in items], NODE_OFFSET_M)
+    return [_make_obstacle(ids, blocking, node_polygon)
+            for (ids, blocking), node_polygon in zip(items, grown, strict=True)]
+
+
+def _make_obstacle(ids: tuple[str, ...], blocking: Polygon,
+                   node_polygon: Polygon) -> SceneObstacle:
+    ring, mask = _ring_and_convexity(node_polygon)
     nodes = ring[mask]
     return SceneObstacle(
         ids=ids,
@@ -165,8 +181,8 @@ class Scene:
                 # the boundary's reflex vertices.
                 reflex = ~convex
                 nodes = ring[reflex]
-                prev = np.roll(ring, 1, axis=0)[reflex]
-                nxt = np.roll(ring, -1, axis=0)[reflex]
+                prev = ring_previous(ring)[reflex]
+                nxt = ring_next(ring)[reflex]
         return cls(
             obstacles=tuple(obstacles),
             boundary=boundary,
@@ -278,7 +294,7 @@ class PreparedMap:
         _check_extent(map_)
         self.map = map_
         self.clearance_m = float(clearance_m)
-        self._inflated = [inflate(o.polygon, self.clearance_m) for o in map_.obstacles]
+        self._inflated = inflate_all([o.polygon for o in map_.obstacles], self.clearance_m)
         self._inflated_tree = STRtree(self._inflated) if self._inflated else None
         self.boundary: Polygon | None = None
         if map_.boundary is not None:
@@ -321,7 +337,7 @@ class PreparedMap:
     def exact_scene(self) -> Scene:
         """True shapes (merged where touching): what the exact planner searches."""
         scene = Scene.build(
-            [_make_obstacle(names, poly) for names, poly in self._exact_clusters], self.boundary
+            _make_obstacles(self._exact_clusters), self.boundary
         )
         _ = scene.corner_table  # part of preparing the map, not of its first query
         return scene
@@ -355,7 +371,7 @@ class PreparedMap:
                     "them as one obstacle"
                 )
             items = merged
-        scene = Scene.build([_make_obstacle(n, p) for n, p in items], self.boundary)
+        scene = Scene.build(_make_obstacles(items), self.boundary)
         _ = scene.corner_table  # the re-routing of NFS searches it (planning/refine.py)
         return scene
 
