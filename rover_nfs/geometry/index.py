@@ -216,12 +216,7 @@ class SegmentIndex:
         Each item is ``(index, t_enter, t_exit)`` with ``t`` the fraction of the way from P
         to Q.
         """
-        found: list[Crossing] = []
-        segment = _Segment(p, q)
-        for i in self._candidates_along(p, q):
-            hit = self._crossing(i, segment)
-            if hit is not None:
-                found.append(hit)
+        found = self._scan(p, q, first_only=False)
         found.sort(key=lambda c: (c[1], c[0]))
         return found
 
@@ -231,43 +226,70 @@ class SegmentIndex:
         Walks the cells from P and stops at the first blocking obstacle, so a leg blocked near
         its start costs little.
         """
-        segment = _Segment(p, q)
-        return any(self._crossing(i, segment) is not None for i in self._candidates_along(p, q))
+        return bool(self._scan(p, q, first_only=True))
 
-    def _crossing(self, i: int, s: _Segment) -> Crossing | None:
-        if not self._convex_flags[i]:
-            return self._general_crossing(i, s.p, s.q)
-        px, py, dx, dy, length_sq = s.px, s.py, s.dx, s.dy, s.length_sq
-        # Bounding-circle rejection: distance from the centre to the segment.
-        cx, cy, r = self._circles[i]
-        if length_sq > 0.0:
-            t = ((cx - px) * dx + (cy - py) * dy) / length_sq
-            t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
-        else:
-            t = 0.0
-        ex, ey = px + t * dx - cx, py + t * dy - cy
-        if ex * ex + ey * ey >= r * r:
-            return None
-        # Cyrus–Beck: clip P + t·d, t in [0, 1], to the open half-planes n·x < c.
-        t_enter, t_exit = 0.0, 1.0
-        for nx, ny, c in self._planes[i]:
-            num = c - (nx * px + ny * py)
-            den = nx * dx + ny * dy
-            if den > 0.0:
-                bound = num / den
-                if bound < t_exit:
-                    t_exit = bound
-            elif den < 0.0:
-                bound = num / den
-                if bound > t_enter:
-                    t_enter = bound
-            elif num <= 0.0:
-                return None  # parallel to this edge and on or outside it
-            if t_enter >= t_exit:
-                return None
-        if length_sq == 0.0 or (t_exit - t_enter) * math.sqrt(length_sq) > INTERIOR_TOLERANCE_M:
-            return (i, t_enter, t_exit)
-        return None
+    def _scan(self, p: Sequence[float], q: Sequence[float], *,
+              first_only: bool) -> list[Crossing]:
+        """The crossings of P→Q with the obstacles registered in the cells it visits, walking
+        from P, in the order found; with ``first_only``, just the first.
+
+        One loop with the candidate test written out in it: a long segment over 1000 obstacles
+        meets about 75 candidates, most rejected by their bounding circle, and a method call
+        per candidate was a third of the time.
+        """
+        px, py = float(p[0]), float(p[1])
+        dx, dy = float(q[0]) - px, float(q[1]) - py
+        length_sq = dx * dx + dy * dy
+        length = math.sqrt(length_sq)
+        circles, planes, convex, cells = self._circles, self._planes, self._convex_flags, \
+            self._cells
+        tested: set[int] = set()
+        found: list[Crossing] = []
+        for cell in self._cells_on_segment(p, q):
+            for i in cells[cell]:
+                if i in tested:
+                    continue
+                tested.add(i)
+                if not convex[i]:
+                    hit = self._general_crossing(i, p, q)
+                    if hit is not None:
+                        found.append(hit)
+                        if first_only:
+                            return found
+                    continue
+                # Bounding-circle rejection: distance from the centre to the segment.
+                cx, cy, r = circles[i]
+                if length_sq > 0.0:
+                    t = ((cx - px) * dx + (cy - py) * dy) / length_sq
+                    t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+                else:
+                    t = 0.0
+                ex, ey = px + t * dx - cx, py + t * dy - cy
+                if ex * ex + ey * ey >= r * r:
+                    continue
+                # Cyrus–Beck: clip P + t·d, t in [0, 1], to the open half-planes n·x < c.
+                t_enter, t_exit = 0.0, 1.0
+                for nx, ny, c in planes[i]:
+                    num = c - (nx * px + ny * py)
+                    den = nx * dx + ny * dy
+                    if den > 0.0:
+                        bound = num / den
+                        if bound < t_exit:
+                            t_exit = bound
+                    elif den < 0.0:
+                        bound = num / den
+                        if bound > t_enter:
+                            t_enter = bound
+                    elif num <= 0.0:
+                        break  # parallel to this edge and on or outside it
+                    if t_enter >= t_exit:
+                        break
+                else:
+                    if length_sq == 0.0 or (t_exit - t_enter) * length > INTERIOR_TOLERANCE_M:
+                        found.append((i, t_enter, t_exit))
+                        if first_only:
+                            return found
+        return found
 
     def _general_crossing(self, i: int, p: Sequence[float], q: Sequence[float]) -> Crossing | None:
         poly = self._prepared[i]
@@ -284,14 +306,3 @@ class SegmentIndex:
         t_values = [line.project(Point(c)) / length_m for g in parts for c in g.coords]
         return (i, min(t_values), max(t_values))
 
-
-class _Segment:
-    """A query segment P→Q as the floats every candidate test needs, converted once."""
-
-    __slots__ = ("dx", "dy", "length_sq", "p", "px", "py", "q")
-
-    def __init__(self, p: Sequence[float], q: Sequence[float]) -> None:
-        self.p, self.q = p, q
-        self.px, self.py = float(p[0]), float(p[1])
-        self.dx, self.dy = float(q[0]) - self.px, float(q[1]) - self.py
-        self.length_sq = self.dx * self.dx + self.dy * self.dy
