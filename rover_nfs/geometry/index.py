@@ -235,7 +235,7 @@ class SegmentIndex:
 
         One loop with the candidate test written out in it: a long segment over 1000 obstacles
         meets about 75 candidates, most rejected by their bounding circle, and a method call
-        per candidate was a third of the time.
+        per candidate cost 7–19% of the time of these tests.
         """
         px, py = float(p[0]), float(p[1])
         dx, dy = float(q[0]) - px, float(q[1]) - py
