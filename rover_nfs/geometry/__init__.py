@@ -16,6 +16,13 @@ from rover_nfs.geometry.polygons import (
     ring_vertices,
 )
 
-__all__ = ["NODE_OFFSET_M", "SegmentIndex", "convex_hull_indices", "inflate", "inflate_all",
-           "ring_next",
-           "ring_previous", "ring_vertices"]
+__all__ = [
+    "NODE_OFFSET_M",
+    "SegmentIndex",
+    "convex_hull_indices",
+    "inflate",
+    "inflate_all",
+    "ring_next",
+    "ring_previous",
+    "ring_vertices",
+]

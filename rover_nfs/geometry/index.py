@@ -51,13 +51,13 @@ class SegmentIndex:
     def __init__(self, polygons: Sequence[Polygon]) -> None:
         self.polygons: tuple[Polygon, ...] = tuple(polygons)
         n = len(self.polygons)
-        self._convex = np.zeros(n, dtype=bool)
         rings = [ring_vertices(p) for p in self.polygons]
-        for i, poly in enumerate(self.polygons):
+        # A plain list: the scan reads one flag per candidate, where numpy indexing is slow.
+        self._convex: list[bool] = []
+        for poly in self.polygons:
             hull_area = poly.convex_hull.area
-            self._convex[i] = hull_area - poly.area <= 1e-12 * max(hull_area, 1.0) and len(
-                poly.interiors
-            ) == 0
+            self._convex.append(bool(hull_area - poly.area <= 1e-12 * max(hull_area, 1.0))
+                                and len(poly.interiors) == 0)
         width = max((len(r) for r in rings), default=3)
         # Edge half-planes n·x < c of each convex polygon; padding rows (n = 0, c = 1) always hold.
         self._normals = np.zeros((n, width, 2))
@@ -84,11 +84,11 @@ class SegmentIndex:
             cx, cy = (float(v) for v in ring.mean(axis=0))
             radius = float(np.max(np.hypot(ring[:, 0] - cx, ring[:, 1] - cy)))
             self._circles.append((cx, cy, radius * (1 + 1e-9) + 1e-9))
-        self._convex_flags: list[bool] = self._convex.tolist()
         self._prepared: dict[int, Polygon] = {}
-        for k in np.flatnonzero(~self._convex).tolist():
-            shapely.prepare(self.polygons[k])
-            self._prepared[k] = self.polygons[k]
+        for k, convex in enumerate(self._convex):
+            if not convex:
+                shapely.prepare(self.polygons[k])
+                self._prepared[k] = self.polygons[k]
         self._build_grid()
 
     # -- grid -------------------------------------------------------------------------------
@@ -128,17 +128,11 @@ class SegmentIndex:
 
     def candidates(self, p: Sequence[float], q: Sequence[float]) -> IntArray:
         """Indices of the obstacles registered in the grid cells that segment P→Q crosses."""
-        return np.fromiter(self._candidates_along(p, q), dtype=np.int64)
-
-    def _candidates_along(self, p: Sequence[float], q: Sequence[float]) -> Iterator[int]:
-        """Each obstacle registered in a cell that P→Q crosses, once, in the order met from P."""
-        tested: set[int] = set()
+        found: set[int] = set()
         cells = self._cells
         for cell in self._cells_on_segment(p, q):
-            for i in cells[cell]:
-                if i not in tested:
-                    tested.add(i)
-                    yield i
+            found.update(cells[cell])
+        return np.fromiter(found, dtype=np.int64, count=len(found))
 
     def _cells_on_segment(self, p: Sequence[float], q: Sequence[float]) -> Iterator[int]:
         """Grid cells whose interior segment P→Q passes through, from P (Amanatides–Woo)."""
@@ -241,8 +235,7 @@ class SegmentIndex:
         dx, dy = float(q[0]) - px, float(q[1]) - py
         length_sq = dx * dx + dy * dy
         length = math.sqrt(length_sq)
-        circles, planes, convex, cells = self._circles, self._planes, self._convex_flags, \
-            self._cells
+        circles, planes, convex, cells = self._circles, self._planes, self._convex, self._cells
         tested: set[int] = set()
         found: list[Crossing] = []
         for cell in self._cells_on_segment(p, q):
@@ -305,4 +298,3 @@ class SegmentIndex:
         parts = getattr(inside, "geoms", [inside])
         t_values = [line.project(Point(c)) / length_m for g in parts for c in g.coords]
         return (i, min(t_values), max(t_values))
-

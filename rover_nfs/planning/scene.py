@@ -336,9 +336,7 @@ class PreparedMap:
     @cached_property
     def exact_scene(self) -> Scene:
         """True shapes (merged where touching): what the exact planner searches."""
-        scene = Scene.build(
-            _make_obstacles(self._exact_clusters), self.boundary
-        )
+        scene = Scene.build(_make_obstacles(self._exact_clusters), self.boundary)
         _ = scene.corner_table  # part of preparing the map, not of its first query
         return scene
 

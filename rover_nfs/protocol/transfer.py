@@ -121,8 +121,9 @@ class MissionTransfer:
 
     def expected_message(self) -> Message | None:
         """The message this transfer expects to send next, if the vehicle answers as it should
-        (during an upload: the next item), or ``None``. Nothing is sent or changed: a link may
-        prepare (pack) it while it waits, so that its answer goes out sooner."""
+        (during an upload: the next item), or ``None``. Nothing is sent and the protocol's state
+        does not change (the message is built and kept for its send): a link may prepare
+        (pack) it while it waits, so that its answer goes out sooner."""
         return self._operation.expected_message() if self._operation is not None else None
 
     def messages_to_send(self) -> list[Message]:
