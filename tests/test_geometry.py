@@ -114,3 +114,47 @@ def test_tiny_clearance_does_not_make_the_obstacle_vanish() -> None:
     # GEOS buffers by a subnormal distance to an empty polygon; the obstacle must stay.
     square = box(0, 0, 1, 1)
     assert inflate(square, 3.2e-260).equals(square)
+
+
+def _last(crossings):
+    return max(crossings, key=lambda c: (c[2], c[1], -c[0])) if crossings else None
+
+
+@settings(max_examples=300, deadline=None, derandomize=True)
+@given(st.lists(convex_polygons, min_size=1, max_size=40), points, points, st.integers(0, 5))
+def test_crossings_from_end_finds_the_last_exit_and_all_when_few(polygons, p, q, all_up_to):
+    # Up to 40 obstacles spread the grid over many cells, so the walk from Q really stops early.
+    index = SegmentIndex(polygons)
+    full = index.crossings(p, q)
+    found = index.crossings_from_end(p, q, all_up_to=all_up_to)
+    assert set(found) <= set(full)
+    assert _last(found) == _last(full)
+    if len(full) <= all_up_to:
+        assert sorted(found) == sorted(full)
+    else:
+        assert len(found) > all_up_to
+
+
+def test_crossings_from_end_stops_walking_at_the_obstacle_nearest_the_end() -> None:
+    # A row of 50 boxes: the query from the far side meets only the last ones.
+    boxes = [box(x, 0, x + 2, 2) for x in range(0, 200, 4)]
+    index = SegmentIndex(boxes)
+    full = index.crossings((-1, 1), (201, 1))
+    assert len(full) == 50
+    found = index.crossings_from_end((-1, 1), (201, 1))
+    assert [i for i, _, _ in found] == [49]
+    assert found[0] == full[-1]
+    assert len(index.crossings_from_end((-1, 1), (201, 1), all_up_to=3)) == 4
+
+
+def test_crossings_from_end_keeps_walking_past_an_obstacle_found_early() -> None:
+    # A long diagonal strip is registered in the cells near Q (its bounding box reaches them)
+    # but the segment crosses it far from Q; the small box crossed nearer Q lies in cells the
+    # walk reaches later, and must still win.
+    strip = Polygon([(58, 0), (60, 0), (100, 40), (98, 40)])
+    near_q = box(62, 0, 63, 2)
+    filler = [box(x, 60, x + 1, 61) for x in range(0, 100, 5)]  # small cells over the field
+    index = SegmentIndex([strip, near_q, *filler])
+    found = index.crossings_from_end((0, 1), (100, 1))
+    assert _last(found)[0] == 1
+    assert _last(found) == _last(index.crossings((0, 1), (100, 1)))

@@ -2,8 +2,10 @@
 
 :class:`SegmentIndex` holds the obstacles the planners test legs against (already inflated by
 the clearance) and answers, for a segment P→Q, which of them it passes through the *interior*
-of, ordered by where it enters them. Touching a corner or running along an edge is not
-blocked; :data:`~rover_nfs.geometry.polygons.NODE_OFFSET_M` explains the tolerance.
+of, ordered by where it enters them; or, walking from Q and stopping as soon as it is known,
+just the one it leaves last (NFS's core step needs only the obstacle nearest its target).
+Touching a corner or running along an edge is not blocked;
+:data:`~rover_nfs.geometry.polygons.NODE_OFFSET_M` explains the tolerance.
 
 How a query avoids looking at every obstacle: obstacles are registered in a uniform grid by
 their bounding boxes (about one obstacle per cell), a segment visits only the cells it crosses,
@@ -34,7 +36,27 @@ IntArray = npt.NDArray[np.int64]
 #: A leg must run at least this far (metres) through an obstacle's interior to count as blocked.
 INTERIOR_TOLERANCE_M = 1e-9
 
+#: Slack (fraction of a segment) between a cell's entry along a walk and an exit found
+#: before it stops the walk early: far above the rounding of either, far below a cell.
+_WALK_MARGIN = 1e-9
+
 Crossing = tuple[int, float, float]  # (obstacle index, t_enter, t_exit), t in [0, 1] along P→Q
+
+
+def _clip_axis(start: float, delta: float, low: float, high: float,
+               t_lo: float, t_hi: float) -> tuple[float, float] | None:
+    """Narrow ``[t_lo, t_hi]`` to where ``start + t·delta`` lies within ``[low, high]``;
+    ``None`` when nothing is left."""
+    if delta == 0.0:
+        return None if start < low or start > high else (t_lo, t_hi)
+    ta, tb = (low - start) / delta, (high - start) / delta
+    if ta > tb:
+        ta, tb = tb, ta
+    if ta > t_lo:
+        t_lo = ta
+    if tb < t_hi:
+        t_hi = tb
+    return None if t_lo > t_hi else (t_lo, t_hi)
 
 
 class SegmentIndex:
@@ -97,7 +119,7 @@ class SegmentIndex:
         n = len(self.polygons)
         if n == 0:
             self._cell_m: float = 1.0
-            self._origin = np.zeros(2)
+            self._box = (0.0, 0.0, 1.0, 1.0)
             self._nx = self._ny = 1
             self._cells: list[list[int]] = [[]]
             return
@@ -111,9 +133,11 @@ class SegmentIndex:
         cell_m = math.sqrt(width_m * height_m / n)
         cell_m = max(cell_m, width_m / 1024.0, height_m / 1024.0, 1e-6)
         self._cell_m = cell_m
-        self._origin = np.array([xmin, ymin])
         self._nx = max(1, math.ceil(width_m / cell_m))
         self._ny = max(1, math.ceil(height_m / cell_m))
+        #: The grid's box (x0, y0, x1, y1) as plain floats, for the walk.
+        self._box = (float(xmin), float(ymin), float(xmin + self._nx * cell_m),
+                     float(ymin + self._ny * cell_m))
         ix0 = np.clip(((bounds[:, 0] - xmin) // cell_m).astype(np.int64), 0, self._nx - 1)
         iy0 = np.clip(((bounds[:, 1] - ymin) // cell_m).astype(np.int64), 0, self._ny - 1)
         ix1 = np.clip(((bounds[:, 2] - xmin) // cell_m).astype(np.int64), 0, self._nx - 1)
@@ -130,60 +154,50 @@ class SegmentIndex:
         """Indices of the obstacles registered in the grid cells that segment P→Q crosses."""
         found: set[int] = set()
         cells = self._cells
-        for cell in self._cells_on_segment(p, q):
+        for cell, _t in self._cells_on_segment(p, q):
             found.update(cells[cell])
         return np.fromiter(found, dtype=np.int64, count=len(found))
 
-    def _cells_on_segment(self, p: Sequence[float], q: Sequence[float]) -> Iterator[int]:
-        """Grid cells whose interior segment P→Q passes through, from P (Amanatides–Woo)."""
+    def _cells_on_segment(self, p: Sequence[float],
+                          q: Sequence[float]) -> Iterator[tuple[int, float]]:
+        """Grid cells whose interior segment P→Q passes through, from P (Amanatides–Woo).
+
+        Each comes with the fraction ``t`` of the way from P to Q at which the segment enters it.
+        """
         if not self.polygons:
             return
         cell = self._cell_m
-        x0, y0 = float(self._origin[0]), float(self._origin[1])
+        x0, y0, x1, y1 = self._box
         nx, ny = self._nx, self._ny
         px, py = float(p[0]), float(p[1])
         dx, dy = float(q[0]) - px, float(q[1]) - py
         # Clip the segment to the grid's box (Liang–Barsky).
-        t_lo, t_hi = 0.0, 1.0
-        for start, delta, low, high in ((px, dx, x0, x0 + nx * cell), (py, dy, y0, y0 + ny * cell)):
-            if delta == 0.0:
-                if start < low or start > high:
-                    return
-                continue
-            ta, tb = (low - start) / delta, (high - start) / delta
-            if ta > tb:
-                ta, tb = tb, ta
-            if ta > t_lo:
-                t_lo = ta
-            if tb < t_hi:
-                t_hi = tb
-            if t_lo > t_hi:
-                return
+        span = _clip_axis(px, dx, x0, x1, 0.0, 1.0)
+        if span is None:
+            return
+        span = _clip_axis(py, dy, y0, y1, *span)
+        if span is None:
+            return
+        t_lo, t_hi = span
         # Walk from the clipped start, one cell boundary at a time.
-        fx = (px + t_lo * dx - x0) / cell
-        fy = (py + t_lo * dy - y0) / cell
-        ix = min(max(int(fx), 0), nx - 1)
-        iy = min(max(int(fy), 0), ny - 1)
-        ex = (px + t_hi * dx - x0) / cell
-        ey = (py + t_hi * dy - y0) / cell
-        ix_end = min(max(int(ex), 0), nx - 1)
-        iy_end = min(max(int(ey), 0), ny - 1)
-        step_x = 1 if dx > 0 else -1
-        step_y = 1 if dy > 0 else -1
+        ix = min(max(int((px + t_lo * dx - x0) / cell), 0), nx - 1)
+        iy = min(max(int((py + t_lo * dy - y0) / cell), 0), ny - 1)
+        ix_end = min(max(int((px + t_hi * dx - x0) / cell), 0), nx - 1)
+        iy_end = min(max(int((py + t_hi * dy - y0) / cell), 0), ny - 1)
         inf = math.inf
-        if dx != 0.0:
-            next_x = x0 + (ix + (1 if dx > 0 else 0)) * cell
-            t_max_x = (next_x - px) / dx
-            t_delta_x = cell / abs(dx)
+        if dx > 0.0:
+            step_x, t_max_x, t_delta_x = 1, (x0 + (ix + 1) * cell - px) / dx, cell / dx
+        elif dx < 0.0:
+            step_x, t_max_x, t_delta_x = -1, (x0 + ix * cell - px) / dx, -cell / dx
         else:
-            t_max_x = t_delta_x = inf
-        if dy != 0.0:
-            next_y = y0 + (iy + (1 if dy > 0 else 0)) * cell
-            t_max_y = (next_y - py) / dy
-            t_delta_y = cell / abs(dy)
+            step_x, t_max_x, t_delta_x = 0, inf, inf
+        if dy > 0.0:
+            step_y, t_max_y, t_delta_y = 1, (y0 + (iy + 1) * cell - py) / dy, cell / dy
+        elif dy < 0.0:
+            step_y, t_max_y, t_delta_y = -1, (y0 + iy * cell - py) / dy, -cell / dy
         else:
-            t_max_y = t_delta_y = inf
-        yield iy * nx + ix
+            step_y, t_max_y, t_delta_y = 0, inf, inf
+        yield iy * nx + ix, t_lo
         # Bounded: a segment crosses at most nx + ny cell boundaries.
         for _ in range(nx + ny + 2):
             if ix == ix_end and iy == iy_end:
@@ -191,16 +205,20 @@ class SegmentIndex:
             if t_max_x < t_max_y:
                 if t_max_x > t_hi:
                     break
+                t_entry = t_max_x
                 ix += step_x
+                if not 0 <= ix < nx:
+                    break
                 t_max_x += t_delta_x
             else:
                 if t_max_y > t_hi:
                     break
+                t_entry = t_max_y
                 iy += step_y
+                if not 0 <= iy < ny:
+                    break
                 t_max_y += t_delta_y
-            if not (0 <= ix < nx and 0 <= iy < ny):
-                break
-            yield iy * nx + ix
+            yield iy * nx + ix, t_entry
 
     # -- exact tests --------------------------------------------------------------------------
 
@@ -214,6 +232,19 @@ class SegmentIndex:
         found.sort(key=lambda c: (c[1], c[0]))
         return found
 
+    def crossings_from_end(self, p: Sequence[float], q: Sequence[float], *,
+                           all_up_to: int = 0) -> list[Crossing]:
+        """Enough crossings of P→Q to know the one that exits last (the obstacle in the way
+        nearest Q), in the order found walking from Q: all of them when there are at most
+        ``all_up_to``, else more than ``all_up_to`` of them, that one among them.
+
+        The walk stops once it has more than ``all_up_to`` and no cell left can hold a later
+        exit: a segment runs through an obstacle's interior just before its exit, so the
+        obstacle is registered in a cell the segment enters before that exit. Pick the last
+        with the key ``(t_exit, t_enter, -index)``; ties then go as in :meth:`crossings`.
+        """
+        return self._scan(p, q, first_only=False, from_end=True, all_up_to=all_up_to)
+
     def blocked(self, p: Sequence[float], q: Sequence[float]) -> bool:
         """True when segment P→Q passes through the interior of any obstacle.
 
@@ -222,10 +253,14 @@ class SegmentIndex:
         """
         return bool(self._scan(p, q, first_only=True))
 
-    def _scan(self, p: Sequence[float], q: Sequence[float], *,
-              first_only: bool) -> list[Crossing]:
+    def _scan(self, p: Sequence[float], q: Sequence[float], *, first_only: bool,
+              from_end: bool = False, all_up_to: int = 0) -> list[Crossing]:
         """The crossings of P→Q with the obstacles registered in the cells it visits, walking
-        from P, in the order found; with ``first_only``, just the first.
+        from P, in the order found; with ``first_only``, just the first. With ``from_end`` the
+        walk starts at Q, and once more than ``all_up_to`` are found it stops at the first
+        cell it enters (towards P) before the latest exit found, with a margin for rounding:
+        that cell and the ones after it cannot hold a later exit (see
+        :meth:`crossings_from_end`).
 
         One loop with the candidate test written out in it: a long segment over 1000 obstacles
         meets about 75 candidates, most rejected by their bounding circle, and a method call
@@ -238,7 +273,13 @@ class SegmentIndex:
         circles, planes, convex, cells = self._circles, self._planes, self._convex, self._cells
         tested: set[int] = set()
         found: list[Crossing] = []
-        for cell in self._cells_on_segment(p, q):
+        # from_end: stop once the walk back from Q enters a cell at 1 - t > 1 - latest exit.
+        stop_after = math.inf
+        latest_exit = -math.inf
+        walk = self._cells_on_segment(q, p) if from_end else self._cells_on_segment(p, q)
+        for cell, t_entry in walk:
+            if t_entry > stop_after:
+                break
             for i in cells[cell]:
                 if i in tested:
                     continue
@@ -249,6 +290,10 @@ class SegmentIndex:
                         found.append(hit)
                         if first_only:
                             return found
+                        if from_end:
+                            latest_exit = max(latest_exit, hit[2])
+                            if len(found) > all_up_to:
+                                stop_after = 1.0 - latest_exit + _WALK_MARGIN
                     continue
                 # Bounding-circle rejection: distance from the centre to the segment.
                 cx, cy, r = circles[i]
@@ -282,6 +327,10 @@ class SegmentIndex:
                         found.append((i, t_enter, t_exit))
                         if first_only:
                             return found
+                        if from_end:
+                            latest_exit = max(latest_exit, t_exit)
+                            if len(found) > all_up_to:
+                                stop_after = 1.0 - latest_exit + _WALK_MARGIN
         return found
 
     def _general_crossing(self, i: int, p: Sequence[float], q: Sequence[float]) -> Crossing | None:

@@ -125,29 +125,24 @@ def extend_convex_ring(
     ``None`` when ``point`` sees no edge (it lies inside the ring or on its boundary).
     Linear in the ring's size, with no sorting: it runs once or twice per NFS core step.
     """
-    n = len(ring)
     px, py = point
-    sees = []
-    for i in range(n):
-        ax, ay = ring[i]
-        bx, by = ring[(i + 1) % n]
-        sees.append((bx - ax) * (py - ay) - (by - ay) * (px - ax) < 0.0)
-    if not any(sees):
-        return None
-    if all(sees):
-        return None  # not a convex counter-clockwise ring
-    # First seen edge after an unseen one, and the last seen edge of that run.
-    first = next(i for i in range(n) if sees[i] and not sees[i - 1])
-    last = first
-    while sees[(last + 1) % n]:
-        last = (last + 1) % n
-    # Keep vertices from the end of the last seen edge round to the start of the first one.
-    out = []
-    i = (last + 1) % n
-    while True:
-        out.append(ring[i])
-        if i == first:
-            break
-        i = (i + 1) % n
+    after = list(ring[1:])
+    after.append(ring[0])
+    sees = [(bx - ax) * (py - ay) - (by - ay) * (px - ax) < 0.0
+            for (ax, ay), (bx, by) in zip(ring, after, strict=True)]
+    if True not in sees or False not in sees:
+        return None  # inside or on the ring, or the ring is not convex counter-clockwise
+    # The seen edges form one run (the ring is convex). Rotate the ring to start at an unseen
+    # edge; the run then starts at ``first`` and ends just before ``end``.
+    unseen = sees.index(False)
+    order = sees[unseen:] + sees[:unseen]
+    first = order.index(True)
+    try:
+        end = order.index(False, first)
+    except ValueError:
+        end = len(order)
+    rotated = list(ring[unseen:]) + list(ring[:unseen])
+    # Keep the vertices from the end of the last seen edge round to the start of the first.
+    out = rotated[end:] + rotated[: first + 1]
     out.append(point)
     return out

@@ -19,7 +19,7 @@ search with :class:`NfsFailure`; the caller decides what to do (``rover_nfs.plan
 the exact planner and says so in the trace).
 
 ``shortcut=True`` adds one improvement beyond the paper: the finished route is pulled taut by
-dropping every temporary source that the route can skip (a later point is directly visible).
+dropping the temporary sources that the route can skip (a later point is directly visible).
 By the triangle inequality that never lengthens the route.
 """
 
@@ -53,7 +53,8 @@ class NfsFailure(Exception):
 class NfsResult:
     points: tuple[XY, ...]
     trace: NfsTrace
-    #: Indices (into ``scene.obstacles``) of every obstacle found in the way during the search.
+    #: Indices (into ``scene.obstacles``) of the obstacles found in the way during the search:
+    #: all of them when at most ``plan_nfs``'s ``met_limit``, else more than that many.
     met_obstacles: frozenset[int]
 
 
@@ -84,10 +85,12 @@ def overcome_obstacle(scene: Scene, obstacle: int, source: XY, target: XY) -> li
     sides = [ring[1:t_pos], list(reversed(ring[t_pos + 1 :]))]
     best: list[XY] | None = None
     best_length_m = math.inf
+    # Chains are corners of O: whether each is inside the boundary was worked out once.
+    outside = scene.nodes_outside_boundary
     for side in sides:
         chain = side
         full = [source, *chain, target]
-        if not all(scene.inside_boundary(p) for p in chain):
+        if outside and not outside.isdisjoint(chain):
             continue
         if not scene.boundary_is_convex and not all(
             scene.segment_inside_boundary(a, b) for a, b in itertools.pairwise(full)
@@ -110,8 +113,15 @@ def plan_nfs(
     *,
     shortcut: bool = False,
     max_core_steps: int | None = None,
+    met_limit: int = 0,
 ) -> NfsResult:
-    """Plan with NFS on ``scene`` (start and goal already checked to be in free space)."""
+    """Plan with NFS on ``scene`` (start and goal already checked to be in free space).
+
+    ``met_limit``: the result's ``met_obstacles`` holds every obstacle found in the way if
+    there are at most this many, else more than this many (each query then looks only as far
+    as it must to find the obstacle nearest its target, which is much cheaper on large maps).
+    The route is the same either way.
+    """
     start, goal = _as_xy(start), _as_xy(goal)
     budget = max_core_steps if max_core_steps is not None else 20 * (scene.node_count + 10)
     core_steps = 0
@@ -127,7 +137,10 @@ def plan_nfs(
         seen_targets = {goal}
         while True:
             queries += 1
-            in_way = scene.index.crossings(source, target)
+            # The step needs only the obstacle nearest the target; the rest only while ``met``
+            # may still end up within its limit.
+            in_way = scene.index.crossings_from_end(
+                source, target, all_up_to=max(met_limit - len(met), 0))
             if not in_way:
                 if not scene.segment_inside_boundary(source, target):
                     raise NfsFailure(
@@ -138,7 +151,7 @@ def plan_nfs(
                     )
                 break
             met.update(c[0] for c in in_way)
-            nearest_target = max(in_way, key=lambda c: (c[2], c[1]))[0]
+            nearest_target = max(in_way, key=lambda c: (c[2], c[1], -c[0]))[0]
             core_steps += 1
             if core_steps > budget:
                 raise NfsFailure(f"no route after {budget} core steps", tuple(steps), queries)
@@ -193,18 +206,25 @@ def plan_nfs(
 
 
 def _pull_taut(scene: Scene, route: list[XY]) -> tuple[list[XY], int, int]:
-    """Drop every point the route can skip: from each kept point jump to the farthest visible."""
+    """Drop the points the route can skip: from each kept point, skip ahead while the point
+    after the next is directly visible.
+
+    Legs are tested nearest first and the skipping stops at the first blocked one, so a route
+    of n points costs about n short leg tests, not the n²/2 (mostly long, mostly blocked) of
+    looking for the farthest visible point. On ``benchmarks/planning.py``'s maps no kept leg
+    skips more than three points.
+    """
     out = [route[0]]
     i = 0
     queries = 0
     last = len(route) - 1
     while i < last:
-        j = last
-        while j > i + 1:
+        j = i + 1
+        while j < last:
             queries += 1
-            if scene.visible(route[i], route[j]):
+            if not scene.visible(route[i], route[j + 1]):
                 break
-            j -= 1
+            j += 1
         out.append(route[j])
         i = j
     return out, len(route) - len(out), queries

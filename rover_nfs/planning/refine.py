@@ -45,13 +45,14 @@ REVERSE_PASS_MAX_QUERIES = 64
 
 def plan_nfs_improved(scene: Scene, start: XY, goal: XY) -> NfsResult:
     """NFS pulled taut, with the reverse pass and the re-routing (see module docstring)."""
-    forward = plan_nfs(scene, start, goal, shortcut=True)
+    forward = plan_nfs(scene, start, goal, shortcut=True, met_limit=MAX_REROUTE_OBSTACLES)
     best_points = forward.points
     met = set(forward.met_obstacles)
     queries = forward.trace.segment_queries
     if forward.trace.segment_queries <= REVERSE_PASS_MAX_QUERIES:
         try:
-            reverse = plan_nfs(scene, goal, start, shortcut=True)
+            reverse = plan_nfs(scene, goal, start, shortcut=True,
+                               met_limit=MAX_REROUTE_OBSTACLES)
         except NfsFailure:
             reverse = None
         if reverse is not None:

@@ -211,6 +211,15 @@ class Scene:
         return CornerTable(xy[keep], prev[keep], nxt[keep], owner[keep])
 
     @cached_property
+    def nodes_outside_boundary(self) -> frozenset[XY]:
+        """The obstacle corners (``node_points``) that :meth:`inside_boundary` rejects."""
+        points = [p for o in self.obstacles for p in o.node_points]
+        if self.boundary is None or not points:
+            return frozenset()
+        inside = self.inside_boundary_all(np.array(points))
+        return frozenset(p for p, ok in zip(points, inside.tolist(), strict=True) if not ok)
+
+    @cached_property
     def corner_owner(self) -> dict[XY, int]:
         """Which obstacle each corner belongs to."""
         return {p: i for i, o in enumerate(self.obstacles) for p in o.node_points}
@@ -371,6 +380,7 @@ class PreparedMap:
             items = merged
         scene = Scene.build(_make_obstacles(items), self.boundary)
         _ = scene.corner_table  # the re-routing of NFS searches it (planning/refine.py)
+        _ = scene.nodes_outside_boundary  # NFS's core step reads it
         return scene
 
     def check_endpoint(self, name: str, point: XY) -> None:
