@@ -19,7 +19,9 @@ fresh for each link model and size. Targets: within 1.3x of the link bound at 57
 faster than the baseline over loopback (the median, over pairs of runs made back to back, of
 ours/baseline below 1: on a shared machine a slow moment slows both runs of a pair alike).
 
-Usage: ``python benchmarks/upload.py [--repeats N] [--sizes 10,100,700]``
+Usage: ``python benchmarks/upload.py [--repeats N] [--sizes 10,100,700]``; with
+``--client-delay-us 0,50,100,200,400`` it shows instead how much of our side of an exchange
+is on its critical path (uploads with that much busy work added before each item).
 """
 
 from __future__ import annotations
@@ -227,6 +229,38 @@ def measure(link_name: str, baud: int | None, n_items: int, repeats: int,
                baseline_turnaround)
 
 
+def client_delay_sensitivity(delays_us: list[int], n_items: int, rounds: int) -> None:
+    """How much of our side of an exchange is on the critical path over loopback: uploads with
+    a busy wait of each of ``delays_us`` added before every item is sent, alternating, to one
+    rover; prints the median time per item for each."""
+    mission = flight_plan(n_items)
+    per_item_ms: dict[int, list[float]] = {d: [] for d in delays_us}
+    with simulated_rover(baud=None, capacity=max(1000, n_items + 1)) as url:
+        for _ in range(rounds):
+            for delay_us in delays_us:
+                with connect(url, timeout_s=10.0) as link:
+                    send = link.connection.send
+
+                    def delayed_send(message: Any, send: Any = send,
+                                     delay_s: float = delay_us * 1e-6) -> None:
+                        if message.get_type() == "MISSION_ITEM_INT":
+                            until = time.perf_counter() + delay_s
+                            while time.perf_counter() < until:
+                                pass
+                        send(message)
+
+                    link.connection.send = delayed_send  # type: ignore[method-assign]
+                    time.sleep(SETTLE_S)
+                    report = link.upload(mission, verify=False)
+                    per_item_ms[delay_us].append(report.elapsed_s / n_items * 1e3)
+    print(f"client work added before each item is sent ({n_items} items over loopback, "
+          f"{rounds} uploads each, alternating): median time per item")
+    base_ms = statistics.median(per_item_ms[delays_us[0]])
+    for delay_us in delays_us:
+        ms = statistics.median(per_item_ms[delay_us])
+        print(f"  +{delay_us:4d} us: {ms:.3f} ms per item ({(ms - base_ms) * 1e3:+.0f} us)")
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeats", type=int, default=5,
@@ -236,7 +270,16 @@ def main() -> int:
     parser.add_argument("--sizes", default="10,100,700", help="mission sizes (items)")
     parser.add_argument("--links", default="loopback,radio",
                         help=f"which links: loopback, radio ({BAUD} baud) or both (default)")
+    parser.add_argument("--client-delay-us", metavar="LIST",
+                        help="instead: how much added client work (e.g. 0,50,100,200,400 "
+                             "microseconds before each item) lengthens a 100-item upload "
+                             "over loopback")
     args = parser.parse_args()
+    if args.client_delay_us:
+        print(describe())
+        client_delay_sensitivity([int(d) for d in args.client_delay_us.split(",")], 100,
+                                 rounds=10)
+        return 0
     sizes = [int(s) for s in args.sizes.split(",")]
     links = {name.strip() for name in args.links.split(",")}
     if not links or not links <= {"loopback", "radio"}:
