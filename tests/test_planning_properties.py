@@ -135,3 +135,24 @@ def test_nfs_on_spaced_maps_is_valid_and_mostly_exact(n_obstacles: int) -> None:
             equal += route.length_m <= exact.length_m * (1 + 1e-9)
     # The benchmark measures the rate precisely; here only a floor that catches regressions.
     assert equal >= 0.8 * total
+
+
+@pytest.mark.parametrize("n_obstacles", [25, 100])
+def test_nfs_met_limit_changes_what_is_collected_never_the_route(n_obstacles: int) -> None:
+    # met_limit lets each query stop walking once it knows the obstacle nearest its target
+    # and the collection is past the limit: the route must not change, and what it collects
+    # must be obstacles the legs really cross (a subset of what full queries find).
+    from rover_nfs.planning.nfs import plan_nfs
+
+    for seed in range(6):
+        map_ = random_field(n_obstacles, seed=seed)
+        scene = prepare(map_, 1.0).nfs_scene
+        pairs = [(map_.start, map_.goal), *random_endpoints(map_, 2, seed=seed, clearance_m=1.0)]
+        for start, goal in pairs:
+            full = plan_nfs(scene, start, goal, met_limit=10**9)
+            for limit in (0, 3, 8, 16):
+                limited = plan_nfs(scene, start, goal, met_limit=limit)
+                assert limited.points == full.points
+                assert limited.trace.steps == full.trace.steps
+                assert bool(limited.met_obstacles) == bool(full.met_obstacles)
+                assert limited.met_obstacles <= full.met_obstacles

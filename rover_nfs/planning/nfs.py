@@ -53,8 +53,8 @@ class NfsFailure(Exception):
 class NfsResult:
     points: tuple[XY, ...]
     trace: NfsTrace
-    #: Indices (into ``scene.obstacles``) of the obstacles found in the way during the search:
-    #: all of them when at most ``plan_nfs``'s ``met_limit``, else more than that many.
+    #: Indices (into ``scene.obstacles``) of obstacles found in the way during the search, as
+    #: many as ``plan_nfs``'s ``met_limit`` says.
     met_obstacles: frozenset[int]
 
 
@@ -117,10 +117,13 @@ def plan_nfs(
 ) -> NfsResult:
     """Plan with NFS on ``scene`` (start and goal already checked to be in free space).
 
-    ``met_limit``: the result's ``met_obstacles`` holds every obstacle found in the way if
-    there are at most this many, else more than this many (each query then looks only as far
-    as it must to find the obstacle nearest its target, which is much cheaper on large maps).
-    The route is the same either way.
+    ``met_limit`` bounds what the search collects in ``met_obstacles`` (the re-routing of
+    :mod:`rover_nfs.planning.refine` searches their corners). Each query walks back from its
+    target until it knows the obstacle in the way nearest the target, which is all NFS itself
+    needs; while fewer than ``met_limit`` obstacles are collected, it walks on until it has
+    found enough crossings (new or found before) to take the count past ``met_limit``, or has
+    reached the source. So the collection is every obstacle crossed while the legs cross few,
+    and the ones nearest the targets otherwise. The route does not depend on it.
     """
     start, goal = _as_xy(start), _as_xy(goal)
     budget = max_core_steps if max_core_steps is not None else 20 * (scene.node_count + 10)
@@ -137,8 +140,8 @@ def plan_nfs(
         seen_targets = {goal}
         while True:
             queries += 1
-            # The step needs only the obstacle nearest the target; the rest only while ``met``
-            # may still end up within its limit.
+            # The step needs only the obstacle nearest the target; more only while ``met`` is
+            # short of its limit (see the docstring).
             in_way = scene.index.crossings_from_end(
                 source, target, all_up_to=max(met_limit - len(met), 0))
             if not in_way:

@@ -9,14 +9,16 @@ bounded in work and both kept only when they shorten the route (so ``nfs`` is ne
    end, often on the other side; it runs when the forward pass was cheap (at most
    :data:`REVERSE_PASS_MAX_QUERIES` segment queries), which holds on maps of up to a few hundred
    obstacles.
-2. **Re-routing.** The obstacles found in the way by either pass mark the corridor that
-   matters. The exact search restricted to their corners (legs still tested against every
-   obstacle), bounded by the best NFS route's length, finds the best route through that
-   corridor; it gives up after :data:`MAX_REFINE_EDGE_CHECKS` leg tests, and the taut NFS
-   route stands. It runs only when the passes met at most :data:`MAX_REROUTE_OBSTACLES`
-   obstacles: among more, the search never finished within its budget on the benchmark's maps
-   (``benchmarks/planning.py``: none of the 15 queries at 1000 obstacles, 8 of 15 at 400 with
-   every success at 16 or fewer), and only spent the time of its leg tests.
+2. **Re-routing.** The obstacles found in the way by either pass (each pass collects them up
+   to just past :data:`MAX_REROUTE_OBSTACLES`, see ``plan_nfs``'s ``met_limit``) mark the
+   corridor that matters. The exact search restricted to their corners (legs still tested
+   against every obstacle), bounded by the best NFS route's length, finds the best route
+   through that corridor; it gives up after :data:`MAX_REFINE_EDGE_CHECKS` leg tests, and the
+   taut NFS route stands. It runs only when the passes collected at most
+   :data:`MAX_REROUTE_OBSTACLES` obstacles: among more, the search never finished within its
+   budget on the benchmark's maps (``benchmarks/planning.py``: none of the 15 queries at 1000
+   obstacles, 8 of 15 at 400 with every success at 16 or fewer), and only spent the time of
+   its leg tests.
 """
 
 from __future__ import annotations
