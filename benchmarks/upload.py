@@ -275,12 +275,22 @@ def main() -> int:
                              "microseconds before each item) lengthens a 100-item upload "
                              "over loopback")
     args = parser.parse_args()
+
+    def int_list(text: str, flag: str, minimum: int) -> list[int]:
+        try:
+            values = [int(part) for part in text.split(",")]
+        except ValueError:
+            parser.error(f"{flag} takes whole numbers separated by commas, got {text!r}")
+        if any(v < minimum for v in values):
+            parser.error(f"{flag} takes numbers >= {minimum}, got {text!r}")
+        return values
+
     if args.client_delay_us:
         print(describe())
-        client_delay_sensitivity([int(d) for d in args.client_delay_us.split(",")], 100,
+        client_delay_sensitivity(int_list(args.client_delay_us, "--client-delay-us", 0), 100,
                                  rounds=10)
         return 0
-    sizes = [int(s) for s in args.sizes.split(",")]
+    sizes = int_list(args.sizes, "--sizes", 1)
     links = {name.strip() for name in args.links.split(",")}
     if not links or not links <= {"loopback", "radio"}:
         parser.error(f"--links takes loopback, radio or both, got {args.links!r}")

@@ -12,6 +12,7 @@ from shapely.affinity import rotate, translate
 from shapely.geometry import LineString, Polygon, box
 
 from rover_nfs.geometry import SegmentIndex, convex_hull_indices, inflate
+from rover_nfs.geometry.index import last_exit
 
 
 def test_touching_a_corner_or_running_along_an_edge_is_not_blocked() -> None:
@@ -117,7 +118,7 @@ def test_tiny_clearance_does_not_make_the_obstacle_vanish() -> None:
 
 
 def _last(crossings):
-    return max(crossings, key=lambda c: (c[2], c[1], -c[0])) if crossings else None
+    return last_exit(crossings) if crossings else None
 
 
 @settings(max_examples=300, deadline=None, derandomize=True)

@@ -28,7 +28,7 @@ from shapely.geometry import LineString, Point, Polygon
 
 from rover_nfs.geometry.polygons import ring_next, ring_vertices
 
-__all__ = ["Crossing", "SegmentIndex"]
+__all__ = ["Crossing", "SegmentIndex", "last_exit"]
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -41,6 +41,12 @@ INTERIOR_TOLERANCE_M = 1e-9
 _WALK_MARGIN = 1e-9
 
 Crossing = tuple[int, float, float]  # (obstacle index, t_enter, t_exit), t in [0, 1] along P→Q
+
+
+def last_exit(crossings: Sequence[Crossing]) -> Crossing:
+    """The crossing that leaves last along P→Q (the obstacle in the way nearest Q): largest
+    ``t_exit``, then largest ``t_enter``, then the lowest index."""
+    return max(crossings, key=lambda c: (c[2], c[1], -c[0]))
 
 
 def _clip_axis(start: float, delta: float, low: float, high: float,
@@ -72,7 +78,6 @@ class SegmentIndex:
 
     def __init__(self, polygons: Sequence[Polygon]) -> None:
         self.polygons: tuple[Polygon, ...] = tuple(polygons)
-        n = len(self.polygons)
         rings = [ring_vertices(p) for p in self.polygons]
         # A plain list: the scan reads one flag per candidate, where numpy indexing is slow.
         self._convex: list[bool] = []
@@ -80,27 +85,20 @@ class SegmentIndex:
             hull_area = poly.convex_hull.area
             self._convex.append(bool(hull_area - poly.area <= 1e-12 * max(hull_area, 1.0))
                                 and len(poly.interiors) == 0)
-        width = max((len(r) for r in rings), default=3)
-        # Edge half-planes n·x < c of each convex polygon; padding rows (n = 0, c = 1) always hold.
-        self._normals = np.zeros((n, width, 2))
-        self._offsets = np.ones((n, width))
-        for i, ring in enumerate(rings):
-            if not self._convex[i]:
+        # Edge half-planes n·x < c of each convex polygon, as plain Python tuples: a query
+        # meets only a handful of candidates, for which scalar code beats numpy's per-call
+        # overhead.
+        self._planes: list[list[tuple[float, float, float]]] = []
+        for ring, is_convex in zip(rings, self._convex, strict=True):
+            if not is_convex:
+                self._planes.append([])
                 continue
             edges = ring_next(ring) - ring
             normals = np.column_stack([edges[:, 1], -edges[:, 0]])  # outward for CCW rings
-            self._normals[i, : len(ring)] = normals
-            self._offsets[i, : len(ring)] = np.einsum("ij,ij->i", normals, ring)
-        # The same half-planes as plain Python tuples, with each polygon's bounding circle: a
-        # query meets only a handful of candidates, for which scalar code beats numpy's
-        # per-call overhead.
-        self._planes: list[list[tuple[float, float, float]]] = [
-            [(float(a), float(b), float(c)) for (a, b), c in zip(
-                self._normals[i, : len(rings[i])], self._offsets[i, : len(rings[i])], strict=True
-            )]
-            if self._convex[i] else []
-            for i in range(n)
-        ]
+            offsets = np.einsum("ij,ij->i", normals, ring)
+            self._planes.append([(float(a), float(b), float(c))
+                                 for (a, b), c in zip(normals, offsets, strict=True)])
+        # Each polygon's bounding circle, the first (cheap) test of a candidate.
         self._circles: list[tuple[float, float, float]] = []
         for ring in rings:
             cx, cy = (float(v) for v in ring.mean(axis=0))
@@ -240,8 +238,8 @@ class SegmentIndex:
 
         The walk stops once it has more than ``all_up_to`` and no cell left can hold a later
         exit: a segment runs through an obstacle's interior just before its exit, so the
-        obstacle is registered in a cell the segment enters before that exit. Pick the last
-        with the key ``(t_exit, t_enter, -index)``; ties then go as in :meth:`crossings`.
+        obstacle is registered in a cell the segment enters before that exit. Pick that one
+        with :func:`last_exit`.
         """
         return self._scan(p, q, first_only=False, from_end=True, all_up_to=all_up_to)
 

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rover_nfs.geometry.index import last_exit
 from rover_nfs.geometry.polygons import extend_convex_ring
 from rover_nfs.maps.model import Point as XY
 from rover_nfs.planning.route import NfsStep, NfsTrace, path_length_m
@@ -154,7 +155,7 @@ def plan_nfs(
                     )
                 break
             met.update(c[0] for c in in_way)
-            nearest_target = max(in_way, key=lambda c: (c[2], c[1], -c[0]))[0]
+            nearest_target = last_exit(in_way)[0]
             core_steps += 1
             if core_steps > budget:
                 raise NfsFailure(f"no route after {budget} core steps", tuple(steps), queries)
