@@ -19,8 +19,8 @@ upload is classed as:
   in full. Any other exception (not a ``RoverNfsError``, or one without a message) is counted
   apart as **unclear** and fails the run too.
 
-The rover runs ``--speedup`` times faster than real time (its 1 s re-request and 8 s cancel
-shrink alike) and the link's timeouts and the radio's reordering hold-back are divided by the
+The rover runs ``--speedup`` times faster than real time (with ``protocol_clock="simulated"``
+its 1 s re-request and 8 s cancel shrink alike) and the link's timeouts and the radio's reordering hold-back are divided by the
 same factor, as in ``tests/test_link_transfer.py``, so all timing ratios are those of a
 real-time run. The link keeps its default retry count (``rover_nfs.link.DEFAULT_RETRIES``).
 
@@ -156,8 +156,10 @@ def run_level(loss: float, uploads: int, seed: int, speedup: float,
     rng = random.Random(f"soak:{seed}:{loss}:{shard}")
     faults = FaultConfig(loss=loss, dup=DUP, reorder=REORDER, seed=seed * 1000 + shard,
                          reorder_delay_ms=REORDER_DELAY_MS / speedup)
+    # The rover's own protocol timers scale with it too (``protocol_clock="simulated"``), as the
+    # link's do: the soak is a real-time run played fast.
     config = SitlConfig(listen=("tcp:127.0.0.1:0",), speedup=speedup, faults=faults,
-                        boot_s=1.0, ekf_delay_s=3.0, reboot_s=2.0)
+                        boot_s=1.0, ekf_delay_s=3.0, reboot_s=2.0, protocol_clock="simulated")
     started_s = time.monotonic()
     link: VehicleLink | None = None
     with SimulatedRover(config) as rover:

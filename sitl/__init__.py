@@ -19,11 +19,16 @@ Python API::
         state.mode, state.armed, state.mission_items, state.track
 
 - :class:`SitlConfig`: every option (the CLI's flags as fields); :class:`FaultConfig`: loss,
-  duplication, reordering, latency and baud rate of the link, seeded.
+  duplication, reordering, latency and baud rate of the link, seeded, and ``drop_types``,
+  message types always lost from vehicle to ground.
 - :class:`SimulatedRover`: ``start()``/``stop()`` (idempotent; stop joins the thread and
   closes every socket) or a ``with`` block; ``endpoints``; ``state`` (a :class:`RoverState`
-  snapshot); ``wait_for(predicate, timeout_s)``; ``set_param(name, value)``; ``summary()``.
-- Clocks: :class:`RealClock` (``speedup``) and :class:`ManualClock` (moves only when told).
+  snapshot); ``wait_for(predicate, timeout_s)``; ``set_param(name, value)``;
+  ``set_wheels_blocked(blocked)`` (a stalled rover); ``reboot()``, ``schedule_reboot(n)``;
+  ``summary()``.
+- Clocks: :class:`RealClock` (``speedup``) and :class:`ManualClock` (moves only when told)
+  for the vehicle; the link, and the mission protocol's timers, stay on wall time
+  (``SitlConfig.protocol_clock``).
 
 Layout, one job per module: :mod:`sitl.clock` (simulated time), :mod:`sitl.codec` (the
 MAVLink 2 dialect and unit conversions), :mod:`sitl.signing` (MAVLink 2 signing:

@@ -1,9 +1,11 @@
 """Simulated time: the clock the vehicle runs on, real (optionally sped up) or driven by hand.
 
-Everything the vehicle does — boot delays, protocol retries and timeouts, telemetry rates,
-driving — happens in *simulated* seconds read from a :class:`SimClock`. With
-:class:`RealClock` and ``speedup=20`` a 8 s upload timeout passes in 0.4 s of wall time, as
-ArduPilot SITL's ``--speedup`` does. :class:`ManualClock` only moves when told to, for tests.
+What the vehicle does — boot delays, telemetry rates, driving, reboots — happens in
+*simulated* seconds read from a :class:`SimClock`: with :class:`RealClock` and ``speedup=20``
+the 30 s of an EKF delay pass in 1.5 s of wall time, as under ArduPilot SITL's ``--speedup``.
+The link is not sped up: the fault channels and (by default) the mission protocol's
+re-request and cancel timers run on wall time (see :mod:`sitl.server`). :class:`ManualClock`
+only moves when told to, for tests.
 """
 
 from __future__ import annotations

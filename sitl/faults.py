@@ -6,18 +6,26 @@ fixed ``latency_ms``, and limits throughput to ``baud`` bits/s (10 bits per byte
 baud carries 5760 bytes/s) with a bounded transmit buffer that drops what does not fit. Every
 decision comes from a seeded RNG, so a failing run can be replayed with the same seed.
 
+``drop_types`` is not chance: the vehicle's messages of those types never reach the ground
+(the runtime drops them before they enter the channel), for tests of a ground station that
+must cope without, say, ``MISSION_ITEM_REACHED``.
+
 Times here are *wall-clock* seconds: the link to the ground station is real even when the
 vehicle runs sped up. :class:`FaultyChannel` is sans-I/O: push packets in, pop those due.
 """
 
 from __future__ import annotations
 
+import difflib
 import heapq
 import random
-from dataclasses import dataclass
+from collections.abc import Iterable
+from dataclasses import dataclass, field
 from typing import Generic, TypeVar
 
-__all__ = ["FaultConfig", "FaultyChannel"]
+from sitl.codec import mavlink
+
+__all__ = ["FaultConfig", "FaultyChannel", "message_type_names", "unknown_message_reason"]
 
 T = TypeVar("T")
 
@@ -42,8 +50,19 @@ class FaultConfig:
     """How long a reordered packet is held back."""
     buffer_s: float = 2.0
     """Transmit buffer of a rate-limited link, in seconds of traffic; packets beyond it drop."""
+    drop_types: frozenset[str] = field(default_factory=frozenset)
+    """MAVLink message type names (``"MISSION_ITEM_REACHED"``, ``"STATUSTEXT"``) that the
+    link drops from vehicle to ground, every one of them; the ground's messages pass."""
 
     def __post_init__(self) -> None:
+        names = self.drop_types
+        if isinstance(names, str):
+            names = [n for n in names.split(",") if n.strip()]  # "A,B" as the CLI writes it
+        object.__setattr__(self, "drop_types", frozenset(n.strip() for n in names))
+        for name in self.drop_types:
+            reason = unknown_message_reason(name)
+            if reason is not None:
+                raise ValueError(f"drop_types: {reason}")
         for name in ("loss", "dup", "reorder"):
             value = getattr(self, name)
             if not 0.0 <= value <= 1.0:
@@ -57,7 +76,22 @@ class FaultConfig:
     def is_perfect(self) -> bool:
         """True when the link changes nothing."""
         return (self.loss == 0 and self.dup == 0 and self.reorder == 0
-                and self.latency_ms == 0 and self.baud is None)
+                and self.latency_ms == 0 and self.baud is None and not self.drop_types)
+
+
+def message_type_names() -> frozenset[str]:
+    """Every message type name of the dialect the simulated rover speaks."""
+    return frozenset(cls.msgname for cls in mavlink.mavlink_map.values())
+
+
+def unknown_message_reason(name: str, known: Iterable[str] | None = None) -> str | None:
+    """Why ``name`` is not a MAVLink message type, with the closest names (``None``: it is)."""
+    names = sorted(message_type_names() if known is None else known)
+    if name in names:
+        return None
+    close = difflib.get_close_matches(name.upper(), names, n=3, cutoff=0.6)
+    hint = f"; did you mean {' or '.join(close)}?" if close else ""
+    return f"{name!r} is not a MAVLink message type{hint}"
 
 
 class FaultyChannel(Generic[T]):

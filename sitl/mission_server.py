@@ -6,6 +6,13 @@ time (:meth:`MissionServer.handle`), call :meth:`MissionServer.update` with the 
 :meth:`MissionServer.next_deadline_s` has passed, and send the :class:`Outgoing` messages both
 return.
 
+Its timers are wall-clock time: the runtime hands it the link's time, not the vehicle's sped-up
+simulated time (:mod:`sitl.server`). The protocol is a conversation with a ground station whose
+own timeouts are in real seconds, over a radio whose delays are too; a real ArduPilot waits its
+1 s and 8 s of real time. (ArduPilot *SITL* under ``--speedup N`` waits them on its simulated
+clock, N times faster; ``SitlConfig(protocol_clock="simulated")`` does that.) All it assumes of
+the times it is given is that they do not go back.
+
 It reproduces ArduPilot's ``MissionItemProtocol`` (see ``shared/docs/MAVLINK.md``):
 
 - upload: ``MISSION_COUNT`` → the vehicle requests each item with ``MISSION_REQUEST`` (or
@@ -108,9 +115,10 @@ class MissionServerConfig:
     """Request items with MISSION_REQUEST_INT (as PX4 and MAVSDK vehicles do) instead of
     ArduPilot's deprecated MISSION_REQUEST."""
     rerequest_s: float = 1.0
-    """Re-send the request for the awaited item after this long without one sent."""
+    """Re-send the request for the awaited item after this long without one sent (seconds of
+    the clock it is handed: wall time in the runtime)."""
     upload_timeout_s: float = 8.0
-    """Cancel an upload after this long without an item."""
+    """Cancel an upload after this long without an item (same clock)."""
 
 
 _NAMES = {MISSION: "Mission", FENCE: "Fence", RALLY: "Rally"}

@@ -8,13 +8,14 @@ and returns the ``PARAM_VALUE`` replies. An unknown name gets no reply, as on Ar
 
 from __future__ import annotations
 
+import difflib
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
 from sitl.codec import MavMessage, float32, mavlink, text_field
 
-__all__ = ["DEFAULT_PARAMS", "ParamDef", "ParamStore"]
+__all__ = ["DEFAULT_PARAMS", "ParamDef", "ParamStore", "check_param_name", "unknown_param_reason"]
 
 _REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
 _INT8 = mavlink.MAV_PARAM_TYPE_INT8
@@ -50,10 +51,31 @@ DEFAULT_PARAMS: tuple[ParamDef, ...] = (
     ParamDef("OA_TYPE", 0, _INT8),  # 0 none, 1 BendyRuler, 2 Dijkstra
     ParamDef("OA_MARGIN_MAX", 5.0),  # m
     ParamDef("MIS_RESTART", 0, _INT8),  # 0 resume, 1 restart when entering AUTO
-    ParamDef("MIS_DONE_BEHAVE", 0, _INT8),  # 0 hold in AUTO at the end
+    ParamDef("MIS_DONE_BEHAVE", 0, _INT8),  # at the end: 0 HOLD, 1 LOITER, 2 ACRO, 3 MANUAL
     ParamDef("ARMING_CHECK", 1, _INT32),
     ParamDef("INITIAL_MODE", 0, _INT8),
 )
+
+
+def unknown_param_reason(
+    name: str, definitions: tuple[ParamDef, ...] = DEFAULT_PARAMS
+) -> str | None:
+    """Why ``name`` is not a parameter of the simulated rover, with the closest names
+    (``None`` when it is one)."""
+    names = [d.name for d in definitions]
+    if name in names:
+        return None
+    close = difflib.get_close_matches(name, names, n=3, cutoff=0.5)
+    if close:
+        return f"unknown parameter {name!r}; did you mean {' or '.join(close)}?"
+    return f"unknown parameter {name!r}; the simulated rover has {', '.join(names)}"
+
+
+def check_param_name(name: str, definitions: tuple[ParamDef, ...] = DEFAULT_PARAMS) -> None:
+    """ValueError (naming the closest parameters) unless ``name`` is a parameter."""
+    reason = unknown_param_reason(name, definitions)
+    if reason is not None:
+        raise ValueError(reason)
 
 
 class ParamStore:
@@ -68,8 +90,9 @@ class ParamStore:
         self._order = [d.name for d in definitions]
         self._values = {d.name: self._coerce(d, d.default) for d in definitions}
         for name, value in (overrides or {}).items():
-            if name not in self._defs:
-                raise KeyError(f"unknown parameter {name!r}; known: {', '.join(self._order)}")
+            reason = unknown_param_reason(name, definitions)
+            if reason is not None:
+                raise KeyError(reason)
             self.set(name, value)
 
     @staticmethod

@@ -4,6 +4,14 @@
 the vehicle to the clock's time, moves packets through each connection's fault channels,
 and sleeps until the next socket event, vehicle deadline or packet delivery. The vehicle is a
 sans-I/O machine (:mod:`sitl.vehicle`); everything that touches a socket is here.
+
+Two clocks: the vehicle lives on simulated time (the :class:`~sitl.clock.SimClock`, sped up
+by ``speedup``), the link on wall time (the radio and the ground station at its other end
+are real). The mission protocol's timers (re-request after 1 s, cancel after 8 s) run on the
+link's clock by default (``SitlConfig.protocol_clock="wall"``), as on a real vehicle talking
+to a real ground station, so a sped-up rover does not give up on an upload that a ground
+station paces in real time. ``protocol_clock="simulated"`` runs them on simulated time, as
+ArduPilot SITL does under ``--speedup`` (its ``AP_HAL::millis()`` is the simulation's clock).
 """
 
 from __future__ import annotations
@@ -16,8 +24,9 @@ import selectors
 import socket
 import threading
 import time
+from collections import Counter
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from types import TracebackType
 
@@ -29,12 +38,13 @@ from sitl.collision import CollisionEvent, CollisionMonitor
 from sitl.faults import FaultConfig, FaultyChannel
 from sitl.mission_items import FENCE, MISSION, RALLY, StoredItem
 from sitl.mission_server import MissionServer, MissionServerConfig, Outgoing, Peer
-from sitl.params import ParamStore
+from sitl.params import ParamStore, check_param_name
 from sitl.signing import KEY_BYTES, VehicleSigning
 from sitl.transport import Connection, Listener, parse_endpoint
 from sitl.vehicle import MODE_NAMES, Vehicle, VehicleConfig
 
-__all__ = ["RoverState", "SimulatedRover", "SitlConfig"]
+__all__ = ["DEFAULT_HOME", "PROTOCOL_CLOCKS", "RoverState", "SimulatedRover", "SitlConfig",
+           "home_problem"]
 
 #: select(2)'s FD_SETSIZE on Linux and macOS.
 _SELECT_FD_LIMIT = 1024
@@ -43,6 +53,33 @@ log = logging.getLogger("sitl")
 
 #: ArduPilot SITL's default location (CMAC, Canberra): lat, lon, alt above MSL, heading.
 DEFAULT_HOME = (-35.363262, 149.165237, 584.0, 353.0)
+
+#: What the mission protocol's timers can run on (see :attr:`SitlConfig.protocol_clock`).
+PROTOCOL_CLOCKS = ("wall", "simulated")
+
+#: Altitudes a home may have, metres above mean sea level: the Dead Sea shore to above the
+#: highest roads; anything outside is a typo (or a value in feet, or an ellipsoid height).
+HOME_ALT_RANGE_M = (-500.0, 9000.0)
+
+
+def home_problem(home: Sequence[float]) -> str | None:
+    """What is wrong with a home (lat °, lon °, alt m above MSL, heading °); ``None``: fine."""
+    if len(home) != 4:
+        return f"home must be (lat, lon, alt, heading), got {tuple(home)!r}"
+    lat, lon, alt, heading = home
+    if not all(math.isfinite(v) for v in home):
+        return f"home values must be finite numbers, got {tuple(home)!r}"
+    if not -90.0 <= lat <= 90.0:
+        return f"latitude must be within -90..90 degrees, got {lat:g} (latitude comes first)"
+    if not -180.0 <= lon <= 180.0:
+        return f"longitude must be within -180..180 degrees, got {lon:g}"
+    low_m, high_m = HOME_ALT_RANGE_M
+    if not low_m <= alt <= high_m:
+        return (f"altitude must be within {low_m:g}..{high_m:g} m above mean sea level, "
+                f"got {alt:g}")
+    if not 0.0 <= heading <= 360.0:
+        return f"heading must be within 0..360 degrees, got {heading:g}"
+    return None
 
 
 @dataclass(frozen=True)
@@ -83,6 +120,10 @@ class SitlConfig:
     reboot_after_items: int | None = None
     """Reboot once, when this many items of a mission upload have been stored (a scripted
     mid-transfer reboot; :meth:`SimulatedRover.schedule_reboot` arms it again)."""
+    protocol_clock: str = "wall"
+    """What the mission protocol's timers (re-request 1 s, cancel 8 s) run on: ``"wall"``,
+    the link's time, as a real vehicle with a real ground station; or ``"simulated"``, the
+    vehicle's sped-up time, as ArduPilot SITL under ``--speedup``."""
 
     def __post_init__(self) -> None:
         if isinstance(self.listen, str):
@@ -92,8 +133,10 @@ class SitlConfig:
             raise ValueError("at least one listen endpoint is needed")
         for text in self.listen:
             parse_endpoint(text)  # fail early, with the reason
-        if len(self.home) != 4:
-            raise ValueError(f"home must be (lat, lon, alt, heading), got {self.home!r}")
+        problem = home_problem(self.home)
+        if problem is not None:
+            raise ValueError(problem)
+        object.__setattr__(self, "home", tuple(float(v) for v in self.home))
         if not self.speedup > 0:
             raise ValueError(f"speedup must be positive, got {self.speedup!r}")
         if self.signing_key is not None and len(self.signing_key) != KEY_BYTES:
@@ -104,6 +147,12 @@ class SitlConfig:
         if self.reboot_after_items is not None and self.reboot_after_items < 0:
             raise ValueError(
                 f"reboot_after_items must not be negative, got {self.reboot_after_items!r}")
+        if self.protocol_clock not in PROTOCOL_CLOCKS:
+            raise ValueError(f"protocol_clock must be one of {', '.join(PROTOCOL_CLOCKS)}, "
+                             f"got {self.protocol_clock!r}")
+        object.__setattr__(self, "params", dict(self.params))
+        for name in self.params:
+            check_param_name(name)
 
 
 @dataclass(frozen=True)
@@ -136,6 +185,7 @@ class RoverState:
     params: Mapping[str, float]
     connections: int
     reboots: int = 0  #: how many times the vehicle has rebooted
+    wheels_blocked: bool = False  #: see :meth:`SimulatedRover.set_wheels_blocked`
 
 
 @dataclass
@@ -187,6 +237,9 @@ class SimulatedRover:
         self._wake_w: socket.socket | None = None
         self._stopped = False
         self.error: BaseException | None = None
+        #: Messages the link dropped by type (``FaultConfig.drop_types``), by name.
+        self.dropped_by_type: Counter[str] = Counter()
+        self._drop_types = c.faults.drop_types
 
     # -- lifecycle ------------------------------------------------------------------------
 
@@ -284,6 +337,7 @@ class SimulatedRover:
                 connections=sum(1 for link in self._links.values()
                                 if not link.connection.closed),
                 reboots=v.reboots,
+                wheels_blocked=v.wheels_blocked,
             )
 
     def wait_for(
@@ -329,6 +383,24 @@ class SimulatedRover:
             raise ValueError(f"after_items must not be negative, got {after_items!r}")
         with self._lock:
             self.vehicle.reboot_after_items = after_items
+
+    def set_drop_types(self, names: frozenset[str] | set[str] | tuple[str, ...]) -> None:
+        """From now on lose every message of these types on the way to the ground (replacing
+        ``FaultConfig.drop_types``): e.g. the end of a mission's reports, and only those."""
+        checked = replace(self.config.faults, drop_types=frozenset(names)).drop_types
+        with self._lock:
+            self._drop_types = checked
+
+    def set_wheels_blocked(self, blocked: bool) -> None:
+        """Block the wheels (``True``) or free them: a stalled rover.
+
+        While blocked the rover cannot move (speed 0, position and heading fixed) but its
+        autopilot carries on: it stays in its mode (AUTO stays AUTO, armed) and reports what
+        it sees, a position that makes no progress. Freed, it drives on from where it is.
+        """
+        with self._lock:
+            self.vehicle.wheels_blocked = bool(blocked)
+        self._wake()
 
     def _wake(self) -> None:
         """Make the loop recompute its sleep (its deadline may have moved)."""
@@ -405,7 +477,11 @@ class SimulatedRover:
     def _send(self, outgoing: list[Outgoing], wall_s: float) -> None:
         if outgoing:
             self.signing.advance(time.time())
+        drop_types = self._drop_types
         for item in outgoing:
+            if drop_types and item.message.get_type() in drop_types:
+                self.dropped_by_type[item.message.get_type()] += 1
+                continue  # lost on the way to the ground, every time (FaultConfig.drop_types)
             data = self._encoder.encode(item.message)
             targets = (self._links.values() if item.link is None
                        else [self._links[item.link]] if item.link in self._links else [])
@@ -420,18 +496,24 @@ class SimulatedRover:
             self.error = error
             log.exception("simulated rover loop failed")
 
+    def _protocol_s(self, wall_s: float) -> float | None:
+        """The time the mission protocol's timers get (``None``: the simulated time)."""
+        return wall_s if self.config.protocol_clock == "wall" else None
+
     def _turn(self) -> None:
         assert self._selector is not None
         wall_s = time.monotonic()
         with self._lock:
             now_s = self.clock.now_s()
-            self._send(self.vehicle.update(now_s), wall_s)
+            protocol_s = self._protocol_s(wall_s)
+            self._send(self.vehicle.update(now_s, wall_s=protocol_s), wall_s)
             for link_id, link in list(self._links.items()):
                 for message in link.inbound.pop_due(wall_s):
                     if self.signing.handle_setup(message, self.config.sysid, time.time()):
                         continue  # signing belongs to the link, not the sans-I/O vehicle
                     peer = Peer(link_id, message.get_srcSystem(), message.get_srcComponent())
-                    self._send(self.vehicle.handle(message, peer, now_s), wall_s)
+                    self._send(self.vehicle.handle(message, peer, now_s, wall_s=protocol_s),
+                               wall_s)
                 for data in link.outbound.pop_due(wall_s):
                     link.connection.send(data)
                 if link.connection.closed:
@@ -475,6 +557,11 @@ class SimulatedRover:
     def _timeout_s(self, now_s: float, wall_s: float) -> float:
         deadline_s = self.vehicle.next_deadline_s()
         timeout = self.clock.wall_delay_s(deadline_s - now_s)
+        protocol_deadline_s = self.vehicle.next_protocol_deadline_s()
+        if protocol_deadline_s is not None:
+            protocol_s = self._protocol_s(wall_s)
+            timeout = min(timeout, protocol_deadline_s - protocol_s if protocol_s is not None
+                          else self.clock.wall_delay_s(protocol_deadline_s - now_s))
         for link in self._links.values():
             if link.connection.wants_write:
                 timeout = min(timeout, 0.005)

@@ -26,7 +26,7 @@ __all__ = [
 ]
 
 #: Rover mode numbers (``custom_mode``).
-MANUAL, HOLD, AUTO, RTL, GUIDED, INITIALISING = 0, 4, 10, 11, 15, 16
+MANUAL, ACRO, HOLD, AUTO, RTL, GUIDED, INITIALISING = 0, 1, 4, 10, 11, 15, 16
 
 _F = mavlink
 _SENSORS_PRESENT = (
@@ -60,7 +60,7 @@ def heartbeat(view: TelemetryView) -> MavMessage:
     base_mode = _F.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
     if view.armed:
         base_mode |= _F.MAV_MODE_FLAG_SAFETY_ARMED
-    if view.mode == MANUAL:
+    if view.mode in (MANUAL, ACRO):  # Rover's modes with has_manual_input()
         base_mode |= _F.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
     elif view.mode in (AUTO, GUIDED, RTL):
         base_mode |= _F.MAV_MODE_FLAG_GUIDED_ENABLED | _F.MAV_MODE_FLAG_STABILIZE_ENABLED

@@ -8,14 +8,28 @@ messages to :class:`ParamStore`, and handles the rest itself:
 
 - boot: custom mode 16 (initialising) for ``boot_s``, then ``INITIAL_MODE`` (MANUAL); the
   GPS has a fix at once but the EKF has a position (and home is set) only after
-  ``ekf_delay_s``. Until then arming is accepted in MANUAL/HOLD but AUTO, GUIDED and RTL are
-  refused with "Flight mode change failed" and ``COMMAND_ACK`` FAILED, as ArduPilot does;
-- modes MANUAL 0, HOLD 4, AUTO 10, RTL 11, GUIDED 15 (``MAV_CMD_DO_SET_MODE`` or ``SET_MODE``);
-  AUTO needs a mission ("No Mission. Can't set AUTO.");
+  ``ekf_delay_s``. Until then arming is accepted in MANUAL/HOLD but AUTO, GUIDED, RTL (and
+  ACRO, which needs a velocity estimate) are refused with "Flight mode change failed" and
+  ``COMMAND_ACK`` FAILED, as ArduPilot does;
+- modes MANUAL 0, ACRO 1, HOLD 4, AUTO 10, RTL 11, GUIDED 15 (``MAV_CMD_DO_SET_MODE`` or
+  ``SET_MODE``); AUTO needs a mission ("No Mission. Can't set AUTO."); asking for the mode
+  the vehicle is in changes nothing (``Rover::set_mode``), so "switching to AUTO" after a
+  completed mission does not start it again;
+- the end of a mission as Rover's ``ModeAuto::exit_mission``: "Mission Complete", then by
+  ``MIS_DONE_BEHAVE`` 0 (HOLD) or 1 (LOITER, the same for a car) stop and stay armed in AUTO,
+  2 switch to ACRO, 3 to MANUAL. Leaving AUTO and entering it again restarts a completed
+  mission from item 1 and resumes an interrupted one (``MIS_RESTART=0``; see
+  :mod:`sitl.navigation`);
 - ``MAV_CMD_COMPONENT_ARM_DISARM`` (refused in AUTO with no mission, with a STATUSTEXT
-  saying so), ``MAV_CMD_MISSION_START``, ``MAV_CMD_DO_SET_MISSION_CURRENT`` and
-  ``MISSION_SET_CURRENT``, ``MAV_CMD_REQUEST_MESSAGE``, ``MAV_CMD_GET_HOME_POSITION``,
-  ``MAV_CMD_SET_MESSAGE_INTERVAL``; everything else gets ``COMMAND_ACK`` UNSUPPORTED;
+  saying so), ``MAV_CMD_MISSION_START`` (enters AUTO, as Rover does: nothing more if already
+  in it), ``MAV_CMD_DO_SET_MISSION_CURRENT`` and ``MISSION_SET_CURRENT``,
+  ``MAV_CMD_REQUEST_MESSAGE``, ``MAV_CMD_GET_HOME_POSITION``, ``MAV_CMD_SET_MESSAGE_INTERVAL``;
+  everything else gets ``COMMAND_ACK`` UNSUPPORTED;
+- ``wheels_blocked``: a stalled rover. It cannot move (speed 0, position and heading fixed)
+  while its autopilot carries on as before (AUTO stays AUTO and reports no progress);
+- time: ``now_s`` is simulated time (boot, driving, telemetry); the mission protocol's
+  timers (:mod:`sitl.mission_server`) run on ``wall_s``, the link's time, which the runtime
+  hands in separately (without it they run on ``now_s``);
 - :meth:`Vehicle.reboot` (a power cycle or watchdog reset): the vehicle is silent for
   ``reboot_s`` (no heartbeat, every message it is sent is lost), then boots as at start
   (custom mode 16 for ``boot_s``, the EKF after ``ekf_delay_s``), disarmed, with stream
@@ -42,6 +56,7 @@ from sitl.mission_server import MissionServer, Outgoing, Peer
 from sitl.navigation import MissionExecutor, NavContext
 from sitl.params import ParamStore
 from sitl.telemetry import (
+    ACRO,
     AUTO,
     GUIDED,
     HOLD,
@@ -59,6 +74,7 @@ from sitl.telemetry import (
 )
 
 __all__ = [
+    "ACRO",
     "AUTO",
     "GUIDED",
     "HOLD",
@@ -70,9 +86,15 @@ __all__ = [
     "VehicleConfig",
 ]
 
-MODE_NAMES = {MANUAL: "MANUAL", HOLD: "HOLD", AUTO: "AUTO", RTL: "RTL", GUIDED: "GUIDED",
-              INITIALISING: "INITIALISING"}
+MODE_NAMES = {MANUAL: "MANUAL", ACRO: "ACRO", HOLD: "HOLD", AUTO: "AUTO", RTL: "RTL",
+              GUIDED: "GUIDED", INITIALISING: "INITIALISING"}
 _POSITION_MODES = {AUTO, RTL, GUIDED}
+#: Modes that need the EKF's estimate: the position modes, and ACRO, which needs a velocity
+#: estimate (Rover's ``ModeAcro::requires_velocity``, for a rover without skid steering).
+_EKF_MODES = _POSITION_MODES | {ACRO}
+#: ``MIS_DONE_BEHAVE`` → the mode to switch to at the end of a mission (0 HOLD and 1 LOITER
+#: stay in AUTO: a car "loitering" stops where it is, as HOLD does).
+_DONE_MODES = {2: ACRO, 3: MANUAL}
 
 _R = mavlink
 _ACCEPTED = _R.MAV_RESULT_ACCEPTED
@@ -183,6 +205,8 @@ class Vehicle:
         #: One-shot trigger: reboot as soon as this many items of a mission upload have been
         #: stored (``0``: right after its ``MISSION_COUNT``); ``None``: disarmed.
         self.reboot_after_items: int | None = None
+        #: A stalled rover: it cannot move, while its autopilot carries on.
+        self.wheels_blocked = False
 
     # -- geometry -------------------------------------------------------------------------
 
@@ -258,13 +282,18 @@ class Vehicle:
 
     # -- input ----------------------------------------------------------------------------
 
-    def handle(self, message: MavMessage, peer: Peer, now_s: float) -> list[Outgoing]:
-        """Process one received message; returns what to send."""
+    def handle(self, message: MavMessage, peer: Peer, now_s: float, *,
+               wall_s: float | None = None) -> list[Outgoing]:
+        """Process one received message at simulated time ``now_s``; returns what to send.
+
+        ``wall_s`` is the link's (wall-clock) time, for the mission protocol's timers;
+        ``None``: they run on ``now_s``.
+        """
         if self.rebooting(now_s):
             return []  # nothing runs to hear it: the message is lost, as on the real thing
         kind = message.get_type()
         if kind in _MISSION_MESSAGES:
-            out = self.missions.handle(message, peer, now_s)
+            out = self.missions.handle(message, peer, now_s if wall_s is None else wall_s)
             trigger = self.reboot_after_items
             if trigger is not None and self.missions.uploading(MISSION) and (
                     self.missions.items_received(MISSION) >= trigger):
@@ -292,8 +321,20 @@ class Vehicle:
         if kind == "MISSION_SET_CURRENT":
             if not self._targets_us(message):
                 return []
-            _ok, out = self._set_current(int(message.seq), now_s)
-            return out
+            seq = int(message.seq)
+            ok, out = self._set_current(seq, now_s)
+            if not ok:
+                return out  # a message, not a command: ArduPilot says nothing
+            # ArduPilot answers this message with a MISSION_CURRENT carrying exactly the seq
+            # asked for, as the acknowledgement older ground stations wait for
+            # (GCS_MAVLINK::handle_mission_set_current), even where its current navigation
+            # item differs (a "do" item asked for); the stream then reports the navigation
+            # item. So the echo replaces the executor's report here.
+            count = self.missions.count(MISSION)
+            echo = mavlink.MAVLink_mission_current_message(
+                seq, max(count - 1, 0), int(self.executor.state(count)), 0)
+            out = [o for o in out if o.message.get_type() != "MISSION_CURRENT"]
+            return [*out, *self._broadcast([echo], now_s)]
         return []
 
     def _targets_us(self, message: MavMessage) -> bool:
@@ -311,10 +352,15 @@ class Vehicle:
         elif command == _R.MAV_CMD_DO_SET_MODE:
             result, out = self._set_mode_common(int(p[0]), int(p[1]), now_s)
         elif command == _R.MAV_CMD_MISSION_START:
-            result, out = self._mission_start(now_s)
+            result, out = self._mission_start(p[0], p[1], now_s)
         elif command == _R.MAV_CMD_DO_SET_MISSION_CURRENT:
-            ok, out = self._set_current(int(p[0]), now_s)
-            result = _ACCEPTED if ok else _FAILED
+            # ArduPilot checks the index first (DENIED), then whether it could be made
+            # current (FAILED: no navigation item from it on).
+            if not 0 <= p[0] < self.missions.count(MISSION):
+                result = _DENIED
+            else:
+                ok, out = self._set_current(int(p[0]), now_s)
+                result = _ACCEPTED if ok else _FAILED
         elif command == _R.MAV_CMD_GET_HOME_POSITION:
             home = home_position(self.view(now_s))
             if home is not None:
@@ -418,7 +464,7 @@ class Vehicle:
         if mode not in MODE_NAMES or mode == INITIALISING:
             return False, [Outgoing(_text(f"No such mode {mode}", _R.MAV_SEVERITY_WARNING),
                                     None)]
-        refused = mode in _POSITION_MODES and not self.ekf_ready
+        refused = mode in _EKF_MODES and not self.ekf_ready
         if mode == AUTO and not refused and not self._mission_present():
             out.append(Outgoing(_text("No Mission. Can't set AUTO.", _R.MAV_SEVERITY_NOTICE),
                                 None))
@@ -440,11 +486,13 @@ class Vehicle:
         out.append(Outgoing(heartbeat(self.view(now_s)), None))  # ArduPilot sends one at once
         return True, out
 
-    def _mission_start(self, now_s: float) -> tuple[int, list[Outgoing]]:
-        if self.mode == AUTO:
-            if self.executor.complete:
-                self._auto_waiting_to_start = True
-            return _ACCEPTED, []
+    def _mission_start(
+        self, first_item: float, last_item: float, now_s: float
+    ) -> tuple[int, list[Outgoing]]:
+        # Rover: a first or last item is not supported (DENIED); otherwise it is a switch to
+        # AUTO, which in AUTO changes nothing (a completed mission is not restarted).
+        if first_item != 0 or last_item != 0:
+            return _DENIED, []
         ok, out = self.set_mode(AUTO, now_s)
         return (_ACCEPTED if ok else _FAILED), out
 
@@ -472,6 +520,9 @@ class Vehicle:
                 self.events.statustexts.append((now_s, text_field(m.text)))
             elif m.get_type() == "MISSION_ITEM_REACHED":
                 self.events.reached.append(int(m.seq))
+            elif m.get_type() == "MISSION_CURRENT":
+                # What was last said: the telemetry reports again only what differs from it.
+                self._last_mission_current = (int(m.seq), int(m.mission_state))
             out.append(Outgoing(m, None))
         return out
 
@@ -503,8 +554,11 @@ class Vehicle:
         self._last_mission_current = (-1, -1)
         self.unicycle.pose = replace(self.unicycle.pose, speed_m_s=0.0)
 
-    def update(self, now_s: float) -> list[Outgoing]:
-        """Advance the simulation to ``now_s``; returns telemetry and event messages."""
+    def update(self, now_s: float, *, wall_s: float | None = None) -> list[Outgoing]:
+        """Advance the simulation to ``now_s``; returns telemetry and event messages.
+
+        ``wall_s``: the link's time for the mission protocol's timers (``None``: ``now_s``).
+        """
         if self._down_until_s is not None:
             if now_s < self._down_until_s:
                 self._physics_s = now_s  # a powered-down rover neither moves nor reports
@@ -527,21 +581,23 @@ class Vehicle:
             home = home_position(self.view(now_s))
             if home is not None:
                 out.append(Outgoing(home, None))
-        out += self.missions.update(now_s)
+        out += self.missions.update(now_s if wall_s is None else wall_s)
         out += self._physics(now_s)
         out += self._telemetry(now_s)
         return out
 
     def next_deadline_s(self) -> float:
-        """The next simulated time at which :meth:`update` has work."""
+        """The next simulated time at which :meth:`update` has work (the mission protocol's
+        timers apart: :meth:`next_protocol_deadline_s`)."""
         if self._down_until_s is not None:
             return self._down_until_s
-        deadlines = [self._physics_s + self.config.physics_step_s,
-                     self.telemetry.next_deadline_s()]
-        mission_deadline = self.missions.next_deadline_s()
-        if mission_deadline is not None:
-            deadlines.append(mission_deadline)
-        return min(deadlines)
+        return min(self._physics_s + self.config.physics_step_s,
+                   self.telemetry.next_deadline_s())
+
+    def next_protocol_deadline_s(self) -> float | None:
+        """When the mission protocol's timers next need :meth:`update`, on the clock its
+        ``wall_s`` is on (``None``: no transfer is waiting)."""
+        return self.missions.next_deadline_s()
 
     def _physics(self, now_s: float) -> list[Outgoing]:
         out: list[Outgoing] = []
@@ -569,14 +625,18 @@ class Vehicle:
         if self.mode == AUTO and self.ekf_ready:
             ctx = self._nav_context()
             items = self._mission_items()
+            was_complete = self.executor.complete
             if self._auto_waiting_to_start:
                 self._auto_waiting_to_start = False
+                was_complete = False  # a complete mission starts again on entering AUTO
                 restart = self.params.get("MIS_RESTART") >= 1
                 out += self._broadcast(
                     self.executor.start_or_resume(restart, items, t_s, pose, ctx), t_s)
             if self.armed:
                 command, messages = self.executor.update(items, t_s, pose, ctx)
                 out += self._broadcast(messages, t_s)
+            if self.executor.complete and not was_complete:
+                out += self._mission_done(t_s)
         elif self.mode == RTL and self.armed:
             command = self._drive_to((0.0, 0.0), self._guided_origin_xy)
         elif self.mode == GUIDED and self.armed and self._guided_target_xy is not None:
@@ -584,8 +644,20 @@ class Vehicle:
         self.missions.mission_running = self.mode == AUTO and self.executor.running
         if command is None or not self.armed:
             command = LegCommand(pose.heading_deg, 0.0)
-        new_pose = self.unicycle.step(dt_s, command)
+        if self.wheels_blocked:
+            # Stalled: whatever the controller asks, the rover stays where it is.
+            new_pose = self.unicycle.pose = replace(pose, speed_m_s=0.0)
+        else:
+            new_pose = self.unicycle.step(dt_s, command)
         out += self._watch(t_s, new_pose)
+        return out
+
+    def _mission_done(self, t_s: float) -> list[Outgoing]:
+        """``MIS_DONE_BEHAVE`` once a mission has completed (after "Mission Complete")."""
+        mode = _DONE_MODES.get(int(self.params.get("MIS_DONE_BEHAVE", 0)))
+        if mode is None:
+            return []  # HOLD (or LOITER): stopped, armed, still in AUTO
+        _ok, out = self.set_mode(mode, t_s)
         return out
 
     def _drive_to(

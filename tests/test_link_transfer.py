@@ -213,7 +213,9 @@ def test_set_current(start_rover) -> None:  # noqa: F811
 
 
 def test_100_items_through_20_percent_loss_both_ways_upload_and_verify(start_rover) -> None:  # noqa: F811
-    rover = start_rover(speedup=SPEEDUP, faults=FaultConfig(loss=0.2, seed=7))
+    # The link's timeouts are scaled to the rover's speed-up: so are the rover's own.
+    rover = start_rover(speedup=SPEEDUP, faults=FaultConfig(loss=0.2, seed=7),
+                        protocol_clock="simulated")
     mission = flight_plan(100)
     with connect(rover.endpoints[0], timeout_s=5.0, config=scaled_config(SPEEDUP)) as link:
         report = link.upload(mission)

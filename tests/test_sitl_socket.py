@@ -106,9 +106,10 @@ def test_second_gcs_is_denied_during_upload_over_sockets(start_rover) -> None:  
 
 
 def test_upload_timeout_is_reported_on_the_wire(start_rover) -> None:  # noqa: F811
-    # At speed-up 8 the re-requests come every 0.125 s of wall time: far enough apart that a
-    # busy machine (tests run in parallel) does not make the rover's loop skip one.
-    rover = start_rover(speedup=8.0)
+    # The protocol's timers on simulated time, as ArduPilot SITL under --speedup: at speed-up
+    # 8 the re-requests come every 0.125 s of wall time, far enough apart that a busy machine
+    # (tests run in parallel) does not make the rover's loop skip one.
+    rover = start_rover(speedup=8.0, protocol_clock="simulated")
     gcs = connect(rover)
     gcs.send(mav.MAVLink_mission_count_message(1, 1, 3, 0))
     ack = gcs.recv("MISSION_ACK", 5.0)

@@ -202,7 +202,7 @@ def test_set_current_item(vehicle: Vehicle) -> None:
     assert result == mav.MAV_RESULT_ACCEPTED
     assert [m.seq for m in out if m.get_type() == "MISSION_CURRENT"] == [2]
     result, _ = command(vehicle, now, mav.MAV_CMD_DO_SET_MISSION_CURRENT, 9)
-    assert result == mav.MAV_RESULT_FAILED
+    assert result == mav.MAV_RESULT_DENIED  # ArduPilot: not a valid index
     out = vehicle.handle(mav.MAVLink_mission_set_current_message(1, 1, 1), GCS, now)
     assert [o.message.seq for o in out] == [1]
 

@@ -7,7 +7,7 @@ from typing import Any
 
 
 def register(subparsers: Any) -> None:
-    from sitl.cli import add_arguments
+    from sitl.cli import EXIT_CODES_EPILOG, add_arguments
 
     parser = subparsers.add_parser(
         "sitl",
@@ -16,6 +16,9 @@ def register(subparsers: Any) -> None:
             "A simulated ArduPilot Rover for testing missions before a field run. It listens "
             "like ArduPilot SITL (default tcp:127.0.0.1:5760) and runs until SIGINT/SIGTERM."
         ),
+        epilog=EXIT_CODES_EPILOG,
+        # The epilog is a table of codes: keep its lines as written.
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_arguments(parser)
     parser.set_defaults(handler=_run)
