@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import copy
 import doctest
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -84,6 +86,7 @@ def test_coordinates_are_lon_lat() -> None:
 def test_origin_feature_sets_the_origin_with_altitude() -> None:
     m = parse_geojson(collection(feature("obstacle", "Polygon", [SQUARE]), origin_feature()))
     assert m.origin == ORIGIN
+    assert m.origin_source == "the origin point, features[1]"
     assert m.obstacles[0].polygon.bounds == pytest.approx((0, 0, 10, 10), abs=1e-6)
 
 
@@ -91,7 +94,7 @@ def test_origin_argument_overrides_the_origin_feature() -> None:
     other = GeoOrigin(ORIGIN.lat_deg, ORIGIN.lon_deg + 0.001)
     m = parse_geojson(collection(origin_feature(), feature("obstacle", "Polygon", [SQUARE])),
                       origin=other)
-    assert m.origin == other
+    assert m.origin == other and m.origin_source == "given by the caller"
     assert m.obstacles[0].polygon.bounds[0] < -60.0  # 0.001° of longitude east of our corner
 
 
@@ -105,6 +108,7 @@ def test_default_origin_is_the_boundary_bounding_box_centre() -> None:
     assert (min_x + max_x) / 2 == pytest.approx(0.0, abs=0.01)
     assert (min_y + max_y) / 2 == pytest.approx(0.0, abs=0.01)
     assert m.origin is not None and m.origin.alt_m == 0.0
+    assert m.origin_source == "the centre of the boundary's bounding box, at altitude 0"
 
 
 def test_default_origin_without_boundary_uses_all_obstacles() -> None:
@@ -114,6 +118,17 @@ def test_default_origin_without_boundary_uses_all_obstacles() -> None:
     union = shapely.union_all([o.polygon for o in m.obstacles])
     min_x, min_y, max_x, max_y = union.bounds
     assert ((min_x + max_x) / 2, (min_y + max_y) / 2) == pytest.approx((0.0, 0.0), abs=0.01)
+    assert m.origin_source == "the centre of the obstacles' bounding box, at altitude 0"
+
+
+def test_default_origin_of_points_alone_and_the_points_sources() -> None:
+    m = parse_geojson(collection(feature("goal", "Point", lonlat(100, 0)),
+                                 feature("start", "Point", lonlat(0, 0))))
+    assert m.origin_source == "the centre of the start and goal points' bounding box, at " \
+                              "altitude 0"
+    assert m.start == pytest.approx((-50.0, 0.0), abs=0.01)
+    assert m.start_source == "the start point, features[1]"
+    assert m.goal_source == "the goal point, features[0]"
 
 
 def test_bounding_box_centre_across_the_antimeridian() -> None:
@@ -326,6 +341,24 @@ def test_latitude_out_of_range() -> None:
     err = bad(collection(feature("obstacle", "Polygon", [[[5, 52], [5.1, 95], [5.1, 52.1]]])))
     assert err.field == "features[0].geometry.coordinates[0][1][1]" and err.value == 95
     assert "[lon, lat]" in err.reason
+    # 95 would be a longitude and 5.1 a latitude: the message names the swap as a possibility.
+    assert "[5.1, 95] of the obstacle 'obstacle-1' looks written [lat, lon]" in err.reason
+
+
+def test_latitude_out_of_range_that_no_swap_mends_names_no_swap() -> None:
+    err = bad(collection(feature("goal", "Point", [120.0, 95.0])))
+    assert err.field == "features[0].geometry.coordinates[1]"
+    assert err.reason == "latitude must be within [-90, 90] degrees (positions are [lon, lat])"
+
+
+def test_point_written_lat_lon_outside_the_latitude_range() -> None:
+    # Canberra written [lat, lon]: its "latitude" 149.17 is impossible.
+    err = bad(collection(feature("start", "Point", [-35.3632, 149.1652])))
+    assert err.field == "features[0].geometry.coordinates[1]" and err.value == 149.1652
+    assert err.reason == (
+        "latitude must be within [-90, 90] degrees (positions are [lon, lat]): the position "
+        "[-35.3632, 149.1652] of the start point looks written [lat, lon], but GeoJSON is "
+        "[lon, lat] (RFC 7946 §3.1.1): swap the two values")
 
 
 def test_longitude_out_of_range() -> None:
@@ -388,8 +421,143 @@ def test_id_of_wrong_type() -> None:
     assert err.field == "features[1].properties.id"
 
 
-def test_swapped_lat_lon_is_caught_by_the_distance_limit() -> None:
+def test_swapped_lat_lon_far_from_the_given_origin_is_named() -> None:
     swapped = [[lat, lon] for lon, lat in SQUARE]  # [lat, lon]: 52°E, 5°N, thousands of km away
     err = bad(collection(feature("obstacle", "Polygon", [swapped])), origin=ORIGIN)
-    assert err.field == "features[0].geometry.coordinates[0][0]"
-    assert "km from the map origin" in err.reason and "order" in err.reason
+    assert err.field == "features[0].geometry.coordinates[0][0]" and err.value == swapped[0]
+    assert err.reason.startswith("the obstacle 'obstacle-1' lies 6,767 km from the map origin "
+                                 "(given by the caller), and 0.0 km from it with its two values "
+                                 "swapped")
+    assert err.reason.endswith("GeoJSON is [lon, lat] (RFC 7946 §3.1.1): swap the two values")
+
+
+# --- features written [lat, lon] among features written [lon, lat] --------------------------
+# Near 52°N 5°E both orders are valid positions, 5,000 km apart: the range check cannot tell
+# them apart, their distance from the rest of the map can.
+
+
+def swapped(positions: list[list[float]]) -> list[list[float]]:
+    return [[b, a, *rest] for a, b, *rest in positions]
+
+
+def test_obstacle_written_lat_lon_beside_an_origin_point() -> None:
+    err = bad(collection(origin_feature(),
+                         feature("obstacle", "Polygon", [ring((20, 0), (30, 0), (30, 9))]),
+                         feature("obstacle", "Polygon", [swapped(SQUARE)], id="shed")))
+    assert err.field == "features[2].geometry.coordinates[0][0]"
+    assert err.value == swapped(SQUARE)[0]
+    assert err.reason.startswith("the obstacle 'shed' lies 6,767 km from ")
+    assert "km from the origin point (features[0].geometry.coordinates), and 0.0 km from it " \
+           "with its two values swapped" in err.reason
+    assert err.reason.endswith("GeoJSON is [lon, lat] (RFC 7946 §3.1.1): swap the two values")
+
+
+def test_goal_written_lat_lon_beside_a_boundary() -> None:
+    boundary = ring((-50, -50), (50, -50), (50, 50), (-50, 50))
+    err = bad(collection(feature("boundary", "Polygon", [boundary]),
+                         feature("goal", "Point", lonlat(20, 20)[::-1])))
+    assert err.field == "features[1].geometry.coordinates"
+    assert err.reason.startswith("the goal point lies ")
+    assert "from the boundary (features[0].geometry.coordinates[0][0])" in err.reason
+    assert "swap the two values" in err.reason
+
+
+def test_origin_point_written_lat_lon_is_the_one_named() -> None:
+    # The origin disagrees with all three features, which agree with each other.
+    err = bad(collection(feature("origin", "Point", [ORIGIN.lat_deg, ORIGIN.lon_deg]),
+                         feature("obstacle", "Polygon", [SQUARE]),
+                         feature("start", "Point", lonlat(-20, 0)),
+                         feature("goal", "Point", lonlat(40, 0))))
+    assert err.field == "features[0].geometry.coordinates"
+    assert err.value == [ORIGIN.lat_deg, ORIGIN.lon_deg]
+    assert err.reason.startswith("the origin point lies 6,767 km from ")
+    assert "km from 3 of the other 3 features (such as the obstacle 'obstacle-1' " \
+           "(features[1].geometry.coordinates[0][0])), and among them with its two values " \
+           "swapped" in err.reason
+    assert "swap the two values" in err.reason
+
+
+def test_a_minority_written_lat_lon_without_origin_or_boundary() -> None:
+    # No reference in the file: the feature nearest the median position stands for the map.
+    err = bad(collection(feature("obstacle", "Polygon", [SQUARE], id="a"),
+                         feature("obstacle", "Polygon", [swapped(ring((20, 0), (30, 0),
+                                                                     (30, 9)))], id="b"),
+                         feature("obstacle", "Polygon", [ring((50, 0), (60, 0), (60, 9))],
+                                 id="c")))
+    assert err.field == "features[1].geometry.coordinates[0][0]"
+    assert err.reason.startswith("the obstacle 'b' lies ")
+
+
+def test_one_vertex_written_lat_lon_is_named_by_the_distance_check() -> None:
+    square = [list(p) for p in SQUARE]
+    square[2] = square[2][::-1]
+    err = bad(collection(origin_feature(), feature("obstacle", "Polygon", [square])))
+    assert err.field == "features[1].geometry.coordinates[0][2]"
+    assert "km from the map origin" in err.reason
+    assert "with its two values swapped it would lie 0.0 km from it" in err.reason
+    assert err.reason.endswith("GeoJSON is [lon, lat] (RFC 7946 §3.1.1): swap the two values")
+
+
+def test_a_far_feature_that_no_swap_brings_near_gets_the_distance_error() -> None:
+    far_east = LocalFrame(GeoOrigin(52.0, 6.0))
+    far = [[float(lon), float(lat)] for lat, lon in (far_east.to_latlon(x, y)
+                                                      for x, y in ((0, 0), (9, 0), (9, 9)))]
+    err = bad(collection(origin_feature(), feature("obstacle", "Polygon", [far])))
+    assert "swap" not in err.reason
+    assert "km from the map origin" in err.reason and "check the latitude/longitude order" \
+        in err.reason
+
+
+@pytest.mark.parametrize(
+    ("lat_deg", "lon_deg"),
+    [(52.0, 5.0), (45.0, 45.0), (44.8, 45.2), (0.0, 0.0), (-33.9, 18.4), (-16.0, 179.99),
+     (64.1, -21.9), (-75.0, 10.0), (75.0, -170.0), (10.0, -10.0)],
+)
+def test_maps_written_right_are_never_called_swapped(lat_deg: float, lon_deg: float) -> None:
+    """Maps as wide as allowed (points 49 km from the origin, 98 km apart), in places where
+    both orders are valid, even on the lat = lon line, where a swap lands close by."""
+    origin = GeoOrigin(lat_deg, lon_deg, 3.0)
+    edge_m = 49_000.0 / math.sqrt(2.0)
+    m = Map.create(
+        [[(edge_m - 10, edge_m - 10), (edge_m, edge_m - 10), (edge_m, edge_m)],
+         [(-edge_m, -edge_m), (-edge_m + 10, -edge_m), (-edge_m + 10, -edge_m + 10)]],
+        boundary=[(-edge_m, -edge_m), (edge_m, -edge_m), (edge_m, edge_m), (-edge_m, edge_m)],
+        start=(-edge_m + 20, edge_m - 20), goal=(edge_m - 20, -edge_m + 20), origin=origin)
+    data = dump_geojson(m)
+    assert_same_within_1_mm(m, parse_geojson(data))
+    without_origin = collection(*data["features"][1:])  # origin: the boundary's centre
+    assert parse_geojson(without_origin).boundary is not None
+    no_boundary = collection(*data["features"][2:])  # origin: the obstacles' centre
+    assert len(parse_geojson(no_boundary).obstacles) == 2
+
+
+def test_sample_file_and_its_mutations_of_order_alone() -> None:
+    data = json.loads((DATA / "field.geojson").read_text(encoding="utf-8"))
+    parse_geojson(data)  # as written: accepted
+    # Every position of the file swapped: each "latitude" is 149°, impossible.
+    flipped = copy.deepcopy(data)
+    for f in flipped["features"]:
+        geometry = f["geometry"]
+        if geometry["type"] == "Point":
+            geometry["coordinates"] = geometry["coordinates"][::-1]
+        elif geometry["type"] == "Polygon":
+            geometry["coordinates"] = [swapped(r) for r in geometry["coordinates"]]
+        else:
+            geometry["coordinates"] = [[swapped(r) for r in part]
+                                       for part in geometry["coordinates"]]
+    err = bad(flipped)
+    assert err.field == "features[0].geometry.coordinates[0][0][1]"
+    assert "of the boundary looks written [lat, lon]" in err.reason
+
+
+def test_two_features_that_are_each_others_mirror_are_not_called_swapped() -> None:
+    # At 45.0°N 45.5°E and 45.5°N 45.0°E: 68 km apart, each 34 km from the map's centre (a
+    # legal map), and each exactly where the other would be with its values swapped.
+    def triangle(lat_deg: float, lon_deg: float) -> list[list[float]]:
+        return [[lon_deg, lat_deg], [lon_deg + 0.0001, lat_deg], [lon_deg, lat_deg + 0.0001]]
+
+    m = parse_geojson(collection(feature("obstacle", "Polygon", [triangle(45.0, 45.5)]),
+                                 feature("obstacle", "Polygon", [triangle(45.5, 45.0)])))
+    assert m.origin is not None
+    assert (m.origin.lat_deg, m.origin.lon_deg) == pytest.approx((45.25005, 45.25005))
+    assert len(m.obstacles) == 2

@@ -47,6 +47,14 @@ def test_sample_file_reads_every_key() -> None:
     assert m.start == (-50.0, 0.0) and m.goal == (50.0, 0.0)
 
 
+def test_sources_name_the_keys_of_the_file() -> None:
+    m = parse_local_json(sample())
+    assert m.origin_source == '"origin" in the file'
+    assert m.start_source == '"start" in the file' and m.goal_source == '"goal" in the file'
+    bare = parse_local_json({"frame": "local"})
+    assert bare.origin_source is None and bare.start_source is None and bare.goal_source is None
+
+
 def test_only_frame_is_required() -> None:
     m = parse_local_json({"frame": "local"})
     assert m == Map()

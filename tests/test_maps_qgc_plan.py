@@ -38,14 +38,15 @@ def circle_zone(inclusion: bool, center: tuple[float, float], radius_m: float) -
 
 
 def plan(polygons: list[Any] | None = None, circles: list[Any] | None = None,
-         home: list[float] | None = None) -> dict[str, Any]:
+         home: list[float] | None = None, items: list[Any] | None = None) -> dict[str, Any]:
     data: dict[str, Any] = {
         "fileType": "Plan",
         # Deep copies, so that a test that breaks its plan cannot break BOX for the others.
         "geoFence": {"circles": copy.deepcopy(circles or []),
                      "polygons": copy.deepcopy(polygons or []), "version": 2},
         "groundStation": "QGroundControl",
-        "mission": {"firmwareType": 3, "items": [], "vehicleType": 10, "version": 2,
+        "mission": {"firmwareType": 3, "items": copy.deepcopy(items or []), "vehicleType": 10,
+                    "version": 2,
                     "plannedHomePosition": home or [HOME.lat_deg, HOME.lon_deg, HOME.alt_m]},
         "rallyPoints": {"points": [], "version": 2},
         "version": 1,
@@ -75,7 +76,13 @@ def test_sample_file() -> None:
     assert m.boundary.area == pytest.approx(277.98 * 227.2, rel=0.01)  # 0.0025° x 0.0025°
     assert all(m.boundary.contains(o.polygon) for o in m.obstacles)
     assert len(m.obstacles[1].polygon.exterior.coords) == 16 + 1
-    assert m.start is None and m.goal is None
+    # The mission gives the ends: home (the origin) and its one NAV_WAYPOINT.
+    assert m.start == (0.0, 0.0) and m.start_source == "mission.plannedHomePosition"
+    assert m.goal is not None
+    goal_x, goal_y = FRAME.to_local(-35.3624, 149.1660)
+    assert m.goal == pytest.approx((float(goal_x), float(goal_y)), abs=1e-9)
+    assert m.goal_source == "mission.items[0], the mission's waypoint"
+    assert m.origin_source == "mission.plannedHomePosition" and m.notes == ()
 
 
 def test_positions_are_lat_lon() -> None:
@@ -143,6 +150,8 @@ def test_origin_falls_back_to_the_fence_bounding_box_centre() -> None:
     del data["mission"]
     m = parse_qgc_plan(data)
     assert m.origin is not None and m.origin.alt_m == 0.0
+    assert m.origin_source == "the centre of the geofence's bounding box, at altitude 0"
+    assert m.start is None and m.start_source is None and m.goal is None
     assert m.boundary is not None
     min_x, min_y, max_x, max_y = m.boundary.bounds
     assert ((min_x + max_x) / 2, (min_y + max_y) / 2) == pytest.approx((0.0, 0.0), abs=0.01)
@@ -346,3 +355,132 @@ def test_home_far_from_the_fence() -> None:
     err = bad(plan([BOX], home=[0.0, 0.0, 0.0]))
     assert err.field == "geoFence.polygons[0].polygon[0]"
     assert "plannedHomePosition" in err.reason
+
+
+# --- the mission's ends: start at home, goal at the last waypoint --------------------------
+
+
+def item(command: int, at: tuple[float, float] | None, frame: int = 3,
+         params: list[Any] | None = None) -> dict[str, Any]:
+    """A SimpleItem at local ``at`` (``None``: no position, as QGroundControl writes it)."""
+    lat, lon = latlon(*at) if at is not None else (None, None)
+    return {"AMSLAltAboveTerrain": None, "Altitude": 0, "AltitudeMode": 1, "autoContinue": True,
+            "command": command, "doJumpId": 1, "frame": frame, "type": "SimpleItem",
+            "params": params if params is not None else [0, 0, 0, None, lat, lon, 0]}
+
+
+def test_goal_is_the_last_item_with_a_position() -> None:
+    m = parse_qgc_plan(plan([BOX], items=[
+        item(16, (10.0, 20.0)),
+        item(82, (30.0, -40.0)),  # NAV_SPLINE_WAYPOINT
+        item(178, None, frame=2, params=[1, 2.5, -1, 0, 0, 0, 0]),  # DO_CHANGE_SPEED
+        item(20, None, frame=2),  # RETURN_TO_LAUNCH
+    ]))
+    assert m.start == (0.0, 0.0)
+    assert m.goal == pytest.approx((30.0, -40.0), abs=1e-6)
+    assert m.goal_source == ("mission.items[1], the last of 2 mission waypoints; the route does "
+                             "not visit the others")
+
+
+@pytest.mark.parametrize(
+    ("last", "why"),
+    [
+        (item(16, None), "null latitude and longitude"),
+        (item(16, None, params=[0, 0, 0, 0, 0.0, 0.0, 0]), "0, 0 is MAVLink's 'here'"),
+        (item(16, None, frame=1, params=[0, 0, 0, 0, 500.0, 20.0, 0]), "a local frame: metres"),
+        (item(183, None, frame=2, params=[1, 1500, 0, 0, -35.0, 149.0, 0]), "DO_SET_SERVO"),
+        ({"type": "ComplexItem", "complexItemType": "survey"}, "a complex item"),
+    ],
+)
+def test_items_without_a_place_of_their_own_are_not_the_goal(last: dict[str, Any],
+                                                              why: str) -> None:
+    m = parse_qgc_plan(plan([BOX], items=[item(16, (10.0, 20.0)), last]))
+    assert m.goal == pytest.approx((10.0, 20.0), abs=1e-6), why
+    assert m.goal_source == "mission.items[0], the mission's waypoint"
+
+
+def test_a_complex_item_after_the_goal_is_noted() -> None:
+    m = parse_qgc_plan(plan([BOX], items=[
+        {"type": "ComplexItem", "complexItemType": "CorridorScan"},
+        item(16, (10.0, 20.0)),
+        {"type": "ComplexItem", "complexItemType": "survey"}]))
+    assert m.notes == ("mission.items[2] (survey): complex mission items (after the goal) are "
+                       "not read; the goal is the last simple waypoint",)
+
+
+def test_mission_without_positions_gives_a_start_only() -> None:
+    m = parse_qgc_plan(plan([BOX], items=[item(20, None, frame=2)]))
+    assert m.start == (0.0, 0.0) and m.goal is None and m.goal_source is None
+    assert m.notes == ()
+
+
+def test_a_mission_of_complex_items_alone_says_it_gives_no_goal() -> None:
+    m = parse_qgc_plan(plan([BOX], items=[{"type": "ComplexItem"}]))
+    assert m.goal is None
+    assert m.notes == ("mission.items[0]: complex mission items are not read, so the mission "
+                       "gives no goal",)
+
+
+def test_dumped_geofence_reads_back_starting_at_its_origin() -> None:
+    m = Map.create([[(0, 0), (2, 0), (2, 1)]], start=(5.0, 5.0), origin=HOME)
+    again = parse_qgc_plan(dump_qgc_plan_geofence(m))
+    assert again.start == (0.0, 0.0) and again.goal is None  # as the module docstring says
+    assert again.origin_source == "mission.plannedHomePosition"
+
+
+def test_goal_far_from_home_names_the_item() -> None:
+    err = bad(plan([BOX], items=[item(16, None, params=[0, 0, 0, 0, -35.0, 150.0, 0])]))
+    assert err.field == "mission.items[0].params" and "km from the map origin" in err.reason
+    assert "mission.plannedHomePosition" in err.reason
+
+
+@pytest.mark.parametrize(
+    ("bad_item", "field", "words"),
+    [
+        ({**item(16, (1, 1)), "command": "16"}, "mission.items[0].command", "string"),
+        ({**item(16, (1, 1)), "frame": 3.5}, "mission.items[0].frame", "whole number"),
+        (item(16, None, params=[0, 0, 0]), "mission.items[0].params", "7 params"),
+        (item(16, None, params=[0, 0, 0, 0, -95.0, 149.0, 0]), "mission.items[0].params[4]",
+         "latitude"),
+        (item(16, None, params=[0, 0, 0, 0, -35.0, "149", 0]), "mission.items[0].params[5]",
+         "string"),
+        ({"command": 16}, "mission.items[0]", "'type'"),
+        ([16], "mission.items[0]", "JSON object"),
+    ],
+)
+def test_bad_mission_items(bad_item: Any, field: str, words: str) -> None:
+    err = bad(plan([BOX], items=[bad_item]))
+    assert err.field == field and words in err.reason
+
+
+def test_mission_items_not_a_list() -> None:
+    data = plan([BOX])
+    data["mission"]["items"] = {"0": item(16, (1, 1))}
+    assert bad(data).field == "mission.items"
+
+
+def test_position_written_lon_lat_is_said_to_look_swapped() -> None:
+    lat, lon = latlon(10.0, 10.0)
+    err = bad(plan([{"inclusion": False, "polygon": [[lon, lat], latlon(20, 10), latlon(20, 20)],
+                     "version": 1}]))
+    assert err.field == "geoFence.polygons[0].polygon[0][0]" and err.value == lon
+    assert f"the position [{lon!r}, {lat!r}] looks written [lon, lat]" in err.reason
+    assert "a QGroundControl .plan is [lat, lon]: swap the two values" in err.reason
+
+
+def test_a_point_that_would_be_near_home_swapped_is_said_to_look_swapped() -> None:
+    # Near (45, 45.4) both orders are valid positions, 60 km apart: the range check cannot
+    # tell, the distance to home can.
+    home = [45.0, 45.4, 0.0]
+    frame = LocalFrame(GeoOrigin(*home))
+    zone = [[float(v) for v in frame.to_latlon(x, y)] for x, y in ((0, 0), (10, 0), (10, 10))]
+    zone[1] = zone[1][::-1]
+    err = bad(plan([{"inclusion": False, "polygon": zone, "version": 1}], home=home))
+    assert err.field == "geoFence.polygons[0].polygon[1]"
+    assert "km from the map origin" in err.reason and "swap the two values" in err.reason
+
+
+def test_home_written_lon_lat_is_said_to_look_swapped() -> None:
+    err = bad(plan([BOX], home=[HOME.lon_deg, HOME.lat_deg, 0.0]))
+    assert err.field == "mission.plannedHomePosition[0]"
+    assert "of the planned home looks written [lon, lat]" in err.reason

@@ -3,15 +3,30 @@
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 import sys
 from pathlib import Path
 from typing import Any
 
-from rover_nfs.cli.arguments import add_planning_arguments, load_map_argument
+from rover_nfs.cli.arguments import (
+    DEFAULT_CLEARANCE_M,
+    add_planning_arguments,
+    load_map_argument,
+    output_file,
+)
 from rover_nfs.cli.exit_codes import ExitCode
+from rover_nfs.cli.plan_cmd import (
+    UsageError,
+    add_latlon_arguments,
+    explain_no_route,
+    format_number,
+    frame_lines,
+    map_with_endpoints,
+    usage_error,
+)
 from rover_nfs.cli.transfer_common import file_with_suffix, map_frame, positive_number
-from rover_nfs.errors import InputError
+from rover_nfs.errors import NoRouteError
 from rover_nfs.mission import Plan, map_to_fence, route_to_mission, save_plan, save_waypoints
 from rover_nfs.mission.geojson_export import save_geojson
 from rover_nfs.planning import plan
@@ -24,13 +39,13 @@ its local metres to latitude and longitude.
 
 Each -o FILE is written in the format its extension names: .waypoints (QGC WPL 110, for
 Mission Planner and MAVProxy), .plan (QGroundControl: mission, and with --fence the geofence)
-or .geojson (route, waypoints and fence, for a map viewer).
+or .geojson (route, waypoints and fence, for a map viewer). Its folder must exist.
 """
 
 EPILOG = """\
 exit codes:
-  0 files written, 2 bad arguments, 3 bad map (or no origin), 4 no route exists,
-  1 internal error
+  0 files written, 2 bad arguments (such as --fence with no .plan or .geojson output),
+  3 bad map (or no origin), 4 no route exists, 1 internal error
 
 examples:
   rover-nfs mission example:field --clearance 2 -o field.waypoints
@@ -38,6 +53,15 @@ examples:
 """
 
 _SUFFIXES = (".waypoints", ".plan", ".geojson")
+#: The output formats that hold a fence.
+_FENCE_SUFFIXES = (".plan", ".geojson")
+
+_with_suffix = file_with_suffix(*_SUFFIXES)
+
+
+def _output(text: str) -> str:
+    """An output file: the extension picks the format, and its folder must exist."""
+    return output_file(_with_suffix(text))
 
 
 def _altitude(text: str) -> float:
@@ -59,12 +83,14 @@ def register(subparsers: Any) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_planning_arguments(
-        parser, clearance_default_m=0.0,
+        parser, clearance_default_m=DEFAULT_CLEARANCE_M,
         clearance_help="metres every leg keeps from obstacles and the boundary, and the "
-                       "fence adds around each obstacle (default: 0)")
+                       f"fence adds around each obstacle (default: {DEFAULT_CLEARANCE_M:g})")
+    add_latlon_arguments(parser)
     parser.add_argument("-o", "--output", action="append", required=True, metavar="FILE",
-                        type=file_with_suffix(*_SUFFIXES),
-                        help="file to write (.waypoints, .plan or .geojson); may be repeated")
+                        type=_output,
+                        help="file to write (.waypoints, .plan or .geojson; its folder must "
+                             "exist); may be repeated")
     parser.add_argument("--speed", type=positive_number, metavar="M/S",
                         help="ground speed for the mission (a DO_CHANGE_SPEED before the first "
                              "waypoint; default: the rover's WP_SPEED)")
@@ -73,24 +99,35 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--fence", action="store_true",
                         help="also write the geofence (boundary and inflated obstacles) into "
                              "the .plan and .geojson files")
-    parser.set_defaults(handler=run)
+    parser.set_defaults(handler=functools.partial(run, parser=parser))
 
 
-def run(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
     suffixes = [Path(path).suffix.lower() for path in args.output]
-    if args.fence and all(s == ".waypoints" for s in suffixes):
-        raise InputError("a .waypoints file holds no fence: add a .plan or .geojson output "
-                         "(-o FILE) for --fence")
+    if args.fence and not any(s in _FENCE_SUFFIXES for s in suffixes):
+        return usage_error(parser, UsageError(
+            "argument --fence: a .waypoints file holds no fence: add an output that carries "
+            f"one ({' or '.join(_FENCE_SUFFIXES)}, with -o FILE), or leave out --fence"))
     map_ = load_map_argument(args.map)
     frame = map_frame(map_, args.map)
-    route = plan(map_, args.start, args.goal, planner=args.planner, clearance_m=args.clearance)
+    try:
+        map_ = map_with_endpoints(args, map_)
+    except UsageError as error:
+        return usage_error(parser, error)
+    try:
+        route = plan(map_, planner=args.planner, clearance_m=args.clearance)
+    except NoRouteError as error:
+        raise explain_no_route(error, map_) from None
     mission = route_to_mission(route, frame, home_seq0=True, alt_m=args.alt,
                                speed_m_s=args.speed)
     fence = map_to_fence(map_, clearance_m=args.clearance, frame=frame) if args.fence else None
     for warning in route.warnings:
         print(f"warning: {warning}", file=sys.stderr)
-    print(f"route: {route.planner}, {len(route.points) - 2} corners, {route.length_m:.2f} m, "
-          f"clearance {route.clearance_m:g} m")
+    print(f"route: {route.planner}, {len(route.points) - 2} corners, "
+          f"{format_number(route.length_m)} m, clearance "
+          f"{format_number(route.clearance_m, 'g')} m")
+    for line in frame_lines(map_):
+        print(line)
     for path, suffix in zip(args.output, suffixes, strict=True):
         if suffix == ".waypoints":
             save_waypoints(path, mission)

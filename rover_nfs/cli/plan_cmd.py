@@ -1,24 +1,56 @@
-"""``rover-nfs plan``: plan a route on a map and print it (text or JSON), optionally drawn."""
+"""``rover-nfs plan``: plan a route on a map and print it (text or JSON), optionally drawn.
+
+Also what ``plan`` and ``mission`` share about the route's ends and frames: ``--start-latlon``
+and ``--goal-latlon``, the map's origin and where it came from, and numbers printed without
+``-0.00``.
+"""
 
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import sys
 import time
 from typing import Any
 
-from rover_nfs.cli.arguments import add_planning_arguments, load_map_argument, picture_path
+import numpy as np
+
+from rover_nfs.cli.arguments import (
+    DEFAULT_CLEARANCE_M,
+    add_planning_arguments,
+    latlon,
+    load_map_argument,
+    picture_path,
+)
 from rover_nfs.cli.exit_codes import ExitCode
-from rover_nfs.errors import InputError
-from rover_nfs.planning import NfsTrace, plan, prepare
+from rover_nfs.errors import InputError, NoRouteError
+from rover_nfs.geodesy import LocalFrame
+from rover_nfs.maps.geojson import great_circle_m
+from rover_nfs.maps.local_json import MAX_LOCAL_DISTANCE_M
+from rover_nfs.maps.model import Map, Point
+from rover_nfs.planning import NfsTrace, Route, plan, prepare
+
+__all__ = [
+    "UsageError",
+    "add_latlon_arguments",
+    "explain_no_route",
+    "format_number",
+    "frame_lines",
+    "map_with_endpoints",
+    "register",
+    "run",
+    "usage_error",
+]
 
 DESCRIPTION = """\
 Plan a route from START to GOAL around the obstacles of MAP.
 
-MAP is a map file (local JSON, GeoJSON or a QGroundControl .plan geofence; the format is
-recognised from the content) or a built-in example: example:paper, example:field.
-Coordinates are local metres, x east and y north of the map's origin.
+MAP is a map file (local JSON, GeoJSON or a QGroundControl .plan; the format is recognised
+from the content) or a built-in example: example:paper, example:field.
+Coordinates are local metres, x east and y north of the map's origin; --start-latlon and
+--goal-latlon take degrees instead, on a map with a geographic origin. The output says where
+the origin, start and goal came from.
 """
 
 EPILOG = """\
@@ -29,12 +61,182 @@ planners:
   exact      the true shortest route on the inflated map (visibility graph, A*)
 
 exit codes:
-  0 route found, 2 bad arguments, 3 bad map file, 4 no route exists, 1 internal error
+  0 route found, 2 bad arguments, 3 bad map file (or lat/lon on a map without an origin),
+  4 no route exists, 1 internal error
 
 examples:
   rover-nfs plan example:field --clearance 2 --plot route.png
   rover-nfs plan field.json --start 0,0 --goal 120,40 --planner exact --json
+  rover-nfs plan field.geojson --goal-latlon -35.3625,149.1658
 """
+
+#: Decimals of degrees printed: 1e-7°, about 1 cm, as MAVLink's integer positions.
+LATLON_DECIMALS = 7
+
+
+class UsageError(Exception):
+    """An argument mistake found after parsing (two options that exclude each other, a
+    position far from the map): the command prints it as argparse would, exit code 2."""
+
+
+def usage_error(parser: argparse.ArgumentParser, error: UsageError) -> int:
+    """Print ``error`` as argparse prints a usage error, and return its exit code."""
+    parser.print_usage(sys.stderr)
+    print(f"{parser.prog}: error: {error}", file=sys.stderr)
+    return ExitCode.USAGE
+
+
+def format_number(value: float, spec: str = ".2f") -> str:
+    """``value`` formatted by ``spec``, never as ``-0.00``: a rounding of a tiny negative (or
+    -0.0 itself) is shown as 0, with the width of ``spec`` kept.
+
+    >>> format_number(-0.001), format_number(-0.0, "g"), format_number(-1e-9, "8.2f")
+    ('0.00', '0', '    0.00')
+    >>> format_number(-0.006)
+    '-0.01'
+    """
+    text = format(value, spec)
+    body = text.lstrip()
+    if body.startswith("-") and float(body) == 0.0:
+        text = text[1:] if text.startswith("-") else text.replace("-", " ", 1)
+    return text
+
+
+def _json_number(value: float) -> float:
+    return 0.0 if value == 0.0 else value  # -0.0 reads as a sign error in a JSON consumer
+
+
+def add_latlon_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--start-latlon`` and ``--goal-latlon``, each instead of ``--start`` / ``--goal``."""
+    parser.add_argument("--start-latlon", type=latlon, metavar="LAT,LON",
+                        help="start in degrees, instead of --start (needs a map with a "
+                             "geographic origin)")
+    parser.add_argument("--goal-latlon", type=latlon, metavar="LAT,LON",
+                        help="goal in degrees, instead of --goal (needs a map with a "
+                             "geographic origin)")
+
+
+def _given_point(args: argparse.Namespace, map_: Map, name: str) -> tuple[Point | None, str]:
+    """The start or goal the arguments give, in local metres, and which option gave it."""
+    xy, degrees = getattr(args, name), getattr(args, f"{name}_latlon")
+    if xy is not None and degrees is not None:
+        raise UsageError(f"argument --{name}-latlon: not allowed with argument --{name}")
+    if degrees is None:
+        return xy, f"--{name}"
+    if map_.origin is None:
+        raise InputError(
+            f"the map has no geographic origin, so --{name}-latlon cannot be placed in its "
+            f"local metres: give --{name} X,Y instead, or add an origin to the map",
+            source=args.map, field="origin")
+    lat_deg, lon_deg = degrees
+    # Measured on the sphere: the tangent plane folds back beyond a quarter of the globe.
+    away_m = float(great_circle_m(map_.origin.lat_deg, map_.origin.lon_deg, [lat_deg],
+                                  [lon_deg])[0])
+    if away_m > MAX_LOCAL_DISTANCE_M:
+        raise UsageError(
+            f"argument --{name}-latlon: {lat_deg:g},{lon_deg:g} is {away_m / 1000.0:,.1f} km "
+            f"from the map's origin (limit {MAX_LOCAL_DISTANCE_M / 1000.0:g} km); LAT comes "
+            "first")
+    x, y = LocalFrame(map_.origin).to_local(lat_deg, lon_deg)
+    return (float(x), float(y)), f"--{name}-latlon"
+
+
+def map_with_endpoints(args: argparse.Namespace, map_: Map) -> Map:
+    """``map_`` with the start and goal the arguments give (``--start``/``--start-latlon``,
+    ``--goal``/``--goal-latlon``), each with its source; its own where none is given.
+
+    Raises
+    ------
+    UsageError
+        For an option given with its other form, or a position beyond any map.
+    InputError
+        For lat/lon on a map without an origin, and for an end neither given nor in the map.
+    """
+    start, start_source = _given_point(args, map_, "start")
+    goal, goal_source = _given_point(args, map_, "goal")
+    out = map_.with_endpoints(start, goal, start_source=start_source, goal_source=goal_source)
+    for name, point in (("start", out.start), ("goal", out.goal)):
+        if point is None:
+            also = f" or --{name}-latlon LAT,LON" if map_.origin is not None else ""
+            raise InputError(f"the map has no {name}: give one with --{name} X,Y{also}",
+                             source=args.map, field=name)
+    return out
+
+
+def explain_no_route(error: NoRouteError, map_: Map) -> NoRouteError:
+    """``error`` saying where the start or goal it names came from, when the map file chose it
+    (the home of a .plan, a GeoJSON point): a point the user never typed needs its source."""
+    said = [f"the {name} is {source}" for name, source in (
+        ("start", map_.start_source), ("goal", map_.goal_source))
+        if source and not source.startswith("--") and name in error.reason]
+    if not said:
+        return error
+    return NoRouteError(f"{error.reason} ({'; '.join(said)})", obstacle_id=error.obstacle_id)
+
+
+def _latlon_of(map_: Map, points: list[Point]) -> list[tuple[float, float]] | None:
+    if map_.origin is None:
+        return None
+    lats, lons = LocalFrame(map_.origin).to_latlon(np.array([p[0] for p in points]),
+                                                   np.array([p[1] for p in points]))
+    return [(float(lat), float(lon)) for lat, lon in zip(np.atleast_1d(lats),
+                                                         np.atleast_1d(lons), strict=True)]
+
+
+def _sourced(text: str, source: str | None) -> str:
+    return f"{text} ({source})" if source else text
+
+
+def frame_lines(map_: Map) -> list[str]:
+    """The lines that say the map's frame: its origin (with its source), the start and goal in
+    local metres and in degrees (with theirs), and the map's notes."""
+    lines = []
+    o = map_.origin
+    if o is None:
+        lines.append("origin: none, the map has local metres only (x east, y north)")
+    else:
+        lines.append(_sourced(
+            f"origin: lat {format_number(o.lat_deg, f'.{LATLON_DECIMALS}f')}, lon "
+            f"{format_number(o.lon_deg, f'.{LATLON_DECIMALS}f')}, alt "
+            f"{format_number(o.alt_m)} m", map_.origin_source))
+    ends = [(name, point, source) for name, point, source in (
+        ("start", map_.start, map_.start_source), ("goal", map_.goal, map_.goal_source))
+        if point is not None]
+    degrees = _latlon_of(map_, [point for _, point, _ in ends])
+    for i, (name, (x, y), source) in enumerate(ends):
+        text = f"{name}: x {format_number(x)}, y {format_number(y)} m"
+        if degrees is not None:
+            lat, lon = degrees[i]
+            text += (f"; lat {format_number(lat, f'.{LATLON_DECIMALS}f')}, lon "
+                     f"{format_number(lon, f'.{LATLON_DECIMALS}f')}")
+        lines.append(_sourced(text, source))
+    lines.extend(f"note: {note}" for note in map_.notes)
+    return lines
+
+
+def _end_json(map_: Map, point: Point, source: str | None) -> dict[str, Any]:
+    out: dict[str, Any] = {"x_m": _json_number(point[0]), "y_m": _json_number(point[1])}
+    degrees = _latlon_of(map_, [point])
+    if degrees is not None:
+        out["lat_deg"], out["lon_deg"] = degrees[0]
+    out["source"] = source
+    return out
+
+
+def _route_json(map_: Map, route: Route) -> dict[str, Any]:
+    out = route.to_json()
+    out["points"] = [[_json_number(x), _json_number(y)] for x, y in route.points]
+    o = map_.origin
+    out["origin"] = None if o is None else {
+        "lat_deg": o.lat_deg, "lon_deg": o.lon_deg, "alt_m": _json_number(o.alt_m),
+        "source": map_.origin_source}
+    degrees = _latlon_of(map_, list(route.points))
+    out["points_latlon"] = None if degrees is None else [list(p) for p in degrees]
+    assert map_.start is not None and map_.goal is not None
+    out["start"] = _end_json(map_, route.start, map_.start_source)
+    out["goal"] = _end_json(map_, route.goal, map_.goal_source)
+    out["notes"] = list(map_.notes)
+    return out
 
 
 def register(subparsers: Any) -> None:
@@ -46,29 +248,34 @@ def register(subparsers: Any) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_planning_arguments(
-        parser, clearance_default_m=0.0,
+        parser, clearance_default_m=DEFAULT_CLEARANCE_M,
         clearance_help="metres every leg keeps from obstacles and the boundary: half the "
-                       "rover's width plus a margin (default: 0)")
+                       f"rover's width plus a margin (default: {DEFAULT_CLEARANCE_M:g})")
+    add_latlon_arguments(parser)
     parser.add_argument("--json", action="store_true",
                         help="print one JSON object instead of text")
     parser.add_argument("--plot", metavar="FILE", type=picture_path,
-                        help="draw map and route into FILE (.png, .svg or .pdf)")
-    parser.set_defaults(handler=run)
+                        help="draw map and route into FILE (.png, .svg or .pdf; its folder "
+                             "must exist)")
+    parser.set_defaults(handler=functools.partial(run, parser=parser))
 
 
-def run(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
     map_ = load_map_argument(args.map)
-    for name, given, own in (("start", args.start, map_.start), ("goal", args.goal, map_.goal)):
-        if given is None and own is None:
-            raise InputError(f"the map has no {name}: give one with --{name} X,Y",
-                             source=args.map, field=name)
+    try:
+        map_ = map_with_endpoints(args, map_)
+    except UsageError as error:
+        return usage_error(parser, error)
     started = time.perf_counter()
     prepared = prepare(map_, args.clearance)
     # Build both views now, so the planning time below is the query alone.
     _ = prepared.nfs_scene, prepared.exact_scene
     prepare_s = time.perf_counter() - started
     started = time.perf_counter()
-    route = plan(prepared, args.start, args.goal, planner=args.planner)
+    try:
+        route = plan(prepared, planner=args.planner)
+    except NoRouteError as error:
+        raise explain_no_route(error, map_) from None
     elapsed_s = time.perf_counter() - started
     if args.plot:
         from rover_nfs.plotting import plot_route
@@ -79,10 +286,10 @@ def run(args: argparse.Namespace) -> int:
             raise InputError(f"cannot write the picture ({err.strerror or err})",
                              source=args.plot) from None
     if args.json:
-        out = route.to_json()
+        out = _route_json(map_, route)
         out["time_s"] = elapsed_s
         out["prepare_time_s"] = prepare_s
-        json.dump(out, sys.stdout)
+        json.dump(out, sys.stdout, allow_nan=False)
         sys.stdout.write("\n")
         return ExitCode.OK
     for warning in route.warnings:
@@ -92,13 +299,15 @@ def run(args: argparse.Namespace) -> int:
     if isinstance(trace, NfsTrace) and trace.fallback:
         note = f" (NFS gave up: {trace.fallback_reason}; route from the {trace.fallback} planner)"
     print(
-        f"{route.planner}: {len(route.points) - 2} corners, {route.length_m:.2f} m, "
+        f"{route.planner}: {len(route.points) - 2} corners, {format_number(route.length_m)} m, "
         f"planned in {elapsed_s * 1e3:.1f} ms (map prepared in {prepare_s * 1e3:.0f} ms), "
-        f"clearance {route.clearance_m:g} m{note}"
+        f"clearance {format_number(route.clearance_m, 'g')} m{note}"
     )
+    for line in frame_lines(map_):
+        print(line)
     for i, (x, y) in enumerate(route.points):
         label = "start" if i == 0 else "goal" if i == len(route.points) - 1 else f"{i:>5}"
-        print(f"  {label:>5}  {x:10.2f} {y:10.2f}")
+        print(f"  {label:>5}  {format_number(x, '10.2f')} {format_number(y, '10.2f')}")
     if args.plot:
         print(f"picture: {args.plot}")
     return ExitCode.OK

@@ -22,9 +22,16 @@ is ignored. Rings may be closed or not; polygons with holes are rejected. Unname
 
 The local frame's origin is, in order of preference: the ``origin`` argument of
 :func:`parse_geojson`, the ``origin`` feature, or the centre of the bounding box of the
-boundary (of all obstacles when there is no boundary, of the points when there are neither),
-at altitude 0. Every point must lie within :data:`MAX_DISTANCE_FROM_ORIGIN_M` of the origin,
-which also catches coordinates written ``[lat, lon]``.
+boundary (of all obstacles when there is no boundary, of the start and goal when there are
+neither), at altitude 0. The map's ``origin_source`` says which (``"the origin point,
+features[0]"``, ``"the centre of the boundary's bounding box, at altitude 0"``, ...), and
+``start_source`` / ``goal_source`` name the point features.
+
+Every point must lie within :data:`MAX_DISTANCE_FROM_ORIGIN_M` of the origin. Positions
+written ``[lat, lon]`` are caught and named as such, with the fix (:data:`GEOJSON_AXES_FIX`):
+a second value outside [-90, 90] that would be a good longitude, or a feature far from the
+rest of the map (the origin point, the boundary) that with its two values swapped would lie
+among it.
 
 No I/O here: :func:`parse_geojson` takes decoded JSON, :func:`dump_geojson` returns a dict.
 """
@@ -41,6 +48,7 @@ from shapely.geometry import MultiPoint, Polygon
 from rover_nfs.errors import MapError
 from rover_nfs.geodesy import GeoOrigin, LocalFrame
 from rover_nfs.maps.local_json import (
+    MAX_LOCAL_DISTANCE_M,
     check_list,
     check_number,
     check_object,
@@ -50,12 +58,20 @@ from rover_nfs.maps.local_json import (
 )
 from rover_nfs.maps.model import Map, Obstacle, Point, make_polygon
 
-__all__ = ["MAX_DISTANCE_FROM_ORIGIN_M", "dump_geojson", "parse_geojson"]
+__all__ = ["GEOJSON_AXES_FIX", "MAX_DISTANCE_FROM_ORIGIN_M", "dump_geojson", "parse_geojson"]
 
-MAX_DISTANCE_FROM_ORIGIN_M = 50_000.0
+MAX_DISTANCE_FROM_ORIGIN_M = MAX_LOCAL_DISTANCE_M
 """How far (m) a map point may lie from the origin: the tangent-plane frame is exact to the
 millimetre over tens of kilometres, and a rover field is far smaller. A point further out is
-almost always a typo or swapped latitude/longitude."""
+almost always a typo or swapped latitude/longitude. The same limit as a local map's."""
+
+GEOJSON_AXES_FIX = "GeoJSON is [lon, lat] (RFC 7946 §3.1.1): swap the two values"
+"""The fix named whenever GeoJSON positions look written [lat, lon]."""
+
+_EARTH_RADIUS_M = 6_371_008.8  # mean radius: the sphere is within 0.5 % of WGS84 distances
+#: Slack on the distance limits when they are measured on the sphere, so that a point the
+#: ellipsoidal frame puts just inside a limit is never called outside it.
+_SPHERE_SLACK = 1.01
 
 _POLYGON_ROLES = ("obstacle", "boundary")
 _POINT_ROLES = ("start", "goal", "origin")
@@ -65,12 +81,22 @@ LatLon = tuple[float, float]
 # --- geographic helpers shared with the .plan reader ---------------------------------------
 
 
-def check_position(value: object, path: str, *, lat_first: bool) -> tuple[float, float, float]:
+def axes_fix(lat_first: bool) -> str:
+    """What to do about a position whose two values look swapped, in the format's terms."""
+    if lat_first:
+        return "a QGroundControl .plan is [lat, lon]: swap the two values"
+    return GEOJSON_AXES_FIX
+
+
+def check_position(value: object, path: str, *, lat_first: bool, label: str | None = None
+                   ) -> tuple[float, float, float]:
     """``(lat_deg, lon_deg, alt_m)`` from a JSON position.
 
     The position is ``[lon, lat]`` (GeoJSON) or, with ``lat_first``, ``[lat, lon]`` (QGC);
     an optional third element is the altitude, 0 when missing. Latitudes must lie in
-    [-90, 90] degrees and longitudes in [-180, 180].
+    [-90, 90] degrees and longitudes in [-180, 180]. A latitude out of range that would be a
+    good longitude, beside a longitude that would be a good latitude, is said to look swapped;
+    ``label`` (``"the obstacle 'pond'"``) names in that message what the position belongs to.
     """
     order = "[lat, lon]" if lat_first else "[lon, lat]"
     if not isinstance(value, list) or not 2 <= len(value) <= 3:
@@ -82,12 +108,37 @@ def check_position(value: object, path: str, *, lat_first: bool) -> tuple[float,
     lat_deg, lon_deg = (first, second) if lat_first else (second, first)
     lat_index, lon_index = (0, 1) if lat_first else (1, 0)
     if not -90.0 <= lat_deg <= 90.0:
-        raise MapError(f"latitude must be within [-90, 90] degrees (positions are {order})",
-                       field=join_path(path, lat_index), value=value[lat_index])
+        reason = f"latitude must be within [-90, 90] degrees (positions are {order})"
+        if -180.0 <= lat_deg <= 180.0 and -90.0 <= lon_deg <= 90.0:
+            swapped_order = "[lon, lat]" if lat_first else "[lat, lon]"
+            owner = f" of {label}" if label else ""
+            reason += (f": the position {_show(value)}{owner} looks written {swapped_order}, "
+                       f"but {axes_fix(lat_first)}")
+        raise MapError(reason, field=join_path(path, lat_index), value=value[lat_index])
     if not -180.0 <= lon_deg <= 180.0:
         raise MapError(f"longitude must be within [-180, 180] degrees (positions are {order})",
                        field=join_path(path, lon_index), value=value[lon_index])
     return lat_deg, lon_deg, alt_m
+
+
+def _show(value: object) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def great_circle_m(lat_deg: float, lon_deg: float, lats_deg: Sequence[float] | np.ndarray,
+                   lons_deg: Sequence[float] | np.ndarray) -> np.ndarray:
+    """Distances (m) on the mean sphere from one point to many, valid anywhere on Earth.
+
+    The local frame's east/north distance shrinks again past a quarter of the globe (a point
+    near the antipode projects near the origin), so far-apart points are measured here.
+    """
+    lat1 = math.radians(lat_deg)
+    lat2 = np.radians(np.asarray(lats_deg, dtype=float))
+    dlat = lat2 - lat1
+    dlon = np.radians(np.asarray(lons_deg, dtype=float) - lon_deg)
+    h = np.sin(dlat / 2.0) ** 2 + math.cos(lat1) * np.cos(lat2) * np.sin(dlon / 2.0) ** 2
+    return np.asarray(2.0 * _EARTH_RADIUS_M * np.arcsin(np.sqrt(np.clip(h, 0.0, 1.0))))
 
 
 def bounding_box_centre(positions: Sequence[LatLon]) -> LatLon:
@@ -127,27 +178,41 @@ def to_local_points(
     paths: Sequence[str],
     *,
     origin_note: str | None = None,
+    lat_first: bool | None = None,
 ) -> list[Point]:
     """``positions`` ``(lat_deg, lon_deg)`` in local metres, each checked to be near the origin.
 
     ``paths`` name the positions in errors; ``origin_note`` says there where the origin came
-    from.
+    from. With ``lat_first`` (the file's order: True for QGC, False for GeoJSON), a point far
+    out that would lie near the origin with its two values swapped is said to look swapped.
     """
     if not positions:
         return []
-    xs, ys = frame.to_local(
-        np.array([lat for lat, _ in positions]), np.array([lon for _, lon in positions])
-    )
+    lats = np.array([lat for lat, _ in positions])
+    lons = np.array([lon for _, lon in positions])
+    xs, ys = frame.to_local(lats, lons)
     points = [(float(x), float(y)) for x, y in zip(np.atleast_1d(xs), np.atleast_1d(ys),
                                                    strict=True)]
-    for (x, y), path in zip(points, paths, strict=True):
+    o = frame.origin
+    sphere_m = great_circle_m(o.lat_deg, o.lon_deg, lats, lons)
+    for (x, y), path, (lat, lon), around_m in zip(points, paths, positions, sphere_m,
+                                                  strict=True):
         distance_m = math.hypot(x, y)
+        if around_m > _SPHERE_SLACK * MAX_DISTANCE_FROM_ORIGIN_M:
+            distance_m = max(distance_m, float(around_m))  # past where the plane holds
         if distance_m > MAX_DISTANCE_FROM_ORIGIN_M:
+            fix = "check the latitude/longitude order and the origin"
+            if lat_first is not None and -90.0 <= lon <= 90.0:
+                swapped_m = float(great_circle_m(o.lat_deg, o.lon_deg, [lon], [lat])[0])
+                if swapped_m <= _SPHERE_SLACK * MAX_DISTANCE_FROM_ORIGIN_M:
+                    fix = (f"with its two values swapped it would lie {swapped_m / 1000.0:.1f} "
+                           f"km from it, so it looks written in the wrong order: "
+                           f"{axes_fix(lat_first)}")
             raise MapError(
                 f"point is {distance_m / 1000.0:.1f} km from the map origin (limit "
                 f"{MAX_DISTANCE_FROM_ORIGIN_M / 1000.0:g} km"
                 + (f"; {origin_note}" if origin_note else "")
-                + "); check the latitude/longitude order and the origin",
+                + f"); {fix}",
                 field=path,
             )
     return points
@@ -174,12 +239,32 @@ class _Ring:
         self.paths = paths
 
 
+class _Placed:
+    """Where one feature lies, for the check that its axes agree with the others': its first
+    position (an actual point of the map) as read, and as written in the file."""
+
+    def __init__(self, label: str, path: str, position: LatLon, written: object) -> None:
+        self.label = label
+        self.path = path
+        self.position = position
+        self.written = written
+
+    @property
+    def swapped(self) -> LatLon | None:
+        """The position with its two values exchanged, if that is a position at all."""
+        lat_deg, lon_deg = self.position
+        return (lon_deg, lat_deg) if -90.0 <= lon_deg <= 90.0 else None
+
+    def describe(self) -> str:
+        return f"{self.label} ({self.path})"
+
+
 def _found(data: dict[str, Any], key: str) -> dict[str, Any]:
     """``value=data[key]`` for a MapError when the key is there: a missing key has no value."""
     return {"value": data[key]} if key in data else {}
 
 
-def _parse_ring_list(value: object, path: str, what: str) -> _Ring:
+def _parse_ring_list(value: object, path: str, what: str, label: str) -> _Ring:
     """The single exterior ring of a Polygon's ``coordinates`` (holes are an error)."""
     rings = check_list(value, path)
     if not rings:
@@ -194,10 +279,18 @@ def _parse_ring_list(value: object, path: str, what: str) -> _Ring:
     positions, paths = [], []
     for i, raw in enumerate(check_list(rings[0], ring_path)):
         point_path = join_path(ring_path, i)
-        lat_deg, lon_deg, _alt_m = check_position(raw, point_path, lat_first=False)
+        lat_deg, lon_deg, _alt_m = check_position(raw, point_path, lat_first=False, label=label)
         positions.append((lat_deg, lon_deg))
         paths.append(point_path)
     return _Ring(ring_path, positions, paths)
+
+
+def _placed(label: str, ring: _Ring, raw_coordinates: Any) -> _Placed | None:
+    """The first position of ``ring``, with how it was written (``raw_coordinates`` is the
+    Polygon's ``coordinates``, already checked)."""
+    if not ring.positions:
+        return None
+    return _Placed(label, ring.paths[0], ring.positions[0], raw_coordinates[0][0])
 
 
 def parse_geojson(
@@ -217,15 +310,16 @@ def parse_geojson(
     Returns
     -------
     Map
-        In local metres around the chosen origin, which the map carries as ``origin``.
+        In local metres around the chosen origin, which the map carries as ``origin``, with
+        ``origin_source`` saying how it was chosen.
 
     >>> m = parse_geojson({"type": "FeatureCollection", "features": [
     ...     {"type": "Feature", "properties": {"role": "origin"},
     ...      "geometry": {"type": "Point", "coordinates": [5.0, 52.0]}},
     ...     {"type": "Feature", "properties": {"role": "start"},
     ...      "geometry": {"type": "Point", "coordinates": [5.0, 52.001]}}]})
-    >>> m.origin, round(m.start[1], 2)
-    (GeoOrigin(lat_deg=52.0, lon_deg=5.0, alt_m=0.0), 111.27)
+    >>> m.origin, m.origin_source, round(m.start[1], 2)
+    (GeoOrigin(lat_deg=52.0, lon_deg=5.0, alt_m=0.0), 'the origin point, features[0]', 111.27)
     """
     try:
         return _parse(data, origin)
@@ -245,6 +339,7 @@ def _parse(data: object, origin: GeoOrigin | None) -> Map:
     boundary: _Ring | None = None
     obstacles: list[tuple[str, str, _Ring]] = []  # (id, feature path, ring)
     points: dict[str, tuple[str, tuple[float, float, float]]] = {}  # role -> (path, position)
+    placed: list[_Placed] = []  # one per feature, in file order
     obstacle_features = 0
     for index, raw_feature in enumerate(features):
         path = f"features[{index}]"
@@ -280,7 +375,10 @@ def _parse(data: object, origin: GeoOrigin | None) -> Map:
                 if boundary is not None:
                     raise MapError(f"more than one boundary (also {boundary.path})",
                                    field=role_path, value=role)
-                boundary = _parse_ring_list(coordinates, coordinates_path, "boundary")
+                boundary = _parse_ring_list(coordinates, coordinates_path, "boundary",
+                                            "the boundary")
+                first = _placed("the boundary", boundary, coordinates)
+                placed.extend([first] if first else [])
                 continue
             obstacle_features += 1
             raw_id = properties.get("id", feature.get("id"))
@@ -292,18 +390,23 @@ def _parse(data: object, origin: GeoOrigin | None) -> Map:
                 id_path = (join_path(properties_path, "id") if "id" in properties
                            else join_path(path, "id"))
                 base_id = check_string(raw_id, id_path)
+            label = f"the obstacle {base_id!r}"
             if geometry_type == "Polygon":
-                obstacles.append(
-                    (base_id, path, _parse_ring_list(coordinates, coordinates_path, "obstacle")))
+                ring = _parse_ring_list(coordinates, coordinates_path, "obstacle", label)
+                obstacles.append((base_id, path, ring))
+                first = _placed(label, ring, coordinates)
             else:
                 parts = check_list(coordinates, coordinates_path)
                 if not parts:
                     raise MapError("a MultiPolygon needs at least one polygon",
                                    field=coordinates_path)
+                first = None
                 for part, part_coordinates in enumerate(parts):
                     ring = _parse_ring_list(part_coordinates, join_path(coordinates_path, part),
-                                            "obstacle")
+                                            "obstacle", label)
                     obstacles.append((f"{base_id}-{part + 1}", path, ring))
+                    first = first or _placed(label, ring, part_coordinates)
+            placed.extend([first] if first else [])
         elif geometry_type == "Point":
             if role not in _POINT_ROLES:
                 raise MapError(
@@ -314,26 +417,29 @@ def _parse(data: object, origin: GeoOrigin | None) -> Map:
             if role in points:
                 raise MapError(f"more than one {role} point (also {points[role][0]})",
                                field=role_path, value=role)
-            points[role] = (path, check_position(coordinates, coordinates_path, lat_first=False))
+            label = f"the {role} point"
+            position = check_position(coordinates, coordinates_path, lat_first=False,
+                                      label=label)
+            points[role] = (path, position)
+            placed.append(_Placed(label, coordinates_path, position[:2], coordinates))
         else:
             raise MapError(
                 "unsupported geometry type; use Polygon or MultiPolygon for obstacles and the "
                 "boundary, Point for start, goal and origin",
                 field=join_path(geometry_path, "type"), value=geometry_type)
 
+    _check_axes_agree(placed, origin)
     if origin is not None:
-        origin_note = "the origin was given by the caller"
-    elif "origin" in points:
-        origin_note = f"the origin is {points['origin'][0]}"
+        origin_source = "given by the caller"
     else:
-        origin_note = "the origin is the centre of the features' bounding box"
-    if origin is None:
-        origin = _choose_origin(boundary, obstacles, points)
+        origin, origin_source = _choose_origin(boundary, obstacles, points)
+    origin_note = f"the origin is {origin_source}"
     frame = LocalFrame(origin)
 
     def local_polygon(ring: _Ring) -> Polygon:
         check_not_collinear(ring.positions, ring.path)
-        local = to_local_points(frame, ring.positions, ring.paths, origin_note=origin_note)
+        local = to_local_points(frame, ring.positions, ring.paths, origin_note=origin_note,
+                                lat_first=False)
         return make_polygon(local, ring.path)
 
     seen: dict[str, str] = {}
@@ -350,7 +456,10 @@ def _parse(data: object, origin: GeoOrigin | None) -> Map:
             return None
         path, (lat_deg, lon_deg, _alt_m) = points[role]
         return to_local_points(frame, [(lat_deg, lon_deg)], [f"{path}.geometry.coordinates"],
-                               origin_note=origin_note)[0]
+                               origin_note=origin_note, lat_first=False)[0]
+
+    def point_source(role: str) -> str | None:
+        return f"the {role} point, {points[role][0]}" if role in points else None
 
     raw_name = top.get("name")
     return Map.create(
@@ -360,27 +469,98 @@ def _parse(data: object, origin: GeoOrigin | None) -> Map:
         goal=local_point("goal"),
         origin=origin,
         name=raw_name if isinstance(raw_name, str) and raw_name.strip() else None,
+        origin_source=origin_source,
+        start_source=point_source("start"),
+        goal_source=point_source("goal"),
     )
+
+
+def _check_axes_agree(placed: list[_Placed], origin: GeoOrigin | None) -> None:
+    """Refuse features whose positions look written ``[lat, lon]`` while the rest are not.
+
+    A reference is chosen (the caller's origin, else the origin point, else the boundary, else
+    the feature nearest the median position); a feature too far from it to belong to one map,
+    which with its two values swapped would lie near it, is an error naming both. When most of
+    the map disagrees with the reference that way, the reference is the one named. The limits
+    are those every map must keep anyway (each point within :data:`MAX_DISTANCE_FROM_ORIGIN_M`
+    of the origin, so two points within twice that of each other), measured on the sphere with
+    slack, so a map the distance checks accept is never refused here: this only says why.
+    """
+    if not placed or (origin is None and len(placed) < 2):
+        return
+    reference: _Placed | None
+    limit_m = 2.0 * MAX_DISTANCE_FROM_ORIGIN_M
+    if origin is not None:
+        reference, reference_at = None, (origin.lat_deg, origin.lon_deg)
+        reference_text, limit_m = "the map origin (given by the caller)", MAX_DISTANCE_FROM_ORIGIN_M
+    else:
+        reference = next((p for p in placed if p.label == "the origin point"), None)
+        if reference is not None:
+            limit_m = MAX_DISTANCE_FROM_ORIGIN_M
+        else:
+            reference = next((p for p in placed if p.label == "the boundary"), None)
+        if reference is None:
+            lats = np.array([p.position[0] for p in placed])
+            lons = np.array([p.position[1] for p in placed])
+            around_m = great_circle_m(float(np.median(lats)), float(np.median(lons)), lats, lons)
+            reference = placed[int(np.argmin(around_m))]
+        reference_at, reference_text = reference.position, reference.describe()
+    others = [p for p in placed if p is not reference]
+    if not others:
+        return
+    limit_m *= _SPHERE_SLACK
+    apart_m = great_circle_m(*reference_at, [p.position[0] for p in others],
+                             [p.position[1] for p in others])
+    far = [(p, float(d)) for p, d in zip(others, apart_m, strict=True) if d > limit_m]
+    if not far:
+        return
+    swapped_reference = None if reference is None else reference.swapped
+    if swapped_reference is not None and len(others) >= 2 and 2 * len(far) > len(others):
+        assert reference is not None
+        among_m = great_circle_m(*swapped_reference, [p.position[0] for p, _ in far],
+                                 [p.position[1] for p, _ in far])
+        if float(among_m.max()) <= limit_m:
+            example, example_m = far[0]
+            raise MapError(
+                f"{reference.label} lies {example_m / 1000.0:,.0f} km from {len(far)} of the "
+                f"other {len(others)} features (such as {example.describe()}), and among them "
+                f"with its two values swapped: it (or they) look written [lat, lon], but "
+                f"{GEOJSON_AXES_FIX}",
+                field=reference.path, value=reference.written)
+    for feature, distance_m in far:
+        swapped = feature.swapped
+        if swapped is None:
+            continue
+        swapped_m = float(great_circle_m(*reference_at, [swapped[0]], [swapped[1]])[0])
+        if swapped_m <= limit_m:
+            raise MapError(
+                f"{feature.label} lies {distance_m / 1000.0:,.0f} km from {reference_text}, "
+                f"and {swapped_m / 1000.0:,.1f} km from it with its two values swapped: it "
+                f"looks written [lat, lon], but {GEOJSON_AXES_FIX}",
+                field=feature.path, value=feature.written)
 
 
 def _choose_origin(
     boundary: _Ring | None,
     obstacles: list[tuple[str, str, _Ring]],
     points: dict[str, tuple[str, tuple[float, float, float]]],
-) -> GeoOrigin:
+) -> tuple[GeoOrigin, str]:
+    """The origin of a file that gives none by the caller, and how it was chosen."""
     if "origin" in points:
-        lat_deg, lon_deg, alt_m = points["origin"][1]
-        return GeoOrigin(lat_deg, lon_deg, alt_m)
+        path, (lat_deg, lon_deg, alt_m) = points["origin"]
+        return GeoOrigin(lat_deg, lon_deg, alt_m), f"the origin point, {path}"
     if boundary is not None:
-        positions = boundary.positions
+        positions, what = boundary.positions, "the boundary's"
     elif obstacles:
         positions = [p for _, _, ring in obstacles for p in ring.positions]
+        what = "the obstacles'"
     else:
         positions = [(lat, lon) for _, (lat, lon, _alt) in points.values()]
+        what = "the start and goal points'"
     if not positions:
         raise MapError("no positions to place the map origin at", field="features")
     lat_deg, lon_deg = bounding_box_centre(positions)
-    return GeoOrigin(lat_deg, lon_deg, 0.0)
+    return GeoOrigin(lat_deg, lon_deg, 0.0), f"the centre of {what} bounding box, at altitude 0"
 
 
 def _ring_coordinates(frame: LocalFrame, polygon: Polygon, path: str) -> list[list[float]]:

@@ -16,6 +16,8 @@ A local JSON map is written directly in the planner's metric frame (x east, y no
     }
 
 Only ``frame`` is required; ``null`` for an optional key means the same as leaving it out.
+``origin`` is the geographic point of local (0, 0); without it the map has local metres only
+(it can be planned on, but not turned into a mission).
 Unknown keys are errors, so that a misspelt ``"obstacle"`` cannot silently drop the obstacles.
 Every point (and rectangle centre) must lie within :data:`MAX_LOCAL_DISTANCE_M` of (0, 0),
 as points of the geographic formats must lie near their origin.
@@ -342,6 +344,9 @@ def _parse(data: object) -> Map:
         goal=None if raw_goal is None else check_point(raw_goal, "goal"),
         origin=None if raw_origin is None else _parse_origin(raw_origin),
         name=None if raw_name is None else check_string(raw_name, "name"),
+        origin_source='"origin" in the file',
+        start_source='"start" in the file',
+        goal_source='"goal" in the file',
     )
 
 

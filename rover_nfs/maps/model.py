@@ -1,8 +1,14 @@
 """The map model: a field boundary, static obstacles, optional start/goal and geographic origin.
 
-Everything is in a local metric frame: x east, y north, metres. A map is immutable; the file
-formats in this package turn text into a :class:`Map` and back, and the planners read it.
-Geometry is validated here, once, so that no planner meets a polygon it cannot use.
+Everything is in a local metric frame: x east, y north, metres from the map's origin. A map is
+immutable; the file formats in this package turn text into a :class:`Map` and back, and the
+planners read it. Geometry is validated here, once, so that no planner meets a polygon it
+cannot use.
+
+A map also says where its frame and endpoints came from (``origin_source``, ``start_source``,
+``goal_source``: short phrases such as ``mission.plannedHomePosition`` or ``"origin" in the
+file``, set by the readers) and carries what a reader wants its user told (``notes``). They
+describe the file, not the field, so they take no part in comparing maps.
 """
 
 from __future__ import annotations
@@ -89,6 +95,10 @@ class Map:
     ``boundary`` is the polygon the rover must stay inside (``None``: unbounded).
     ``origin`` ties local (0, 0) to WGS84; maps read from geographic formats always have one.
     Obstacle ids are unique; :meth:`create` checks that and the geometry.
+
+    ``origin_source``, ``start_source`` and ``goal_source`` say where the reader took the
+    origin, start and goal from (``None``: not said, as for a map built in code); ``notes`` are
+    remarks for the user, such as parts of the file that were not read.
     """
 
     obstacles: tuple[Obstacle, ...] = ()
@@ -97,6 +107,10 @@ class Map:
     goal: Point | None = None
     origin: GeoOrigin | None = None
     name: str | None = field(default=None, compare=False)
+    origin_source: str | None = field(default=None, compare=False)
+    start_source: str | None = field(default=None, compare=False)
+    goal_source: str | None = field(default=None, compare=False)
+    notes: tuple[str, ...] = field(default=(), compare=False)
 
     @classmethod
     def create(
@@ -108,6 +122,10 @@ class Map:
         goal: Point | None = None,
         origin: GeoOrigin | None = None,
         name: str | None = None,
+        origin_source: str | None = None,
+        start_source: str | None = None,
+        goal_source: str | None = None,
+        notes: Iterable[str] = (),
     ) -> Map:
         """Build a checked map from obstacles given as :class:`Obstacle`, polygons or point lists.
 
@@ -146,6 +164,10 @@ class Map:
             goal=checked_goal,
             origin=origin,
             name=name,
+            origin_source=origin_source if origin is not None else None,
+            start_source=start_source if checked_start is not None else None,
+            goal_source=goal_source if checked_goal is not None else None,
+            notes=tuple(notes),
         )
 
     def obstacle(self, obstacle_id: str) -> Obstacle:
@@ -155,12 +177,25 @@ class Map:
                 return obs
         raise KeyError(obstacle_id)
 
-    def with_endpoints(self, start: Point | None = None, goal: Point | None = None) -> Map:
-        """A copy with start and/or goal replaced (``None`` keeps the map's own)."""
+    def with_endpoints(
+        self,
+        start: Point | None = None,
+        goal: Point | None = None,
+        *,
+        start_source: str | None = None,
+        goal_source: str | None = None,
+    ) -> Map:
+        """A copy with start and/or goal replaced (``None`` keeps the map's own).
+
+        A replaced endpoint takes the new source (``None``: not said), so that the map never
+        claims the file's start for a point given elsewhere.
+        """
         from dataclasses import replace
 
         return replace(
             self,
             start=start if start is not None else self.start,
             goal=goal if goal is not None else self.goal,
+            start_source=start_source if start is not None else self.start_source,
+            goal_source=goal_source if goal is not None else self.goal_source,
         )

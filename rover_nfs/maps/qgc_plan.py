@@ -1,11 +1,17 @@
-"""The geofence of a QGroundControl ``.plan`` file, read as a map and written as a minimal plan.
+"""A QGroundControl ``.plan`` file read as a map (its geofence, home and last waypoint), and a
+map written as a minimal plan.
 
 A ``.plan`` is JSON (QGroundControl "Plan File Format"). The parts read here::
 
     {
       "fileType": "Plan",
       "version": 1,
-      "mission": {"plannedHomePosition": [lat, lon, alt_m], ...},
+      "mission": {
+        "plannedHomePosition": [lat, lon, alt_m],
+        "items": [{"type": "SimpleItem", "command": 16, "frame": 3,
+                   "params": [hold_s, accept_m, pass_m, yaw_deg, lat, lon, alt_m], ...}, ...],
+        ...
+      },
       "geoFence": {
         "version": 2,
         "polygons": [{"inclusion": false, "polygon": [[lat, lon], ...], "version": 1}],
@@ -15,9 +21,19 @@ A ``.plan`` is JSON (QGroundControl "Plan File Format"). The parts read here::
       "rallyPoints": {...}
     }
 
-Positions are ``[lat, lon]``, latitude first, unlike GeoJSON. Mission items and rally points
-are ignored, as are keys this reader does not use (QGroundControl and its forks add some, such
-as ``fenceAction`` or ``breachReturn``).
+Positions are ``[lat, lon]``, latitude first, unlike GeoJSON (a position that looks written
+the other way round is said to). Rally points are ignored, as are keys this reader does not use
+(QGroundControl and its forks add some, such as ``fenceAction`` or ``breachReturn``).
+
+The mission gives the map its endpoints: the start is ``plannedHomePosition`` (where the
+vehicle is expected to be), the goal the last mission item with a position, that is, the
+last ``SimpleItem`` whose command is a navigation command with a place
+(:data:`NAV_POSITION_COMMANDS`: ``NAV_WAYPOINT``, ``NAV_SPLINE_WAYPOINT``, the loiters,
+``NAV_LAND``, ``NAV_TAKEOFF``) in a global frame (0, 3, 5, 6, 10, 11), whose latitude and
+longitude (``params[4]``, ``params[5]``, degrees) are neither ``null`` nor both 0 (MAVLink's
+"here"). The map's ``start_source`` and ``goal_source`` say so; the waypoints before the goal
+are not route points. Complex items (surveys, corridor scans) hold no position of their own
+and are skipped; one after the goal is mentioned in the map's ``notes``.
 
 How fences become a map, conservatively (the route may only lose room, never gain it):
 
@@ -32,12 +48,13 @@ How fences become a map, conservatively (the route may only lose room, never gai
 N counts exclusion polygons (or circles) from 1 in file order. Circles get
 ``circle_sides`` sides (16 by default). The local origin is ``mission.plannedHomePosition``
 when the plan has one, else the centre of the fence's bounding box (vertices and circle
-centres) at altitude 0.
+centres) at altitude 0; the map's ``origin_source`` says which.
 
 :func:`dump_qgc_plan_geofence` writes a whole, minimal plan that QGroundControl loads: an
 empty ArduPilot rover mission whose planned home is the map origin, the boundary as the
 inclusion polygon and every obstacle as an exclusion polygon, and no rally points. Start,
-goal and obstacle ids have no place in a geofence and are not written.
+goal and obstacle ids have no place in a geofence and are not written (read back, such a
+plan starts at its home, the origin, and has no goal).
 
 No I/O here; :mod:`rover_nfs.maps.io` reads and writes the files.
 """
@@ -61,7 +78,9 @@ from rover_nfs.maps.geojson import (
     to_local_points,
 )
 from rover_nfs.maps.local_json import (
+    check_lat_deg,
     check_list,
+    check_lon_deg,
     check_number,
     check_object,
     join_path,
@@ -72,6 +91,7 @@ from rover_nfs.maps.model import Map, Obstacle, Point, make_polygon
 
 __all__ = [
     "CIRCLE_POLYGON_SIDES",
+    "NAV_POSITION_COMMANDS",
     "circle_polygon",
     "dump_qgc_plan_geofence",
     "parse_qgc_plan",
@@ -80,6 +100,23 @@ __all__ = [
 CIRCLE_POLYGON_SIDES = 16
 """Sides of the regular polygon that stands for a fence circle: the circumscribed 16-gon is at
 most 2 % wider than its circle, and 16 vertices keep the visibility graph small."""
+
+#: MAV_CMD navigation commands whose ``params[4]`` and ``params[5]`` are a latitude and a
+#: longitude: the mission items that can be a route's goal.
+NAV_POSITION_COMMANDS = {
+    16: "NAV_WAYPOINT",
+    17: "NAV_LOITER_UNLIM",
+    18: "NAV_LOITER_TURNS",
+    19: "NAV_LOITER_TIME",
+    21: "NAV_LAND",
+    22: "NAV_TAKEOFF",
+    31: "NAV_LOITER_TO_ALT",
+    82: "NAV_SPLINE_WAYPOINT",
+}
+
+#: MAV_FRAMEs in which x and y are latitude and longitude (GLOBAL, GLOBAL_RELATIVE_ALT,
+#: GLOBAL_TERRAIN_ALT and their _INT twins); in the others they are metres or unused.
+_GLOBAL_FRAMES = frozenset({0, 3, 5, 6, 10, 11})
 
 # MAVLink enum values written into the mission, so that QGroundControl opens the plan for an
 # ArduPilot (MAV_AUTOPILOT_ARDUPILOTMEGA) ground rover (MAV_TYPE_GROUND_ROVER).
@@ -172,6 +209,65 @@ def _parse_circle_zone(value: object, path: str) -> _Zone:
                  [center_path], radius_m)
 
 
+class _Waypoint:
+    """The mission item that becomes the goal, still in latitude/longitude."""
+
+    def __init__(self, path: str, position: LatLon, count: int) -> None:
+        self.path = path
+        self.position = position
+        self.count = count  # mission items with a position, this one included
+
+
+def _check_whole_number(value: object, path: str) -> int:
+    number = check_number(value, path)
+    if not number.is_integer():
+        raise MapError("expected a whole number", field=path, value=value)
+    return int(number)
+
+
+def _last_waypoint(mission: dict[str, Any]) -> tuple[_Waypoint | None, list[str]]:
+    """The last mission item with a position (see the module docstring), and notes."""
+    raw_items = mission.get("items")
+    if raw_items is None:
+        return None, []
+    last: _Waypoint | None = None
+    count = 0
+    complex_after: list[str] = []  # complex items after the last positioned item so far
+    for i, raw in enumerate(check_list(raw_items, "mission.items")):
+        path = f"mission.items[{i}]"
+        item = check_object(raw, path, required=("type",), allow_unknown=True)
+        if item["type"] != "SimpleItem":
+            kind = item.get("complexItemType")
+            complex_after.append(f"{path} ({kind})" if isinstance(kind, str) else path)
+            continue
+        check_object(item, path, required=("command", "frame", "params"), allow_unknown=True)
+        command = _check_whole_number(item["command"], join_path(path, "command"))
+        frame = _check_whole_number(item["frame"], join_path(path, "frame"))
+        if command not in NAV_POSITION_COMMANDS or frame not in _GLOBAL_FRAMES:
+            continue
+        params_path = join_path(path, "params")
+        params = check_list(item["params"], params_path)
+        if len(params) != 7:
+            raise MapError("expected 7 params (param1..4, latitude, longitude, altitude)",
+                           field=params_path, value=len(params))
+        if params[4] is None or params[5] is None:  # QGroundControl writes NaN as null
+            continue
+        lat_deg = check_lat_deg(params[4], join_path(params_path, 4))
+        lon_deg = check_lon_deg(params[5], join_path(params_path, 5))
+        if lat_deg == 0.0 and lon_deg == 0.0:
+            continue  # MAVLink's "where the vehicle is": no place of its own
+        count += 1
+        last = _Waypoint(params_path, (lat_deg, lon_deg), count)
+        complex_after = []
+    if not complex_after:
+        return last, []
+    if last is None:
+        return None, [f"{', '.join(complex_after)}: complex mission items are not read, so the "
+                      "mission gives no goal"]
+    return last, [f"{', '.join(complex_after)}: complex mission items (after the goal) are not "
+                  "read; the goal is the last simple waypoint"]
+
+
 def parse_qgc_plan(
     data: object, *, source: str | None = None, circle_sides: int = CIRCLE_POLYGON_SIDES
 ) -> Map:
@@ -209,11 +305,14 @@ def _parse(data: object, circle_sides: int) -> Map:
                        value=top["version"])
 
     home: tuple[float, float, float] | None = None
+    goal: _Waypoint | None = None
+    notes: list[str] = []
     if top.get("mission") is not None:
         mission = check_object(top["mission"], "mission", allow_unknown=True)
         if mission.get("plannedHomePosition") is not None:
             home = check_position(mission["plannedHomePosition"], "mission.plannedHomePosition",
-                                  lat_first=True)
+                                  lat_first=True, label="the planned home")
+        goal, notes = _last_waypoint(mission)
 
     zones: list[_Zone] = []
     if top.get("geoFence") is not None:
@@ -234,14 +333,15 @@ def _parse(data: object, circle_sides: int) -> Map:
 
     if home is not None:
         origin = GeoOrigin(*home)
-        origin_note = "the origin is mission.plannedHomePosition"
+        origin_source = "mission.plannedHomePosition"
     elif zones:
-        origin_note = "the origin is the centre of the fence"
+        origin_source = "the centre of the geofence's bounding box, at altitude 0"
         lat_deg, lon_deg = bounding_box_centre([p for zone in zones for p in zone.positions])
         origin = GeoOrigin(lat_deg, lon_deg, 0.0)
     else:
         raise MapError("the plan has neither geofence zones nor a planned home position, "
                        "so there is no map in it", field="geoFence")
+    origin_note = f"the origin is {origin_source}"
     frame = LocalFrame(origin)
 
     inclusions = [zone for zone in zones if zone.inclusion]
@@ -255,7 +355,8 @@ def _parse(data: object, circle_sides: int) -> Map:
     obstacles: list[Obstacle] = []
     counts = {"polygon": 0, "circle": 0}
     for zone in zones:
-        points = to_local_points(frame, zone.positions, zone.paths, origin_note=origin_note)
+        points = to_local_points(frame, zone.positions, zone.paths, origin_note=origin_note,
+                                 lat_first=True)
         if zone.radius_m is not None:
             kind = "circle"
             # Keep out of all of an exclusion circle; stay within an inclusion circle.
@@ -270,7 +371,22 @@ def _parse(data: object, circle_sides: int) -> Map:
         else:
             counts[kind] += 1
             obstacles.append(Obstacle(f"exclusion-{kind}-{counts[kind]}", polygon))
-    return Map.create(obstacles, boundary=boundary, origin=origin)
+
+    # Home is the origin when there is one, so the start is local (0, 0) exactly.
+    start = (0.0, 0.0) if home is not None else None
+    goal_point: Point | None = None
+    goal_source = None
+    if goal is not None:
+        (goal_point,) = to_local_points(frame, [goal.position], [goal.path],
+                                        origin_note=origin_note, lat_first=True)
+        item_path = goal.path.removesuffix(".params")
+        goal_source = (f"{item_path}, the last of {goal.count} mission waypoints; the route "
+                       "does not visit the others" if goal.count > 1
+                       else f"{item_path}, the mission's waypoint")
+    return Map.create(obstacles, boundary=boundary, origin=origin, start=start, goal=goal_point,
+                      origin_source=origin_source,
+                      start_source="mission.plannedHomePosition" if start is not None else None,
+                      goal_source=goal_source, notes=notes)
 
 
 def _fence_polygon(frame: LocalFrame, polygon: Polygon, path: str, inclusion: bool
