@@ -55,8 +55,19 @@ def test_mission_needs_a_map_origin(tmp_path: Path, capsys) -> None:
 
 def test_mission_fence_needs_a_file_that_holds_one(tmp_path: Path, capsys) -> None:
     code = main(["mission", FIELD_MAP, "--fence", "-o", str(tmp_path / "m.waypoints")])
-    assert code == ExitCode.BAD_INPUT
-    assert "a .waypoints file holds no fence" in capsys.readouterr().err
+    assert code == ExitCode.USAGE
+    assert "argument --fence: a .waypoints file holds no fence" in capsys.readouterr().err
+    assert not (tmp_path / "m.waypoints").exists()
+
+
+def test_download_fence_needs_a_file_that_holds_one(tmp_path: Path, capsys) -> None:
+    url = f"tcp:127.0.0.1:{closed_tcp_port()}"  # never reached: that would be exit 5
+    code = main(["download", "--connect", url, "--fence", "-o", str(tmp_path / "m.waypoints")])
+    assert code == ExitCode.USAGE
+    last = capsys.readouterr().err.splitlines()[-1]
+    assert last.startswith("rover-nfs download: error: argument --fence: a .waypoints file "
+                           "holds no fence")
+    assert not (tmp_path / "m.waypoints").exists()
 
 
 def test_upload_download_clear_round_trip(start_rover, tmp_path: Path, capsys) -> None:  # noqa: F811
@@ -65,7 +76,7 @@ def test_upload_download_clear_round_trip(start_rover, tmp_path: Path, capsys) -
     mission_file = tmp_path / "m.waypoints"
     assert main(["mission", FIELD_MAP, "--clearance", "1", "-o", str(mission_file)]) == 0
     capsys.readouterr()
-    assert main(["upload", str(mission_file), "--connect", url, "--fence", FIELD_MAP,
+    assert main(["upload", str(mission_file), "--connect", url, "--fence-map", FIELD_MAP,
                  "--clearance", "1"]) == ExitCode.OK
     out = capsys.readouterr().out.splitlines()
     assert out[0] == f"vehicle: ArduPilot GROUND_ROVER, system 1 component 1 on {url}"
@@ -73,6 +84,10 @@ def test_upload_download_clear_round_trip(start_rover, tmp_path: Path, capsys) -
     assert out[3].startswith("mission: ")
     assert rover.state.fence_items and len(rover.state.mission_items) == len(
         load_waypoints(mission_file))
+    # The file holds frame 3, as Mission Planner writes; sent as MISSION_ITEM_INT in that
+    # frame, it verified above against the vehicle's read-back.
+    frames = [int(line.split("\t")[2]) for line in mission_file.read_text().splitlines()[2:]]
+    assert frames and set(frames) == {3}
 
     downloaded = tmp_path / "onboard.plan"
     assert main(["download", "--connect", url, "-o", str(downloaded), "--fence"]) == 0
@@ -141,6 +156,38 @@ def test_subprocess_upload_to_the_simulated_rover(start_rover, tmp_path: Path) -
     assert "Traceback" not in result.stderr and result.stderr == ""  # stderr is no TTY: no bar
     assert "mission: 30 mission items uploaded in " in result.stdout
     assert len(rover.state.mission_items) == 30
+
+
+@pytest.mark.parametrize("output", ["no-such-folder/onboard.waypoints",
+                                    "no-such-folder/deeper/onboard.plan"])
+def test_download_into_a_missing_folder_is_refused_before_connecting(
+        output: str, tmp_path: Path, capsys) -> None:
+    # It failed with FileNotFoundError (exit 1, "This is a bug") after the download.
+    url = f"tcp:127.0.0.1:{closed_tcp_port()}"  # never reached: that would be exit 5
+    target = tmp_path / output
+    code = main(["download", "--connect", url, "-o", str(target)])
+    assert code == ExitCode.USAGE
+    err = capsys.readouterr().err
+    assert err.splitlines()[-1] == (
+        f"rover-nfs download: error: argument -o/--output: folder {str(target.parent)!r} does "
+        f"not exist (for {str(target)!r}): create it first")
+    assert not target.parent.exists()
+
+
+@pytest.mark.parametrize("name, message", [
+    ("taken.plan", "expected a file name, got a folder"),  # made a folder below
+    ("x.txt", "the extension picks the format"),
+    ("x\x00.plan", "cannot contain NUL characters"),
+])
+def test_download_refuses_bad_output_names(name: str, message: str, tmp_path: Path,
+                                           capsys) -> None:
+    (tmp_path / "taken.plan").mkdir()
+    url = f"tcp:127.0.0.1:{closed_tcp_port()}"
+    code = main(["download", "--connect", url, "-o", f"{tmp_path}/{name}"])
+    assert code == ExitCode.USAGE
+    last = capsys.readouterr().err.splitlines()[-1]
+    assert last.startswith("rover-nfs download: error: argument -o/--output: ") and \
+        message in last
 
 
 @pytest.mark.parametrize("command", ["mission", "upload", "download", "clear"])

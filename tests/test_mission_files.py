@@ -5,6 +5,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -27,6 +28,7 @@ from rover_nfs.mission import (
     RallyPoint,
     dump_waypoints,
     dumps_plan,
+    first_difference,
     frames_equivalent,
     load_plan,
     load_waypoints,
@@ -52,13 +54,47 @@ FENCE = map_to_fence(FIELD, clearance_m=2.0, frame=FRAME)
 
 # -- .waypoints -------------------------------------------------------------------------------
 
-def test_waypoints_round_trip_is_exact(tmp_path: Path) -> None:
+def _as_file_frames(mission: Mission) -> Mission:
+    """``mission`` with each ``_INT`` frame replaced by its float twin, as files store it."""
+    twin = {Frame.GLOBAL_INT: Frame.GLOBAL, Frame.GLOBAL_RELATIVE_ALT_INT:
+            Frame.GLOBAL_RELATIVE_ALT, Frame.GLOBAL_TERRAIN_ALT_INT: Frame.GLOBAL_TERRAIN_ALT}
+    return Mission(tuple(replace(i, frame=twin.get(i.frame, i.frame)) for i in mission.items),
+                   mission.mission_type, home_seq0=mission.home_seq0)
+
+
+def test_waypoints_round_trip_is_exact_up_to_the_frames_int_twin(tmp_path: Path) -> None:
     path = tmp_path / "route.waypoints"
     save_waypoints(path, MISSION)
     text = path.read_text()
     assert text.startswith("QGC WPL 110\n0\t1\t0\t16\t")
     assert all(len(line.split("\t")) == 12 for line in text.splitlines()[1:])
-    assert load_waypoints(path) == MISSION
+    back = load_waypoints(path)
+    assert back == _as_file_frames(MISSION)  # every value exact, 6 read as 3
+    assert first_difference(MISSION, back, ardupilot=False) is None  # the same mission
+    assert dump_waypoints(back) == text  # and written again, the same file
+
+
+def test_waypoints_are_written_in_frame_3_as_mission_planner_writes_them() -> None:
+    assert [i.frame for i in MISSION.items] == [0, 2, 6, 6, 6]  # home, speed, waypoints
+    rows = [line.split("\t") for line in dump_waypoints(MISSION).splitlines()[1:]]
+    assert [int(row[2]) for row in rows] == [0, 2, 3, 3, 3]
+    items = tuple(MissionItem(command=16, frame=f, lat_deg=1.0, lon_deg=2.0) for f in
+                  (Frame.GLOBAL_INT, Frame.GLOBAL, Frame.GLOBAL_TERRAIN_ALT_INT,
+                   Frame.GLOBAL_RELATIVE_ALT))
+    rows = [line.split("\t") for line in
+            dump_waypoints(Mission(items, home_seq0=True)).splitlines()[1:]]
+    assert [int(row[2]) for row in rows] == [0, 0, 10, 3]
+
+
+def test_waypoints_file_verifies_against_what_ardupilot_reads_back() -> None:
+    from test_mission_verify import ardupilot_read_back
+
+    loaded = parse_waypoints(dump_waypoints(MISSION))
+    # The vehicle stores 3 whether it got 3 (this file) or 6 (the planned mission).
+    assert ardupilot_read_back(loaded) == ardupilot_read_back(MISSION)
+    assert first_difference(loaded, ardupilot_read_back(loaded)) is None
+    assert first_difference(MISSION, ardupilot_read_back(loaded)) is None
+    assert [i.frame for i in ardupilot_read_back(loaded).items[2:]] == [3, 3, 3]
 
 
 def test_waypoints_file_loads_in_pymavlink_mavwp_to_the_same_items(tmp_path: Path) -> None:
@@ -70,8 +106,9 @@ def test_waypoints_file_loads_in_pymavlink_mavwp_to_the_same_items(tmp_path: Pat
     assert loader.load(str(path)) == len(MISSION.items)
     for seq, item in enumerate(MISSION.items):
         wp = loader.wp(seq)
-        assert (wp.seq, wp.frame, wp.command, wp.autocontinue) == (
-            seq, item.frame, item.command, int(item.autocontinue))
+        assert (wp.seq, wp.command, wp.autocontinue) == (
+            seq, item.command, int(item.autocontinue))
+        assert frames_equivalent(wp.frame, item.frame) and wp.frame in (0, 2, 3)
         assert (wp.param1, wp.param2, wp.param3, wp.param4) == (
             item.param1, item.param2, item.param3, item.param4)
         assert (wp.x, wp.y, wp.z) == (item.lat_deg, item.lon_deg, item.alt_m)  # exact
@@ -112,7 +149,7 @@ def test_tiny_and_huge_numbers_are_written_exactly_without_exponents() -> None:
                        alt_m=1.8e-233)
     text = dump_waypoints(Mission((item,), home_seq0=True))
     assert "e" not in text.split("\n", 1)[1].lower().replace("nan", "")
-    assert parse_waypoints(text).items[0] == item
+    assert parse_waypoints(text).items[0] == replace(item, frame=Frame.GLOBAL_RELATIVE_ALT)
 
 
 def test_waypoints_need_a_home_line() -> None:
@@ -129,8 +166,13 @@ def test_waypoints_round_trip_any_values(rows) -> None:
     items = tuple(MissionItem(command=16, frame=6, param1=p, lat_deg=lat, lon_deg=lon,
                               alt_m=alt, autocontinue=ac) for lat, lon, alt, p, ac in rows)
     mission = Mission(items, home_seq0=True)
-    back = parse_waypoints(dump_waypoints(mission))
-    assert back.content_hash() == mission.content_hash()
+    text = dump_waypoints(mission)
+    back = parse_waypoints(text)
+    # The same mission, its frames the float twin the file stores (6 as 3) ...
+    assert first_difference(mission, back, ardupilot=False) is None
+    assert back.content_hash() == _as_file_frames(mission).content_hash()
+    # ... and loading is the fixed point: the file written again is the same text.
+    assert dump_waypoints(back) == text
     for a, b in zip(mission.items, back.items, strict=True):
         assert (a.lat_deg, a.lon_deg, a.alt_m) == (b.lat_deg, b.lon_deg, b.alt_m)
         assert a.param1 == b.param1 or (math.isnan(a.param1) and math.isnan(b.param1))

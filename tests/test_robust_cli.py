@@ -407,13 +407,30 @@ def test_regression_plot_with_an_unknown_extension_is_a_usage_error(picture: str
     assert not (tmp_path / picture).exists()
 
 
-def test_regression_plot_that_cannot_be_written_is_a_clear_error(tmp_path: Path) -> None:
-    # An OSError from savefig (here: the name is a directory) became an internal error.
+def test_regression_plot_that_cannot_be_written_is_a_clear_error(tmp_path: Path,
+                                                                 monkeypatch) -> None:
+    # An OSError from savefig became an internal error. A name that is a folder is now
+    # refused when the arguments are read, before planning:
     target = tmp_path / "taken.png"
     target.mkdir()
-    code, _, stderr = run_main(["plan", "example:paper", "--plot", str(target)])
+    code, stdout, stderr = run_main(["plan", "example:paper", "--plot", str(target)])
+    assert code == ExitCode.USAGE and stdout == ""
+    assert stderr.splitlines()[-1] == (f"rover-nfs plan: error: argument --plot: expected a "
+                                       f"file name, got a folder ({str(target)!r})")
+    # ... and a write that fails all the same (a full disk, a device error) is a bad file:
+    import errno
+
+    from matplotlib.figure import Figure
+
+    def failing_savefig(self: Figure, *args: Any, **kwargs: Any) -> None:
+        raise OSError(errno.EIO, "Input/output error")
+
+    monkeypatch.setattr(Figure, "savefig", failing_savefig)
+    picture = tmp_path / "route.png"
+    code, _, stderr = run_main(["plan", "example:paper", "--plot", str(picture)])
     assert code == ExitCode.BAD_INPUT
-    assert stderr == f"rover-nfs plan: error: {target}: cannot write the picture (Is a directory)\n"
+    assert stderr == (f"rover-nfs plan: error: {picture}: cannot write the picture "
+                      "(Input/output error)\n")
 
 
 @pytest.mark.parametrize(
@@ -474,3 +491,78 @@ def test_negative_values_are_only_attached_to_options() -> None:
     assert attach_negative_values(["--start", "-1,2", "--", "--goal", "-3,4"]) == [
         "--start=-1,2", "--", "--goal", "-3,4"]
     assert attach_negative_values(["--start", "-1"]) == ["--start", "-1"]  # argparse's own case
+
+
+# --- errors raised on purpose: each has its documented code ---------------------------------
+
+
+def _package_errors() -> list[type]:
+    import importlib
+    import pkgutil
+
+    import rover_nfs
+    from rover_nfs.errors import RoverNfsError
+
+    for module in pkgutil.walk_packages(rover_nfs.__path__, "rover_nfs."):
+        importlib.import_module(module.name)
+    found, todo = set(), [RoverNfsError]
+    while todo:
+        for sub in todo.pop().__subclasses__():
+            if sub.__module__.startswith("rover_nfs.") and sub not in found:
+                found.add(sub)
+                todo.append(sub)
+    return sorted(found, key=lambda c: f"{c.__module__}.{c.__qualname__}")
+
+
+def test_every_error_raised_on_purpose_has_a_documented_code_but_caller_mistakes() -> None:
+    from rover_nfs.cli.main import error_exit_code
+    from rover_nfs.protocol.errors import TransferStateError
+
+    errors = _package_errors()
+    assert len(errors) >= 12  # InputError and its kinds, NoRouteError, LinkError, transfers...
+    for cls in errors:
+        code = error_exit_code(cls.__new__(cls))
+        if cls is TransferStateError:  # a transfer used against its state: a bug, no input
+            assert code == ExitCode.INTERNAL_ERROR
+        else:
+            assert code not in (ExitCode.OK, ExitCode.INTERNAL_ERROR, ExitCode.USAGE), cls
+
+
+@pytest.mark.parametrize("exit_code", [None, 42, True, "7"])
+def test_an_error_raised_on_purpose_without_a_valid_code_is_reported_as_a_bug(
+        exit_code: object, monkeypatch) -> None:
+    # A RoverNfsError without a code of its own printed "error: ..." like a user's mistake
+    # and returned 1; one with a code outside ExitCode escaped main as a ValueError.
+    from rover_nfs.cli import clear_cmd
+    from rover_nfs.errors import RoverNfsError
+
+    class Odd(RoverNfsError):
+        pass
+
+    error = Odd("something the package did not expect")
+    if exit_code is not None:
+        error.exit_code = exit_code  # type: ignore[attr-defined]
+
+    def handler(args: object) -> int:
+        raise error
+
+    monkeypatch.setattr(clear_cmd, "run", handler)
+    code, stdout, stderr = run_main(["clear", "--connect", "tcp:127.0.0.1:1"])
+    assert code == ExitCode.INTERNAL_ERROR and stdout == ""
+    assert stderr == ("rover-nfs clear: internal error: Odd: something the package did not "
+                      "expect\nThis is a bug in rover-nfs. Run again with ROVER_NFS_DEBUG=1 "
+                      "for the traceback.\n")
+
+
+def test_an_argument_type_that_fails_unexpectedly_is_reported_without_a_traceback(
+        monkeypatch) -> None:
+    # argparse lets anything but ArgumentTypeError, TypeError and ValueError out of a type.
+    from rover_nfs.cli import arguments
+
+    def broken(text: str) -> float:
+        raise OSError("disk on fire")
+
+    monkeypatch.setattr(arguments, "metres", broken)
+    code, _, stderr = run_main(["plan", "example:paper", "--clearance", "1"])
+    assert code == ExitCode.INTERNAL_ERROR
+    assert stderr.startswith("rover-nfs: internal error: OSError: disk on fire\n")

@@ -1,18 +1,38 @@
-"""Argument types and loaders shared by the subcommands (points, distances, maps)."""
+"""Argument types and loaders shared by the subcommands (points, distances, output paths, maps).
+
+Each type either returns a valid value or raises :class:`argparse.ArgumentTypeError` with one
+line that quotes the value, so argparse refuses bad input at parse time (exit code 2) naming
+the option, before any work is done.
+"""
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
 from pathlib import Path
 
 from rover_nfs.maps.local_json import MAX_LOCAL_DISTANCE_M
 from rover_nfs.maps.model import Map
 
-__all__ = ["PICTURE_SUFFIXES", "load_map_argument", "metres", "picture_path", "point_xy"]
+__all__ = [
+    "DEFAULT_CLEARANCE_M",
+    "PICTURE_SUFFIXES",
+    "latlon",
+    "load_map_argument",
+    "metres",
+    "output_directory",
+    "output_file",
+    "picture_path",
+    "point_xy",
+]
 
 #: The picture formats ``--plot`` writes, by file extension.
 PICTURE_SUFFIXES = (".png", ".svg", ".pdf")
+
+#: The clearance every command plans with unless told otherwise (``plan``, ``mission``, ``run``):
+#: a route that touches obstacle corners is never what a rover should drive.
+DEFAULT_CLEARANCE_M = 1.0
 
 
 def point_xy(text: str) -> tuple[float, float]:
@@ -36,6 +56,92 @@ def point_xy(text: str) -> tuple[float, float]:
     return (x, y)
 
 
+def latlon(text: str) -> tuple[float, float]:
+    """``LAT,LON`` in degrees, for ``--start-latlon`` and ``--goal-latlon``."""
+    parts = text.split(",")
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        lat, lon = float(parts[0]), float(parts[1])
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected LAT,LON in degrees, e.g. -35.3621,149.1662 (got {text!r})") from None
+    if not (math.isfinite(lat) and math.isfinite(lon)):
+        raise argparse.ArgumentTypeError(f"coordinates must be finite (got {text!r})")
+    if not -90.0 <= lat <= 90.0:
+        raise argparse.ArgumentTypeError(
+            f"latitude must be within -90..90 degrees (got {text!r}; LAT comes first)")
+    if not -180.0 <= lon <= 180.0:
+        raise argparse.ArgumentTypeError(
+            f"longitude must be within -180..180 degrees (got {text!r})")
+    return (lat, lon)
+
+
+def _check_path_text(text: str, what: str) -> None:
+    """Refuse a path the operating system cannot even name: empty, with a NUL character, or
+    not encodable in the file system's encoding (``os.stat`` raises ValueError for those, which
+    ``Path.is_dir`` turns into False, so they would pass every check and fail only when the
+    file is written, after the work)."""
+    if not text:
+        raise argparse.ArgumentTypeError(f"expected a {what}, got an empty string")
+    if "\0" in text:
+        raise argparse.ArgumentTypeError(f"a {what} cannot contain NUL characters ({text!r})")
+    try:
+        os.fsencode(text)
+    except UnicodeError:
+        raise argparse.ArgumentTypeError(
+            f"the {what} cannot be encoded for this file system ({text!r})") from None
+
+
+def _writable_target(text: str, *, directory: bool) -> str:
+    _check_path_text(text, "folder name" if directory else "file name")
+    path = Path(text)
+    try:
+        if directory:
+            if path.exists() and not path.is_dir():
+                raise argparse.ArgumentTypeError(f"{text!r} is a file, not a folder")
+            if path.is_dir():
+                if not os.access(path, os.W_OK | os.X_OK):
+                    raise argparse.ArgumentTypeError(f"cannot write in folder {text!r}")
+                return text
+        elif text.endswith(("/", "\\")) or path.is_dir():
+            raise argparse.ArgumentTypeError(f"expected a file name, got a folder ({text!r})")
+        folder = path.parent
+        if not folder.is_dir():
+            raise argparse.ArgumentTypeError(
+                f"folder {str(folder)!r} does not exist (for {text!r}): create it first")
+        if path.exists() and not os.access(path, os.W_OK):
+            raise argparse.ArgumentTypeError(f"{text!r} exists and cannot be written")
+        if not os.access(folder, os.W_OK | os.X_OK):
+            raise argparse.ArgumentTypeError(
+                f"cannot write in folder {str(folder)!r} (for {text!r})")
+    except OSError as error:
+        # ENAMETOOLONG and the like, which pathlib raises instead of answering False; argparse
+        # would let an OSError escape as a traceback.
+        raise argparse.ArgumentTypeError(
+            f"cannot use {text!r}: {error.strerror or error}") from None
+    return text
+
+
+def output_file(text: str) -> str:
+    """A file to write (``-o``, ``--plot``, ``--summary``): its folder must exist.
+
+    The one rule for every command: an output file's folder is never created on the fly (a
+    typo in a path must not scatter files), and a missing one is refused before any work is
+    done, so a download or a run is never thrown away at the end for want of a folder. A name
+    that is a folder, that the file system cannot name, or that cannot be written there is
+    refused too.
+    """
+    return _writable_target(text, directory=False)
+
+
+def output_directory(text: str) -> str:
+    """A folder to write records into (``demo --out``, ``run --record``): it may be created
+    (with the subfolders the command makes in it), but its parent must exist, by the rule of
+    :func:`output_file`; an existing file of that name is refused."""
+    return _writable_target(text, directory=True)
+
+
 def metres(text: str) -> float:
     """A distance in metres, finite and not negative."""
     try:
@@ -53,13 +159,14 @@ def metres(text: str) -> float:
 
 
 def picture_path(text: str) -> str:
-    """A picture file name for ``--plot``: its extension picks the format."""
+    """A picture file name for ``--plot``: its extension picks the format; its folder must
+    exist (see :func:`output_file`)."""
     if Path(text).suffix.lower() not in PICTURE_SUFFIXES:
         raise argparse.ArgumentTypeError(
             f"the picture's extension picks its format: use one of "
             f"{', '.join(PICTURE_SUFFIXES)} (got {text!r})"
         )
-    return text
+    return output_file(text)
 
 
 def load_map_argument(text: str) -> Map:

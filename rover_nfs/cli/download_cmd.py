@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import functools
+import sys
 from pathlib import Path
 from typing import Any
 
+from rover_nfs.cli.arguments import output_file
 from rover_nfs.cli.exit_codes import ExitCode
 from rover_nfs.cli.transfer_common import (
     TRANSFER_EXIT_CODES,
@@ -14,7 +17,6 @@ from rover_nfs.cli.transfer_common import (
     file_with_suffix,
     open_link,
 )
-from rover_nfs.errors import InputError
 from rover_nfs.mission import Fence, MissionType, Plan, save_plan, save_waypoints
 from rover_nfs.mission.geojson_export import save_geojson
 from rover_nfs.mission.waypoints_file import HEADER as WAYPOINTS_HEADER
@@ -33,6 +35,13 @@ examples:
 """
 
 _SUFFIXES = (".waypoints", ".plan", ".geojson")
+_format_of = file_with_suffix(*_SUFFIXES)
+
+
+def _output(text: str) -> str:
+    # Checked at parse time, so a download is never thrown away at the end for want of a
+    # folder to write it in.
+    return output_file(_format_of(text))
 
 
 def register(subparsers: Any) -> None:
@@ -43,20 +52,25 @@ def register(subparsers: Any) -> None:
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("-o", "--output", required=True, metavar="FILE",
-                        type=file_with_suffix(*_SUFFIXES),
-                        help="where to write it: .waypoints, .plan or .geojson")
+    parser.add_argument("-o", "--output", required=True, metavar="FILE", type=_output,
+                        help="where to write it: .waypoints, .plan or .geojson, in a folder "
+                             "that exists")
     parser.add_argument("--fence", action="store_true",
-                        help="download the geofence too (needs a .plan or .geojson FILE)")
+                        help="download the geofence too (needs a .plan or .geojson FILE; with "
+                             "a .waypoints FILE it is a usage error)")
     add_link_arguments(parser)
-    parser.set_defaults(handler=run)
+    parser.set_defaults(handler=functools.partial(run, parser=parser))
 
 
-def run(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
     suffix = Path(args.output).suffix.lower()
     if args.fence and suffix == ".waypoints":
-        raise InputError("a .waypoints file holds no fence: write a .plan or .geojson to "
-                         "download the fence too", source=args.output)
+        # Two options that exclude each other: a usage error, as argparse reports one, before
+        # anything is downloaded.
+        parser.print_usage(sys.stderr)
+        print(f"{parser.prog}: error: argument --fence: a .waypoints file holds no fence: "
+              "write a .plan or .geojson (-o FILE) to download the fence too", file=sys.stderr)
+        return ExitCode.USAGE
     with open_link(args) as link, ProgressBars(enabled=not args.quiet) as bars:
         mission = link.download(MissionType.MISSION, progress=bars)
         fence = Fence.from_mission(link.download(MissionType.FENCE, progress=bars)) \

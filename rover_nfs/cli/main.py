@@ -43,7 +43,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def error_exit_code(error: BaseException) -> ExitCode:
-    """The exit code for an error the package raised on purpose."""
+    """The exit code for an error the package raised on purpose.
+
+    :class:`InputError`, :class:`NoRouteError` and :class:`LinkError` have their own codes;
+    the others carry theirs in ``exit_code`` (transfer failures, read-backs that differ). An
+    error with no code, or one that is not an :class:`ExitCode`, is a bug (``INTERNAL_ERROR``):
+    so is :class:`~rover_nfs.protocol.errors.TransferStateError`, a transfer used in a way its
+    state does not allow, which no input can cause.
+    """
     if isinstance(error, InputError):
         return ExitCode.BAD_INPUT
     if isinstance(error, NoRouteError):
@@ -52,8 +59,20 @@ def error_exit_code(error: BaseException) -> ExitCode:
         return ExitCode.LINK_ERROR
     # Subsystems may attach their own code (transfer rejections, verification, run faults).
     code = getattr(error, "exit_code", None)
-    if isinstance(code, int):
+    if isinstance(code, int) and not isinstance(code, bool) and code in _CODES:
         return ExitCode(code)
+    return ExitCode.INTERNAL_ERROR
+
+
+_CODES = frozenset(int(code) for code in ExitCode)
+
+
+def _report_bug(prefix: str, error: BaseException) -> int:
+    print(
+        f"{prefix}: internal error: {type(error).__name__}: {error}\n"
+        "This is a bug in rover-nfs. Run again with ROVER_NFS_DEBUG=1 for the traceback.",
+        file=sys.stderr,
+    )
     return ExitCode.INTERNAL_ERROR
 
 
@@ -88,6 +107,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exit_:
         code = exit_.code
         return code if isinstance(code, int) else ExitCode.OK if code is None else ExitCode.USAGE
+    except Exception as error:  # an argument type that failed other than argparse's way
+        if os.environ.get("ROVER_NFS_DEBUG") == "1":
+            raise
+        return _report_bug("rover-nfs", error)
     if args.command is None:
         parser.print_help(sys.stderr)
         return ExitCode.USAGE
@@ -102,17 +125,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         os.dup2(devnull, sys.stdout.fileno())
         return ExitCode.OK
     except RoverNfsError as error:
-        print(f"rover-nfs {args.command}: error: {error}", file=sys.stderr)
-        return error_exit_code(error)
+        code = error_exit_code(error)
+        if code != ExitCode.INTERNAL_ERROR:
+            print(f"rover-nfs {args.command}: error: {error}", file=sys.stderr)
+            return code
+        # Raised on purpose but with no code of its own: still a bug, and said so.
+        if os.environ.get("ROVER_NFS_DEBUG") == "1":
+            raise
+        return _report_bug(f"rover-nfs {args.command}", error)
     except Exception as error:  # a bug: say so plainly, and how to see the traceback
         if os.environ.get("ROVER_NFS_DEBUG") == "1":
             raise
-        print(
-            f"rover-nfs {args.command}: internal error: {type(error).__name__}: {error}\n"
-            "This is a bug in rover-nfs. Run again with ROVER_NFS_DEBUG=1 for the traceback.",
-            file=sys.stderr,
-        )
-        return ExitCode.INTERNAL_ERROR
+        return _report_bug(f"rover-nfs {args.command}", error)
 
 
 if __name__ == "__main__":

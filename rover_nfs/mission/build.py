@@ -84,9 +84,9 @@ def route_to_mission(
     generic MAVLink vehicle (``home_seq0=False``) gets the waypoints from seq 0.
     ``speed_m_s`` adds a ``DO_CHANGE_SPEED`` before the first waypoint. Waypoints use
     ``MAV_FRAME_GLOBAL_RELATIVE_ALT_INT`` at ``alt_m`` above home (ArduPilot reads them back as
-    frame 3, the same reference), hold ``hold_s`` seconds (param1) and carry
-    ``acceptance_radius_m`` in param2 when given (ArduPilot Rover ignores it and uses
-    ``WP_RADIUS``).
+    frame 3, the same reference; ``.waypoints`` and ``.plan`` files store them as 3), hold
+    ``hold_s`` seconds (param1) and carry ``acceptance_radius_m`` in param2 when given
+    (ArduPilot Rover ignores it and uses ``WP_RADIUS``).
 
     >>> from rover_nfs.geodesy import GeoOrigin
     >>> from rover_nfs.planning.route import ExactTrace

@@ -10,6 +10,17 @@ does not reserve seq 0). Numbers are written with Python's shortest exact repres
 a file read back gives the very same floats (and far more than the 1e-7° the wire keeps; the
 ``%f`` of many tools keeps only six decimals, 11 cm of latitude).
 
+Frames are written as ``MISSION_ITEM`` has them: an item in an ``_INT`` frame (6
+``GLOBAL_RELATIVE_ALT_INT``, 5, 11) is written with its float twin (3, 0, 10). The file holds
+degrees as decimal text, never 1e-7° integers, so the twin is what it means. It is what
+Mission Planner writes (0 or 3), and what MAVProxy writes for a mission it downloaded from
+ArduPilot, which reads 6 back as 3: a mission planned here and its read-back from the vehicle
+have the same frames in their files. Files are read with the frames they hold, and an upload
+sends every item as ``MISSION_ITEM_INT`` in that frame, as MAVProxy does with its files (so
+ArduPilot gets frame 3 in ``MISSION_ITEM_INT`` from every MAVProxy user, and stores 3 and 6
+alike). A file written here therefore loads back to the same mission up to that twin (which
+:mod:`rover_nfs.mission.verify` treats as equal), and writing it again gives the same text.
+
 :func:`parse_waypoints` / :func:`dump_waypoints` work on text; :func:`load_waypoints` /
 :func:`save_waypoints` are the thin file wrappers.
 """
@@ -23,11 +34,17 @@ from pathlib import Path
 
 from rover_nfs.errors import InputError
 from rover_nfs.mission.errors import MissionError
-from rover_nfs.mission.model import Mission, MissionItem, MissionType
+from rover_nfs.mission.model import Frame, Mission, MissionItem, MissionType
 
 __all__ = ["HEADER", "dump_waypoints", "load_waypoints", "parse_waypoints", "save_waypoints"]
 
 HEADER = "QGC WPL 110"
+#: The frame each ``_INT`` frame is written as (see the module docstring).
+_FILE_FRAME: dict[int, int] = {
+    Frame.GLOBAL_INT: Frame.GLOBAL,
+    Frame.GLOBAL_RELATIVE_ALT_INT: Frame.GLOBAL_RELATIVE_ALT,
+    Frame.GLOBAL_TERRAIN_ALT_INT: Frame.GLOBAL_TERRAIN_ALT,
+}
 _FIELDS = ("index", "current", "frame", "command", "param1", "param2", "param3", "param4",
            "x/latitude", "y/longitude", "z/altitude", "autocontinue")
 
@@ -45,7 +62,8 @@ def _format_number(value: float) -> str:
 
 
 def dump_waypoints(mission: Mission) -> str:
-    """The mission as QGC WPL 110 text (tab separated, ``\\n`` line ends).
+    """The mission as QGC WPL 110 text (tab separated, ``\\n`` line ends), ``_INT`` frames
+    written as their float twins (6 as 3; see the module docstring).
 
     The format keeps home at line 0, so the mission must have ``home_seq0`` set (build it with
     ``home_seq0=True`` or add one with :meth:`Mission.with_home`).
@@ -61,7 +79,8 @@ def dump_waypoints(mission: Mission) -> str:
     for seq, item in enumerate(mission.items):
         current = 1 if seq == 0 else 0  # as Mission Planner marks home
         fields = [
-            str(seq), str(current), str(item.frame), str(item.command),
+            str(seq), str(current), str(_FILE_FRAME.get(item.frame, item.frame)),
+            str(item.command),
             *(_format_number(v) for v in (item.param1, item.param2, item.param3, item.param4,
                                           item.lat_deg, item.lon_deg, item.alt_m)),
             str(int(item.autocontinue)),

@@ -12,7 +12,13 @@ from rover_nfs.maps.model import Point as XY
 from rover_nfs.planning.exact import plan_exact
 from rover_nfs.planning.nfs import NfsFailure, plan_nfs
 from rover_nfs.planning.refine import plan_nfs_improved
-from rover_nfs.planning.route import ExactTrace, NfsTrace, Route, path_length_m
+from rover_nfs.planning.route import (
+    ExactTrace,
+    NfsTrace,
+    Route,
+    drop_redundant_points,
+    path_length_m,
+)
 from rover_nfs.planning.scene import PreparedMap, prepare
 
 __all__ = ["Planner", "plan"]
@@ -95,8 +101,13 @@ def plan(
     prepared.check_endpoint("goal", d)
 
     def route(points: tuple[XY, ...], trace: NfsTrace | ExactTrace) -> Route:
-        return Route(points=points, planner=chosen.value, clearance_m=prepared.clearance_m,
-                     trace=trace, warnings=tuple(prepared.warnings))
+        # Every planner's route passes here. A corner the route runs straight through (two
+        # obstacle corners on one line, a node reached twice) is no turn: it would only be
+        # one more mission item and a corner in the printed route. The trace keeps the
+        # planner's own points.
+        return Route(points=drop_redundant_points(points), planner=chosen.value,
+                     clearance_m=prepared.clearance_m, trace=trace,
+                     warnings=tuple(prepared.warnings))
 
     if chosen is Planner.EXACT:
         upper_bound_m = None

@@ -1,4 +1,6 @@
-"""The result of planning: a :class:`Route` and the planner's explanation trace."""
+"""The result of planning: a :class:`Route`, the planner's explanation trace, and the
+clean-up every planned route gets (:func:`drop_redundant_points`: no repeated points, no
+corners on a straight line between their neighbours)."""
 
 from __future__ import annotations
 
@@ -7,14 +9,66 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
+from rover_nfs.geometry.polygons import NODE_OFFSET_M
 from rover_nfs.maps.model import Point
 
-__all__ = ["ExactTrace", "NfsStep", "NfsTrace", "Route", "path_length_m"]
+__all__ = [
+    "COLLINEAR_TOLERANCE_M",
+    "ExactTrace",
+    "NfsStep",
+    "NfsTrace",
+    "Route",
+    "drop_redundant_points",
+    "path_length_m",
+]
+
+#: A corner this close (metres) to the straight leg joining its neighbours is no corner: it is
+#: dropped. Far above the rounding of coordinates (about 1e-11 m at 50 km from the origin), so
+#: corners that are collinear up to floating-point noise go; a tenth of
+#: :data:`~rover_nfs.geometry.polygons.NODE_OFFSET_M`, the micrometre by which corners sit
+#: outside the inflated obstacles, so the leg that replaces a dropped corner comes at most a
+#: tenth of that margin closer to them and the route stays valid (it would take ten corners
+#: in a row, each off the line by the whole tolerance, to use the margin up).
+COLLINEAR_TOLERANCE_M = NODE_OFFSET_M / 10
 
 
 def path_length_m(points: Sequence[Point]) -> float:
     """Sum of the straight legs between consecutive points, in metres."""
     return math.fsum(math.dist(a, b) for a, b in itertools.pairwise(points))
+
+
+def _distance_to_segment_m(p: Point, a: Point, b: Point) -> float:
+    """Distance from ``p`` to the segment ``a``-``b`` (to ``a`` when they coincide)."""
+    ax, ay = a
+    dx, dy = b[0] - ax, b[1] - ay
+    length_sq = dx * dx + dy * dy
+    t = 0.0 if length_sq == 0.0 else max(0.0, min(1.0, ((p[0] - ax) * dx + (p[1] - ay) * dy)
+                                              / length_sq))
+    return math.hypot(p[0] - (ax + t * dx), p[1] - (ay + t * dy))
+
+
+def drop_redundant_points(points: Sequence[Point], tolerance_m: float = COLLINEAR_TOLERANCE_M
+                          ) -> tuple[Point, ...]:
+    """``points`` without the interior points that lie within ``tolerance_m`` of the segment
+    joining their neighbours: repeated points and corners on a straight line.
+
+    The start and the goal are always kept (a route from a point to itself stays two points).
+    The result is a subsequence of ``points`` in which no interior point lies within
+    ``tolerance_m`` of the segment joining its neighbours (a point dropped makes its
+    neighbours neighbours, and they are checked again). Each point dropped moves the route by
+    at most ``tolerance_m`` (every point of the two legs it joined is that close to the new
+    leg) and shortens it by at most ``2 × tolerance_m``; the route never gets longer.
+
+    >>> drop_redundant_points(((0.0, 0.0), (1.0, 0.0), (2.0, 0.0), (2.0, 0.0), (2.0, 3.0)))
+    ((0.0, 0.0), (2.0, 0.0), (2.0, 3.0))
+    """
+    kept: list[Point] = []
+    for point in points:
+        kept.append(point)
+        while len(kept) >= 3 and _distance_to_segment_m(kept[-2], kept[-3],
+                                                        kept[-1]) <= tolerance_m:
+            del kept[-2]
+    return tuple(kept)
 
 
 @dataclass(frozen=True)
@@ -96,9 +150,11 @@ class ExactTrace:
 class Route:
     """A planned route in local metres (x east, y north), from start to goal.
 
-    ``points`` includes the start and the goal. ``clearance_m`` is the clearance every leg keeps
-    from every original obstacle (and from the boundary). ``warnings`` lists what the planner
-    changed about the map (merged obstacles, hulls of non-convex ones).
+    ``points`` includes the start and the goal; the planners' routes hold no repeated points
+    and no corner on a straight line between its neighbours (see
+    :func:`drop_redundant_points`). ``clearance_m`` is the clearance every leg keeps from every
+    original obstacle (and from the boundary). ``warnings`` lists what the planner changed
+    about the map (merged obstacles, hulls of non-convex ones).
     """
 
     points: tuple[Point, ...]
