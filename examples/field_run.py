@@ -1,11 +1,13 @@
 #!/usr/bin/env python3
 """A field run script: copy it, edit the settings below, run it beside the rover.
 
-It connects to the rover, plans a route from where the rover stands to GOAL around the
-obstacles of MAP, uploads the mission (and the map as a geofence), verifies it by read-back,
-arms, switches to AUTO, follows the rover to the goal, and writes a run record. Ctrl-C puts the
-rover in HOLD. Everything it does is also ``rover-nfs run``; a script lets you add your own
-steps (a second goal, a photo at the end, a log line to your own system).
+It connects to the rover, checks that it stands on MAP clear of its obstacles, plans a route
+from there to GOAL around the obstacles, uploads the mission (and the map as a geofence),
+verifies it by read-back, sets the mission's first item, arms, switches to AUTO, follows the
+rover to the goal, and writes a run record. Ctrl-C, a stall or a lost link puts the rover in
+HOLD. Run it again and again: each run starts its own mission from the first item. Everything
+it does is also ``rover-nfs run``; a script lets you add your own steps (a second goal, a photo
+at the end, a log line to your own system).
 
 Try it against the simulated rover first:
 
@@ -21,7 +23,7 @@ from datetime import datetime
 
 from rover_nfs import RoverNfsError, load_map
 from rover_nfs.run import FieldRun
-from rover_nfs.run.sequencer import Event, RunSequencer
+from rover_nfs.run.sequencer import Event
 
 # --- settings: edit these ------------------------------------------------------------------
 #: The telemetry radio on the rover's TELEM port (SiK radios default to 57600 baud). Over
@@ -42,8 +44,8 @@ SIGNING_KEY: str | None = None
 # -----------------------------------------------------------------------------------------
 
 
-def report(event: Event, sequencer: RunSequencer) -> None:
-    print(f"{datetime.now():%H:%M:%S}  {type(event).__name__}: {event}")
+def report(event: Event) -> None:
+    print(f"{datetime.now():%H:%M:%S}  {event}")
 
 
 def main() -> int:
@@ -68,7 +70,7 @@ def main() -> int:
             result = run.start(on_event=report)
             record = f"run-{datetime.now():%Y%m%d-%H%M%S}"
             run.write_record(record, result)
-            print(f"{result.outcome}: {result.reason or 'goal reached'}; record in {record}/")
+            print(f"{result}; record in {record}/")
             return result.exit_code
     except RoverNfsError as error:
         print(f"error: {error}", file=sys.stderr)

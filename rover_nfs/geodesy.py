@@ -16,7 +16,7 @@ import numpy as np
 import numpy.typing as npt
 import pymap3d
 
-__all__ = ["GeoOrigin", "LocalFrame"]
+__all__ = ["GeoOrigin", "LocalFrame", "distance_m"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -83,3 +83,20 @@ class LocalFrame:
             lat_deg, lon_deg, o.alt_m, o.lat_deg, o.lon_deg, o.alt_m, deg=True
         )
         return east, north
+
+
+def distance_m(lat1_deg: float, lon1_deg: float, lat2_deg: float, lon2_deg: float) -> float:
+    """The geodesic distance between two points on the WGS84 ellipsoid (Vincenty, pymap3d).
+
+    Unlike the local frame's tangent plane, this holds for points anywhere on Earth: it is what
+    says how far a vehicle is from a map on the other side of the world.
+
+    >>> round(distance_m(52.0, 5.0, 52.0, 5.0), 3)
+    0.0
+    >>> round(distance_m(0.0, 0.0, 0.0, 1.0) / 1000.0, 1)
+    111.3
+    """
+    from pymap3d.vincenty import vdist
+
+    metres, _azimuth = vdist(lat1_deg, lon1_deg, lat2_deg, lon2_deg)
+    return float(metres)

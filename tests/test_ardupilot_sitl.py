@@ -4,10 +4,15 @@ Set ``ARDUPILOT_SITL_BIN`` to an ``ardurover`` SITL binary (``./waf configure --
 ./waf rover`` in an ArduPilot checkout: ``build/sitl/bin/ardurover``), and optionally
 ``ARDUPILOT_SITL_DEFAULTS`` to parameter files (comma separated, e.g.
 ``Tools/autotest/default_params/rover.parm``). Without the binary these tests are skipped.
+
+ArduPilot SITL listens on every interface; to keep it on loopback, preload a shim that
+rewrites ``bind()`` to 127.0.0.1 (``LD_PRELOAD=bindlo.so``, a dozen lines of C around
+``dlsym(RTLD_NEXT, "bind")``), or run the tests in a network namespace with loopback only.
 """
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 
@@ -32,17 +37,21 @@ pytestmark = [
 ]
 
 
-@pytest.mark.timeout(600)
-def test_whole_job_against_ardupilot_sitl(tmp_path: Path) -> None:
+def _config(tmp_path: Path) -> ArduPilotConfig:
     map_ = load_example("paper")
     assert map_.origin is not None and map_.start is not None and BINARY
     lat, lon = LocalFrame(map_.origin).to_latlon(*map_.start)
     defaults = tuple(Path(p) for p in os.environ.get("ARDUPILOT_SITL_DEFAULTS", "").split(",")
                      if p)
-    config = ArduPilotConfig(binary=Path(BINARY), home=(float(lat), float(lon),
-                                                        map_.origin.alt_m, 0.0),
-                             port=0, speedup=5.0, defaults=defaults, workdir=tmp_path)
-    with ArduPilotSitl(config) as sitl:
+    return ArduPilotConfig(binary=Path(BINARY), home=(float(lat), float(lon),
+                                                      map_.origin.alt_m, 0.0),
+                           port=0, speedup=5.0, defaults=defaults, workdir=tmp_path)
+
+
+@pytest.mark.timeout(600)
+def test_whole_job_against_ardupilot_sitl(tmp_path: Path) -> None:
+    map_ = load_example("paper")
+    with ArduPilotSitl(_config(tmp_path)) as sitl:
         link = connect(sitl.endpoint, timeout_s=60.0)
         with FieldRun(link, map_, clearance_m=1.0,
                       run_config=RunConfig(ready_timeout_s=180.0)) as run:
@@ -54,3 +63,24 @@ def test_whole_job_against_ardupilot_sitl(tmp_path: Path) -> None:
     assert result.outcome == "complete", result.reason
     track = [(p.x_m, p.y_m) for p in result.track]
     assert closest_approach_m(map_, track) >= 1.0
+
+
+@pytest.mark.timeout(900)
+def test_runs_again_and_again_on_one_ardupilot(tmp_path: Path) -> None:
+    # ArduPilot leaves a finished mission armed in AUTO, reporting it complete: each new run
+    # must leave AUTO, set its first item and enter AUTO again, or it waits for ever.
+    map_ = load_example("paper")
+    assert map_.start is not None and map_.goal is not None
+    results = []
+    with ArduPilotSitl(_config(tmp_path)) as sitl:
+        link = connect(sitl.endpoint, timeout_s=60.0)
+        with FieldRun(link, map_, clearance_m=1.0,
+                      run_config=RunConfig(ready_timeout_s=180.0)) as run:
+            for goal in (map_.goal, map_.start, map_.goal):
+                run.plan(goal=goal)
+                run.upload()
+                results.append(run.start())
+                track = [(p.x_m, p.y_m) for p in results[-1].track]
+                assert closest_approach_m(map_, track) >= 1.0
+                assert math.dist(track[-1], goal) <= 3.0  # it stands at this run's goal
+    assert [r.outcome for r in results] == ["complete"] * 3, results

@@ -148,7 +148,7 @@ def test_rover_nfs_run_cli_reaches_the_goal(tmp_path: Path, capsys) -> None:
     out = capsys.readouterr().out
     assert code == ExitCode.OK, out
     assert "planned with 2 m = clearance 1 m + WP_RADIUS 1 m" in out
-    assert "done: 4 waypoints" in out
+    assert "done: goal reached, 4 waypoints in" in out
 
 
 def test_run_against_nothing_is_a_link_error(capsys) -> None:

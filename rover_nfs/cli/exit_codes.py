@@ -18,4 +18,8 @@ class ExitCode(IntEnum):
     VERIFY_FAILED = 7  #: read-back after upload differs from what was sent
     VEHICLE_FAULT = 8  #: during a run: unexpected mode change or disarm, vehicle error
     FENCE_BREACH = 9  #: during a run: the vehicle breached its geofence
+    VEHICLE_POSITION = 10  #: the vehicle is not where assumed (off the map, in an obstacle,
+    #: away from the start or the mission), or reports no position to check
+    NO_PROGRESS = 11  #: during a run: no progress along the route (stalled), or AUTO without
+    #: the mission running; the vehicle is told to HOLD first
     INTERRUPTED = 130  #: stopped by Ctrl-C (the vehicle is told to HOLD first)

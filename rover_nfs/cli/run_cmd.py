@@ -3,70 +3,72 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from datetime import datetime
 from pathlib import Path
 from typing import Any
 
-from rover_nfs.cli.arguments import load_map_argument, metres, point_xy
+from rover_nfs.cli.arguments import (
+    DEFAULT_CLEARANCE_M,
+    latlon,
+    load_map_argument,
+    metres,
+    output_directory,
+    point_xy,
+)
 from rover_nfs.cli.transfer_common import ProgressBars, add_link_arguments, open_link
 from rover_nfs.errors import MapError
 from rover_nfs.planning import Planner
 from rover_nfs.run.driver import RunResult
 from rover_nfs.run.field import FieldRun
-from rover_nfs.run.progress import distance_left_m, format_progress
+from rover_nfs.run.progress import format_progress
 from rover_nfs.run.sequencer import (
-    Armed,
     Event,
     MissionComplete,
-    ModeConfirmed,
     RunConfig,
     RunFailed,
     RunSequencer,
     Stopped,
-    VehicleReady,
-    WaypointReached,
 )
 
 DESCRIPTION = """\
-Drive a rover across MAP: wait for the vehicle on --connect, take its position as the start
-(or --start), plan a route to the goal, upload it as a mission (and with --fence the map as a
-geofence), verify it by read-back, wait until the vehicle is ready, arm, switch to AUTO
-(confirmed by its heartbeat), and follow it to the goal with a progress line.
+Drive a rover across MAP: wait for the vehicle on --connect, check where it stands (on the map,
+inside its boundary, clear of every obstacle), take its position as the start (or --start,
+which must be within --start-tolerance of it), plan a route to the goal, upload it as a
+mission (and with --fence the map as a geofence), verify it by read-back, wait until the
+vehicle is ready, set the mission's first item as current (a finished or interrupted run
+leaves the vehicle at another), arm, switch to AUTO, confirm from the vehicle's reports that
+it drives the new mission, and follow it to the goal with a progress line.
 
 The route is planned with --clearance plus the vehicle's WP_RADIUS: Rover turns for the next
 waypoint once within WP_RADIUS of a corner and so cuts it by up to that much; the track it
 drives keeps --clearance. --wp-radius sets WP_RADIUS on the vehicle first.
 
-Ctrl-C, a link silent for --link-timeout seconds, or an error reported by the vehicle puts
-the rover in HOLD. A run record (plan, mission, driven track, picture, summary) is written to
---record (default: runs/<date-time>).
+The end is taken from every signal the vehicle gives (last waypoint reached, mission
+complete, position within WP_RADIUS of the goal), so one lost message does not hide it. No
+progress along the route for --stall-timeout seconds while standing still (or for
+--no-progress-timeout seconds at any speed) puts the rover in HOLD and ends the run with exit
+code 11; so do Ctrl-C (130), a link silent for --link-timeout seconds (5), and an error the
+vehicle reports (8). A run record (plan, mission, driven track, picture, summary) is written
+to --record (default: runs/<date-time>).
 """
 
 EPILOG = """\
 exit codes:
-  0 goal reached, 2 bad arguments, 3 bad map, 4 no route, 5 link lost or vehicle silent,
-  6 vehicle refused (upload, arming, AUTO), 7 read-back differs, 8 vehicle fault during the
-  run (left AUTO or disarmed by itself, an error it reported), 9 fence breach,
-  130 stopped by Ctrl-C (rover in HOLD)
+  0 goal reached (or already there), 2 bad arguments, 3 bad map, 4 no route,
+  5 link lost or vehicle silent, 6 vehicle refused (upload, current item, arming, AUTO),
+  7 read-back differs, 8 vehicle fault during the run (left AUTO or disarmed by itself, an
+  error it reported), 9 fence breach, 10 the vehicle is not where the run assumes (off the
+  map, outside its boundary, in or near an obstacle, away from --start, no position fix),
+  11 no progress (stalled, or in AUTO without running the mission; rover in HOLD),
+  130 stopped by Ctrl-C (rover in HOLD), 1 internal error
 
 examples:
   rover-nfs run field.json --connect tcp:127.0.0.1:5760 --goal 120,40 --clearance 1.5
   rover-nfs run field.json --connect /dev/ttyUSB0,57600 --goal-latlon -35.3621,149.1662 --fence
 """
-
-
-def latlon(text: str) -> tuple[float, float]:
-    parts = text.split(",")
-    try:
-        lat, lon = (float(p) for p in parts)
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected LAT,LON in degrees, e.g. -35.3621,149.1662 (got {text!r})") from None
-    if not (-90 <= lat <= 90 and -180 <= lon <= 180):
-        raise argparse.ArgumentTypeError(f"latitude/longitude out of range (got {text!r})")
-    return (lat, lon)
 
 
 def positive_speed(text: str) -> float:
@@ -80,9 +82,9 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     """The planning and run options that ``run`` and ``demo`` share."""
     parser.add_argument("--planner", choices=[p.value for p in Planner], default="nfs",
                         help="planner (default: nfs)")
-    parser.add_argument("--clearance", type=metres, default=1.0, metavar="M",
+    parser.add_argument("--clearance", type=metres, default=DEFAULT_CLEARANCE_M, metavar="M",
                         help="metres the driven track keeps from every obstacle and the "
-                             "boundary (default: 1)")
+                             f"boundary (default: {DEFAULT_CLEARANCE_M:g})")
     parser.add_argument("--speed", type=positive_speed, metavar="M/S",
                         help="driving speed (a DO_CHANGE_SPEED item; default: the vehicle's "
                              "WP_SPEED)")
@@ -92,6 +94,26 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
                         help="seconds without a heartbeat that count as a lost link (default: 5)")
     parser.add_argument("--ready-timeout", type=positive_speed, default=90.0, metavar="S",
                         help="seconds the vehicle may take to be ready for AUTO (default: 90)")
+    defaults = RunConfig()
+    parser.add_argument("--stall-timeout", type=positive_speed, metavar="S",
+                        default=defaults.stall_timeout_s,
+                        help="seconds without progress along the route while slower than "
+                             f"{defaults.stall_speed_m_s:g} m/s before HOLD "
+                             f"(default: {defaults.stall_timeout_s:g})")
+    parser.add_argument("--no-progress-timeout", type=positive_speed, metavar="S",
+                        default=defaults.no_progress_timeout_s,
+                        help="seconds without progress at any speed before HOLD "
+                             f"(default: {defaults.no_progress_timeout_s:g})")
+
+
+def run_config(args: argparse.Namespace) -> RunConfig:
+    """The run's bounds from the options :func:`add_run_arguments` added."""
+    tolerance_m = getattr(args, "start_tolerance", None)
+    return RunConfig(link_timeout_s=args.link_timeout, ready_timeout_s=args.ready_timeout,
+                     stall_timeout_s=args.stall_timeout,
+                     no_progress_timeout_s=args.no_progress_timeout,
+                     start_tolerance_m=tolerance_m if tolerance_m is not None
+                     else RunConfig.start_tolerance_m)
 
 
 def register(subparsers: Any) -> None:
@@ -105,12 +127,21 @@ def register(subparsers: Any) -> None:
     goal.add_argument("--goal", type=point_xy, metavar="X,Y",
                       help="goal in the map's metres (default: the map's goal)")
     goal.add_argument("--goal-latlon", type=latlon, metavar="LAT,LON", help="goal in degrees")
-    parser.add_argument("--start", type=point_xy, metavar="X,Y",
-                        help="start in metres (default: where the vehicle is)")
+    start = parser.add_mutually_exclusive_group()
+    start.add_argument("--start", type=point_xy, metavar="X,Y",
+                       help="start in metres (default: where the vehicle is); it must be "
+                            "where the vehicle is, within --start-tolerance")
+    start.add_argument("--start-latlon", type=latlon, metavar="LAT,LON",
+                       help="start in degrees (the same check)")
+    parser.add_argument("--start-tolerance", type=positive_speed, metavar="M",
+                        default=RunConfig().start_tolerance_m,
+                        help="metres the vehicle may stand from the start "
+                             f"(default: {RunConfig().start_tolerance_m:g})")
     parser.add_argument("--fence", action="store_true",
                         help="also upload the map as a geofence and enable it")
-    parser.add_argument("--record", metavar="DIR", help="run record directory "
-                                                        "(default: runs/<date-time>)")
+    parser.add_argument("--record", metavar="DIR", type=output_directory,
+                        help="run record folder, created if missing; the folder it is in must "
+                             "exist (default: runs/<date-time>)")
     add_run_arguments(parser)
     add_link_arguments(parser)
     parser.set_defaults(handler=run)
@@ -119,35 +150,16 @@ def register(subparsers: Any) -> None:
 class ProgressLine:
     """The progress display: one line, redrawn in place on a terminal, every 5 s otherwise."""
 
-    def __init__(self, run: FieldRun, *, quiet: bool) -> None:
-        self.run = run
+    def __init__(self, *, quiet: bool) -> None:
         self.quiet = quiet
         self.tty = sys.stdout.isatty()
-        self.started_s = time.monotonic()
-        self._last_print_s = 0.0
-        route = run.route
-        assert route is not None
-        self.points = list(route.points)
+        self._last_print_s = -math.inf
 
-    def event(self, event: Event, sequencer: RunSequencer) -> None:
-        text = None
-        if isinstance(event, VehicleReady):
-            text = "vehicle ready (position and home known)"
-        elif isinstance(event, Armed):
-            text = "armed"
-        elif isinstance(event, ModeConfirmed):
-            text = "AUTO confirmed by the heartbeat: driving"
-        elif isinstance(event, WaypointReached):
-            text = f"reached waypoint {event.seq}"
-        elif isinstance(event, MissionComplete):
-            text = f"goal reached after {event.driving_s:.1f} s"
-        elif isinstance(event, Stopped):
-            text = f"stopped: {event.reason}; the rover is in HOLD"
-        elif isinstance(event, RunFailed):
-            text = f"run failed: {event.reason}"
-        if text is not None and not self.quiet:
-            self._clear()
-            print(text, flush=True)
+    def event(self, event: Event) -> None:
+        if self.quiet and not isinstance(event, (MissionComplete, Stopped, RunFailed)):
+            return  # quiet: no progress, but the verdict
+        self._clear()
+        print(str(event), flush=True)
 
     def tick(self, sequencer: RunSequencer) -> None:
         if self.quiet or sequencer.driving_since_s is None or sequencer.finished:
@@ -156,18 +168,10 @@ class ProgressLine:
         if now_s - self._last_print_s < (0.2 if self.tty else 5.0):
             return
         self._last_print_s = now_s
-        s = sequencer.state
-        left = None
-        seq = s.mission_current_seq
-        if s.lat_deg is not None and s.lon_deg is not None and seq is not None:
-            x, y = self.run.frame.to_local(s.lat_deg, s.lon_deg)
-            # The mission ends with one waypoint per route point after the start, so the
-            # item ``last_seq - k`` is route point ``-1 - k`` (home and a speed item come first).
-            index = min(len(self.points) - 1, max(1, len(self.points) - 1 - (
-                sequencer.last_seq - seq)))
-            left = distance_left_m((float(x), float(y)), self.points, index)
-        line = format_progress(waypoint=seq, waypoints=sequencer.last_seq, left_m=left,
-                               speed_m_s=s.speed_m_s,
+        line = format_progress(waypoint=sequencer.waypoint_number,
+                               waypoints=sequencer.waypoint_count,
+                               left_m=sequencer.distance_left_m,
+                               speed_m_s=sequencer.state.speed_m_s,
                                elapsed_s=now_s - sequencer.driving_since_s,
                                phase=sequencer.phase.value)
         if self.tty:
@@ -180,11 +184,18 @@ class ProgressLine:
             print("\r\033[K", end="")
 
 
-def goal_point(args: argparse.Namespace, run: FieldRun) -> tuple[float, float] | None:
-    if getattr(args, "goal_latlon", None) is not None:
-        x, y = run.frame.to_local(*args.goal_latlon)
+def _point(args: argparse.Namespace, run: FieldRun, name: str) -> tuple[float, float] | None:
+    """``--NAME`` (metres) or ``--NAME-latlon`` (degrees, in the map's frame)."""
+    in_degrees = getattr(args, f"{name}_latlon", None)
+    if in_degrees is not None:
+        x, y = run.frame.to_local(*in_degrees)
         return (float(x), float(y))
-    return args.goal
+    point: tuple[float, float] | None = getattr(args, name, None)
+    return point
+
+
+def goal_point(args: argparse.Namespace, run: FieldRun) -> tuple[float, float] | None:
+    return _point(args, run, "goal")
 
 
 def execute(run: FieldRun, args: argparse.Namespace, *, record_dir: Path,
@@ -195,21 +206,44 @@ def execute(run: FieldRun, args: argparse.Namespace, *, record_dir: Path,
     route = run.plan(start=start, goal=goal)
     for warning in run.warnings:
         print(f"warning: {warning}", file=sys.stderr)
-    print(f"route: {len(route.points) - 2} corners, {route.length_m:.1f} m ({route.planner}), "
+    fix = run.fix
+    if fix is not None:
+        print(f"vehicle at {fix.describe()}, "
+              f"{format_xy(route.points[0])} m on the map")
+    waypoints = len(route.points) - 1
+    print(f"route: {waypoints} waypoint{'s' if waypoints != 1 else ''} "
+          f"({len(route.points) - 2} corners), {route.length_m:.1f} m ({route.planner}), "
           f"planned with {run.planning_clearance_m:g} m = clearance {run.clearance_m:g} m "
           f"+ WP_RADIUS {allowance.wp_radius_m:g} m")
+    if run.already_at_goal:
+        print(f"already at the goal: {run.goal_distance_m:.1f} m from it, within WP_RADIUS "
+              f"{run.acceptance_radius_m:g} m; nothing to drive (not uploaded, not armed)")
+        return 0
     with ProgressBars(enabled=not quiet) as bars:
         reports = run.upload(progress=bars)
     for report in reports:
         print(f"upload: {report.summary}")
-    display = ProgressLine(run, quiet=quiet)
+    display = ProgressLine(quiet=quiet)
     result: RunResult = run.start(on_event=display.event, on_tick=display.tick)
+    display._clear()
     paths = run.write_record(record_dir, result)
     print(f"record: {record_dir} (picture {paths['picture'].name}, "
           f"track {paths['track_csv'].name})")
     if result.outcome == "complete":
-        print(f"done: {len(result.reached)} waypoints in {result.driving_s or 0:.1f} s")
+        plural = "s" if waypoints != 1 else ""
+        line = f"done: goal reached, {waypoints} waypoint{plural} in {result.driving_s or 0:.1f} s"
+        seqs = set(run.mission_route.waypoint_seqs) if run.mission_route is not None else set()
+        reported = len(seqs.intersection(result.reached))
+        if reported < waypoints:
+            line += (f" ({reported} of them reported reached by the vehicle, the rest lost on "
+                     f"the link; the end was seen because {result.how})")
+        print(line)
     return result.exit_code
+
+
+def format_xy(point: tuple[float, float]) -> str:
+    """``(12.3, -4.0)``, never ``-0.0``."""
+    return "(" + ", ".join("0.0" if f"{v:.1f}" == "-0.0" else f"{v:.1f}" for v in point) + ")"
 
 
 def run(args: argparse.Namespace) -> int:
@@ -220,9 +254,9 @@ def run(args: argparse.Namespace) -> int:
     record_dir = Path(args.record) if args.record else Path("runs") / datetime.now().strftime(
         "%Y%m%d-%H%M%S")
     link = open_link(args)
-    config = RunConfig(link_timeout_s=args.link_timeout, ready_timeout_s=args.ready_timeout)
     with FieldRun(link, map_, clearance_m=args.clearance, planner=args.planner,
-                  speed_m_s=args.speed, fence=args.fence, run_config=config) as field_run:
-        goal = goal_point(args, field_run)
-        return execute(field_run, args, record_dir=record_dir, start=args.start, goal=goal)
+                  speed_m_s=args.speed, fence=args.fence,
+                  run_config=run_config(args)) as field_run:
+        return execute(field_run, args, record_dir=record_dir,
+                       start=_point(args, field_run, "start"), goal=goal_point(args, field_run))
 

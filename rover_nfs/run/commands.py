@@ -13,6 +13,7 @@ __all__ = [
     "is_armed",
     "mode_name",
     "request_message_command",
+    "set_current_command",
     "set_message_interval_command",
     "set_mode_command",
 ]
@@ -76,6 +77,12 @@ def set_message_interval_command(target: tuple[int, int], message_id: int,
     """``MAV_CMD_SET_MESSAGE_INTERVAL``: stream ``message_id`` at ``rate_hz``."""
     return _command_long(target, mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, 0, float(message_id),
                          1e6 / rate_hz)
+
+
+def set_current_command(target: tuple[int, int], seq: int) -> Message:
+    """``MAV_CMD_DO_SET_MISSION_CURRENT``: make item ``seq`` the current one (the vehicle
+    answers with ``MISSION_CURRENT``; outside AUTO it only moves the index)."""
+    return _command_long(target, mavlink2.MAV_CMD_DO_SET_MISSION_CURRENT, 0, float(seq))
 
 
 def is_armed(heartbeat: Message) -> bool:

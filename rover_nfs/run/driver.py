@@ -36,15 +36,40 @@ _POLL_S = 0.2
 
 @dataclass
 class RunResult:
-    """How a run ended: ``outcome`` is ``"complete"``, ``"stopped"`` or ``"failed"``."""
+    """How a run ended: ``outcome`` is ``"complete"``, ``"stopped"`` or ``"failed"``.
+
+    ``reason`` says why it stopped or failed (or why nothing was driven); ``how`` which of the
+    vehicle's signals showed a complete mission; ``reached`` the items the vehicle reported
+    reached (some may have been lost on the radio); ``track`` the driven positions.
+    """
 
     outcome: str
     exit_code: int
     reason: str | None
     driving_s: float | None
-    track: list[TrackPoint] = field(default_factory=list)
+    track: list[TrackPoint] = field(default_factory=list, repr=False)
     reached: list[int] = field(default_factory=list)
     holding: bool = False
+    how: str | None = None
+
+    def __repr__(self) -> str:
+        parts = [f"outcome={self.outcome!r}", f"exit_code={self.exit_code}"]
+        if self.reason:
+            parts.append(f"reason={self.reason!r}")
+        if self.how:
+            parts.append(f"how={self.how!r}")
+        if self.driving_s is not None:
+            parts.append(f"driving_s={self.driving_s:.1f}")
+        parts += [f"reached={self.reached}", f"track=<{len(self.track)} points>"]
+        if self.holding:
+            parts.append("holding=True")
+        return f"RunResult({', '.join(parts)})"
+
+    def __str__(self) -> str:
+        if self.outcome == "complete":
+            took = f" in {self.driving_s:.1f} s" if self.driving_s else ""
+            return f"complete: goal reached{took} ({self.how or self.reason})"
+        return f"{self.outcome} (exit {self.exit_code}): {self.reason}"
 
 
 def run_sequencer(
@@ -52,7 +77,7 @@ def run_sequencer(
     sequencer: RunSequencer,
     *,
     frame: LocalFrame,
-    on_event: Callable[[Event, RunSequencer], None] | None = None,
+    on_event: Callable[[Event], None] | None = None,
     on_tick: Callable[[RunSequencer], None] | None = None,
     stop_requested: Callable[[], bool] | None = None,
     clock: Callable[[], float] = time.monotonic,
@@ -93,7 +118,7 @@ def run_sequencer(
                 if isinstance(event, (MissionComplete, Stopped, RunFailed)):
                     ended.append(event)
                 if on_event is not None:
-                    on_event(event, sequencer)
+                    on_event(event)
             if on_tick is not None:
                 on_tick(sequencer)
             if stop_requested is not None and stop_requested():
@@ -110,11 +135,11 @@ def run_sequencer(
         if isinstance(event, (MissionComplete, Stopped, RunFailed)):
             ended.append(event)
         if on_event is not None:
-            on_event(event, sequencer)
+            on_event(event)
     reached = list(sequencer.state.reached_seqs)
     last = ended[-1] if ended else sequencer.failure
     if isinstance(last, MissionComplete):
-        return RunResult("complete", 0, None, last.driving_s, track, reached)
+        return RunResult("complete", 0, None, last.driving_s, track, reached, how=last.how)
     if isinstance(last, Stopped):
         return RunResult("stopped", EXIT_INTERRUPTED, last.reason, None, track, reached,
                          holding=True)

@@ -14,30 +14,42 @@
 
 Planning accounts for the corners ArduPilot Rover cuts (see :mod:`rover_nfs.run.corners`): the
 route is planned with ``clearance_m`` plus the vehicle's ``WP_RADIUS``, so the track it drives
-keeps ``clearance_m``.
+keeps ``clearance_m``. Planning also checks where the vehicle stands (see
+:mod:`rover_nfs.run.position`): on the map, inside its boundary, clear of every obstacle, and at
+the start given, if one is; the run checks it again before arming.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 from pathlib import Path
 from types import TracebackType
 from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from rover_nfs.errors import LinkError, MapError
+from rover_nfs.errors import LinkError, MapError, NoRouteError
 from rover_nfs.geodesy import LocalFrame
 from rover_nfs.link import UploadReport, VehicleLink, connect
 from rover_nfs.link.signing import load_signing_key
 from rover_nfs.maps.model import Map
 from rover_nfs.mission import Mission, dump_waypoints, map_to_fence, route_to_mission
 from rover_nfs.planning import Planner, PreparedMap, Route, plan, prepare
-from rover_nfs.run.commands import RoverMode, set_message_interval_command, set_mode_command
+from rover_nfs.run.commands import RoverMode, set_mode_command
 from rover_nfs.run.corners import CornerAllowance, corner_allowance
 from rover_nfs.run.driver import RunResult, run_sequencer
 from rover_nfs.run.params import read_params, set_param
+from rover_nfs.run.position import (
+    VehicleFix,
+    VehiclePositionError,
+    check_start_near_vehicle,
+    check_vehicle_on_map,
+    read_vehicle_fix,
+)
+from rover_nfs.run.progress import MissionRoute
 from rover_nfs.run.record import write_run_record
 from rover_nfs.run.sequencer import Event, RunConfig, RunSequencer
 
@@ -99,6 +111,8 @@ class FieldRun:
         self.prepared: PreparedMap | None = None
         self.route: Route | None = None
         self.mission: Mission | None = None
+        self.mission_route: MissionRoute | None = None
+        self.fix: VehicleFix | None = None
         self.uploads: list[UploadReport] = []
         self.warnings: list[str] = []
 
@@ -130,21 +144,19 @@ class FieldRun:
 
     # -- steps ---------------------------------------------------------------------------------
 
-    def vehicle_position(self, *, timeout_s: float = 90.0) -> Point:
+    def vehicle_fix(self, *, timeout_s: float | None = None) -> VehicleFix:
+        """The vehicle's position as it reports it (waits for its first fix, bounded by the
+        run's ``ready_timeout_s``)."""
+        wait_s = self.run_config.ready_timeout_s if timeout_s is None else timeout_s
+        self.fix = read_vehicle_fix(self.link, timeout_s=wait_s,
+                                    rate_hz=self.run_config.position_rate_hz)
+        return self.fix
+
+    def vehicle_position(self, *, timeout_s: float | None = None) -> Point:
         """Where the vehicle is, in the map's metres (waits for its first position fix)."""
-        target = (self.link.vehicle.system_id, self.link.vehicle.component_id)
-        self.link.connection.send(set_message_interval_command(
-            target, mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, self.run_config.position_rate_hz))
-        deadline_s = time.monotonic() + timeout_s
-        while time.monotonic() < deadline_s:
-            message = self.link.connection.receive(min(deadline_s, time.monotonic() + 1.0))
-            if (message is not None and message.get_type() == "GLOBAL_POSITION_INT"
-                    and message.get_srcSystem() == target[0]
-                    and not (message.lat == 0 and message.lon == 0)):
-                x, y = self.frame.to_local(message.lat / 1e7, message.lon / 1e7)
-                return (float(x), float(y))
-        raise LinkError(f"no position from the vehicle on {self.link.url} within "
-                        f"{timeout_s:g} s (no GPS fix or EKF position yet?)")
+        fix = self.vehicle_fix(timeout_s=timeout_s)
+        x, y = self.frame.to_local(fix.lat_deg, fix.lon_deg)
+        return (float(x), float(y))
 
     def corner_allowance(self, *, wp_radius_m: float | None = None) -> CornerAllowance:
         """Read ``WP_RADIUS``, ``WP_SPEED`` and ``ATC_STR_RAT_MAX`` (setting ``WP_RADIUS`` first
@@ -166,16 +178,67 @@ class FieldRun:
     def plan(self, *, start: Sequence[float] | None = None,
              goal: Sequence[float] | None = None) -> Route:
         """Plan from ``start`` (default: the vehicle's position) to ``goal`` (default: the
-        map's), with the corner allowance (read from the vehicle unless already known)."""
+        map's), with the corner allowance (read from the vehicle unless already known).
+
+        The vehicle's position is checked first (:class:`VehiclePositionError`, exit code 10):
+        it must stand on the map, inside its boundary, clear of every obstacle by the planning
+        clearance, and within ``run_config.start_tolerance_m`` of ``start`` when one is given.
+        """
         if self.allowance is None:
             self.corner_allowance()
-        begin = tuple(start) if start is not None else self.vehicle_position()
+        fix = self.vehicle_fix()
+        here = check_vehicle_on_map(self.map, fix, clearance_m=self.clearance_m)
         self.prepared = prepare(self.map, self.planning_clearance_m)
+        if start is not None:
+            begin = (float(start[0]), float(start[1]))
+            check_start_near_vehicle(begin, here, tolerance_m=self.run_config.start_tolerance_m)
+        else:
+            begin = here
+            self._check_planning_start(here)
         self.route = plan(self.prepared, begin, goal, planner=self.planner)
         self.warnings.extend(self.route.warnings)
         self.mission = self.link.mission_for_vehicle(route_to_mission(
             self.route, self.frame, home_seq0=True, alt_m=self.alt_m, speed_m_s=self.speed_m_s))
+        self.mission_route = MissionRoute.from_mission(self.mission, self.frame, begin)
         return self.route
+
+    def _check_planning_start(self, here: Point) -> None:
+        """The route is planned further from the obstacles than the vehicle must keep (the
+        corner allowance, mitred corners): a vehicle standing in that margin (stopped in a cut
+        corner) is clear of the obstacles but cannot be a route's start."""
+        assert self.prepared is not None
+        try:
+            self.prepared.check_endpoint("the vehicle's position", here)
+        except NoRouteError as error:
+            allowance = self.allowance
+            why = "" if allowance is None or not allowance.extra_m else (
+                f" = clearance {self.clearance_m:g} m + WP_RADIUS {allowance.wp_radius_m:g} m")
+            raise VehiclePositionError(
+                f"{error}: the route keeps {self.planning_clearance_m:g} m{why} from "
+                "every obstacle (mitred at corners), so it cannot start where the vehicle "
+                "stands; drive it clear first, or plan with a smaller clearance or WP_RADIUS"
+            ) from None
+
+    @property
+    def acceptance_radius_m(self) -> float:
+        """Within this distance of a waypoint Rover counts it reached (its ``WP_RADIUS``)."""
+        if self.allowance is not None and self.allowance.wp_radius_m > 0:
+            return self.allowance.wp_radius_m
+        return self.run_config.acceptance_radius_m
+
+    @property
+    def goal_distance_m(self) -> float | None:
+        """Metres from the route's start to its goal in a straight line (``None``: no plan)."""
+        if self.route is None:
+            return None
+        return math.dist(self.route.points[0], self.route.points[-1])
+
+    @property
+    def already_at_goal(self) -> bool:
+        """The goal is within the acceptance radius of the start: there is nothing to drive
+        (Rover would count the one waypoint reached where it stands)."""
+        away = self.goal_distance_m
+        return away is not None and away <= self.acceptance_radius_m
 
     def upload(self, *, verify: bool = True,
                progress: Callable[[Any], None] | None = None) -> list[UploadReport]:
@@ -194,19 +257,29 @@ class FieldRun:
     def start(
         self,
         *,
-        on_event: Callable[[Event, RunSequencer], None] | None = None,
+        on_event: Callable[[Event], None] | None = None,
         on_tick: Callable[[RunSequencer], None] | None = None,
         stop_requested: Callable[[], bool] | None = None,
     ) -> RunResult:
-        """Wait until the vehicle is ready, arm, switch to AUTO, and follow the mission to its
-        end, a stop (Ctrl-C or ``stop_requested()``), or a failure."""
-        if self.mission is None:
+        """Wait until the vehicle is ready, set the mission's first item, arm, switch to AUTO,
+        and follow the mission to its end, a stop (Ctrl-C or ``stop_requested()``), or a
+        failure. ``on_event`` gets each :class:`~rover_nfs.run.sequencer.Event` (``print``
+        shows them as sentences); ``on_tick`` the sequencer, on every turn of the loop.
+
+        A goal within the acceptance radius of the start needs no driving: the result is
+        "complete" at once, and the vehicle is not armed.
+        """
+        if self.mission is None or self.mission_route is None:
             raise RuntimeError("plan() and upload() first")
+        if self.already_at_goal:
+            return RunResult("complete", 0, f"already at the goal ({self.goal_distance_m:.1f} m "
+                             f"from it, within {self.acceptance_radius_m:g} m)", 0.0)
         sequencer = RunSequencer(
             target_system=self.link.vehicle.system_id,
             target_component=self.link.vehicle.component_id,
-            last_seq=len(self.mission.items) - 1,
-            config=self.run_config,
+            route=self.mission_route,
+            first_item_seq=1 if self.mission.home_seq0 else 0,
+            config=replace(self.run_config, acceptance_radius_m=self.acceptance_radius_m),
         )
         return run_sequencer(self.link, sequencer, frame=self.frame, on_event=on_event,
                              on_tick=on_tick, stop_requested=stop_requested)
@@ -233,6 +306,7 @@ class FieldRun:
                 "reason": result.reason,
                 "driving_s": result.driving_s,
                 "reached_waypoints": result.reached,
+                "ended_by": result.how,
                 "clearance_m": self.clearance_m,
                 "wp_radius_m": None if self.allowance is None else self.allowance.wp_radius_m,
                 "vehicle": self.link.vehicle.describe(),

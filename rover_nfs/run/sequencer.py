@@ -1,42 +1,56 @@
-"""A mission run as a sans-I/O state machine: ready, armed, AUTO, driving, done or stopped.
+"""A mission run as a sans-I/O state machine: ready, first item, armed, AUTO, driving, an end.
 
 Fed with the vehicle's messages and the time (``receive(message, now_s)``,
 ``handle_timer(now_s)``), it returns the commands to send (``messages_to_send()``), what
 happened (``events()``) and when it next needs attention (``next_deadline_s()``). It reads no
-clock and does no I/O, so tests drive it through refusals, silence and lost links in
-microseconds.
+clock and does no I/O, so tests drive it through refusals, silence, lost messages and stalls in
+microseconds. Every phase has a bound: a run always ends with a verdict.
 
-Phases, in order:
+The phases and what moves the run from one to the next (failures aside)::
 
-``WAITING_READY``
-    ArduPilot accepts arming before its EKF has a position and then refuses AUTO, so the run
-    first waits for the vehicle to be ready: past its initialising mode, home known
-    (``HOME_POSITION``, requested every second) and, where the vehicle reports it, the
-    pre-arm health bit of ``SYS_STATUS`` set.
-``ARMING``
-    Arm, until the heartbeat shows the armed flag (retrying; a refusal's ``PreArm:`` text is
-    the reason given if it never arms).
-``SWITCHING_TO_AUTO``
-    Ask for AUTO until the heartbeat's custom mode *is* AUTO (an ACCEPTED acknowledgement is not
-    enough: the heartbeat is what the vehicle does). "Flight mode change failed" is retried
-    until ``ready_timeout_s``, since the EKF may still be converging.
-``DRIVING``
-    Until the last waypoint is reached (``MISSION_ITEM_REACHED``). The vehicle leaving AUTO or
-    disarming on its own, or a status text of severity ERROR or worse, ends the run as a
-    vehicle fault (on an error text the run asks for HOLD first); a fence breach has its own
-    exit code, and the vehicle's own FENCE_ACTION is left to act; no heartbeat for
-    ``link_timeout_s`` is a lost link: HOLD is sent in case the link recovers, and the run
-    fails.
-``STOPPING``
-    After :meth:`RunSequencer.stop` (Ctrl-C, a script's stop): HOLD, until the heartbeat shows
-    it.
+    WAITING_READY     ready: past initialising, home and position known,   -> LEAVING_AUTO
+                      pre-arm healthy, standing at the route's start          (vehicle in AUTO)
+                                                                           -> SETTING_CURRENT
+    LEAVING_AUTO      the heartbeat shows a mode other than AUTO           -> SETTING_CURRENT
+    SETTING_CURRENT   a MISSION_CURRENT shows the mission's first item     -> ARMING
+    ARMING            the heartbeat shows the armed flag                   -> SWITCHING_TO_AUTO
+    SWITCHING_TO_AUTO the heartbeat shows AUTO                             -> STARTING
+    STARTING          a MISSION_CURRENT shows the mission running          -> DRIVING
+    DRIVING           an end-of-mission signal (below)                     -> COMPLETE
+    STOPPING          the heartbeat shows HOLD                             -> STOPPED / FAILED
+
+Why the first three: ArduPilot accepts arming before its EKF has a position and then refuses
+AUTO, so the run waits until the vehicle is ready. A finished mission leaves Rover armed in
+AUTO, reporting "complete"; a new mission uploaded then does not start by itself, and asking
+for AUTO changes nothing, since it is AUTO already. After an interrupted run the vehicle would
+resume the new mission at the old run's item. So the run leaves AUTO, sets the first item as
+the current one (``MAV_CMD_DO_SET_MISSION_CURRENT``), and enters AUTO afresh, each step
+confirmed by what the vehicle reports, never by an acknowledgement alone.
+
+The end of the mission is taken from every signal the vehicle gives, since on a lossy radio
+any one of them may be lost: ``MISSION_ITEM_REACHED`` for the last waypoint; ``MISSION_CURRENT``
+with mission_state COMPLETE; the position within the acceptance radius (``WP_RADIUS``) of the
+goal while the last waypoint is the current item, or while stopped there; and a mode change at
+the goal (Rover's ``MIS_DONE_BEHAVE`` may switch to MANUAL or ACRO at the end).
+
+While driving, a watchdog measures progress as the fall in the distance left along the route:
+none for ``stall_timeout_s`` while the speed is below ``stall_speed_m_s``, or none for
+``no_progress_timeout_s`` at any speed, and the run puts the vehicle in HOLD and fails with
+its own exit code. The vehicle leaving AUTO or disarming on its own, or a status text of
+severity ERROR or worse, ends the run as a vehicle fault (on an error text the run asks for
+HOLD first); a fence breach has its own exit code, and the vehicle's own FENCE_ACTION is left
+to act; no heartbeat for ``link_timeout_s`` is a lost link: HOLD is sent in case the link
+recovers, and the run fails. :meth:`RunSequencer.stop` (Ctrl-C, a script's stop) asks for HOLD
+until the heartbeat shows it.
 """
 
 from __future__ import annotations
 
 import enum
+import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
@@ -45,15 +59,26 @@ from rover_nfs.run.commands import (
     arm_command,
     mode_name,
     request_message_command,
+    set_current_command,
     set_message_interval_command,
     set_mode_command,
 )
+from rover_nfs.run.progress import MissionRoute
 from rover_nfs.run.telemetry import TelemetryTracker, VehicleState
 
 __all__ = [
+    "EXIT_FENCE_BREACH",
+    "EXIT_INTERRUPTED",
+    "EXIT_LINK",
+    "EXIT_NO_PROGRESS",
+    "EXIT_POSITION",
+    "EXIT_REJECTED",
+    "EXIT_VEHICLE_FAULT",
     "Armed",
+    "CurrentItemSet",
     "Event",
     "MissionComplete",
+    "MissionStarted",
     "ModeConfirmed",
     "Phase",
     "RunConfig",
@@ -68,16 +93,30 @@ Message = Any
 
 EXIT_LINK = 5
 EXIT_REJECTED = 6
+EXIT_VERIFY = 7
 EXIT_VEHICLE_FAULT = 8
 EXIT_FENCE_BREACH = 9
+EXIT_POSITION = 10
+EXIT_NO_PROGRESS = 11
 EXIT_INTERRUPTED = 130
+
+# MISSION_CURRENT.mission_state (MAVLink's MISSION_STATE).
+_STATE_UNKNOWN = 0
+_STATE_NO_MISSION = 1
+_STATE_ACTIVE = 3
+_STATE_COMPLETE = 5
+_STATE_NAMES = {0: "unknown", 1: "no mission", 2: "not started", 3: "active", 4: "paused",
+                5: "complete"}
 
 
 class Phase(enum.Enum):
     IDLE = "idle"
     WAITING_READY = "waiting for the vehicle to be ready"
+    LEAVING_AUTO = "leaving the AUTO of a mission from before"
+    SETTING_CURRENT = "setting the mission's first item as current"
     ARMING = "arming"
     SWITCHING_TO_AUTO = "switching to AUTO"
+    STARTING = "waiting for the mission to start"
     DRIVING = "driving"
     STOPPING = "stopping (HOLD)"
     COMPLETE = "complete"
@@ -87,39 +126,80 @@ class Phase(enum.Enum):
 
 @dataclass(frozen=True)
 class RunConfig:
-    """Timing of a run (seconds of the caller's clock)."""
+    """Timing and bounds of a run (seconds of the caller's clock, metres)."""
 
     #: How long the vehicle may take to become ready and accept AUTO (ArduPilot's EKF uses GPS
     #: 30-40 s after boot).
     ready_timeout_s: float = 90.0
-    #: How often a command is repeated while its effect is not seen in the heartbeat.
+    #: How often a command is repeated while its effect is not seen in the vehicle's reports.
     retry_interval_s: float = 1.0
     #: Attempts at arming before giving up.
     arm_attempts: int = 5
+    #: How long leaving AUTO and setting the current item may take each.
+    command_timeout_s: float = 10.0
     #: No heartbeat for this long is a lost link.
     link_timeout_s: float = 5.0
     #: How long a stop may take to show HOLD in the heartbeat.
     stop_timeout_s: float = 10.0
     #: Stream rate asked of the vehicle for its position.
     position_rate_hz: float = 5.0
+    #: In AUTO, how long the vehicle may take to report the mission running.
+    start_timeout_s: float = 10.0
+    #: No progress for this long while slower than ``stall_speed_m_s`` is a stall.
+    stall_timeout_s: float = 15.0
+    #: No progress for this long at any speed ends the run too.
+    no_progress_timeout_s: float = 60.0
+    #: Below this speed the vehicle counts as standing still.
+    stall_speed_m_s: float = 0.2
+    #: The distance left must fall by this much to count as progress (GPS noise is less).
+    progress_min_m: float = 1.0
+    #: Within this distance of the goal the mission's end is reached (Rover's ``WP_RADIUS``).
+    acceptance_radius_m: float = 2.0
+    #: How far the vehicle may stand from the route's start when the run begins.
+    start_tolerance_m: float = 5.0
 
     def __post_init__(self) -> None:
-        for name in ("ready_timeout_s", "retry_interval_s", "link_timeout_s", "stop_timeout_s",
-                     "position_rate_hz"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
+        for name in ("ready_timeout_s", "retry_interval_s", "command_timeout_s",
+                     "link_timeout_s", "stop_timeout_s", "position_rate_hz", "start_timeout_s",
+                     "stall_timeout_s", "no_progress_timeout_s", "progress_min_m",
+                     "acceptance_radius_m", "start_tolerance_m"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        if not (math.isfinite(self.stall_speed_m_s) and self.stall_speed_m_s >= 0):
+            raise ValueError(f"stall_speed_m_s must be >= 0, got {self.stall_speed_m_s!r}")
         if self.arm_attempts < 1:
             raise ValueError(f"arm_attempts must be >= 1, got {self.arm_attempts!r}")
+
+
+# -- events ------------------------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
 class VehicleReady:
     time_s: float
 
+    def __str__(self) -> str:
+        return "vehicle ready (position and home known)"
+
+
+@dataclass(frozen=True)
+class CurrentItemSet:
+    """The vehicle reports the mission's first item as its current one."""
+
+    seq: int
+    time_s: float
+
+    def __str__(self) -> str:
+        return f"mission reset to its first item (the vehicle reports item {self.seq})"
+
 
 @dataclass(frozen=True)
 class Armed:
     time_s: float
+
+    def __str__(self) -> str:
+        return "armed"
 
 
 @dataclass(frozen=True)
@@ -127,17 +207,45 @@ class ModeConfirmed:
     mode: int
     time_s: float
 
+    def __str__(self) -> str:
+        return f"{mode_name(self.mode)} confirmed by the heartbeat"
+
+
+@dataclass(frozen=True)
+class MissionStarted:
+    """The vehicle reports the new mission running (``MISSION_CURRENT``)."""
+
+    seq: int | None
+    time_s: float
+
+    def __str__(self) -> str:
+        item = f" (item {self.seq})" if self.seq is not None else ""
+        return f"driving the mission{item}"
+
 
 @dataclass(frozen=True)
 class WaypointReached:
     seq: int
     time_s: float
+    #: The waypoint's number, 1 for the first (``None`` when the route is not known).
+    number: int | None = None
+    waypoints: int | None = None
+
+    def __str__(self) -> str:
+        if self.number is not None and self.waypoints is not None:
+            return f"reached waypoint {self.number}/{self.waypoints} (item {self.seq})"
+        return f"item {self.seq} done"
 
 
 @dataclass(frozen=True)
 class MissionComplete:
     time_s: float
     driving_s: float
+    #: Which signal showed the end (the others may have been lost).
+    how: str = "the last waypoint was reached"
+
+    def __str__(self) -> str:
+        return f"goal reached after {self.driving_s:.1f} s ({self.how})"
 
 
 @dataclass(frozen=True)
@@ -146,6 +254,9 @@ class Stopped:
 
     reason: str
     time_s: float
+
+    def __str__(self) -> str:
+        return f"stopped: {self.reason}; the rover is in HOLD"
 
 
 @dataclass(frozen=True)
@@ -158,47 +269,87 @@ class RunFailed:
     #: Whether the heartbeat showed HOLD after the failure (the vehicle is stopped).
     holding: bool = False
 
+    def __str__(self) -> str:
+        return f"run failed: {self.reason}"
 
-Event = VehicleReady | Armed | ModeConfirmed | WaypointReached | MissionComplete | Stopped | \
-    RunFailed
+
+Event = (VehicleReady | CurrentItemSet | Armed | ModeConfirmed | MissionStarted
+         | WaypointReached | MissionComplete | Stopped | RunFailed)
 
 
 @dataclass
 class _Pending:
+    """The command being repeated in the current phase, and the phase's deadline."""
+
     next_send_s: float = 0.0
     attempts: int = 0
-    deadline_s: float = 0.0
+    first_sent_s: float | None = None
+    deadline_s: float = math.inf
+
+
+@dataclass
+class _Progress:
+    """The watchdog's record: the least distance left so far, and when it last fell."""
+
+    best_left_m: float = math.inf
+    best_s: float = 0.0
+    left_m: float | None = None
+    at_goal_since_s: float | None = None
+    stopped_at_goal_since_s: float | None = None
 
 
 class RunSequencer:
-    """Runs an uploaded mission whose last waypoint has sequence number ``last_seq``."""
+    """Runs an uploaded mission whose last waypoint has sequence number ``last_seq``.
+
+    ``route`` (the mission's waypoints, :class:`MissionRoute`) gives the goal, the distance
+    left and the route's start; without it the run can only take the vehicle's word for its
+    end and for progress (reached waypoints).
+    """
 
     def __init__(
         self,
         *,
         target_system: int,
         target_component: int = 1,
-        last_seq: int,
+        last_seq: int | None = None,
+        route: MissionRoute | None = None,
+        first_item_seq: int = 1,
         config: RunConfig | None = None,
     ) -> None:
+        if last_seq is None:
+            if route is None:
+                raise ValueError("give last_seq or route")
+            last_seq = route.last_seq
         self.config = config or RunConfig()
         self.target = (target_system, target_component)
         self.telemetry = TelemetryTracker(target_system, target_component)
+        self.route = route
         self.last_seq = last_seq
+        self.first_item_seq = first_item_seq
+        self.first_waypoint_seq = route.first_seq if route is not None else first_item_seq
         self.phase = Phase.IDLE
+        self.failure: RunFailed | None = None
         self._out: list[Message] = []
         self._events: list[Event] = []
         self._pending = _Pending()
-        self._driving_since_s: float | None = None
+        self._progress = _Progress()
+        self._now_s = 0.0
         self._started_s = 0.0
+        self._driving_since_s: float | None = None
+        self._reset_s: float | None = None  # when the first item was confirmed as current
+        self._auto_s: float | None = None  # when the heartbeat first showed AUTO
+        self._running_seen = False
+        self._reached: dict[int, float] = {}  # seq -> when, since the first item was set
+        self._last_reached_s: float | None = None
         self._stop_reason: str | None = None
         self._stop_exit: int = EXIT_INTERRUPTED
         self._texts_seen = 0
         self._driving_texts_from = 0
         self._left_auto_s: float | None = None
-        self._now_s = 0.0
-        self._seen_reached: set[int] = set()
-        self.failure: RunFailed | None = None
+
+    def __repr__(self) -> str:
+        return (f"<RunSequencer {self.phase.name} vehicle {self.target[0]}/{self.target[1]} "
+                f"items {self.first_item_seq}..{self.last_seq}>")
 
     # -- the caller's interface ---------------------------------------------------------------
 
@@ -214,8 +365,24 @@ class RunSequencer:
     def driving_since_s(self) -> float | None:
         return self._driving_since_s
 
+    @property
+    def distance_left_m(self) -> float | None:
+        """Metres left along the route, from the latest position (``None``: not known)."""
+        return self._progress.left_m
+
+    @property
+    def waypoint_number(self) -> int | None:
+        """The current waypoint's number (1 for the first), from ``MISSION_CURRENT``."""
+        if self.route is None:
+            return self.state.mission_current_seq
+        return self.route.waypoint_number(self.state.mission_current_seq)
+
+    @property
+    def waypoint_count(self) -> int:
+        return self.route.waypoint_count if self.route is not None else self.last_seq
+
     def start(self, now_s: float) -> None:
-        """Begin: ask for position streams and home, and wait for the vehicle to be ready."""
+        """Begin: ask for position and mission streams and home, and wait until ready."""
         if self.phase is not Phase.IDLE:
             raise RuntimeError(f"run already started ({self.phase.value})")
         self._started_s = now_s
@@ -223,8 +390,7 @@ class RunSequencer:
         self._out += [
             set_message_interval_command(
                 self.target, mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
-                self.config.position_rate_hz,
-            ),
+                self.config.position_rate_hz),
             set_message_interval_command(self.target, mavlink2.MAVLINK_MSG_ID_MISSION_CURRENT,
                                          1.0),
         ]
@@ -244,9 +410,12 @@ class RunSequencer:
         if self.finished or not self.telemetry.receive(message, now_s):
             return
         kind = message.get_type()
-        if kind == "MISSION_ITEM_REACHED" and message.seq not in self._seen_reached:
-            self._seen_reached.add(int(message.seq))
-            self._events.append(WaypointReached(int(message.seq), now_s))
+        if kind == "MISSION_ITEM_REACHED":
+            self._on_reached(int(message.seq), now_s)
+        elif kind == "GLOBAL_POSITION_INT" and self.state.lat_deg is not None:
+            self._on_position(now_s)
+        elif kind == "MISSION_CURRENT":
+            self._on_mission_current(now_s)
         self._act(now_s)
 
     def handle_timer(self, now_s: float) -> None:
@@ -257,12 +426,16 @@ class RunSequencer:
         if self.finished or self.phase is Phase.IDLE:
             return None
         candidates = [self._pending.next_send_s, self._pending.deadline_s]
-        last = self.state.last_heartbeat_s
-        reference = last if last is not None else self._started_s
-        link_deadline_s = reference + self.config.link_timeout_s
+        if self.phase is Phase.DRIVING:
+            candidates += self._watchdog_deadlines()
+        if self._left_auto_s is not None and (
+                self._left_auto_s + self.config.retry_interval_s > self._now_s):
+            candidates.append(self._left_auto_s + self.config.retry_interval_s)
+        link_deadline_s = self._link_reference_s() + self.config.link_timeout_s
         if link_deadline_s > self._now_s:  # once passed, it needs no more wake-ups
             candidates.append(link_deadline_s)
-        return min(candidates)
+        future = [t for t in candidates if math.isfinite(t)]
+        return min(future) if future else None
 
     def messages_to_send(self) -> list[Message]:
         out, self._out = self._out, []
@@ -272,11 +445,57 @@ class RunSequencer:
         out, self._events = self._events, []
         return out
 
+    # -- what arrives -------------------------------------------------------------------------
+
+    def _on_reached(self, seq: int, now_s: float) -> None:
+        # Only reports of the new mission count: the first item must have been set since.
+        if self._reset_s is None or seq in self._reached:
+            return
+        self._reached[seq] = now_s
+        self._last_reached_s = now_s
+        number = self.route.number_of_waypoint(seq) if self.route is not None else None
+        self._events.append(WaypointReached(seq, now_s, number, self.waypoint_count
+                                            if number is not None else None))
+
+    def _on_position(self, now_s: float) -> None:
+        if self.route is None or self.phase not in (Phase.STARTING, Phase.DRIVING):
+            return
+        s = self.state
+        assert s.lat_deg is not None and s.lon_deg is not None
+        here = self.route.to_local(s.lat_deg, s.lon_deg)
+        current = s.mission_current_seq if self._running_seen else None
+        left_m = self.route.distance_left_m(here, current)
+        p = self._progress
+        p.left_m = left_m
+        if left_m < p.best_left_m - self.config.progress_min_m:
+            p.best_left_m, p.best_s = left_m, now_s
+        at_goal = self.route.distance_to_goal_m(here) <= self.config.acceptance_radius_m
+        slow = (s.speed_m_s or 0.0) < max(self.config.stall_speed_m_s, 1e-9)
+        if not at_goal:
+            p.at_goal_since_s = None
+        elif p.at_goal_since_s is None:
+            p.at_goal_since_s = now_s
+        if not (at_goal and slow):
+            p.stopped_at_goal_since_s = None
+        elif p.stopped_at_goal_since_s is None:
+            p.stopped_at_goal_since_s = now_s
+
+    def _on_mission_current(self, now_s: float) -> None:
+        s = self.state
+        if (self._auto_s is None or self._running_seen or s.mission_current_time_s is None
+                or s.mission_current_time_s < self._auto_s):
+            return  # only reports made since the heartbeat showed AUTO tell the mission runs
+        seq = s.mission_current_seq
+        state = s.mission_state or _STATE_UNKNOWN
+        in_mission = seq is not None and self.first_item_seq <= seq <= self.last_seq
+        if state == _STATE_ACTIVE or (state == _STATE_UNKNOWN and in_mission):
+            self._running_seen = True
+
     # -- the machine --------------------------------------------------------------------------
 
-    def _enter(self, phase: Phase, now_s: float, *, deadline_s: float) -> None:
+    def _enter(self, phase: Phase, now_s: float, *, deadline_s: float = math.inf) -> None:
         self.phase = phase
-        self._pending = _Pending(next_send_s=now_s, attempts=0, deadline_s=deadline_s)
+        self._pending = _Pending(next_send_s=now_s, deadline_s=deadline_s)
 
     def _fail(self, reason: str, exit_code: int, now_s: float) -> None:
         holding = self.state.custom_mode == RoverMode.HOLD
@@ -284,20 +503,10 @@ class RunSequencer:
         self.phase = Phase.FAILED
         self._events.append(self.failure)
 
-    def _new_error_text(self) -> str | None:
-        texts = self.state.texts
-        found = None
-        for text in texts[self._texts_seen:]:
-            if text.is_error and found is None:
-                found = text.text
-        self._texts_seen = len(texts)
-        return found
-
-    def _last_text(self, prefix: str) -> str | None:
-        for text in reversed(self.state.texts):
-            if text.text.startswith(prefix):
-                return text.text
-        return None
+    def _complete(self, how: str, now_s: float) -> None:
+        self.phase = Phase.COMPLETE
+        started = self._driving_since_s if self._driving_since_s is not None else now_s
+        self._events.append(MissionComplete(now_s, now_s - started, how))
 
     def _due(self, now_s: float) -> bool:
         """True (and schedules the next repeat) when the current command should be sent."""
@@ -305,125 +514,174 @@ class RunSequencer:
             return False
         self._pending.next_send_s = now_s + self.config.retry_interval_s
         self._pending.attempts += 1
+        if self._pending.first_sent_s is None:
+            self._pending.first_sent_s = now_s
         return True
 
-    def _link_ok(self, now_s: float) -> bool:
+    def _link_reference_s(self) -> float:
         last = self.state.last_heartbeat_s
-        reference = last if last is not None else self._started_s
-        return now_s - reference < self.config.link_timeout_s
+        return last if last is not None else self._started_s
 
-    def _ready(self) -> bool:
-        s = self.state
-        return (
-            s.last_heartbeat_s is not None
-            and s.custom_mode is not None
-            and s.custom_mode != RoverMode.INITIALISING
-            and s.home_lat_deg is not None
-            and s.prearm_healthy is not False
-        )
+    def _link_ok(self, now_s: float) -> bool:
+        return now_s - self._link_reference_s() < self.config.link_timeout_s
 
     def _act(self, now_s: float) -> None:
         self._now_s = max(self._now_s, now_s)
-        s = self.state
-        phase = self.phase
-        if phase is Phase.STOPPING:
+        if self.phase is Phase.STOPPING:
             self._act_stopping(now_s)
             return
         if not self._link_ok(now_s):
-            if phase is Phase.DRIVING:
+            if self.phase in (Phase.STARTING, Phase.DRIVING):
                 self.stop("link lost", now_s, exit_code=EXIT_LINK)
             else:
-                self._fail(
-                    f"no heartbeat from the vehicle for {self.config.link_timeout_s:g} s "
-                    f"while {phase.value}", EXIT_LINK, now_s)
+                self._fail(f"no heartbeat from the vehicle for {self.config.link_timeout_s:g} s "
+                           f"while {self.phase.value}", EXIT_LINK, now_s)
             return
-        error_text = self._new_error_text()
-        if phase is Phase.WAITING_READY:
-            if self._ready():
-                self._events.append(VehicleReady(now_s))
-                self._enter(Phase.ARMING, now_s,
-                            deadline_s=self._started_s + self.config.ready_timeout_s)
-                self._act(now_s)
-                return
-            if now_s >= self._pending.deadline_s:
-                self._fail(self._not_ready_reason(), EXIT_VEHICLE_FAULT, now_s)
-                return
-            if self._due(now_s):
-                self._out.append(
-                    request_message_command(self.target, mavlink2.MAVLINK_MSG_ID_HOME_POSITION))
-        elif phase is Phase.ARMING:
-            if s.armed:
-                self._events.append(Armed(now_s))
-                self._enter(Phase.SWITCHING_TO_AUTO, now_s,
-                            deadline_s=max(self._pending.deadline_s,
-                                           now_s + 10 * self.config.retry_interval_s))
-                self._act(now_s)
-                return
-            if self._pending.attempts >= self.config.arm_attempts and self._due(now_s):
-                reason = self._last_text("PreArm") or "no reason given"
-                self._fail(f"the vehicle did not arm ({reason})", EXIT_REJECTED, now_s)
-                return
-            if self._due(now_s):
-                self._out.append(arm_command(self.target, arm=True))
-        elif phase is Phase.SWITCHING_TO_AUTO:
-            if s.custom_mode == RoverMode.AUTO:
-                self._events.append(ModeConfirmed(RoverMode.AUTO, now_s))
-                self._driving_since_s = now_s
-                self._driving_texts_from = len(s.texts)
-                self._enter(Phase.DRIVING, now_s, deadline_s=float("inf"))
-                self._pending.next_send_s = float("inf")
-                return
-            if not s.armed and self._pending.attempts > 0:
-                self._fail("the vehicle disarmed before AUTO", EXIT_VEHICLE_FAULT, now_s)
-                return
-            if now_s >= self._pending.deadline_s:
-                reason = self._last_text("Flight mode change failed") or self._last_text(
-                    "No Mission") or f"still in {mode_name(s.custom_mode or 0)}"
-                # Armed but not driving: don't leave it armed in a manual mode.
-                self._out.append(arm_command(self.target, arm=False))
-                self._fail(f"the vehicle did not switch to AUTO ({reason}); disarmed",
-                           EXIT_REJECTED, now_s)
-                return
-            if self._due(now_s):
-                self._out.append(set_mode_command(self.target, RoverMode.AUTO))
-        elif phase is Phase.DRIVING:
-            if self.last_seq in self._seen_reached:
-                self.phase = Phase.COMPLETE
-                started = self._driving_since_s if self._driving_since_s is not None else now_s
-                self._events.append(MissionComplete(now_s, now_s - started))
-                return
-            breach = self._fence_text_while_driving()
-            if breach is not None:
-                # The vehicle's own fence action (FENCE_ACTION) is under way: don't override it.
-                now_in = "" if s.custom_mode == RoverMode.AUTO else (
-                    f"; the vehicle is now in {mode_name(s.custom_mode or 0)}")
-                self._fail(f"fence breach: {breach}{now_in}", EXIT_FENCE_BREACH, now_s)
-                return
-            if error_text is not None:
-                self.stop(f"the vehicle reported an error: {error_text}", now_s,
-                          exit_code=EXIT_VEHICLE_FAULT)
-                return
-            if not s.armed:
-                self._fail("the vehicle disarmed during the mission", EXIT_VEHICLE_FAULT, now_s)
-                return
-            if s.custom_mode != RoverMode.AUTO:
-                # The heartbeat may show the fence action before the breach's status text
-                # arrives: give the text one retry interval to say why.
-                if self._left_auto_s is None:
-                    self._left_auto_s = now_s
-                    self._pending.next_send_s = now_s + self.config.retry_interval_s
-                elif now_s >= self._left_auto_s + self.config.retry_interval_s - 1e-9:
-                    self._fail(
-                        f"the vehicle left AUTO by itself: now {mode_name(s.custom_mode or 0)}",
-                        EXIT_VEHICLE_FAULT, now_s)
-                return
+        handler = self._HANDLERS.get(self.phase)
+        if handler is not None:
+            handler(self, now_s)
 
-    def _fence_text_while_driving(self) -> str | None:
-        """The vehicle's word of a fence breach since the mission started, if any."""
-        for text in self.state.texts[self._driving_texts_from:]:
-            if "fence" in text.text.lower() and text.is_error:
-                return text.text
-        return None
+    # -- one handler per phase ----------------------------------------------------------------
+
+    def _act_waiting_ready(self, now_s: float) -> None:
+        self._texts_seen = len(self.state.texts)  # texts before the mission are no faults
+        if self._ready():
+            away = self._distance_from_start_m()
+            if away is not None and away > self.config.start_tolerance_m:
+                self._fail(f"the vehicle is {away:.1f} m from the route's start, more than "
+                           f"{self.config.start_tolerance_m:g} m: it has moved since the route "
+                           "was planned, or the start given is not where it stands",
+                           EXIT_POSITION, now_s)
+                return
+            self._events.append(VehicleReady(now_s))
+            if self.state.custom_mode == RoverMode.AUTO:
+                self._enter(Phase.LEAVING_AUTO, now_s,
+                            deadline_s=now_s + self.config.command_timeout_s)
+            else:
+                self._enter(Phase.SETTING_CURRENT, now_s,
+                            deadline_s=now_s + self.config.command_timeout_s)
+            self._act(now_s)
+            return
+        if now_s >= self._pending.deadline_s:
+            self._fail(self._not_ready_reason(), EXIT_VEHICLE_FAULT, now_s)
+            return
+        if self._due(now_s):
+            self._out.append(
+                request_message_command(self.target, mavlink2.MAVLINK_MSG_ID_HOME_POSITION))
+
+    def _act_leaving_auto(self, now_s: float) -> None:
+        s = self.state
+        if s.custom_mode != RoverMode.AUTO:
+            self._enter(Phase.SETTING_CURRENT, now_s,
+                        deadline_s=now_s + self.config.command_timeout_s)
+            self._act(now_s)
+            return
+        if now_s >= self._pending.deadline_s:
+            self._fail("the vehicle stayed in AUTO with the mission from before (HOLD was "
+                       f"asked for {self.config.command_timeout_s:g} s), so the new one "
+                       "cannot be started", EXIT_REJECTED, now_s)
+            return
+        if self._due(now_s):
+            self._out.append(set_mode_command(self.target, RoverMode.HOLD))
+
+    def _act_setting_current(self, now_s: float) -> None:
+        s = self.state
+        sent_s = self._pending.first_sent_s
+        if (sent_s is not None and s.mission_current_time_s is not None
+                and s.mission_current_time_s >= sent_s and self._shows_first_item()):
+            total = self._reported_total()
+            if total is not None and total != self.last_seq:
+                self._fail(f"the vehicle's mission has {total + 1} items, the one uploaded "
+                           f"{self.last_seq + 1}: it changed since the upload", EXIT_VERIFY,
+                           now_s)
+                return
+            self._reset_s = now_s
+            self._events.append(CurrentItemSet(int(s.mission_current_seq or 0), now_s))
+            self._enter(Phase.ARMING, now_s,
+                        deadline_s=self._started_s + self.config.ready_timeout_s)
+            self._act(now_s)
+            return
+        if now_s >= self._pending.deadline_s:
+            self._fail(f"the vehicle did not make item {self.first_item_seq} its current "
+                       f"mission item within {self.config.command_timeout_s:g} s "
+                       f"({self._mission_current_text()})", EXIT_REJECTED, now_s)
+            return
+        if self._due(now_s):
+            self._out.append(set_current_command(self.target, self.first_item_seq))
+
+    def _act_arming(self, now_s: float) -> None:
+        s = self.state
+        if s.armed:
+            self._events.append(Armed(now_s))
+            self._enter(Phase.SWITCHING_TO_AUTO, now_s,
+                        deadline_s=max(self._pending.deadline_s,
+                                       now_s + 10 * self.config.retry_interval_s))
+            self._act(now_s)
+            return
+        if self._pending.attempts >= self.config.arm_attempts and self._due(now_s):
+            reason = self._last_text("PreArm") or "no reason given"
+            self._fail(f"the vehicle did not arm ({reason})", EXIT_REJECTED, now_s)
+            return
+        if self._due(now_s):
+            self._out.append(arm_command(self.target, arm=True))
+
+    def _act_switching_to_auto(self, now_s: float) -> None:
+        s = self.state
+        if s.custom_mode == RoverMode.AUTO:
+            self._events.append(ModeConfirmed(RoverMode.AUTO, now_s))
+            self._auto_s = now_s
+            self._driving_since_s = now_s
+            self._driving_texts_from = len(s.texts)
+            self._texts_seen = len(s.texts)
+            self._on_mission_current(now_s)  # a report that came with the heartbeat
+            self._enter(Phase.STARTING, now_s, deadline_s=now_s + self.config.start_timeout_s)
+            self._pending.next_send_s = math.inf
+            self._act(now_s)
+            return
+        if not s.armed and self._pending.attempts > 0:
+            self._fail("the vehicle disarmed before AUTO", EXIT_VEHICLE_FAULT, now_s)
+            return
+        if now_s >= self._pending.deadline_s:
+            reason = self._last_text("Flight mode change failed") or self._last_text(
+                "No Mission") or f"still in {mode_name(s.custom_mode or 0)}"
+            # Armed but not driving: don't leave it armed in a manual mode.
+            self._out.append(arm_command(self.target, arm=False))
+            self._fail(f"the vehicle did not switch to AUTO ({reason}); disarmed",
+                       EXIT_REJECTED, now_s)
+            return
+        if self._due(now_s):
+            self._out.append(set_mode_command(self.target, RoverMode.AUTO))
+
+    def _act_starting(self, now_s: float) -> None:
+        how = self._end_signal(now_s)
+        if how is not None:  # a mission short enough to end before it was seen running
+            self._complete(how, now_s)
+            return
+        if self._vehicle_fault(now_s):
+            return
+        if self._running_seen or self._reached:
+            self._events.append(MissionStarted(self.state.mission_current_seq, now_s))
+            self._progress = _Progress(best_s=now_s)
+            self._enter(Phase.DRIVING, now_s)
+            self._pending.next_send_s = math.inf
+            self._on_position(now_s)
+            self._act(now_s)
+            return
+        if now_s >= self._pending.deadline_s:
+            self.stop(f"in AUTO, but the vehicle did not start the mission within "
+                      f"{self.config.start_timeout_s:g} s ({self._mission_current_text()})",
+                      now_s, exit_code=EXIT_NO_PROGRESS)
+
+    def _act_driving(self, now_s: float) -> None:
+        how = self._end_signal(now_s)
+        if how is not None:
+            self._complete(how, now_s)
+            return
+        if self._vehicle_fault(now_s):
+            return
+        stall = self._stall_reason(now_s)
+        if stall is not None:
+            self.stop(stall, now_s, exit_code=EXIT_NO_PROGRESS)
 
     def _act_stopping(self, now_s: float) -> None:
         s = self.state
@@ -445,13 +703,206 @@ class RunSequencer:
         if self._due(now_s):
             self._out.append(set_mode_command(self.target, RoverMode.HOLD))
 
+    _HANDLERS: ClassVar[dict[Phase, Callable[[RunSequencer, float], None]]] = {
+        Phase.WAITING_READY: _act_waiting_ready,
+        Phase.LEAVING_AUTO: _act_leaving_auto,
+        Phase.SETTING_CURRENT: _act_setting_current,
+        Phase.ARMING: _act_arming,
+        Phase.SWITCHING_TO_AUTO: _act_switching_to_auto,
+        Phase.STARTING: _act_starting,
+        Phase.DRIVING: _act_driving,
+    }
+
+    # -- the end, faults and the watchdog -----------------------------------------------------
+
+    def _end_signal(self, now_s: float) -> str | None:
+        """Which report shows the mission ended, if any does (each one may be lost alone)."""
+        s = self.state
+        if self.last_seq in self._reached:
+            return "the vehicle reported the last waypoint reached"
+        reported_after_auto = (self._auto_s is not None and s.mission_current_time_s is not None
+                               and s.mission_current_time_s >= self._auto_s)
+        if reported_after_auto and s.mission_state == _STATE_COMPLETE and (
+                self._running_seen or self._at_goal()):
+            return "the vehicle reported the mission complete"
+        away = self._distance_to_goal_m()
+        if away is None or away > self.config.acceptance_radius_m:
+            return None
+        # The position alone decides only after the vehicle's own reports have had a retry
+        # interval to arrive: they are the vehicle's verdict, ours is the fallback.
+        p = self._progress
+        settle_s = self.config.retry_interval_s
+        if (self._running_seen and s.mission_current_seq == self.last_seq
+                and p.at_goal_since_s is not None and now_s - p.at_goal_since_s >= settle_s):
+            return (f"on the last leg, {away:.1f} m from the goal: within the acceptance "
+                    f"radius {self.config.acceptance_radius_m:g} m")
+        if p.stopped_at_goal_since_s is not None and now_s - p.stopped_at_goal_since_s >= settle_s:
+            return f"stopped {away:.1f} m from the goal"
+        if self._left_auto_s is not None and s.custom_mode != RoverMode.AUTO:
+            return f"the vehicle switched to {mode_name(s.custom_mode or 0)} at the goal"
+        return None
+
+    def _vehicle_fault(self, now_s: float) -> bool:
+        """Ends the run on a fence breach, an error text, a disarm or leaving AUTO; True if so."""
+        s = self.state
+        breach = self._fence_text_while_driving()
+        if breach is not None:
+            # The vehicle's own fence action (FENCE_ACTION) is under way: don't override it.
+            now_in = "" if s.custom_mode == RoverMode.AUTO else (
+                f"; the vehicle is now in {mode_name(s.custom_mode or 0)}")
+            self._fail(f"fence breach: {breach}{now_in}", EXIT_FENCE_BREACH, now_s)
+            return True
+        error_text = self._new_error_text()
+        if error_text is not None:
+            self.stop(f"the vehicle reported an error: {error_text}", now_s,
+                      exit_code=EXIT_VEHICLE_FAULT)
+            return True
+        if not s.armed:
+            self._fail("the vehicle disarmed during the mission", EXIT_VEHICLE_FAULT, now_s)
+            return True
+        if s.custom_mode != RoverMode.AUTO:
+            # The heartbeat may show the fence action (or the mission's end behaviour) before
+            # the text or report that explains it arrives: give it one retry interval.
+            if self._left_auto_s is None:
+                self._left_auto_s = now_s
+            elif now_s >= self._left_auto_s + self.config.retry_interval_s - 1e-9:
+                self._fail(
+                    f"the vehicle left AUTO by itself: now {mode_name(s.custom_mode or 0)}",
+                    EXIT_VEHICLE_FAULT, now_s)
+            return True
+        self._left_auto_s = None
+        return False
+
+    def _stall_reason(self, now_s: float) -> str | None:
+        c = self.config
+        s = self.state
+        p = self._progress
+        if self.route is None:
+            # Without the route, a reached waypoint is the only progress that can be seen.
+            last = max(p.best_s, self._last_reached_s or 0.0)
+            if now_s - last >= c.no_progress_timeout_s:
+                return (f"no waypoint reached for {c.no_progress_timeout_s:g} s "
+                        f"({self._mission_current_text()})")
+            return None
+        since_s = now_s - p.best_s
+        if s.position_time_s is None or now_s - s.position_time_s >= c.stall_timeout_s:
+            if since_s >= c.stall_timeout_s:
+                return f"no position from the vehicle for {c.stall_timeout_s:g} s"
+            return None
+        speed = s.speed_m_s or 0.0
+        left = f"{p.left_m:.1f} m left" if p.left_m is not None else "distance left unknown"
+        if since_s >= c.stall_timeout_s and speed < c.stall_speed_m_s:
+            return (f"no progress for {c.stall_timeout_s:g} s: {left}, speed {speed:.1f} m/s "
+                    f"(below {c.stall_speed_m_s:g} m/s; stuck?)")
+        if since_s >= c.no_progress_timeout_s:
+            return (f"no progress for {c.no_progress_timeout_s:g} s although moving at "
+                    f"{speed:.1f} m/s: {left}")
+        return None
+
+    def _watchdog_deadlines(self) -> list[float]:
+        c = self.config
+        p = self._progress
+        out = [p.best_s + c.stall_timeout_s, p.best_s + c.no_progress_timeout_s]
+        for since_s in (p.at_goal_since_s, p.stopped_at_goal_since_s):
+            if since_s is not None:
+                out.append(since_s + c.retry_interval_s)
+        return [t for t in out if t > self._now_s]
+
+    # -- what the vehicle reported, in words ---------------------------------------------------
+
+    def _here_xy(self) -> tuple[float, float] | None:
+        s = self.state
+        if self.route is None or s.lat_deg is None or s.lon_deg is None:
+            return None
+        return self.route.to_local(s.lat_deg, s.lon_deg)
+
+    def _distance_to_goal_m(self) -> float | None:
+        here = self._here_xy()
+        if here is None or self.route is None:
+            return None
+        s = self.state
+        if self._auto_s is None or s.position_time_s is None or s.position_time_s < self._auto_s:
+            return None  # only positions of this run's driving
+        return self.route.distance_to_goal_m(here)
+
+    def _at_goal(self) -> bool:
+        away = self._distance_to_goal_m()
+        return away is not None and away <= self.config.acceptance_radius_m
+
+    def _distance_from_start_m(self) -> float | None:
+        here = self._here_xy()
+        if here is None or self.route is None:
+            return None
+        return math.dist(here, self.route.start_xy)
+
+    def _shows_first_item(self) -> bool:
+        s = self.state
+        seq = s.mission_current_seq
+        state = s.mission_state or _STATE_UNKNOWN
+        # ArduPilot reports the current *navigation* item: set to 1 ahead of a speed change,
+        # it reports the first waypoint.
+        return (seq is not None and self.first_item_seq <= seq <= self.first_waypoint_seq
+                and state not in (_STATE_COMPLETE, _STATE_NO_MISSION))
+
+    def _reported_total(self) -> int | None:
+        total = self.state.mission_total
+        # 0 where the vehicle does not report it; 65535 is "no mission" (uint16 −1).
+        return total if total and total != 0xFFFF else None
+
+    def _mission_current_text(self) -> str:
+        s = self.state
+        if s.mission_current_seq is None:
+            return "no MISSION_CURRENT from the vehicle"
+        state = _STATE_NAMES.get(s.mission_state or 0, str(s.mission_state))
+        return f"it reports item {s.mission_current_seq}, mission {state}"
+
+    def _new_error_text(self) -> str | None:
+        texts = self.state.texts
+        found = None
+        for text in texts[self._texts_seen:]:
+            if text.is_error and found is None:
+                found = text.text
+        self._texts_seen = len(texts)
+        return found
+
+    def _last_text(self, prefix: str) -> str | None:
+        for text in reversed(self.state.texts):
+            if text.text.startswith(prefix):
+                return text.text
+        return None
+
+    def _fence_text_while_driving(self) -> str | None:
+        """The vehicle's word of a fence breach since the mission started, if any."""
+        for text in self.state.texts[self._driving_texts_from:]:
+            if "fence" in text.text.lower() and text.is_error:
+                return text.text
+        return None
+
+    def _ready(self) -> bool:
+        s = self.state
+        return (
+            s.last_heartbeat_s is not None
+            and s.custom_mode is not None
+            and s.custom_mode != RoverMode.INITIALISING
+            and s.home_lat_deg is not None
+            and s.prearm_healthy is not False
+            and (self.route is None or s.lat_deg is not None)
+        )
+
     def _not_ready_reason(self) -> str:
         s = self.state
         if s.last_heartbeat_s is None:
             return "no heartbeat from the vehicle"
         if s.custom_mode == RoverMode.INITIALISING:
             return "the vehicle is still initialising"
+        fix = ""
+        if s.gps_fix_type is not None and s.gps_fix_type < 3:
+            fix = f"; its GPS has no 3D fix (fix type {s.gps_fix_type}, " \
+                  f"{s.satellites_visible or 0} satellites)"
         if s.home_lat_deg is None:
             return (f"the vehicle has no home position after {self.config.ready_timeout_s:g} s "
-                    "(no GPS fix or EKF position yet)")
+                    f"(no GPS fix or EKF position yet{fix})")
+        if self.route is not None and s.lat_deg is None:
+            return (f"no position from the vehicle after {self.config.ready_timeout_s:g} s"
+                    f"{fix}")
         return "the vehicle's pre-arm checks do not pass"

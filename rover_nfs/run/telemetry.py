@@ -3,8 +3,9 @@
 :class:`TelemetryTracker` takes every received message with the time it arrived, keeps only
 those of the vehicle (its system id, and component id unless that is 0), and holds the latest
 of each: mode and armed state from ``HEARTBEAT``, position and speed from
-``GLOBAL_POSITION_INT``, the current and reached mission items, home, the pre-arm health bit
-of ``SYS_STATUS``, and the status texts, in order.
+``GLOBAL_POSITION_INT``, the GPS fix from ``GPS_RAW_INT``, the current mission item and its
+state from ``MISSION_CURRENT``, the reached items, home, the pre-arm health bit of
+``SYS_STATUS``, and the status texts, in order.
 """
 
 from __future__ import annotations
@@ -49,6 +50,15 @@ class VehicleState:
     speed_m_s: float | None = None
     position_time_s: float | None = None
     mission_current_seq: int | None = None
+    #: ``MISSION_CURRENT.mission_state`` (``MISSION_STATE``: 1 none, 2 not started, 3 active,
+    #: 4 paused, 5 complete); 0 or ``None`` where the vehicle does not report it.
+    mission_state: int | None = None
+    #: ``MISSION_CURRENT.total``: the last item's seq (item count − 1); 0 where not reported.
+    mission_total: int | None = None
+    mission_current_time_s: float | None = None
+    #: ``GPS_RAW_INT.fix_type`` (``GPS_FIX_TYPE``: 0-1 no fix, 2 2D, 3 3D, 4+ DGPS/RTK).
+    gps_fix_type: int | None = None
+    satellites_visible: int | None = None
     reached_seqs: list[int] = field(default_factory=list)
     home_lat_deg: float | None = None
     home_lon_deg: float | None = None
@@ -95,6 +105,12 @@ class TelemetryTracker:
             s.position_time_s = now_s
         elif kind == "MISSION_CURRENT":
             s.mission_current_seq = int(message.seq)
+            s.mission_state = int(getattr(message, "mission_state", 0) or 0)
+            s.mission_total = int(getattr(message, "total", 0) or 0)
+            s.mission_current_time_s = now_s
+        elif kind == "GPS_RAW_INT":
+            s.gps_fix_type = int(message.fix_type)
+            s.satellites_visible = int(message.satellites_visible)
         elif kind == "MISSION_ITEM_REACHED":
             if not s.reached_seqs or s.reached_seqs[-1] != message.seq:
                 s.reached_seqs.append(int(message.seq))

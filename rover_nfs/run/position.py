@@ -1,0 +1,211 @@
+"""Where the vehicle stands, and whether that is where a run or an upload assumes it is.
+
+:func:`read_vehicle_fix` waits (bounded) for the vehicle's position (``GLOBAL_POSITION_INT``),
+noting its GPS fix (``GPS_RAW_INT``) so that a vehicle without one is told apart from a silent
+link. The checks are pure functions of a :class:`VehicleFix` and a map or a mission; each
+raises :class:`VehiclePositionError` (the CLI's exit code 10) with what is wrong, by how much,
+and what to do:
+
+- :func:`check_vehicle_on_map`: the vehicle is far from the map (said in km), outside its
+  boundary, inside an obstacle, or closer to one than the route's planning clearance;
+- :func:`check_start_near_vehicle`: a start given by hand is more than a bounded distance from
+  the vehicle (planning from the wrong place drives the rover into what the route avoids);
+- :func:`mission_distance_m`: how far a mission's first waypoint is from the vehicle.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+from shapely.geometry import Point as ShapelyPoint
+
+from rover_nfs.errors import LinkError, RoverNfsError
+from rover_nfs.geodesy import LocalFrame, distance_m
+from rover_nfs.link import VehicleLink
+from rover_nfs.maps.model import Map
+from rover_nfs.mission.model import Mission
+from rover_nfs.run.commands import set_message_interval_command
+from rover_nfs.run.sequencer import EXIT_POSITION
+
+__all__ = [
+    "FAR_FROM_MAP_M",
+    "VehicleFix",
+    "VehiclePositionError",
+    "check_start_near_vehicle",
+    "check_vehicle_on_map",
+    "distance_words",
+    "mission_distance_m",
+    "read_vehicle_fix",
+]
+
+#: A vehicle further than this from every point of the map is not on it.
+FAR_FROM_MAP_M = 1000.0
+
+_NAV_LAST = 95  # MAV_CMD_NAV_LAST: commands up to it move the vehicle
+
+_FIX_NAMES = {0: "no GPS", 1: "no fix", 2: "2D fix", 3: "3D fix", 4: "DGPS", 5: "RTK float",
+              6: "RTK fixed", 7: "static", 8: "PPP"}
+
+
+class VehiclePositionError(RoverNfsError):
+    """The vehicle is not where the command assumes (or has no position to check)."""
+
+    exit_code = EXIT_POSITION
+
+
+@dataclass(frozen=True)
+class VehicleFix:
+    """The vehicle's reported position and, where it said, its GPS fix."""
+
+    lat_deg: float
+    lon_deg: float
+    fix_type: int | None = None
+    satellites: int | None = None
+
+    def describe(self) -> str:
+        """``52.0000000, 5.0000000 (3D fix, 10 satellites)``; the fix when it was reported."""
+        where = f"{self.lat_deg:.7f}, {self.lon_deg:.7f}"
+        if self.fix_type is None:
+            return where
+        name = _FIX_NAMES.get(self.fix_type, f"fix type {self.fix_type}")
+        return f"{where} ({name}, {self.satellites or 0} satellites)"
+
+
+def read_vehicle_fix(link: VehicleLink, *, timeout_s: float, rate_hz: float = 5.0) -> VehicleFix:
+    """The vehicle's first position within ``timeout_s``; :class:`VehiclePositionError` saying
+    what its GPS reports when it gives none (a silent link is a :class:`LinkError`)."""
+    target = (link.vehicle.system_id, link.vehicle.component_id)
+    link.connection.send(set_message_interval_command(
+        target, mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, rate_hz))
+    deadline_s = time.monotonic() + timeout_s
+    fix_type: int | None = None
+    satellites: int | None = None
+    heard = False
+    while True:
+        now_s = time.monotonic()
+        if now_s >= deadline_s:
+            break
+        message = link.connection.receive(min(deadline_s, now_s + 1.0))
+        if message is None or message.get_srcSystem() != target[0]:
+            continue
+        heard = True
+        kind = message.get_type()
+        if kind == "GPS_RAW_INT":
+            fix_type, satellites = int(message.fix_type), int(message.satellites_visible)
+        elif kind == "GLOBAL_POSITION_INT" and not (message.lat == 0 and message.lon == 0):
+            return VehicleFix(message.lat / 1e7, message.lon / 1e7, fix_type, satellites)
+    if not heard:
+        raise LinkError(f"the vehicle on {link.url} sent nothing for {timeout_s:g} s")
+    gps = "no GPS report" if fix_type is None else (
+        f"GPS: {_FIX_NAMES.get(fix_type, f'fix type {fix_type}')}, {satellites or 0} satellites")
+    raise VehiclePositionError(
+        f"the vehicle on {link.url} reported no position within {timeout_s:g} s ({gps}); "
+        "it needs a GPS fix and an EKF position first")
+
+
+def _describe_xy(xy: tuple[float, float]) -> str:
+    return f"({_num(xy[0])}, {_num(xy[1])})"
+
+
+def _num(value: float) -> str:
+    text = f"{value:.1f}"
+    return "0.0" if text == "-0.0" else text
+
+
+def _map_radius_m(map_: Map) -> float:
+    """How far the furthest point of the map is from its origin."""
+    bounds = [map_.boundary.bounds] if map_.boundary is not None else []
+    bounds += [o.polygon.bounds for o in map_.obstacles]
+    points = [p for p in (map_.start, map_.goal) if p is not None]
+    radius = max((math.hypot(x, y) for x, y in points), default=0.0)
+    for x0, y0, x1, y1 in bounds:
+        radius = max(radius, *(math.hypot(x, y) for x in (x0, x1) for y in (y0, y1)))
+    return radius
+
+
+def check_vehicle_on_map(map_: Map, fix: VehicleFix, *, clearance_m: float,
+                         clearance_note: str = "") -> tuple[float, float]:
+    """Where the vehicle stands in the map's metres, once it is shown to stand on the map,
+    inside its boundary and clear of every obstacle by ``clearance_m``."""
+    if map_.origin is None:
+        raise VehiclePositionError(f"map {map_.name or ''} has no geographic origin, so the "
+                                   "vehicle's position cannot be placed on it")
+    origin = map_.origin
+    from_origin_m = distance_m(origin.lat_deg, origin.lon_deg, fix.lat_deg, fix.lon_deg)
+    off_map_m = from_origin_m - _map_radius_m(map_)
+    where = f"at {fix.describe()}"
+    if off_map_m > FAR_FROM_MAP_M:
+        raise VehiclePositionError(
+            f"the vehicle {where} is {distance_words(from_origin_m)} from the map's origin "
+            f"({origin.lat_deg:.7f}, {origin.lon_deg:.7f}), far off the map: is this the map "
+            "of the field it stands in, and the right vehicle?")
+    x, y = LocalFrame(origin).to_local(fix.lat_deg, fix.lon_deg)
+    here = (float(x), float(y))
+    point = ShapelyPoint(here)
+    note = f" ({clearance_note})" if clearance_note else ""
+    if map_.boundary is not None:
+        if not map_.boundary.covers(point):
+            raise VehiclePositionError(
+                f"the vehicle {where}, at {_describe_xy(here)} m on the map, is outside the "
+                f"map's boundary, {_num(map_.boundary.exterior.distance(point))} m from it: "
+                "drive it into the field first")
+        edge_m = map_.boundary.exterior.distance(point)
+        if edge_m < clearance_m:
+            raise VehiclePositionError(
+                f"the vehicle at {_describe_xy(here)} m is {_num(edge_m)} m from the map's "
+                f"boundary, closer than the route's clearance {clearance_m:g} m{note}: drive "
+                "it further in first")
+    for obstacle in map_.obstacles:
+        polygon = obstacle.polygon
+        if polygon.covers(point):
+            raise VehiclePositionError(
+                f"the vehicle at {_describe_xy(here)} m is inside obstacle {obstacle.id!r}, "
+                f"{_num(polygon.exterior.distance(point))} m from its edge: the map or the "
+                "vehicle's position is wrong")
+    for obstacle in map_.obstacles:
+        gap_m = obstacle.polygon.distance(point)
+        if gap_m < clearance_m:
+            raise VehiclePositionError(
+                f"the vehicle at {_describe_xy(here)} m is {_num(gap_m)} m from obstacle "
+                f"{obstacle.id!r}, closer than the route's clearance {clearance_m:g} m{note}: "
+                "drive it clear first")
+    return here
+
+
+def check_start_near_vehicle(start_xy: tuple[float, float], vehicle_xy: tuple[float, float], *,
+                             tolerance_m: float) -> None:
+    """A start given by hand must be where the vehicle is, within ``tolerance_m``."""
+    away_m = math.dist(start_xy, vehicle_xy)
+    if away_m > tolerance_m:
+        raise VehiclePositionError(
+            f"the start {_describe_xy(start_xy)} m is {_num(away_m)} m from the vehicle, which "
+            f"stands at {_describe_xy(vehicle_xy)} m (more than {tolerance_m:g} m): a route "
+            "planned from there would be driven from here; leave the start out to plan from "
+            "the vehicle")
+
+
+def mission_distance_m(mission: Mission, fix: VehicleFix) -> tuple[float, int] | None:
+    """Metres from the vehicle to the mission's first waypoint, and that waypoint's seq
+    (``None`` for a mission with no positioned waypoint)."""
+    first = 1 if mission.home_seq0 else 0
+    for seq, item in enumerate(mission.items):
+        if seq < first or not item.is_global or item.command > _NAV_LAST:
+            continue
+        if item.lat_deg == 0.0 and item.lon_deg == 0.0:
+            continue  # "here": ArduPilot puts such a waypoint at the vehicle
+        return distance_m(fix.lat_deg, fix.lon_deg, item.lat_deg, item.lon_deg), seq
+    return None
+
+
+def distance_words(metres: float) -> str:
+    """``16,636 km`` or ``2.4 km`` or ``850 m``."""
+    if metres >= 100_000:
+        return f"{metres / 1000.0:,.0f} km"
+    if metres >= 1000:
+        return f"{metres / 1000.0:,.1f} km"
+    return f"{metres:.0f} m"
+
+
