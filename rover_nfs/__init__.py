@@ -1,15 +1,20 @@
 """rover-nfs: routes around static obstacles for ArduPilot rovers, and their MAVLink upload.
 
-Layout (each layer imports only those above it):
+Layout, in layers: each imports only the layers before it (``tests/test_layers.py`` checks it).
 
+- :mod:`rover_nfs.errors`: the errors raised on purpose, one tree.
 - :mod:`rover_nfs.geodesy`: local east/north metres ⇄ WGS84 (``LocalFrame``).
 - :mod:`rover_nfs.geometry`: convex obstacles, inflation by clearance, blocked-segment tests,
   the spatial index.
+- :mod:`rover_nfs.maps`: the ``Map`` model and its file formats (with :mod:`rover_nfs.examples`,
+  the built-in maps, and :mod:`rover_nfs.testing`, generated fields).
 - :mod:`rover_nfs.planning`: Next First Search, the exact visibility-graph planner, ``Route``.
-- :mod:`rover_nfs.maps`: the ``Map`` model and its file formats.
 - :mod:`rover_nfs.mission`: missions, fences, rally points, their files and read-back
-  verification.
+  verification (with :mod:`rover_nfs.plotting`, pictures of maps, routes and tracks).
 - :mod:`rover_nfs.protocol`: the MAVLink mission transfer as a sans-I/O state machine.
+- :mod:`rover_nfs.link`: pymavlink connections, finding the vehicle, driving the transfers.
+- :mod:`rover_nfs.run`: a field run: the run sequencer (sans-I/O), position checks, the loop
+  that drives it, ``FieldRun``.
 - :mod:`rover_nfs.cli`: the ``rover-nfs`` command, the only part that prints.
 
 The simulated rover is the separate package :mod:`sitl`.

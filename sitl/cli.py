@@ -287,7 +287,7 @@ def _load_map(option: str, text: str) -> Map:
 def _home_from_map(text: str, field_map: Map) -> tuple[float, float, float, float]:
     """The map's start as a home: its origin plus the start, facing the goal (north when
     the map has no goal)."""
-    from rover_nfs.geodesy import LocalFrame
+    from sitl.frames import EnuFrame
 
     option = f"--home-from-map {text}"
     if field_map.origin is None:
@@ -297,7 +297,9 @@ def _home_from_map(text: str, field_map: Map) -> tuple[float, float, float, floa
     if field_map.start is None:
         raise _InputError(f"{option}: the map has no start point to put the rover on")
     start_x_m, start_y_m = field_map.start
-    lat, lon = LocalFrame(field_map.origin).to_latlon(start_x_m, start_y_m)
+    origin = field_map.origin
+    lat, lon = EnuFrame(origin.lat_deg, origin.lon_deg, origin.alt_m).to_latlon(start_x_m,
+                                                                               start_y_m)
     heading_deg = 0.0
     if field_map.goal is not None:
         goal_x_m, goal_y_m = field_map.goal

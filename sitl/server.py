@@ -30,12 +30,12 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from types import TracebackType
 
-from rover_nfs.geodesy import GeoOrigin, LocalFrame
 from rover_nfs.maps.model import Map
 from sitl.clock import RealClock, SimClock
 from sitl.codec import Decoder, Encoder, MavMessage
 from sitl.collision import CollisionEvent, CollisionMonitor
 from sitl.faults import FaultConfig, FaultyChannel
+from sitl.frames import EnuFrame
 from sitl.mission_items import FENCE, MISSION, RALLY, StoredItem
 from sitl.mission_server import MissionServer, MissionServerConfig, Outgoing, Peer
 from sitl.params import ParamStore, check_param_name
@@ -214,7 +214,9 @@ class SimulatedRover:
         ))
         field_map = c.field_map if c.field_map is not None else Map()
         self.collision = CollisionMonitor(field_map)
-        map_frame = LocalFrame(field_map.origin) if field_map.origin is not None else None
+        origin = field_map.origin
+        map_frame = (EnuFrame(origin.lat_deg, origin.lon_deg, origin.alt_m)
+                     if origin is not None else None)
         self.vehicle = Vehicle(
             VehicleConfig(home_lat_deg=lat, home_lon_deg=lon, home_alt_m=alt,
                           home_heading_deg=heading, sysid=c.sysid,
@@ -223,7 +225,6 @@ class SimulatedRover:
             collision_frame=map_frame, start_s=self.clock.now_s(),
         )
         self.vehicle.reboot_after_items = c.reboot_after_items
-        self._home_frame = LocalFrame(GeoOrigin(lat, lon, alt))
         #: The key and signing state of every connection (``signing.rejected`` counts drops).
         self.signing = VehicleSigning(c.signing_key, unix_time_s=time.time())
         self._encoder = Encoder(c.sysid, 1, mav=self.signing.codec(c.sysid, 1))

@@ -46,9 +46,9 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
-from rover_nfs.geodesy import GeoOrigin, LocalFrame
 from sitl.codec import MavMessage, deg_to_e7, e7_to_deg, mavlink
 from sitl.collision import CollisionEvent, CollisionMonitor
+from sitl.frames import EnuFrame
 from sitl.geofence import Geofence
 from sitl.kinematics import LegCommand, MotionLimits, Pose, Unicycle, follow_leg
 from sitl.mission_items import MISSION, StoredItem
@@ -166,14 +166,14 @@ class Vehicle:
         params: ParamStore | None = None,
         missions: MissionServer | None = None,
         collision: CollisionMonitor | None = None,
-        collision_frame: LocalFrame | None = None,
+        collision_frame: EnuFrame | None = None,
         start_s: float = 0.0,
     ) -> None:
         self.config = c = config or VehicleConfig()
         self.params = params or ParamStore()
         self.missions = missions or MissionServer()
         self.missions._guided_handler = self._accept_guided_target
-        self.frame = LocalFrame(GeoOrigin(c.home_lat_deg, c.home_lon_deg, c.home_alt_m))
+        self.frame = EnuFrame(c.home_lat_deg, c.home_lon_deg, c.home_alt_m)
         self.mode = INITIALISING
         self.armed = False
         self.ekf_ready = False
@@ -211,7 +211,7 @@ class Vehicle:
     # -- geometry -------------------------------------------------------------------------
 
     def _affine_to(
-        self, other: LocalFrame | None
+        self, other: EnuFrame | None
     ) -> Callable[[float, float], tuple[float, float]]:
         """Home-local metres → ``other``'s local metres (identity when ``other`` is None).
 
