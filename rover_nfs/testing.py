@@ -18,7 +18,7 @@ from shapely.strtree import STRtree
 from rover_nfs.geometry import inflate
 from rover_nfs.maps.model import Map, Obstacle
 
-__all__ = ["random_endpoints", "random_field"]
+__all__ = ["orchard", "random_endpoints", "random_field"]
 
 
 def random_field(
@@ -104,3 +104,51 @@ def random_endpoints(
         if math.dist(a, b) >= span / 2.0:
             pairs.append((a, b))
     return pairs
+
+
+def orchard(
+    rows: int,
+    trees_per_row: int,
+    *,
+    seed: int,
+    row_spacing_m: float = 6.0,
+    tree_spacing_m: float = 4.0,
+    radius_range_m: tuple[float, float] = (0.4, 1.1),
+    missing: float = 0.03,
+    sheds: int = 2,
+) -> Map:
+    """An orchard: ``rows`` rows of ``trees_per_row`` trees (12-gons of a random radius in
+    ``radius_range_m``), rows ``row_spacing_m`` apart running east, trees ``tree_spacing_m``
+    apart, a share ``missing`` of them left out, and ``sheds`` 8 × 5 m sheds in the headland.
+
+    The boundary leaves a 10 m headland around the rows. The start is in the south-west
+    headland; the goal in the middle of the top row's alley, so a route must cross the rows
+    through gaps or go round them. Tree ids are ``tree-ROW-INDEX``.
+    """
+    rng = np.random.default_rng(seed)
+    headland_m = 10.0
+    width_m = (trees_per_row - 1) * tree_spacing_m
+    height_m = (rows - 1) * row_spacing_m
+    angles = np.linspace(0.0, 2.0 * math.pi, 12, endpoint=False)
+    unit = np.column_stack([np.cos(angles), np.sin(angles)])
+    radii = rng.uniform(*radius_range_m, size=(rows, trees_per_row))
+    keep = rng.random((rows, trees_per_row)) >= missing
+    obstacles: list[Obstacle] = []
+    for r in range(rows):
+        for t in range(trees_per_row):
+            if keep[r, t]:
+                centre = np.array([t * tree_spacing_m, r * row_spacing_m])
+                obstacles.append(Obstacle(f"tree-{r}-{t}",
+                                          Polygon(centre + radii[r, t] * unit)))
+    for k in range(sheds):
+        x0 = -headland_m + 1.0 + k * 12.0
+        obstacles.append(Obstacle(f"shed-{k + 1}", shapely.orient_polygons(
+            box(x0, height_m + 3.0, x0 + 8.0, height_m + 8.0))))
+    boundary = box(-headland_m, -headland_m, width_m + headland_m, height_m + headland_m)
+    return Map(
+        obstacles=tuple(obstacles),
+        boundary=shapely.orient_polygons(boundary),
+        start=(-headland_m / 2.0, -headland_m / 2.0),
+        goal=(width_m / 2.0 + tree_spacing_m / 2.0, height_m - row_spacing_m / 2.0),
+        name=f"orchard-{rows}x{trees_per_row}-seed{seed}",
+    )

@@ -29,7 +29,7 @@ from rover_nfs.geodesy import LocalFrame
 from rover_nfs.maps.geojson import great_circle_m
 from rover_nfs.maps.local_json import MAX_LOCAL_DISTANCE_M
 from rover_nfs.maps.model import Map, Point
-from rover_nfs.planning import NfsTrace, Route, plan, prepare
+from rover_nfs.planning import NfsTrace, Planner, Route, plan, prepare
 
 __all__ = [
     "UsageError",
@@ -38,6 +38,7 @@ __all__ = [
     "format_number",
     "frame_lines",
     "map_with_endpoints",
+    "print_warnings",
     "register",
     "run",
     "usage_error",
@@ -239,6 +240,16 @@ def _route_json(map_: Map, route: Route) -> dict[str, Any]:
     return out
 
 
+def print_warnings(route: Route, *, verbose: bool) -> None:
+    """The route's warnings on stderr: one line per kind, or with ``verbose`` every change."""
+    lines = [c.message for c in route.changes] if verbose else list(route.warnings)
+    for line in lines:
+        print(f"warning: {line}", file=sys.stderr)
+    if not verbose and len(route.changes) > len(route.warnings):
+        print(f"warning: --verbose lists each of the {len(route.changes):,} changes "
+              "(--json has them under \"map_changes\")", file=sys.stderr)
+
+
 def register(subparsers: Any) -> None:
     parser = subparsers.add_parser(
         "plan",
@@ -254,6 +265,9 @@ def register(subparsers: Any) -> None:
     add_latlon_arguments(parser)
     parser.add_argument("--json", action="store_true",
                         help="print one JSON object instead of text")
+    parser.add_argument("--verbose", action="store_true",
+                        help="list every change made to the map (each group of merged "
+                             "obstacles), not one line per kind")
     parser.add_argument("--plot", metavar="FILE", type=picture_path,
                         help="draw map and route into FILE (.png, .svg or .pdf; its folder "
                              "must exist)")
@@ -268,8 +282,12 @@ def run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
         return usage_error(parser, error)
     started = time.perf_counter()
     prepared = prepare(map_, args.clearance)
-    # Build both views now, so the planning time below is the query alone.
-    _ = prepared.nfs_scene, prepared.exact_scene
+    # Build the view the planner searches now, so the planning time below is the query alone
+    # (the exact planner takes its bound from NFS, so it needs both; NFS needs the exact view
+    # only if it gives up).
+    _ = prepared.nfs_scene
+    if args.planner == Planner.EXACT:
+        _ = prepared.exact_scene
     prepare_s = time.perf_counter() - started
     started = time.perf_counter()
     try:
@@ -292,8 +310,7 @@ def run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
         json.dump(out, sys.stdout, allow_nan=False)
         sys.stdout.write("\n")
         return ExitCode.OK
-    for warning in route.warnings:
-        print(f"warning: {warning}", file=sys.stderr)
+    print_warnings(route, verbose=args.verbose)
     trace = route.trace
     note = ""
     if isinstance(trace, NfsTrace) and trace.fallback:

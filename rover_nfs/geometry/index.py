@@ -18,6 +18,7 @@ exact planner keeps true shapes) go to GEOS.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Iterator, Sequence
 
@@ -26,7 +27,7 @@ import numpy.typing as npt
 import shapely
 from shapely.geometry import LineString, Point, Polygon
 
-from rover_nfs.geometry.polygons import ring_next, ring_vertices
+from rover_nfs.geometry.polygons import ring_neighbours, rings_of
 
 __all__ = ["Crossing", "SegmentIndex", "last_exit"]
 
@@ -78,38 +79,46 @@ class SegmentIndex:
 
     def __init__(self, polygons: Sequence[Polygon]) -> None:
         self.polygons: tuple[Polygon, ...] = tuple(polygons)
-        rings = [ring_vertices(p) for p in self.polygons]
-        # A plain list: the scan reads one flag per candidate, where numpy indexing is slow.
-        self._convex: list[bool] = []
-        for poly in self.polygons:
-            hull_area = poly.convex_hull.area
-            self._convex.append(bool(hull_area - poly.area <= 1e-12 * max(hull_area, 1.0))
-                                and len(poly.interiors) == 0)
-        # Edge half-planes n·x < c of each convex polygon, as plain Python tuples: a query
-        # meets only a handful of candidates, for which scalar code beats numpy's per-call
-        # overhead.
-        self._planes: list[list[tuple[float, float, float]]] = []
-        for ring, is_convex in zip(rings, self._convex, strict=True):
-            if not is_convex:
-                self._planes.append([])
-                continue
-            edges = ring_next(ring) - ring
-            normals = np.column_stack([edges[:, 1], -edges[:, 0]])  # outward for CCW rings
-            offsets = np.einsum("ij,ij->i", normals, ring)
-            self._planes.append([(float(a), float(b), float(c))
-                                 for (a, b), c in zip(normals, offsets, strict=True)])
-        # Each polygon's bounding circle, the first (cheap) test of a candidate.
-        self._circles: list[tuple[float, float, float]] = []
-        for ring in rings:
-            cx, cy = (float(v) for v in ring.mean(axis=0))
-            radius = float(np.max(np.hypot(ring[:, 0] - cx, ring[:, 1] - cy)))
-            self._circles.append((cx, cy, radius * (1 + 1e-9) + 1e-9))
-        self._prepared: dict[int, Polygon] = {}
-        for k, convex in enumerate(self._convex):
-            if not convex:
-                shapely.prepare(self.polygons[k])
-                self._prepared[k] = self.polygons[k]
+        n = len(self.polygons)
+        # Everything per polygon is computed for all of them at once: a map of 10,000
+        # obstacles took over half a second polygon by polygon.
+        array = np.asarray(self.polygons, dtype=object)
+        coords, offsets = rings_of(self.polygons)
+        counts = np.diff(offsets)
+        if n:
+            hull_area = shapely.area(shapely.convex_hull(array))
+            convex = ((hull_area - shapely.area(array) <= 1e-12 * np.maximum(hull_area, 1.0))
+                      & (shapely.get_num_interior_rings(array) == 0))
+            # Edge half-planes n·x < c of each ring, outward normals for CCW rings.
+            edges = ring_neighbours(coords, offsets)[1] - coords
+            normals = np.column_stack([edges[:, 1], -edges[:, 0]])
+            plane_rows = np.column_stack([normals, np.einsum("ij,ij->i", normals, coords)])
+            # Each polygon's bounding circle, the first (cheap) test of a candidate.
+            owner = np.repeat(np.arange(n), counts)
+            centres = np.add.reduceat(coords, offsets[:-1], axis=0) / counts[:, None]
+            reach = np.hypot(coords[:, 0] - centres[owner, 0], coords[:, 1] - centres[owner, 1])
+            radii = np.maximum.reduceat(reach, offsets[:-1]) * (1 + 1e-9) + 1e-9
+        else:
+            convex = np.zeros(0, dtype=bool)
+            plane_rows = np.zeros((0, 3))
+            centres, radii = np.zeros((0, 2)), np.zeros(0)
+        # Plain lists: the scan reads one entry per candidate, where numpy indexing is slow.
+        self._convex: list[bool] = convex.tolist()
+        self._circles: list[tuple[float, float, float]] = list(
+            zip(centres[:, 0].tolist(), centres[:, 1].tolist(), radii.tolist(), strict=True))
+        self._plane_rows = plane_rows
+        self._plane_offsets = offsets
+        # Each convex polygon's half-planes as plain tuples, made when a query first tests
+        # it: a query meets only a handful of candidates, for which scalar code beats numpy's
+        # per-call overhead, and most polygons of a large map are never tested at all.
+        self._planes: list[list[tuple[float, float, float]] | None] = [None] * n
         self._build_grid()
+
+    def _planes_of(self, i: int) -> list[tuple[float, float, float]]:
+        rows = self._plane_rows[self._plane_offsets[i]:self._plane_offsets[i + 1]]
+        planes = [(a, b, c) for a, b, c in rows.tolist()]
+        self._planes[i] = planes
+        return planes
 
     # -- grid -------------------------------------------------------------------------------
 
@@ -140,13 +149,18 @@ class SegmentIndex:
         iy0 = np.clip(((bounds[:, 1] - ymin) // cell_m).astype(np.int64), 0, self._ny - 1)
         ix1 = np.clip(((bounds[:, 2] - xmin) // cell_m).astype(np.int64), 0, self._nx - 1)
         iy1 = np.clip(((bounds[:, 3] - ymin) // cell_m).astype(np.int64), 0, self._ny - 1)
-        cells: list[list[int]] = [[] for _ in range(self._nx * self._ny)]
-        for i in range(n):
-            for iy in range(int(iy0[i]), int(iy1[i]) + 1):
-                row = iy * self._nx
-                for ix in range(int(ix0[i]), int(ix1[i]) + 1):
-                    cells[row + ix].append(i)
-        self._cells = cells
+        # Every (cell, obstacle) pair at once; a stable sort by cell keeps each cell's
+        # obstacles in index order, the order the scan tests them in.
+        wide = ix1 - ix0 + 1
+        per_obstacle = wide * (iy1 - iy0 + 1)
+        owner = np.repeat(np.arange(n, dtype=np.int64), per_obstacle)
+        local = np.arange(int(per_obstacle.sum()), dtype=np.int64) - np.repeat(
+            np.cumsum(per_obstacle) - per_obstacle, per_obstacle)
+        cell_of = (iy0[owner] + local // wide[owner]) * self._nx + ix0[owner] + local % wide[owner]
+        order = np.argsort(cell_of, kind="stable")
+        members = owner[order].tolist()
+        edges = np.searchsorted(cell_of[order], np.arange(self._nx * self._ny + 1)).tolist()
+        self._cells = [members[a:b] for a, b in itertools.pairwise(edges)]
 
     def candidates(self, p: Sequence[float], q: Sequence[float]) -> IntArray:
         """Indices of the obstacles registered in the grid cells that segment P→Q crosses."""
@@ -305,7 +319,7 @@ class SegmentIndex:
                     continue
                 # Cyrus–Beck: clip P + t·d, t in [0, 1], to the open half-planes n·x < c.
                 t_enter, t_exit = 0.0, 1.0
-                for nx, ny, c in planes[i]:
+                for nx, ny, c in planes[i] or self._planes_of(i):
                     num = c - (nx * px + ny * py)
                     den = nx * dx + ny * dy
                     if den > 0.0:
@@ -332,7 +346,8 @@ class SegmentIndex:
         return found
 
     def _general_crossing(self, i: int, p: Sequence[float], q: Sequence[float]) -> Crossing | None:
-        poly = self._prepared[i]
+        poly = self.polygons[i]
+        shapely.prepare(poly)  # once per polygon (a no-op after), and only for those tested
         if tuple(p) == tuple(q):
             return (i, 0.0, 0.0) if poly.contains_properly(Point(p)) else None
         line = LineString([p, q])

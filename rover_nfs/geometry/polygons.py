@@ -24,9 +24,11 @@ __all__ = [
     "extend_convex_ring",
     "inflate",
     "inflate_all",
+    "ring_neighbours",
     "ring_next",
     "ring_previous",
     "ring_vertices",
+    "rings_of",
 ]
 
 FloatArray = npt.NDArray[np.float64]
@@ -80,6 +82,48 @@ def ring_vertices(polygon: Polygon) -> FloatArray:
     scale = np.hypot(incoming[:, 0], incoming[:, 1]) * np.hypot(outgoing[:, 0], outgoing[:, 1])
     keep = (scale > 0.0) & (np.abs(cross) > 1e-12 * scale)
     return coords[keep]
+
+
+def rings_of(polygons: Sequence[Polygon]) -> tuple[FloatArray, npt.NDArray[np.int64]]:
+    """:func:`ring_vertices` of every polygon at once: all vertices stacked as (n, 2), and the
+    index where each polygon's ring starts (one more entry at the end: the total).
+
+    The same vertices as :func:`ring_vertices` polygon by polygon, in a few numpy and GEOS
+    calls: preparing a map of 10,000 obstacles took a second polygon by polygon.
+    """
+    if not len(polygons):
+        return np.zeros((0, 2)), np.zeros(1, dtype=np.int64)
+    rings = shapely.get_exterior_ring(shapely.orient_polygons(np.asarray(polygons,
+                                                                         dtype=object)))
+    coords, owner = shapely.get_coordinates(rings, return_index=True)
+    counts = np.bincount(owner, minlength=len(polygons))
+    ends = np.cumsum(counts)
+    closing = np.zeros(len(coords), dtype=bool)
+    closing[ends - 1] = True
+    coords, owner = coords[~closing], owner[~closing]
+    counts = counts - 1
+    offsets = np.concatenate(([0], np.cumsum(counts))).astype(np.int64)
+    prev, nxt = ring_neighbours(coords, offsets)
+    # Drop repeated and collinear vertices, as ring_vertices does.
+    incoming = coords - prev
+    outgoing = nxt - coords
+    cross = incoming[:, 0] * outgoing[:, 1] - incoming[:, 1] * outgoing[:, 0]
+    scale = np.hypot(incoming[:, 0], incoming[:, 1]) * np.hypot(outgoing[:, 0], outgoing[:, 1])
+    keep = (scale > 0.0) & (np.abs(cross) > 1e-12 * scale)
+    kept_counts = np.bincount(owner[keep], minlength=len(polygons))
+    return coords[keep], np.concatenate(([0], np.cumsum(kept_counts))).astype(np.int64)
+
+
+def ring_neighbours(coords: FloatArray, offsets: npt.NDArray[np.int64]
+                    ) -> tuple[FloatArray, FloatArray]:
+    """Each vertex's predecessor and successor around its own ring, for rings stacked as
+    :func:`rings_of` returns them."""
+    counts = np.diff(offsets)
+    owner = np.repeat(np.arange(len(counts)), counts)
+    local = np.arange(len(coords)) - offsets[:-1][owner]
+    size = counts[owner]
+    base = offsets[:-1][owner]
+    return coords[base + (local - 1) % size], coords[base + (local + 1) % size]
 
 
 def convex_hull_indices(points: Sequence[Sequence[float]] | FloatArray) -> list[int]:

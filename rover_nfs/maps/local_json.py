@@ -41,7 +41,7 @@ from shapely.geometry import MultiPoint, Polygon
 
 from rover_nfs.errors import MapError
 from rover_nfs.geodesy import GeoOrigin
-from rover_nfs.maps.model import Map, Obstacle, Point, make_polygon
+from rover_nfs.maps.model import Map, Obstacle, Point, make_polygon, make_polygons_or_none
 
 __all__ = ["MAX_LOCAL_DISTANCE_M", "dump_local_json", "parse_local_json", "rectangle_corners"]
 
@@ -279,6 +279,22 @@ def _parse_obstacle(value: object, index: int) -> Obstacle:
     return Obstacle(obstacle_id, polygon)
 
 
+def _parse_obstacles(raw: list[Any]) -> list[Obstacle]:
+    """Every obstacle; when all are plain polygons (``{"id": ..., "polygon": [...]}``), their
+    points are checked together (:func:`make_polygons_or_none`), else one by one."""
+    plain_keys = {"id", "polygon"}
+    if all(type(obs) is dict and obs.keys() <= plain_keys and obs.get("polygon") is not None
+           and (obs.get("id") is None or (type(obs["id"]) is str and obs["id"].strip()))
+           for obs in raw):
+        polygons = make_polygons_or_none([obs["polygon"] for obs in raw],
+                                         max_distance_m=MAX_LOCAL_DISTANCE_M)
+        if polygons is not None:
+            return [Obstacle(f"obstacle-{i + 1}" if obs.get("id") is None else obs["id"], poly)
+                    for i, (obs, poly) in enumerate(zip(raw, polygons, strict=True))]
+    # Something is not plain: the checks one by one say what, and where.
+    return [_parse_obstacle(obs, i) for i, obs in enumerate(raw)]
+
+
 def _parse_origin(value: object) -> GeoOrigin:
     origin = check_object(value, "origin", required=("lat_deg", "lon_deg"), optional=("alt_m",))
     alt = origin.get("alt_m")
@@ -330,9 +346,8 @@ def _parse(data: object) -> Map:
             value=frame,
         )
     raw_obstacles = top.get("obstacles")
-    obstacles = [] if raw_obstacles is None else [
-        _parse_obstacle(obs, i) for i, obs in enumerate(check_list(raw_obstacles, "obstacles"))
-    ]
+    obstacles = [] if raw_obstacles is None else _parse_obstacles(
+        check_list(raw_obstacles, "obstacles"))
     raw_boundary = top.get("boundary")
     boundary = None if raw_boundary is None else check_polygon(raw_boundary, "boundary")
     raw_start, raw_goal = top.get("start"), top.get("goal")

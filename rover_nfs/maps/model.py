@@ -13,10 +13,13 @@ describe the file, not the field, so they take no part in comparing maps.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
+import numpy as np
 import shapely
 from shapely.geometry import Polygon
 from shapely.validation import explain_validity
@@ -24,7 +27,7 @@ from shapely.validation import explain_validity
 from rover_nfs.errors import MapError
 from rover_nfs.geodesy import GeoOrigin
 
-__all__ = ["MAX_EXTENT_M", "Map", "Obstacle", "Point", "make_polygon"]
+__all__ = ["MAX_EXTENT_M", "Map", "Obstacle", "Point", "make_polygon", "make_polygons_or_none"]
 
 Point = tuple[float, float]
 
@@ -72,6 +75,61 @@ def make_polygon(points: object, field_path: str) -> Polygon:
     if not poly.is_valid:
         raise MapError(f"polygon is not simple ({explain_validity(poly)})", field=field_path)
     return shapely.orient_polygons(poly)  # exterior counter-clockwise
+
+
+def make_polygons_or_none(point_lists: Sequence[object], *,
+                          max_distance_m: float = MAX_EXTENT_M) -> list[Polygon] | None:
+    """:func:`make_polygon` for every list of points at once, or ``None`` when any of them is
+    not plainly good (then call :func:`make_polygon` on each, which names what is wrong).
+
+    Plainly good: lists or tuples of ``[x, y]`` pairs of ints and floats (no booleans), finite,
+    each point within ``max_distance_m`` of (0, 0), at least three points once a closing point
+    equal to the first is dropped, a convex hull of non-zero area, and a simple polygon. Those
+    are :func:`make_polygon`'s checks, so where this gives polygons they are the polygons it
+    would give. The checks run over all points in a few numpy and GEOS calls: a map of 10,000
+    trees has over 100,000 points, and a Python call per point cost seconds.
+
+    >>> [p.area for p in make_polygons_or_none([[[0, 0], [2, 0], [2, 1]], [[0, 0], [1, 0],
+    ...                                         [1, 1], [0, 1], [0, 0]]])]
+    [1.0, 1.0]
+    >>> make_polygons_or_none([[[0, 0], [1, 1], [2, 2]]]) is None  # collinear: not plain
+    True
+    """
+    if not point_lists:
+        return []
+    sequence_types = {list, tuple}
+    if not set(map(type, point_lists)) <= sequence_types:
+        return None
+    points: list[Any] = list(itertools.chain.from_iterable(point_lists))  # type: ignore[arg-type]
+    if not points or not set(map(type, points)) <= sequence_types or set(map(len, points)) != {2}:
+        return None
+    values = list(itertools.chain.from_iterable(points))
+    # type(), not isinstance(): bool is an int subclass, and ``true`` is no coordinate.
+    if not set(map(type, values)) <= {int, float}:
+        return None
+    try:
+        coords = np.array(values, dtype=np.float64).reshape(-1, 2)
+    except OverflowError:  # an integer too large for a float
+        return None
+    if not np.isfinite(coords).all() or np.hypot(coords[:, 0], coords[:, 1]).max() > (
+            max_distance_m) or np.abs(coords).max() > MAX_EXTENT_M:
+        return None
+    counts = np.fromiter(map(len, point_lists), dtype=np.int64,  # type: ignore[arg-type]
+                         count=len(point_lists))
+    ends = np.cumsum(counts)
+    starts = ends - counts
+    closed = (counts >= 2) & (coords[starts] == coords[np.maximum(ends - 1, 0)]).all(axis=1)
+    keep = np.ones(len(coords), dtype=bool)
+    keep[(ends - 1)[closed]] = False
+    counts = counts - closed
+    if counts.min() < 3:
+        return None
+    ring_index = np.repeat(np.arange(len(counts)), counts)
+    polygons = shapely.polygons(shapely.linearrings(coords[keep], indices=ring_index))
+    if not (shapely.area(shapely.convex_hull(polygons)) > 0.0).all() or not shapely.is_valid(
+            polygons).all():
+        return None
+    return list(shapely.orient_polygons(polygons))
 
 
 @dataclass(frozen=True)

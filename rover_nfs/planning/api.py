@@ -107,7 +107,7 @@ def plan(
         # planner's own points.
         return Route(points=drop_redundant_points(points), planner=chosen.value,
                      clearance_m=prepared.clearance_m, trace=trace,
-                     warnings=tuple(prepared.warnings))
+                     warnings=tuple(prepared.warnings), changes=tuple(prepared.changes))
 
     if chosen is Planner.EXACT:
         upper_bound_m = None

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 
 from rover_nfs.geometry.polygons import NODE_OFFSET_M
 from rover_nfs.maps.model import Point
+from rover_nfs.planning.changes import MapChange
 
 __all__ = [
     "COLLINEAR_TOLERANCE_M",
@@ -153,8 +154,9 @@ class Route:
     ``points`` includes the start and the goal; the planners' routes hold no repeated points
     and no corner on a straight line between its neighbours (see
     :func:`drop_redundant_points`). ``clearance_m`` is the clearance every leg keeps from every
-    original obstacle (and from the boundary). ``warnings`` lists what the planner changed
-    about the map (merged obstacles, hulls of non-convex ones).
+    original obstacle (and from the boundary). ``warnings`` says what the planner changed
+    about the map (merged obstacles, hulls of non-convex ones), one line per kind;
+    ``changes`` lists each change.
     """
 
     points: tuple[Point, ...]
@@ -162,6 +164,8 @@ class Route:
     clearance_m: float
     trace: NfsTrace | ExactTrace
     warnings: tuple[str, ...] = field(default=())
+    #: Each change behind ``warnings``, group by group (every merged obstacle named).
+    changes: tuple[MapChange, ...] = field(default=())
 
     @property
     def length_m(self) -> float:
@@ -182,5 +186,6 @@ class Route:
             "length_m": self.length_m,
             "clearance_m": self.clearance_m,
             "warnings": list(self.warnings),
+            "map_changes": [c.to_json() for c in self.changes],
             "trace": self.trace.to_json(),
         }

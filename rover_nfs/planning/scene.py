@@ -32,16 +32,17 @@ from rover_nfs.errors import MapError, NoRouteError
 from rover_nfs.geometry import (
     NODE_OFFSET_M,
     SegmentIndex,
-    inflate,
     inflate_all,
     ring_next,
     ring_previous,
     ring_vertices,
 )
+from rover_nfs.geometry.polygons import MITRE_LIMIT, ring_neighbours, rings_of
 from rover_nfs.maps.model import MAX_EXTENT_M, Map
 from rover_nfs.maps.model import Point as XY
+from rover_nfs.planning.changes import ChangeKind, MapChange, summarise
 
-__all__ = ["PreparedMap", "Scene", "SceneObstacle", "prepare"]
+__all__ = ["MapChange", "PreparedMap", "Scene", "SceneObstacle", "prepare"]
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -65,14 +66,31 @@ class SceneObstacle:
     blocking: Polygon
     ring: FloatArray
     convex_mask: npt.NDArray[np.bool_]
-    #: The convex corners of the node polygon, counter-clockwise, as (k, 2).
-    nodes: FloatArray
-    #: The same corners as plain tuples, for the per-step code of NFS.
-    node_points: tuple[XY, ...]
+
+    @cached_property
+    def nodes(self) -> FloatArray:
+        """The convex corners of the node polygon, counter-clockwise, as (k, 2)."""
+        return self.ring[self.convex_mask]
+
+    @cached_property
+    def node_points(self) -> tuple[XY, ...]:
+        """The same corners as plain tuples, for the per-step code of NFS (made when NFS first
+        meets the obstacle: most obstacles of a large map it never meets)."""
+        return tuple((x, y) for x, y in self.nodes.tolist())
 
     @property
     def label(self) -> str:
         return "+".join(self.ids)
+
+
+@dataclass(frozen=True)
+class _Rings:
+    """The node rings of all obstacles of a scene stacked: ``xy`` (n, 2), ring ``i`` is
+    ``xy[offsets[i]:offsets[i + 1]]``, ``convex`` marks its convex vertices."""
+
+    xy: FloatArray
+    offsets: npt.NDArray[np.int64]
+    convex: npt.NDArray[np.bool_]
 
 
 def _ring_and_convexity(polygon: Polygon) -> tuple[FloatArray, npt.NDArray[np.bool_]]:
@@ -86,29 +104,27 @@ def _ring_and_convexity(polygon: Polygon) -> tuple[FloatArray, npt.NDArray[np.bo
     return ring, cross > 0.0
 
 
-def _make_obstacles(items: list[tuple[tuple[str, ...], Polygon]]) -> list[SceneObstacle]:
-    """Scene obstacles for (ids, blocking polygon) pairs; their node rings in one GEOS call."""
+def _make_obstacles(items: list[tuple[tuple[str, ...], Polygon]]
+                    ) -> tuple[list[SceneObstacle], _Rings]:
+    """Scene obstacles for (ids, blocking polygon) pairs, and their rings stacked; node rings
+    and their convexity computed for all obstacles at once."""
     grown = inflate_all([blocking for _, blocking in items], NODE_OFFSET_M)
-    return [_make_obstacle(ids, blocking, node_polygon)
-            for (ids, blocking), node_polygon in zip(items, grown, strict=True)]
+    xy, offsets = rings_of(grown)
+    prev, nxt = ring_neighbours(xy, offsets)
+    cross = (xy[:, 0] - prev[:, 0]) * (nxt[:, 1] - xy[:, 1]) - (xy[:, 1] - prev[:, 1]) * (
+        nxt[:, 0] - xy[:, 0])
+    convex = cross > 0.0
+    bounds = offsets.tolist()
+    obstacles = [SceneObstacle(ids=ids, blocking=blocking, ring=xy[a:b], convex_mask=convex[a:b])
+                 for (ids, blocking), a, b in zip(items, bounds, bounds[1:], strict=False)]
+    return obstacles, _Rings(xy, offsets, convex)
 
 
-def _make_obstacle(ids: tuple[str, ...], blocking: Polygon,
-                   node_polygon: Polygon) -> SceneObstacle:
-    ring, mask = _ring_and_convexity(node_polygon)
-    nodes = ring[mask]
-    return SceneObstacle(
-        ids=ids,
-        blocking=blocking,
-        ring=ring,
-        convex_mask=mask,
-        nodes=nodes,
-        node_points=tuple((float(x), float(y)) for x, y in nodes),
-    )
-
-
-def _components(polygons: list[Polygon], gap_m: float) -> list[list[int]]:
-    """Groups of indices of polygons that are within ``gap_m`` of each other, transitively."""
+def _components(polygons: list[Polygon], gap_m: float,
+                tree: STRtree | None = None) -> list[list[int]]:
+    """Groups of indices of polygons that are within ``gap_m`` of each other, transitively:
+    the index gives the close pairs, a union-find joins them (``tree``: an index of
+    ``polygons`` already built)."""
     n = len(polygons)
     parent = list(range(n))
 
@@ -119,17 +135,39 @@ def _components(polygons: list[Polygon], gap_m: float) -> list[list[int]]:
         return i
 
     if n:
-        tree = STRtree(polygons)
+        tree = tree if tree is not None else STRtree(polygons)
         left, right = tree.query(polygons, predicate="dwithin", distance=gap_m)
-        for a, b in zip(left.tolist(), right.tolist(), strict=True):
-            if a != b:
-                ra, rb = find(a), find(b)
-                if ra != rb:
-                    parent[ra] = rb
+        apart = left != right
+        for a, b in zip(left[apart].tolist(), right[apart].tolist(), strict=True):
+            ra, rb = find(a), find(b)
+            if ra != rb:
+                parent[ra] = rb
     groups: dict[int, list[int]] = {}
     for i in range(n):
         groups.setdefault(find(i), []).append(i)
     return sorted(groups.values())
+
+
+def _merge_groups(polygons: list[Polygon], groups: list[list[int]]) -> dict[int, Polygon]:
+    """The union of each group of several ``polygons``, keyed by the group's first index.
+
+    Each part is grown by the merge gap first (all in one GEOS call), so parts that only
+    touch overlap and unite into one polygon instead of a multipolygon joined at a point.
+    """
+    several = [g for g in groups if len(g) > 1]
+    if not several:
+        return {}
+    members = [i for g in several for i in g]
+    grown = shapely.buffer(np.asarray([polygons[i] for i in members], dtype=object),
+                           MERGE_GAP_M, join_style="mitre", mitre_limit=MITRE_LIMIT)
+    out: dict[int, Polygon] = {}
+    start = 0
+    for group in several:
+        united = shapely.union_all(grown[start:start + len(group)])
+        start += len(group)
+        out[group[0]] = _as_polygon(united)
+    oriented = shapely.orient_polygons(np.asarray(list(out.values()), dtype=object)).tolist()
+    return dict(zip(out, oriented, strict=True))
 
 
 def _as_polygon(geom: BaseGeometry) -> Polygon:
@@ -166,9 +204,13 @@ class Scene:
     boundary_ring_prev: FloatArray
     boundary_ring_next: FloatArray
     index: SegmentIndex = field(repr=False)
+    rings: _Rings = field(repr=False)
 
     @classmethod
-    def build(cls, obstacles: list[SceneObstacle], boundary: Polygon | None) -> Scene:
+    def build(cls, items: list[tuple[tuple[str, ...], Polygon]],
+              boundary: Polygon | None) -> Scene:
+        """The scene of the (ids, blocking polygon) pairs ``items`` inside ``boundary``."""
+        obstacles, rings = _make_obstacles(items)
         nodes = np.zeros((0, 2))
         prev = np.zeros((0, 2))
         nxt = np.zeros((0, 2))
@@ -190,43 +232,38 @@ class Scene:
             boundary_ring_prev=prev,
             boundary_ring_next=nxt,
             index=SegmentIndex([o.blocking for o in obstacles]),
+            rings=rings,
         )
 
     @cached_property
+    def _corner_owner_all(self) -> npt.NDArray[np.int64]:
+        return np.repeat(np.arange(len(self.obstacles), dtype=np.int64),
+                         np.diff(self.rings.offsets))
+
+    @cached_property
+    def _inside_all(self) -> npt.NDArray[np.bool_]:
+        return self.inside_boundary_all(self.rings.xy)
+
+    @cached_property
     def corner_table(self) -> CornerTable:
-        """Built once per scene, for all corners at once (a map of 1000 obstacles has 4000)."""
-        rings = [o.ring for o in self.obstacles]
-        if not rings:
-            empty = np.zeros((0, 2))
-            return CornerTable(empty, empty, empty, np.zeros(0, dtype=np.int64))
-        lengths = np.array([len(r) for r in rings], dtype=np.int64)
-        starts = np.cumsum(lengths) - lengths
-        owner = np.repeat(np.arange(len(rings), dtype=np.int64), lengths)
-        local = np.arange(int(lengths.sum()), dtype=np.int64) - starts[owner]
-        xy = np.vstack(rings)
-        prev = xy[starts[owner] + (local - 1) % lengths[owner]]
-        nxt = xy[starts[owner] + (local + 1) % lengths[owner]]
-        convex = np.concatenate([o.convex_mask for o in self.obstacles])
-        keep = convex & self.inside_boundary_all(xy)
-        return CornerTable(xy[keep], prev[keep], nxt[keep], owner[keep])
+        """Every usable corner at once, from the stacked rings (an orchard of 10,000 trees
+        has over 90,000)."""
+        rings = self.rings
+        prev, nxt = ring_neighbours(rings.xy, rings.offsets)
+        keep = rings.convex & self._inside_all
+        return CornerTable(rings.xy[keep], prev[keep], nxt[keep], self._corner_owner_all[keep])
 
     @cached_property
     def nodes_outside_boundary(self) -> frozenset[XY]:
         """The obstacle corners (``node_points``) that :meth:`inside_boundary` rejects."""
-        points = [p for o in self.obstacles for p in o.node_points]
-        if self.boundary is None or not points:
+        if self.boundary is None:
             return frozenset()
-        inside = self.inside_boundary_all(np.array(points))
-        return frozenset(p for p, ok in zip(points, inside.tolist(), strict=True) if not ok)
-
-    @cached_property
-    def corner_owner(self) -> dict[XY, int]:
-        """Which obstacle each corner belongs to."""
-        return {p: i for i, o in enumerate(self.obstacles) for p in o.node_points}
+        outside = self.rings.xy[self.rings.convex & ~self._inside_all]
+        return frozenset((x, y) for x, y in outside.tolist())
 
     @cached_property
     def node_count(self) -> int:
-        return sum(len(o.nodes) for o in self.obstacles)
+        return int(self.rings.convex.sum())
 
     @cached_property
     def boundary_is_convex(self) -> bool:
@@ -290,8 +327,10 @@ class Scene:
 class PreparedMap:
     """A map inflated by ``clearance_m`` and indexed, ready for many queries.
 
-    Use :func:`prepare` to make one. ``warnings`` says what preparation changed about the map
-    (merged obstacles, hulls of non-convex ones), in words a user can act on.
+    Use :func:`prepare` to make one. Each view (:attr:`exact_scene`, :attr:`nfs_scene`) is
+    built when a query first needs it, and once: an NFS query never pays for the exact view.
+    ``changes`` says what preparation changed about the map (merged obstacles, hulls of
+    non-convex ones), group by group; ``warnings`` sums them up, one line per kind.
     """
 
     def __init__(self, map_: Map, clearance_m: float) -> None:
@@ -318,49 +357,58 @@ class PreparedMap:
                     f"{self.clearance_m:g} m nothing of it is left"
                 )
             self.boundary = _as_polygon(shrunk) if not isinstance(shrunk, Polygon) else shrunk
-        self.warnings: list[str] = []
+        self.changes: list[MapChange] = []
         self._exact_clusters = self._cluster_exact()
+
+    @property
+    def warnings(self) -> list[str]:
+        """:attr:`changes` summed up, one line per kind (see :func:`summarise`)."""
+        return summarise(self.changes, self.clearance_m)
 
     def _cluster_exact(self) -> list[tuple[tuple[str, ...], Polygon]]:
         ids = [o.id for o in self.map.obstacles]
+        groups = _components(self._inflated, MERGE_GAP_M, self._inflated_tree)
+        merged = _merge_groups(self._inflated, groups)
         clusters: list[tuple[tuple[str, ...], Polygon]] = []
-        for group in _components(self._inflated, MERGE_GAP_M):
+        for group in groups:
             names = tuple(ids[i] for i in group)
             if len(group) == 1:
                 clusters.append((names, self._inflated[group[0]]))
                 continue
-            # Grow each part by the merge gap so parts that only touch overlap and unite into
-            # one polygon instead of a multipolygon joined at a point.
-            united = shapely.union_all(
-                [inflate(self._inflated[i], MERGE_GAP_M) for i in group]
-            )
-            clusters.append((names, shapely.orient_polygons(_as_polygon(united))))
-            self.warnings.append(
+            clusters.append((names, merged[group[0]]))
+            self.changes.append(MapChange(
+                ChangeKind.MERGED, names,
                 f"obstacles {', '.join(repr(n) for n in names)} touch or overlap after "
                 f"inflation by {self.clearance_m:g} m: merged into one (the gap between them "
-                "is too narrow to drive)"
-            )
+                "is too narrow to drive)"))
         return clusters
 
     @cached_property
     def exact_scene(self) -> Scene:
         """True shapes (merged where touching): what the exact planner searches."""
-        scene = Scene.build(_make_obstacles(self._exact_clusters), self.boundary)
+        scene = Scene.build(self._exact_clusters, self.boundary)
         _ = scene.corner_table  # part of preparing the map, not of its first query
         return scene
 
     @cached_property
     def nfs_scene(self) -> Scene:
         """Convex hulls, merged until none touch: what NFS searches."""
-        items: list[tuple[tuple[str, ...], Polygon]] = []
-        for names, poly in self._exact_clusters:
-            hull = poly.convex_hull
-            if hull.area - poly.area > 1e-9 * max(hull.area, 1.0):
-                self.warnings.append(
+        if self._exact_clusters:
+            polygons = np.asarray([poly for _, poly in self._exact_clusters], dtype=object)
+            hulls = shapely.convex_hull(polygons)
+            hull_area = shapely.area(hulls)
+            not_convex = hull_area - shapely.area(polygons) > 1e-9 * np.maximum(hull_area, 1.0)
+            for k in np.flatnonzero(not_convex).tolist():
+                names = self._exact_clusters[k][0]
+                self.changes.append(MapChange(
+                    ChangeKind.HULL, names,
                     f"obstacle {'+'.join(names)!r} is not convex: NFS plans around its convex "
-                    "hull (the exact planner uses its true shape)"
-                )
-            items.append((names, shapely.orient_polygons(Polygon(hull.exterior))))
+                    "hull (the exact planner uses its true shape)"))
+            oriented = shapely.orient_polygons(hulls).tolist()
+        else:
+            oriented = []
+        items = [(names, hull) for (names, _), hull in zip(self._exact_clusters, oriented,
+                                                            strict=True)]
         while True:
             groups = _components([p for _, p in items], MERGE_GAP_M)
             if all(len(g) == 1 for g in groups):
@@ -373,15 +421,21 @@ class PreparedMap:
                 names = tuple(n for i in group for n in items[i][0])
                 hull = shapely.union_all([items[i][1] for i in group]).convex_hull
                 merged.append((names, shapely.orient_polygons(Polygon(hull.exterior))))
-                self.warnings.append(
+                self.changes.append(MapChange(
+                    ChangeKind.HULLS_MERGED, names,
                     f"convex hulls of {', '.join(repr(n) for n in names)} overlap: NFS treats "
-                    "them as one obstacle"
-                )
+                    "them as one obstacle"))
             items = merged
-        scene = Scene.build(_make_obstacles(items), self.boundary)
+        scene = Scene.build(items, self.boundary)
         _ = scene.corner_table  # the re-routing of NFS searches it (planning/refine.py)
         _ = scene.nodes_outside_boundary  # NFS's core step reads it
         return scene
+
+    @cached_property
+    def _merged_tree(self) -> tuple[list[tuple[tuple[str, ...], Polygon]], STRtree | None]:
+        """The clusters of several obstacles, and an index of them (for enclosed points)."""
+        merged = [c for c in self._exact_clusters if len(c[0]) > 1]
+        return merged, STRtree([poly for _, poly in merged]) if merged else None
 
     def check_endpoint(self, name: str, point: XY) -> None:
         """Raise :class:`NoRouteError` when ``point`` (start or goal) cannot be driven to."""
@@ -409,13 +463,18 @@ class PreparedMap:
                         f"{where} is inside obstacle {obstacle_id!r}{margin}",
                         obstacle_id=obstacle_id,
                     )
-        enclosing = self.exact_scene.obstacle_containing(point)
-        if enclosing is not None:
-            raise NoRouteError(
-                f"{where} is enclosed by obstacles {enclosing.label} (they touch or overlap "
-                "after inflation and leave no way out)",
-                obstacle_id=enclosing.ids[0],
-            )
+        # Not inside any one obstacle, but perhaps in a pocket that merged ones close (their
+        # union's holes are filled): only clusters of several can hold such a point.
+        merged, tree = self._merged_tree
+        if tree is not None:
+            hits = tree.query(Point(point), predicate="within").tolist()  # in the interior
+            if hits:
+                names = merged[min(hits)][0]
+                raise NoRouteError(
+                    f"{where} is enclosed by obstacles {'+'.join(names)} (they touch or "
+                    "overlap after inflation and leave no way out)",
+                    obstacle_id=names[0],
+                )
 
 
 def _check_extent(map_: Map) -> None:
