@@ -12,7 +12,11 @@ start and goal. This module searches that graph with A* without building it:
   tested. With the Euclidean heuristic (consistent) the first valid pop of a node is optimal.
 - **Upper bound.** Given the length of any valid route (NFS's), a candidate whose
   ``g + edge + h`` exceeds it cannot be on a shortest route and is never pushed: the search
-  stays in an ellipse around start and goal.
+  stays in an ellipse around start and goal, and the corners outside it are left out before
+  the search starts.
+- **One heap entry per expanded node.** An expanded node's candidate edges are sorted once
+  (numpy); the heap holds only the next untested one of each node, and popping it brings the
+  next. The edges are popped in the same order as from a heap of all of them.
 
 Visibility tests go through :class:`~rover_nfs.geometry.SegmentIndex`, so no test looks at
 every obstacle.
@@ -76,6 +80,15 @@ class VisibilityNodes:
     def __len__(self) -> int:
         return len(self.xy)
 
+    def within(self, start: XY, goal: XY, reach_m: float) -> VisibilityNodes:
+        """The corners whose distances from ``start`` and ``goal`` add up to at most
+        ``reach_m`` (inside the ellipse no route of that length can leave)."""
+        keep = (np.hypot(self.xy[:, 0] - start[0], self.xy[:, 1] - start[1])
+                + np.hypot(self.xy[:, 0] - goal[0], self.xy[:, 1] - goal[1])) <= reach_m
+        out = object.__new__(VisibilityNodes)
+        out.xy, out.prev, out.next = self.xy[keep], self.prev[keep], self.next[keep]
+        return out
+
 
 def _cross(ax: FloatArray, ay: FloatArray, bx: FloatArray, by: FloatArray) -> FloatArray:
     return ax * by - ay * bx
@@ -102,6 +115,15 @@ def plan_exact(
     if scene.visible(start, goal):
         return ExactResult((start, goal), ExactTrace(nodes=0, expanded=1, edges_checked=1))
     vis = nodes if nodes is not None else VisibilityNodes(scene)
+    # Every corner searched is inside the boundary (the corner table holds only those), and
+    # so are start and goal: inside a convex boundary so is every leg between them.
+    convex_boundary = scene.boundary_is_convex
+    blocked = scene.visibility_index.blocked
+    bound = math.inf if upper_bound_m is None else upper_bound_m * (1 + 1e-9) + _BOUND_SLACK_M
+    if math.isfinite(bound):
+        # A corner farther from start and goal together than the bound is never pushed
+        # (g ≥ its distance from the start): leave it out of every vectorised step.
+        vis = vis.within(start, goal, bound)
     n = len(vis)
     # Node n is the goal, node n + 1 the start: the goal has no tangent constraint.
     xy = np.vstack([vis.xy, [goal], [start]])
@@ -112,14 +134,22 @@ def plan_exact(
     vprev_dy = np.concatenate([vis.prev[:, 1] - vis.xy[:, 1], [0.0]])
     vnext_dx = np.concatenate([vis.next[:, 0] - vis.xy[:, 0], [0.0]])
     vnext_dy = np.concatenate([vis.next[:, 1] - vis.xy[:, 1], [0.0]])
-    bound = math.inf if upper_bound_m is None else upper_bound_m * (1 + 1e-9) + _BOUND_SLACK_M
     closed = np.zeros(n + 2, dtype=bool)
     parent = np.full(n + 2, -1, dtype=np.int64)
-    heap: list[tuple[float, float, int, int]] = [(h[start_id], 0.0, start_id, -1)]
+    # Each heap entry is the next untested edge of one expanded node: (f, g, v, u, k), the
+    # k-th of u's candidates sorted by f. Popping it pushes u's (k + 1)-th. The heap pops the
+    # edges in the order a heap of every candidate edge would (same keys), but holds one
+    # entry per expanded node instead of thousands.
+    heap: list[tuple[float, float, int, int, int]] = [(h[start_id], 0.0, start_id, -1, 0)]
+    successors: dict[int, tuple[list[float], list[float], list[int]]] = {}
     expanded = 0
     checked = 0
     while heap:
-        _f, g, u, par = heapq.heappop(heap)
+        _f, g, u, par, k = heapq.heappop(heap)
+        if par >= 0:
+            f_list, g_list, v_list = successors[par]
+            if k + 1 < len(v_list):
+                heapq.heappush(heap, (f_list[k + 1], g_list[k + 1], v_list[k + 1], par, k + 1))
         if closed[u]:
             continue
         if par >= 0:
@@ -128,7 +158,7 @@ def plan_exact(
                 raise SearchBudgetExceeded(f"more than {max_edge_checks} edges tested")
             a = (float(xy[par, 0]), float(xy[par, 1]))
             b = (float(xy[u, 0]), float(xy[u, 1]))
-            if not scene.visible(a, b):
+            if blocked(a, b) or not (convex_boundary or scene.segment_inside_boundary(a, b)):
                 continue
         closed[u] = True
         parent[u] = par
@@ -152,8 +182,15 @@ def plan_exact(
         g_new = g + dist
         f_new = g_new + h[: n + 1]
         ok &= f_new <= bound
-        for v in np.flatnonzero(ok).tolist():
-            heapq.heappush(heap, (float(f_new[v]), float(g_new[v]), v, u))
+        candidates = np.flatnonzero(ok)
+        if not len(candidates):
+            continue
+        # Sorted as the heap would pop them: by f, then g, then node.
+        order = np.lexsort((candidates, g_new[candidates], f_new[candidates]))
+        v_sorted = candidates[order]
+        f_sorted, g_sorted = f_new[v_sorted].tolist(), g_new[v_sorted].tolist()
+        successors[u] = (f_sorted, g_sorted, v_sorted.tolist())
+        heapq.heappush(heap, (f_sorted[0], g_sorted[0], int(v_sorted[0]), u, 0))
     if not closed[goal_id]:
         raise NoRouteError(
             f"no route from ({start[0]:g}, {start[1]:g}) to ({goal[0]:g}, {goal[1]:g}): the goal "

@@ -37,7 +37,7 @@ from rover_nfs.geometry import (
     ring_previous,
     ring_vertices,
 )
-from rover_nfs.geometry.polygons import MITRE_LIMIT, ring_neighbours, rings_of
+from rover_nfs.geometry.polygons import ring_neighbours, rings_of
 from rover_nfs.maps.model import MAX_EXTENT_M, Map
 from rover_nfs.maps.model import Point as XY
 from rover_nfs.planning.changes import ChangeKind, MapChange, summarise
@@ -148,26 +148,34 @@ def _components(polygons: list[Polygon], gap_m: float,
     return sorted(groups.values())
 
 
-def _merge_groups(polygons: list[Polygon], groups: list[list[int]]) -> dict[int, Polygon]:
-    """The union of each group of several ``polygons``, keyed by the group's first index.
+def _merge_groups(polygons: list[Polygon], groups: list[list[int]]
+                  ) -> dict[int, tuple[Polygon, list[Polygon]]]:
+    """For each group of several ``polygons``, keyed by its first index: the group's union,
+    and parts whose union has the same interior (the grown polygons; the union itself when
+    they do not unite into one polygon and it is replaced by a hull).
 
     Each part is grown by the merge gap first (all in one GEOS call), so parts that only
-    touch overlap and unite into one polygon instead of a multipolygon joined at a point.
+    touch overlap and unite into one polygon instead of a multipolygon joined at a point. Its
+    holes, pockets no route can enter, are filled: a leg from outside meets the parts before
+    it could reach one.
     """
     several = [g for g in groups if len(g) > 1]
     if not several:
         return {}
     members = [i for g in several for i in g]
-    grown = shapely.buffer(np.asarray([polygons[i] for i in members], dtype=object),
-                           MERGE_GAP_M, join_style="mitre", mitre_limit=MITRE_LIMIT)
-    out: dict[int, Polygon] = {}
+    grown = inflate_all([polygons[i] for i in members], MERGE_GAP_M)
+    unions: list[Polygon] = []
+    parts: list[list[Polygon]] = []
     start = 0
     for group in several:
-        united = shapely.union_all(grown[start:start + len(group)])
+        pieces = grown[start:start + len(group)]
         start += len(group)
-        out[group[0]] = _as_polygon(united)
-    oriented = shapely.orient_polygons(np.asarray(list(out.values()), dtype=object)).tolist()
-    return dict(zip(out, oriented, strict=True))
+        united = shapely.union_all(pieces)
+        unions.append(_as_polygon(united))
+        parts.append(pieces if isinstance(united, Polygon) else [unions[-1]])
+    oriented = shapely.orient_polygons(np.asarray(unions, dtype=object)).tolist()
+    return {g[0]: (union, pieces) for g, union, pieces in zip(several, oriented, parts,
+                                                              strict=True)}
 
 
 def _as_polygon(geom: BaseGeometry) -> Polygon:
@@ -203,13 +211,16 @@ class Scene:
     boundary_nodes: FloatArray
     boundary_ring_prev: FloatArray
     boundary_ring_next: FloatArray
-    index: SegmentIndex = field(repr=False)
     rings: _Rings = field(repr=False)
+    #: Convex pieces whose union has the interior of the blocking polygons (``None``: the
+    #: blocking polygons themselves), for :meth:`visible`.
+    blocking_parts: tuple[Polygon, ...] | None = field(default=None, repr=False)
 
     @classmethod
-    def build(cls, items: list[tuple[tuple[str, ...], Polygon]],
-              boundary: Polygon | None) -> Scene:
-        """The scene of the (ids, blocking polygon) pairs ``items`` inside ``boundary``."""
+    def build(cls, items: list[tuple[tuple[str, ...], Polygon]], boundary: Polygon | None,
+              blocking_parts: list[Polygon] | None = None) -> Scene:
+        """The scene of the (ids, blocking polygon) pairs ``items`` inside ``boundary``; see
+        :attr:`blocking_parts`."""
         obstacles, rings = _make_obstacles(items)
         nodes = np.zeros((0, 2))
         prev = np.zeros((0, 2))
@@ -231,9 +242,22 @@ class Scene:
             boundary_nodes=nodes,
             boundary_ring_prev=prev,
             boundary_ring_next=nxt,
-            index=SegmentIndex([o.blocking for o in obstacles]),
             rings=rings,
+            blocking_parts=None if blocking_parts is None else tuple(blocking_parts),
         )
+
+    @cached_property
+    def index(self) -> SegmentIndex:
+        """The blocking polygons, indexed: which of them a leg passes through."""
+        if self.blocking_parts is None:
+            return self.visibility_index
+        return SegmentIndex([o.blocking for o in self.obstacles])
+
+    @cached_property
+    def visibility_index(self) -> SegmentIndex:
+        """What :meth:`visible` tests legs against: :attr:`blocking_parts`, indexed."""
+        parts = self.blocking_parts
+        return SegmentIndex([o.blocking for o in self.obstacles] if parts is None else parts)
 
     @cached_property
     def _corner_owner_all(self) -> npt.NDArray[np.int64]:
@@ -315,7 +339,7 @@ class Scene:
 
     def visible(self, p: XY, q: XY) -> bool:
         """True when the leg P→Q is free: through no obstacle, and inside the boundary."""
-        return self.segment_inside_boundary(p, q) and not self.index.blocked(p, q)
+        return self.segment_inside_boundary(p, q) and not self.visibility_index.blocked(p, q)
 
     def obstacle_containing(self, p: XY) -> SceneObstacle | None:
         """The obstacle whose blocking polygon's interior holds ``p``, if any."""
@@ -370,12 +394,19 @@ class PreparedMap:
         groups = _components(self._inflated, MERGE_GAP_M, self._inflated_tree)
         merged = _merge_groups(self._inflated, groups)
         clusters: list[tuple[tuple[str, ...], Polygon]] = []
+        # The exact planner tests legs against the convex parts of merged obstacles: in
+        # GEOS, a leg against a merged row of trees cost several times the scalar test of
+        # each of its trees (see Scene.blocking_parts).
+        self._exact_parts: list[Polygon] = []
         for group in groups:
             names = tuple(ids[i] for i in group)
             if len(group) == 1:
                 clusters.append((names, self._inflated[group[0]]))
+                self._exact_parts.append(self._inflated[group[0]])
                 continue
-            clusters.append((names, merged[group[0]]))
+            union, parts = merged[group[0]]
+            clusters.append((names, union))
+            self._exact_parts.extend(parts)
             self.changes.append(MapChange(
                 ChangeKind.MERGED, names,
                 f"obstacles {', '.join(repr(n) for n in names)} touch or overlap after "
@@ -386,7 +417,7 @@ class PreparedMap:
     @cached_property
     def exact_scene(self) -> Scene:
         """True shapes (merged where touching): what the exact planner searches."""
-        scene = Scene.build(self._exact_clusters, self.boundary)
+        scene = Scene.build(self._exact_clusters, self.boundary, self._exact_parts)
         _ = scene.corner_table  # part of preparing the map, not of its first query
         return scene
 
