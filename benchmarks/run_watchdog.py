@@ -6,16 +6,16 @@ the example field against the simulated rover over loopback TCP, one rover per t
 
 - **stall**: once the rover drives in AUTO (two waypoints reached), its wheels are blocked
   (``SimulatedRover.set_wheels_blocked``): the autopilot carries on, the rover stands still.
-  Noticed = the run's verdict (``RunFailed`` with exit code 11, the vehicle in HOLD) less the
+  Noticed = the run's verdict (``RunFailed`` of kind NO_PROGRESS, the vehicle in HOLD) less the
   moment the wheels were blocked. The bound is ``stall_timeout_s`` after the last progress
   (a fall of ``progress_min_m`` in the distance left), plus the HOLD being confirmed.
 - **lost end**: once the rover drives its last leg, its ``MISSION_ITEM_REACHED`` and
   ``STATUSTEXT`` never reach the ground (``SimulatedRover.set_drop_types``), and with
   ``+ MISSION_CURRENT`` neither does any mission report: the end can only be seen in the
-  position. Noticed = the run's ``MissionComplete``
-  less the moment the rover itself finished its mission (``rover.state.mission_complete``,
-  polled every 2 ms, the figures' resolution). Bounds: the 1 Hz ``MISSION_CURRENT`` stream (sent at once on change),
-  or ``retry_interval_s`` (1 s) stopped within ``WP_RADIUS`` of the goal, at 5 Hz positions.
+  position. Noticed = the run's ``MissionComplete`` less the moment the rover itself
+  finished its mission (``rover.state.mission_complete``, polled every 2 ms, the figures'
+  resolution). Bounds: the 1 Hz ``MISSION_CURRENT`` stream (sent at once on change), or
+  ``retry_interval_s`` (1 s) stopped within ``WP_RADIUS`` of the goal, at 5 Hz positions.
 - the same with 30 % of all other packets lost both ways (seeded).
 
 The rover runs at ``--speedup`` (default 5) times real time; the run's own bounds are wall
@@ -35,6 +35,7 @@ from dataclasses import dataclass
 
 from machine import describe
 
+from rover_nfs.errors import ErrorKind
 from rover_nfs.examples import load_example
 from rover_nfs.geodesy import LocalFrame
 from rover_nfs.link import connect
@@ -130,8 +131,8 @@ def trial(scenario: Scenario, *, seed: int, speedup: float, config: RunConfig) -
     expected = "failed" if scenario.stall else "complete"
     if result.outcome != expected or not happened:
         raise RuntimeError(f"{scenario.name}: run ended {result!r}, expected {expected}")
-    if scenario.stall and result.exit_code != 11:
-        raise RuntimeError(f"{scenario.name}: exit code {result.exit_code}, expected 11")
+    if scenario.stall and result.kind is not ErrorKind.NO_PROGRESS:
+        raise RuntimeError(f"{scenario.name}: ended as {result.kind}, expected no progress")
     # The verdict can be seen a poll before the rover's own state shows the event: that is 0.
     return max(ended - happened[0], 0.0)
 

@@ -20,9 +20,10 @@ upload is classed as:
   apart as **unclear** and fails the run too.
 
 The rover runs ``--speedup`` times faster than real time (with ``protocol_clock="simulated"``
-its 1 s re-request and 8 s cancel shrink alike) and the link's timeouts and the radio's reordering hold-back are divided by the
-same factor, as in ``tests/test_link_transfer.py``, so all timing ratios are those of a
-real-time run. The link keeps its default retry count (``rover_nfs.link.DEFAULT_RETRIES``).
+its 1 s re-request and 8 s cancel shrink alike) and the link's timeouts and the radio's
+reordering hold-back are divided by the same factor, as in ``tests/test_link_transfer.py``,
+so all timing ratios are those of a real-time run. The link keeps its default retry count
+(``rover_nfs.link.DEFAULT_RETRIES``).
 
 Each level's uploads are shared by ``--rovers`` rovers (2), run side by side in ``--jobs``
 processes (4) so that the waiting for timeouts overlaps; each rover takes its uploads one

@@ -22,6 +22,7 @@ import sys
 from datetime import datetime
 
 from rover_nfs import RoverNfsError, load_map
+from rover_nfs.cli.exit_codes import exit_code_for
 from rover_nfs.run import FieldRun
 from rover_nfs.run.sequencer import Event
 
@@ -71,10 +72,10 @@ def main() -> int:
             record = f"run-{datetime.now():%Y%m%d-%H%M%S}"
             run.write_record(record, result)
             print(f"{result}; record in {record}/")
-            return result.exit_code
+            return 0 if result.outcome == "complete" else exit_code_for(result.kind)
     except RoverNfsError as error:
         print(f"error: {error}", file=sys.stderr)
-        return getattr(error, "exit_code", 1)
+        return exit_code_for(error.kind)
 
 
 if __name__ == "__main__":

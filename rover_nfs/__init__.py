@@ -20,7 +20,14 @@ Layout, in layers: each imports only the layers before it (``tests/test_layers.p
 The simulated rover is the separate package :mod:`sitl`.
 """
 
-from rover_nfs.errors import InputError, LinkError, MapError, NoRouteError, RoverNfsError
+from rover_nfs.errors import (
+    ErrorKind,
+    InputError,
+    LinkError,
+    MapError,
+    NoRouteError,
+    RoverNfsError,
+)
 from rover_nfs.geodesy import GeoOrigin, LocalFrame
 from rover_nfs.maps import load_map, save_map
 from rover_nfs.maps.model import Map, Obstacle
@@ -30,6 +37,7 @@ from rover_nfs.planning.route import ExactTrace, NfsTrace, Route
 __version__ = "0.1.0"
 
 __all__ = [
+    "ErrorKind",
     "ExactTrace",
     "GeoOrigin",
     "InputError",

@@ -1,16 +1,19 @@
 """The exceptions rover-nfs raises on purpose.
 
-Every error the package raises deliberately derives from :class:`RoverNfsError`. Where an error
-really is one of Python's built-in kinds it subclasses that too (``InputError`` is a
-``ValueError``, ``LinkError`` a ``ConnectionError``), so callers can catch either.
-The CLI maps each family to its own exit code (see :mod:`rover_nfs.cli.exit_codes`).
+Every error the package raises deliberately derives from :class:`RoverNfsError` and carries
+its :class:`ErrorKind` (``error.kind``): what kind of failure it is, for callers to branch on.
+Where an error really is one of Python's built-in kinds it subclasses that too (``InputError``
+is a ``ValueError``, ``LinkError`` a ``ConnectionError``), so callers can catch either. Exit
+codes are the CLI's business alone: :mod:`rover_nfs.cli.exit_codes` gives each kind its own.
 """
 
 from __future__ import annotations
 
+import enum
 from typing import Any
 
 __all__ = [
+    "ErrorKind",
     "InputError",
     "LinkError",
     "MapError",
@@ -19,8 +22,39 @@ __all__ = [
 ]
 
 
+class ErrorKind(enum.Enum):
+    """What kind of failure an error (or the end of a run) is."""
+
+    #: A map, mission, key or argument that cannot be used.
+    BAD_INPUT = "bad input"
+    #: The planner proved there is no collision-free route.
+    NO_ROUTE = "no route"
+    #: The vehicle could not be reached, or stopped answering.
+    LINK = "link"
+    #: The vehicle answered, and refused (a NACK, DENIED, arming or AUTO refused).
+    VEHICLE_REJECTED = "vehicle refused"
+    #: What was read back from the vehicle differs from what was sent.
+    VERIFY_FAILED = "read-back differs"
+    #: During a run: the vehicle left AUTO or disarmed by itself, or reported an error.
+    VEHICLE_FAULT = "vehicle fault"
+    #: During a run: the vehicle breached its geofence.
+    FENCE_BREACH = "fence breach"
+    #: The vehicle is not where it is assumed to be, or reports no position.
+    VEHICLE_POSITION = "vehicle position"
+    #: During a run: no progress along the route, or AUTO without the mission running.
+    NO_PROGRESS = "no progress"
+    #: Stopped by the user (Ctrl-C) or the caller.
+    INTERRUPTED = "interrupted"
+
+
 class RoverNfsError(Exception):
-    """Base class of every error raised on purpose by rover-nfs."""
+    """Base class of every error raised on purpose by rover-nfs.
+
+    ``kind`` is ``None`` only for errors no input can cause (a caller's programming mistake):
+    the CLI reports those as bugs.
+    """
+
+    kind: ErrorKind | None = None
 
 
 def _show_value(value: Any, limit: int = 60) -> str:
@@ -37,6 +71,7 @@ class InputError(RoverNfsError, ValueError):
     (the offending value, or ``None``) and ``reason`` (what is wrong with it).
     """
 
+    kind = ErrorKind.BAD_INPUT
     _NO_VALUE: Any = object()
 
     def __init__(
@@ -87,6 +122,8 @@ class MapError(InputError):
 class NoRouteError(RoverNfsError):
     """No collision-free route exists; the message says why (goal enclosed, start in obstacle)."""
 
+    kind = ErrorKind.NO_ROUTE
+
     def __init__(self, reason: str, *, obstacle_id: str | None = None) -> None:
         self.reason = reason
         self.obstacle_id = obstacle_id
@@ -95,3 +132,5 @@ class NoRouteError(RoverNfsError):
 
 class LinkError(RoverNfsError, ConnectionError):
     """The MAVLink link could not be opened, or the vehicle stopped answering on it."""
+
+    kind = ErrorKind.LINK

@@ -16,7 +16,7 @@ from sitl_fixtures import start_rover  # noqa: F401
 
 from rover_nfs.cli.exit_codes import ExitCode
 from rover_nfs.cli.main import error_exit_code
-from rover_nfs.errors import LinkError
+from rover_nfs.errors import ErrorKind, LinkError
 from rover_nfs.link import VehicleInfo, VehicleLink, connect, find_vehicle, open_connection
 from rover_nfs.link.connection import MavConnection
 from rover_nfs.link.discovery import gcs_heartbeat
@@ -147,7 +147,7 @@ def test_mission_numbering_must_fit_the_autopilot(silent_udp_port: int) -> None:
 
 def test_unconfirmed_upload_error_says_the_upload_did_not_complete() -> None:
     error = UploadUnconfirmedError(Difference(4, "lat_deg", 52.0, 51.0))
-    assert error.exit_code == 7
+    assert error.kind is ErrorKind.VERIFY_FAILED
     assert str(error) == ("final ACK lost; read-back differs from what was sent: item 4 "
                           "lat_deg: sent 52.0000000, read back 51.0000000; the upload did not "
                           "complete")

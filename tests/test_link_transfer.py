@@ -15,6 +15,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 from sitl_fixtures import HOME_LAT_DEG, HOME_LON_DEG, start_rover  # noqa: F401
 
 import rover_nfs.link
+from rover_nfs.errors import ErrorKind
 from rover_nfs.examples import load_example
 from rover_nfs.geodesy import LocalFrame
 from rover_nfs.link import UploadReport, connect
@@ -169,7 +170,8 @@ def test_700_items_exceed_the_default_capacity_with_a_clear_error(start_rover) -
         link.upload(flight_plan(10))
         with pytest.raises(VehicleRejectedError) as caught:
             link.upload(flight_plan(700))
-        assert caught.value.result is MissionResult.NO_SPACE and caught.value.exit_code == 6
+        assert caught.value.result is MissionResult.NO_SPACE
+        assert caught.value.kind is ErrorKind.VEHICLE_REJECTED
         assert str(caught.value) == (
             "vehicle rejected the mission upload of 700 items: MAV_MISSION_NO_SPACE (the "
             "vehicle said: Only 655 items are supported)")

@@ -7,7 +7,7 @@ from dataclasses import replace
 
 import pytest
 
-from rover_nfs.cli.exit_codes import ExitCode
+from rover_nfs.errors import ErrorKind
 from rover_nfs.mission import (
     Fence,
     FencePolygon,
@@ -69,7 +69,7 @@ def test_first_difference_is_reported_precisely() -> None:
     assert [d.field for d in differences(SENT, Mission(tuple(back)))] == ["lat_deg", "param1"]
     with pytest.raises(VerifyError) as info:
         verify(SENT, Mission(tuple(back)))
-    assert info.value.exit_code == ExitCode.VERIFY_FAILED and "item 5 lat_deg" in str(info.value)
+    assert info.value.kind is ErrorKind.VERIFY_FAILED and "item 5 lat_deg" in str(info.value)
 
 
 @pytest.mark.parametrize("change, field", [

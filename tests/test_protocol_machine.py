@@ -11,7 +11,7 @@ import math
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from rover_nfs.cli.exit_codes import ExitCode
+from rover_nfs.errors import ErrorKind
 from rover_nfs.mission import Mission, MissionItem, MissionType
 from rover_nfs.protocol import (
     ItemRequested,
@@ -209,7 +209,7 @@ def test_vehicle_that_stops_answering_fails_with_timeout_after_the_retries() -> 
     assert not failed.maybe_completed  # the last item never went out
     error = failed.error()
     assert isinstance(error, TransferTimeoutError) and isinstance(error, TimeoutError)
-    assert error.exit_code == ExitCode.LINK_ERROR and "item 0 of 3" in str(error)
+    assert error.kind is ErrorKind.LINK and "item 0 of 3" in str(error)
 
 
 def test_no_success_without_the_final_accepted() -> None:
@@ -282,7 +282,7 @@ def test_rejected_item_names_the_item_and_the_result() -> None:
     (failed,) = terminal(transfer.events())
     error = failed.error()
     assert str(error) == "vehicle rejected item 17: MAV_MISSION_INVALID_PARAM1"
-    assert isinstance(error, VehicleRejectedError) and error.exit_code == 6
+    assert isinstance(error, VehicleRejectedError) and error.kind is ErrorKind.VEHICLE_REJECTED
     assert error.result is MissionResult.INVALID_PARAM1 and error.seq == 17
     assert transfer.state is TransferState.FAILED
 
@@ -380,7 +380,7 @@ def test_cancel_upload_tells_the_vehicle() -> None:
     (failed,) = terminal(transfer.events())
     assert failed.result is MissionResult.OPERATION_CANCELLED and not failed.by_vehicle
     error = failed.error()
-    assert isinstance(error, TransferCancelledError) and error.exit_code == 130
+    assert isinstance(error, TransferCancelledError) and error.kind is ErrorKind.INTERRUPTED
 
 
 def test_vehicle_cancelling_is_a_link_failure() -> None:
@@ -592,10 +592,12 @@ def test_config_rejects_bad_values(bad: dict) -> None:
         TransferConfig(**bad)
 
 
-def test_exit_codes_agree_with_the_cli() -> None:
-    assert protocol_errors.EXIT_LINK_ERROR == ExitCode.LINK_ERROR
-    assert protocol_errors.EXIT_VEHICLE_REJECTED == ExitCode.VEHICLE_REJECTED
-    assert protocol_errors.EXIT_INTERRUPTED == ExitCode.INTERRUPTED
+def test_transfer_errors_carry_kinds_not_exit_codes() -> None:
+    assert protocol_errors.TransferTimeoutError.kind is ErrorKind.LINK
+    assert protocol_errors.VehicleRejectedError.kind is ErrorKind.VEHICLE_REJECTED
+    assert protocol_errors.TransferCancelledError.kind is ErrorKind.INTERRUPTED
+    assert protocol_errors.TransferStateError.kind is None  # a caller's bug
+    assert not hasattr(protocol_errors.TransferError, "exit_code")
 
 
 def test_transfer_rejects_bad_ids() -> None:

@@ -19,6 +19,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from rover_nfs.errors import ErrorKind
 from rover_nfs.mission import Mission, MissionItem, MissionType, first_difference
 from rover_nfs.protocol import (
     MissionResult,
@@ -315,7 +316,7 @@ def test_clear_and_set_current_against_the_vehicle() -> None:
 def test_capacity_is_reported_as_no_space() -> None:
     done, _, _ = upload(route_mission(20), FakeVehicle(capacity=10), LossyLink(random.Random(5)))
     assert isinstance(done, TransferFailed) and done.result is MissionResult.NO_SPACE
-    assert done.error().exit_code == 6
+    assert done.error().kind is ErrorKind.VEHICLE_REJECTED
 
 
 def test_dead_vehicle_times_out_within_the_retry_budget() -> None:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from rover_nfs.errors import ErrorKind
 from rover_nfs.mission import Mission, MissionItem
 from rover_nfs.protocol import (
     MissionResult,
@@ -60,7 +61,7 @@ def test_persistent_error_ack_still_fails_the_download() -> None:
         transfer.receive(error_ack(), 0.2 + i * 0.3)
     (failed,) = [e for e in transfer.events() if isinstance(e, TransferFailed)]
     assert failed.reason == "vehicle refused the mission download: MAV_MISSION_ERROR"
-    assert failed.error().exit_code == 6
+    assert failed.error().kind is ErrorKind.VEHICLE_REJECTED
 
 
 def test_stale_error_ack_before_the_first_request_does_not_fail_the_upload() -> None:

@@ -15,6 +15,7 @@ from run_fixtures import CuttableRelay, closest_approach_m, rover_on_start
 
 from rover_nfs.cli.exit_codes import ExitCode
 from rover_nfs.cli.main import main
+from rover_nfs.errors import ErrorKind
 from rover_nfs.examples import load_example
 from rover_nfs.link import connect
 from rover_nfs.run import FieldRun, RunConfig
@@ -136,7 +137,7 @@ def test_lost_link_holds_the_rover_when_it_returns_and_exits_5() -> None:
         finally:
             relay.close()
         assert rover.state.mode == 4
-    assert result.outcome == "failed" and result.exit_code == ExitCode.LINK_ERROR
+    assert result.outcome == "failed" and result.kind is ErrorKind.LINK
     assert "link lost" in (result.reason or "") and result.holding
 
 
@@ -182,7 +183,7 @@ def test_fence_breach_during_the_run_is_reported_with_its_own_code() -> None:
         run.upload()
         result = run.start()
         mode = rover.state.mode_name
-    assert result.outcome == "failed" and result.exit_code == ExitCode.FENCE_BREACH
+    assert result.outcome == "failed" and result.kind is ErrorKind.FENCE_BREACH
     assert "fence breach" in (result.reason or "")
     assert mode == "RTL"  # the vehicle's own fence action was left to act
 
@@ -212,5 +213,5 @@ def test_vehicle_switching_to_hold_by_itself_ends_the_run_with_the_fault_code() 
         finally:
             other.close()
         assert rover.state.mode == RoverMode.HOLD
-    assert result.outcome == "failed" and result.exit_code == ExitCode.VEHICLE_FAULT
+    assert result.outcome == "failed" and result.kind is ErrorKind.VEHICLE_FAULT
     assert result.reason == "the vehicle left AUTO by itself: now HOLD"

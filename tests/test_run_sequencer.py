@@ -18,12 +18,11 @@ from dataclasses import dataclass, field
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from rover_nfs.errors import ErrorKind
 from rover_nfs.geodesy import GeoOrigin, LocalFrame
 from rover_nfs.run.commands import RoverMode
 from rover_nfs.run.progress import MissionRoute
 from rover_nfs.run.sequencer import (
-    EXIT_NO_PROGRESS,
-    EXIT_POSITION,
     Armed,
     CurrentItemSet,
     MissionComplete,
@@ -352,7 +351,7 @@ def test_an_accepted_mode_change_is_not_believed_until_the_heartbeat_shows_it() 
     rover = FakeRover(ekf_ready_s=2.0, ignore_mode_changes=True)
     events = drive(make(rover, ready_timeout_s=20.0), rover)
     failed = ended(events)
-    assert isinstance(failed, RunFailed) and failed.exit_code == 6
+    assert isinstance(failed, RunFailed) and failed.kind is ErrorKind.VEHICLE_REJECTED
     assert "did not switch to AUTO" in failed.reason and "MANUAL" in failed.reason
     assert not any(isinstance(e, ModeConfirmed) for e in events)
     assert not rover.armed  # not left armed in a manual mode
@@ -407,7 +406,7 @@ def test_a_vehicle_that_stays_complete_gets_a_verdict() -> None:
     rover.x_m = 0.0
     events = drive(make(rover, command_timeout_s=5.0), rover, until_s=60.0)
     failed = ended(events)
-    assert isinstance(failed, RunFailed) and failed.exit_code == 6
+    assert isinstance(failed, RunFailed) and failed.kind is ErrorKind.VEHICLE_REJECTED
     assert "did not make item 1 its current mission item" in failed.reason
     assert "mission complete" in failed.reason
     assert not commands(rover, M.MAV_CMD_COMPONENT_ARM_DISARM, None) or not any(
@@ -418,7 +417,7 @@ def test_in_auto_but_the_mission_never_runs_is_held_with_its_own_code() -> None:
     rover = FakeRover(ekf_ready_s=2.0, auto_does_not_start=True)
     events = drive(make(rover, start_timeout_s=6.0), rover)
     failed = ended(events)
-    assert isinstance(failed, RunFailed) and failed.exit_code == EXIT_NO_PROGRESS
+    assert isinstance(failed, RunFailed) and failed.kind is ErrorKind.NO_PROGRESS
     assert "did not start the mission within 6 s" in failed.reason
     assert failed.holding and rover.mode == RoverMode.HOLD
 
@@ -499,7 +498,7 @@ def test_leaving_auto_away_from_the_goal_is_still_a_fault() -> None:
 
     events = drive(make(rover), rover, on_tick=self_hold)
     failed = ended(events)
-    assert isinstance(failed, RunFailed) and failed.exit_code == 8
+    assert isinstance(failed, RunFailed) and failed.kind is ErrorKind.VEHICLE_FAULT
     assert "left AUTO by itself: now HOLD" in failed.reason and failed.holding
 
 
@@ -518,7 +517,7 @@ def test_a_stalled_rover_is_held_and_the_run_fails_with_its_own_code() -> None:
     seq = make(rover, stall_timeout_s=8.0)
     events = drive(seq, rover, on_tick=block)
     failed = ended(events)
-    assert isinstance(failed, RunFailed) and failed.exit_code == EXIT_NO_PROGRESS
+    assert isinstance(failed, RunFailed) and failed.kind is ErrorKind.NO_PROGRESS
     assert "no progress for 8 s" in failed.reason and "speed 0.0 m/s" in failed.reason
     assert failed.holding and rover.mode == RoverMode.HOLD
     noticed_s = failed.time_s - blocked_at[0]
@@ -535,7 +534,7 @@ def test_moving_without_getting_closer_ends_at_the_longer_bound() -> None:
     events = drive(make(rover, stall_timeout_s=5.0, no_progress_timeout_s=20.0), rover,
                    on_tick=circle)
     failed = ended(events)
-    assert isinstance(failed, RunFailed) and failed.exit_code == EXIT_NO_PROGRESS
+    assert isinstance(failed, RunFailed) and failed.kind is ErrorKind.NO_PROGRESS
     assert "no progress for 20 s although moving at 10.0 m/s" in failed.reason
 
 
@@ -555,7 +554,7 @@ def test_positions_that_stop_coming_end_the_run() -> None:
 
     events = drive(make(rover, stall_timeout_s=6.0), rover, on_tick=lose_positions)
     failed = ended(events)
-    assert isinstance(failed, RunFailed) and failed.exit_code == EXIT_NO_PROGRESS
+    assert isinstance(failed, RunFailed) and failed.kind is ErrorKind.NO_PROGRESS
     assert "no position from the vehicle for 6 s" in failed.reason
 
 
@@ -567,7 +566,7 @@ def test_a_vehicle_away_from_the_routes_start_is_refused_before_arming() -> None
     rover.x_m = -12.0
     events = drive(make(rover, start_tolerance_m=5.0), rover)
     failed = ended(events)
-    assert isinstance(failed, RunFailed) and failed.exit_code == EXIT_POSITION
+    assert isinstance(failed, RunFailed) and failed.kind is ErrorKind.VEHICLE_POSITION
     assert "12.0 m from the route's start" in failed.reason
     assert not commands(rover, M.MAV_CMD_COMPONENT_ARM_DISARM)
 
@@ -602,7 +601,7 @@ def test_lost_link_during_the_mission_sends_hold_and_fails_with_the_link_code() 
     seq = make(rover, link_timeout_s=3.0, stop_timeout_s=4.0)
     events = drive(seq, rover)
     failed = ended(events)
-    assert isinstance(failed, RunFailed) and failed.exit_code == 5
+    assert isinstance(failed, RunFailed) and failed.kind is ErrorKind.LINK
     assert "link lost" in failed.reason
     holds = commands(rover, M.MAV_CMD_DO_SET_MODE, RoverMode.HOLD)
     assert holds and min(holds) >= 12.0  # after the heartbeat timeout, HOLD is still sent
@@ -619,7 +618,7 @@ def test_fence_breach_is_reported_and_the_fence_action_left_alone() -> None:
 
     events = drive(make(rover), rover, on_tick=breach)
     failed = ended(events)
-    assert isinstance(failed, RunFailed) and failed.exit_code == 9
+    assert isinstance(failed, RunFailed) and failed.kind is ErrorKind.FENCE_BREACH
     assert "fence breach: Polygon fence breached" in failed.reason
     assert not [c for t, c, _p1, p2 in rover.commands if t >= 7.0 and p2 == RoverMode.HOLD]
 
@@ -635,7 +634,7 @@ def test_fence_breach_shown_by_the_heartbeat_before_its_text_is_still_a_breach()
 
     events = drive(make(rover), rover, on_tick=breach)
     failed = ended(events)
-    assert isinstance(failed, RunFailed) and failed.exit_code == 9
+    assert isinstance(failed, RunFailed) and failed.kind is ErrorKind.FENCE_BREACH
     assert "fence breach" in failed.reason and "now in RTL" in failed.reason
 
 
@@ -648,7 +647,7 @@ def test_error_text_while_driving_holds_the_vehicle() -> None:
 
     events = drive(make(rover), rover, on_tick=crash)
     failed = ended(events)
-    assert isinstance(failed, RunFailed) and failed.exit_code == 8
+    assert isinstance(failed, RunFailed) and failed.kind is ErrorKind.VEHICLE_FAULT
     assert "Crash: Disarming" in failed.reason and failed.holding
 
 
@@ -656,7 +655,7 @@ def test_arming_refused_gives_the_prearm_reason() -> None:
     rover = FakeRover(ekf_ready_s=1.5, refuse_arming=True)
     events = drive(make(rover, arm_attempts=3), rover)
     failed = ended(events)
-    assert isinstance(failed, RunFailed) and failed.exit_code == 6
+    assert isinstance(failed, RunFailed) and failed.kind is ErrorKind.VEHICLE_REJECTED
     assert "PreArm: Battery below minimum" in failed.reason
     assert len(commands(rover, M.MAV_CMD_COMPONENT_ARM_DISARM)) == 3
 

@@ -1,8 +1,17 @@
-"""Exit codes of the ``rover-nfs`` command: one per kind of failure, so scripts can branch."""
+"""Exit codes of the ``rover-nfs`` command: one per kind of failure, so scripts can branch.
 
+The package's errors and run results carry an :class:`~rover_nfs.errors.ErrorKind`; this is
+the one place that turns kinds into numbers (:func:`exit_code_for`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
 from enum import IntEnum
 
-__all__ = ["ExitCode"]
+from rover_nfs.errors import ErrorKind
+
+__all__ = ["EXIT_CODES", "ExitCode", "exit_code_for"]
 
 
 class ExitCode(IntEnum):
@@ -23,3 +32,25 @@ class ExitCode(IntEnum):
     NO_PROGRESS = 11  #: during a run: no progress along the route (stalled), or AUTO without
     #: the mission running; the vehicle is told to HOLD first
     INTERRUPTED = 130  #: stopped by Ctrl-C (the vehicle is told to HOLD first)
+
+
+#: The exit code of each kind of failure.
+EXIT_CODES: Mapping[ErrorKind, ExitCode] = {
+    ErrorKind.BAD_INPUT: ExitCode.BAD_INPUT,
+    ErrorKind.NO_ROUTE: ExitCode.NO_ROUTE,
+    ErrorKind.LINK: ExitCode.LINK_ERROR,
+    ErrorKind.VEHICLE_REJECTED: ExitCode.VEHICLE_REJECTED,
+    ErrorKind.VERIFY_FAILED: ExitCode.VERIFY_FAILED,
+    ErrorKind.VEHICLE_FAULT: ExitCode.VEHICLE_FAULT,
+    ErrorKind.FENCE_BREACH: ExitCode.FENCE_BREACH,
+    ErrorKind.VEHICLE_POSITION: ExitCode.VEHICLE_POSITION,
+    ErrorKind.NO_PROGRESS: ExitCode.NO_PROGRESS,
+    ErrorKind.INTERRUPTED: ExitCode.INTERRUPTED,
+}
+
+
+def exit_code_for(kind: ErrorKind | None) -> ExitCode:
+    """The exit code of a failure of ``kind``; no kind is a bug (``INTERNAL_ERROR``)."""
+    if not isinstance(kind, ErrorKind):
+        return ExitCode.INTERNAL_ERROR
+    return EXIT_CODES[kind]

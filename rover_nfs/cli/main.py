@@ -16,8 +16,8 @@ import re
 import sys
 from collections.abc import Sequence
 
-from rover_nfs.cli.exit_codes import ExitCode
-from rover_nfs.errors import InputError, LinkError, NoRouteError, RoverNfsError
+from rover_nfs.cli.exit_codes import ExitCode, exit_code_for
+from rover_nfs.errors import RoverNfsError
 
 #: Subcommand modules, in the order ``--help`` lists them.
 SUBCOMMANDS = ("demo", "plan", "run", "sitl", "mission", "upload", "download", "clear")
@@ -43,28 +43,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def error_exit_code(error: BaseException) -> ExitCode:
-    """The exit code for an error the package raised on purpose.
-
-    :class:`InputError`, :class:`NoRouteError` and :class:`LinkError` have their own codes;
-    the others carry theirs in ``exit_code`` (transfer failures, read-backs that differ). An
-    error with no code, or one that is not an :class:`ExitCode`, is a bug (``INTERNAL_ERROR``):
-    so is :class:`~rover_nfs.protocol.errors.TransferStateError`, a transfer used in a way its
-    state does not allow, which no input can cause.
+    """The exit code for an error the package raised on purpose: its ``kind``'s
+    (:func:`~rover_nfs.cli.exit_codes.exit_code_for`). An error without a kind is a bug
+    (``INTERNAL_ERROR``): so is :class:`~rover_nfs.protocol.errors.TransferStateError`, a
+    transfer used in a way its state does not allow, which no input can cause.
     """
-    if isinstance(error, InputError):
-        return ExitCode.BAD_INPUT
-    if isinstance(error, NoRouteError):
-        return ExitCode.NO_ROUTE
-    if isinstance(error, LinkError):
-        return ExitCode.LINK_ERROR
-    # Subsystems may attach their own code (transfer rejections, verification, run faults).
-    code = getattr(error, "exit_code", None)
-    if isinstance(code, int) and not isinstance(code, bool) and code in _CODES:
-        return ExitCode(code)
-    return ExitCode.INTERNAL_ERROR
-
-
-_CODES = frozenset(int(code) for code in ExitCode)
+    return exit_code_for(getattr(error, "kind", None))
 
 
 def _report_bug(prefix: str, error: BaseException) -> int:

@@ -18,6 +18,7 @@ from rover_nfs.cli.arguments import (
     output_directory,
     point_xy,
 )
+from rover_nfs.cli.exit_codes import ExitCode, exit_code_for
 from rover_nfs.cli.transfer_common import ProgressBars, add_link_arguments, open_link
 from rover_nfs.errors import MapError
 from rover_nfs.planning import Planner
@@ -218,7 +219,7 @@ def execute(run: FieldRun, args: argparse.Namespace, *, record_dir: Path,
     if run.already_at_goal:
         print(f"already at the goal: {run.goal_distance_m:.1f} m from it, within WP_RADIUS "
               f"{run.acceptance_radius_m:g} m; nothing to drive (not uploaded, not armed)")
-        return 0
+        return ExitCode.OK
     with ProgressBars(enabled=not quiet) as bars:
         reports = run.upload(progress=bars)
     for report in reports:
@@ -238,7 +239,7 @@ def execute(run: FieldRun, args: argparse.Namespace, *, record_dir: Path,
             line += (f" ({reported} of them reported reached by the vehicle, the rest lost on "
                      f"the link; the end was seen because {result.how})")
         print(line)
-    return result.exit_code
+    return ExitCode.OK if result.outcome == "complete" else exit_code_for(result.kind)
 
 
 def format_xy(point: tuple[float, float]) -> str:

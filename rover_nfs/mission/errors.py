@@ -2,12 +2,9 @@
 
 from __future__ import annotations
 
-from rover_nfs.errors import InputError, RoverNfsError
+from rover_nfs.errors import ErrorKind, InputError, RoverNfsError
 
 __all__ = ["FenceError", "MissionError", "VerifyError"]
-
-#: Exit code of a read-back that differs from what was sent (``rover_nfs.cli.exit_codes``).
-EXIT_VERIFY_FAILED = 7
 
 
 class MissionError(InputError):
@@ -21,11 +18,10 @@ class FenceError(InputError):
 class VerifyError(RoverNfsError):
     """The mission read back from the vehicle differs from the one sent.
 
-    ``difference`` is the first :class:`~rover_nfs.mission.verify.Difference` found;
-    ``exit_code`` is what the CLI returns (7).
+    ``difference`` is the first :class:`~rover_nfs.mission.verify.Difference` found.
     """
 
-    exit_code = EXIT_VERIFY_FAILED
+    kind = ErrorKind.VERIFY_FAILED
 
     def __init__(self, difference: object) -> None:
         self.difference = difference

@@ -1,7 +1,7 @@
 """Errors of mission transfers: what the vehicle answered, or that it did not answer.
 
-Each :class:`TransferError` carries the public ``result`` (:class:`MissionResult`) and the
-``exit_code`` the CLI returns; the subclasses also are the built-in kind they really are
+Each :class:`TransferError` carries the public ``result`` (:class:`MissionResult`) and its
+:class:`~rover_nfs.errors.ErrorKind`; the subclasses also are the built-in kind they really are
 where there is one (a timeout is a :class:`TimeoutError`).
 :class:`TransferStateError` is a mistake of the caller (starting a transfer while one is
 running, or using a transfer after it failed), in the manner of h11's ``LocalProtocolError``.
@@ -9,25 +9,16 @@ running, or using a transfer after it failed), in the manner of h11's ``LocalPro
 
 from __future__ import annotations
 
-from rover_nfs.errors import RoverNfsError
+from rover_nfs.errors import ErrorKind, RoverNfsError
 from rover_nfs.protocol.results import MissionResult
 
 __all__ = [
-    "EXIT_INTERRUPTED",
-    "EXIT_LINK_ERROR",
-    "EXIT_VEHICLE_REJECTED",
     "TransferCancelledError",
     "TransferError",
     "TransferStateError",
     "TransferTimeoutError",
     "VehicleRejectedError",
 ]
-
-# The CLI's exit codes (rover_nfs.cli.exit_codes.ExitCode); repeated here because the protocol
-# layer must not import the CLI. A test checks they agree.
-EXIT_LINK_ERROR = 5
-EXIT_VEHICLE_REJECTED = 6
-EXIT_INTERRUPTED = 130
 
 
 class TransferError(RoverNfsError):
@@ -39,7 +30,7 @@ class TransferError(RoverNfsError):
     had reached the vehicle and only the final acknowledgement is missing: a read-back tells.
     """
 
-    exit_code: int = EXIT_LINK_ERROR
+    kind: ErrorKind | None = ErrorKind.LINK
 
     def __init__(
         self,
@@ -66,19 +57,19 @@ class TransferError(RoverNfsError):
 class VehicleRejectedError(TransferError):
     """The vehicle answered with an error (NACK, DENIED, NO_SPACE, ...)."""
 
-    exit_code = EXIT_VEHICLE_REJECTED
+    kind = ErrorKind.VEHICLE_REJECTED
 
 
 class TransferTimeoutError(TransferError, TimeoutError):
     """The vehicle stopped answering (or cancelled the transfer because it stopped hearing us)."""
 
-    exit_code = EXIT_LINK_ERROR
+    kind = ErrorKind.LINK
 
 
 class TransferCancelledError(TransferError):
     """The transfer was cancelled on our side."""
 
-    exit_code = EXIT_INTERRUPTED
+    kind = ErrorKind.INTERRUPTED
 
 
 class TransferStateError(RoverNfsError, RuntimeError):

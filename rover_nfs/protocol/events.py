@@ -94,7 +94,7 @@ class TransferFailed:
     maybe_completed: bool = False
 
     def error(self) -> TransferError:
-        """The :class:`TransferError` subclass for this failure, with its ``exit_code``."""
+        """The :class:`TransferError` subclass for this failure, with its ``kind``."""
         # A lost final acknowledgement and a vehicle that gave up on us are link trouble.
         if self.result is MissionResult.TIMEOUT or self.maybe_completed or (
             self.result is MissionResult.OPERATION_CANCELLED and self.by_vehicle

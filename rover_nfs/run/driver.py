@@ -14,13 +14,12 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from rover_nfs.errors import LinkError
+from rover_nfs.errors import ErrorKind, LinkError
 from rover_nfs.geodesy import LocalFrame
 from rover_nfs.link import VehicleLink
 from rover_nfs.link.discovery import gcs_heartbeat
 from rover_nfs.run.record import TrackPoint
 from rover_nfs.run.sequencer import (
-    EXIT_INTERRUPTED,
     Event,
     MissionComplete,
     RunFailed,
@@ -38,13 +37,15 @@ _POLL_S = 0.2
 class RunResult:
     """How a run ended: ``outcome`` is ``"complete"``, ``"stopped"`` or ``"failed"``.
 
-    ``reason`` says why it stopped or failed (or why nothing was driven); ``how`` which of the
-    vehicle's signals showed a complete mission; ``reached`` the items the vehicle reported
-    reached (some may have been lost on the radio); ``track`` the driven positions.
+    ``kind`` is what kind of failure ended a run that did not complete (``None`` when it
+    completed); ``reason`` says why it stopped or failed (or why nothing was driven); ``how``
+    which of the vehicle's signals showed a complete mission; ``reached`` the items the
+    vehicle reported reached (some may have been lost on the radio); ``track`` the driven
+    positions.
     """
 
     outcome: str
-    exit_code: int
+    kind: ErrorKind | None
     reason: str | None
     driving_s: float | None
     track: list[TrackPoint] = field(default_factory=list, repr=False)
@@ -53,7 +54,9 @@ class RunResult:
     how: str | None = None
 
     def __repr__(self) -> str:
-        parts = [f"outcome={self.outcome!r}", f"exit_code={self.exit_code}"]
+        parts = [f"outcome={self.outcome!r}"]
+        if self.kind is not None:
+            parts.append(f"kind={self.kind.name}")
         if self.reason:
             parts.append(f"reason={self.reason!r}")
         if self.how:
@@ -69,7 +72,8 @@ class RunResult:
         if self.outcome == "complete":
             took = f" in {self.driving_s:.1f} s" if self.driving_s else ""
             return f"complete: goal reached{took} ({self.how or self.reason})"
-        return f"{self.outcome} (exit {self.exit_code}): {self.reason}"
+        kind = f" ({self.kind.value})" if self.kind is not None else ""
+        return f"{self.outcome}{kind}: {self.reason}"
 
 
 def run_sequencer(
@@ -127,7 +131,7 @@ def run_sequencer(
             if interrupted:
                 raise
             interrupted = True
-            sequencer.stop("interrupted (Ctrl-C)", clock(), exit_code=EXIT_INTERRUPTED)
+            sequencer.stop("interrupted (Ctrl-C)", clock(), kind=ErrorKind.INTERRUPTED)
     with contextlib.suppress(LinkError):  # last words (a disarm after a refused AUTO)
         for message in sequencer.messages_to_send():
             link.connection.send(message)
@@ -139,10 +143,10 @@ def run_sequencer(
     reached = list(sequencer.state.reached_seqs)
     last = ended[-1] if ended else sequencer.failure
     if isinstance(last, MissionComplete):
-        return RunResult("complete", 0, None, last.driving_s, track, reached, how=last.how)
+        return RunResult("complete", None, None, last.driving_s, track, reached, how=last.how)
     if isinstance(last, Stopped):
-        return RunResult("stopped", EXIT_INTERRUPTED, last.reason, None, track, reached,
+        return RunResult("stopped", ErrorKind.INTERRUPTED, last.reason, None, track, reached,
                          holding=True)
     assert isinstance(last, RunFailed)  # a finished sequencer ended one of three ways
-    return RunResult("failed", last.exit_code, last.reason, None, track, reached,
+    return RunResult("failed", last.kind, last.reason, None, track, reached,
                      holding=last.holding)

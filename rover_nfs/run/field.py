@@ -272,7 +272,7 @@ class FieldRun:
         if self.mission is None or self.mission_route is None:
             raise RuntimeError("plan() and upload() first")
         if self.already_at_goal:
-            return RunResult("complete", 0, f"already at the goal ({self.goal_distance_m:.1f} m "
+            return RunResult("complete", None, f"already at the goal ({self.goal_distance_m:.1f} m "
                              f"from it, within {self.acceptance_radius_m:g} m)", 0.0)
         sequencer = RunSequencer(
             target_system=self.link.vehicle.system_id,
@@ -302,7 +302,7 @@ class FieldRun:
             track=result.track,
             summary={
                 "outcome": result.outcome,
-                "exit_code": result.exit_code,
+                "failure": result.kind.value if result.kind is not None else None,
                 "reason": result.reason,
                 "driving_s": result.driving_s,
                 "reached_waypoints": result.reached,

@@ -3,8 +3,8 @@
 :func:`read_vehicle_fix` waits (bounded) for the vehicle's position (``GLOBAL_POSITION_INT``),
 noting its GPS fix (``GPS_RAW_INT``) so that a vehicle without one is told apart from a silent
 link. The checks are pure functions of a :class:`VehicleFix` and a map or a mission; each
-raises :class:`VehiclePositionError` (the CLI's exit code 10) with what is wrong, by how much,
-and what to do:
+raises :class:`VehiclePositionError` (``ErrorKind.VEHICLE_POSITION``; the CLI's exit 10)
+with what is wrong, by how much, and what to do:
 
 - :func:`check_vehicle_on_map`: the vehicle is far from the map (said in km), outside its
   boundary, inside an obstacle, or closer to one than the route's planning clearance;
@@ -22,13 +22,12 @@ from dataclasses import dataclass
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from shapely.geometry import Point as ShapelyPoint
 
-from rover_nfs.errors import LinkError, RoverNfsError
+from rover_nfs.errors import ErrorKind, LinkError, RoverNfsError
 from rover_nfs.geodesy import LocalFrame, distance_m
 from rover_nfs.link import VehicleLink
 from rover_nfs.maps.model import Map
 from rover_nfs.mission.model import Mission
 from rover_nfs.run.commands import set_message_interval_command
-from rover_nfs.run.sequencer import EXIT_POSITION
 
 __all__ = [
     "FAR_FROM_MAP_M",
@@ -53,7 +52,7 @@ _FIX_NAMES = {0: "no GPS", 1: "no fix", 2: "2D fix", 3: "3D fix", 4: "DGPS", 5: 
 class VehiclePositionError(RoverNfsError):
     """The vehicle is not where the command assumes (or has no position to check)."""
 
-    exit_code = EXIT_POSITION
+    kind = ErrorKind.VEHICLE_POSITION
 
 
 @dataclass(frozen=True)

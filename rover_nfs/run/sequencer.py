@@ -36,9 +36,9 @@ the goal (Rover's ``MIS_DONE_BEHAVE`` may switch to MANUAL or ACRO at the end).
 While driving, a watchdog measures progress as the fall in the distance left along the route:
 none for ``stall_timeout_s`` while the speed is below ``stall_speed_m_s``, or none for
 ``no_progress_timeout_s`` at any speed, and the run puts the vehicle in HOLD and fails with
-its own exit code. The vehicle leaving AUTO or disarming on its own, or a status text of
+its own kind of failure. The vehicle leaving AUTO or disarming on its own, or a status text of
 severity ERROR or worse, ends the run as a vehicle fault (on an error text the run asks for
-HOLD first); a fence breach has its own exit code, and the vehicle's own FENCE_ACTION is left
+HOLD first); a fence breach is a kind of its own, and the vehicle's own FENCE_ACTION is left
 to act; no heartbeat for ``link_timeout_s`` is a lost link: HOLD is sent in case the link
 recovers, and the run fails. :meth:`RunSequencer.stop` (Ctrl-C, a script's stop) asks for HOLD
 until the heartbeat shows it.
@@ -54,6 +54,7 @@ from typing import Any, ClassVar
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from rover_nfs.errors import ErrorKind
 from rover_nfs.run.commands import (
     RoverMode,
     arm_command,
@@ -67,13 +68,6 @@ from rover_nfs.run.progress import MissionRoute
 from rover_nfs.run.telemetry import TelemetryTracker, VehicleState
 
 __all__ = [
-    "EXIT_FENCE_BREACH",
-    "EXIT_INTERRUPTED",
-    "EXIT_LINK",
-    "EXIT_NO_PROGRESS",
-    "EXIT_POSITION",
-    "EXIT_REJECTED",
-    "EXIT_VEHICLE_FAULT",
     "Armed",
     "CurrentItemSet",
     "Event",
@@ -90,15 +84,6 @@ __all__ = [
 ]
 
 Message = Any
-
-EXIT_LINK = 5
-EXIT_REJECTED = 6
-EXIT_VERIFY = 7
-EXIT_VEHICLE_FAULT = 8
-EXIT_FENCE_BREACH = 9
-EXIT_POSITION = 10
-EXIT_NO_PROGRESS = 11
-EXIT_INTERRUPTED = 130
 
 # MISSION_CURRENT.mission_state (MAVLink's MISSION_STATE).
 _STATE_UNKNOWN = 0
@@ -261,10 +246,10 @@ class Stopped:
 
 @dataclass(frozen=True)
 class RunFailed:
-    """The run ended without completing; ``exit_code`` is the CLI's code for it."""
+    """The run ended without completing, for a reason of ``kind``."""
 
     reason: str
-    exit_code: int
+    kind: ErrorKind
     time_s: float
     #: Whether the heartbeat showed HOLD after the failure (the vehicle is stopped).
     holding: bool = False
@@ -342,7 +327,7 @@ class RunSequencer:
         self._reached: dict[int, float] = {}  # seq -> when, since the first item was set
         self._last_reached_s: float | None = None
         self._stop_reason: str | None = None
-        self._stop_exit: int = EXIT_INTERRUPTED
+        self._stop_kind: ErrorKind = ErrorKind.INTERRUPTED
         self._texts_seen = 0
         self._driving_texts_from = 0
         self._left_auto_s: float | None = None
@@ -397,12 +382,13 @@ class RunSequencer:
         self._enter(Phase.WAITING_READY, now_s, deadline_s=now_s + self.config.ready_timeout_s)
         self._act(now_s)
 
-    def stop(self, reason: str, now_s: float, *, exit_code: int = EXIT_INTERRUPTED) -> None:
+    def stop(self, reason: str, now_s: float, *,
+             kind: ErrorKind = ErrorKind.INTERRUPTED) -> None:
         """Stop the vehicle: HOLD until the heartbeat shows it (Ctrl-C, a script's stop)."""
         if self.finished or self.phase is Phase.STOPPING:
             return
         self._stop_reason = reason
-        self._stop_exit = exit_code
+        self._stop_kind = kind
         self._enter(Phase.STOPPING, now_s, deadline_s=now_s + self.config.stop_timeout_s)
         self._act(now_s)
 
@@ -497,9 +483,9 @@ class RunSequencer:
         self.phase = phase
         self._pending = _Pending(next_send_s=now_s, deadline_s=deadline_s)
 
-    def _fail(self, reason: str, exit_code: int, now_s: float) -> None:
+    def _fail(self, reason: str, kind: ErrorKind, now_s: float) -> None:
         holding = self.state.custom_mode == RoverMode.HOLD
-        self.failure = RunFailed(reason, exit_code, now_s, holding=holding)
+        self.failure = RunFailed(reason, kind, now_s, holding=holding)
         self.phase = Phase.FAILED
         self._events.append(self.failure)
 
@@ -532,10 +518,10 @@ class RunSequencer:
             return
         if not self._link_ok(now_s):
             if self.phase in (Phase.STARTING, Phase.DRIVING):
-                self.stop("link lost", now_s, exit_code=EXIT_LINK)
+                self.stop("link lost", now_s, kind=ErrorKind.LINK)
             else:
                 self._fail(f"no heartbeat from the vehicle for {self.config.link_timeout_s:g} s "
-                           f"while {self.phase.value}", EXIT_LINK, now_s)
+                           f"while {self.phase.value}", ErrorKind.LINK, now_s)
             return
         handler = self._HANDLERS.get(self.phase)
         if handler is not None:
@@ -551,7 +537,7 @@ class RunSequencer:
                 self._fail(f"the vehicle is {away:.1f} m from the route's start, more than "
                            f"{self.config.start_tolerance_m:g} m: it has moved since the route "
                            "was planned, or the start given is not where it stands",
-                           EXIT_POSITION, now_s)
+                           ErrorKind.VEHICLE_POSITION, now_s)
                 return
             self._events.append(VehicleReady(now_s))
             if self.state.custom_mode == RoverMode.AUTO:
@@ -563,7 +549,7 @@ class RunSequencer:
             self._act(now_s)
             return
         if now_s >= self._pending.deadline_s:
-            self._fail(self._not_ready_reason(), EXIT_VEHICLE_FAULT, now_s)
+            self._fail(self._not_ready_reason(), ErrorKind.VEHICLE_FAULT, now_s)
             return
         if self._due(now_s):
             self._out.append(
@@ -579,7 +565,7 @@ class RunSequencer:
         if now_s >= self._pending.deadline_s:
             self._fail("the vehicle stayed in AUTO with the mission from before (HOLD was "
                        f"asked for {self.config.command_timeout_s:g} s), so the new one "
-                       "cannot be started", EXIT_REJECTED, now_s)
+                       "cannot be started", ErrorKind.VEHICLE_REJECTED, now_s)
             return
         if self._due(now_s):
             self._out.append(set_mode_command(self.target, RoverMode.HOLD))
@@ -592,8 +578,8 @@ class RunSequencer:
             total = self._reported_total()
             if total is not None and total != self.last_seq:
                 self._fail(f"the vehicle's mission has {total + 1} items, the one uploaded "
-                           f"{self.last_seq + 1}: it changed since the upload", EXIT_VERIFY,
-                           now_s)
+                           f"{self.last_seq + 1}: it changed since the upload",
+                           ErrorKind.VERIFY_FAILED, now_s)
                 return
             self._reset_s = now_s
             self._events.append(CurrentItemSet(int(s.mission_current_seq or 0), now_s))
@@ -604,7 +590,7 @@ class RunSequencer:
         if now_s >= self._pending.deadline_s:
             self._fail(f"the vehicle did not make item {self.first_item_seq} its current "
                        f"mission item within {self.config.command_timeout_s:g} s "
-                       f"({self._mission_current_text()})", EXIT_REJECTED, now_s)
+                       f"({self._mission_current_text()})", ErrorKind.VEHICLE_REJECTED, now_s)
             return
         if self._due(now_s):
             self._out.append(set_current_command(self.target, self.first_item_seq))
@@ -620,7 +606,7 @@ class RunSequencer:
             return
         if self._pending.attempts >= self.config.arm_attempts and self._due(now_s):
             reason = self._last_text("PreArm") or "no reason given"
-            self._fail(f"the vehicle did not arm ({reason})", EXIT_REJECTED, now_s)
+            self._fail(f"the vehicle did not arm ({reason})", ErrorKind.VEHICLE_REJECTED, now_s)
             return
         if self._due(now_s):
             self._out.append(arm_command(self.target, arm=True))
@@ -639,7 +625,7 @@ class RunSequencer:
             self._act(now_s)
             return
         if not s.armed and self._pending.attempts > 0:
-            self._fail("the vehicle disarmed before AUTO", EXIT_VEHICLE_FAULT, now_s)
+            self._fail("the vehicle disarmed before AUTO", ErrorKind.VEHICLE_FAULT, now_s)
             return
         if now_s >= self._pending.deadline_s:
             reason = self._last_text("Flight mode change failed") or self._last_text(
@@ -647,7 +633,7 @@ class RunSequencer:
             # Armed but not driving: don't leave it armed in a manual mode.
             self._out.append(arm_command(self.target, arm=False))
             self._fail(f"the vehicle did not switch to AUTO ({reason}); disarmed",
-                       EXIT_REJECTED, now_s)
+                       ErrorKind.VEHICLE_REJECTED, now_s)
             return
         if self._due(now_s):
             self._out.append(set_mode_command(self.target, RoverMode.AUTO))
@@ -670,7 +656,7 @@ class RunSequencer:
         if now_s >= self._pending.deadline_s:
             self.stop(f"in AUTO, but the vehicle did not start the mission within "
                       f"{self.config.start_timeout_s:g} s ({self._mission_current_text()})",
-                      now_s, exit_code=EXIT_NO_PROGRESS)
+                      now_s, kind=ErrorKind.NO_PROGRESS)
 
     def _act_driving(self, now_s: float) -> None:
         how = self._end_signal(now_s)
@@ -681,24 +667,24 @@ class RunSequencer:
             return
         stall = self._stall_reason(now_s)
         if stall is not None:
-            self.stop(stall, now_s, exit_code=EXIT_NO_PROGRESS)
+            self.stop(stall, now_s, kind=ErrorKind.NO_PROGRESS)
 
     def _act_stopping(self, now_s: float) -> None:
         s = self.state
         reason = self._stop_reason or "stopped"
         if s.custom_mode == RoverMode.HOLD and self._link_ok(now_s):
-            if self._stop_exit == EXIT_INTERRUPTED:
+            if self._stop_kind == ErrorKind.INTERRUPTED:
                 self.phase = Phase.STOPPED
                 self._events.append(Stopped(reason, now_s))
             else:
-                self._fail(f"{reason}; the vehicle is in HOLD", self._stop_exit, now_s)
+                self._fail(f"{reason}; the vehicle is in HOLD", self._stop_kind, now_s)
             return
         if now_s >= self._pending.deadline_s:
-            if self._stop_exit == EXIT_INTERRUPTED:
+            if self._stop_kind == ErrorKind.INTERRUPTED:
                 self._fail(f"{reason}; HOLD was not confirmed by the vehicle within "
-                           f"{self.config.stop_timeout_s:g} s", EXIT_LINK, now_s)
+                           f"{self.config.stop_timeout_s:g} s", ErrorKind.LINK, now_s)
             else:
-                self._fail(f"{reason}; HOLD could not be confirmed", self._stop_exit, now_s)
+                self._fail(f"{reason}; HOLD could not be confirmed", self._stop_kind, now_s)
             return
         if self._due(now_s):
             self._out.append(set_mode_command(self.target, RoverMode.HOLD))
@@ -750,15 +736,15 @@ class RunSequencer:
             # The vehicle's own fence action (FENCE_ACTION) is under way: don't override it.
             now_in = "" if s.custom_mode == RoverMode.AUTO else (
                 f"; the vehicle is now in {mode_name(s.custom_mode or 0)}")
-            self._fail(f"fence breach: {breach}{now_in}", EXIT_FENCE_BREACH, now_s)
+            self._fail(f"fence breach: {breach}{now_in}", ErrorKind.FENCE_BREACH, now_s)
             return True
         error_text = self._new_error_text()
         if error_text is not None:
             self.stop(f"the vehicle reported an error: {error_text}", now_s,
-                      exit_code=EXIT_VEHICLE_FAULT)
+                      kind=ErrorKind.VEHICLE_FAULT)
             return True
         if not s.armed:
-            self._fail("the vehicle disarmed during the mission", EXIT_VEHICLE_FAULT, now_s)
+            self._fail("the vehicle disarmed during the mission", ErrorKind.VEHICLE_FAULT, now_s)
             return True
         if s.custom_mode != RoverMode.AUTO:
             # The heartbeat may show the fence action (or the mission's end behaviour) before
@@ -768,7 +754,7 @@ class RunSequencer:
             elif now_s >= self._left_auto_s + self.config.retry_interval_s - 1e-9:
                 self._fail(
                     f"the vehicle left AUTO by itself: now {mode_name(s.custom_mode or 0)}",
-                    EXIT_VEHICLE_FAULT, now_s)
+                    ErrorKind.VEHICLE_FAULT, now_s)
             return True
         self._left_auto_s = None
         return False
