@@ -45,6 +45,8 @@ def random_field(
     keep_clear = [Point(start).buffer(spacing_m + 1.0), Point(goal).buffer(spacing_m + 1.0)]
     placed: list[Polygon] = []
     grown: list[Polygon] = []
+    tree: STRtree | None = None
+    indexed = 0
     attempts = 0
     while len(placed) < n_obstacles:
         attempts += 1
@@ -59,12 +61,17 @@ def random_field(
         if any(rect.intersects(k) for k in keep_clear):
             continue
         halo = rect.buffer(spacing_m / 2.0)
-        if grown:
-            tree = STRtree(grown)
-            if len(tree.query(halo, predicate="intersects")):
-                continue
+        # The halos placed so far: those in the index, then the few placed since it was
+        # built (rebuilding it for every attempt made a field of 10,000 take minutes).
+        if tree is not None and len(tree.query(halo, predicate="intersects")):
+            continue
+        if len(grown) > indexed and shapely.intersects(
+                np.asarray(grown[indexed:], dtype=object), halo).any():
+            continue
         placed.append(shapely.orient_polygons(rect))
         grown.append(halo)
+        if len(grown) - indexed > max(32, indexed // 4):
+            tree, indexed = STRtree(grown), len(grown)
     obstacles = tuple(Obstacle(f"rect-{i + 1}", p) for i, p in enumerate(placed))
     boundary = box(-spacing_m, -spacing_m, side_m + spacing_m, side_m + spacing_m)
     return Map(

@@ -1,0 +1,360 @@
+"""One-shot planning at field scale: seeded orchards and random fields up to 10,000 obstacles.
+
+Per case the map is written as local JSON and planned as a user would, each time in a new
+process: ``rover-nfs plan MAP --json`` (nfs, then ``--planner exact``), with its wall time and
+peak memory (the child's maximum resident set). Beside it, in the same run, the **floor**: a
+new process that reads the JSON, builds every obstacle with shapely, inflates them and merges
+the touching ones (index pairs, a union per group) — what any planner must at least do. In
+this process the steps are timed apart: load, prepare (what ``plan`` builds for nfs; for
+exact, its view in addition), and the query. Every route is checked with shapely (no leg
+within the clearance of an obstacle as given, all inside the shrunk boundary), and nfs's
+length is compared with exact's.
+
+Orchards (``rover_nfs.testing.orchard``): rows 6 m apart, trees 4 m apart (12-gons of
+0.4–1.1 m radius, 3% missing), two sheds; start in the south-west headland, goal in the middle
+of the top alley. Random fields (``random_field``): spaced rotated rectangles, the map's own
+start and goal. Clearance 1 m.
+
+``--peer`` adds extremitypathfinder at 400 random obstacles (``pip install -e '.[bench]'``,
+best in a venv of its own): its preparation plus query against this project's one-shot nfs,
+and its lengths against ``exact``'s on the nine queries of ``benchmarks/planners.py``.
+
+    python benchmarks/field_scale.py                  # the full table and the plot
+    python benchmarks/field_scale.py --quick          # small cases only
+    python benchmarks/field_scale.py --peer --plot benchmarks/field_scale.png
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from checks import route_problem
+from machine import describe
+
+from rover_nfs import plan, prepare
+from rover_nfs.maps.io import load_map, save_map
+from rover_nfs.maps.model import Map
+from rover_nfs.testing import orchard, random_field
+
+CLEARANCE_M = 1.0
+#: One-shot runs per case for nfs and the floor (the median is shown); exact runs once.
+REPEATS = 3
+#: A one-shot exact run is stopped after this many seconds.
+EXACT_LIMIT_S = 300.0
+#: Random fields larger than this are planned with nfs only.
+EXACT_MAX_RANDOM = 1000
+TARGET_NFS_OVER_FLOOR = 1.5
+TARGET_EXACT_OVER_FLOOR = 10.0
+TARGET_PEAK_MB = 300.0
+TARGET_PEER_SPEEDUP = 1000.0
+NFS_TOLERANCE = 0.01
+DEFAULT_PLOT = Path(__file__).resolve().parent / "field_scale.png"
+
+
+@dataclass
+class Case:
+    name: str
+    kind: str  # "orchard" or "random"
+    make: object  # () -> Map
+    obstacles_wanted: int = 0
+    obstacles: int = 0
+    load_s: float = 0.0
+    prepare_nfs_s: float = 0.0
+    prepare_exact_s: float = float("nan")
+    query_nfs_s: float = 0.0
+    query_exact_s: float = float("nan")
+    floor_s: list[float] = field(default_factory=list)
+    nfs_s: list[float] = field(default_factory=list)
+    exact_s: float = float("nan")
+    floor_mb: float = 0.0
+    nfs_mb: float = 0.0
+    exact_mb: float = float("nan")
+    nfs_m: float = float("nan")
+    exact_m: float = float("nan")
+    problems: list[str] = field(default_factory=list)
+    with_exact: bool = False
+
+
+def floor(path: str) -> None:
+    """What any planner must at least do: read, build, inflate, merge touching obstacles."""
+    import numpy as np
+    import shapely
+
+    with open(path, encoding="utf-8") as file:
+        data = json.load(file)
+    rings = [o["polygon"] for o in data["obstacles"]]
+    counts = np.fromiter(map(len, rings), dtype=np.int64, count=len(rings))
+    coords = np.array([p for ring in rings for p in ring], dtype=np.float64)
+    polygons = shapely.polygons(shapely.linearrings(
+        coords, indices=np.repeat(np.arange(len(rings)), counts)))
+    grown = shapely.buffer(polygons, CLEARANCE_M, join_style="mitre", mitre_limit=2.0)
+    left, right = shapely.STRtree(grown).query(grown, predicate="dwithin", distance=4e-6)
+    parent = list(range(len(grown)))
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for a, b in zip(left.tolist(), right.tolist(), strict=True):
+        ra, rb = find(a), find(b)
+        if ra != rb:
+            parent[ra] = rb
+    groups: dict[int, list[int]] = {}
+    for i in range(len(grown)):
+        groups.setdefault(find(i), []).append(i)
+    merged = [shapely.union_all(grown[g]) for g in groups.values() if len(g) > 1]
+    print(len(groups), len(merged))
+
+
+#: Runs each child and reports its peak memory. Not the rusage of a child of this process:
+#: Linux counts in it the memory of this process at the fork, before the exec.
+TIME_COMMAND = "/usr/bin/time"
+
+
+def run_child(args: list[str], limit_s: float | None = None) -> tuple[float, float, str]:
+    """Wall time (s), peak memory (MB) and standard output of ``args`` as a new process; NaNs
+    and no output when stopped at ``limit_s``."""
+    with tempfile.NamedTemporaryFile("r") as peak:
+        t0 = time.perf_counter()
+        try:
+            done = subprocess.run([TIME_COMMAND, "-f", "%M", "-o", peak.name, *args],
+                                  capture_output=True, text=True, timeout=limit_s)
+        except subprocess.TimeoutExpired:
+            return float("nan"), float("nan"), ""
+        wall_s = time.perf_counter() - t0
+        peak_kib = float(peak.read().split()[-1])
+    if done.returncode != 0:
+        raise RuntimeError(f"{' '.join(args)} exited with {done.returncode}: {done.stderr}")
+    return wall_s, peak_kib / 1024.0, done.stdout
+
+
+def plan_args(path: str, planner: str) -> list[str]:
+    return [sys.executable, "-m", "rover_nfs.cli.main", "plan", path, "--json",
+            "--clearance", str(CLEARANCE_M), "--planner", planner]
+
+
+def check_route(case: Case, map_: Map, planner: str, points: list[list[float]]) -> None:
+    prepared = prepare(map_, CLEARANCE_M)
+    assert map_.start is not None and map_.goal is not None
+    problem = route_problem(map_, prepared.boundary, CLEARANCE_M, map_.start, map_.goal,
+                            [(p[0], p[1]) for p in points])
+    if problem:
+        case.problems.append(f"{planner}: {problem}")
+
+
+def measure(case: Case, folder: Path, with_exact: bool) -> None:
+    map_ = case.make()  # type: ignore[operator]
+    case.obstacles = len(map_.obstacles)
+    case.with_exact = with_exact
+    path = str(folder / f"{case.name}.json")
+    save_map(map_, path)
+    # In this process, step by step.
+    t0 = time.perf_counter()
+    loaded = load_map(path)
+    case.load_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    prepared = prepare(loaded, CLEARANCE_M)
+    _ = prepared.nfs_scene
+    case.prepare_nfs_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    plan(prepared, planner="nfs")
+    case.query_nfs_s = time.perf_counter() - t0
+    # New processes, nfs and the floor taking turns.
+    for _ in range(REPEATS):
+        wall_s, peak_mb, _out = run_child([sys.executable, __file__, "--floor", path])
+        case.floor_s.append(wall_s)
+        case.floor_mb = max(case.floor_mb, peak_mb)
+        wall_s, peak_mb, out = run_child(plan_args(path, "nfs"))
+        case.nfs_s.append(wall_s)
+        case.nfs_mb = max(case.nfs_mb, peak_mb)
+    nfs = json.loads(out)
+    case.nfs_m = nfs["length_m"]
+    check_route(case, map_, "nfs", nfs["points"])
+    if not with_exact:
+        return
+    case.exact_s, case.exact_mb, out = run_child(plan_args(path, "exact"), EXACT_LIMIT_S)
+    if not out:
+        return  # stopped at the limit: no step-by-step timing either
+    exact = json.loads(out)
+    case.exact_m = exact["length_m"]
+    check_route(case, map_, "exact", exact["points"])
+    t0 = time.perf_counter()
+    _ = prepared.exact_scene
+    case.prepare_exact_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    plan(prepared, planner="exact")
+    case.query_exact_s = time.perf_counter() - t0
+
+
+def cases(quick: bool) -> list[Case]:
+    out = [Case(f"orchard-{k}x{k}", "orchard", lambda k=k: orchard(k, k, seed=0), k * k)
+           for k in ((10, 30) if quick else (30, 70, 100))]
+    sizes = (100, 400) if quick else (100, 400, 1000, 3000, 10000)
+    out += [Case(f"random-{n}", "random", lambda n=n: random_field(n, seed=0), n)
+            for n in sizes]
+    return out
+
+
+def ms(value_s: float) -> str:
+    return "-" if value_s != value_s else f"{value_s * 1e3:,.0f}"
+
+
+def table(rows: list[Case]) -> list[str]:
+    lines = [
+        "| map | obstacles | load ms | prepare ms (nfs / + exact) | query ms (nfs / exact) | "
+        "floor s | one-shot nfs s (× floor) | one-shot exact s (× floor) | peak MB "
+        "(floor / nfs / exact) | nfs error |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for c in rows:
+        floor_s = statistics.median(c.floor_s)
+        nfs_s = statistics.median(c.nfs_s)
+        error = (c.nfs_m - c.exact_m) / c.exact_m if c.exact_m == c.exact_m else float("nan")
+        exact = "-" if not c.with_exact else f"over {EXACT_LIMIT_S:g}" if (
+            c.exact_s != c.exact_s) else (
+            f"{c.exact_s:.2f} ({c.exact_s / floor_s:.1f}×)")
+        lines.append(
+            f"| {c.name} | {c.obstacles:,} | {ms(c.load_s)} | {ms(c.prepare_nfs_s)} / "
+            f"{ms(c.prepare_exact_s)} | {ms(c.query_nfs_s)} / {ms(c.query_exact_s)} | "
+            f"{floor_s:.2f} | {nfs_s:.2f} ({nfs_s / floor_s:.2f}×) | {exact} | "
+            f"{c.floor_mb:.0f} / {c.nfs_mb:.0f} / "
+            f"{'-' if c.exact_mb != c.exact_mb else f'{c.exact_mb:.0f}'} | "
+            f"{'-' if error != error else f'{error * 100:.3f}%'} |")
+    return lines
+
+
+def peer(rows: list[Case]) -> list[str]:
+    """extremitypathfinder at 400 random obstacles against the one-shot nfs of this run."""
+    import planners
+
+    case = next(c for c in rows if c.name == "random-400")
+    measured = planners.measure_peer("extremitypathfinder", 400, 900.0)
+    if measured.skipped:
+        return [f"extremitypathfinder at 400 obstacles: {measured.skipped}"]
+    _map, _prepared, ours = planners.measure_ours(400)
+    exact = next(m for m in ours if m.planner == "exact")
+    equal = sum(abs(a - b) <= planners.LENGTH_RTOL * max(a, b)
+                for a, b in zip(exact.lengths, measured.lengths, strict=True))
+    peer_s = measured.prep_s + measured.query_s[0]  # the map's own start and goal
+    nfs_s = statistics.median(case.nfs_s)
+    speedup = peer_s / nfs_s
+    verdict = "met" if speedup >= TARGET_PEER_SPEEDUP and equal == len(exact.lengths) else (
+        "NOT met")
+    in_process_s = case.load_s + case.prepare_nfs_s + case.query_nfs_s
+    return [
+        f"in this process, load + prepare + nfs query at 400 obstacles: "
+        f"{in_process_s * 1e3:.1f} ms, {peer_s / in_process_s:,.0f}× faster than "
+        "extremitypathfinder's preparation and query",
+        f"extremitypathfinder at 400 obstacles: preparation {measured.prep_s:.1f} s + query "
+        f"{measured.query_s[0] * 1e3:.0f} ms = {peer_s:.1f} s; one-shot nfs {nfs_s:.3f} s: "
+        f"{speedup:,.0f}× faster (target {TARGET_PEER_SPEEDUP:,.0f}×); exact lengths equal to "
+        f"its lengths on {equal} of {len(exact.lengths)} queries: {verdict}"]
+
+
+def targets(rows: list[Case]) -> list[str]:
+    big = max((c for c in rows if c.kind == "orchard"), key=lambda c: c.obstacles)
+    floor_s = statistics.median(big.floor_s)
+    nfs_ratio = statistics.median(big.nfs_s) / floor_s
+    # A run stopped at the limit took at least that long.
+    exact_ratio = (big.exact_s if big.exact_s == big.exact_s else EXACT_LIMIT_S) / floor_s
+    out = [
+        f"{big.name}: one-shot nfs {nfs_ratio:.2f}× the floor (target "
+        f"{TARGET_NFS_OVER_FLOOR}×): {'met' if nfs_ratio <= TARGET_NFS_OVER_FLOOR else 'NOT met'}",
+        f"{big.name}: one-shot exact {'over ' if big.exact_s != big.exact_s else ''}"
+        f"{exact_ratio:.1f}× the floor (target "
+        f"{TARGET_EXACT_OVER_FLOOR:g}×): "
+        f"{'met' if exact_ratio <= TARGET_EXACT_OVER_FLOOR else 'NOT met'}",
+        f"{big.name}: peak memory of one-shot nfs {big.nfs_mb:.0f} MB (target < "
+        f"{TARGET_PEAK_MB:g} MB): {'met' if big.nfs_mb < TARGET_PEAK_MB else 'NOT met'}",
+    ]
+    for c in rows:
+        if c.kind == "orchard" and c.exact_m == c.exact_m:
+            error = (c.nfs_m - c.exact_m) / c.exact_m
+            verdict = "met" if error < NFS_TOLERANCE else "NOT met"
+            out.append(f"{c.name}: nfs {error * 100:.3f}% longer than exact (target < "
+                       f"{NFS_TOLERANCE * 100:g}%): {verdict}")
+    problems = [f"{c.name} {p}" for c in rows for p in c.problems]
+    out.append("every route valid" if not problems else "INVALID: " + "; ".join(problems))
+    return out
+
+
+def draw(rows: list[Case], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for kind, marker in (("orchard", "s"), ("random", "o")):
+        chosen = sorted((c for c in rows if c.kind == kind), key=lambda c: c.obstacles)
+        if not chosen:
+            continue
+        n = [c.obstacles for c in chosen]
+        ax.plot(n, [statistics.median(c.floor_s) for c in chosen], marker=marker,
+                linestyle=":", color="grey", label=f"floor ({kind})")
+        ax.plot(n, [statistics.median(c.nfs_s) for c in chosen], marker=marker,
+                color="tab:blue", label=f"nfs ({kind})")
+        exact = [(c.obstacles, c.exact_s) for c in chosen if c.exact_s == c.exact_s]
+        if exact:
+            ax.plot(*zip(*exact, strict=True), marker=marker, linestyle="--",
+                    color="tab:red", label=f"exact ({kind})")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("obstacles")
+    ax.set_ylabel("one-shot `rover-nfs plan` wall time, s")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--floor", metavar="MAP", help=argparse.SUPPRESS)
+    parser.add_argument("--quick", action="store_true", help="small cases only")
+    parser.add_argument("--no-exact", action="store_true", help="skip the exact planner")
+    parser.add_argument("--peer", action="store_true",
+                        help="add extremitypathfinder at 400 random obstacles")
+    parser.add_argument("--plot", type=Path, default=DEFAULT_PLOT, metavar="FILE",
+                        help=f"the picture (default {DEFAULT_PLOT.name} beside this script)")
+    args = parser.parse_args()
+    if args.floor:
+        floor(args.floor)
+        return 0
+    print(describe())
+    print(f"clearance {CLEARANCE_M:g} m; one-shot times are medians of {REPEATS} new "
+          "processes (exact: one)")
+    rows = cases(args.quick)
+    with tempfile.TemporaryDirectory() as folder:
+        for case in rows:
+            # exact on every orchard, and on random fields up to EXACT_MAX_RANDOM obstacles
+            with_exact = not args.no_exact and (
+                case.kind == "orchard" or case.obstacles_wanted <= EXACT_MAX_RANDOM)
+            measure(case, Path(folder), with_exact=with_exact)
+            print(table([case])[-1], flush=True)
+    print()
+    print("\n".join(table(rows)))
+    print()
+    lines = targets(rows) if not args.no_exact else []
+    if args.peer:
+        lines += peer(rows)
+    print("\n".join(lines))
+    draw(rows, args.plot)
+    print(f"picture: {args.plot}")
+    return 1 if any(c.problems for c in rows) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
