@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-import time
+from collections.abc import Callable
 from datetime import datetime
 from pathlib import Path
 from typing import Any
@@ -151,8 +151,9 @@ def register(subparsers: Any) -> None:
 class ProgressLine:
     """The progress display: one line, redrawn in place on a terminal, every 5 s otherwise."""
 
-    def __init__(self, *, quiet: bool) -> None:
+    def __init__(self, *, quiet: bool, clock: Callable[[], float]) -> None:
         self.quiet = quiet
+        self.clock = clock  # the link's: the one the run's times are in
         self.tty = sys.stdout.isatty()
         self._last_print_s = -math.inf
 
@@ -165,7 +166,7 @@ class ProgressLine:
     def tick(self, sequencer: RunSequencer) -> None:
         if self.quiet or sequencer.driving_since_s is None or sequencer.finished:
             return
-        now_s = time.monotonic()
+        now_s = self.clock()
         if now_s - self._last_print_s < (0.2 if self.tty else 5.0):
             return
         self._last_print_s = now_s
@@ -224,7 +225,7 @@ def execute(run: FieldRun, args: argparse.Namespace, *, record_dir: Path,
         reports = run.upload(progress=bars)
     for report in reports:
         print(f"upload: {report.summary}")
-    display = ProgressLine(quiet=quiet)
+    display = ProgressLine(quiet=quiet, clock=run.link.clock)
     result: RunResult = run.start(on_event=display.event, on_tick=display.tick)
     display._clear()
     paths = run.write_record(record_dir, result)

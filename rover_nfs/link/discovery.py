@@ -2,8 +2,9 @@
 
 :func:`find_vehicle` listens until a deadline for the first ``HEARTBEAT`` of a vehicle (not a
 ground station, gimbal, ADS-B receiver or companion computer), or of system ``target_system``
-when one is given, while sending our own ground-station heartbeat once a second (a vehicle on
-``udpin`` learns where we are from it). When nothing matches it says what it did hear.
+when one is given (:class:`VehicleDiscovery`, driven by the link's one loop, which sends our own
+ground-station heartbeat once a second: a vehicle on ``udpin`` learns where we are from it).
+When nothing matches it says what it did hear.
 """
 
 from __future__ import annotations
@@ -15,12 +16,11 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from rover_nfs.errors import LinkError
 from rover_nfs.link.connection import MavConnection
+from rover_nfs.link.loop import HEARTBEAT_INTERVAL_S, Clock, Heartbeat, drive, gcs_heartbeat
 from rover_nfs.protocol.codec import Message
 
-__all__ = ["HEARTBEAT_INTERVAL_S", "VehicleInfo", "find_vehicle", "gcs_heartbeat"]
-
-#: How often a ground station says it is there (MAVLink's heartbeat rate).
-HEARTBEAT_INTERVAL_S = 1.0
+__all__ = ["HEARTBEAT_INTERVAL_S", "VehicleDiscovery", "VehicleInfo", "find_vehicle",
+           "gcs_heartbeat"]
 
 # Heartbeats of these types come from equipment around a vehicle, not from a vehicle.
 _NOT_VEHICLES = frozenset({
@@ -58,51 +58,80 @@ class VehicleInfo:
         return f"{autopilot} {kind}, system {self.system_id} component {self.component_id}"
 
 
-def gcs_heartbeat() -> Message:
-    """Our heartbeat: a ground station, no autopilot, active."""
-    return mavlink2.MAVLink_heartbeat_message(
-        mavlink2.MAV_TYPE_GCS, mavlink2.MAV_AUTOPILOT_INVALID, 0, 0,
-        mavlink2.MAV_STATE_ACTIVE, 3)
-
-
 def _is_vehicle(message: Message) -> bool:
     return (message.type not in _NOT_VEHICLES
             and message.autopilot != mavlink2.MAV_AUTOPILOT_INVALID
             and message.get_srcComponent() != mavlink2.MAV_COMP_ID_GIMBAL)
 
 
+class VehicleDiscovery:
+    """The search for a vehicle's heartbeat as a machine for :func:`~rover_nfs.link.loop.drive`
+    (sans-I/O: it sends nothing itself; the loop's own heartbeat tells a ``udpin`` vehicle
+    where we are). ``found`` is the vehicle, or ``error`` says what was heard instead."""
+
+    def __init__(self, url: str, *, target_system: int | None, timeout_s: float,
+                 now_s: float) -> None:
+        self.url = url
+        self.target_system = target_system
+        self.timeout_s = timeout_s
+        self.deadline_s = now_s + timeout_s
+        self.found: VehicleInfo | None = None
+        self.error: LinkError | None = None
+        self._heard: dict[tuple[int, int], str] = {}  # (system, component) → what it is
+        self._others = 0
+
+    @property
+    def finished(self) -> bool:
+        return self.found is not None or self.error is not None
+
+    def messages_to_send(self) -> list[Message]:
+        return []
+
+    def events(self) -> list[object]:
+        return []
+
+    def next_deadline_s(self) -> float | None:
+        return None if self.finished else self.deadline_s
+
+    def cancel(self, now_s: float) -> None:
+        self.error = LinkError(f"stopped while looking for the vehicle on {self.url}")
+
+    def handle_timer(self, now_s: float) -> None:
+        if not self.finished and now_s >= self.deadline_s:
+            self.error = LinkError(_nothing_found(self.url, self.timeout_s, self.target_system,
+                                                  self._heard, self._others))
+
+    def receive(self, message: Message, now_s: float) -> None:
+        if self.finished:
+            return
+        source = (message.get_srcSystem(), message.get_srcComponent())
+        if message.get_type() != "HEARTBEAT":
+            self._others += 1
+            return
+        if not _is_vehicle(message):
+            self._heard[source] = _enum_name("MAV_TYPE", message.type, "MAV_")
+            return
+        if self.target_system is not None and source[0] != self.target_system:
+            self._heard[source] = f"vehicle, {_enum_name('MAV_TYPE', message.type, 'MAV_TYPE_')}"
+            return
+        self.found = VehicleInfo(source[0], source[1], int(message.autopilot), int(message.type))
+
+
 def find_vehicle(connection: MavConnection, *, target_system: int | None = None,
-                 timeout_s: float = 10.0) -> VehicleInfo:
+                 timeout_s: float = 10.0, clock: Clock = time.monotonic,
+                 heartbeat: Heartbeat | None = None) -> VehicleInfo:
     """The first vehicle heartbeat (of ``target_system``, if given) within ``timeout_s``.
 
     Raises :class:`LinkError` naming the connection and what was heard instead.
     """
-    deadline_s = time.monotonic() + timeout_s
-    next_heartbeat_s = time.monotonic()
-    heard: dict[tuple[int, int], str] = {}  # (system, component) → what it is
-    others = 0
-    while True:
-        now_s = time.monotonic()
-        if now_s >= next_heartbeat_s:
-            connection.send(gcs_heartbeat())
-            next_heartbeat_s = now_s + HEARTBEAT_INTERVAL_S
-        if now_s >= deadline_s:
-            raise LinkError(_nothing_found(connection.url, timeout_s, target_system, heard,
-                                           others))
-        message = connection.receive(min(deadline_s, next_heartbeat_s))
-        if message is None:
-            continue
-        source = (message.get_srcSystem(), message.get_srcComponent())
-        if message.get_type() != "HEARTBEAT":
-            others += 1
-            continue
-        if not _is_vehicle(message):
-            heard[source] = _enum_name("MAV_TYPE", message.type, "MAV_")
-            continue
-        if target_system is not None and source[0] != target_system:
-            heard[source] = f"vehicle, {_enum_name('MAV_TYPE', message.type, 'MAV_TYPE_')}"
-            continue
-        return VehicleInfo(source[0], source[1], int(message.autopilot), int(message.type))
+    search = VehicleDiscovery(connection.url, target_system=target_system, timeout_s=timeout_s,
+                              now_s=clock())
+    if drive(connection, search, clock=clock, heartbeat=heartbeat):
+        raise KeyboardInterrupt
+    if search.found is None:
+        assert search.error is not None  # a finished search found a vehicle or failed
+        raise search.error
+    return search.found
 
 
 def _nothing_found(url: str, timeout_s: float, target_system: int | None,

@@ -1,16 +1,15 @@
 """A vehicle on a link: mission transfers run over a pymavlink connection, and their outcome.
 
 :func:`connect` opens a connection string and finds the vehicle by its heartbeat;
-:class:`VehicleLink` runs one :class:`~rover_nfs.protocol.MissionTransfer` per operation in a
-short loop (send what the machine says, hand it what arrives, wake it at its deadline) and
-sends our heartbeat once a second meanwhile. The machine decides everything about the
-protocol; this module adds what needs the link: the clock, restarting an upload the vehicle
-cancelled, and reading a mission back to confirm an upload whose final acknowledgement was lost.
+:class:`VehicleLink` runs one :class:`~rover_nfs.protocol.MissionTransfer` per operation in the
+link's one loop (:func:`~rover_nfs.link.loop.drive`), with the link's clock and heartbeat. The
+machine decides everything about the protocol; this module adds what needs the link:
+restarting an upload the vehicle cancelled, quoting the vehicle's reason for a refusal, and
+reading a mission back to confirm an upload whose final acknowledgement was lost.
 """
 
 from __future__ import annotations
 
-import contextlib
 import time
 from collections import Counter
 from collections.abc import Callable
@@ -25,8 +24,9 @@ from rover_nfs.link.connection import (
     MavConnection,
     open_connection,
 )
-from rover_nfs.link.discovery import HEARTBEAT_INTERVAL_S, VehicleInfo, find_vehicle, gcs_heartbeat
+from rover_nfs.link.discovery import VehicleInfo, find_vehicle
 from rover_nfs.link.errors import UploadUnconfirmedError
+from rover_nfs.link.loop import Clock, Heartbeat, drive
 from rover_nfs.link.report import UploadReport
 from rover_nfs.link.signing import SigningKey
 from rover_nfs.mission.errors import MissionError, VerifyError
@@ -87,16 +87,18 @@ class VehicleLink:
 
     def __init__(self, connection: MavConnection, vehicle: VehicleInfo, *,
                  config: TransferConfig | None = None,
-                 upload_attempts: int = DEFAULT_UPLOAD_ATTEMPTS) -> None:
+                 upload_attempts: int = DEFAULT_UPLOAD_ATTEMPTS,
+                 clock: Clock = time.monotonic, heartbeat: Heartbeat | None = None) -> None:
         if upload_attempts < 1:
             raise ValueError(f"upload_attempts must be at least 1, got {upload_attempts!r}")
         self.connection = connection
         self.vehicle = vehicle
         self.config = config if config is not None else link_config()
         self.upload_attempts = upload_attempts
-        # A link is made once find_vehicle() has heard the vehicle, sending our heartbeat as
-        # it listened: the next is due a second later.
-        self._next_heartbeat_s = time.monotonic() + HEARTBEAT_INTERVAL_S
+        #: The link's one clock: every loop on it, and every wait, reads this.
+        self.clock = clock
+        #: Our heartbeat's schedule, kept across the loops run one after another.
+        self.heartbeat = heartbeat if heartbeat is not None else Heartbeat()
         self._signing_warned = False
 
     @property
@@ -149,7 +151,7 @@ class VehicleLink:
         :class:`~rover_nfs.mission.VerifyError` (read-back differs) or :class:`LinkError`.
         """
         self._check_numbering(mission)
-        started_s = time.monotonic()
+        started_s = self.clock()
         sent: Counter[str] = Counter()
         restarts = 0
         acknowledged = True
@@ -181,7 +183,7 @@ class VehicleLink:
             self._confirm(mission, acknowledged, progress)
             verified = True
         retries = (sent["MISSION_COUNT"] - 1) + max(sent["MISSION_ITEM_INT"] - len(mission), 0)
-        return UploadReport(mission.mission_type, len(mission), time.monotonic() - started_s,
+        return UploadReport(mission.mission_type, len(mission), self.clock() - started_s,
                             mission.content_hash(), acknowledged, verified, retries, restarts)
 
     def download(self, mission_type: MissionType = MissionType.MISSION, *,
@@ -234,59 +236,36 @@ class VehicleLink:
     def _run(self, start: Callable[[MissionTransfer, float], None],
              progress: ProgressCallback | None = None,
              sent: Counter[str] | None = None) -> TransferComplete:
-        """Run one operation to its end: the short loop around the sans-I/O machine."""
+        """Run one operation to its end in the link's loop."""
         transfer = MissionTransfer(self.config, self.vehicle.system_id,
                                    self.vehicle.component_id, GCS_SYSTEM_ID, GCS_COMPONENT_ID)
-        sent = sent if sent is not None else Counter()
+        operation = _OneOperation(transfer, sent if sent is not None else Counter())
         texts: list[str] = []
-        start(transfer, time.monotonic())
-        try:
-            while True:
-                for message in transfer.messages_to_send():
-                    self.connection.send(message)
-                    sent[message.get_type()] += 1
-                for event in transfer.events():
-                    if isinstance(event, TransferComplete):
-                        return event
-                    if isinstance(event, TransferFailed):
-                        if event.by_vehicle and not texts:
-                            self._await_text(texts)
-                        raise self._hinting(_quoting(event.error(), texts))
-                    if isinstance(event, Progress) and progress is not None:
-                        progress(event)
-                now_s = time.monotonic()
-                if now_s >= self._next_heartbeat_s:
-                    self.connection.send(gcs_heartbeat())
-                    self._next_heartbeat_s = now_s + HEARTBEAT_INTERVAL_S
-                deadline_s = transfer.next_deadline_s()
-                until_s = self._next_heartbeat_s if deadline_s is None else min(
-                    deadline_s, self._next_heartbeat_s)
-                expected = transfer.expected_message()
-                if expected is not None:
-                    self.connection.prepare(expected)  # packed while the vehicle works
-                message = self.connection.receive(until_s)
-                now_s = time.monotonic()
-                if message is not None:
-                    self._note_text(message, texts)
-                    transfer.receive(message, now_s)  # it ignores what is not for it
-                transfer.handle_timer(now_s)
-        except KeyboardInterrupt:
-            # Tell the vehicle (an upload or download it is serving stops at once), then stop.
-            transfer.cancel(time.monotonic())
-            with contextlib.suppress(LinkError):
-                for message in transfer.messages_to_send():
-                    self.connection.send(message)
-            raise
+        start(transfer, self.clock())
+
+        def on_event(event: object) -> None:
+            if isinstance(event, Progress) and progress is not None:
+                progress(event)
+
+        interrupted = drive(self.connection, operation, clock=self.clock,
+                            heartbeat=self.heartbeat, on_event=on_event,
+                            on_message=lambda message, _now_s: self._note_text(message, texts))
+        if interrupted:  # the vehicle has been told (the cancel went out): Ctrl-C ends it
+            raise KeyboardInterrupt
+        outcome = operation.outcome
+        if isinstance(outcome, TransferFailed):
+            if outcome.by_vehicle and not texts:
+                self._await_text(texts)
+            raise self._hinting(_quoting(outcome.error(), texts))
+        assert isinstance(outcome, TransferComplete)
+        return outcome
 
     def _await_text(self, texts: list[str]) -> None:
         """Listen a moment for the warning that follows a refusal (ArduPilot sends its
         ``MISSION_ACK`` first, then the STATUSTEXT saying why)."""
-        until_s = time.monotonic() + _TEXT_GRACE_S
-        while not texts:
-            message = self.connection.receive(until_s)
-            if message is None:
-                return
-            self._note_text(message, texts)
+        wait = _Listen(self.clock() + _TEXT_GRACE_S, done=lambda: bool(texts))
+        drive(self.connection, wait, clock=self.clock, heartbeat=self.heartbeat,
+              on_message=lambda message, _now_s: self._note_text(message, texts))
 
     def _hinting(self, error: TransferError) -> TransferError:
         """Add why the vehicle may not hear us, when signatures tell (one side signs)."""
@@ -305,6 +284,81 @@ class VehicleLink:
             del texts[:-_TEXTS_KEPT]
 
 
+class _OneOperation:
+    """A :class:`MissionTransfer` running one operation, as a machine for the loop: finished
+    once it reports its outcome; counts what it sends (for the upload report's retries)."""
+
+    def __init__(self, transfer: MissionTransfer, sent: Counter[str]) -> None:
+        self.transfer = transfer
+        self.sent = sent
+        self.outcome: TransferComplete | TransferFailed | None = None
+
+    @property
+    def finished(self) -> bool:
+        return self.outcome is not None
+
+    def messages_to_send(self) -> list[Message]:
+        out = self.transfer.messages_to_send()
+        for message in out:
+            self.sent[message.get_type()] += 1
+        return out
+
+    def events(self) -> list[object]:
+        out: list[object] = list(self.transfer.events())
+        for event in out:
+            if isinstance(event, (TransferComplete, TransferFailed)):
+                self.outcome = event
+        return out
+
+    def receive(self, message: Message, now_s: float) -> None:
+        self.transfer.receive(message, now_s)  # it ignores what is not for it
+
+    def handle_timer(self, now_s: float) -> None:
+        self.transfer.handle_timer(now_s)
+
+    def next_deadline_s(self) -> float | None:
+        return self.transfer.next_deadline_s()
+
+    def expected_message(self) -> Message | None:
+        return self.transfer.expected_message()
+
+    def cancel(self, now_s: float) -> None:
+        # The vehicle is told (an upload or download it is serving stops at once).
+        self.transfer.cancel(now_s)
+
+
+class _Listen:
+    """Listen until ``done()`` or ``until_s``, whichever comes first (what arrives goes to the
+    loop's ``on_message``)."""
+
+    def __init__(self, until_s: float, *, done: Callable[[], bool]) -> None:
+        self.until_s = until_s
+        self.done = done
+        self._over = False
+
+    @property
+    def finished(self) -> bool:
+        return self._over or self.done()
+
+    def messages_to_send(self) -> list[Message]:
+        return []
+
+    def events(self) -> list[object]:
+        return []
+
+    def receive(self, message: Message, now_s: float) -> None:
+        self.handle_timer(now_s)
+
+    def handle_timer(self, now_s: float) -> None:
+        self._over = self._over or now_s >= self.until_s
+
+    def next_deadline_s(self) -> float | None:
+        return self.until_s
+
+    def cancel(self, now_s: float) -> None:
+        self._over = True
+
+
 def _quoting(error: TransferError, texts: list[str]) -> TransferError:
     if texts:
         quoted = "; ".join(dict.fromkeys(texts))  # in order, without repeats
@@ -314,7 +368,8 @@ def _quoting(error: TransferError, texts: list[str]) -> TransferError:
 
 def connect(url: str, *, target_system: int | None = None, timeout_s: float = 10.0,
             config: TransferConfig | None = None,
-            signing_key: SigningKey | None = None) -> VehicleLink:
+            signing_key: SigningKey | None = None,
+            clock: Clock = time.monotonic) -> VehicleLink:
     """Open ``url`` and find the vehicle on it by its heartbeat, within ``timeout_s``.
 
     ``url`` is a pymavlink connection string (``tcp:HOST:PORT``, ``udp:``/``udpin:HOST:PORT``,
@@ -329,7 +384,9 @@ def connect(url: str, *, target_system: int | None = None, timeout_s: float = 10
         raise ValueError(f"timeout_s must be positive, got {timeout_s!r}")
     connection = open_connection(url, connect_timeout_s=timeout_s, signing_key=signing_key)
     try:
-        vehicle = find_vehicle(connection, target_system=target_system, timeout_s=timeout_s)
+        heartbeat = Heartbeat()
+        vehicle = find_vehicle(connection, target_system=target_system, timeout_s=timeout_s,
+                               clock=clock, heartbeat=heartbeat)
     except LinkError:
         connection.close()
         hint = connection.signatures.failure_hint()
@@ -341,4 +398,4 @@ def connect(url: str, *, target_system: int | None = None, timeout_s: float = 10
     except BaseException:
         connection.close()
         raise
-    return VehicleLink(connection, vehicle, config=config)
+    return VehicleLink(connection, vehicle, config=config, clock=clock, heartbeat=heartbeat)

@@ -1,23 +1,22 @@
-"""The loop that runs a :class:`~rover_nfs.run.sequencer.RunSequencer` over a vehicle link.
+"""A run over a vehicle link: the :class:`~rover_nfs.run.sequencer.RunSequencer` in the link's
+one loop (:func:`~rover_nfs.link.loop.drive`), and how the run ended (:class:`RunResult`).
 
-It moves messages between the connection and the sans-I/O sequencer, sends the ground
-station's heartbeat every second, records the driven track from ``GLOBAL_POSITION_INT``, and
-reports to a callback. Ctrl-C (``KeyboardInterrupt``) or ``stop_requested()`` turns into the
-sequencer's stop, so the vehicle is told to HOLD and the loop waits for it to show HOLD; a
-second Ctrl-C while stopping gives up at once.
+Around the loop it records the driven track from ``GLOBAL_POSITION_INT`` and reports to the
+caller. Ctrl-C (the loop's cancel) or ``stop_requested()`` turns into the sequencer's stop, so
+the vehicle is told to HOLD and the run waits for it to show HOLD; a second Ctrl-C while
+stopping gives up at once.
 """
 
 from __future__ import annotations
 
-import contextlib
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
-from rover_nfs.errors import ErrorKind, LinkError
+from rover_nfs.errors import ErrorKind
 from rover_nfs.geodesy import LocalFrame
 from rover_nfs.link import VehicleLink
-from rover_nfs.link.discovery import gcs_heartbeat
+from rover_nfs.link.loop import drive
 from rover_nfs.run.record import TrackPoint
 from rover_nfs.run.sequencer import (
     Event,
@@ -29,8 +28,7 @@ from rover_nfs.run.sequencer import (
 
 __all__ = ["RunResult", "run_sequencer"]
 
-_HEARTBEAT_INTERVAL_S = 1.0
-_POLL_S = 0.2
+Message = Any
 
 
 @dataclass
@@ -84,62 +82,37 @@ def run_sequencer(
     on_event: Callable[[Event], None] | None = None,
     on_tick: Callable[[RunSequencer], None] | None = None,
     stop_requested: Callable[[], bool] | None = None,
-    clock: Callable[[], float] = time.monotonic,
 ) -> RunResult:
-    """Run ``sequencer`` to its end over ``link``; returns how it ended."""
+    """Run ``sequencer`` to its end over ``link`` (the link's one loop and clock); returns how
+    it ended."""
     track: list[TrackPoint] = []
     ended: list[Event] = []  # the events that end a run
-    started_s = clock()
-    next_heartbeat_s = started_s
-    interrupted = False
-    sequencer.start(started_s)
-    while not sequencer.finished:
-        try:
-            now_s = clock()
-            if now_s >= next_heartbeat_s:
-                link.connection.send(gcs_heartbeat())
-                next_heartbeat_s = now_s + _HEARTBEAT_INTERVAL_S
-            for message in sequencer.messages_to_send():
-                link.connection.send(message)
-            deadline_s = sequencer.next_deadline_s()
-            until_s = min(next_heartbeat_s, now_s + _POLL_S,
-                          deadline_s if deadline_s is not None else now_s + _POLL_S)
-            message = link.connection.receive(until_s)
-            now_s = clock()
-            if message is not None:
-                sequencer.receive(message, now_s)
-                if (message.get_type() == "GLOBAL_POSITION_INT"
-                        and sequencer.telemetry.is_from_vehicle(message)
-                        and not (message.lat == 0 and message.lon == 0)):
-                    lat, lon = message.lat / 1e7, message.lon / 1e7
-                    x, y = frame.to_local(lat, lon)
-                    track.append(TrackPoint(now_s - started_s, lat, lon, float(x), float(y),
-                                            sequencer.state.speed_m_s))
-            sequencer.handle_timer(now_s)
-            for message in sequencer.messages_to_send():
-                link.connection.send(message)
-            for event in sequencer.events():
-                if isinstance(event, (MissionComplete, Stopped, RunFailed)):
-                    ended.append(event)
-                if on_event is not None:
-                    on_event(event)
-            if on_tick is not None:
-                on_tick(sequencer)
-            if stop_requested is not None and stop_requested():
-                sequencer.stop("stopped by the caller", clock())
-        except KeyboardInterrupt:
-            if interrupted:
-                raise
-            interrupted = True
-            sequencer.stop("interrupted (Ctrl-C)", clock(), kind=ErrorKind.INTERRUPTED)
-    with contextlib.suppress(LinkError):  # last words (a disarm after a refused AUTO)
-        for message in sequencer.messages_to_send():
-            link.connection.send(message)
-    for event in sequencer.events():  # a stop can finish the run before the loop drains it
-        if isinstance(event, (MissionComplete, Stopped, RunFailed)):
-            ended.append(event)
+    started_s = link.clock()
+
+    def record(message: Message, now_s: float) -> None:
+        if (message.get_type() == "GLOBAL_POSITION_INT"
+                and sequencer.telemetry.is_from_vehicle(message)
+                and not (message.lat == 0 and message.lon == 0)):
+            lat, lon = message.lat / 1e7, message.lon / 1e7
+            x, y = frame.to_local(lat, lon)
+            track.append(TrackPoint(now_s - started_s, lat, lon, float(x), float(y),
+                                    sequencer.state.speed_m_s))
+
+    def event(happened: Event) -> None:
+        if isinstance(happened, (MissionComplete, Stopped, RunFailed)):
+            ended.append(happened)
         if on_event is not None:
-            on_event(event)
+            on_event(happened)
+
+    def tick(now_s: float) -> None:
+        if on_tick is not None:
+            on_tick(sequencer)
+        if stop_requested is not None and not sequencer.finished and stop_requested():
+            sequencer.stop("stopped by the caller", now_s)
+
+    sequencer.start(started_s)
+    drive(link.connection, sequencer, clock=link.clock, heartbeat=link.heartbeat,
+          on_event=event, on_message=record, on_tick=tick)
     reached = list(sequencer.state.reached_seqs)
     last = ended[-1] if ended else sequencer.failure
     if isinstance(last, MissionComplete):

@@ -22,25 +22,24 @@ the start given, if one is; the run checks it again before arming.
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
 from types import TracebackType
 from typing import Any
 
-from pymavlink.dialects.v20 import ardupilotmega as mavlink2
-
 from rover_nfs.errors import LinkError, MapError, NoRouteError
 from rover_nfs.geodesy import LocalFrame
 from rover_nfs.link import UploadReport, VehicleLink, connect
+from rover_nfs.link.loop import drive
 from rover_nfs.link.signing import load_signing_key
 from rover_nfs.maps.model import Map
 from rover_nfs.mission import Mission, dump_waypoints, map_to_fence, route_to_mission
 from rover_nfs.planning import Planner, PreparedMap, Route, plan, prepare
-from rover_nfs.run.commands import RoverMode, set_mode_command
+from rover_nfs.run.commands import RoverMode
 from rover_nfs.run.corners import CornerAllowance, corner_allowance
 from rover_nfs.run.driver import RunResult, run_sequencer
+from rover_nfs.run.exchanges import ModeChange
 from rover_nfs.run.params import read_params, set_param
 from rover_nfs.run.position import (
     VehicleFix,
@@ -60,23 +59,12 @@ Point = tuple[float, float]
 
 def hold(link: VehicleLink, *, timeout_s: float = 10.0) -> None:
     """Put the vehicle in HOLD and wait until its heartbeat shows it (or raise LinkError)."""
-    target = (link.vehicle.system_id, link.vehicle.component_id)
-    deadline_s = time.monotonic() + timeout_s
-    next_send_s = 0.0
-    while True:
-        now_s = time.monotonic()
-        if now_s >= deadline_s:
-            raise LinkError(f"the vehicle on {link.url} did not confirm HOLD within "
-                            f"{timeout_s:g} s")
-        if now_s >= next_send_s:
-            link.connection.send(set_mode_command(target, RoverMode.HOLD))
-            next_send_s = now_s + 1.0
-        message = link.connection.receive(min(deadline_s, next_send_s))
-        if (message is not None and message.get_type() == "HEARTBEAT"
-                and message.get_srcSystem() == target[0]
-                and message.type != mavlink2.MAV_TYPE_GCS
-                and message.custom_mode == RoverMode.HOLD):
-            return
+    change = ModeChange((link.vehicle.system_id, link.vehicle.component_id), RoverMode.HOLD,
+                        now_s=link.clock(), timeout_s=timeout_s, mode_name="HOLD")
+    if drive(link.connection, change, clock=link.clock, heartbeat=link.heartbeat):
+        raise KeyboardInterrupt
+    if change.error is not None:
+        raise LinkError(f"the vehicle on {link.url}: {change.error}")
 
 
 class FieldRun:

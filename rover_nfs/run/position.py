@@ -16,18 +16,17 @@ with what is wrong, by how much, and what to do:
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass
 
-from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from shapely.geometry import Point as ShapelyPoint
 
 from rover_nfs.errors import ErrorKind, LinkError, RoverNfsError
 from rover_nfs.geodesy import LocalFrame, distance_m
 from rover_nfs.link import VehicleLink
+from rover_nfs.link.loop import drive
 from rover_nfs.maps.model import Map
 from rover_nfs.mission.model import Mission
-from rover_nfs.run.commands import set_message_interval_command
+from rover_nfs.run.exchanges import PositionWait
 
 __all__ = [
     "FAR_FROM_MAP_M",
@@ -76,28 +75,15 @@ class VehicleFix:
 def read_vehicle_fix(link: VehicleLink, *, timeout_s: float, rate_hz: float = 5.0) -> VehicleFix:
     """The vehicle's first position within ``timeout_s``; :class:`VehiclePositionError` saying
     what its GPS reports when it gives none (a silent link is a :class:`LinkError`)."""
-    target = (link.vehicle.system_id, link.vehicle.component_id)
-    link.connection.send(set_message_interval_command(
-        target, mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, rate_hz))
-    deadline_s = time.monotonic() + timeout_s
-    fix_type: int | None = None
-    satellites: int | None = None
-    heard = False
-    while True:
-        now_s = time.monotonic()
-        if now_s >= deadline_s:
-            break
-        message = link.connection.receive(min(deadline_s, now_s + 1.0))
-        if message is None or message.get_srcSystem() != target[0]:
-            continue
-        heard = True
-        kind = message.get_type()
-        if kind == "GPS_RAW_INT":
-            fix_type, satellites = int(message.fix_type), int(message.satellites_visible)
-        elif kind == "GLOBAL_POSITION_INT" and not (message.lat == 0 and message.lon == 0):
-            return VehicleFix(message.lat / 1e7, message.lon / 1e7, fix_type, satellites)
-    if not heard:
+    wait = PositionWait((link.vehicle.system_id, link.vehicle.component_id),
+                        now_s=link.clock(), timeout_s=timeout_s, rate_hz=rate_hz)
+    if drive(link.connection, wait, clock=link.clock, heartbeat=link.heartbeat):
+        raise KeyboardInterrupt
+    if wait.result is not None:
+        return VehicleFix(*wait.result)
+    if not wait.heard:
         raise LinkError(f"the vehicle on {link.url} sent nothing for {timeout_s:g} s")
+    fix_type, satellites = wait.fix_type, wait.satellites
     gps = "no GPS report" if fix_type is None else (
         f"GPS: {_FIX_NAMES.get(fix_type, f'fix type {fix_type}')}, {satellites or 0} satellites")
     raise VehiclePositionError(

@@ -392,6 +392,10 @@ class RunSequencer:
         self._enter(Phase.STOPPING, now_s, deadline_s=now_s + self.config.stop_timeout_s)
         self._act(now_s)
 
+    def cancel(self, now_s: float) -> None:
+        """Ctrl-C: :meth:`stop` with the user's reason (the loop's cancel)."""
+        self.stop("interrupted (Ctrl-C)", now_s, kind=ErrorKind.INTERRUPTED)
+
     def receive(self, message: Message, now_s: float) -> None:
         if self.finished or not self.telemetry.receive(message, now_s):
             return

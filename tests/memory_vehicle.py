@@ -1,0 +1,99 @@
+"""The simulated rover (``sitl.Vehicle``, sans-I/O) and the ground side in one process, on one
+test clock, with no socket and no sleeping: :class:`MemoryConnection` stands where a
+pymavlink connection would, so that the link's one loop drives the ground side's machines
+against the one vehicle model the project has.
+
+Messages cross as bytes (packed by each side, parsed by the other), as on a wire. Waiting for a
+message (``receive(until_s)``) advances the clock to the vehicle's next deadline, lets it work,
+and so on until a message arrives or ``until_s`` is reached: simulated minutes take wall
+milliseconds.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from typing import Any
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from sitl.codec import Decoder, Encoder
+from sitl.mission_server import MissionServer, MissionServerConfig, Peer
+from sitl.params import ParamStore
+from sitl.vehicle import Vehicle, VehicleConfig
+
+GROUND = (255, 190)
+
+
+class TestClock:
+    """A clock that moves only when told (``now_s`` is what the loop reads)."""
+
+    __test__ = False  # not a test class, for pytest
+
+    def __init__(self, start_s: float = 0.0) -> None:
+        self.now_s = start_s
+        self.reads = 0
+
+    def __call__(self) -> float:
+        self.reads += 1
+        return self.now_s
+
+    def advance_to(self, t_s: float) -> None:
+        self.now_s = max(self.now_s, t_s)
+
+
+class MemoryConnection:
+    """A ground station's connection to ``vehicle``, in memory, on ``clock``."""
+
+    url = "memory:vehicle"
+
+    def __init__(self, vehicle: Vehicle, clock: TestClock) -> None:
+        self.vehicle = vehicle
+        self.clock = clock
+        self.sent: list[Any] = []
+        self._ground = mavlink2.MAVLink(None, srcSystem=GROUND[0], srcComponent=GROUND[1])
+        self._ground_seq = 0
+        self._vehicle_in = Decoder()
+        self._vehicle_out = Encoder(vehicle.config.sysid, vehicle.config.compid)
+        self._ground_in = mavlink2.MAVLink(None)
+        self._inbox: deque[Any] = deque()
+
+    def send(self, message: Any) -> None:
+        self.sent.append(message)
+        data = message.pack(self._ground)
+        self._ground.seq = (self._ground.seq + 1) % 256
+        now_s = self.clock.now_s
+        for decoded in self._vehicle_in.feed(data):
+            self._deliver(self.vehicle.handle(decoded, Peer(0, *GROUND), now_s))
+
+    def prepare(self, message: Any) -> None:
+        pass
+
+    def receive(self, until_s: float) -> Any | None:
+        while not self._inbox:
+            step_s = min(self.vehicle.next_deadline_s(),
+                         self.vehicle.next_protocol_deadline_s() or until_s, until_s)
+            step_s = max(step_s, self.clock.now_s)
+            self.clock.advance_to(step_s)
+            self._deliver(self.vehicle.update(step_s))
+            if step_s >= until_s and not self._inbox:
+                return None
+        return self._inbox.popleft()
+
+    def _deliver(self, outgoing: list[Any]) -> None:
+        for item in outgoing:
+            data = self._vehicle_out.encode(item.message)
+            for message in self._ground_in.parse_buffer(data) or []:
+                self._inbox.append(message)
+
+    def close(self) -> None:
+        pass
+
+
+def memory_vehicle(*, home: tuple[float, float, float] = (-35.363262, 149.165237, 584.0),
+                   ekf_delay_s: float = 3.0, params: dict[str, float] | None = None
+                   ) -> Vehicle:
+    vehicle = Vehicle(VehicleConfig(home_lat_deg=home[0], home_lon_deg=home[1],
+                                    home_alt_m=home[2], ekf_delay_s=ekf_delay_s),
+                      params=ParamStore(overrides=dict(params or {})),
+                      missions=MissionServer(MissionServerConfig(sysid=1)))
+    return vehicle
