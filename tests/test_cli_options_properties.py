@@ -19,7 +19,7 @@ from typing import Any
 
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
-from test_link_connection import closed_tcp_port
+from link_fixtures import closed_tcp_port
 
 from rover_nfs.cli.arguments import (
     PICTURE_SUFFIXES,

@@ -9,10 +9,14 @@ import sys
 from pathlib import Path
 
 import pytest
+from link_fixtures import (  # noqa: F401
+    closed_tcp_port,
+    drop_first_accepted_ack,
+    flight_plan,
+    udp_proxy,
+)
 from pymavlink import mavwp
 from sitl_fixtures import start_rover  # noqa: F401
-from test_link_connection import closed_tcp_port
-from test_link_transfer import drop_first_accepted_ack, flight_plan, udp_proxy  # noqa: F401
 
 from rover_nfs.cli.exit_codes import ExitCode
 from rover_nfs.cli.main import main

@@ -10,6 +10,7 @@ import time
 from collections.abc import Callable, Iterator
 
 import pytest
+from link_fixtures import closed_tcp_port
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mav
 from sitl_fixtures import start_rover  # noqa: F401
@@ -34,13 +35,6 @@ def silent_udp_port() -> Iterator[int]:
         yield sock.getsockname()[1]
     finally:
         sock.close()
-
-
-def closed_tcp_port() -> int:
-    """A port on 127.0.0.1 that nothing listens on (bound, then released)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
-        sock.bind(("127.0.0.1", 0))
-        return int(sock.getsockname()[1])
 
 
 def send_heartbeat(port: int, sysid: int, compid: int, mav_type: int, autopilot: int) -> None:

@@ -13,10 +13,10 @@ import time
 from pathlib import Path
 
 import pytest
+from link_fixtures import flight_plan, scaled_config
 from pymavlink.dialects.v20 import ardupilotmega as mav
 from sitl_fixtures import connect as sitl_client
 from sitl_fixtures import start_rover  # noqa: F401
-from test_link_transfer import flight_plan, scaled_config
 
 from rover_nfs.cli.exit_codes import ExitCode
 from rover_nfs.cli.main import build_parser as build_cli_parser
