@@ -25,8 +25,8 @@ import pytest
 import shapely
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from map_mutations import mutated_bytes, mutated_documents
 from shapely.geometry import LineString
-from test_robust_maps import mutated_bytes, mutated_documents
 
 from rover_nfs import MapError, NoRouteError, load_map, plan
 from rover_nfs.cli.exit_codes import ExitCode
