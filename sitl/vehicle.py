@@ -4,7 +4,8 @@
 (:mod:`sitl.server`) feeds it every decoded message with its :class:`Peer` and the simulated
 time, calls :meth:`Vehicle.update` as time passes, and sends the :class:`Outgoing` messages
 both return. It dispatches mission-protocol messages to :class:`MissionServer`, parameter
-messages to :class:`ParamStore`, and handles the rest itself:
+messages to :class:`ParamStore`, commands to :mod:`sitl.commands`, modes and arming to
+:mod:`sitl.modes`, and keeps the rest (boot, driving, fence, telemetry):
 
 - boot: custom mode 16 (initialising) for ``boot_s``, then ``INITIAL_MODE`` (MANUAL); the
   GPS has a fix at once but the EKF has a position (and home is set) only after
@@ -48,11 +49,13 @@ from dataclasses import dataclass, field, replace
 
 from sitl.codec import MavMessage, deg_to_e7, e7_to_deg, mavlink
 from sitl.collision import CollisionEvent, CollisionMonitor
+from sitl.commands import handle_command
 from sitl.frames import EnuFrame
 from sitl.geofence import Geofence
 from sitl.kinematics import LegCommand, MotionLimits, Pose, Unicycle, follow_leg
 from sitl.mission_items import MISSION, StoredItem
 from sitl.mission_server import MissionServer, Outgoing, Peer
+from sitl.modes import MODE_NAMES, set_mode, set_mode_from_command
 from sitl.navigation import MissionExecutor, NavContext
 from sitl.params import ParamStore
 from sitl.telemetry import (
@@ -65,7 +68,6 @@ from sitl.telemetry import (
     RTL,
     TelemetryScheduler,
     TelemetryView,
-    autopilot_version,
     global_position_int,
     gps_raw_int,
     heartbeat,
@@ -86,22 +88,11 @@ __all__ = [
     "VehicleConfig",
 ]
 
-MODE_NAMES = {MANUAL: "MANUAL", ACRO: "ACRO", HOLD: "HOLD", AUTO: "AUTO", RTL: "RTL",
-              GUIDED: "GUIDED", INITIALISING: "INITIALISING"}
-_POSITION_MODES = {AUTO, RTL, GUIDED}
-#: Modes that need the EKF's estimate: the position modes, and ACRO, which needs a velocity
-#: estimate (Rover's ``ModeAcro::requires_velocity``, for a rover without skid steering).
-_EKF_MODES = _POSITION_MODES | {ACRO}
 #: ``MIS_DONE_BEHAVE`` → the mode to switch to at the end of a mission (0 HOLD and 1 LOITER
 #: stay in AUTO: a car "loitering" stops where it is, as HOLD does).
 _DONE_MODES = {2: ACRO, 3: MANUAL}
 
 _R = mavlink
-_ACCEPTED = _R.MAV_RESULT_ACCEPTED
-_FAILED = _R.MAV_RESULT_FAILED
-_DENIED = _R.MAV_RESULT_DENIED
-_UNSUPPORTED = _R.MAV_RESULT_UNSUPPORTED
-_FORCE_ARM_MAGIC = 21196  # param2 of ARM_DISARM that skips the checks, as on ArduPilot
 
 _MISSION_MESSAGES = {
     "MISSION_COUNT", "MISSION_ITEM", "MISSION_ITEM_INT", "MISSION_REQUEST_LIST",
@@ -308,11 +299,11 @@ class Vehicle:
         if kind in ("COMMAND_LONG", "COMMAND_INT"):
             if not self._targets_us(message):
                 return []
-            return self._on_command(message, peer, now_s)
+            return handle_command(self, message, peer, now_s)
         if kind == "SET_MODE":
             if getattr(message, "target_system", 0) not in (0, self.config.sysid):
                 return []
-            result, out = self._set_mode_common(
+            result, out = set_mode_from_command(self,
                 int(message.base_mode), int(message.custom_mode), now_s)
             # ArduPilot acks the SET_MODE message with a COMMAND_ACK whose command is 11.
             ack = mavlink.MAVLink_command_ack_message(
@@ -341,160 +332,11 @@ class Vehicle:
         return getattr(message, "target_system", 0) in (0, self.config.sysid) and getattr(
             message, "target_component", 0) in (0, self.config.compid)
 
-    def _on_command(self, message: MavMessage, peer: Peer, now_s: float) -> list[Outgoing]:
-        command = int(message.command)
-        p = [float(message.param1), float(message.param2), float(message.param3),
-             float(message.param4)]
-        out: list[Outgoing] = []
-        result = _UNSUPPORTED
-        if command == _R.MAV_CMD_COMPONENT_ARM_DISARM:
-            result, out = self._arm_disarm(p[0], p[1], now_s)
-        elif command == _R.MAV_CMD_DO_SET_MODE:
-            result, out = self._set_mode_common(int(p[0]), int(p[1]), now_s)
-        elif command == _R.MAV_CMD_MISSION_START:
-            result, out = self._mission_start(p[0], p[1], now_s)
-        elif command == _R.MAV_CMD_DO_SET_MISSION_CURRENT:
-            # ArduPilot checks the index first (DENIED), then whether it could be made
-            # current (FAILED: no navigation item from it on).
-            if not 0 <= p[0] < self.missions.count(MISSION):
-                result = _DENIED
-            else:
-                ok, out = self._set_current(int(p[0]), now_s)
-                result = _ACCEPTED if ok else _FAILED
-        elif command == _R.MAV_CMD_GET_HOME_POSITION:
-            home = home_position(self.view(now_s))
-            if home is not None:
-                out.append(Outgoing(home, peer.link))
-            result = _ACCEPTED if home is not None else _FAILED
-        elif command == _R.MAV_CMD_REQUEST_MESSAGE:
-            reply = self._requested_message(int(p[0]), now_s)
-            if reply is not None:
-                out.append(Outgoing(reply, peer.link))
-            result = _ACCEPTED if reply is not None else _FAILED
-        elif command == _R.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
-            out.append(Outgoing(autopilot_version(), peer.link))
-            result = _ACCEPTED
-        elif command == _R.MAV_CMD_SET_MESSAGE_INTERVAL:
-            result = self._set_interval(int(p[0]), p[1])
-        ack = mavlink.MAVLink_command_ack_message(command, result, 0, 0, peer.sysid, peer.compid)
-        return [*out, Outgoing(ack, peer.link)]
-
-    def _requested_message(self, message_id: int, now_s: float) -> MavMessage | None:
-        view = self.view(now_s)
-        builders: dict[int, Callable[[], MavMessage | None]] = {
-            _R.MAVLINK_MSG_ID_HOME_POSITION: lambda: home_position(view),
-            _R.MAVLINK_MSG_ID_HEARTBEAT: lambda: heartbeat(view),
-            _R.MAVLINK_MSG_ID_SYS_STATUS: lambda: sys_status(view),
-            _R.MAVLINK_MSG_ID_GPS_RAW_INT: lambda: gps_raw_int(view),
-            _R.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: lambda: global_position_int(view),
-            _R.MAVLINK_MSG_ID_AUTOPILOT_VERSION: autopilot_version,
-            _R.MAVLINK_MSG_ID_MISSION_CURRENT: lambda: self.executor.current_message(
-                self.missions.count(MISSION)),
-        }
-        builder = builders.get(message_id)
-        return builder() if builder is not None else None
-
-    def _set_interval(self, message_id: int, interval_us: float) -> int:
-        names = {
-            _R.MAVLINK_MSG_ID_HEARTBEAT: "HEARTBEAT",
-            _R.MAVLINK_MSG_ID_SYS_STATUS: "SYS_STATUS",
-            _R.MAVLINK_MSG_ID_GPS_RAW_INT: "GPS_RAW_INT",
-            _R.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: "GLOBAL_POSITION_INT",
-            _R.MAVLINK_MSG_ID_MISSION_CURRENT: "MISSION_CURRENT",
-        }
-        name = names.get(message_id)
-        if name is None:
-            return _FAILED
-        if interval_us == 0:
-            from sitl.telemetry import DEFAULT_RATES_HZ
-
-            self.telemetry.set_interval(name, 1.0 / DEFAULT_RATES_HZ[name])
-        elif interval_us < 0:
-            self.telemetry.set_interval(name, None)
-        else:
-            self.telemetry.set_interval(name, interval_us * 1e-6)
-        return _ACCEPTED
-
-    # -- arming and modes -----------------------------------------------------------------
-
-    def _arm_disarm(self, arm: float, magic: float, now_s: float) -> tuple[int, list[Outgoing]]:
-        if arm == 0.0:
-            if not self.armed:
-                return _ACCEPTED, []
-            self.armed = False
-            if self.mode != AUTO:
-                self.executor.reset()  # Rover resets the mission on disarm outside AUTO
-            return _ACCEPTED, [Outgoing(_text("Throttle disarmed"), None)]
-        if arm != 1.0:
-            return _DENIED, []
-        if self.armed:
-            return _ACCEPTED, []
-        if int(magic) != _FORCE_ARM_MAGIC:
-            reason = self._prearm_failure()
-            if reason is not None:
-                return _FAILED, [Outgoing(
-                    _text(f"PreArm: {reason}", _R.MAV_SEVERITY_CRITICAL), None)]
-        self.armed = True
-        return _ACCEPTED, [Outgoing(_text("Throttle armed"), None)]
-
-    def _prearm_failure(self) -> str | None:
-        if self.mode == INITIALISING:
-            return "Mode not armable"
-        if self.mode == AUTO and not self._mission_present():
-            return "AUTO mode requires a mission"
-        if self.mode in _POSITION_MODES and not self.ekf_ready:
-            return "Need Position Estimate"
-        if self.params.get("WP_SPEED") < 0:
-            return "WP_SPEED too low"
-        return None
-
-    def _set_mode_common(
-        self, base_mode: int, custom_mode: int, now_s: float
-    ) -> tuple[int, list[Outgoing]]:
-        if not base_mode & _R.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-            return _DENIED, []
-        ok, out = self.set_mode(custom_mode, now_s)
-        return (_ACCEPTED if ok else _FAILED), out
+    # -- arming and modes (sitl.modes) -----------------------------------------------------
 
     def set_mode(self, mode: int, now_s: float) -> tuple[bool, list[Outgoing]]:
         """Switch mode as Rover's ``set_mode`` does; returns (success, messages)."""
-        if mode == self.mode:
-            return True, []
-        out: list[Outgoing] = []
-        if mode not in MODE_NAMES or mode == INITIALISING:
-            return False, [Outgoing(_text(f"No such mode {mode}", _R.MAV_SEVERITY_WARNING),
-                                    None)]
-        refused = mode in _EKF_MODES and not self.ekf_ready
-        if mode == AUTO and not refused and not self._mission_present():
-            out.append(Outgoing(_text("No Mission. Can't set AUTO.", _R.MAV_SEVERITY_NOTICE),
-                                None))
-            refused = True
-        if refused:
-            out.append(Outgoing(_text("Flight mode change failed", _R.MAV_SEVERITY_WARNING),
-                                None))
-            return False, out
-        if self.mode == AUTO:
-            self.executor.stop()
-        self.mode = mode
-        if mode == AUTO:
-            self._auto_waiting_to_start = True
-        if mode in (RTL, GUIDED):
-            pose = self.unicycle.pose
-            self._guided_origin_xy = (pose.x_east_m, pose.y_north_m)
-        if mode == GUIDED:
-            self._guided_target_xy = None
-        out.append(Outgoing(heartbeat(self.view(now_s)), None))  # ArduPilot sends one at once
-        return True, out
-
-    def _mission_start(
-        self, first_item: float, last_item: float, now_s: float
-    ) -> tuple[int, list[Outgoing]]:
-        # Rover: a first or last item is not supported (DENIED); otherwise it is a switch to
-        # AUTO, which in AUTO changes nothing (a completed mission is not restarted).
-        if first_item != 0 or last_item != 0:
-            return _DENIED, []
-        ok, out = self.set_mode(AUTO, now_s)
-        return (_ACCEPTED if ok else _FAILED), out
+        return set_mode(self, mode, now_s)
 
     def _set_current(self, seq: int, now_s: float) -> tuple[bool, list[Outgoing]]:
         ok, messages = self.executor.set_current(

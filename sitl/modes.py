@@ -1,0 +1,118 @@
+"""The simulated rover's modes and arming, as ArduPilot Rover's ``set_mode`` and
+``AP_Arming_Rover`` do them: which modes exist, which need the EKF, what arming checks, what
+leaving AUTO does to the mission. Functions of the :class:`~sitl.vehicle.Vehicle` they act on
+(sans-I/O, like it)."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from sitl.codec import MavMessage, mavlink
+from sitl.mission_server import Outgoing
+from sitl.telemetry import ACRO, AUTO, GUIDED, HOLD, INITIALISING, MANUAL, RTL, heartbeat
+
+if TYPE_CHECKING:
+    from sitl.vehicle import Vehicle
+
+__all__ = ["MODE_NAMES", "arm_disarm", "mission_start", "prearm_failure", "set_mode",
+           "set_mode_from_command"]
+
+MODE_NAMES = {MANUAL: "MANUAL", ACRO: "ACRO", HOLD: "HOLD", AUTO: "AUTO", RTL: "RTL",
+              GUIDED: "GUIDED", INITIALISING: "INITIALISING"}
+_POSITION_MODES = {AUTO, RTL, GUIDED}
+#: Modes that need the EKF's estimate: the position modes, and ACRO, which needs a velocity
+#: estimate (Rover's ``ModeAcro::requires_velocity``, for a rover without skid steering).
+_EKF_MODES = _POSITION_MODES | {ACRO}
+
+_R = mavlink
+_ACCEPTED = _R.MAV_RESULT_ACCEPTED
+_FAILED = _R.MAV_RESULT_FAILED
+_DENIED = _R.MAV_RESULT_DENIED
+_FORCE_ARM_MAGIC = 21196  # param2 of ARM_DISARM that skips the checks, as on ArduPilot
+
+
+def _text(text: str, severity: int = _R.MAV_SEVERITY_INFO) -> MavMessage:
+    return mavlink.MAVLink_statustext_message(severity, text.encode("ascii")[:50])
+
+
+def arm_disarm(vehicle: Vehicle, arm: float, magic: float, now_s: float
+               ) -> tuple[int, list[Outgoing]]:
+    """``MAV_CMD_COMPONENT_ARM_DISARM``: the result, and what to say."""
+    if arm == 0.0:
+        if not vehicle.armed:
+            return _ACCEPTED, []
+        vehicle.armed = False
+        if vehicle.mode != AUTO:
+            vehicle.executor.reset()  # Rover resets the mission on disarm outside AUTO
+        return _ACCEPTED, [Outgoing(_text("Throttle disarmed"), None)]
+    if arm != 1.0:
+        return _DENIED, []
+    if vehicle.armed:
+        return _ACCEPTED, []
+    if int(magic) != _FORCE_ARM_MAGIC:
+        reason = prearm_failure(vehicle)
+        if reason is not None:
+            return _FAILED, [Outgoing(
+                _text(f"PreArm: {reason}", _R.MAV_SEVERITY_CRITICAL), None)]
+    vehicle.armed = True
+    return _ACCEPTED, [Outgoing(_text("Throttle armed"), None)]
+
+def prearm_failure(vehicle: Vehicle) -> str | None:
+    """Why arming is refused now (the text after "PreArm: "), or ``None``."""
+    if vehicle.mode == INITIALISING:
+        return "Mode not armable"
+    if vehicle.mode == AUTO and not vehicle._mission_present():
+        return "AUTO mode requires a mission"
+    if vehicle.mode in _POSITION_MODES and not vehicle.ekf_ready:
+        return "Need Position Estimate"
+    if vehicle.params.get("WP_SPEED") < 0:
+        return "WP_SPEED too low"
+    return None
+
+def set_mode_from_command(vehicle: Vehicle, base_mode: int, custom_mode: int, now_s: float
+                          ) -> tuple[int, list[Outgoing]]:
+    """``MAV_CMD_DO_SET_MODE`` and ``SET_MODE``: only custom modes are taken."""
+    if not base_mode & _R.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+        return _DENIED, []
+    ok, out = set_mode(vehicle, custom_mode, now_s)
+    return (_ACCEPTED if ok else _FAILED), out
+
+def set_mode(vehicle: Vehicle, mode: int, now_s: float) -> tuple[bool, list[Outgoing]]:
+    """Switch mode as Rover's ``set_mode`` does; returns (success, messages)."""
+    if mode == vehicle.mode:
+        return True, []
+    out: list[Outgoing] = []
+    if mode not in MODE_NAMES or mode == INITIALISING:
+        return False, [Outgoing(_text(f"No such mode {mode}", _R.MAV_SEVERITY_WARNING),
+                                None)]
+    refused = mode in _EKF_MODES and not vehicle.ekf_ready
+    if mode == AUTO and not refused and not vehicle._mission_present():
+        out.append(Outgoing(_text("No Mission. Can't set AUTO.", _R.MAV_SEVERITY_NOTICE),
+                            None))
+        refused = True
+    if refused:
+        out.append(Outgoing(_text("Flight mode change failed", _R.MAV_SEVERITY_WARNING),
+                            None))
+        return False, out
+    if vehicle.mode == AUTO:
+        vehicle.executor.stop()
+    vehicle.mode = mode
+    if mode == AUTO:
+        vehicle._auto_waiting_to_start = True
+    if mode in (RTL, GUIDED):
+        pose = vehicle.unicycle.pose
+        vehicle._guided_origin_xy = (pose.x_east_m, pose.y_north_m)
+    if mode == GUIDED:
+        vehicle._guided_target_xy = None
+    out.append(Outgoing(heartbeat(vehicle.view(now_s)), None))  # ArduPilot sends one at once
+    return True, out
+
+def mission_start(vehicle: Vehicle, first_item: float, last_item: float, now_s: float
+                  ) -> tuple[int, list[Outgoing]]:
+    """``MAV_CMD_MISSION_START``."""
+    # Rover: a first or last item is not supported (DENIED); otherwise it is a switch to
+    # AUTO, which in AUTO changes nothing (a completed mission is not restarted).
+    if first_item != 0 or last_item != 0:
+        return _DENIED, []
+    ok, out = set_mode(vehicle, AUTO, now_s)
+    return (_ACCEPTED if ok else _FAILED), out
