@@ -20,7 +20,6 @@ from rover_nfs.cli.plan_cmd import (
     UsageError,
     add_latlon_arguments,
     explain_no_route,
-    format_number,
     frame_lines,
     map_with_endpoints,
     usage_error,
@@ -30,6 +29,7 @@ from rover_nfs.errors import NoRouteError
 from rover_nfs.mission import Plan, map_to_fence, route_to_mission, save_plan, save_waypoints
 from rover_nfs.mission.geojson_export import save_geojson
 from rover_nfs.planning import plan
+from rover_nfs.text import format_number
 
 DESCRIPTION = """\
 Plan a route from START to GOAL around the obstacles of MAP, as `rover-nfs plan` does, and write

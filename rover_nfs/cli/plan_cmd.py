@@ -30,12 +30,12 @@ from rover_nfs.maps.geojson import great_circle_m
 from rover_nfs.maps.local_json import MAX_LOCAL_DISTANCE_M
 from rover_nfs.maps.model import Map, Point
 from rover_nfs.planning import NfsTrace, Planner, Route, plan, prepare
+from rover_nfs.text import format_number
 
 __all__ = [
     "UsageError",
     "add_latlon_arguments",
     "explain_no_route",
-    "format_number",
     "frame_lines",
     "map_with_endpoints",
     "print_warnings",
@@ -85,22 +85,6 @@ def usage_error(parser: argparse.ArgumentParser, error: UsageError) -> int:
     parser.print_usage(sys.stderr)
     print(f"{parser.prog}: error: {error}", file=sys.stderr)
     return ExitCode.USAGE
-
-
-def format_number(value: float, spec: str = ".2f") -> str:
-    """``value`` formatted by ``spec``, never as ``-0.00``: a rounding of a tiny negative (or
-    -0.0 itself) is shown as 0, with the width of ``spec`` kept.
-
-    >>> format_number(-0.001), format_number(-0.0, "g"), format_number(-1e-9, "8.2f")
-    ('0.00', '0', '    0.00')
-    >>> format_number(-0.006)
-    '-0.01'
-    """
-    text = format(value, spec)
-    body = text.lstrip()
-    if body.startswith("-") and float(body) == 0.0:
-        text = text[1:] if text.startswith("-") else text.replace("-", " ", 1)
-    return text
 
 
 def _json_number(value: float) -> float:

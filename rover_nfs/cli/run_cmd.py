@@ -24,6 +24,7 @@ from rover_nfs.errors import MapError
 from rover_nfs.planning import Planner
 from rover_nfs.run.driver import RunResult
 from rover_nfs.run.field import FieldRun
+from rover_nfs.run.position import describe_xy
 from rover_nfs.run.progress import format_progress
 from rover_nfs.run.sequencer import (
     Event,
@@ -196,10 +197,6 @@ def _point(args: argparse.Namespace, run: FieldRun, name: str) -> tuple[float, f
     return point
 
 
-def goal_point(args: argparse.Namespace, run: FieldRun) -> tuple[float, float] | None:
-    return _point(args, run, "goal")
-
-
 def execute(run: FieldRun, args: argparse.Namespace, *, record_dir: Path,
             start: tuple[float, float] | None, goal: tuple[float, float] | None) -> int:
     """Plan, upload, start, follow and record: what ``run`` and ``demo`` both do."""
@@ -211,7 +208,7 @@ def execute(run: FieldRun, args: argparse.Namespace, *, record_dir: Path,
     fix = run.fix
     if fix is not None:
         print(f"vehicle at {fix.describe()}, "
-              f"{format_xy(route.points[0])} m on the map")
+              f"{describe_xy(route.points[0])} m on the map")
     waypoints = len(route.points) - 1
     print(f"route: {waypoints} waypoint{'s' if waypoints != 1 else ''} "
           f"({len(route.points) - 2} corners), {route.length_m:.1f} m ({route.planner}), "
@@ -243,11 +240,6 @@ def execute(run: FieldRun, args: argparse.Namespace, *, record_dir: Path,
     return ExitCode.OK if result.outcome == "complete" else exit_code_for(result.kind)
 
 
-def format_xy(point: tuple[float, float]) -> str:
-    """``(12.3, -4.0)``, never ``-0.0``."""
-    return "(" + ", ".join("0.0" if f"{v:.1f}" == "-0.0" else f"{v:.1f}" for v in point) + ")"
-
-
 def run(args: argparse.Namespace) -> int:
     map_ = load_map_argument(args.map)
     if map_.origin is None:
@@ -260,5 +252,5 @@ def run(args: argparse.Namespace) -> int:
                   speed_m_s=args.speed, fence=args.fence,
                   run_config=run_config(args)) as field_run:
         return execute(field_run, args, record_dir=record_dir,
-                       start=_point(args, field_run, "start"), goal=goal_point(args, field_run))
+                       start=_point(args, field_run, "start"), goal=_point(args, field_run, "goal"))
 

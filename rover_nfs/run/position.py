@@ -27,6 +27,7 @@ from rover_nfs.link.loop import drive
 from rover_nfs.maps.model import Map
 from rover_nfs.mission.model import Mission
 from rover_nfs.run.exchanges import PositionWait
+from rover_nfs.text import format_number
 
 __all__ = [
     "FAR_FROM_MAP_M",
@@ -34,6 +35,7 @@ __all__ = [
     "VehiclePositionError",
     "check_start_near_vehicle",
     "check_vehicle_on_map",
+    "describe_xy",
     "distance_words",
     "mission_distance_m",
     "read_vehicle_fix",
@@ -91,13 +93,14 @@ def read_vehicle_fix(link: VehicleLink, *, timeout_s: float, rate_hz: float = 5.
         "it needs a GPS fix and an EKF position first")
 
 
-def _describe_xy(xy: tuple[float, float]) -> str:
-    return f"({_num(xy[0])}, {_num(xy[1])})"
+def _m(value: float) -> str:
+    """Metres to a decimetre, never ``-0.0``."""
+    return format_number(value, ".1f")
 
 
-def _num(value: float) -> str:
-    text = f"{value:.1f}"
-    return "0.0" if text == "-0.0" else text
+def describe_xy(xy: tuple[float, float]) -> str:
+    """``(12.3, -4.0)``: a point of the map, in metres to a decimetre."""
+    return f"({_m(xy[0])}, {_m(xy[1])})"
 
 
 def _map_radius_m(map_: Map) -> float:
@@ -134,27 +137,27 @@ def check_vehicle_on_map(map_: Map, fix: VehicleFix, *, clearance_m: float,
     if map_.boundary is not None:
         if not map_.boundary.covers(point):
             raise VehiclePositionError(
-                f"the vehicle {where}, at {_describe_xy(here)} m on the map, is outside the "
-                f"map's boundary, {_num(map_.boundary.exterior.distance(point))} m from it: "
+                f"the vehicle {where}, at {describe_xy(here)} m on the map, is outside the "
+                f"map's boundary, {_m(map_.boundary.exterior.distance(point))} m from it: "
                 "drive it into the field first")
         edge_m = map_.boundary.exterior.distance(point)
         if edge_m < clearance_m:
             raise VehiclePositionError(
-                f"the vehicle at {_describe_xy(here)} m is {_num(edge_m)} m from the map's "
+                f"the vehicle at {describe_xy(here)} m is {_m(edge_m)} m from the map's "
                 f"boundary, closer than the route's clearance {clearance_m:g} m{note}: drive "
                 "it further in first")
     for obstacle in map_.obstacles:
         polygon = obstacle.polygon
         if polygon.covers(point):
             raise VehiclePositionError(
-                f"the vehicle at {_describe_xy(here)} m is inside obstacle {obstacle.id!r}, "
-                f"{_num(polygon.exterior.distance(point))} m from its edge: the map or the "
+                f"the vehicle at {describe_xy(here)} m is inside obstacle {obstacle.id!r}, "
+                f"{_m(polygon.exterior.distance(point))} m from its edge: the map or the "
                 "vehicle's position is wrong")
     for obstacle in map_.obstacles:
         gap_m = obstacle.polygon.distance(point)
         if gap_m < clearance_m:
             raise VehiclePositionError(
-                f"the vehicle at {_describe_xy(here)} m is {_num(gap_m)} m from obstacle "
+                f"the vehicle at {describe_xy(here)} m is {_m(gap_m)} m from obstacle "
                 f"{obstacle.id!r}, closer than the route's clearance {clearance_m:g} m{note}: "
                 "drive it clear first")
     return here
@@ -166,8 +169,8 @@ def check_start_near_vehicle(start_xy: tuple[float, float], vehicle_xy: tuple[fl
     away_m = math.dist(start_xy, vehicle_xy)
     if away_m > tolerance_m:
         raise VehiclePositionError(
-            f"the start {_describe_xy(start_xy)} m is {_num(away_m)} m from the vehicle, which "
-            f"stands at {_describe_xy(vehicle_xy)} m (more than {tolerance_m:g} m): a route "
+            f"the start {describe_xy(start_xy)} m is {_m(away_m)} m from the vehicle, which "
+            f"stands at {describe_xy(vehicle_xy)} m (more than {tolerance_m:g} m): a route "
             "planned from there would be driven from here; leave the start out to plan from "
             "the vehicle")
 

@@ -9,25 +9,14 @@ becomes "waypoint 3 of 6, 84.2 m left". Pure: it converts with the map's
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from rover_nfs.geodesy import LocalFrame
 from rover_nfs.maps.model import Point as XY
 from rover_nfs.mission.model import Command, Mission
+from rover_nfs.text import format_number
 
-__all__ = ["MissionRoute", "distance_left_m", "format_progress"]
-
-
-def distance_left_m(position: XY, points: Sequence[XY], target_index: int) -> float:
-    """Metres from ``position`` to ``points[target_index]``, then along the rest of the route."""
-    if not points:
-        return 0.0
-    target_index = min(max(target_index, 0), len(points) - 1)
-    total = math.dist(position, points[target_index])
-    for a, b in zip(points[target_index:], points[target_index + 1:], strict=False):
-        total += math.dist(a, b)
-    return total
+__all__ = ["MissionRoute", "format_progress"]
 
 
 @dataclass(frozen=True)
@@ -133,17 +122,11 @@ class MissionRoute:
                    for i in range(number - 1, len(self.waypoints_xy)))
 
 
-def _fixed(value: float, digits: int) -> str:
-    """``value`` to ``digits`` decimals, never ``-0.0``."""
-    text = f"{value:.{digits}f}"
-    return text[1:] if text.startswith("-") and float(text) == 0.0 else text
-
-
 def format_progress(*, waypoint: int | None, waypoints: int, left_m: float | None,
                     speed_m_s: float | None, elapsed_s: float, phase: str) -> str:
     """One line: ``wp 3/9  left 84.2 m  1.9 m/s  00:41  driving``."""
     wp = f"wp {waypoint}/{waypoints}" if waypoint is not None else f"wp -/{waypoints}"
-    left = f"left {_fixed(left_m, 1):>6} m" if left_m is not None else "left      - m"
-    speed = f"{_fixed(speed_m_s, 1):>4} m/s" if speed_m_s is not None else "   - m/s"
+    left = f"left {format_number(left_m, '6.1f')} m" if left_m is not None else "left      - m"
+    speed = f"{format_number(speed_m_s, '4.1f')} m/s" if speed_m_s is not None else "   - m/s"
     minutes, seconds = divmod(int(max(elapsed_s, 0.0)), 60)
     return f"{wp}  {left}  {speed}  {minutes:02d}:{seconds:02d}  {phase}"
