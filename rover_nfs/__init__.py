@@ -2,7 +2,8 @@
 
 Layout, in layers: each imports only the layers before it (``tests/test_layers.py`` checks it).
 
-- :mod:`rover_nfs.errors`: the errors raised on purpose, one tree.
+- :mod:`rover_nfs.errors`: the errors raised on purpose, one tree, each with its kind (and
+  :mod:`rover_nfs.text`: numbers as output shows them).
 - :mod:`rover_nfs.geodesy`: local east/north metres ⇄ WGS84 (``LocalFrame``).
 - :mod:`rover_nfs.geometry`: convex obstacles, inflation by clearance, blocked-segment tests,
   the spatial index.
