@@ -143,42 +143,47 @@ def memory_link(clock: TestClock, **vehicle: Any) -> tuple[VehicleLink, Any]:
     return VehicleLink(connection, info, clock=clock, heartbeat=beat), rover  # type: ignore[arg-type]
 
 
-def test_a_verified_upload_in_memory_on_a_test_clock() -> None:
+@pytest.fixture
+def no_system_clock(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The system's clocks fail the test if anything reads them: the link must read its own."""
+    def read(*_args: Any) -> float:
+        raise AssertionError("the system clock was read")
+
+    monkeypatch.setattr(time, "monotonic", read)
+    monkeypatch.setattr(time, "perf_counter", read)
+
+
+def test_a_verified_upload_in_memory_on_a_test_clock(no_system_clock: None) -> None:
     clock = TestClock()
     link, rover = memory_link(clock)
     items = [MissionItem(command=16, frame=Frame.GLOBAL, lat_deg=-35.3632, lon_deg=149.1652,
                          alt_m=584.0)]
     items += [MissionItem.waypoint(-35.3632 + i * 1e-5, 149.1652, 0.0) for i in range(1, 40)]
-    wall_started = time.perf_counter()
     report = link.upload(Mission(tuple(items), home_seq0=True), verify=True)
-    wall_s = time.perf_counter() - wall_started
     assert report.verified and report.retries == 0
     stored = rover.missions.items(0)
     assert len(stored) == 40
     assert [s.lat_e7 for s in stored[1:]] == [round(i.lat_deg * 1e7) for i in items[1:]]
-    assert wall_s < 5.0
-    assert clock.reads > 0  # the link read the test clock, and no other
+    # The memory link answers at once: the upload takes no time on the clock it was timed by.
+    assert clock.reads > 0 and report.elapsed_s == 0.0
 
 
-def test_a_whole_field_run_and_a_second_one_in_memory() -> None:
+def test_a_whole_field_run_and_a_second_one_in_memory(no_system_clock: None) -> None:
     # Plan from where the rover stands, upload, verify, first item, arm, AUTO, drive, the end;
-    # then back to the start on the same vehicle: simulated minutes, wall seconds.
+    # then back to the start on the same vehicle: simulated minutes, and no system clock read.
     map_ = load_example("paper")
     assert map_.origin is not None and map_.start is not None and map_.goal is not None
     lat, lon = LocalFrame(map_.origin).to_latlon(*map_.start)
     clock = TestClock()
     link, rover = memory_link(clock, home=(float(lat), float(lon), map_.origin.alt_m),
                               params={"WP_RADIUS": 1.0})
-    wall_started = time.perf_counter()
     results = []
     with FieldRun(link, map_, clearance_m=1.0, run_config=RunConfig(ready_timeout_s=60)) as run:
         for goal in (map_.goal, map_.start):
             run.plan(goal=goal)
             run.upload()
             results.append(run.start())
-    wall_s = time.perf_counter() - wall_started
     assert [r.outcome for r in results] == ["complete", "complete"], results
     assert clock.now_s > 100.0  # two 110 m drives at 2 m/s, in simulated time
-    assert wall_s < 60.0
     x, y = rover.unicycle.pose.x_east_m, rover.unicycle.pose.y_north_m
     assert abs(x) < 2.0 and abs(y) < 2.0  # back at the start (home-local)

@@ -538,6 +538,22 @@ def test_moving_without_getting_closer_ends_at_the_longer_bound() -> None:
     assert "no progress for 20 s although moving at 10.0 m/s" in failed.reason
 
 
+def test_without_the_route_a_stall_is_seen_in_the_reached_waypoints() -> None:
+    rover = FakeRover(ekf_ready_s=2.0, waypoints=10)
+
+    def block(now, seq, rover):
+        if seq.phase is Phase.DRIVING and now >= 6.0:
+            rover.wheels_blocked = True
+
+    events = drive(make(rover, with_route=False, no_progress_timeout_s=12.0), rover,
+                   on_tick=block)
+    failed = ended(events)
+    assert isinstance(failed, RunFailed) and failed.kind is ErrorKind.NO_PROGRESS
+    assert "no waypoint reached for 12 s" in failed.reason
+    reached = [e.time_s for e in events if isinstance(e, WaypointReached)]
+    assert reached and 12.0 <= failed.time_s - max(reached) <= 12.0 + 1.5
+
+
 def test_slow_but_steady_progress_is_not_a_stall() -> None:
     rover = FakeRover(ekf_ready_s=2.0, waypoints=3, speed_m_s=0.15)  # below stall_speed
     events = drive(make(rover, stall_timeout_s=10.0), rover, until_s=400.0)

@@ -35,19 +35,23 @@ PICTURE_SUFFIXES = (".png", ".svg", ".pdf")
 DEFAULT_CLEARANCE_M = 1.0
 
 
-def point_xy(text: str) -> tuple[float, float]:
-    """``X,Y`` in metres (east, north), for ``--start`` and ``--goal``."""
+def _finite_pair(text: str, expected: str) -> tuple[float, float]:
+    """Two finite numbers written ``A,B``; ``expected`` says what they are, for the error."""
     parts = text.split(",")
     try:
         if len(parts) != 2:
             raise ValueError
-        x, y = float(parts[0]), float(parts[1])
+        a, b = float(parts[0]), float(parts[1])
     except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected X,Y in metres, e.g. 12.5,-3 (got {text!r})"
-        ) from None
-    if not (math.isfinite(x) and math.isfinite(y)):
+        raise argparse.ArgumentTypeError(f"expected {expected} (got {text!r})") from None
+    if not (math.isfinite(a) and math.isfinite(b)):
         raise argparse.ArgumentTypeError(f"coordinates must be finite (got {text!r})")
+    return (a, b)
+
+
+def point_xy(text: str) -> tuple[float, float]:
+    """``X,Y`` in metres (east, north), for ``--start`` and ``--goal``."""
+    x, y = _finite_pair(text, "X,Y in metres, e.g. 12.5,-3")
     if math.hypot(x, y) > MAX_LOCAL_DISTANCE_M:
         raise argparse.ArgumentTypeError(
             f"point is more than {MAX_LOCAL_DISTANCE_M / 1000.0:g} km from the map origin "
@@ -58,16 +62,7 @@ def point_xy(text: str) -> tuple[float, float]:
 
 def latlon(text: str) -> tuple[float, float]:
     """``LAT,LON`` in degrees, for ``--start-latlon`` and ``--goal-latlon``."""
-    parts = text.split(",")
-    try:
-        if len(parts) != 2:
-            raise ValueError
-        lat, lon = float(parts[0]), float(parts[1])
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected LAT,LON in degrees, e.g. -35.3621,149.1662 (got {text!r})") from None
-    if not (math.isfinite(lat) and math.isfinite(lon)):
-        raise argparse.ArgumentTypeError(f"coordinates must be finite (got {text!r})")
+    lat, lon = _finite_pair(text, "LAT,LON in degrees, e.g. -35.3621,149.1662")
     if not -90.0 <= lat <= 90.0:
         raise argparse.ArgumentTypeError(
             f"latitude must be within -90..90 degrees (got {text!r}; LAT comes first)")

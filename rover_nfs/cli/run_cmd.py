@@ -19,7 +19,12 @@ from rover_nfs.cli.arguments import (
     point_xy,
 )
 from rover_nfs.cli.exit_codes import ExitCode, exit_code_for
-from rover_nfs.cli.transfer_common import ProgressBars, add_link_arguments, open_link
+from rover_nfs.cli.transfer_common import (
+    ProgressBars,
+    add_link_arguments,
+    open_link,
+    positive_number,
+)
 from rover_nfs.errors import MapError
 from rover_nfs.planning import Planner
 from rover_nfs.run.driver import RunResult
@@ -73,13 +78,6 @@ examples:
 """
 
 
-def positive_speed(text: str) -> float:
-    value = metres(text)
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"must be a speed > 0 in m/s (got {text!r})")
-    return value
-
-
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     """The planning and run options that ``run`` and ``demo`` share."""
     parser.add_argument("--planner", choices=[p.value for p in Planner], default="nfs",
@@ -87,22 +85,22 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--clearance", type=metres, default=DEFAULT_CLEARANCE_M, metavar="M",
                         help="metres the driven track keeps from every obstacle and the "
                              f"boundary (default: {DEFAULT_CLEARANCE_M:g})")
-    parser.add_argument("--speed", type=positive_speed, metavar="M/S",
+    parser.add_argument("--speed", type=positive_number, metavar="M/S",
                         help="driving speed (a DO_CHANGE_SPEED item; default: the vehicle's "
                              "WP_SPEED)")
     parser.add_argument("--wp-radius", type=metres, metavar="M",
                         help="set the vehicle's WP_RADIUS first (default: keep its own)")
-    parser.add_argument("--link-timeout", type=positive_speed, default=5.0, metavar="S",
+    parser.add_argument("--link-timeout", type=positive_number, default=5.0, metavar="S",
                         help="seconds without a heartbeat that count as a lost link (default: 5)")
-    parser.add_argument("--ready-timeout", type=positive_speed, default=90.0, metavar="S",
+    parser.add_argument("--ready-timeout", type=positive_number, default=90.0, metavar="S",
                         help="seconds the vehicle may take to be ready for AUTO (default: 90)")
     defaults = RunConfig()
-    parser.add_argument("--stall-timeout", type=positive_speed, metavar="S",
+    parser.add_argument("--stall-timeout", type=positive_number, metavar="S",
                         default=defaults.stall_timeout_s,
                         help="seconds without progress along the route while slower than "
                              f"{defaults.stall_speed_m_s:g} m/s before HOLD "
                              f"(default: {defaults.stall_timeout_s:g})")
-    parser.add_argument("--no-progress-timeout", type=positive_speed, metavar="S",
+    parser.add_argument("--no-progress-timeout", type=positive_number, metavar="S",
                         default=defaults.no_progress_timeout_s,
                         help="seconds without progress at any speed before HOLD "
                              f"(default: {defaults.no_progress_timeout_s:g})")
@@ -135,7 +133,7 @@ def register(subparsers: Any) -> None:
                             "where the vehicle is, within --start-tolerance")
     start.add_argument("--start-latlon", type=latlon, metavar="LAT,LON",
                        help="start in degrees (the same check)")
-    parser.add_argument("--start-tolerance", type=positive_speed, metavar="M",
+    parser.add_argument("--start-tolerance", type=positive_number, metavar="M",
                         default=RunConfig().start_tolerance_m,
                         help="metres the vehicle may stand from the start "
                              f"(default: {RunConfig().start_tolerance_m:g})")
@@ -161,7 +159,7 @@ class ProgressLine:
     def event(self, event: Event) -> None:
         if self.quiet and not isinstance(event, (MissionComplete, Stopped, RunFailed)):
             return  # quiet: no progress, but the verdict
-        self._clear()
+        self.clear()
         print(str(event), flush=True)
 
     def tick(self, sequencer: RunSequencer) -> None:
@@ -182,7 +180,8 @@ class ProgressLine:
         else:
             print(line, flush=True)
 
-    def _clear(self) -> None:
+    def clear(self) -> None:
+        """Wipe the progress line (on a terminal) before other output."""
         if self.tty:
             print("\r\033[K", end="")
 
@@ -224,7 +223,7 @@ def execute(run: FieldRun, args: argparse.Namespace, *, record_dir: Path,
         print(f"upload: {report.summary}")
     display = ProgressLine(quiet=quiet, clock=run.link.clock)
     result: RunResult = run.start(on_event=display.event, on_tick=display.tick)
-    display._clear()
+    display.clear()
     paths = run.write_record(record_dir, result)
     print(f"record: {record_dir} (picture {paths['picture'].name}, "
           f"track {paths['track_csv'].name})")

@@ -2,7 +2,8 @@
 
 The only part of the package that does I/O on a vehicle link. It opens a connection string,
 finds the vehicle by its heartbeat, and runs the sans-I/O
-:class:`~rover_nfs.protocol.MissionTransfer` in a short loop with a deadline on every wait.
+:class:`~rover_nfs.protocol.MissionTransfer` (and every other machine that talks to the
+vehicle) in its one loop, with a deadline on every wait.
 It never prints; callers (the CLI, field scripts) report. Typical use::
 
     from rover_nfs.link import connect
@@ -17,6 +18,8 @@ Layout:
 
 - :mod:`~rover_nfs.link.connection`: connection strings → :class:`MavConnection` (MAVLink 2,
   ArduPilot dialect, deadlines, errors as :class:`~rover_nfs.errors.LinkError`);
+- :mod:`~rover_nfs.link.loop`: :func:`~rover_nfs.link.loop.drive`, the one loop, and our
+  heartbeat's schedule;
 - :mod:`~rover_nfs.link.discovery`: :func:`find_vehicle` and :class:`VehicleInfo`;
 - :mod:`~rover_nfs.link.vehicle`: :func:`connect` and :class:`VehicleLink` (upload, download,
   clear, set current);

@@ -44,8 +44,8 @@ Message = Any
 
 #: A ground station's heartbeat rate (MAVLink's recommendation, what ArduPilot expects).
 HEARTBEAT_INTERVAL_S = 1.0
-#: Longest wait for a message while the machine has no deadline (so ``stop_requested`` and
-#: ``on_tick`` are asked a few times a second).
+#: Longest wait for a message while the machine has no deadline (so that ``on_tick`` runs a
+#: few times a second).
 POLL_S = 0.2
 
 #: Seconds of a monotonic clock.

@@ -26,7 +26,8 @@ class UploadReport:
     item_count: int
     """Items sent (home included, for ArduPilot flight plans)."""
     elapsed_s: float
-    """Wall time from the first ``MISSION_COUNT`` to the end (read-back included)."""
+    """Seconds of the link's clock from the first ``MISSION_COUNT`` to the end (read-back
+    included)."""
     content_hash: str
     """:meth:`Mission.content_hash <rover_nfs.mission.Mission.content_hash>` of what was sent."""
     acknowledged: bool

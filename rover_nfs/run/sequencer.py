@@ -325,7 +325,6 @@ class RunSequencer:
         self._auto_s: float | None = None  # when the heartbeat first showed AUTO
         self._running_seen = False
         self._reached: dict[int, float] = {}  # seq -> when, since the first item was set
-        self._last_reached_s: float | None = None
         self._stop_reason: str | None = None
         self._stop_kind: ErrorKind = ErrorKind.INTERRUPTED
         self._texts_seen = 0
@@ -442,7 +441,6 @@ class RunSequencer:
         if self._reset_s is None or seq in self._reached:
             return
         self._reached[seq] = now_s
-        self._last_reached_s = now_s
         number = self.route.number_of_waypoint(seq) if self.route is not None else None
         self._events.append(WaypointReached(seq, now_s, number, self.waypoint_count
                                             if number is not None else None))
@@ -769,7 +767,7 @@ class RunSequencer:
         p = self._progress
         if self.route is None:
             # Without the route, a reached waypoint is the only progress that can be seen.
-            last = max(p.best_s, self._last_reached_s or 0.0)
+            last = max([p.best_s, *self._reached.values()])
             if now_s - last >= c.no_progress_timeout_s:
                 return (f"no waypoint reached for {c.no_progress_timeout_s:g} s "
                         f"({self._mission_current_text()})")
