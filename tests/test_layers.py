@@ -27,7 +27,7 @@ PACKAGE_AFTER = "planning"
 #: Modules that must stay pure: no clock, no sockets, no threads, no processes.
 PURE = ("rover_nfs.geometry", "rover_nfs.planning", "rover_nfs.protocol",
         "rover_nfs.run.sequencer", "rover_nfs.run.progress", "rover_nfs.run.telemetry",
-        "rover_nfs.run.commands", "rover_nfs.run.exchanges", "sitl.mission_server",
+        "sitl.mission_server",
         "sitl.navigation", "sitl.vehicle", "sitl.kinematics", "sitl.mission_items",
         "sitl.geofence", "sitl.params")
 IMPURE_MODULES = ("time", "socket", "selectors", "threading", "subprocess", "multiprocessing",

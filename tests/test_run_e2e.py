@@ -192,7 +192,7 @@ def test_vehicle_switching_to_hold_by_itself_ends_the_run_with_the_fault_code() 
     # A second ground station (on the rover's second port) puts it in HOLD mid-mission: to this
     # run, the vehicle left AUTO by itself.
     from rover_nfs.link import open_connection
-    from rover_nfs.run.commands import RoverMode, set_mode_command
+    from rover_nfs.protocol.commands import RoverMode, set_mode_command
 
     map_ = load_example("field")
     with rover_on_start(map_, speedup=5.0, listen=("tcp:127.0.0.1:0", "tcp:127.0.0.1:0")) as rover:

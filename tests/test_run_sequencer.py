@@ -20,7 +20,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from rover_nfs.errors import ErrorKind
 from rover_nfs.geodesy import GeoOrigin, LocalFrame
-from rover_nfs.run.commands import RoverMode
+from rover_nfs.protocol.commands import RoverMode
 from rover_nfs.run.progress import MissionRoute
 from rover_nfs.run.sequencer import (
     Armed,

@@ -1,14 +1,14 @@
 """Running a mission on a rover: readiness, arming, AUTO, following it, stopping it.
 
-- :mod:`~rover_nfs.run.commands`: the vehicle commands (arm, mode, message requests) as
-  pymavlink messages; Rover's mode numbers.
 - :mod:`~rover_nfs.run.telemetry`: what the vehicle last said about itself, from its messages.
 - :mod:`~rover_nfs.run.sequencer`: the run as a sans-I/O state machine (wait until ready,
   leave an old AUTO, set the first item, arm, AUTO, confirm the mission runs, follow to an end
   seen in any of the vehicle's signals, a no-progress watchdog, HOLD on a stop), fed messages
   and ``now``.
-- :mod:`~rover_nfs.run.exchanges`: the small machines (parameters, a mode change, waiting for
-  a position); :mod:`~rover_nfs.run.position`: where the vehicle stands, checked.
+- :mod:`~rover_nfs.run.position`: where the vehicle stands, checked (the vehicle commands and
+  the small exchanges it and the run use, parameters, a mode change, waiting for a position,
+  are the protocol layer's: :mod:`~rover_nfs.protocol.commands`,
+  :mod:`~rover_nfs.protocol.exchanges`).
 - :mod:`~rover_nfs.run.corners`: the clearance to plan with so that the corners Rover cuts
   (it turns once within ``WP_RADIUS``) still keep the clearance asked for.
 - :mod:`~rover_nfs.run.progress` and :mod:`~rover_nfs.run.record`: the mission's waypoints and

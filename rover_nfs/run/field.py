@@ -36,10 +36,10 @@ from rover_nfs.link.signing import load_signing_key
 from rover_nfs.maps.model import Map
 from rover_nfs.mission import Mission, dump_waypoints, map_to_fence, route_to_mission
 from rover_nfs.planning import Planner, PreparedMap, Route, plan, prepare
-from rover_nfs.run.commands import RoverMode
+from rover_nfs.protocol.commands import RoverMode
 from rover_nfs.run.corners import CornerAllowance, corner_allowance
 from rover_nfs.run.driver import RunResult, run_sequencer
-from rover_nfs.run.exchanges import ModeChange
+from rover_nfs.protocol.exchanges import ModeChange
 from rover_nfs.run.params import read_params, set_param
 from rover_nfs.run.position import (
     VehicleFix,

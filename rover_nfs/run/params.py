@@ -3,7 +3,7 @@
 ``PARAM_REQUEST_READ`` → ``PARAM_VALUE``, and ``PARAM_SET`` → ``PARAM_VALUE`` (the vehicle
 answers a set with the value it now holds, which is how a set is confirmed). Each request is
 repeated every ``retry_interval_s`` until answered or ``timeout_s`` has passed: a
-:class:`~rover_nfs.run.exchanges.ParamExchange` in the link's one loop.
+:class:`~rover_nfs.protocol.exchanges.ParamExchange` in the link's one loop.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from rover_nfs.errors import LinkError
 from rover_nfs.link import VehicleLink
 from rover_nfs.link.loop import drive
-from rover_nfs.run.exchanges import Message, ParamExchange
+from rover_nfs.protocol.exchanges import Message, ParamExchange
 
 __all__ = ["read_params", "set_param"]
 

@@ -26,7 +26,7 @@ from rover_nfs.link import VehicleLink
 from rover_nfs.link.loop import drive
 from rover_nfs.maps.model import Map
 from rover_nfs.mission.model import Mission
-from rover_nfs.run.exchanges import PositionWait
+from rover_nfs.protocol.exchanges import PositionWait
 from rover_nfs.text import format_number
 
 __all__ = [

@@ -55,7 +55,7 @@ from typing import Any, ClassVar
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from rover_nfs.errors import ErrorKind
-from rover_nfs.run.commands import (
+from rover_nfs.protocol.commands import (
     RoverMode,
     arm_command,
     mode_name,

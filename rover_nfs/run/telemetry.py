@@ -16,7 +16,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from rover_nfs.run.commands import is_armed
+from rover_nfs.protocol.commands import is_armed
 
 __all__ = ["StatusText", "TelemetryTracker", "VehicleState"]
 

@@ -1,4 +1,4 @@
-"""The small exchanges of a field run as sans-I/O machines for the link's one loop.
+"""The small exchanges with a vehicle as sans-I/O machines for the link's one loop.
 
 Each takes messages and the time and says what to send, like the run sequencer and the mission
 transfer (see :mod:`rover_nfs.link.loop` for the protocol), and ends with ``result`` or
@@ -9,7 +9,10 @@ transfer (see :mod:`rover_nfs.link.loop` for the protocol), and ends with ``resu
   answering with the value it now holds; one already in flight may carry the old value);
 - :class:`ModeChange`: ``DO_SET_MODE`` repeated until the heartbeat shows the mode;
 - :class:`PositionWait`: the first ``GLOBAL_POSITION_INT`` with a position, noting the GPS fix
-  of ``GPS_RAW_INT`` meanwhile, so that a vehicle without a fix is told apart from silence.
+  of ``GPS_RAW_INT`` meanwhile, so that a vehicle without a fix is told apart from silence;
+- :class:`CapabilityQuery`: ``AUTOPILOT_VERSION`` asked for with ``MAV_CMD_REQUEST_MESSAGE``
+  (older firmware: ``MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES`` once the first is refused), for
+  its ``capabilities`` bits (MAVFTP among them).
 """
 
 from __future__ import annotations
@@ -20,9 +23,14 @@ from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from rover_nfs.run.commands import set_message_interval_command, set_mode_command
+from rover_nfs.protocol.commands import (
+    command_long,
+    request_message_command,
+    set_message_interval_command,
+    set_mode_command,
+)
 
-__all__ = ["ModeChange", "ParamExchange", "PositionWait"]
+__all__ = ["CapabilityQuery", "ModeChange", "ParamExchange", "PositionWait"]
 
 Message = Any
 Target = tuple[int, int]
@@ -178,3 +186,45 @@ class PositionWait(_Repeating):
 
     def _timeout_reason(self) -> str:
         return f"no position within {self.timeout_s:g} s"
+
+
+class CapabilityQuery(_Repeating):
+    """The vehicle's ``AUTOPILOT_VERSION.capabilities`` (``result``), asked for until it comes.
+
+    A vehicle that refuses ``MAV_CMD_REQUEST_MESSAGE`` (``COMMAND_ACK`` UNSUPPORTED or DENIED)
+    is asked with the older ``MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES`` instead; one that
+    refuses both ends the query with ``error``, as silence does at ``timeout_s``.
+    """
+
+    def __init__(self, target: Target, *, now_s: float, timeout_s: float,
+                 retry_interval_s: float) -> None:
+        super().__init__(target, now_s=now_s, timeout_s=timeout_s,
+                         retry_interval_s=retry_interval_s)
+        self.result: int | None = None
+        self._command = mavlink2.MAV_CMD_REQUEST_MESSAGE
+        self.handle_timer(now_s)
+
+    def receive(self, message: Message, now_s: float) -> None:
+        if self.finished or not self._from_vehicle(message):
+            return
+        kind = message.get_type()
+        if kind == "AUTOPILOT_VERSION":
+            self.result = int(message.capabilities)
+            self._done = True
+        elif (kind == "COMMAND_ACK" and message.command == self._command
+              and message.result in (mavlink2.MAV_RESULT_UNSUPPORTED, mavlink2.MAV_RESULT_DENIED)):
+            if self._command == mavlink2.MAV_CMD_REQUEST_MESSAGE:
+                self._command = mavlink2.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES
+                self._next_send_s = now_s  # ask the older way at once
+                self.handle_timer(now_s)
+            else:
+                self.error = "the vehicle refused to report its capabilities"
+
+    def _requests(self) -> list[Message]:
+        if self._command == mavlink2.MAV_CMD_REQUEST_MESSAGE:
+            return [request_message_command(self.target,
+                                            mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION)]
+        return [command_long(self.target, self._command, 0, 1.0)]
+
+    def _timeout_reason(self) -> str:
+        return f"the vehicle did not report its capabilities within {self.timeout_s:g} s"
