@@ -327,7 +327,58 @@ def parse_geojson(
         raise err.with_source(source) if source else err from None
 
 
+class _Feature:
+    """One feature of the collection, its parts checked as far as every kind needs, with the
+    field paths the kind-specific readers name in their errors."""
+
+    def __init__(self, index: int, raw_feature: object) -> None:
+        self.path = f"features[{index}]"
+        # Foreign members (bbox, title, styling, ...) are legal GeoJSON, hence allow_unknown.
+        self.feature = check_object(raw_feature, self.path, required=("type", "geometry"),
+                                    allow_unknown=True)
+        if self.feature["type"] != "Feature":
+            raise MapError("expected a Feature", field=join_path(self.path, "type"),
+                           value=self.feature["type"])
+        self.properties_path = join_path(self.path, "properties")
+        raw_properties = self.feature.get("properties")
+        self.properties = {} if raw_properties is None else check_object(
+            raw_properties, self.properties_path, allow_unknown=True)
+        self.geometry_path = join_path(self.path, "geometry")
+        geometry = check_object(self.feature["geometry"], self.geometry_path,
+                                required=("type", "coordinates"), allow_unknown=True)
+        self.geometry_type = geometry["type"]
+        self.coordinates_path = join_path(self.geometry_path, "coordinates")
+        self.coordinates = geometry["coordinates"]
+        self.role_path = join_path(self.properties_path, "role")
+        self.role = self.properties.get("role")
+
+
+class _Collected:
+    """What the features of one file give, in file order, before the frame is chosen."""
+
+    def __init__(self) -> None:
+        self.boundary: _Ring | None = None
+        self.obstacles: list[tuple[str, str, _Ring]] = []  # (id, feature path, ring)
+        # role -> (feature path, (lat_deg, lon_deg, alt_m))
+        self.points: dict[str, tuple[str, tuple[float, float, float]]] = {}
+        self.placed: list[_Placed] = []  # one per feature, in file order
+        self.obstacle_features = 0
+
+    def place(self, first: _Placed | None) -> None:
+        self.placed.extend([first] if first else [])
+
+
 def _parse(data: object, origin: GeoOrigin | None) -> Map:
+    top, features = _feature_list(data)
+    collected = _Collected()
+    for index, raw_feature in enumerate(features):
+        _read_feature(collected, _Feature(index, raw_feature))
+    _check_axes_agree(collected.placed, origin)
+    return _build_map(top, collected, origin)
+
+
+def _feature_list(data: object) -> tuple[dict[str, Any], list[Any]]:
+    """The top-level object and its (non-empty) ``features``."""
     top = check_object(data, "", required=("type", "features"), allow_unknown=True)
     if top["type"] != "FeatureCollection":
         raise MapError("a GeoJSON map must be a FeatureCollection", field="type",
@@ -335,104 +386,106 @@ def _parse(data: object, origin: GeoOrigin | None) -> Map:
     features = check_list(top["features"], "features")
     if not features:
         raise MapError("the FeatureCollection has no features", field="features")
+    return top, features
 
-    boundary: _Ring | None = None
-    obstacles: list[tuple[str, str, _Ring]] = []  # (id, feature path, ring)
-    points: dict[str, tuple[str, tuple[float, float, float]]] = {}  # role -> (path, position)
-    placed: list[_Placed] = []  # one per feature, in file order
-    obstacle_features = 0
-    for index, raw_feature in enumerate(features):
-        path = f"features[{index}]"
-        # Foreign members (bbox, title, styling, ...) are legal GeoJSON, hence allow_unknown.
-        feature = check_object(raw_feature, path, required=("type", "geometry"),
-                               allow_unknown=True)
-        if feature["type"] != "Feature":
-            raise MapError("expected a Feature", field=join_path(path, "type"),
-                           value=feature["type"])
-        properties_path = join_path(path, "properties")
-        raw_properties = feature.get("properties")
-        properties = {} if raw_properties is None else check_object(
-            raw_properties, properties_path, allow_unknown=True)
-        geometry_path = join_path(path, "geometry")
-        geometry = check_object(feature["geometry"], geometry_path,
-                                required=("type", "coordinates"), allow_unknown=True)
-        geometry_type = geometry["type"]
-        coordinates_path = join_path(geometry_path, "coordinates")
-        coordinates = geometry["coordinates"]
-        role_path = join_path(properties_path, "role")
-        role = properties.get("role")
 
-        if geometry_type in ("Polygon", "MultiPolygon"):
-            if role not in _POLYGON_ROLES:
-                raise MapError(
-                    f"a {geometry_type} feature needs properties.role "
-                    f"{' or '.join(repr(r) for r in _POLYGON_ROLES)}",
-                    field=role_path, **_found(properties, "role"))
-            if role == "boundary":
-                if geometry_type != "Polygon":
-                    raise MapError("the boundary must be a single Polygon",
-                                   field=join_path(geometry_path, "type"), value=geometry_type)
-                if boundary is not None:
-                    raise MapError(f"more than one boundary (also {boundary.path})",
-                                   field=role_path, value=role)
-                boundary = _parse_ring_list(coordinates, coordinates_path, "boundary",
-                                            "the boundary")
-                first = _placed("the boundary", boundary, coordinates)
-                placed.extend([first] if first else [])
-                continue
-            obstacle_features += 1
-            raw_id = properties.get("id", feature.get("id"))
-            if raw_id is None:
-                base_id = f"obstacle-{obstacle_features}"
-            elif isinstance(raw_id, (int, float)) and not isinstance(raw_id, bool):
-                base_id = str(raw_id)  # RFC 7946 allows numeric feature ids
-            else:
-                id_path = (join_path(properties_path, "id") if "id" in properties
-                           else join_path(path, "id"))
-                base_id = check_string(raw_id, id_path)
-            label = f"the obstacle {base_id!r}"
-            if geometry_type == "Polygon":
-                ring = _parse_ring_list(coordinates, coordinates_path, "obstacle", label)
-                obstacles.append((base_id, path, ring))
-                first = _placed(label, ring, coordinates)
-            else:
-                parts = check_list(coordinates, coordinates_path)
-                if not parts:
-                    raise MapError("a MultiPolygon needs at least one polygon",
-                                   field=coordinates_path)
-                first = None
-                for part, part_coordinates in enumerate(parts):
-                    ring = _parse_ring_list(part_coordinates, join_path(coordinates_path, part),
-                                            "obstacle", label)
-                    obstacles.append((f"{base_id}-{part + 1}", path, ring))
-                    first = first or _placed(label, ring, part_coordinates)
-            placed.extend([first] if first else [])
-        elif geometry_type == "Point":
-            if role not in _POINT_ROLES:
-                raise MapError(
-                    "a Point feature needs properties.role "
-                    f"{', '.join(repr(r) for r in _POINT_ROLES[:-1])} or {_POINT_ROLES[-1]!r}",
-                    field=role_path, **_found(properties, "role"))
-            assert isinstance(role, str)
-            if role in points:
-                raise MapError(f"more than one {role} point (also {points[role][0]})",
-                               field=role_path, value=role)
-            label = f"the {role} point"
-            position = check_position(coordinates, coordinates_path, lat_first=False,
-                                      label=label)
-            points[role] = (path, position)
-            placed.append(_Placed(label, coordinates_path, position[:2], coordinates))
-        else:
+def _read_feature(collected: _Collected, feature: _Feature) -> None:
+    """Hand ``feature`` to the reader of its geometry type and role."""
+    if feature.geometry_type in ("Polygon", "MultiPolygon"):
+        if feature.role not in _POLYGON_ROLES:
             raise MapError(
-                "unsupported geometry type; use Polygon or MultiPolygon for obstacles and the "
-                "boundary, Point for start, goal and origin",
-                field=join_path(geometry_path, "type"), value=geometry_type)
+                f"a {feature.geometry_type} feature needs properties.role "
+                f"{' or '.join(repr(r) for r in _POLYGON_ROLES)}",
+                field=feature.role_path, **_found(feature.properties, "role"))
+        if feature.role == "boundary":
+            _read_boundary(collected, feature)
+        else:
+            _read_obstacle(collected, feature)
+    elif feature.geometry_type == "Point":
+        _read_point(collected, feature)
+    else:
+        raise MapError(
+            "unsupported geometry type; use Polygon or MultiPolygon for obstacles and the "
+            "boundary, Point for start, goal and origin",
+            field=join_path(feature.geometry_path, "type"), value=feature.geometry_type)
 
-    _check_axes_agree(placed, origin)
+
+def _read_boundary(collected: _Collected, feature: _Feature) -> None:
+    """The boundary: one Polygon, at most one per file."""
+    if feature.geometry_type != "Polygon":
+        raise MapError("the boundary must be a single Polygon",
+                       field=join_path(feature.geometry_path, "type"),
+                       value=feature.geometry_type)
+    if collected.boundary is not None:
+        raise MapError(f"more than one boundary (also {collected.boundary.path})",
+                       field=feature.role_path, value=feature.role)
+    collected.boundary = _parse_ring_list(feature.coordinates, feature.coordinates_path,
+                                          "boundary", "the boundary")
+    collected.place(_placed("the boundary", collected.boundary, feature.coordinates))
+
+
+def _obstacle_id(collected: _Collected, feature: _Feature) -> str:
+    """The obstacle's id: ``properties.id``, else the feature's ``id``, else ``obstacle-N``."""
+    raw_id = feature.properties.get("id", feature.feature.get("id"))
+    if raw_id is None:
+        return f"obstacle-{collected.obstacle_features}"
+    if isinstance(raw_id, (int, float)) and not isinstance(raw_id, bool):
+        return str(raw_id)  # RFC 7946 allows numeric feature ids
+    id_path = (join_path(feature.properties_path, "id") if "id" in feature.properties
+               else join_path(feature.path, "id"))
+    return check_string(raw_id, id_path)
+
+
+def _read_obstacle(collected: _Collected, feature: _Feature) -> None:
+    """An obstacle: a Polygon, or a MultiPolygon giving one obstacle per part."""
+    collected.obstacle_features += 1
+    base_id = _obstacle_id(collected, feature)
+    label = f"the obstacle {base_id!r}"
+    coordinates, coordinates_path = feature.coordinates, feature.coordinates_path
+    if feature.geometry_type == "Polygon":
+        ring = _parse_ring_list(coordinates, coordinates_path, "obstacle", label)
+        collected.obstacles.append((base_id, feature.path, ring))
+        collected.place(_placed(label, ring, coordinates))
+        return
+    parts = check_list(coordinates, coordinates_path)
+    if not parts:
+        raise MapError("a MultiPolygon needs at least one polygon", field=coordinates_path)
+    first = None
+    for part, part_coordinates in enumerate(parts):
+        ring = _parse_ring_list(part_coordinates, join_path(coordinates_path, part),
+                                "obstacle", label)
+        collected.obstacles.append((f"{base_id}-{part + 1}", feature.path, ring))
+        first = first or _placed(label, ring, part_coordinates)
+    collected.place(first)
+
+
+def _read_point(collected: _Collected, feature: _Feature) -> None:
+    """The start, goal or origin point: at most one of each."""
+    role = feature.role
+    if role not in _POINT_ROLES:
+        raise MapError(
+            "a Point feature needs properties.role "
+            f"{', '.join(repr(r) for r in _POINT_ROLES[:-1])} or {_POINT_ROLES[-1]!r}",
+            field=feature.role_path, **_found(feature.properties, "role"))
+    assert isinstance(role, str)
+    if role in collected.points:
+        raise MapError(f"more than one {role} point (also {collected.points[role][0]})",
+                       field=feature.role_path, value=role)
+    label = f"the {role} point"
+    position = check_position(feature.coordinates, feature.coordinates_path, lat_first=False,
+                              label=label)
+    collected.points[role] = (feature.path, position)
+    collected.placed.append(_Placed(label, feature.coordinates_path, position[:2],
+                                    feature.coordinates))
+
+
+def _build_map(top: dict[str, Any], collected: _Collected, origin: GeoOrigin | None) -> Map:
+    """The map in local metres around the chosen origin, from the features read."""
+    points = collected.points
     if origin is not None:
         origin_source = "given by the caller"
     else:
-        origin, origin_source = _choose_origin(boundary, obstacles, points)
+        origin, origin_source = _choose_origin(collected.boundary, collected.obstacles, points)
     origin_note = f"the origin is {origin_source}"
     frame = LocalFrame(origin)
 
@@ -444,7 +497,7 @@ def _parse(data: object, origin: GeoOrigin | None) -> Map:
 
     seen: dict[str, str] = {}
     built: list[Obstacle] = []
-    for obstacle_id, feature_path, ring in obstacles:
+    for obstacle_id, feature_path, ring in collected.obstacles:
         if obstacle_id in seen:
             raise MapError(f"duplicate obstacle id (also {seen[obstacle_id]})",
                            field=feature_path, value=obstacle_id)
@@ -464,7 +517,7 @@ def _parse(data: object, origin: GeoOrigin | None) -> Map:
     raw_name = top.get("name")
     return Map.create(
         built,
-        boundary=None if boundary is None else local_polygon(boundary),
+        boundary=None if collected.boundary is None else local_polygon(collected.boundary),
         start=local_point("start"),
         goal=local_point("goal"),
         origin=origin,

@@ -114,64 +114,59 @@ def plan_exact(
     goal = (float(goal[0]), float(goal[1]))
     if scene.visible(start, goal):
         return ExactResult((start, goal), ExactTrace(nodes=0, expanded=1, edges_checked=1))
-    vis = nodes if nodes is not None else VisibilityNodes(scene)
-    # Every corner searched is inside the boundary (the corner table holds only those), and
-    # so are start and goal: inside a convex boundary so is every leg between them.
-    convex_boundary = scene.boundary_is_convex
-    blocked = scene.visibility_index.blocked
     bound = math.inf if upper_bound_m is None else upper_bound_m * (1 + 1e-9) + _BOUND_SLACK_M
-    if math.isfinite(bound):
-        # A corner farther from start and goal together than the bound is never pushed
-        # (g ≥ its distance from the start): leave it out of every vectorised step.
-        vis = vis.within(start, goal, bound)
-    n = len(vis)
-    # Node n is the goal, node n + 1 the start: the goal has no tangent constraint.
-    xy = np.vstack([vis.xy, [goal], [start]])
-    goal_id, start_id = n, n + 1
-    h = np.hypot(xy[:, 0] - goal[0], xy[:, 1] - goal[1])
-    # Tangent at v: both ring neighbours of v on one side of the line u→v (checked per u).
-    vprev_dx = np.concatenate([vis.prev[:, 0] - vis.xy[:, 0], [0.0]])
-    vprev_dy = np.concatenate([vis.prev[:, 1] - vis.xy[:, 1], [0.0]])
-    vnext_dx = np.concatenate([vis.next[:, 0] - vis.xy[:, 0], [0.0]])
-    vnext_dy = np.concatenate([vis.next[:, 1] - vis.xy[:, 1], [0.0]])
-    closed = np.zeros(n + 2, dtype=bool)
-    parent = np.full(n + 2, -1, dtype=np.int64)
-    # Each heap entry is the next untested edge of one expanded node: (f, g, v, u, k), the
-    # k-th of u's candidates sorted by f. Popping it pushes u's (k + 1)-th. The heap pops the
-    # edges in the order a heap of every candidate edge would (same keys), but holds one
-    # entry per expanded node instead of thousands.
-    heap: list[tuple[float, float, int, int, int]] = [(h[start_id], 0.0, start_id, -1, 0)]
-    successors: dict[int, tuple[list[float], list[float], list[int]]] = {}
-    expanded = 0
-    checked = 0
-    while heap:
-        _f, g, u, par, k = heapq.heappop(heap)
-        if par >= 0:
-            f_list, g_list, v_list = successors[par]
-            if k + 1 < len(v_list):
-                heapq.heappush(heap, (f_list[k + 1], g_list[k + 1], v_list[k + 1], par, k + 1))
-        if closed[u]:
-            continue
-        if par >= 0:
-            checked += 1
-            if max_edge_checks is not None and checked > max_edge_checks:
-                raise SearchBudgetExceeded(f"more than {max_edge_checks} edges tested")
-            a = (float(xy[par, 0]), float(xy[par, 1]))
-            b = (float(xy[u, 0]), float(xy[u, 1]))
-            if blocked(a, b) or not (convex_boundary or scene.segment_inside_boundary(a, b)):
-                continue
-        closed[u] = True
-        parent[u] = par
-        if u == goal_id:
-            break
-        expanded += 1
-        ux, uy = xy[u]
-        dx = xy[: n + 1, 0] - ux
-        dy = xy[: n + 1, 1] - uy
+    graph = _Graph(scene, nodes if nodes is not None else VisibilityNodes(scene), start, goal,
+                   bound)
+    search = _AStar(scene, graph, max_edge_checks)
+    search.run()
+    if not search.closed[graph.goal_id]:
+        raise NoRouteError(
+            f"no route from ({start[0]:g}, {start[1]:g}) to ({goal[0]:g}, {goal[1]:g}): the goal "
+            "is cut off by obstacles or the boundary"
+        )
+    return ExactResult(
+        search.path_points(),
+        ExactTrace(nodes=graph.n, expanded=search.expanded, edges_checked=search.checked,
+                   upper_bound_m=upper_bound_m),
+    )
+
+
+class _Graph:
+    """The nodes one search may use, as arrays: the corners within the bound, then the goal
+    (node ``n``) and the start (node ``n + 1``), their heuristic, and the offsets to each
+    corner's ring neighbours that the tangent tests need."""
+
+    def __init__(self, scene: Scene, vis: VisibilityNodes, start: XY, goal: XY,
+                 bound: float) -> None:
+        if math.isfinite(bound):
+            # A corner farther from start and goal together than the bound is never pushed
+            # (g ≥ its distance from the start): leave it out of every vectorised step.
+            vis = vis.within(start, goal, bound)
+        self.vis = vis
+        self.bound = bound
+        n = self.n = len(vis)
+        self.xy: FloatArray = np.vstack([vis.xy, [goal], [start]])
+        self.goal_id, self.start_id = n, n + 1
+        self.h: FloatArray = np.hypot(self.xy[:, 0] - goal[0], self.xy[:, 1] - goal[1])
+        # Tangent at v: both ring neighbours of v on one side of the line u→v (checked per
+        # u). The goal has no tangent constraint: its zero offsets always pass.
+        self.vprev_dx = np.concatenate([vis.prev[:, 0] - vis.xy[:, 0], [0.0]])
+        self.vprev_dy = np.concatenate([vis.prev[:, 1] - vis.xy[:, 1], [0.0]])
+        self.vnext_dx = np.concatenate([vis.next[:, 0] - vis.xy[:, 0], [0.0]])
+        self.vnext_dy = np.concatenate([vis.next[:, 1] - vis.xy[:, 1], [0.0]])
+
+    def candidates(self, u: int, g: float, closed: npt.NDArray[np.bool_]
+                   ) -> tuple[list[float], list[float], list[int]] | None:
+        """The edges out of ``u`` (reached at cost ``g``) worth pushing: to open nodes,
+        tangent at both ends, within the bound; as ``(f, g, v)`` lists sorted as the heap
+        would pop them (by f, then g, then node). ``None`` when there are none."""
+        n, vis = self.n, self.vis
+        ux, uy = self.xy[u]
+        dx = self.xy[: n + 1, 0] - ux
+        dy = self.xy[: n + 1, 1] - uy
         ok = ~closed[: n + 1]
-        # Tangent at v (the goal's zero offsets always pass).
-        c1 = _cross(dx, dy, vprev_dx, vprev_dy)
-        c2 = _cross(dx, dy, vnext_dx, vnext_dy)
+        c1 = _cross(dx, dy, self.vprev_dx, self.vprev_dy)
+        c2 = _cross(dx, dy, self.vnext_dx, self.vnext_dy)
         ok &= (c1 * c2) >= 0.0
         if u < n:
             # Tangent at u: u's own neighbours on one side of u→v.
@@ -180,27 +175,79 @@ def plan_exact(
             ok &= (_cross(dx, dy, pdx, pdy) * _cross(dx, dy, ndx, ndy)) >= 0.0
         dist = np.hypot(dx, dy)
         g_new = g + dist
-        f_new = g_new + h[: n + 1]
-        ok &= f_new <= bound
+        f_new = g_new + self.h[: n + 1]
+        ok &= f_new <= self.bound
         candidates = np.flatnonzero(ok)
         if not len(candidates):
-            continue
-        # Sorted as the heap would pop them: by f, then g, then node.
+            return None
         order = np.lexsort((candidates, g_new[candidates], f_new[candidates]))
         v_sorted = candidates[order]
-        f_sorted, g_sorted = f_new[v_sorted].tolist(), g_new[v_sorted].tolist()
-        successors[u] = (f_sorted, g_sorted, v_sorted.tolist())
-        heapq.heappush(heap, (f_sorted[0], g_sorted[0], int(v_sorted[0]), u, 0))
-    if not closed[goal_id]:
-        raise NoRouteError(
-            f"no route from ({start[0]:g}, {start[1]:g}) to ({goal[0]:g}, {goal[1]:g}): the goal "
-            "is cut off by obstacles or the boundary"
-        )
-    path = [goal_id]
-    while path[-1] != start_id:
-        path.append(int(parent[path[-1]]))
-    points = tuple((float(xy[i, 0]), float(xy[i, 1])) for i in reversed(path))
-    return ExactResult(
-        points,
-        ExactTrace(nodes=n, expanded=expanded, edges_checked=checked, upper_bound_m=upper_bound_m),
-    )
+        return f_new[v_sorted].tolist(), g_new[v_sorted].tolist(), v_sorted.tolist()
+
+    def point(self, i: int) -> XY:
+        return (float(self.xy[i, 0]), float(self.xy[i, 1]))
+
+
+class _AStar:
+    """The lazy A* over a :class:`_Graph`: which nodes are closed, from where, and the work
+    done (nodes expanded, edges tested)."""
+
+    def __init__(self, scene: Scene, graph: _Graph, max_edge_checks: int | None) -> None:
+        self.scene = scene
+        self.graph = graph
+        self.max_edge_checks = max_edge_checks
+        self.closed = np.zeros(graph.n + 2, dtype=bool)
+        self.parent = np.full(graph.n + 2, -1, dtype=np.int64)
+        self.expanded = 0
+        self.checked = 0
+
+    def run(self) -> None:
+        """Search from the start until the goal is closed or the heap runs dry."""
+        graph, closed = self.graph, self.closed
+        # Each heap entry is the next untested edge of one expanded node: (f, g, v, u, k), the
+        # k-th of u's candidates sorted by f. Popping it pushes u's (k + 1)-th. The heap pops
+        # the edges in the order a heap of every candidate edge would (same keys), but holds
+        # one entry per expanded node instead of thousands.
+        heap: list[tuple[float, float, int, int, int]] = [
+            (graph.h[graph.start_id], 0.0, graph.start_id, -1, 0)]
+        successors: dict[int, tuple[list[float], list[float], list[int]]] = {}
+        while heap:
+            _f, g, u, par, k = heapq.heappop(heap)
+            if par >= 0:
+                f_list, g_list, v_list = successors[par]
+                if k + 1 < len(v_list):
+                    heapq.heappush(heap, (f_list[k + 1], g_list[k + 1], v_list[k + 1], par,
+                                          k + 1))
+            if closed[u]:
+                continue
+            if par >= 0 and not self._leg_usable(par, u):
+                continue
+            closed[u] = True
+            self.parent[u] = par
+            if u == graph.goal_id:
+                return
+            self.expanded += 1
+            found = graph.candidates(u, g, closed)
+            if found is not None:
+                successors[u] = found
+                f_sorted, g_sorted, v_sorted = found
+                heapq.heappush(heap, (f_sorted[0], g_sorted[0], v_sorted[0], u, 0))
+
+    def _leg_usable(self, par: int, u: int) -> bool:
+        """Whether the popped edge ``par → u`` is free; counts the test against the budget."""
+        self.checked += 1
+        if self.max_edge_checks is not None and self.checked > self.max_edge_checks:
+            raise SearchBudgetExceeded(f"more than {self.max_edge_checks} edges tested")
+        a, b = self.graph.point(par), self.graph.point(u)
+        if self.scene.visibility_index.blocked(a, b):
+            return False
+        # Every corner searched is inside the boundary (the corner table holds only those),
+        # and so are start and goal: inside a convex boundary so is every leg between them.
+        return self.scene.boundary_is_convex or self.scene.segment_inside_boundary(a, b)
+
+    def path_points(self) -> tuple[XY, ...]:
+        """The route found, from the start to the (closed) goal."""
+        path = [self.graph.goal_id]
+        while path[-1] != self.graph.start_id:
+            path.append(int(self.parent[path[-1]]))
+        return tuple(self.graph.point(i) for i in reversed(path))

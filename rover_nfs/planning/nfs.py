@@ -107,6 +107,22 @@ def overcome_obstacle(scene: Scene, obstacle: int, source: XY, target: XY) -> li
     return best
 
 
+class _Search:
+    """The counters and records one :func:`plan_nfs` call keeps across its back-chains: what a
+    :class:`NfsFailure` carries (steps so far, leg queries) and what bounds the search."""
+
+    def __init__(self, budget: int, met_limit: int) -> None:
+        self.budget = budget
+        self.met_limit = met_limit
+        self.core_steps = 0
+        self.queries = 0
+        self.steps: list[NfsStep] = []
+        self.met: set[int] = set()
+
+    def failure(self, reason: str) -> NfsFailure:
+        return NfsFailure(reason, tuple(self.steps), self.queries)
+
+
 def plan_nfs(
     scene: Scene,
     start: XY,
@@ -128,85 +144,82 @@ def plan_nfs(
     """
     start, goal = _as_xy(start), _as_xy(goal)
     budget = max_core_steps if max_core_steps is not None else 20 * (scene.node_count + 10)
-    core_steps = 0
-    queries = 0
-    steps: list[NfsStep] = []
-    met: set[int] = set()
+    search = _Search(budget, met_limit)
     route = [start]
     visited_sources = {start}
     source = start
     while True:
-        target = goal
-        destinations: list[XY] = []
-        seen_targets = {goal}
-        while True:
-            queries += 1
-            # The step needs only the obstacle nearest the target; more only while ``met`` is
-            # short of its limit (see the docstring).
-            in_way = scene.index.crossings_from_end(
-                source, target, all_up_to=max(met_limit - len(met), 0))
-            if not in_way:
-                if not scene.segment_inside_boundary(source, target):
-                    raise NfsFailure(
-                        f"the leg {source} → {target} leaves the boundary and no obstacle "
-                        "explains it (non-convex boundary)",
-                        tuple(steps),
-                        queries,
-                    )
-                break
-            met.update(c[0] for c in in_way)
-            nearest_target = last_exit(in_way)[0]
-            core_steps += 1
-            if core_steps > budget:
-                raise NfsFailure(f"no route after {budget} core steps", tuple(steps), queries)
-            try:
-                chain = overcome_obstacle(scene, nearest_target, source, target)
-            except NfsFailure as failure:
-                raise NfsFailure(failure.reason, tuple(steps), queries) from None
-            if not chain:
-                raise NfsFailure(
-                    f"obstacle {scene.obstacles[nearest_target].label!r} blocks {source} → "
-                    f"{target} but no corner lies between them",
-                    tuple(steps),
-                    queries,
-                )
-            new_target = chain[-1]
-            if new_target in seen_targets:
-                raise NfsFailure(
-                    f"temporary destination {new_target} repeated: back-chaining cycles",
-                    tuple(steps),
-                    queries,
-                )
-            seen_targets.add(new_target)
-            destinations.append(new_target)
-            target = new_target
+        destinations = _back_chain(scene, search, source, goal)
         if not destinations:
-            steps.append(NfsStep(source, (), goal))
+            search.steps.append(NfsStep(source, (), goal))
             route.append(goal)
             break
         next_source = destinations[-1]
-        steps.append(NfsStep(source, tuple(destinations), next_source))
+        search.steps.append(NfsStep(source, tuple(destinations), next_source))
         if next_source in visited_sources:
-            raise NfsFailure(
-                f"temporary source {next_source} repeated: the advance cycles",
-                tuple(steps),
-                queries,
-            )
+            raise search.failure(f"temporary source {next_source} repeated: the advance cycles")
         visited_sources.add(next_source)
         route.append(next_source)
         source = next_source
     sources = tuple(route[1:-1])
     skipped = 0
+    queries = search.queries
     if shortcut:
         route, skipped, extra = _pull_taut(scene, route)
         queries += extra
     trace = NfsTrace(
-        steps=tuple(steps),
+        steps=tuple(search.steps),
         temporary_sources=sources,
         skipped_nodes=skipped,
         segment_queries=queries,
     )
-    return NfsResult(points=tuple(route), trace=trace, met_obstacles=frozenset(met))
+    return NfsResult(points=tuple(route), trace=trace, met_obstacles=frozenset(search.met))
+
+
+def _back_chain(scene: Scene, search: _Search, source: XY, goal: XY) -> list[XY]:
+    """Step 1 of NFS.md's procedure from ``source``: the temporary destinations, in the order
+    found (the last is the one ``source`` sees), or none when ``source`` sees ``goal``.
+
+    This loop owns the termination rules within one back-chain, which the paper leaves open: a
+    temporary destination repeated, a core step past the budget, a detour that leaves the
+    boundary or has no corner between its ends each end the search with :class:`NfsFailure`
+    (carrying the steps so far), and it is where ``search.met`` grows.
+    """
+    target = goal
+    destinations: list[XY] = []
+    seen_targets = {goal}
+    while True:
+        search.queries += 1
+        # The step needs only the obstacle nearest the target; more only while ``met`` is
+        # short of its limit (see plan_nfs's docstring).
+        in_way = scene.index.crossings_from_end(
+            source, target, all_up_to=max(search.met_limit - len(search.met), 0))
+        if not in_way:
+            if not scene.segment_inside_boundary(source, target):
+                raise search.failure(
+                    f"the leg {source} → {target} leaves the boundary and no obstacle "
+                    "explains it (non-convex boundary)")
+            return destinations
+        search.met.update(c[0] for c in in_way)
+        nearest_target = last_exit(in_way)[0]
+        search.core_steps += 1
+        if search.core_steps > search.budget:
+            raise search.failure(f"no route after {search.budget} core steps")
+        try:
+            chain = overcome_obstacle(scene, nearest_target, source, target)
+        except NfsFailure as failure:
+            raise search.failure(failure.reason) from None
+        if not chain:
+            raise search.failure(
+                f"obstacle {scene.obstacles[nearest_target].label!r} blocks {source} → "
+                f"{target} but no corner lies between them")
+        new_target = chain[-1]
+        if new_target in seen_targets:
+            raise search.failure(
+                f"temporary destination {new_target} repeated: back-chaining cycles")
+        seen_targets.add(new_target)
+        destinations.append(new_target)
+        target = new_target
 
 
 def _pull_taut(scene: Scene, route: list[XY]) -> tuple[list[XY], int, int]:
