@@ -17,8 +17,11 @@ from typing import Any
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from sitl.codec import Decoder, Encoder
+from sitl.faults import FaultConfig, FaultyChannel
 from sitl.mission_server import MissionServer, MissionServerConfig, Peer
 from sitl.params import ParamStore
+from sitl.signing import VehicleSigning
+from sitl.signing import signing_timestamp as sitl_signing_timestamp
 from sitl.vehicle import Vehicle, VehicleConfig
 
 GROUND = (255, 190)
@@ -90,10 +93,87 @@ class MemoryConnection:
 
 
 def memory_vehicle(*, home: tuple[float, float, float] = (-35.363262, 149.165237, 584.0),
-                   ekf_delay_s: float = 3.0, params: dict[str, float] | None = None
-                   ) -> Vehicle:
+                   ekf_delay_s: float = 3.0, params: dict[str, float] | None = None,
+                   ftp: bool = True) -> Vehicle:
+    """A simulated rover in memory; ``ftp=False``: one that ignores MAVFTP."""
+    without_ftp: dict[str, Any] = {} if ftp else {"ftp": False}
     vehicle = Vehicle(VehicleConfig(home_lat_deg=home[0], home_lon_deg=home[1],
-                                    home_alt_m=home[2], ekf_delay_s=ekf_delay_s),
+                                    home_alt_m=home[2], ekf_delay_s=ekf_delay_s,
+                                    **without_ftp),
                       params=ParamStore(overrides=dict(params or {})),
                       missions=MissionServer(MissionServerConfig(sysid=1)))
     return vehicle
+
+
+class LossyMemoryConnection(MemoryConnection):
+    """:class:`MemoryConnection` through sitl's own fault model: each direction a seeded
+    :class:`sitl.faults.FaultyChannel` (loss, duplication, reordering, latency), optionally
+    MAVLink 2 signing on both sides (``signing_key``: 32 bytes), as a signed radio link.
+
+    ``up`` is the ground-to-vehicle direction, ``down`` the other (``None``: as ``up``). The
+    channels' times are the test clock's. With signing, duplicated and overtaken packets are
+    dropped by the receiver's replay check (their timestamp is not newer), as on a real link:
+    ``ground_rejected`` counts the vehicle's packets the ground side dropped so.
+    """
+
+    def __init__(self, vehicle: Vehicle, clock: TestClock, *, up: FaultConfig,
+                 down: FaultConfig | None = None, signing_key: bytes | None = None,
+                 unix_time_s: float = 1.8e9) -> None:
+        super().__init__(vehicle, clock)
+        self._up: FaultyChannel[bytes] = FaultyChannel(up, 1)
+        self._down: FaultyChannel[bytes] = FaultyChannel(down if down is not None else up, 2)
+        self.signing: VehicleSigning | None = None
+        if signing_key is not None:
+            self.signing = VehicleSigning(signing_key, unix_time_s=unix_time_s)
+            self._vehicle_in = Decoder(self.signing.codec())
+            self._vehicle_out = Encoder(vehicle.config.sysid, vehicle.config.compid,
+                                        mav=self.signing.codec(vehicle.config.sysid,
+                                                               vehicle.config.compid))
+            for mav in (self._ground, self._ground_in):
+                mav.signing.secret_key = bytes(signing_key)
+                mav.signing.timestamp = sitl_signing_timestamp(unix_time_s)
+            self._ground.signing.sign_outgoing = True
+            self._ground.signing.link_id = 1
+            self._ground_in.robust_parsing = True  # a bad signature drops, not raises
+
+    @property
+    def ground_rejected(self) -> int:
+        return int(self._ground_in.signing.reject_count)
+
+    def send(self, message: Any) -> None:
+        self.sent.append(message)
+        data = message.pack(self._ground)
+        self._ground.seq = (self._ground.seq + 1) % 256
+        self._up.push(data, len(data), self.clock.now_s)
+        self._pump(self.clock.now_s)
+
+    def _pump(self, now_s: float) -> None:
+        for data in self._up.pop_due(now_s):
+            for decoded in self._vehicle_in.feed(data):
+                self._deliver(self.vehicle.handle(decoded, Peer(0, *GROUND), now_s))
+        for data in self._down.pop_due(now_s):
+            for message in self._ground_in.parse_buffer(data) or []:
+                if not isinstance(message, mavlink2.MAVLink_bad_data):
+                    self._inbox.append(message)
+
+    def _deliver(self, outgoing: list[Any]) -> None:
+        for item in outgoing:
+            data = self._vehicle_out.encode(item.message)
+            self._down.push(data, len(data), self.clock.now_s)
+
+    def receive(self, until_s: float) -> Any | None:
+        while not self._inbox:
+            self._pump(self.clock.now_s)
+            if self._inbox:
+                break
+            due = [t for t in (self._up.next_due_s(), self._down.next_due_s(),
+                               self.vehicle.next_protocol_deadline_s()) if t is not None]
+            step_s = min([self.vehicle.next_deadline_s(), until_s, *due])
+            step_s = max(step_s, self.clock.now_s)
+            self.clock.advance_to(step_s)
+            self._pump(step_s)
+            self._deliver(self.vehicle.update(step_s))
+            self._pump(step_s)
+            if step_s >= until_s and not self._inbox:
+                return None
+        return self._inbox.popleft()

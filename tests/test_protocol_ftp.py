@@ -677,3 +677,211 @@ def test_round_trips_are_measured_from_unambiguous_replies() -> None:
     assert isinstance(done, FtpComplete) and done.stats is not None
     assert done.stats.rtt_s == pytest.approx(0.1, abs=1e-6)
     assert done.stats.timeout_s == pytest.approx(0.2)  # srtt + 4·rttvar → 0.1 + small, floor 0.2
+
+
+# -- against the simulated rover's own MAVFTP server, through sitl's fault model --------------
+
+
+@pytest.fixture
+def rover():
+    """The simulated rover in memory, its storage ready (past its first second)."""
+    pytest.importorskip("sitl.ftp_server")
+    from memory_vehicle import TestClock, memory_vehicle
+    clock = TestClock(0.0)
+    vehicle = memory_vehicle()
+    vehicle.update(5.0)
+    clock.advance_to(5.0)
+    return vehicle, clock
+
+
+def drive_client(vehicle, clock, start, *, faults=None, signing_key=None, **config):
+    """Run one client over the in-memory link with ``drive``; its final event and the link."""
+    from memory_vehicle import LossyMemoryConnection, MemoryConnection
+
+    from rover_nfs.link.loop import drive
+    from sitl.faults import FaultConfig
+    if faults is None and signing_key is None:
+        connection = MemoryConnection(vehicle, clock)
+    else:
+        connection = LossyMemoryConnection(vehicle, clock, up=faults or FaultConfig(),
+                                           signing_key=signing_key)
+    c = FtpClient(FtpConfig(**config), 1, 1, *GCS)
+    start(c, clock.now_s)
+    events: list = []
+    drive(connection, c, clock=clock, on_event=events.append)
+    assert c.finished and isinstance(events[-1], (FtpComplete, FtpFailed))
+    return events[-1], connection
+
+
+def rover_mission(n: int) -> Mission:
+    home = MissionItem.waypoint(-35.363262, 149.165237, 0.0)
+    return Mission.of([home] + [MissionItem.waypoint(-35.363262 + i * 2e-5, 149.165237 + (
+        i % 3) * 2e-5, 0.0, hold_s=i % 4) for i in range(1, n)], home_seq0=True)
+
+
+def upload_and_read_back(vehicle, clock, mission: Mission, **link):
+    from rover_nfs.mission import first_difference
+    from rover_nfs.protocol import decode_mission_file
+    wrote, _ = drive_client(vehicle, clock, lambda c, t: c.start_write(
+        MISSION_PATH, encode_mission_file(mission), t), **link)
+    back, _ = drive_client(vehicle, clock, lambda c, t: c.start_read(MISSION_PATH, t), **link)
+    assert isinstance(back, FtpComplete), back
+    read_back = decode_mission_file(back.data, home_seq0=True)
+    return wrote, back, first_difference(mission, read_back)
+
+
+def test_sitl_upload_read_back_and_crc(rover) -> None:
+    vehicle, clock = rover
+    mission = rover_mission(40)
+    wrote, back, difference = upload_and_read_back(vehicle, clock, mission)
+    assert isinstance(wrote, FtpComplete) and wrote.close_confirmed
+    assert difference is None
+    done, _ = drive_client(vehicle, clock, lambda c, t: c.start_crc32(MISSION_PATH, t))
+    assert isinstance(done, FtpComplete) and done.crc32 == crc32_ardupilot(back.data)
+
+
+@pytest.mark.parametrize("loss, seed", [(0.2, 1), (0.3, 2), (0.4, 3), (0.5, 4)])
+def test_sitl_through_loss_duplication_and_reordering(rover, loss: float, seed: int) -> None:
+    from sitl.faults import FaultConfig
+    vehicle, clock = rover
+    faults = FaultConfig(loss=loss, dup=0.1, reorder=0.2, latency_ms=20, seed=seed)
+    mission = rover_mission(60 + seed)
+    wrote, back, difference = upload_and_read_back(vehicle, clock, mission, faults=faults,
+                                                   max_retries=20)
+    assert isinstance(wrote, FtpComplete), wrote
+    assert difference is None
+    # 20 ms each way, 60 ms more for a packet held back
+    assert back.stats is not None and 0.039 <= back.stats.rtt_s <= 0.16
+
+
+def test_sitl_signed_and_lossy(rover) -> None:
+    from sitl.faults import FaultConfig
+    vehicle, clock = rover
+    faults = FaultConfig(loss=0.2, dup=0.2, reorder=0.2, latency_ms=10, seed=9)
+    mission = rover_mission(30)
+    wrote, _, difference = upload_and_read_back(vehicle, clock, mission, faults=faults,
+                                                signing_key=bytes(range(32)))
+    assert isinstance(wrote, FtpComplete) and difference is None
+
+
+def test_sitl_signed_with_another_key_is_a_vehicle_that_never_answers(rover) -> None:
+    from memory_vehicle import LossyMemoryConnection
+
+    from rover_nfs.link.loop import drive
+    from sitl.faults import FaultConfig
+    vehicle, clock = rover
+    connection = LossyMemoryConnection(vehicle, clock, up=FaultConfig(),
+                                       signing_key=bytes(range(32)))
+    connection._ground.signing.secret_key = bytes(32 * [7])  # we sign with another key
+    c = FtpClient(FtpConfig(max_retries=2), 1, 1, *GCS)
+    c.start_write(MISSION_PATH, encode_mission_file(rover_mission(5)), clock.now_s)
+    events: list = []
+    drive(connection, c, clock=clock, on_event=events.append)
+    assert isinstance(events[-1], FtpFailed) and "no answer" in events[-1].reason
+    assert not events[-1].vehicle_copy_may_have_changed
+    assert connection.signing is not None and connection.signing.rejected >= 3
+
+
+def test_sitl_a_lost_close_reply(rover) -> None:
+    vehicle, clock = rover
+    from memory_vehicle import MemoryConnection
+
+    from rover_nfs.link.loop import drive
+    connection = MemoryConnection(vehicle, clock)
+    deliver = connection._deliver
+    dropped: list = []
+
+    def lose_first_close_reply(outgoing):
+        kept = []
+        for item in outgoing:
+            message = item.message
+            if message.get_type() == "FILE_TRANSFER_PROTOCOL" and not dropped and (
+                    FtpPayload.unpack(message.payload).req_opcode
+                    == FtpOpcode.TERMINATE_SESSION):
+                dropped.append(message)
+                continue
+            kept.append(item)
+        deliver(kept)
+
+    connection._deliver = lose_first_close_reply  # type: ignore[method-assign]
+    mission = rover_mission(12)
+    c = FtpClient(FtpConfig(), 1, 1, *GCS)
+    c.start_write(MISSION_PATH, encode_mission_file(mission), clock.now_s)
+    events: list = []
+    drive(connection, c, clock=clock, on_event=events.append)
+    assert dropped and isinstance(events[-1], FtpComplete) and events[-1].close_confirmed
+    closes = [m for m in connection.sent if m.get_type() == "FILE_TRANSFER_PROTOCOL"
+              and FtpPayload.unpack(m.payload).opcode == FtpOpcode.TERMINATE_SESSION]
+    assert len(closes) == 2
+    _, _, difference = upload_and_read_back(vehicle, clock, mission)
+    assert difference is None
+
+
+def test_sitl_file_not_found_and_a_refused_file(rover) -> None:
+    vehicle, clock = rover
+    done, _ = drive_client(vehicle, clock, lambda c, t: c.start_read("@MISSION/x.dat", t))
+    assert isinstance(done, FtpFailed) and done.nak_error is NakError.FILE_NOT_FOUND
+    assert not done.vehicle_copy_may_have_changed
+    first = rover_mission(8)
+    upload_and_read_back(vehicle, clock, first)
+    bad = bytearray(encode_mission_file(rover_mission(8)))
+    struct.pack_into("<H", bad, 8, 9)  # announces 9 items, holds 8: refused on close
+    done, _ = drive_client(vehicle, clock, lambda c, t: c.start_write(MISSION_PATH,
+                                                                      bytes(bad), t))
+    # ArduPilot (and the simulated rover) ACK the close of a file they refused:
+    assert isinstance(done, FtpComplete) and done.close_confirmed
+    from rover_nfs.mission import first_difference
+    from rover_nfs.protocol import decode_mission_file
+    back, _ = drive_client(vehicle, clock, lambda c, t: c.start_read(MISSION_PATH, t))
+    assert first_difference(first, decode_mission_file(back.data, home_seq0=True)) is None
+
+
+def test_sitl_a_vehicle_without_ftp(rover) -> None:
+    pytest.importorskip("sitl.ftp_server")
+    from memory_vehicle import TestClock, memory_vehicle
+    vehicle, clock = memory_vehicle(ftp=False), TestClock(0.0)
+    done, _ = drive_client(vehicle, clock, lambda c, t: c.start_write(
+        MISSION_PATH, encode_mission_file(rover_mission(5)), t), max_retries=3)
+    assert isinstance(done, FtpFailed) and done.nak_error is None and "no answer" in done.reason
+    assert not done.vehicle_copy_may_have_changed
+    assert clock.now_s == pytest.approx(11.0, abs=0.3)  # 1 + 2 + 4 + 4 s
+
+
+def test_sitl_cancel_mid_write_leaves_the_mission(rover) -> None:
+    from memory_vehicle import MemoryConnection
+
+    from rover_nfs.link.loop import drive
+    vehicle, clock = rover
+    first = rover_mission(6)
+    upload_and_read_back(vehicle, clock, first)
+    connection = MemoryConnection(vehicle, clock)
+    c = FtpClient(FtpConfig(), 1, 1, *GCS)
+    c.start_write(MISSION_PATH, encode_mission_file(rover_mission(80)), clock.now_s)
+    events: list = []
+
+    def on_event(event) -> None:
+        events.append(event)
+        if isinstance(event, FtpProgress) and event.done_bytes >= 239 * 3 and not c.finished:
+            c.cancel(clock.now_s)
+
+    drive(connection, c, clock=clock, on_event=on_event)
+    done = events[-1]
+    assert isinstance(done, FtpFailed) and done.cancelled and "session was closed" in done.reason
+    assert not done.vehicle_copy_may_have_changed
+    from rover_nfs.mission import first_difference
+    from rover_nfs.protocol import decode_mission_file
+    back, _ = drive_client(vehicle, clock, lambda c, t: c.start_read(MISSION_PATH, t))
+    assert first_difference(first, decode_mission_file(back.data, home_seq0=True)) is None
+
+
+def test_seq_65535_is_never_used() -> None:
+    server = ScriptedServer()
+    c = client()
+    c._next_seq = 0xFFFD  # near the wrap (a long session)
+    data = bytes(239 * 5)
+    c.start_write("/f", data, 0.0)
+    run = Link(c, server)
+    done = run.run()
+    assert isinstance(done, FtpComplete) and server.files["/f"] == data
+    seqs = [p.seq for p in run.sent]
+    assert 0xFFFF not in seqs and seqs[:3] == [0xFFFD, 0xFFFE, 0]

@@ -63,6 +63,20 @@ Facts from ArduPilot's ``libraries/GCS_MAVLink/GCS_FTP.cpp`` (``ftp_worker``) th
 - CreateFile and OpenFileRO are refused with NAK Fail while any file is open in the same
   session; ENOENT and EEXIST come as FileNotFound and FileExists, other errnos as FailErrno
   with the errno in ``data[1]``.
+- ArduPilot compares ``request.seq + 1`` with the last reply's seq without wrapping, so a
+  resend of seq 65535 would be executed again: this client never uses that seq.
+
+Seen with this client on ArduPilot Rover SITL (V4.7.0-dev) over TCP: a 40-item
+``mission.dat`` (1530 bytes) written with 9 requests in 0.08 s and read back in 0.1 s
+(OpenFileRO, one burst of 7 packets, TerminateSession; round trips about 20 ms); the
+OpenFileRO ACK gives 1048576 bytes; the burst's short last packet has ``burst_complete`` 1 and
+the NAK EOF after it (offset = the end) arrives after our TerminateSession, and is ignored;
+a TerminateSession resent after its ACK was dropped got the same ACK (same seq); a file whose
+header announced one item more than it held was ACKed on close and left the mission as it
+was; ``CalcFileCRC32`` equals :func:`~rover_nfs.protocol.ftp_wire.crc32_ardupilot` of the
+bytes read back; a missing ``@MISSION`` name is NAK FileNotFound (open and CRC alike).
+Dropping 30 % of FTP packets each way, 60-item uploads took 0.7–3.7 s and their read-backs
+0.7–3.4 s, each read-back equal to what was sent.
 """
 
 from __future__ import annotations
@@ -576,6 +590,10 @@ class FtpClient:
 
     def _send(self, opcode: Opcode, now_s: float, *, offset: int = 0, data: bytes = b"",
               size: int | None = None, seq_span: int = 1) -> _Request:
+        if self._next_seq == 0xFFFF:
+            # ArduPilot compares ``request.seq + 1 == last reply's seq`` without wrapping:
+            # a resend of seq 65535 would be executed again, not answered from its cache.
+            self._next_seq = 0
         seq = self._next_seq
         self._next_seq = (seq + seq_span) & 0xFFFF
         size = len(data) if size is None else size

@@ -46,6 +46,7 @@ __all__ = [
     "HEADER_BYTES",
     "MAX_DATA_BYTES",
     "PAYLOAD_BYTES",
+    "FtpOpcode",
     "FtpPayload",
     "NakError",
     "Opcode",
@@ -90,6 +91,9 @@ class Opcode(IntEnum):
         """The spec's name: ``"OpenFileRO"``, ``"BurstReadFile"``, ``"ACK"``."""
         return _OPCODE_NAMES.get(self, self.name)
 
+
+#: The name the package exports it under.
+FtpOpcode = Opcode
 
 _OPCODE_NAMES = {
     Opcode.NONE: "None", Opcode.TERMINATE_SESSION: "TerminateSession",

@@ -28,6 +28,11 @@ What ArduPilot does with them (the same file, checked against its source):
   index and ``mission_type`` = the file's type; item 0 of a flight plan is the current home.
 - Reading: ``stat`` reports a fixed 1 MiB for these files (so the ``OpenFileRO`` answer's size
   is not the file's); the read ends at the last item.
+
+Seen on ArduPilot Rover SITL (V4.7.0-dev): a file from :func:`encode_mission_file` is taken
+and reads back with the same header and the same items but item 0 (the vehicle's home: all
+zeros in x, y and z before it has one); :func:`decode_mission_file` of the read-back then
+compares equal with ``first_difference``. An empty mission reads back as the header alone.
 """
 
 from __future__ import annotations
