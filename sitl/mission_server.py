@@ -29,6 +29,10 @@ It reproduces ArduPilot's ``MissionItemProtocol`` (see ``shared/docs/MAVLINK.md`
 - while an upload runs, a second ground station's ``MISSION_COUNT``, and every download or
   partial write, gets ``DENIED``; the uploader itself may restart with a new count;
 - a count above capacity gets ``NO_SPACE`` and STATUSTEXT "Only 655 items are supported";
+  before the storage is ready (:attr:`MissionServer.storage_ready`, the vehicle's boot
+  phase) the capacity is 0: "Only 0 items are supported";
+- :meth:`MissionServer.store_file_items` stores the items of a ``@MISSION`` file written
+  over MAVFTP (:mod:`sitl.mission_files`), with ArduPilot's rules for that path;
 - a reboot (:meth:`MissionServer.reboot`) forgets the upload in progress and keeps what it
   had written; the stale upload's items that still arrive get ``MAV_MISSION_ERROR``, the
   answer to any item outside an upload;
@@ -40,7 +44,7 @@ It reproduces ArduPilot's ``MissionItemProtocol`` (see ``shared/docs/MAVLINK.md`
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import ClassVar
 
@@ -164,6 +168,12 @@ class MissionServer:
         self.mission_running = False
         #: Incremented whenever stored items of any type change.
         self.revision = 0
+        #: False in the first moments after boot, before ArduPilot's ``AP_Mission::init`` has
+        #: sized the mission storage: the mission then holds no items (capacity 0), so a
+        #: ``MISSION_COUNT`` above 0 gets NO_SPACE and "Only 0 items are supported", and a
+        #: mission file written over MAVFTP keeps only home (:meth:`store_file_items`).
+        #: The vehicle sets it (``VehicleConfig.storage_ready_s``).
+        self.storage_ready = True
 
     # -- state the vehicle reads and sets -------------------------------------------------
 
@@ -193,6 +203,99 @@ class MissionServer:
         if upload is None:
             return 0
         return upload.request_i - upload.first_i
+
+    def store_file_items(self, mission_type: int, items: Sequence[ItemIn], *, start: int = 0,
+                         keep_old: bool = False) -> bool:
+        """Store the items of a ``@MISSION`` file as ArduPilot does when the file is closed
+        (``AP_Filesystem_Mission::finish_upload_*``); True when all were stored.
+
+        - a mission is cleared first unless ``keep_old`` (but not while it runs: ArduPilot's
+          clear is refused then, silently, and the items overwrite the running mission); then
+          item ``i`` goes to index ``start + i``: appended at the end, replacing an item
+          before it (index 0, home, is never replaced), refused past the end. A ``DO_JUMP``
+          to 0 or to an index not below the file's item count is refused. A refused item
+          stops there, leaving what was stored before it: the old mission cleared and the
+          new one cut short (seen on ArduPilot Rover SITL);
+        - a fence is replaced whole or not at all (``keep_old`` is refused), after the
+          checks an uploaded fence gets;
+        - rally points are cleared and appended (``keep_old`` is refused); a refused point
+          stops there.
+
+        ``start`` is used by missions only, as ArduPilot does. A mission upload over the
+        mission protocol that is in progress is left running: ArduPilot does not keep the two
+        apart (seen).
+        """
+        if mission_type == MISSION:
+            return self._store_file_mission(items, start, keep_old)
+        if keep_old:
+            return False  # only whole fences and rally sets (ArduPilot's rule)
+        if mission_type == FENCE:
+            return self._store_file_fence(items)
+        if mission_type == RALLY:
+            return self._store_file_rally(items)
+        return False
+
+    def _store_file_mission(self, items: Sequence[ItemIn], start: int, keep_old: bool) -> bool:
+        stored = self._items[MISSION]
+        capacity = self._capacity(MISSION)
+        if not keep_old and not self.mission_running and stored:
+            stored.clear()
+            self._changed()
+        for i, item in enumerate(items):
+            result, converted = mission_item_from(item)
+            if result != _ACCEPTED or converted is None:
+                return False
+            if converted.command == mavlink.MAV_CMD_DO_JUMP:
+                target = int(converted.params[0])
+                if target == 0 or target >= len(items):
+                    return False
+            index = start + i
+            if index == len(stored):
+                if not stored:
+                    # AP_Mission::add_cmd writes home first; the count says so even when the
+                    # storage refuses the write (capacity 0 before the storage is ready).
+                    stored.append(self._home)
+                    self._changed()
+                    index = 1
+                if index >= capacity:
+                    return False
+                stored.append(converted)
+            elif index < len(stored):
+                if index == 0:
+                    continue  # home stays home (AP_Mission::replace_cmd says yes, does nothing)
+                if index >= capacity:
+                    return False
+                stored[index] = converted
+            else:
+                return False
+            self._changed()
+        return True
+
+    def _store_file_fence(self, items: Sequence[ItemIn]) -> bool:
+        staged: list[StoredItem | None] = []
+        for item in items:
+            result, converted = fence_item_from(item)
+            if result != _ACCEPTED or converted is None:
+                return False
+            staged.append(converted)
+        if len(staged) > self._capacity(FENCE) or not _fence_is_valid(staged):
+            return False
+        self._items[FENCE] = [s for s in staged if s is not None]
+        self._changed()
+        return True
+
+    def _store_file_rally(self, items: Sequence[ItemIn]) -> bool:
+        stored = self._items[RALLY]
+        if stored:
+            stored.clear()
+            self._changed()
+        for item in items:
+            result, converted = rally_item_from(item)
+            if result != _ACCEPTED or converted is None or len(stored) >= self._capacity(RALLY):
+                return False
+            stored.append(converted)
+            self._changed()
+        return True
 
     def reboot(self) -> None:
         """Forget every transfer in progress, as a rebooted ArduPilot does.
@@ -274,6 +377,8 @@ class MissionServer:
         )
 
     def _capacity(self, mission_type: int) -> int:
+        if mission_type == MISSION and not self.storage_ready:
+            return 0
         return {
             MISSION: self.config.mission_capacity_items,
             FENCE: self.config.fence_capacity_items,
