@@ -2,8 +2,10 @@
 
 An independent program (``python -m sitl``, ``rover-nfs sitl``) that behaves on the wire like
 ArduPilot Rover: heartbeats and telemetry, the mission protocol for missions, fences and rally
-points with ArduPilot's quirks, parameters, commands and modes, a rover that drives missions
-in AUTO cutting corners within ``WP_RADIUS``, a collision monitor and a fault-injecting link.
+points with ArduPilot's quirks, MAVFTP with ArduPilot's ``@MISSION`` files (``mission.dat``,
+``fence.dat``, ``rally.dat``: read, CRC32, and written whole, stored when the file is closed),
+parameters, commands and modes, a rover that drives missions in AUTO cutting corners within
+``WP_RADIUS``, a collision monitor and a fault-injecting link.
 It shares no protocol code with the ground side.
 
 Python API::
@@ -26,15 +28,20 @@ Python API::
   snapshot); ``wait_for(predicate, timeout_s)``; ``set_param(name, value)``;
   ``set_wheels_blocked(blocked)`` (a stalled rover); ``reboot()``, ``schedule_reboot(n)``;
   ``summary()``.
+- ``SitlConfig(ftp=False)`` (``--no-ftp``): a vehicle without MAVFTP;
+  ``SitlConfig(storage_ready_s=1.5)`` (``--storage-ready-delay``): ArduPilot's first moments
+  after each boot, when the mission storage has no room (off by default).
 - Clocks: :class:`RealClock` (``speedup``) and :class:`ManualClock` (moves only when told)
-  for the vehicle; the link, and the mission protocol's timers, stay on wall time
+  for the vehicle; the link, and the mission protocol's and MAVFTP's timers, stay on wall time
   (``SitlConfig.protocol_clock``).
 
 Layout, one job per module: :mod:`sitl.clock` (simulated time), :mod:`sitl.codec` (the
 MAVLink 2 dialect and unit conversions), :mod:`sitl.signing` (MAVLink 2 signing:
 ``SitlConfig(signing_key=...)``, ``SETUP_SIGNING``), :mod:`sitl.mission_items` (how items are
 stored and read back), :mod:`sitl.mission_server` (the mission protocol state machine),
-:mod:`sitl.params` (parameters), :mod:`sitl.kinematics` (rover motion),
+:mod:`sitl.ftp_server` (the MAVFTP state machine), :mod:`sitl.mission_files` (the
+``@MISSION`` files it serves), :mod:`sitl.crc` (ArduPilot's CRC-32), :mod:`sitl.params`
+(parameters), :mod:`sitl.kinematics` (rover motion),
 :mod:`sitl.navigation` (running a mission in AUTO), :mod:`sitl.geofence`,
 :mod:`sitl.telemetry`, :mod:`sitl.collision`, :mod:`sitl.vehicle` (the autopilot: modes,
 arming, commands), :mod:`sitl.faults` (the faulty link), :mod:`sitl.transport` (sockets),

@@ -219,6 +219,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--param", action="append", type=_param, default=[],
                         metavar="NAME=VALUE", help="set a parameter at start (repeatable)")
     parser.add_argument("--sysid", type=_system_id, default=1, help="MAVLink system id (1)")
+    parser.add_argument("--no-ftp", dest="ftp", action="store_false",
+                        help="a vehicle without MAVFTP: FILE_TRANSFER_PROTOCOL is ignored and "
+                             "AUTOPILOT_VERSION does not advertise it. By default the rover "
+                             "serves ArduPilot's @MISSION/mission.dat, fence.dat and rally.dat "
+                             "(read, CRC32, and write: stored when the file is closed)")
+    parser.add_argument("--storage-ready-delay", dest="storage_ready_s", type=_non_negative,
+                        default=0.0, metavar="SECONDS",
+                        help="for this long after each boot the mission storage has no room, "
+                             "as ArduPilot's first 1.5 s or so: MISSION_COUNT gets NO_SPACE "
+                             "(\"Only 0 items are supported\") and a mission file written over "
+                             "FTP leaves only home (default 0: ready at once)")
     parser.add_argument("--signing-key", type=_signing_key, metavar="FILE|PASSPHRASE",
                         help="MAVLink 2 signing, as after ArduPilot's SETUP_SIGNING: sign "
                              "everything, ignore unsigned or wrongly signed messages. A file "
@@ -257,7 +268,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m sitl",
         description="A simulated ArduPilot Rover speaking MAVLink, for testing ground "
-                    "stations. Runs until interrupted (SIGINT/SIGTERM).",
+                    "stations: the mission protocol and MAVFTP's @MISSION files as "
+                    "ArduPilot serves them, telemetry, modes, a rover driving its mission. "
+                    "Runs until interrupted (SIGINT/SIGTERM).",
         epilog=EXIT_CODES_EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -348,6 +361,8 @@ def config_from_args(args: argparse.Namespace) -> SitlConfig:
         params=dict(args.param), sysid=args.sysid,
         signing_key=getattr(args, "signing_key", None),
         protocol_clock=getattr(args, "protocol_clock", "wall"),
+        ftp=getattr(args, "ftp", True),
+        storage_ready_s=getattr(args, "storage_ready_s", 0.0),
         faults=FaultConfig(loss=args.loss, dup=args.dup, reorder=args.reorder,
                            latency_ms=args.latency_ms, baud=args.baud, seed=args.seed,
                            drop_types=drop_types),

@@ -67,7 +67,7 @@ def handle_command(vehicle: Vehicle, message: MavMessage, peer: Peer, now_s: flo
             out.append(Outgoing(reply, peer.link))
         result = _ACCEPTED if reply is not None else _FAILED
     elif command == _R.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
-        out.append(Outgoing(autopilot_version(), peer.link))
+        out.append(Outgoing(autopilot_version(vehicle.ftp is not None), peer.link))
         result = _ACCEPTED
     elif command == _R.MAV_CMD_SET_MESSAGE_INTERVAL:
         result = set_interval(vehicle, int(p[0]), p[1])
@@ -83,7 +83,8 @@ def requested_message(vehicle: Vehicle, message_id: int, now_s: float) -> MavMes
         _R.MAVLINK_MSG_ID_SYS_STATUS: lambda: sys_status(view),
         _R.MAVLINK_MSG_ID_GPS_RAW_INT: lambda: gps_raw_int(view),
         _R.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: lambda: global_position_int(view),
-        _R.MAVLINK_MSG_ID_AUTOPILOT_VERSION: autopilot_version,
+        _R.MAVLINK_MSG_ID_AUTOPILOT_VERSION: lambda: autopilot_version(
+            vehicle.ftp is not None),
         _R.MAVLINK_MSG_ID_MISSION_CURRENT: lambda: vehicle.executor.current_message(
             vehicle.missions.count(MISSION)),
     }

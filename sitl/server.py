@@ -12,6 +12,10 @@ link's clock by default (``SitlConfig.protocol_clock="wall"``), as on a real veh
 to a real ground station, so a sped-up rover does not give up on an upload that a ground
 station paces in real time. ``protocol_clock="simulated"`` runs them on simulated time, as
 ArduPilot SITL does under ``--speedup`` (its ``AP_HAL::millis()`` is the simulation's clock).
+MAVFTP's timers (the session timeout, the pacing of bursts) run on the same clock.
+
+Every message passes the fault channels, MAVFTP's as much as the rest; with a ``baud`` the
+FTP server paces its bursts as ArduPilot does on a radio without flow control.
 """
 
 from __future__ import annotations
@@ -36,6 +40,8 @@ from sitl.codec import Decoder, Encoder, MavMessage
 from sitl.collision import CollisionEvent, CollisionMonitor
 from sitl.faults import FaultConfig, FaultyChannel
 from sitl.frames import EnuFrame
+from sitl.ftp_server import FtpServer, FtpServerConfig
+from sitl.mission_files import MissionFiles
 from sitl.mission_items import FENCE, MISSION, RALLY, StoredItem
 from sitl.mission_server import MissionServer, MissionServerConfig, Outgoing, Peer
 from sitl.params import ParamStore, check_param_name
@@ -123,7 +129,14 @@ class SitlConfig:
     protocol_clock: str = "wall"
     """What the mission protocol's timers (re-request 1 s, cancel 8 s) run on: ``"wall"``,
     the link's time, as a real vehicle with a real ground station; or ``"simulated"``, the
-    vehicle's sped-up time, as ArduPilot SITL under ``--speedup``."""
+    vehicle's sped-up time, as ArduPilot SITL under ``--speedup``. MAVFTP's timers too."""
+    ftp: bool = True
+    """Serve MAVFTP and the ``@MISSION`` files (:mod:`sitl.ftp_server`); False: a vehicle
+    without FTP, which ignores ``FILE_TRANSFER_PROTOCOL`` and does not advertise it."""
+    storage_ready_s: float = 0.0
+    """Simulated seconds after each boot before the mission storage has room: until then a
+    ``MISSION_COUNT`` gets NO_SPACE ("Only 0 items are supported") and an FTP mission file
+    leaves home alone, as ArduPilot's first 1.5 s or so; 0: no such phase."""
 
     def __post_init__(self) -> None:
         if isinstance(self.listen, str):
@@ -144,6 +157,9 @@ class SitlConfig:
                              f"got {len(self.signing_key)}")
         if not self.reboot_s >= 0:
             raise ValueError(f"reboot_s must not be negative, got {self.reboot_s!r}")
+        if not (math.isfinite(self.storage_ready_s) and self.storage_ready_s >= 0):
+            raise ValueError(
+                f"storage_ready_s must be a number >= 0, got {self.storage_ready_s!r}")
         if self.reboot_after_items is not None and self.reboot_after_items < 0:
             raise ValueError(
                 f"reboot_after_items must not be negative, got {self.reboot_after_items!r}")
@@ -217,12 +233,18 @@ class SimulatedRover:
         origin = field_map.origin
         map_frame = (EnuFrame(origin.lat_deg, origin.lon_deg, origin.alt_m)
                      if origin is not None else None)
+        # A radio without flow control makes ArduPilot pace FTP bursts to a third of it.
+        link_bytes_per_s = c.faults.baud / 10.0 if c.faults.baud is not None else None
+        ftp = (FtpServer(MissionFiles(self.missions),
+                         FtpServerConfig(link_bytes_per_s=link_bytes_per_s))
+               if c.ftp else None)
         self.vehicle = Vehicle(
             VehicleConfig(home_lat_deg=lat, home_lon_deg=lon, home_alt_m=alt,
                           home_heading_deg=heading, sysid=c.sysid,
-                          boot_s=c.boot_s, ekf_delay_s=c.ekf_delay_s, reboot_s=c.reboot_s),
+                          boot_s=c.boot_s, ekf_delay_s=c.ekf_delay_s, reboot_s=c.reboot_s,
+                          ftp=c.ftp, storage_ready_s=c.storage_ready_s),
             params=self.params, missions=self.missions, collision=self.collision,
-            collision_frame=map_frame, start_s=self.clock.now_s(),
+            collision_frame=map_frame, start_s=self.clock.now_s(), ftp=ftp,
         )
         self.vehicle.reboot_after_items = c.reboot_after_items
         #: The key and signing state of every connection (``signing.rejected`` counts drops).

@@ -2,7 +2,8 @@
 
 Builds ``HEARTBEAT`` (a ground rover with the ArduPilot autopilot type, base mode with the
 custom-mode and armed flags, Rover's custom mode), ``SYS_STATUS``, ``GPS_RAW_INT``,
-``GLOBAL_POSITION_INT`` and ``HOME_POSITION`` from a :class:`TelemetryView`, and schedules the
+``GLOBAL_POSITION_INT``, ``HOME_POSITION`` and ``AUTOPILOT_VERSION`` (whose capabilities
+include MAVFTP on a vehicle that serves it) from a :class:`TelemetryView`, and schedules the
 streams in simulated time (:class:`TelemetryScheduler`). Sans-I/O.
 """
 
@@ -130,14 +131,17 @@ def home_position(view: TelemetryView) -> MavMessage | None:
     )
 
 
-def autopilot_version() -> MavMessage:
-    """``AUTOPILOT_VERSION`` with the capabilities a ground station checks for."""
+def autopilot_version(ftp: bool = True) -> MavMessage:
+    """``AUTOPILOT_VERSION`` with the capabilities a ground station checks for (MAVFTP's
+    ``MAV_PROTOCOL_CAPABILITY_FTP`` when ``ftp``)."""
     capabilities = (
         _F.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | _F.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
         | _F.MAV_PROTOCOL_CAPABILITY_MISSION_INT | _F.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
         | _F.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | _F.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
         | _F.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
     )
+    if ftp:
+        capabilities |= _F.MAV_PROTOCOL_CAPABILITY_FTP
     version = (4 << 24) | (6 << 16) | (0 << 8) | 0  # 4.6.0, development build
     return mavlink.MAVLink_autopilot_version_message(
         capabilities, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0, [0] * 18,

@@ -37,6 +37,20 @@ messages to :class:`ParamStore`, commands to :mod:`sitl.commands`, modes and arm
   rates back at their defaults and any transfer in progress forgotten; the stored mission
   is what had been written (:meth:`MissionServer.reboot`). ``reboot_after_items`` arms a
   one-shot reboot at the moment that many items of a mission upload have been stored;
+- MAVFTP (:mod:`sitl.ftp_server` over the ``@MISSION`` files of :mod:`sitl.mission_files`)
+  unless ``VehicleConfig.ftp`` is False: then ``FILE_TRANSFER_PROTOCOL`` is ignored, as by a
+  vehicle built without it, and ``AUTOPILOT_VERSION`` does not advertise
+  ``MAV_PROTOCOL_CAPABILITY_FTP``. ArduPilot's routing hands a message to the vehicle when
+  its target system is 0 or the vehicle's, and its target component 0, the autopilot's, or
+  one it knows no route to (``MAVLink_routing::check_and_forward``; a simulated vehicle knows
+  none): an FTP request for component 2 is answered too (seen on ArduPilot Rover SITL).
+  Its timers run on the mission protocol's clock (``wall_s``); a reboot forgets the open
+  file (one being written is lost, not stored) and the request queue;
+- the storage's boot phase: for ``storage_ready_s`` after each boot (a reboot included) the
+  mission storage has no room (``MissionServer.storage_ready``): ArduPilot Rover SITL
+  answered every ``MISSION_COUNT`` with NO_SPACE and "Only 0 items are supported" for its
+  first 1.5 s, and a mission file written over FTP then was ACKed but left the mission
+  holding home alone (seen). The default, 0, has no such phase;
 - with ``FENCE_ENABLE=1`` a breach of the uploaded fence (or of ``FENCE_RADIUS`` around home)
   triggers ``FENCE_ACTION`` (0 report, 1 RTL, 2 HOLD).
 """
@@ -51,8 +65,10 @@ from sitl.codec import MavMessage, deg_to_e7, e7_to_deg, mavlink
 from sitl.collision import CollisionEvent, CollisionMonitor
 from sitl.commands import handle_command
 from sitl.frames import EnuFrame
+from sitl.ftp_server import FtpServer
 from sitl.geofence import Geofence
 from sitl.kinematics import LegCommand, MotionLimits, Pose, Unicycle, follow_leg
+from sitl.mission_files import MissionFiles
 from sitl.mission_items import MISSION, StoredItem
 from sitl.mission_server import MissionServer, Outgoing, Peer
 from sitl.modes import MODE_NAMES, set_mode, set_mode_from_command
@@ -123,6 +139,11 @@ class VehicleConfig:
     reboot_s: float = 2.0
     """How long a rebooting vehicle is silent (bootloader and start-up, before the first
     heartbeat), in simulated seconds; then ``boot_s`` and ``ekf_delay_s`` run again."""
+    ftp: bool = True
+    """Serve MAVFTP (and advertise it); False: a vehicle without it."""
+    storage_ready_s: float = 0.0
+    """Simulated seconds after each boot before the mission storage has room (ArduPilot:
+    about 1.5 s); 0: ready at once."""
 
 
 @dataclass
@@ -159,11 +180,16 @@ class Vehicle:
         collision: CollisionMonitor | None = None,
         collision_frame: EnuFrame | None = None,
         start_s: float = 0.0,
+        ftp: FtpServer | None = None,
     ) -> None:
         self.config = c = config or VehicleConfig()
         self.params = params or ParamStore()
         self.missions = missions or MissionServer()
         self.missions._guided_handler = self._accept_guided_target
+        #: The MAVFTP server (``None``: a vehicle without FTP, ``VehicleConfig.ftp=False``).
+        self.ftp: FtpServer | None = None
+        if c.ftp:
+            self.ftp = ftp if ftp is not None else FtpServer(MissionFiles(self.missions))
         self.frame = EnuFrame(c.home_lat_deg, c.home_lon_deg, c.home_alt_m)
         self.mode = INITIALISING
         self.armed = False
@@ -282,7 +308,13 @@ class Vehicle:
         """
         if self.rebooting(now_s):
             return []  # nothing runs to hear it: the message is lost, as on the real thing
+        self._update_storage(now_s)
         kind = message.get_type()
+        if kind == "FILE_TRANSFER_PROTOCOL":
+            if self.ftp is None or getattr(message, "target_system", 0) not in (
+                    0, self.config.sysid):
+                return []
+            return self.ftp.handle(message, peer, now_s if wall_s is None else wall_s)
         if kind in _MISSION_MESSAGES:
             out = self.missions.handle(message, peer, now_s if wall_s is None else wall_s)
             trigger = self.reboot_after_items
@@ -382,6 +414,8 @@ class Vehicle:
         """
         self.reboots += 1
         self.missions.reboot()
+        if self.ftp is not None:
+            self.ftp.reboot()
         self._down_until_s = now_s + self.config.reboot_s
         self._boot_at_s = self._down_until_s
         self.mode = INITIALISING
@@ -408,6 +442,7 @@ class Vehicle:
             self._down_until_s = None
         out: list[Outgoing] = []
         elapsed_s = now_s - self._boot_at_s
+        self._update_storage(now_s)
         if not self._booted and elapsed_s >= self.config.boot_s:
             self._booted = True
             initial = int(self.params.get("INITIAL_MODE", MANUAL))
@@ -423,7 +458,10 @@ class Vehicle:
             home = home_position(self.view(now_s))
             if home is not None:
                 out.append(Outgoing(home, None))
-        out += self.missions.update(now_s if wall_s is None else wall_s)
+        protocol_s = now_s if wall_s is None else wall_s
+        out += self.missions.update(protocol_s)
+        if self.ftp is not None:
+            out += self.ftp.update(protocol_s)
         out += self._physics(now_s)
         out += self._telemetry(now_s)
         return out
@@ -437,9 +475,16 @@ class Vehicle:
                    self.telemetry.next_deadline_s())
 
     def next_protocol_deadline_s(self) -> float | None:
-        """When the mission protocol's timers next need :meth:`update`, on the clock its
-        ``wall_s`` is on (``None``: no transfer is waiting)."""
-        return self.missions.next_deadline_s()
+        """When the mission protocol's or MAVFTP's timers next need :meth:`update`, on the
+        clock its ``wall_s`` is on (``None``: no transfer is waiting)."""
+        deadlines = [self.missions.next_deadline_s(),
+                     self.ftp.next_deadline_s() if self.ftp is not None else None]
+        due = [d for d in deadlines if d is not None]
+        return min(due) if due else None
+
+    def _update_storage(self, now_s: float) -> None:
+        """The mission storage has room once ``storage_ready_s`` of this boot have passed."""
+        self.missions.storage_ready = now_s - self._boot_at_s >= self.config.storage_ready_s
 
     def _physics(self, now_s: float) -> list[Outgoing]:
         out: list[Outgoing] = []
