@@ -7,6 +7,8 @@ from planning_checks import assert_route_valid
 from shapely.geometry import Polygon, box
 
 from rover_nfs import Map, MapError, NoRouteError, Obstacle, plan, prepare
+from rover_nfs.planning.nfs import _Search
+from rover_nfs.testing import random_field
 
 
 def crate_map() -> Map:
@@ -113,3 +115,18 @@ def test_clearance_zero_route_may_graze_corners() -> None:
     route = plan(field, (-2, -2), (6, 6))
     assert_route_valid(field, route.points, 0.0)
     assert len(route.points) == 3  # around one corner
+
+
+def test_the_default_core_step_budget_is_twenty_per_node_though_rings_are_made_late() -> None:
+    # The NFS view makes node rings only for the obstacles a query meets; the budget still
+    # counts every node, and is worked out only once the steps pass its lower bound.
+    scene = prepare(random_field(40, seed=2), 1.0).nfs_scene
+    search = _Search(scene, None, 0)
+    search.core_steps = search.budget_at_least
+    assert not search.over_budget() and "rings" not in vars(scene)
+    budget = 20 * (int(sum(o.convex_mask.sum() for o in scene.obstacles)) + 10)
+    assert search.budget == budget
+    search.core_steps = budget
+    assert not search.over_budget()
+    search.core_steps = budget + 1
+    assert search.over_budget()

@@ -1,4 +1,5 @@
-"""A prepared scene's corner table: every usable corner of every obstacle, built at once."""
+"""A prepared scene's corner table: every usable corner of every obstacle, built at once for the
+exact view; the NFS view's node rings made per obstacle when first read."""
 
 from __future__ import annotations
 
@@ -57,7 +58,29 @@ def test_corner_table_holds_each_usable_corner_once(field: str, clearance_m: flo
         assert len(prepared.exact_scene.corner_table.xy) < total
 
 
-def test_corner_tables_are_built_when_the_map_is_prepared() -> None:
+def test_the_exact_corner_table_is_built_when_the_map_is_prepared() -> None:
     prepared = prepare(random_field(30, seed=1), 1.0)
-    for scene in (prepared.nfs_scene, prepared.exact_scene):
-        assert "corner_table" in vars(scene)  # cached already: no query pays for it
+    assert "corner_table" in vars(prepared.exact_scene)  # cached already: no query pays for it
+
+
+def test_the_nfs_view_makes_node_rings_only_for_the_obstacles_read() -> None:
+    prepared = prepare(random_field(30, seed=1), 1.0)
+    scene = prepared.nfs_scene
+    assert "rings" not in vars(scene) and "corner_table" not in vars(scene)
+    _ = scene.obstacles[3].ring
+    made = [i for i, o in enumerate(scene.obstacles) if "_node_ring" in vars(o)]
+    assert made == [3]
+
+
+@pytest.mark.parametrize("field", ["l-shaped", "random"])
+def test_corners_of_a_subset_are_the_corner_table_rows_of_those_obstacles(field: str) -> None:
+    map_ = l_shaped_field() if field == "l-shaped" else random_field(60, seed=4)
+    for scene in (prepare(map_, 1.0).nfs_scene, prepare(map_, 1.0).exact_scene):
+        subset = list(range(0, len(scene.obstacles), 3))[::-1]  # any order, as a set
+        part = scene.corners_of(subset)
+        table = scene.corner_table
+        rows = np.isin(table.obstacle, subset)
+        assert np.array_equal(part.xy, table.xy[rows])
+        assert np.array_equal(part.prev, table.prev[rows])
+        assert np.array_equal(part.next, table.next[rows])
+        assert np.array_equal(part.obstacle, table.obstacle[rows])

@@ -291,7 +291,9 @@ def run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
         out = _route_json(map_, route)
         out["time_s"] = elapsed_s
         out["prepare_time_s"] = prepare_s
-        json.dump(out, sys.stdout, allow_nan=False)
+        # dumps, not dump: dump streams through the pure-Python encoder, and the trace of a
+        # route across an orchard (thousands of NFS steps) took it a tenth of a second.
+        sys.stdout.write(json.dumps(out, allow_nan=False))
         sys.stdout.write("\n")
         return ExitCode.OK
     print_warnings(route, verbose=args.verbose)

@@ -170,23 +170,19 @@ def extend_convex_ring(
     Linear in the ring's size, with no sorting: it runs once or twice per NFS core step.
     """
     px, py = point
-    after = list(ring[1:])
-    after.append(ring[0])
+    n = len(ring)
+    twice = [*ring, *ring]  # the ring's vertices twice round: every run is one slice of it
     sees = [(bx - ax) * (py - ay) - (by - ay) * (px - ax) < 0.0
-            for (ax, ay), (bx, by) in zip(ring, after, strict=True)]
+            for (ax, ay), (bx, by) in zip(ring, twice[1:n + 1], strict=True)]
     if True not in sees or False not in sees:
         return None  # inside or on the ring, or the ring is not convex counter-clockwise
-    # The seen edges form one run (the ring is convex). Rotate the ring to start at an unseen
-    # edge; the run then starts at ``first`` and ends just before ``end``.
-    unseen = sees.index(False)
-    order = sees[unseen:] + sees[:unseen]
-    first = order.index(True)
-    try:
-        end = order.index(False, first)
-    except ValueError:
-        end = len(order)
-    rotated = list(ring[unseen:]) + list(ring[:unseen])
+    # The seen edges form one run (the ring is convex): the first run after an unseen edge
+    # is edges first .. end - 1, counted twice round.
+    sees_twice = sees + sees
+    first = sees_twice.index(True, sees.index(False))
+    end = sees_twice.index(False, first)
     # Keep the vertices from the end of the last seen edge round to the start of the first.
-    out = rotated[end:] + rotated[: first + 1]
+    start = end % n
+    out = twice[start:start + n - end + first + 1]
     out.append(point)
     return out

@@ -140,12 +140,17 @@ def _read_text(path: Path, source: str) -> str:
 
 def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
     """A JSON object's members as a dict; a key given twice is an error, not a silent loss."""
-    out: dict[str, Any] = {}
-    for key, value in pairs:
-        if key in out:
+    out = dict(pairs)
+    if len(out) == len(pairs):
+        return out
+    # Built in C above, looked at in Python only on the rare object that repeats a key: a
+    # map of 10,000 trees has that many objects, and the loop below cost a fifth of loading.
+    seen: set[str] = set()
+    for key, _value in pairs:
+        if key in seen:
             raise _DuplicateKey(key)
-        out[key] = value
-    return out
+        seen.add(key)
+    raise AssertionError("unreachable: a shorter dict has a repeated key")
 
 
 class _DuplicateKey(Exception):

@@ -67,15 +67,12 @@ class VisibilityNodes:
     """
 
     def __init__(self, scene: Scene, subset: Iterable[int] | None = None) -> None:
-        table = scene.corner_table
-        rows = (
-            np.ones(len(table.obstacle), dtype=bool)
-            if subset is None
-            else np.isin(table.obstacle, np.fromiter(subset, dtype=np.int64))
-        )
-        self.xy: FloatArray = np.vstack([table.xy[rows], scene.boundary_nodes])
-        self.prev: FloatArray = np.vstack([table.prev[rows], scene.boundary_ring_prev])
-        self.next: FloatArray = np.vstack([table.next[rows], scene.boundary_ring_next])
+        # A subset (the obstacles an NFS query met) reads only its own obstacles' rings: the
+        # NFS view makes the rings of the others only if something needs them all.
+        table = scene.corner_table if subset is None else scene.corners_of(subset)
+        self.xy: FloatArray = np.vstack([table.xy, scene.boundary_nodes])
+        self.prev: FloatArray = np.vstack([table.prev, scene.boundary_ring_prev])
+        self.next: FloatArray = np.vstack([table.next, scene.boundary_ring_next])
 
     def __len__(self) -> int:
         return len(self.xy)

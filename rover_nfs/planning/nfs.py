@@ -87,7 +87,7 @@ def overcome_obstacle(scene: Scene, obstacle: int, source: XY, target: XY) -> li
     best: list[XY] | None = None
     best_length_m = math.inf
     # Chains are corners of O: whether each is inside the boundary was worked out once.
-    outside = scene.nodes_outside_boundary
+    outside = scene.nodes_outside_boundary(obstacle)
     for side in sides:
         chain = side
         full = [source, *chain, target]
@@ -111,13 +111,28 @@ class _Search:
     """The counters and records one :func:`plan_nfs` call keeps across its back-chains: what a
     :class:`NfsFailure` carries (steps so far, leg queries) and what bounds the search."""
 
-    def __init__(self, budget: int, met_limit: int) -> None:
-        self.budget = budget
+    def __init__(self, scene: Scene, max_core_steps: int | None, met_limit: int) -> None:
+        self.scene = scene
+        self.max_core_steps = max_core_steps
+        # Every node ring has at least three convex corners, so the default budget is at
+        # least this: below it the ring sizes (made only for the obstacles met) are not needed.
+        self.budget_at_least = (max_core_steps if max_core_steps is not None
+                                else 20 * (3 * len(scene.obstacles) + 10))
         self.met_limit = met_limit
         self.core_steps = 0
         self.queries = 0
         self.steps: list[NfsStep] = []
         self.met: set[int] = set()
+
+    @property
+    def budget(self) -> int:
+        """Core steps allowed: ``max_core_steps``, by default 20 per node (plus 200)."""
+        if self.max_core_steps is not None:
+            return self.max_core_steps
+        return 20 * (self.scene.node_count + 10)
+
+    def over_budget(self) -> bool:
+        return self.core_steps > self.budget_at_least and self.core_steps > self.budget
 
     def failure(self, reason: str) -> NfsFailure:
         return NfsFailure(reason, tuple(self.steps), self.queries)
@@ -143,8 +158,7 @@ def plan_nfs(
     and the ones nearest the targets otherwise. The route does not depend on it.
     """
     start, goal = _as_xy(start), _as_xy(goal)
-    budget = max_core_steps if max_core_steps is not None else 20 * (scene.node_count + 10)
-    search = _Search(budget, met_limit)
+    search = _Search(scene, max_core_steps, met_limit)
     route = [start]
     visited_sources = {start}
     source = start
@@ -203,7 +217,7 @@ def _back_chain(scene: Scene, search: _Search, source: XY, goal: XY) -> list[XY]
         search.met.update(c[0] for c in in_way)
         nearest_target = last_exit(in_way)[0]
         search.core_steps += 1
-        if search.core_steps > search.budget:
+        if search.over_budget():
             raise search.failure(f"no route after {search.budget} core steps")
         try:
             chain = overcome_obstacle(scene, nearest_target, source, target)

@@ -18,6 +18,7 @@ queried many times.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -60,12 +61,31 @@ class SceneObstacle:
     inflated polygon legs are tested against; ``ring`` the vertices of the node polygon (the
     blocking polygon grown by NODE_OFFSET_M), counter-clockwise; ``convex_mask`` marks the
     ring vertices that are corners a shortest path can bend around.
+
+    ``stacked`` is the ring and mask when they were made with every other obstacle's (the
+    exact view, whose search reads all corners); without it they are made when first read
+    (the NFS view: a query meets a few hundred of an orchard's thousands of obstacles). Both
+    ways give the same values (:func:`_node_rings` on one polygon or on many).
     """
 
     ids: tuple[str, ...]
     blocking: Polygon
-    ring: FloatArray
-    convex_mask: npt.NDArray[np.bool_]
+    stacked: tuple[FloatArray, npt.NDArray[np.bool_]] | None = field(default=None, repr=False)
+
+    @cached_property
+    def _node_ring(self) -> tuple[FloatArray, npt.NDArray[np.bool_]]:
+        if self.stacked is not None:
+            return self.stacked
+        rings = _node_rings([self.blocking])
+        return rings.xy, rings.convex
+
+    @property
+    def ring(self) -> FloatArray:
+        return self._node_ring[0]
+
+    @property
+    def convex_mask(self) -> npt.NDArray[np.bool_]:
+        return self._node_ring[1]
 
     @cached_property
     def nodes(self) -> FloatArray:
@@ -104,20 +124,27 @@ def _ring_and_convexity(polygon: Polygon) -> tuple[FloatArray, npt.NDArray[np.bo
     return ring, cross > 0.0
 
 
-def _make_obstacles(items: list[tuple[tuple[str, ...], Polygon]]
-                    ) -> tuple[list[SceneObstacle], _Rings]:
-    """Scene obstacles for (ids, blocking polygon) pairs, and their rings stacked; node rings
-    and their convexity computed for all obstacles at once."""
-    grown = inflate_all([blocking for _, blocking in items], NODE_OFFSET_M)
+def _node_rings(blocking: list[Polygon]) -> _Rings:
+    """The node rings of the ``blocking`` polygons (each grown by NODE_OFFSET_M) stacked,
+    with their convexity, in a few numpy and GEOS calls for all of them."""
+    grown = inflate_all(blocking, NODE_OFFSET_M)
     xy, offsets = rings_of(grown)
     prev, nxt = ring_neighbours(xy, offsets)
     cross = (xy[:, 0] - prev[:, 0]) * (nxt[:, 1] - xy[:, 1]) - (xy[:, 1] - prev[:, 1]) * (
         nxt[:, 0] - xy[:, 0])
-    convex = cross > 0.0
-    bounds = offsets.tolist()
-    obstacles = [SceneObstacle(ids=ids, blocking=blocking, ring=xy[a:b], convex_mask=convex[a:b])
+    return _Rings(xy, offsets, cross > 0.0)
+
+
+def _make_obstacles(items: list[tuple[tuple[str, ...], Polygon]]
+                    ) -> tuple[list[SceneObstacle], _Rings]:
+    """Scene obstacles for (ids, blocking polygon) pairs with their node rings, and the
+    rings stacked; all computed at once."""
+    rings = _node_rings([blocking for _, blocking in items])
+    bounds = rings.offsets.tolist()
+    obstacles = [SceneObstacle(ids=ids, blocking=blocking,
+                               stacked=(rings.xy[a:b], rings.convex[a:b]))
                  for (ids, blocking), a, b in zip(items, bounds, bounds[1:], strict=False)]
-    return obstacles, _Rings(xy, offsets, convex)
+    return obstacles, rings
 
 
 def _components(polygons: list[Polygon], gap_m: float,
@@ -211,17 +238,25 @@ class Scene:
     boundary_nodes: FloatArray
     boundary_ring_prev: FloatArray
     boundary_ring_next: FloatArray
-    rings: _Rings = field(repr=False)
+    #: The node rings stacked, when built with the scene (see :attr:`rings`).
+    stacked_rings: _Rings | None = field(default=None, repr=False)
     #: Convex pieces whose union has the interior of the blocking polygons (``None``: the
     #: blocking polygons themselves), for :meth:`visible`.
     blocking_parts: tuple[Polygon, ...] | None = field(default=None, repr=False)
 
     @classmethod
     def build(cls, items: list[tuple[tuple[str, ...], Polygon]], boundary: Polygon | None,
-              blocking_parts: list[Polygon] | None = None) -> Scene:
+              blocking_parts: list[Polygon] | None = None, *, nodes_now: bool = True
+              ) -> Scene:
         """The scene of the (ids, blocking polygon) pairs ``items`` inside ``boundary``; see
-        :attr:`blocking_parts`."""
-        obstacles, rings = _make_obstacles(items)
+        :attr:`blocking_parts`. With ``nodes_now`` False, each obstacle's node ring is made
+        when first read, and all of them (:attr:`rings`) only when something needs them all.
+        """
+        rings: _Rings | None = None
+        if nodes_now:
+            obstacles, rings = _make_obstacles(items)
+        else:
+            obstacles = [SceneObstacle(ids=ids, blocking=blocking) for ids, blocking in items]
         nodes = np.zeros((0, 2))
         prev = np.zeros((0, 2))
         nxt = np.zeros((0, 2))
@@ -242,7 +277,7 @@ class Scene:
             boundary_nodes=nodes,
             boundary_ring_prev=prev,
             boundary_ring_next=nxt,
-            rings=rings,
+            stacked_rings=rings,
             blocking_parts=None if blocking_parts is None else tuple(blocking_parts),
         )
 
@@ -258,6 +293,13 @@ class Scene:
         """What :meth:`visible` tests legs against: :attr:`blocking_parts`, indexed."""
         parts = self.blocking_parts
         return SegmentIndex([o.blocking for o in self.obstacles] if parts is None else parts)
+
+    @cached_property
+    def rings(self) -> _Rings:
+        """Every obstacle's node ring, stacked (ring ``i`` the same as obstacle ``i``'s)."""
+        if self.stacked_rings is not None:
+            return self.stacked_rings
+        return _node_rings([o.blocking for o in self.obstacles])
 
     @cached_property
     def _corner_owner_all(self) -> npt.NDArray[np.int64]:
@@ -277,13 +319,39 @@ class Scene:
         keep = rings.convex & self._inside_all
         return CornerTable(rings.xy[keep], prev[keep], nxt[keep], self._corner_owner_all[keep])
 
-    @cached_property
-    def nodes_outside_boundary(self) -> frozenset[XY]:
-        """The obstacle corners (``node_points``) that :meth:`inside_boundary` rejects."""
+    def corners_of(self, subset: Iterable[int]) -> CornerTable:
+        """The rows of :attr:`corner_table` of the obstacles in ``subset``, in the same order,
+        from those obstacles' rings alone (the table itself is not built)."""
+        chosen = sorted(set(subset))
+        if not chosen:
+            return CornerTable(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros((0, 2)),
+                               np.zeros(0, dtype=np.int64))
+        rings = [self.obstacles[i].ring for i in chosen]
+        offsets = np.concatenate(([0], np.cumsum([len(r) for r in rings]))).astype(np.int64)
+        xy = np.vstack(rings)
+        prev, nxt = ring_neighbours(xy, offsets)
+        owner = np.repeat(np.asarray(chosen, dtype=np.int64), np.diff(offsets))
+        convex = np.concatenate([self.obstacles[i].convex_mask for i in chosen])
+        keep = convex & self.inside_boundary_all(xy)
+        return CornerTable(xy[keep], prev[keep], nxt[keep], owner[keep])
+
+    def nodes_outside_boundary(self, obstacle: int) -> frozenset[XY]:
+        """The corners (``node_points``) of ``obstacles[obstacle]`` that
+        :meth:`inside_boundary` rejects; worked out once per obstacle."""
         if self.boundary is None:
             return frozenset()
-        outside = self.rings.xy[self.rings.convex & ~self._inside_all]
-        return frozenset((x, y) for x, y in outside.tolist())
+        found = self._outside_of.get(obstacle)
+        if found is None:
+            o = self.obstacles[obstacle]
+            nodes = o.ring[o.convex_mask]
+            outside = nodes[~self.inside_boundary_all(nodes)]
+            found = self._outside_of[obstacle] = frozenset(
+                (x, y) for x, y in outside.tolist())
+        return found
+
+    @cached_property
+    def _outside_of(self) -> dict[int, frozenset[XY]]:
+        return {}
 
     @cached_property
     def node_count(self) -> int:
@@ -457,10 +525,11 @@ class PreparedMap:
                     f"convex hulls of {', '.join(repr(n) for n in names)} overlap: NFS treats "
                     "them as one obstacle"))
             items = merged
-        scene = Scene.build(items, self.boundary)
-        _ = scene.corner_table  # the re-routing of NFS searches it (planning/refine.py)
-        _ = scene.nodes_outside_boundary  # NFS's core step reads it
-        return scene
+        # Node rings when a query first meets an obstacle: an NFS query across an orchard
+        # meets a few hundred of its 9,000 trees, and growing all of them cost a quarter of
+        # the one-shot plan. The re-routing reads the corners of the obstacles it met only
+        # (Scene.corners_of).
+        return Scene.build(items, self.boundary, nodes_now=False)
 
     @cached_property
     def _merged_tree(self) -> tuple[list[tuple[tuple[str, ...], Polygon]], STRtree | None]:
@@ -509,16 +578,24 @@ class PreparedMap:
 
 
 def _check_extent(map_: Map) -> None:
-    shapes = [(f"obstacle {o.id!r}", o.polygon) for o in map_.obstacles]
+    """Refuse the first shape (obstacles in order, then the boundary) reaching beyond
+    MAX_EXTENT_M; the bounds of all of them in one GEOS call."""
+    shapes = [o.polygon for o in map_.obstacles]
     if map_.boundary is not None:
-        shapes.append(("the boundary", map_.boundary))
-    for name, shape in shapes:
-        if max(abs(v) for v in shape.bounds) > MAX_EXTENT_M:
-            raise MapError(
-                f"{name} reaches beyond {MAX_EXTENT_M:g} m from the origin: local coordinates "
-                "are metres from the map's origin",
-                value=shape.bounds,
-            )
+        shapes.append(map_.boundary)
+    if not shapes:
+        return
+    reach = np.abs(shapely.bounds(np.asarray(shapes, dtype=object))).max(axis=1)
+    beyond = np.flatnonzero(reach > MAX_EXTENT_M)
+    if not len(beyond):
+        return
+    k = int(beyond[0])
+    name = f"obstacle {map_.obstacles[k].id!r}" if k < len(map_.obstacles) else "the boundary"
+    raise MapError(
+        f"{name} reaches beyond {MAX_EXTENT_M:g} m from the origin: local coordinates "
+        "are metres from the map's origin",
+        value=shapes[k].bounds,
+    )
 
 
 def prepare(map_: Map, clearance_m: float = 0.0) -> PreparedMap:
