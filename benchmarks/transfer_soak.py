@@ -29,9 +29,13 @@ Each level's uploads are shared by ``--rovers`` rovers (2), run side by side in 
 processes (4) so that the waiting for timeouts overlaps; each rover takes its uploads one
 after another over one link.
 
+With ``--transfer ftp`` every upload goes by MAVFTP (``mission.dat``, proven by reading the
+vehicle's copy back); the reboot then comes once that many items of the file have reached
+the vehicle, which forgets the file being written.
+
 Usage: ``python benchmarks/transfer_soak.py [--uploads N] [--levels 0,0.1,0.3,0.5]
-[--seed S] [--speedup X] [--rovers R] [--jobs J] [--quick]``. Exit status 1 if any WRONG or
-unclear outcome.
+[--seed S] [--speedup X] [--rovers R] [--jobs J] [--transfer mission|ftp] [--quick]``.
+Exit status 1 if any WRONG or unclear outcome.
 """
 
 from __future__ import annotations
@@ -46,7 +50,7 @@ import time
 from collections import Counter
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from machine import describe
 
@@ -54,7 +58,7 @@ from rover_nfs.errors import LinkError, RoverNfsError
 from rover_nfs.link import DEFAULT_RETRIES, VehicleLink, connect
 from rover_nfs.mission import Frame, Mission, MissionItem
 from rover_nfs.mission.model import GLOBAL_FRAMES
-from rover_nfs.protocol import TransferConfig
+from rover_nfs.protocol import FtpConfig, TransferConfig
 from sitl import FaultConfig, SimulatedRover, SitlConfig, StoredItem
 
 HOME_LAT_DEG, HOME_LON_DEG, HOME_ALT_M = -35.363262, 149.165237, 584.0
@@ -148,9 +152,17 @@ def scaled_config(speedup: float) -> TransferConfig:
                           max_retries=DEFAULT_RETRIES)
 
 
+def scaled_ftp_config(speedup: float) -> FtpConfig:
+    """MAVFTP's default timeouts with the times divided by ``speedup``."""
+    d = FtpConfig()
+    return replace(d, initial_timeout_s=d.initial_timeout_s / speedup,
+                   min_timeout_s=d.min_timeout_s / speedup,
+                   max_timeout_s=d.max_timeout_s / speedup)
+
+
 def run_level(loss: float, uploads: int, seed: int, speedup: float,
               sizes: tuple[int, int] = SIZES, reboot_every: int = REBOOT_EVERY,
-              shard: int = 0) -> Level:
+              shard: int = 0, transfer: str = "mission") -> Level:
     """``uploads`` verified uploads to one rover at ``loss``; see the module docstring.
     ``shard`` numbers the rovers of one level (each gets its own seeds)."""
     level = Level(loss)
@@ -168,14 +180,15 @@ def run_level(loss: float, uploads: int, seed: int, speedup: float,
             for index in range(uploads):
                 if link is None:
                     link = connect(rover.endpoints[0], timeout_s=10.0,
-                                   config=scaled_config(speedup))
+                                   config=scaled_config(speedup),
+                                   ftp_config=scaled_ftp_config(speedup))
                 n_items = rng.randint(*sizes)
                 mission = build_mission(rng, n_items)
                 reboot_at = (rng.randint(0, n_items - 1)
                              if reboot_every and index % reboot_every == reboot_every // 2
                              else None)
                 link = _one_upload(level, rover, link, mission, index, reboot_at,
-                                   f"seed {seed}, rover {shard}")
+                                   f"seed {seed}, rover {shard}", transfer)
         finally:
             if link is not None:
                 link.close()
@@ -184,7 +197,8 @@ def run_level(loss: float, uploads: int, seed: int, speedup: float,
 
 
 def _one_upload(level: Level, rover: SimulatedRover, link: VehicleLink, mission: Mission,
-                index: int, reboot_at: int | None, where: str) -> VehicleLink | None:
+                index: int, reboot_at: int | None, where: str,
+                transfer: str = "mission") -> VehicleLink | None:
     """Upload once, classify the outcome into ``level``; returns the link to go on with
     (``None`` when it broke and must be reopened)."""
     level.uploads += 1
@@ -193,7 +207,7 @@ def _one_upload(level: Level, rover: SimulatedRover, link: VehicleLink, mission:
     rover.schedule_reboot(reboot_at)
     error: BaseException | None = None
     try:
-        link.upload(mission, verify=True)
+        link.upload(mission, verify=True, transfer=transfer)
     except RoverNfsError as caught:
         error = caught
     except Exception as caught:  # counted as unclear: a bug to look at, not a crash here
@@ -243,18 +257,20 @@ def merge(parts: Sequence[Level]) -> Level:
     return whole
 
 
-def _run_shard(task: tuple[float, int, int, int, float, tuple[int, int]]) -> Level:
-    loss, shard, uploads, seed, speedup, sizes = task
-    return run_level(loss, uploads, seed, speedup, sizes, shard=shard)
+def _run_shard(task: tuple[float, int, int, int, float, tuple[int, int], str]) -> Level:
+    loss, shard, uploads, seed, speedup, sizes, transfer = task
+    return run_level(loss, uploads, seed, speedup, sizes, shard=shard, transfer=transfer)
 
 
 def run_all(levels: Sequence[float], per_level: int, seed: int, speedup: float,
-            sizes: tuple[int, int], rovers: int, jobs: int) -> list[Level]:
+            sizes: tuple[int, int], rovers: int, jobs: int,
+            transfer: str = "mission") -> list[Level]:
     """Every level, each shared by ``rovers`` rovers, in ``jobs`` processes (1: in this one)."""
     tasks = []
     for loss in levels:
         shares = [per_level // rovers + (i < per_level % rovers) for i in range(rovers)]
-        tasks += [(loss, i, n, seed, speedup, sizes) for i, n in enumerate(shares) if n]
+        tasks += [(loss, i, n, seed, speedup, sizes, transfer)
+                  for i, n in enumerate(shares) if n]
     # The lossiest levels take longest: start them first.
     tasks.sort(key=lambda task: -task[0])
     if jobs <= 1:
@@ -311,6 +327,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                              "(default 2; 1 with --quick)")
     parser.add_argument("--jobs", type=int, default=4,
                         help="processes running rovers at once (1: all in this process)")
+    parser.add_argument("--transfer", choices=("mission", "ftp"), default="mission",
+                        help="the mission protocol, or MAVFTP (ArduPilot's @MISSION files, "
+                             "each upload proven by reading the vehicle's copy back)")
     parser.add_argument("--quick", action="store_true",
                         help="24 uploads of 5-40 items (a smoke run)")
     args = parser.parse_args(argv)
@@ -319,7 +338,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     rovers = max(1, args.rovers if args.rovers is not None else 1 if args.quick else 2)
     per_level = max(1, math.ceil(uploads / len(levels)))
     print(describe())
-    print(f"settings: {per_level} uploads per level at loss {', '.join(f'{p:.0%}' for p in levels)}"
+    print(f"settings: {args.transfer} transfer; {per_level} uploads per level at loss "
+          f"{', '.join(f'{p:.0%}' for p in levels)}"
           f" (both ways), dup {DUP:.0%}, reorder {REORDER:.0%}; missions of {sizes[0]}-"
           f"{sizes[1]} items; a reboot mid-upload in 1 of {REBOOT_EVERY}; rover speedup "
           f"{args.speedup:g} with the link's timeouts scaled alike; {DEFAULT_RETRIES} retries; "
@@ -327,7 +347,7 @@ def main(argv: Sequence[str] | None = None) -> int:
           flush=True)
     started_s = time.monotonic()
     results = run_all(levels, per_level, args.seed, args.speedup, sizes,
-                      rovers, args.jobs)
+                      rovers, args.jobs, args.transfer)
     print(report(results))
     bad = sum(lv.wrong + lv.unclear for lv in results)
     print(f"time: {time.monotonic() - started_s:.1f} s; "

@@ -207,7 +207,7 @@ def measure(link_name: str, baud: int | None, n_items: int, repeats: int,
         with connect(url, timeout_s=10.0) as link:
             clock = TurnaroundClock(link)
             time.sleep(SETTLE_S)
-            report = link.upload(mission, verify=False)
+            report = link.upload(mission, verify=False, transfer="mission")
             assert report.acknowledged
             ours.append(report.elapsed_s)
             turnaround.extend(clock.samples)
@@ -222,7 +222,7 @@ def measure(link_name: str, baud: int | None, n_items: int, repeats: int,
                 run_ours()
         with connect(url, timeout_s=10.0) as link:
             started = time.perf_counter()
-            assert link.upload(mission, verify=True).verified
+            assert link.upload(mission, verify=True, transfer="mission").verified
             verify = [time.perf_counter() - started]
     bound = wire_bytes(mission) * 10.0 / baud if baud is not None else None
     return Row(link_name, n_items, ours, verify, baseline, bound, turnaround,
@@ -251,7 +251,7 @@ def client_delay_sensitivity(delays_us: list[int], n_items: int, rounds: int) ->
 
                     link.connection.send = delayed_send  # type: ignore[method-assign]
                     time.sleep(SETTLE_S)
-                    report = link.upload(mission, verify=False)
+                    report = link.upload(mission, verify=False, transfer="mission")
                     per_item_ms[delay_us].append(report.elapsed_s / n_items * 1e3)
     print(f"client work added before each item is sent ({n_items} items over loopback, "
           f"{rounds} uploads each, alternating): median time per item")

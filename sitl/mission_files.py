@@ -131,6 +131,8 @@ class _WriteFile:
     files: MissionFiles
     mission_type: int
     buffer: bytearray = field(default_factory=bytearray)
+    #: Bytes received so far (repeats counted again).
+    received_bytes: int = 0
 
     def read(self, offset: int, size: int) -> bytes:
         raise FileSystemError(errno.EBADF)
@@ -146,6 +148,7 @@ class _WriteFile:
                 self._grow(HEADER.size + count * ITEM.size)
         self._grow(offset + len(data))
         self.buffer[offset:offset + len(data)] = data
+        self.received_bytes += len(data)
 
     def _grow(self, size: int) -> None:
         if size > len(self.buffer):
@@ -170,6 +173,14 @@ class MissionFiles:
     def writing(self) -> bool:
         """True while a file is open for writing."""
         return self._writer is not None
+
+    def items_received(self, mission_type: int) -> int:
+        """Whole items of a ``mission_type`` file received so far by the write in progress
+        (0 when none runs): what a reboot trigger counts, as for the mission protocol."""
+        writer = self._writer
+        if writer is None or writer.mission_type != mission_type:
+            return 0
+        return max(writer.received_bytes - HEADER.size, 0) // ITEM.size
 
     def reboot(self) -> None:
         """Forget a file being written (it is lost, not stored)."""

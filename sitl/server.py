@@ -40,8 +40,7 @@ from sitl.codec import Decoder, Encoder, MavMessage
 from sitl.collision import CollisionEvent, CollisionMonitor
 from sitl.faults import FaultConfig, FaultyChannel
 from sitl.frames import EnuFrame
-from sitl.ftp_server import FtpServer, FtpServerConfig
-from sitl.mission_files import MissionFiles
+from sitl.ftp_server import FtpServerConfig
 from sitl.mission_items import FENCE, MISSION, RALLY, StoredItem
 from sitl.mission_server import MissionServer, MissionServerConfig, Outgoing, Peer
 from sitl.params import ParamStore, check_param_name
@@ -235,16 +234,14 @@ class SimulatedRover:
                      if origin is not None else None)
         # A radio without flow control makes ArduPilot pace FTP bursts to a third of it.
         link_bytes_per_s = c.faults.baud / 10.0 if c.faults.baud is not None else None
-        ftp = (FtpServer(MissionFiles(self.missions),
-                         FtpServerConfig(link_bytes_per_s=link_bytes_per_s))
-               if c.ftp else None)
         self.vehicle = Vehicle(
             VehicleConfig(home_lat_deg=lat, home_lon_deg=lon, home_alt_m=alt,
                           home_heading_deg=heading, sysid=c.sysid,
                           boot_s=c.boot_s, ekf_delay_s=c.ekf_delay_s, reboot_s=c.reboot_s,
                           ftp=c.ftp, storage_ready_s=c.storage_ready_s),
             params=self.params, missions=self.missions, collision=self.collision,
-            collision_frame=map_frame, start_s=self.clock.now_s(), ftp=ftp,
+            collision_frame=map_frame, start_s=self.clock.now_s(),
+            ftp_config=FtpServerConfig(link_bytes_per_s=link_bytes_per_s),
         )
         self.vehicle.reboot_after_items = c.reboot_after_items
         #: The key and signing state of every connection (``signing.rejected`` counts drops).
@@ -400,7 +397,8 @@ class SimulatedRover:
 
     def schedule_reboot(self, after_items: int | None) -> None:
         """Reboot once, as soon as ``after_items`` items of a mission upload have been
-        stored (``0``: just after its ``MISSION_COUNT``; ``None``: disarm). The trigger stays
+        stored (``0``: just after its ``MISSION_COUNT``; ``None``: disarm), or as many items
+        of a ``mission.dat`` written over MAVFTP received (at least one). The trigger stays
         armed until an upload reaches it."""
         if after_items is not None and after_items < 0:
             raise ValueError(f"after_items must not be negative, got {after_items!r}")

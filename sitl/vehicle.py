@@ -36,7 +36,8 @@ messages to :class:`ParamStore`, commands to :mod:`sitl.commands`, modes and arm
   (custom mode 16 for ``boot_s``, the EKF after ``ekf_delay_s``), disarmed, with stream
   rates back at their defaults and any transfer in progress forgotten; the stored mission
   is what had been written (:meth:`MissionServer.reboot`). ``reboot_after_items`` arms a
-  one-shot reboot at the moment that many items of a mission upload have been stored;
+  one-shot reboot at the moment that many items of a mission upload have been stored, or of
+  a ``mission.dat`` written over MAVFTP have been received (at least one);
 - MAVFTP (:mod:`sitl.ftp_server` over the ``@MISSION`` files of :mod:`sitl.mission_files`)
   unless ``VehicleConfig.ftp`` is False: then ``FILE_TRANSFER_PROTOCOL`` is ignored, as by a
   vehicle built without it, and ``AUTOPILOT_VERSION`` does not advertise
@@ -65,7 +66,7 @@ from sitl.codec import MavMessage, deg_to_e7, e7_to_deg, mavlink
 from sitl.collision import CollisionEvent, CollisionMonitor
 from sitl.commands import handle_command
 from sitl.frames import EnuFrame
-from sitl.ftp_server import FtpServer
+from sitl.ftp_server import FtpServer, FtpServerConfig
 from sitl.geofence import Geofence
 from sitl.kinematics import LegCommand, MotionLimits, Pose, Unicycle, follow_leg
 from sitl.mission_files import MissionFiles
@@ -180,7 +181,7 @@ class Vehicle:
         collision: CollisionMonitor | None = None,
         collision_frame: EnuFrame | None = None,
         start_s: float = 0.0,
-        ftp: FtpServer | None = None,
+        ftp_config: FtpServerConfig | None = None,
     ) -> None:
         self.config = c = config or VehicleConfig()
         self.params = params or ParamStore()
@@ -188,8 +189,10 @@ class Vehicle:
         self.missions._guided_handler = self._accept_guided_target
         #: The MAVFTP server (``None``: a vehicle without FTP, ``VehicleConfig.ftp=False``).
         self.ftp: FtpServer | None = None
+        #: The ``@MISSION`` files the MAVFTP server serves.
+        self.mission_files = MissionFiles(self.missions)
         if c.ftp:
-            self.ftp = ftp if ftp is not None else FtpServer(MissionFiles(self.missions))
+            self.ftp = FtpServer(self.mission_files, ftp_config)
         self.frame = EnuFrame(c.home_lat_deg, c.home_lon_deg, c.home_alt_m)
         self.mode = INITIALISING
         self.armed = False
@@ -314,7 +317,14 @@ class Vehicle:
             if self.ftp is None or getattr(message, "target_system", 0) not in (
                     0, self.config.sysid):
                 return []
-            return self.ftp.handle(message, peer, now_s if wall_s is None else wall_s)
+            out = self.ftp.handle(message, peer, now_s if wall_s is None else wall_s)
+            trigger = self.reboot_after_items
+            if trigger is not None and self.mission_files.items_received(MISSION) >= max(
+                    trigger, 1):
+                self.reboot_after_items = None
+                self.reboot(now_s)
+                return []  # the autopilot died before it could answer
+            return out
         if kind in _MISSION_MESSAGES:
             out = self.missions.handle(message, peer, now_s if wall_s is None else wall_s)
             trigger = self.reboot_after_items

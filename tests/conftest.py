@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import sys
+import time
 from pathlib import Path
+from typing import Any
 
+import pytest
 from hypothesis import settings
 
 # Property tests draw the same examples on every run (CI must not flake on a new random
@@ -14,3 +17,14 @@ settings.load_profile("rover-nfs")
 
 # Helper modules beside the tests (planning_checks, run_fixtures, sitl_fixtures) import by name.
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+
+@pytest.fixture
+def no_system_clock(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The system's clocks fail the test if anything reads them: the link must read its own
+    (in-memory tests hand it a test clock)."""
+    def read(*_args: Any) -> float:
+        raise AssertionError("the system clock was read")
+
+    monkeypatch.setattr(time, "monotonic", read)
+    monkeypatch.setattr(time, "perf_counter", read)

@@ -11,7 +11,7 @@ milliseconds.
 
 from __future__ import annotations
 
-from collections import deque
+from collections import Counter, deque
 from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
@@ -44,6 +44,18 @@ class TestClock:
         self.now_s = max(self.now_s, t_s)
 
 
+class _Unsigned:
+    """The ``signatures`` of an unsigned link (what ``VehicleLink`` asks of a connection)."""
+
+    key_set = False
+
+    def __init__(self) -> None:
+        self.unsigned_by_system: Counter[int] = Counter()
+
+    def failure_hint(self) -> str | None:
+        return None
+
+
 class MemoryConnection:
     """A ground station's connection to ``vehicle``, in memory, on ``clock``."""
 
@@ -59,6 +71,7 @@ class MemoryConnection:
         self._vehicle_out = Encoder(vehicle.config.sysid, vehicle.config.compid)
         self._ground_in = mavlink2.MAVLink(None)
         self._inbox: deque[Any] = deque()
+        self.signatures = _Unsigned()
 
     def send(self, message: Any) -> None:
         self.sent.append(message)
@@ -94,12 +107,12 @@ class MemoryConnection:
 
 def memory_vehicle(*, home: tuple[float, float, float] = (-35.363262, 149.165237, 584.0),
                    ekf_delay_s: float = 3.0, params: dict[str, float] | None = None,
-                   ftp: bool = True) -> Vehicle:
-    """A simulated rover in memory; ``ftp=False``: one that ignores MAVFTP."""
-    without_ftp: dict[str, Any] = {} if ftp else {"ftp": False}
+                   ftp: bool = True, storage_ready_s: float = 0.0) -> Vehicle:
+    """A simulated rover in memory; ``ftp=False``: one that ignores MAVFTP;
+    ``storage_ready_s``: its mission storage refuses uploads for that long after boot."""
     vehicle = Vehicle(VehicleConfig(home_lat_deg=home[0], home_lon_deg=home[1],
-                                    home_alt_m=home[2], ekf_delay_s=ekf_delay_s,
-                                    **without_ftp),
+                                    home_alt_m=home[2], ekf_delay_s=ekf_delay_s, ftp=ftp,
+                                    storage_ready_s=storage_ready_s),
                       params=ParamStore(overrides=dict(params or {})),
                       missions=MissionServer(MissionServerConfig(sysid=1)))
     return vehicle

@@ -111,11 +111,30 @@ def test_upload_over_capacity_says_what_the_vehicle_answered(
     rover = start_rover(speedup=20.0)
     mission_file = tmp_path / "big.waypoints"
     save_waypoints(mission_file, flight_plan(700))
-    code = main(["upload", str(mission_file), "--connect", rover.endpoints[0]])
+    code = main(["upload", str(mission_file), "--connect", rover.endpoints[0],
+                 "--transfer", "mission"])
     assert code == ExitCode.VEHICLE_REJECTED == 6
     assert capsys.readouterr().err == (
         "rover-nfs upload: error: vehicle rejected the mission upload of 700 items: "
         "MAV_MISSION_NO_SPACE (the vehicle said: Only 655 items are supported)\n")
+
+
+def test_upload_over_capacity_by_ftp_says_what_the_vehicle_holds_then_why(
+        start_rover, tmp_path: Path, capsys) -> None:  # noqa: F811
+    # ArduPilot acknowledges the close of a file it then takes only in part (it clears its
+    # mission, then stores items until one does not fit): only the read-back shows it. The
+    # mission protocol then says why, and the note says what the vehicle holds meanwhile.
+    rover = start_rover(speedup=20.0)
+    mission_file = tmp_path / "big.waypoints"
+    save_waypoints(mission_file, flight_plan(700))
+    code = main(["upload", str(mission_file), "--connect", rover.endpoints[0], "-q"])
+    assert code == ExitCode.VEHICLE_REJECTED
+    err = capsys.readouterr().err
+    assert ("note: by MAVFTP the vehicle's copy is not what was sent (read-back differs from "
+            "what was sent: item count: sent 700, read back 655): uploading by the mission "
+            "protocol instead\n") in err
+    assert err.endswith("MAV_MISSION_NO_SPACE (the vehicle said: Only 655 items are "
+                        "supported)\n")
 
 
 def test_upload_with_a_lost_final_ack_and_no_verify_is_confirmed_by_read_back(
@@ -126,7 +145,8 @@ def test_upload_with_a_lost_final_ack_and_no_verify_is_confirmed_by_read_back(
     save_waypoints(mission_file, flight_plan(12))
     # With the spec's 1.5 s timeouts: the last item is sent again, the rover answers ERROR
     # (its upload has ended), and after one more timeout the read-back decides.
-    code = main(["upload", str(mission_file), "--connect", proxy.url, "--no-verify", "-q"])
+    code = main(["upload", str(mission_file), "--connect", proxy.url, "--no-verify", "-q",
+                 "--transfer", "mission"])
     assert code == ExitCode.OK
     assert "mission: final ACK lost; read-back matches: upload verified" in \
         capsys.readouterr().out

@@ -192,3 +192,15 @@ def test_a_prepared_message_goes_out_as_if_packed_when_sent() -> None:
     assert packets_sent(prepared) == expected
     decoder = mav.MAVLink(None)
     assert [decoder.decode(bytearray(p)).get_seq() for p in expected] == [0, 1, 2, 3, 4]
+
+
+def test_a_connection_waits_on_the_clock_it_is_given() -> None:
+    # The link's one clock: a deadline handed to receive() is read on it, not on the system's
+    # (whose reading, the time since boot, is far past 0.3 s: it would not wait at all).
+    connection = open_connection("udpin:127.0.0.1:0", clock=lambda: 0.0)
+    try:
+        started = time.monotonic()
+        assert connection.receive(until_s=0.3) is None
+        assert 0.25 <= time.monotonic() - started < 2.0
+    finally:
+        connection.close()

@@ -4,7 +4,6 @@ against the simulated rover in memory, with no socket and no sleeping."""
 
 from __future__ import annotations
 
-import time
 from collections import deque
 from typing import Any
 
@@ -141,16 +140,6 @@ def memory_link(clock: TestClock, **vehicle: Any) -> tuple[VehicleLink, Any]:
     beat = Heartbeat()
     info = find_vehicle(connection, timeout_s=5.0, clock=clock, heartbeat=beat)  # type: ignore[arg-type]
     return VehicleLink(connection, info, clock=clock, heartbeat=beat), rover  # type: ignore[arg-type]
-
-
-@pytest.fixture
-def no_system_clock(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The system's clocks fail the test if anything reads them: the link must read its own."""
-    def read(*_args: Any) -> float:
-        raise AssertionError("the system clock was read")
-
-    monkeypatch.setattr(time, "monotonic", read)
-    monkeypatch.setattr(time, "perf_counter", read)
 
 
 def test_a_verified_upload_in_memory_on_a_test_clock(no_system_clock: None) -> None:

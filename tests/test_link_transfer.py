@@ -30,7 +30,8 @@ SPEEDUP = 20.0
 
 def test_public_surface() -> None:
     assert set(rover_nfs.link.__all__) == {
-        "DEFAULT_RETRIES", "DEFAULT_UPLOAD_ATTEMPTS", "MavConnection", "ProgressCallback",
+        "DEFAULT_RETRIES", "DEFAULT_STORAGE_WAIT_S", "DEFAULT_UPLOAD_ATTEMPTS",
+        "FtpTransferError", "MavConnection", "ProgressCallback", "TransferMethod",
         "UploadReport", "UploadUnconfirmedError", "VehicleInfo", "VehicleLink", "connect",
         "find_vehicle", "link_config", "open_connection",
     }
@@ -64,7 +65,7 @@ def test_700_items_exceed_the_default_capacity_with_a_clear_error(start_rover) -
     with connect(rover.endpoints[0], timeout_s=5.0) as link:
         link.upload(flight_plan(10))
         with pytest.raises(VehicleRejectedError) as caught:
-            link.upload(flight_plan(700))
+            link.upload(flight_plan(700), transfer="mission")
         assert caught.value.result is MissionResult.NO_SPACE
         assert caught.value.kind is ErrorKind.VEHICLE_REJECTED
         assert str(caught.value) == (
@@ -128,7 +129,7 @@ def test_lost_final_ack_is_settled_by_the_read_back_even_without_verify(
     proxy = udp_proxy(rover.endpoints[0], drop_first_accepted_ack())
     mission = flight_plan(20)
     with connect(proxy.url, timeout_s=5.0, config=scaled_config(SPEEDUP)) as link:
-        report = link.upload(mission, verify=False)
+        report = link.upload(mission, verify=False, transfer="mission")
     assert [m.get_type() for m in proxy.dropped] == ["MISSION_ACK"]
     assert (report.acknowledged, report.verified) == (False, True)
     assert report.summary.startswith("final ACK lost; read-back matches: upload verified")
@@ -165,7 +166,7 @@ def test_spoofed_messages_from_another_system_change_nothing(start_rover) -> Non
                 return message
 
             link.connection.receive = recording_receive  # type: ignore[method-assign]
-            report = link.upload(mission, progress=inject)
+            report = link.upload(mission, progress=inject, transfer="mission")
             assert len(heard) == 8  # all arrived, and were ignored
             assert report.acknowledged and report.verified and report.retries == 0
             assert first_difference(mission, link.download()) is None

@@ -615,4 +615,8 @@ def test_public_surface() -> None:
         "TransferCancelledError", "TransferComplete", "TransferConfig", "TransferError",
         "TransferFailed", "TransferState", "TransferStateError", "TransferTimeoutError",
         "VehicleNack", "VehicleRejectedError",
+        # MAVFTP and ArduPilot's @MISSION files
+        "FtpClient", "FtpComplete", "FtpConfig", "FtpEvent", "FtpFailed", "FtpOpcode",
+        "FtpOperation", "FtpPayload", "FtpProgress", "FtpStats", "MissionFileError", "NakError",
+        "crc32_ardupilot", "decode_mission_file", "encode_mission_file", "mission_file_path",
     ])

@@ -616,3 +616,20 @@ def test_ftp_goes_through_the_fault_injecting_link(start_rover: Any) -> None:  #
     gcs.send(request(1, RESET))
     reply = gcs.recv("FILE_TRANSFER_PROTOCOL", 3.0)
     assert reply is not None and struct.unpack_from(HEADER, bytes(reply.payload))[2] == ACK
+
+
+def test_a_reboot_trigger_fires_while_a_mission_file_is_written() -> None:
+    # schedule_reboot counts the items of a mission.dat received over MAVFTP as it counts
+    # those of a mission-protocol upload: the soak reboots either kind of upload mid-transfer.
+    v = vehicle()
+    v.reboot_after_items = 3
+    client = Client(v)
+    client.now_s = 1.0
+    content = mission_file(mission(8))
+    assert client.one(CREATE, MISSION_DAT)["op"] == ACK
+    assert client.one(WRITE, content[:10 + 2 * 38], offset=0)["op"] == ACK  # 2 items: alive
+    assert not v.rebooting(1.0)
+    assert client.send(WRITE, content[86:86 + 38], offset=86) == []  # the 3rd: it dies
+    assert v.rebooting(1.0) and v.reboot_after_items is None
+    v.update(1.0 + v.config.reboot_s)
+    assert v.missions.count() == 0  # the file was lost with it

@@ -1,6 +1,7 @@
 """The transfer soak, short: 24 verified uploads through 0-50 % loss with duplication and
-reordering, two of them with a reboot mid-transfer. No upload may report success while the
-rover's stored mission differs, and every failure must be a RoverNfsError with a message.
+reordering, two of them with a reboot mid-transfer, by the mission protocol and by MAVFTP.
+No upload may report success while the rover's stored mission differs, and every failure must
+be a RoverNfsError with a message.
 The full run is ``python benchmarks/transfer_soak.py`` (500 uploads)."""
 
 from __future__ import annotations
@@ -9,6 +10,8 @@ import dataclasses
 import random
 import sys
 from pathlib import Path
+
+import pytest
 
 from rover_nfs.link import connect
 from rover_nfs.mission import Mission
@@ -20,9 +23,10 @@ sys.path.insert(0, str(BENCHMARKS))
 import transfer_soak  # type: ignore[import-not-found]  # noqa: E402
 
 
-def test_short_soak_has_no_wrong_success_and_only_clear_errors() -> None:
+@pytest.mark.parametrize("transfer", ["mission", "ftp"])
+def test_short_soak_has_no_wrong_success_and_only_clear_errors(transfer: str) -> None:
     levels = transfer_soak.run_all([0.0, 0.1, 0.3, 0.5], per_level=6, seed=3, speedup=100.0,
-                                   sizes=(5, 30), rovers=1, jobs=1)
+                                   sizes=(5, 30), rovers=1, jobs=1, transfer=transfer)
     assert sum(lv.uploads for lv in levels) == 24
     assert sum(lv.reboots for lv in levels) >= 2, "the reboots must have happened"
     for lv in levels:

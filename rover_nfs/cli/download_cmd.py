@@ -14,6 +14,7 @@ from rover_nfs.cli.transfer_common import (
     TRANSFER_EXIT_CODES,
     ProgressBars,
     add_link_arguments,
+    add_transfer_argument,
     file_with_suffix,
     open_link,
 )
@@ -59,6 +60,7 @@ def register(subparsers: Any) -> None:
                         help="download the geofence too (needs a .plan or .geojson FILE; with "
                              "a .waypoints FILE it is a usage error)")
     add_link_arguments(parser)
+    add_transfer_argument(parser)
     parser.set_defaults(handler=functools.partial(run, parser=parser))
 
 
@@ -72,8 +74,9 @@ def run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
               "write a .plan or .geojson (-o FILE) to download the fence too", file=sys.stderr)
         return ExitCode.USAGE
     with open_link(args) as link, ProgressBars(enabled=not args.quiet) as bars:
-        mission = link.download(MissionType.MISSION, progress=bars)
-        fence = Fence.from_mission(link.download(MissionType.FENCE, progress=bars)) \
+        mission = link.download(MissionType.MISSION, progress=bars, transfer=args.transfer)
+        fence = Fence.from_mission(link.download(MissionType.FENCE, progress=bars,
+                                                 transfer=args.transfer)) \
             if args.fence else None
     if suffix == ".waypoints":
         if mission.items:
@@ -87,5 +90,5 @@ def run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
     what = f"{len(mission)} mission items"
     if fence is not None:
         what += f" and a fence of {len(fence.polygons)} polygons, {len(fence.circles)} circles"
-    print(f"downloaded {what} to {args.output}")
+    print(f"downloaded {what} to {args.output} ({link.last_transfer})")
     return ExitCode.OK

@@ -22,6 +22,7 @@ from rover_nfs.cli.exit_codes import ExitCode, exit_code_for
 from rover_nfs.cli.transfer_common import (
     ProgressBars,
     add_link_arguments,
+    add_transfer_argument,
     open_link,
     positive_number,
 )
@@ -144,6 +145,7 @@ def register(subparsers: Any) -> None:
                              "exist (default: runs/<date-time>)")
     add_run_arguments(parser)
     add_link_arguments(parser)
+    add_transfer_argument(parser)
     parser.set_defaults(handler=run)
 
 
@@ -249,7 +251,7 @@ def run(args: argparse.Namespace) -> int:
     link = open_link(args)
     with FieldRun(link, map_, clearance_m=args.clearance, planner=args.planner,
                   speed_m_s=args.speed, fence=args.fence,
-                  run_config=run_config(args)) as field_run:
+                  run_config=run_config(args), transfer=args.transfer) as field_run:
         return execute(field_run, args, record_dir=record_dir,
                        start=_point(args, field_run, "start"), goal=_point(args, field_run, "goal"))
 

@@ -13,7 +13,7 @@ from typing import Any
 
 from rover_nfs.errors import InputError, MapError
 from rover_nfs.geodesy import LocalFrame
-from rover_nfs.link import DEFAULT_RETRIES, VehicleLink, connect, link_config
+from rover_nfs.link import DEFAULT_RETRIES, TransferMethod, VehicleLink, connect, link_config
 from rover_nfs.link.signing import SigningKey, load_signing_key
 from rover_nfs.maps.model import Map
 from rover_nfs.mission.model import MissionType
@@ -23,10 +23,12 @@ __all__ = [
     "TRANSFER_EXIT_CODES",
     "ProgressBars",
     "add_link_arguments",
+    "add_transfer_argument",
     "file_with_suffix",
     "map_frame",
     "open_link",
     "positive_number",
+    "print_note",
 ]
 
 TRANSFER_EXIT_CODES = """\
@@ -108,16 +110,32 @@ def add_link_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
 
 
+def add_transfer_argument(parser: argparse.ArgumentParser) -> None:
+    """``--transfer auto|ftp|mission``."""
+    parser.add_argument(
+        "--transfer", choices=[m.value for m in TransferMethod], default=TransferMethod.AUTO.value,
+        help="how missions travel: 'ftp' writes and reads ArduPilot's @MISSION files over "
+             "MAVFTP (fast on lossy radios; every upload proven by reading the vehicle's copy "
+             "back), 'mission' uses the MAVLink mission protocol, 'auto' takes MAVFTP when the "
+             "vehicle is ArduPilot and advertises it, and falls back to the mission protocol "
+             "when MAVFTP fails before the vehicle's copy could change (default: auto)")
+
+
 def open_link(args: argparse.Namespace) -> VehicleLink:
     """Connect as the link options say, and say which vehicle answered."""
     link = connect(args.connect, target_system=args.target_system, timeout_s=args.timeout,
                    config=link_config(retries=args.retries),
-                   signing_key=getattr(args, "signing_key", None))
+                   signing_key=getattr(args, "signing_key", None), notice=print_note)
     print(f"vehicle: {link.vehicle.describe()} on {link.url}")
     warning = link.signing_warning()
     if warning is not None:
         print(f"warning: {warning}", file=sys.stderr)
     return link
+
+
+def print_note(sentence: str) -> None:
+    """What the link does on its own (waiting, falling back), as a note on stderr."""
+    print(f"note: {sentence}", file=sys.stderr)
 
 
 def file_with_suffix(*allowed: str) -> Callable[[str], str]:

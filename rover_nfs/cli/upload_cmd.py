@@ -13,6 +13,7 @@ from rover_nfs.cli.transfer_common import (
     TRANSFER_EXIT_CODES,
     ProgressBars,
     add_link_arguments,
+    add_transfer_argument,
     file_with_suffix,
     map_frame,
     open_link,
@@ -94,6 +95,7 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--no-verify", action="store_true",
                         help="do not read the upload back (unless the final ACK is lost)")
     add_link_arguments(parser)
+    add_transfer_argument(parser)
     parser.set_defaults(handler=run)
 
 
@@ -151,7 +153,8 @@ def run(args: argparse.Namespace) -> int:
         for label, mission in uploads:
             if label == "mission":
                 mission = link.mission_for_vehicle(mission)
-            report = link.upload(mission, verify=not args.no_verify, progress=bars)
+            report = link.upload(mission, verify=not args.no_verify, progress=bars,
+                                 transfer=args.transfer)
             bars.close()
             print(f"{label}: {report.summary}")
             print(f"  content sha256 {report.content_hash}")

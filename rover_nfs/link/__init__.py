@@ -2,8 +2,8 @@
 
 The only part of the package that does I/O on a vehicle link. It opens a connection string,
 finds the vehicle by its heartbeat, and runs the sans-I/O
-:class:`~rover_nfs.protocol.MissionTransfer` (and every other machine that talks to the
-vehicle) in its one loop, with a deadline on every wait.
+:class:`~rover_nfs.protocol.MissionTransfer`, :class:`~rover_nfs.protocol.FtpClient` (and
+every other machine that talks to the vehicle) in its one loop, with a deadline on every wait.
 It never prints; callers (the CLI, field scripts) report. Typical use::
 
     from rover_nfs.link import connect
@@ -22,17 +22,22 @@ Layout:
   heartbeat's schedule;
 - :mod:`~rover_nfs.link.discovery`: :func:`find_vehicle` and :class:`VehicleInfo`;
 - :mod:`~rover_nfs.link.vehicle`: :func:`connect` and :class:`VehicleLink` (upload, download,
-  clear, set current);
+  clear, set current; the vehicle's capabilities; waiting while its storage is not ready);
+- :mod:`~rover_nfs.link.transfer_method`, :mod:`~rover_nfs.link.ftp_missions`: MAVFTP or the
+  mission protocol (``transfer="auto"``), and ArduPilot's ``@MISSION`` files over MAVFTP, each
+  upload proven by reading the vehicle's copy back;
 - :mod:`~rover_nfs.link.report`, :mod:`~rover_nfs.link.errors`: what an upload reports;
 - :mod:`~rover_nfs.link.signing`: MAVLink 2 signing keys (``connect(..., signing_key=...)``).
 """
 
 from rover_nfs.link.connection import MavConnection, open_connection
 from rover_nfs.link.discovery import VehicleInfo, find_vehicle
-from rover_nfs.link.errors import UploadUnconfirmedError
+from rover_nfs.link.errors import FtpTransferError, UploadUnconfirmedError
 from rover_nfs.link.report import UploadReport
+from rover_nfs.link.transfer_method import TransferMethod
 from rover_nfs.link.vehicle import (
     DEFAULT_RETRIES,
+    DEFAULT_STORAGE_WAIT_S,
     DEFAULT_UPLOAD_ATTEMPTS,
     ProgressCallback,
     VehicleLink,
@@ -42,9 +47,12 @@ from rover_nfs.link.vehicle import (
 
 __all__ = [
     "DEFAULT_RETRIES",
+    "DEFAULT_STORAGE_WAIT_S",
     "DEFAULT_UPLOAD_ATTEMPTS",
+    "FtpTransferError",
     "MavConnection",
     "ProgressCallback",
+    "TransferMethod",
     "UploadReport",
     "UploadUnconfirmedError",
     "VehicleInfo",

@@ -35,6 +35,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from rover_nfs.errors import LinkError
+from rover_nfs.link.loop import SYSTEM_CLOCK, Clock
 from rover_nfs.link.signing import ReceivedSignatures, SigningKey, new_codec, refresh_timestamp
 from rover_nfs.protocol.codec import Message
 
@@ -72,8 +73,9 @@ class _TcpLink(mavutil.mavtcp):
     may write part of a message on a non-blocking socket.
     """
 
-    def __init__(self, address: str, *, connect_timeout_s: float) -> None:
+    def __init__(self, address: str, *, connect_timeout_s: float, clock: Clock) -> None:
         self._connect_timeout_s = connect_timeout_s
+        self._clock = clock
         super().__init__(address, autoreconnect=False, source_system=GCS_SYSTEM_ID,
                          source_component=GCS_COMPONENT_ID, retries=0)
 
@@ -92,12 +94,12 @@ class _TcpLink(mavutil.mavtcp):
 
     def write(self, buf: bytes) -> None:
         view = memoryview(bytes(buf))
-        deadline_s = time.monotonic() + _WRITE_TIMEOUT_S
+        deadline_s = self._clock() + _WRITE_TIMEOUT_S
         while view:
             try:
                 sent = self.port.send(view)
             except (BlockingIOError, InterruptedError):
-                remaining_s = deadline_s - time.monotonic()
+                remaining_s = deadline_s - self._clock()
                 if remaining_s <= 0:
                     raise TimeoutError(errno.ETIMEDOUT, "the other end stopped reading") from None
                 select.select([], [self.port], [], remaining_s)
@@ -140,11 +142,11 @@ def _parse_host_port(url: str, rest: str) -> tuple[str, int]:
     return host, port
 
 
-def _open_raw(url: str, connect_timeout_s: float) -> Any:
+def _open_raw(url: str, connect_timeout_s: float, clock: Clock) -> Any:
     kind, sep, rest = url.partition(":")
     if sep and kind == "tcp":
         host, port = _parse_host_port(url, rest)
-        return _TcpLink(f"{host}:{port}", connect_timeout_s=connect_timeout_s)
+        return _TcpLink(f"{host}:{port}", connect_timeout_s=connect_timeout_s, clock=clock)
     if sep and kind in _UDP_KINDS:
         host, port = _parse_host_port(url, rest)
         # udp: means "listen", as in MAVProxy and ArduPilot's documentation.
@@ -166,22 +168,24 @@ def _open_raw(url: str, connect_timeout_s: float) -> Any:
 
 
 def open_connection(url: str, *, connect_timeout_s: float = 10.0,
-                    signing_key: SigningKey | None = None) -> MavConnection:
+                    signing_key: SigningKey | None = None,
+                    clock: Clock = SYSTEM_CLOCK) -> MavConnection:
     """Open ``url`` (see the module docstring for the forms); :class:`LinkError` if it fails.
 
     A TCP connect waits at most ``connect_timeout_s``. UDP needs no handshake, so a UDP
     connection opens even when nothing is there: finding the vehicle tells. With
     ``signing_key`` the connection signs what it sends (see :mod:`rover_nfs.link.signing`).
+    ``clock`` is the clock its waits are measured on (a real link's is the system's).
     """
     try:
-        raw = _open_raw(url, connect_timeout_s)
+        raw = _open_raw(url, connect_timeout_s, clock)
     except LinkError:
         raise
     except ImportError:
         raise LinkError(f"cannot open {url}: serial ports need the pyserial package") from None
     except (OSError, ValueError) as error:  # pyserial's SerialException is an OSError
         raise LinkError(f"cannot open {url}: {_describe_os_error(error)}") from None
-    return MavConnection(raw, url, signing_key=signing_key)
+    return MavConnection(raw, url, signing_key=signing_key, clock=clock)
 
 
 class MavConnection:
@@ -193,8 +197,11 @@ class MavConnection:
     :attr:`signatures` counts what arrived signed, unsigned and signed wrongly.
     """
 
-    def __init__(self, raw: Any, url: str, *, signing_key: SigningKey | None = None) -> None:
+    def __init__(self, raw: Any, url: str, *, signing_key: SigningKey | None = None,
+                 clock: Clock = SYSTEM_CLOCK) -> None:
         self.url = url
+        #: The clock ``receive``'s deadlines are on: the link's one clock.
+        self.clock = clock
         self._raw = raw
         # The codec of this connection alone: MAVLink 2, ArduPilot's dialect. Clearing
         # first_byte stops mavutil from switching the process-wide dialect on its own.
@@ -256,18 +263,18 @@ class MavConnection:
             self._prepared = (message, seq, bytes(message.pack(self._mav)))
 
     def receive(self, until_s: float) -> Message | None:
-        """The next decoded message, waiting until ``until_s`` (``time.monotonic()`` seconds)
-        at the latest; ``None`` when nothing arrived by then."""
+        """The next decoded message, waiting until ``until_s`` (seconds of :attr:`clock`) at
+        the latest; ``None`` when nothing arrived by then."""
         self._check_open()
         while True:
             if self._inbox:
                 return self._inbox.popleft()
             # Wait first, then read: in the mission protocol's ping-pong the answer is rarely
             # there yet when we ask, and a read that finds nothing costs a system call more.
-            if not self._wait_readable(max(until_s - time.monotonic(), 0.0)):
+            if not self._wait_readable(max(until_s - self.clock(), 0.0)):
                 return None
             self._read_available()
-            if not self._inbox and time.monotonic() >= until_s:
+            if not self._inbox and self.clock() >= until_s:
                 return None  # checked after every read, so a flood of noise cannot hold us
 
     def close(self) -> None:

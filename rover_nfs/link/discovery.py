@@ -9,14 +9,20 @@ When nothing matches it says what it did hear.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from rover_nfs.errors import LinkError
 from rover_nfs.link.connection import MavConnection
-from rover_nfs.link.loop import HEARTBEAT_INTERVAL_S, Clock, Heartbeat, drive, gcs_heartbeat
+from rover_nfs.link.loop import (
+    HEARTBEAT_INTERVAL_S,
+    SYSTEM_CLOCK,
+    Clock,
+    Heartbeat,
+    drive,
+    gcs_heartbeat,
+)
 from rover_nfs.protocol.codec import Message
 
 __all__ = ["HEARTBEAT_INTERVAL_S", "VehicleDiscovery", "VehicleInfo", "find_vehicle",
@@ -118,7 +124,7 @@ class VehicleDiscovery:
 
 
 def find_vehicle(connection: MavConnection, *, target_system: int | None = None,
-                 timeout_s: float = 10.0, clock: Clock = time.monotonic,
+                 timeout_s: float = 10.0, clock: Clock = SYSTEM_CLOCK,
                  heartbeat: Heartbeat | None = None) -> VehicleInfo:
     """The first vehicle heartbeat (of ``target_system``, if given) within ``timeout_s``.
 

@@ -38,7 +38,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from rover_nfs.errors import LinkError
 
-__all__ = ["HEARTBEAT_INTERVAL_S", "Clock", "Heartbeat", "Machine", "drive", "gcs_heartbeat"]
+__all__ = ["HEARTBEAT_INTERVAL_S", "SYSTEM_CLOCK", "Clock", "Heartbeat", "Machine", "drive",
+           "gcs_heartbeat"]
 
 Message = Any
 
@@ -50,6 +51,9 @@ POLL_S = 0.2
 
 #: Seconds of a monotonic clock.
 Clock = Callable[[], float]
+#: The system's monotonic clock: the default of every loop, connection and link, and the one
+#: place the link layer names it (tests hand in a clock of their own).
+SYSTEM_CLOCK: Clock = time.monotonic
 
 
 def gcs_heartbeat() -> Message:
@@ -108,7 +112,7 @@ def drive(
     connection: Connection,
     machine: Machine,
     *,
-    clock: Clock = time.monotonic,
+    clock: Clock = SYSTEM_CLOCK,
     heartbeat: Heartbeat | None = None,
     on_event: Callable[[Any], None] | None = None,
     on_message: Callable[[Message, float], None] | None = None,

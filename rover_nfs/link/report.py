@@ -39,15 +39,19 @@ class UploadReport:
     restarts: int = 0
     """Times the upload started again from ``MISSION_COUNT`` after the vehicle cancelled it
     (ArduPilot does so after 8 s without an item)."""
+    transfer: str = "mission protocol"
+    """Which transfer carried it: ``"mission protocol"`` or ``"MAVFTP"`` (ArduPilot's
+    ``@MISSION`` file, then read back from the vehicle)."""
 
     @property
     def summary(self) -> str:
-        """One line for people, such as ``101 mission items uploaded in 0.42 s; read-back
-        matches: upload verified``."""
+        """One line for people, such as ``101 mission items uploaded in 0.42 s (mission
+        protocol); read-back matches: upload verified``."""
         what = f"{self.item_count} {_TYPE_WORDS[self.mission_type]} items"
-        timing = f"{self.elapsed_s:.2f} s"
+        timing = f"{self.elapsed_s:.2f} s ({self.transfer})"
         if not self.acknowledged:
-            text = f"final ACK lost; read-back matches: upload verified ({what}, {timing})"
+            lost = "reply to the close" if self.transfer == "MAVFTP" else "final ACK"
+            text = f"{lost} lost; read-back matches: upload verified ({what}, {timing})"
         elif self.verified:
             text = f"{what} uploaded in {timing}; read-back matches: upload verified"
         else:

@@ -10,14 +10,13 @@ reading a mission back to confirm an upload whose final acknowledgement was lost
 
 from __future__ import annotations
 
-import time
 from collections import Counter
 from collections.abc import Callable
 from types import TracebackType
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from rover_nfs.errors import LinkError
+from rover_nfs.errors import InputError, LinkError
 from rover_nfs.link.connection import (
     GCS_COMPONENT_ID,
     GCS_SYSTEM_ID,
@@ -25,10 +24,12 @@ from rover_nfs.link.connection import (
     open_connection,
 )
 from rover_nfs.link.discovery import VehicleInfo, find_vehicle
-from rover_nfs.link.errors import UploadUnconfirmedError
-from rover_nfs.link.loop import Clock, Heartbeat, drive
+from rover_nfs.link.errors import FtpTransferError, UploadUnconfirmedError
+from rover_nfs.link.ftp_missions import FtpMissions
+from rover_nfs.link.loop import SYSTEM_CLOCK, Clock, Heartbeat, drive
 from rover_nfs.link.report import UploadReport
 from rover_nfs.link.signing import SigningKey
+from rover_nfs.link.transfer_method import FTP_WORDS, MISSION_WORDS, TransferMethod
 from rover_nfs.mission.errors import MissionError, VerifyError
 from rover_nfs.mission.model import Mission, MissionType
 from rover_nfs.mission.verify import first_difference
@@ -44,8 +45,11 @@ from rover_nfs.protocol import (
     VehicleRejectedError,
 )
 from rover_nfs.protocol.codec import Message
+from rover_nfs.protocol.exchanges import CapabilityQuery
+from rover_nfs.protocol.ftp_config import FtpConfig
 
-__all__ = ["DEFAULT_RETRIES", "DEFAULT_UPLOAD_ATTEMPTS", "UNSIGNED_REPLIES_WARNING",
+__all__ = ["DEFAULT_RETRIES", "DEFAULT_STORAGE_WAIT_S", "DEFAULT_UPLOAD_ATTEMPTS",
+           "UNSIGNED_REPLIES_WARNING",
            "ProgressCallback", "VehicleLink", "connect", "link_config"]
 
 #: Retries per message before a transfer gives up. The MAVLink spec's 5 is meant for good
@@ -57,6 +61,15 @@ DEFAULT_RETRIES = 10
 #: Upload attempts when the vehicle cancels (ArduPilot does after 8 s without an item, which
 #: at 20 % loss each way befalls about 3 % of 100-item uploads; the retry starts afresh).
 DEFAULT_UPLOAD_ATTEMPTS = 3
+#: How long an upload waits for a vehicle whose mission storage is not ready yet: ArduPilot,
+#: in its first seconds after boot, refuses every ``MISSION_COUNT`` with ``NO_SPACE`` and
+#: "Only 0 items are supported" (seen on Rover SITL: refused 1 s after the port opened,
+#: accepted 2 s later).
+DEFAULT_STORAGE_WAIT_S = 15.0
+#: Pause between those attempts.
+STORAGE_RETRY_INTERVAL_S = 1.0
+#: How long to wait for the vehicle's ``AUTOPILOT_VERSION`` (asked for once a second).
+CAPABILITIES_TIMEOUT_S = 3.0
 #: How many of the vehicle's warnings to quote in an error.
 _TEXTS_KEPT = 3
 #: How long to wait for the vehicle's reason after it refused (radios add ~0.1 s).
@@ -88,13 +101,29 @@ class VehicleLink:
     def __init__(self, connection: MavConnection, vehicle: VehicleInfo, *,
                  config: TransferConfig | None = None,
                  upload_attempts: int = DEFAULT_UPLOAD_ATTEMPTS,
-                 clock: Clock = time.monotonic, heartbeat: Heartbeat | None = None) -> None:
+                 clock: Clock = SYSTEM_CLOCK, heartbeat: Heartbeat | None = None,
+                 storage_wait_s: float = DEFAULT_STORAGE_WAIT_S,
+                 notice: Callable[[str], None] | None = None,
+                 ftp_config: FtpConfig | None = None) -> None:
         if upload_attempts < 1:
             raise ValueError(f"upload_attempts must be at least 1, got {upload_attempts!r}")
         self.connection = connection
         self.vehicle = vehicle
         self.config = config if config is not None else link_config()
         self.upload_attempts = upload_attempts
+        #: How long an upload retries while the vehicle's mission storage is not ready.
+        self.storage_wait_s = storage_wait_s
+        #: Called with a sentence when the link does something the user should know of
+        #: (waiting for the vehicle's storage, falling back to another transfer); None: quiet.
+        self.notice = notice
+        #: MAVFTP's timeouts, retries and window (``None``: :class:`~rover_nfs.protocol.FtpConfig`'s
+        #: defaults).
+        self.ftp_config = ftp_config
+        #: Which transfer carried the last successful upload or download ("MAVFTP" or
+        #: "mission protocol"), for reports.
+        self.last_transfer: str | None = None
+        self._capabilities: int | None = None
+        self._capabilities_asked = False
         #: The link's one clock: every loop on it, and every wait, reads this.
         self.clock = clock
         #: Our heartbeat's schedule, kept across the loops run one after another.
@@ -140,21 +169,88 @@ class VehicleLink:
         autopilots get the waypoints from seq 0 (the home item is dropped)."""
         return mission if self.vehicle.is_ardupilot else mission.without_home()
 
+    @property
+    def capabilities(self) -> int | None:
+        """The vehicle's ``AUTOPILOT_VERSION.capabilities`` (``MAV_PROTOCOL_CAPABILITY_*``
+        bits), asked for once per link; ``None`` when it did not say within
+        :data:`CAPABILITIES_TIMEOUT_S`."""
+        if not self._capabilities_asked:
+            self._capabilities_asked = True
+            query = CapabilityQuery((self.vehicle.system_id, self.vehicle.component_id),
+                                    now_s=self.clock(), timeout_s=CAPABILITIES_TIMEOUT_S,
+                                    retry_interval_s=1.0)
+            if drive(self.connection, query, clock=self.clock, heartbeat=self.heartbeat):
+                raise KeyboardInterrupt
+            self._capabilities = query.result
+        return self._capabilities
+
+    @property
+    def ftp_advertised(self) -> bool:
+        """The vehicle is ArduPilot and advertises MAVFTP (``MAV_PROTOCOL_CAPABILITY_FTP``)."""
+        capabilities = self.capabilities if self.vehicle.is_ardupilot else None
+        return capabilities is not None and bool(
+            capabilities & mavlink2.MAV_PROTOCOL_CAPABILITY_FTP)
+
+    def uses_ftp(self, transfer: TransferMethod | str = TransferMethod.AUTO) -> bool:
+        """Whether ``transfer`` means MAVFTP on this vehicle (``auto``: when it advertises it;
+        only ArduPilot serves its missions as files)."""
+        method = TransferMethod.parse(transfer)
+        if method is TransferMethod.AUTO:
+            return self.ftp_advertised
+        if method is TransferMethod.FTP and not self.vehicle.is_ardupilot:
+            raise InputError(f"only ArduPilot serves its missions as files over MAVFTP, and "
+                             f"the vehicle is {self.vehicle.describe()}: use the mission "
+                             "protocol", field="transfer", value="ftp")
+        return method is TransferMethod.FTP
+
     def upload(self, mission: Mission, *, verify: bool = True,
-               progress: ProgressCallback | None = None) -> UploadReport:
+               progress: ProgressCallback | None = None,
+               transfer: TransferMethod | str = TransferMethod.AUTO) -> UploadReport:
         """Upload ``mission`` (its ``mission_type`` says which list) and confirm it.
 
-        Success needs the vehicle's final ``ACCEPTED``; with ``verify`` the mission is then
-        read back and must match. If that ``ACCEPTED`` is lost the mission is read back even
-        without ``verify``, and the upload counts as done only if the read-back matches.
+        ``transfer`` picks MAVFTP or the mission protocol (:class:`TransferMethod`; ``auto``
+        falls back to the mission protocol, with a notice, when MAVFTP fails before the
+        vehicle's copy could have changed). By MAVFTP the upload is done only when the file
+        read back from the vehicle matches (always, ``verify`` or not). By the mission
+        protocol success needs the vehicle's final ``ACCEPTED``; with ``verify`` the mission
+        is then read back and must match; if that ``ACCEPTED`` is lost the mission is read back
+        even without ``verify``, and the upload counts as done only if the read-back matches.
         Raises :class:`~rover_nfs.protocol.TransferError` (rejected, no answer, cancelled),
-        :class:`~rover_nfs.mission.VerifyError` (read-back differs) or :class:`LinkError`.
+        :class:`FtpTransferError`, :class:`~rover_nfs.mission.VerifyError` (read-back
+        differs) or :class:`LinkError`.
         """
         self._check_numbering(mission)
+        method = TransferMethod.parse(transfer)
+        if self.uses_ftp(method):
+            try:
+                report = FtpMissions(self, self.ftp_config).upload(
+                    mission, progress=progress, retry_unanswered=method is TransferMethod.FTP)
+                self.last_transfer = FTP_WORDS
+                return report
+            except FtpTransferError as error:
+                if method is not TransferMethod.AUTO or error.vehicle_copy_may_have_changed:
+                    raise
+                self.tell(f"{error}; the vehicle's {_TYPE_WORDS[mission.mission_type]} is "
+                           f"unchanged: uploading by the {MISSION_WORDS} instead")
+            except VerifyError as error:
+                # The vehicle took the file and holds something else (ArduPilot acknowledges
+                # the close of a file it then refuses, e.g. beyond its capacity): its state is
+                # known, and the mission protocol says why it refuses, if it does.
+                if method is not TransferMethod.AUTO:
+                    raise
+                self.tell(f"by MAVFTP the vehicle's copy is not what was sent ({error}): "
+                           f"uploading by the {MISSION_WORDS} instead")
+        report = self._upload_by_mission_protocol(mission, verify=verify, progress=progress)
+        self.last_transfer = MISSION_WORDS
+        return report
+
+    def _upload_by_mission_protocol(self, mission: Mission, *, verify: bool,
+                                    progress: ProgressCallback | None) -> UploadReport:
         started_s = self.clock()
         sent: Counter[str] = Counter()
         restarts = 0
         acknowledged = True
+        storage_deadline_s: float | None = None
         while True:
             try:
                 self._run(lambda t, now_s: t.start_upload(mission, now_s), progress, sent)
@@ -176,19 +272,50 @@ class VehicleLink:
                         and restarts + 1 < self.upload_attempts):
                     restarts += 1
                     continue
+                if _storage_not_ready(error):
+                    if storage_deadline_s is None:
+                        storage_deadline_s = self.clock() + self.storage_wait_s
+                        self.tell(f"the vehicle's mission storage is not ready yet "
+                                   f"({_said(error)}): retrying for up to "
+                                   f"{self.storage_wait_s:g} s")
+                    if self.clock() + STORAGE_RETRY_INTERVAL_S <= storage_deadline_s:
+                        self.pause(STORAGE_RETRY_INTERVAL_S)
+                        continue
+                    error.reason = f"{error.reason}; still so after {self.storage_wait_s:g} s"
                 raise
             break
         verified = False
         if verify or not acknowledged:
-            self._confirm(mission, acknowledged, progress)
+            self._confirm(mission, acknowledged, progress)  # by the mission protocol too
             verified = True
         retries = (sent["MISSION_COUNT"] - 1) + max(sent["MISSION_ITEM_INT"] - len(mission), 0)
         return UploadReport(mission.mission_type, len(mission), self.clock() - started_s,
                             mission.content_hash(), acknowledged, verified, retries, restarts)
 
     def download(self, mission_type: MissionType = MissionType.MISSION, *,
-                 progress: ProgressCallback | None = None) -> Mission:
-        """The vehicle's list of ``mission_type``; for ArduPilot flight plans seq 0 is home."""
+                 progress: ProgressCallback | None = None,
+                 transfer: TransferMethod | str = TransferMethod.AUTO) -> Mission:
+        """The vehicle's list of ``mission_type``; for ArduPilot flight plans seq 0 is home.
+
+        ``transfer`` as for :meth:`upload` (``auto`` falls back to the mission protocol when
+        MAVFTP fails)."""
+        method = TransferMethod.parse(transfer)
+        if self.uses_ftp(method):
+            try:
+                downloaded = FtpMissions(self, self.ftp_config).download(mission_type,
+                                                                         progress=progress)
+                self.last_transfer = FTP_WORDS
+                return downloaded
+            except FtpTransferError as error:
+                if method is not TransferMethod.AUTO:
+                    raise
+                self.tell(f"{error}: reading by the {MISSION_WORDS} instead")
+        downloaded = self._download_by_mission_protocol(mission_type, progress)
+        self.last_transfer = MISSION_WORDS
+        return downloaded
+
+    def _download_by_mission_protocol(self, mission_type: MissionType,
+                                      progress: ProgressCallback | None) -> Mission:
         home_seq0 = self.vehicle.is_ardupilot
         done = self._run(lambda t, now_s: t.start_download(mission_type, now_s,
                                                            home_seq0=home_seq0), progress)
@@ -220,7 +347,7 @@ class VehicleLink:
                  progress: ProgressCallback | None) -> None:
         """Read ``mission``'s list back; raise unless it matches what was sent."""
         try:
-            read_back = self.download(mission.mission_type, progress=progress)
+            read_back = self._download_by_mission_protocol(mission.mission_type, progress)
         except TransferError as error:
             if acknowledged:
                 raise
@@ -259,6 +386,16 @@ class VehicleLink:
             raise self._hinting(_quoting(outcome.error(), texts))
         assert isinstance(outcome, TransferComplete)
         return outcome
+
+    def pause(self, duration_s: float) -> None:
+        """Wait ``duration_s`` on the link's clock, keeping our heartbeat going."""
+        drive(self.connection, _Listen(self.clock() + duration_s, done=lambda: False),
+              clock=self.clock, heartbeat=self.heartbeat)
+
+    def tell(self, sentence: str) -> None:
+        """Say ``sentence`` to :attr:`notice` (if set)."""
+        if self.notice is not None:
+            self.notice(sentence)
 
     def _await_text(self, texts: list[str]) -> None:
         """Listen a moment for the warning that follows a refusal (ArduPilot sends its
@@ -359,7 +496,23 @@ class _Listen:
         self._over = True
 
 
+def _storage_not_ready(error: TransferError) -> bool:
+    """``NO_SPACE`` for a vehicle whose storage is not initialised: ArduPilot then says it
+    supports 0 items (a refusal with no text, the text lost on the radio, counts too; a real
+    lack of space names the capacity: "Only 655 items are supported")."""
+    if error.result is not MissionResult.NO_SPACE:
+        return False
+    return not error.vehicle_texts or any(
+        text.startswith("Only 0 items") for text in error.vehicle_texts)
+
+
+def _said(error: TransferError) -> str:
+    texts = "; ".join(dict.fromkeys(error.vehicle_texts))
+    return f"it said: {texts}" if texts else f"it answered {error.result.name}"
+
+
 def _quoting(error: TransferError, texts: list[str]) -> TransferError:
+    error.vehicle_texts = tuple(texts)
     if texts:
         quoted = "; ".join(dict.fromkeys(texts))  # in order, without repeats
         error.reason = f"{error.reason} (the vehicle said: {quoted})"
@@ -369,20 +522,25 @@ def _quoting(error: TransferError, texts: list[str]) -> TransferError:
 def connect(url: str, *, target_system: int | None = None, timeout_s: float = 10.0,
             config: TransferConfig | None = None,
             signing_key: SigningKey | None = None,
-            clock: Clock = time.monotonic) -> VehicleLink:
+            clock: Clock = SYSTEM_CLOCK,
+            notice: Callable[[str], None] | None = None,
+            ftp_config: FtpConfig | None = None) -> VehicleLink:
     """Open ``url`` and find the vehicle on it by its heartbeat, within ``timeout_s``.
 
     ``url`` is a pymavlink connection string (``tcp:HOST:PORT``, ``udp:``/``udpin:HOST:PORT``,
     ``udpout:HOST:PORT``, ``/dev/ttyUSB0,57600``); ``target_system`` picks a vehicle by
     system id (default: the first vehicle heard); ``config`` sets the transfers' timeouts
-    and retries (default :func:`link_config`); ``signing_key`` signs what we send (MAVLink 2
-    signing; see :meth:`VehicleLink.signing_warning`). Raises :class:`LinkError` naming ``url``.
+    and retries (default :func:`link_config`), ``ftp_config`` MAVFTP's; ``signing_key``
+    signs what we send (MAVLink 2 signing; see :meth:`VehicleLink.signing_warning`);
+    ``notice`` is told, in a sentence, what the link does on its own (see
+    :attr:`VehicleLink.notice`). Raises :class:`LinkError` naming ``url``.
     """
     if target_system is not None and not 1 <= target_system <= 255:
         raise ValueError(f"target_system must be within 1..255, got {target_system!r}")
     if not timeout_s > 0:
         raise ValueError(f"timeout_s must be positive, got {timeout_s!r}")
-    connection = open_connection(url, connect_timeout_s=timeout_s, signing_key=signing_key)
+    connection = open_connection(url, connect_timeout_s=timeout_s, signing_key=signing_key,
+                                 clock=clock)
     try:
         heartbeat = Heartbeat()
         vehicle = find_vehicle(connection, target_system=target_system, timeout_s=timeout_s,
@@ -398,4 +556,5 @@ def connect(url: str, *, target_system: int | None = None, timeout_s: float = 10
     except BaseException:
         connection.close()
         raise
-    return VehicleLink(connection, vehicle, config=config, clock=clock, heartbeat=heartbeat)
+    return VehicleLink(connection, vehicle, config=config, clock=clock, heartbeat=heartbeat,
+                       notice=notice, ftp_config=ftp_config)

@@ -46,33 +46,43 @@ from rover_nfs.protocol.events import (
     TransferFailed,
     VehicleNack,
 )
-
-# The MAVFTP names are re-exported explicitly ("X as X"), not listed in __all__, which
-# tests/test_protocol_machine.py pins to the mission protocol's names.
-from rover_nfs.protocol.ftp import FtpClient as FtpClient
-from rover_nfs.protocol.ftp_config import FtpConfig as FtpConfig
-from rover_nfs.protocol.ftp_events import FtpComplete as FtpComplete
-from rover_nfs.protocol.ftp_events import FtpEvent as FtpEvent
-from rover_nfs.protocol.ftp_events import FtpFailed as FtpFailed
-from rover_nfs.protocol.ftp_events import FtpOperation as FtpOperation
-from rover_nfs.protocol.ftp_events import FtpProgress as FtpProgress
-from rover_nfs.protocol.ftp_events import FtpStats as FtpStats
-from rover_nfs.protocol.ftp_wire import FtpOpcode as FtpOpcode
-from rover_nfs.protocol.ftp_wire import FtpPayload as FtpPayload
-from rover_nfs.protocol.ftp_wire import NakError as NakError
-from rover_nfs.protocol.ftp_wire import crc32_ardupilot as crc32_ardupilot
-from rover_nfs.protocol.mission_file import MissionFileError as MissionFileError
-from rover_nfs.protocol.mission_file import decode_mission_file as decode_mission_file
-from rover_nfs.protocol.mission_file import encode_mission_file as encode_mission_file
-from rover_nfs.protocol.mission_file import mission_file_path as mission_file_path
+from rover_nfs.protocol.ftp import FtpClient
+from rover_nfs.protocol.ftp_config import FtpConfig
+from rover_nfs.protocol.ftp_events import (
+    FtpComplete,
+    FtpEvent,
+    FtpFailed,
+    FtpOperation,
+    FtpProgress,
+    FtpStats,
+)
+from rover_nfs.protocol.ftp_wire import FtpOpcode, FtpPayload, NakError, crc32_ardupilot
+from rover_nfs.protocol.mission_file import (
+    MissionFileError,
+    decode_mission_file,
+    encode_mission_file,
+    mission_file_path,
+)
 from rover_nfs.protocol.results import MissionResult
 from rover_nfs.protocol.transfer import MissionTransfer, TransferState
 
 __all__ = [
     "Event",
+    "FtpClient",
+    "FtpComplete",
+    "FtpConfig",
+    "FtpEvent",
+    "FtpFailed",
+    "FtpOpcode",
+    "FtpOperation",
+    "FtpPayload",
+    "FtpProgress",
+    "FtpStats",
     "ItemRequested",
+    "MissionFileError",
     "MissionResult",
     "MissionTransfer",
+    "NakError",
     "Operation",
     "Progress",
     "TransferCancelledError",
@@ -85,4 +95,8 @@ __all__ = [
     "TransferTimeoutError",
     "VehicleNack",
     "VehicleRejectedError",
+    "crc32_ardupilot",
+    "decode_mission_file",
+    "encode_mission_file",
+    "mission_file_path",
 ]

@@ -31,6 +31,9 @@ class TransferError(RoverNfsError):
     """
 
     kind: ErrorKind | None = ErrorKind.LINK
+    #: The vehicle's warnings around the failure (STATUSTEXT), oldest first; the link fills
+    #: it in (they often say why: "Only 0 items are supported").
+    vehicle_texts: tuple[str, ...] = ()
 
     def __init__(
         self,

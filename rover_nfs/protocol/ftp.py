@@ -663,7 +663,8 @@ class FtpClient:
             self._pending.clear()
             self._send(Opcode.TERMINATE_SESSION, now_s)
         self._end(FtpFailed(operation, self._path, reason, nak, errno,
-                            self._copy_may_have_changed(), False, self.stats))
+                            self._copy_may_have_changed(), False, self.stats,
+                            vehicle_answered=self._any_reply))
 
     def _fail_nak(self, request: _Request, reply: FtpPayload, *, close: bool) -> None:
         error = reply.nak_error

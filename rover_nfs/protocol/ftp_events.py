@@ -73,7 +73,8 @@ class FtpFailed:
     vehicle's copy of the file cannot have changed: nothing was asked to change it (a read, a
     CRC, a refused CreateFile), or for ArduPilot's ``@MISSION`` files, which are parsed only
     when closed and whole, when some part of the file never left us. ``cancelled``: ended by
-    :meth:`~rover_nfs.protocol.ftp.FtpClient.cancel`.
+    :meth:`~rover_nfs.protocol.ftp.FtpClient.cancel`. ``vehicle_answered``: some reply of
+    the vehicle's came during the operation (False: it never answered MAVFTP at all).
     """
 
     operation: FtpOperation
@@ -84,6 +85,7 @@ class FtpFailed:
     vehicle_copy_may_have_changed: bool = False
     cancelled: bool = False
     stats: FtpStats | None = None
+    vehicle_answered: bool = False
 
 
 FtpEvent = FtpProgress | FtpComplete | FtpFailed

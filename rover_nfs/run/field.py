@@ -30,16 +30,16 @@ from typing import Any
 
 from rover_nfs.errors import LinkError, MapError, NoRouteError
 from rover_nfs.geodesy import LocalFrame
-from rover_nfs.link import UploadReport, VehicleLink, connect
+from rover_nfs.link import TransferMethod, UploadReport, VehicleLink, connect
 from rover_nfs.link.loop import drive
 from rover_nfs.link.signing import load_signing_key
 from rover_nfs.maps.model import Map
 from rover_nfs.mission import Mission, dump_waypoints, map_to_fence, route_to_mission
 from rover_nfs.planning import Planner, PreparedMap, Route, plan, prepare
 from rover_nfs.protocol.commands import RoverMode
+from rover_nfs.protocol.exchanges import ModeChange
 from rover_nfs.run.corners import CornerAllowance, corner_allowance
 from rover_nfs.run.driver import RunResult, run_sequencer
-from rover_nfs.protocol.exchanges import ModeChange
 from rover_nfs.run.params import read_params, set_param
 from rover_nfs.run.position import (
     VehicleFix,
@@ -81,6 +81,7 @@ class FieldRun:
         alt_m: float = 0.0,
         fence: bool = False,
         run_config: RunConfig | None = None,
+        transfer: TransferMethod | str = TransferMethod.AUTO,
     ) -> None:
         if map_.origin is None:
             raise MapError("the map has no geographic origin, so its routes cannot become a "
@@ -94,6 +95,8 @@ class FieldRun:
         self.speed_m_s = speed_m_s
         self.alt_m = alt_m
         self.fence = fence
+        #: How the mission (and fence) travel: MAVFTP or the mission protocol (``auto``).
+        self.transfer = TransferMethod.parse(transfer)
         self.run_config = run_config or RunConfig()
         self.allowance: CornerAllowance | None = None
         self.prepared: PreparedMap | None = None
@@ -230,15 +233,16 @@ class FieldRun:
 
     def upload(self, *, verify: bool = True,
                progress: Callable[[Any], None] | None = None) -> list[UploadReport]:
-        """Upload the mission (and with ``fence`` the map as a geofence); verified by read-back
-        unless ``verify`` is False."""
+        """Upload the mission (and with ``fence`` the map as a geofence) by ``transfer``;
+        verified by read-back unless ``verify`` is False (by MAVFTP always)."""
         if self.mission is None:
             raise RuntimeError("plan() first: there is no mission to upload")
-        self.uploads = [self.link.upload(self.mission, verify=verify, progress=progress)]
+        self.uploads = [self.link.upload(self.mission, verify=verify, progress=progress,
+                                         transfer=self.transfer)]
         if self.fence:
             fence = map_to_fence(self.map, clearance_m=self.clearance_m, frame=self.frame)
             self.uploads.append(self.link.upload(fence.to_mission(), verify=verify,
-                                                 progress=progress))
+                                                 progress=progress, transfer=self.transfer))
             set_param(self.link, "FENCE_ENABLE", 1.0)
         return self.uploads
 

@@ -1,0 +1,250 @@
+"""Mission lists as ArduPilot's ``@MISSION`` files over MAVFTP, each upload proven by reading
+the vehicle's copy back.
+
+ArduPilot serves its mission, fence and rally points as files
+(``@MISSION/mission.dat``, ``fence.dat``, ``rally.dat``) and parses and commits a file written
+to it when the session is closed. The client decides the timing, so a lossy radio costs a
+round trip per lost packet instead of the mission protocol's one second; but a lost reply to
+the close leaves the outcome open. So an upload here is done only when the file read back
+from the vehicle, decoded, matches what was sent (as the mission protocol's read-back is
+compared, :func:`~rover_nfs.mission.first_difference`): also when the close's reply was lost,
+never on the vehicle's word alone. A failure says what is known of the vehicle's copy.
+
+:class:`FtpMissions` runs one :class:`~rover_nfs.protocol.FtpClient` operation at a time in the
+link's one loop (:func:`~rover_nfs.link.loop.drive`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+from rover_nfs.link.connection import GCS_COMPONENT_ID, GCS_SYSTEM_ID
+from rover_nfs.link.errors import FtpCloseUnconfirmedError, FtpTransferError
+from rover_nfs.link.loop import drive
+from rover_nfs.link.report import UploadReport
+from rover_nfs.link.transfer_method import FTP_WORDS
+from rover_nfs.mission.errors import MissionError, VerifyError
+from rover_nfs.mission.model import Mission, MissionType
+from rover_nfs.mission.verify import first_difference
+from rover_nfs.protocol import (
+    FtpClient,
+    FtpComplete,
+    FtpConfig,
+    FtpFailed,
+    FtpProgress,
+    NakError,
+    Operation,
+    Progress,
+    decode_mission_file,
+    encode_mission_file,
+    mission_file_path,
+)
+
+if TYPE_CHECKING:
+    from rover_nfs.link.vehicle import ProgressCallback, VehicleLink
+
+__all__ = ["FtpMissions"]
+
+#: Pause between uploads while the vehicle's storage is not ready (see
+#: :data:`~rover_nfs.link.vehicle.DEFAULT_STORAGE_WAIT_S` for the bound).
+_STORAGE_RETRY_INTERVAL_S = 1.0
+#: The NAKs of a vehicle that has a file open (ours, if a close was lost; another station's).
+_BUSY_NAKS = (NakError.FAIL.name, NakError.INVALID_SESSION.name)
+#: Bytes of the file header and of one item (ArduPilot's ``AP_Filesystem_Mission``).
+_HEADER_BYTES = 10
+_ITEM_BYTES = 38
+_TYPE_WORDS = {MissionType.MISSION: "mission", MissionType.FENCE: "fence",
+               MissionType.RALLY: "rally"}
+
+
+class FtpMissions:
+    """Upload and download mission lists over MAVFTP on ``link``."""
+
+    def __init__(self, link: VehicleLink, config: FtpConfig | None = None) -> None:
+        self.link = link
+        self.config = config if config is not None else FtpConfig()
+        #: Requests sent again by the last operations (for the upload report).
+        self.retries = 0
+
+    def upload(self, mission: Mission, *, progress: ProgressCallback | None = None,
+               retry_unanswered: bool = True) -> UploadReport:
+        """Write ``mission`` as its ``@MISSION`` file, then read it back and compare.
+
+        An attempt that fails (the vehicle rebooted and forgot our session, it stopped
+        answering, the copy could not be read, the reply to the close was lost and the copy is
+        not ours) is made again from the start, up to the link's ``upload_attempts`` in all;
+        one the vehicle never answered at all only with ``retry_unanswered`` (a caller that
+        would rather use the mission protocol says False). Raises :class:`FtpTransferError`
+        (``vehicle_copy_may_have_changed`` False when the vehicle still holds what it held),
+        :class:`~rover_nfs.mission.VerifyError` (the vehicle took the file and holds something
+        else) or :class:`FtpCloseUnconfirmedError` (no reply to the close, and the copy differs).
+        """
+        link = self.link
+        started_s = link.clock()
+        self.retries = 0
+        storage_deadline_s: float | None = None
+        attempt = 0
+        while True:
+            attempt += 1
+            try:
+                read_back, acknowledged = self._write_and_read(mission, progress)
+            except FtpTransferError as error:
+                if attempt >= link.upload_attempts or not (
+                        error.vehicle_answered or retry_unanswered):
+                    raise
+                self._pause_if_busy(error)
+                continue
+            if _storage_not_ready(mission, read_back):
+                # ArduPilot's first seconds: the file is taken, and nothing of it kept.
+                if storage_deadline_s is None:
+                    storage_deadline_s = link.clock() + link.storage_wait_s
+                    link.tell("the vehicle's mission storage is not ready yet (it kept only "
+                              f"home of the file): retrying for up to {link.storage_wait_s:g} s")
+                if link.clock() + _STORAGE_RETRY_INTERVAL_S <= storage_deadline_s:
+                    attempt -= 1  # waiting for the storage is not a failed attempt
+                    link.pause(_STORAGE_RETRY_INTERVAL_S)
+                    continue
+            difference = first_difference(mission, read_back, ardupilot=True)
+            if difference is None:
+                break
+            if acknowledged:
+                raise VerifyError(difference)  # the vehicle took the file: this is its verdict
+            if attempt >= link.upload_attempts:
+                raise FtpCloseUnconfirmedError(difference)
+            # No reply to the close, and not our copy: the close may never have arrived.
+        return UploadReport(mission.mission_type, len(mission), link.clock() - started_s,
+                            mission.content_hash(), acknowledged, True, self.retries,
+                            restarts=attempt - 1, transfer=FTP_WORDS)
+
+    def _pause_if_busy(self, error: FtpTransferError) -> None:
+        """After ``Fail`` or ``InvalidSession`` (the vehicle has a file open, e.g. ours from an
+        attempt whose close was lost), wait as long as ArduPilot takes to free it."""
+        if error.nak in _BUSY_NAKS:
+            self.link.pause(self._busy_wait_s)
+
+    @property
+    def _busy_wait_s(self) -> float:
+        # ArduPilot frees an idle session after 3 s; the longest timeout (4 s by default) is
+        # past that, and scales with the client's timing.
+        return self.config.max_timeout_s
+
+    def _write_and_read(self, mission: Mission, progress: ProgressCallback | None
+                        ) -> tuple[Mission, bool]:
+        """Write the file, read the vehicle's copy back: (the copy, close acknowledged)."""
+        path = mission_file_path(mission.mission_type)
+        data = encode_mission_file(mission)
+        write_error: FtpTransferError | None = None
+        written: FtpComplete | None = None
+        try:
+            written = self._run(lambda client, now_s: client.start_write(path, data, now_s),
+                                _item_progress(Operation.UPLOAD, mission.mission_type,
+                                               len(mission), progress))
+        except FtpTransferError as error:
+            if not error.vehicle_copy_may_have_changed:
+                raise
+            write_error = error  # the close may have been carried out: the copy tells
+        try:
+            read_back = self._read_after_write(mission.mission_type, progress)
+        except FtpTransferError as read_error:
+            raise _unproven(mission.mission_type, write_error, read_error) from read_error
+        return read_back, written is not None and written.close_confirmed
+
+    def download(self, mission_type: MissionType = MissionType.MISSION, *,
+                 progress: ProgressCallback | None = None) -> Mission:
+        """The vehicle's list of ``mission_type`` read as its ``@MISSION`` file."""
+        self.retries = 0
+        return self._read(mission_type, progress)
+
+    # -- internals ---------------------------------------------------------------------------
+
+    def _read_after_write(self, mission_type: MissionType,
+                          progress: ProgressCallback | None) -> Mission:
+        """Read the copy back; while our write's file may still be open on the vehicle (its
+        close unanswered) ArduPilot refuses a new open with ``Fail`` until it has been idle
+        for 3 s, then closes (and commits) it: so a refused open is tried again, bounded."""
+        try:
+            return self._read(mission_type, progress)
+        except FtpTransferError as error:
+            if error.nak not in _BUSY_NAKS:
+                raise
+        self.link.pause(self._busy_wait_s)
+        return self._read(mission_type, progress)
+
+    def _read(self, mission_type: MissionType, progress: ProgressCallback | None) -> Mission:
+        path = mission_file_path(mission_type)
+        done = self._run(lambda client, now_s: client.start_read(path, now_s),
+                         _item_progress(Operation.DOWNLOAD, mission_type, None, progress))
+        assert done.data is not None  # a completed read carries its bytes
+        try:
+            return decode_mission_file(done.data, home_seq0=mission_type == MissionType.MISSION)
+        except MissionError as error:
+            raise FtpTransferError(
+                f"the vehicle's {path} cannot be read as a {_TYPE_WORDS[mission_type]} "
+                f"file: {error}", operation="read", path=path,
+                vehicle_copy_may_have_changed=False) from error
+
+    def _run(self, start: Callable[[FtpClient, float], None],
+             on_progress: Callable[[FtpProgress], None]) -> FtpComplete:
+        link = self.link
+        client = FtpClient(self.config, link.vehicle.system_id, link.vehicle.component_id,
+                           GCS_SYSTEM_ID, GCS_COMPONENT_ID)
+        start(client, link.clock())
+        outcome: list[FtpComplete | FtpFailed] = []
+
+        def on_event(event: object) -> None:
+            if isinstance(event, FtpProgress):
+                on_progress(event)
+            elif isinstance(event, (FtpComplete, FtpFailed)):
+                outcome.append(event)
+
+        interrupted = drive(link.connection, client, clock=link.clock,
+                            heartbeat=link.heartbeat, on_event=on_event)
+        self.retries += client.stats.retries
+        if interrupted:
+            raise KeyboardInterrupt
+        if not outcome:  # cancelled by the loop without a verdict: treat as a failure
+            raise FtpTransferError("the MAVFTP operation ended without an answer",
+                                   operation="?", path="?", vehicle_copy_may_have_changed=True)
+        event = outcome[-1]
+        if isinstance(event, FtpFailed):
+            raise FtpTransferError.from_event(event)
+        return event
+
+
+def _storage_not_ready(mission: Mission, read_back: Mission) -> bool:
+    """A mission of waypoints read back as home alone: ArduPilot took the file while its
+    storage had room for nothing (in its first seconds after boot)."""
+    return (mission.mission_type is MissionType.MISSION and len(mission) > 1
+            and len(read_back) <= 1)
+
+
+def _unproven(mission_type: MissionType, write_error: FtpTransferError | None,
+              read_error: FtpTransferError) -> FtpTransferError:
+    """The error when the vehicle's copy could not be read back to prove an upload."""
+    what = _TYPE_WORDS[mission_type]
+    if write_error is None:
+        first = "the file was written and the vehicle confirmed its close"
+    else:
+        first = write_error.reason
+    return FtpTransferError(
+        f"{first}; reading the vehicle's copy back to prove it failed ({read_error.reason}): "
+        f"the vehicle's {what} is unknown, upload it again", operation="upload",
+        path=read_error.path, vehicle_copy_may_have_changed=True,
+        nak=write_error.nak if write_error is not None else None)
+
+
+def _item_progress(operation: Operation, mission_type: MissionType, total: int | None,
+                   progress: ProgressCallback | None) -> Callable[[FtpProgress], None]:
+    """File bytes as items, for the same progress bars as the mission protocol's."""
+
+    def report(event: FtpProgress) -> None:
+        if progress is None:
+            return
+        size = total
+        if size is None and event.total_bytes is not None:
+            size = max(event.total_bytes - _HEADER_BYTES, 0) // _ITEM_BYTES
+        done = max(event.done_bytes - _HEADER_BYTES, 0) // _ITEM_BYTES
+        progress(Progress(operation, mission_type, min(done, size or done), size or done))
+
+    return report
