@@ -9,6 +9,7 @@ from shapely.geometry import Polygon, box
 
 from rover_nfs import prepare
 from rover_nfs.maps.model import Map, Obstacle
+from rover_nfs.planning import scene as scene_module
 from rover_nfs.planning.scene import Scene
 from rover_nfs.testing import random_field
 
@@ -41,9 +42,15 @@ def l_shaped_field() -> Map:
     return Map(obstacles=obstacles, boundary=boundary)
 
 
+@pytest.mark.parametrize("one_by_one", [False, True])
 @pytest.mark.parametrize("field", ["l-shaped", "random"])
 @pytest.mark.parametrize("clearance_m", [0.0, 1.0])
-def test_corner_table_holds_each_usable_corner_once(field: str, clearance_m: float) -> None:
+def test_corner_table_holds_each_usable_corner_once(field: str, clearance_m: float,
+                                                    one_by_one: bool,
+                                                    monkeypatch: pytest.MonkeyPatch) -> None:
+    # One by one, each obstacle's ring is made alone, the table from all at once: the same.
+    if one_by_one:
+        monkeypatch.setattr(scene_module, "NODE_RINGS_AT_ONCE_MAX", 0)
     map_ = l_shaped_field() if field == "l-shaped" else random_field(60, seed=4)
     prepared = prepare(map_, clearance_m)
     for scene in (prepared.nfs_scene, prepared.exact_scene):
@@ -63,7 +70,14 @@ def test_the_exact_corner_table_is_built_when_the_map_is_prepared() -> None:
     assert "corner_table" in vars(prepared.exact_scene)  # cached already: no query pays for it
 
 
-def test_the_nfs_view_makes_node_rings_only_for_the_obstacles_read() -> None:
+@pytest.fixture
+def rings_made_when_read(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every NFS view makes its node rings one by one, as a large map's does."""
+    monkeypatch.setattr(scene_module, "NODE_RINGS_AT_ONCE_MAX", 0)
+
+
+@pytest.mark.usefixtures("rings_made_when_read")
+def test_the_nfs_view_of_a_large_map_makes_node_rings_only_for_the_obstacles_read() -> None:
     prepared = prepare(random_field(30, seed=1), 1.0)
     scene = prepared.nfs_scene
     assert "rings" not in vars(scene) and "corner_table" not in vars(scene)
@@ -72,8 +86,12 @@ def test_the_nfs_view_makes_node_rings_only_for_the_obstacles_read() -> None:
     assert made == [3]
 
 
+@pytest.mark.parametrize("one_by_one", [False, True])
 @pytest.mark.parametrize("field", ["l-shaped", "random"])
-def test_corners_of_a_subset_are_the_corner_table_rows_of_those_obstacles(field: str) -> None:
+def test_corners_of_a_subset_are_the_corner_table_rows_of_those_obstacles(
+        field: str, one_by_one: bool, monkeypatch: pytest.MonkeyPatch) -> None:
+    if one_by_one:
+        monkeypatch.setattr(scene_module, "NODE_RINGS_AT_ONCE_MAX", 0)
     map_ = l_shaped_field() if field == "l-shaped" else random_field(60, seed=4)
     for scene in (prepare(map_, 1.0).nfs_scene, prepare(map_, 1.0).exact_scene):
         subset = list(range(0, len(scene.obstacles), 3))[::-1]  # any order, as a set

@@ -52,6 +52,14 @@ FloatArray = npt.NDArray[np.float64]
 #: inside another.
 MERGE_GAP_M = 4 * NODE_OFFSET_M
 
+#: The NFS view grows every node ring when the map is prepared up to this many obstacles,
+#: and each when a query first meets it above. One ring made alone costs about ten times its
+#: share of a batch (numpy and GEOS call overheads), and queries on maps of up to a thousand
+#: obstacles meet a large share of them: made one by one, the median ``nfs`` query at 1000
+#: obstacles (``benchmarks/planning.py``) took 4.6 ms instead of 2.3 ms. Batched, they cost
+#: about 12 µs each.
+NODE_RINGS_AT_ONCE_MAX = 2000
+
 
 @dataclass(frozen=True)
 class SceneObstacle:
@@ -525,11 +533,12 @@ class PreparedMap:
                     f"convex hulls of {', '.join(repr(n) for n in names)} overlap: NFS treats "
                     "them as one obstacle"))
             items = merged
-        # Node rings when a query first meets an obstacle: an NFS query across an orchard
-        # meets a few hundred of its 9,000 trees, and growing all of them cost a quarter of
-        # the one-shot plan. The re-routing reads the corners of the obstacles it met only
-        # (Scene.corners_of).
-        return Scene.build(items, self.boundary, nodes_now=False)
+        # On a large map, node rings when a query first meets an obstacle: an NFS query
+        # across an orchard meets a few hundred of its 9,000 trees, and growing all of them
+        # cost a quarter of the one-shot plan. The re-routing reads the corners of the
+        # obstacles it met only (Scene.corners_of).
+        return Scene.build(items, self.boundary,
+                           nodes_now=len(items) <= NODE_RINGS_AT_ONCE_MAX)
 
     @cached_property
     def _merged_tree(self) -> tuple[list[tuple[tuple[str, ...], Polygon]], STRtree | None]:
