@@ -1,11 +1,12 @@
 """Mission upload time to the simulated rover: rover-nfs's link against the link-bound minimum
-and against the loop a pymavlink user writes.
+and against the loop a pymavlink user writes; then verified uploads by MAVFTP against the
+mission protocol and against pymavlink's own mavftp.
 
 For 10, 100 and 700 items, over plain loopback TCP and over the simulated rover's 57600-baud
 radio model (``FaultConfig(baud=57600)``: 10 bits a byte, both directions), it times:
 
-- **rover-nfs**: ``VehicleLink.upload(mission, verify=False)``, from ``MISSION_COUNT`` to the
-  final ``MISSION_ACK`` (the read-back is timed apart, as ``+verify``);
+- **rover-nfs**: ``VehicleLink.upload(mission, verify=False, transfer="mission")``, from
+  ``MISSION_COUNT`` to the final ``MISSION_ACK`` (the read-back is timed apart, as ``+verify``);
 - **baseline**: pymavlink's ``mavwp.MAVWPLoader`` reading the same ``.waypoints`` file, then a
   plain loop answering each ``MISSION_REQUEST``/``_REQUEST_INT`` with the item asked for
   until the ``MISSION_ACK`` (written below, as its documentation and examples suggest);
@@ -14,22 +15,30 @@ radio model (``FaultConfig(baud=57600)``: 10 bits a byte, both directions), it t
   packed by pymavlink in MAVLink 2) over the byte rate. The protocol is stop-and-wait, so the
   two directions never overlap and this is a floor no client can beat.
 
+The second table (:mod:`ftp_rows`) has verified uploads only, on those two links and through
+20% loss each way with 5% duplication: MAVFTP (write + read-back) and the mission protocol
+(upload + read-back) alternating, pymavlink's ``mavftp`` put as a peer (timed, and checked
+against the mission the rover stores), and on the radio model the FTP byte bound. Then 60
+items through the lossy link, several runs of each.
+
 The rover runs in a child process with its clock at speedup 1 (timing runs need real time),
 fresh for each link model and size. Targets: within 1.3x of the link bound at 57600 baud, and
 faster than the baseline over loopback (the median, over pairs of runs made back to back, of
-ours/baseline below 1: on a shared machine a slow moment slows both runs of a pair alike).
+ours/baseline below 1: on a shared machine a slow moment slows both runs of a pair alike);
+a 700-item verified MAVFTP upload within 1.3x of the FTP byte bound at 57600 baud; 60 items
+through the lossy link verified by MAVFTP at least 5x faster (medians) than by the mission
+protocol.
 
-Usage: ``python benchmarks/upload.py [--repeats N] [--sizes 10,100,700]``; with
-``--client-delay-us 0,50,100,200,400`` it shows instead how much of our side of an exchange
-is on its critical path (uploads with that much busy work added before each item).
+Usage: ``python benchmarks/upload.py [--repeats N] [--sizes 10,100,700]
+[--links loopback,radio,lossy] [--ftp-repeats N] [--peer-repeats N] [--target-repeats N]``;
+with ``--client-delay-us 0,50,100,200,400`` it shows instead how much of our side of an
+exchange is on its critical path (uploads with that much busy work added before each item).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
@@ -39,64 +48,26 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import ftp_rows
 from machine import describe
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+from upload_rig import flight_plan, rover_child
 
 from rover_nfs.link import VehicleLink, connect
-from rover_nfs.mission import Frame, Mission, MissionItem, save_waypoints
+from rover_nfs.mission import Mission, save_waypoints
 from rover_nfs.protocol import codec
 
-HOME_LAT_DEG, HOME_LON_DEG, HOME_ALT_M = -35.363262, 149.165237, 584.0
 BAUD = 57600
 TARGET_RATIO_TO_BOUND = 1.3
 #: Both clients wait this long after connecting before the timed upload, so that each starts
 #: on a quiet link (a new connection first gets the rover's telemetry burst).
 SETTLE_S = 0.2
 
-# The simulated rover in its own process (so that it does not share our interpreter), told
-# its configuration as JSON; it prints its endpoint and serves until its stdin closes.
-_ROVER_CHILD = """
-import json, sys
-from sitl import FaultConfig, SimulatedRover, SitlConfig
-options = json.loads(sys.argv[1])
-config = SitlConfig(listen=["tcp:127.0.0.1:0"], speedup=1.0, boot_s=0.0, ekf_delay_s=0.0,
-                    mission_capacity_items=options["capacity"],
-                    faults=FaultConfig(baud=options["baud"]))
-with SimulatedRover(config) as rover:
-    print(rover.endpoints[0], flush=True)
-    sys.stdin.read()
-"""
-
-
 @contextmanager
 def simulated_rover(*, baud: int | None, capacity: int) -> Iterator[str]:
-    """A simulated rover in a child process; yields its ``tcp:`` URL, always stops it."""
-    child = subprocess.Popen(
-        [sys.executable, "-c", _ROVER_CHILD, json.dumps({"baud": baud, "capacity": capacity})],
-        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
-    try:
-        assert child.stdout is not None
-        url = child.stdout.readline().strip()
-        if not url.startswith("tcp:"):
-            raise RuntimeError(f"the simulated rover did not start (said {url!r})")
-        yield url
-    finally:
-        if child.stdin is not None:
-            child.stdin.close()
-        try:
-            child.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            child.kill()
-            child.wait(timeout=5)
-
-
-def flight_plan(n_items: int) -> Mission:
-    """Home plus waypoints along a line, ``n_items`` in all."""
-    home = MissionItem(command=16, frame=Frame.GLOBAL, lat_deg=HOME_LAT_DEG,
-                       lon_deg=HOME_LON_DEG, alt_m=HOME_ALT_M)
-    waypoints = (MissionItem.waypoint(HOME_LAT_DEG + 1.3e-5 * i, HOME_LON_DEG + 7e-6 * i, 0.0)
-                 for i in range(1, n_items))
-    return Mission((home, *waypoints), home_seq0=True)
+    """A simulated rover in a child process (:mod:`upload_rig`); yields its ``tcp:`` URL."""
+    with rover_child(capacity=capacity, baud=baud) as child:
+        yield child.url
 
 
 def wire_bytes(mission: Mission) -> int:
@@ -261,15 +232,24 @@ def client_delay_sensitivity(delays_us: list[int], n_items: int, rounds: int) ->
         print(f"  +{delay_us:4d} us: {ms:.3f} ms per item ({(ms - base_ms) * 1e3:+.0f} us)")
 
 
-def main() -> int:
+def parse_arguments() -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeats", type=int, default=5,
                         help=f"runs per case at {BAUD} baud (median shown; default 5)")
     parser.add_argument("--loopback-repeats", type=int, default=15,
                         help="runs per case over loopback, which are quick (default 15)")
     parser.add_argument("--sizes", default="10,100,700", help="mission sizes (items)")
-    parser.add_argument("--links", default="loopback,radio",
-                        help=f"which links: loopback, radio ({BAUD} baud) or both (default)")
+    parser.add_argument("--links", default="loopback,radio,lossy",
+                        help=f"which links: loopback, radio ({BAUD} baud), lossy (20%% loss "
+                             "each way + 5%% duplication; verified table only); default all")
+    parser.add_argument("--ftp-repeats", type=int, default=3,
+                        help="verified uploads per case and client in the MAVFTP table "
+                             "(default 3; 0: no such table)")
+    parser.add_argument("--peer-repeats", type=int, default=8,
+                        help="puts by pymavlink's mavftp per case (default 8)")
+    parser.add_argument("--target-repeats", type=int, default=7,
+                        help=f"runs of each client for the {ftp_rows.TARGET_ITEMS}-item target "
+                             "through 20%% loss (default 7; 0: skip)")
     parser.add_argument("--client-delay-us", metavar="LIST",
                         help="instead: how much added client work (e.g. 0,50,100,200,400 "
                              "microseconds before each item) lengthens a 100-item upload "
@@ -286,25 +266,26 @@ def main() -> int:
         return values
 
     if args.client_delay_us:
-        print(describe())
-        client_delay_sensitivity(int_list(args.client_delay_us, "--client-delay-us", 0), 100,
-                                 rounds=10)
-        return 0
-    sizes = int_list(args.sizes, "--sizes", 1)
-    links = {name.strip() for name in args.links.split(",")}
-    if not links or not links <= {"loopback", "radio"}:
-        parser.error(f"--links takes loopback, radio or both, got {args.links!r}")
-    print(describe())
-    print(f"simulated rover: child process, speedup 1, TCP loopback; {args.loopback_repeats} "
-          f"(loopback) or {args.repeats} ({BAUD} baud) runs per case, the two clients "
+        args.client_delay_us = int_list(args.client_delay_us, "--client-delay-us", 0)
+    args.sizes = int_list(args.sizes, "--sizes", 1)
+    args.links = {name.strip() for name in args.links.split(",")}
+    if not args.links or not args.links <= set(ftp_rows.LINKS):
+        parser.error(f"--links takes loopback, radio, lossy or several, got {args.links!r}")
+    return args
+
+
+def mission_protocol_table(args: argparse.Namespace) -> list[tuple[str, bool]]:
+    """The unverified mission-protocol uploads against the baseline and the link bound."""
+    print(f"mission protocol, unverified: {args.loopback_repeats} (loopback) or "
+          f"{args.repeats} ({BAUD} baud) runs per case, rover-nfs and the baseline "
           "alternating; median (min) in seconds; +verify: one upload with its read-back")
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for key, link_name, baud in (("loopback", "loopback", None),
                                      ("radio", f"{BAUD} baud", BAUD)):
-            if key not in links:
+            if key not in args.links:
                 continue
-            for n_items in sizes:
+            for n_items in args.sizes:
                 repeats = args.repeats if baud is not None else args.loopback_repeats
                 rows.append(measure(link_name, baud, n_items, repeats, Path(tmp)))
     header = (f"{'link':<11} {'items':>5}  {'rover-nfs':>17}  {'+verify':>7}  "
@@ -344,6 +325,36 @@ def main() -> int:
         wire = f"{row.bound_s / row.items * 1e3:.3f} ms" if row.bound_s is not None else "-"
         print(f"  {row.link:<11} {row.items:>5} items: {per_item_ms:.3f} ms / {ours_ms:.3f} ms"
               f" vs {base_ms:.3f} ms / {wire}")
+    return verdicts
+
+
+def verified_table(args: argparse.Namespace) -> list[tuple[str, bool]]:
+    """Verified uploads by MAVFTP and by the mission protocol, and pymavlink's mavftp."""
+    print(f"verified uploads: {args.ftp_repeats} runs per case of MAVFTP and of the mission "
+          f"protocol, alternating, then {args.peer_repeats} puts by pymavlink's mavftp, one "
+          "rover per case; median (min) in seconds")
+    rows = [ftp_rows.measure_verified(key, n_items, args.ftp_repeats, args.peer_repeats,
+                                      seed=n_items)
+            for key in ftp_rows.LINKS if key in args.links for n_items in args.sizes]
+    return ftp_rows.print_verified(rows)
+
+
+def main() -> int:
+    args = parse_arguments()
+    print(describe())
+    if args.client_delay_us:
+        client_delay_sensitivity(args.client_delay_us, 100, rounds=10)
+        return 0
+    print("simulated rover: child process, speedup 1, TCP loopback")
+    verdicts = []
+    if args.links & {"loopback", "radio"}:
+        verdicts += mission_protocol_table(args)
+    if args.ftp_repeats > 0:
+        print()
+        verdicts += verified_table(args)
+    if args.target_repeats > 0 and "lossy" in args.links:
+        print()
+        verdicts.append(ftp_rows.lossy_target(args.target_repeats))
     print()
     for text, ok in verdicts:
         print(f"{'PASS' if ok else 'FAIL'}  {text}")
