@@ -22,6 +22,14 @@ from run_fixtures import closest_approach_m
 from rover_nfs.examples import load_example
 from rover_nfs.geodesy import LocalFrame
 from rover_nfs.link import connect
+from rover_nfs.mission import (
+    Frame,
+    Mission,
+    MissionItem,
+    MissionType,
+    first_difference,
+    map_to_fence,
+)
 from rover_nfs.run import FieldRun, RunConfig
 from sitl.ardupilot import ARDUPILOT_BIN_ENV, ArduPilotConfig, ArduPilotSitl
 
@@ -84,3 +92,46 @@ def test_runs_again_and_again_on_one_ardupilot(tmp_path: Path) -> None:
                 assert closest_approach_m(map_, track) >= 1.0
                 assert math.dist(track[-1], goal) <= 3.0  # it stands at this run's goal
     assert [r.outcome for r in results] == ["complete"] * 3, results
+
+
+def _field_mission(n_items: int) -> Mission:
+    map_ = load_example("paper")
+    assert map_.origin is not None
+    frame = LocalFrame(map_.origin)
+    home = MissionItem(command=16, frame=Frame.GLOBAL, lat_deg=map_.origin.lat_deg,
+                       lon_deg=map_.origin.lon_deg, alt_m=map_.origin.alt_m)
+    items = [home]
+    for i in range(1, n_items):
+        lat, lon = frame.to_latlon(2.0 * i, 1.0 * (i % 5))
+        items.append(MissionItem.waypoint(float(lat), float(lon), 0.0, hold_s=float(i % 3)))
+    return Mission(tuple(items), home_seq0=True)
+
+
+@pytest.mark.timeout(600)
+def test_mavftp_upload_download_and_proof_against_ardupilot_sitl(tmp_path: Path) -> None:
+    # Right after the port opens, as a field script would: ArduPilot's storage is not ready
+    # for its first seconds, and the upload waits for it. Then: auto picks MAVFTP (ArduPilot
+    # advertises it), the copy is proven by reading mission.dat back, and the mission
+    # protocol reads the same mission; fences by MAVFTP too.
+    notes: list[str] = []
+    mission = _field_mission(60)
+    map_ = load_example("paper")
+    assert map_.origin is not None
+    fence = map_to_fence(map_, clearance_m=1.0, frame=LocalFrame(map_.origin)).to_mission()
+    with ArduPilotSitl(_config(tmp_path)) as sitl, connect(
+            sitl.endpoint, timeout_s=60.0, notice=notes.append) as link:
+        assert link.ftp_advertised
+        report = link.upload(mission)
+        assert (report.transfer, report.verified) == ("MAVFTP", True), notes
+        by_ftp = link.download(transfer="ftp")
+        by_protocol = link.download(transfer="mission")
+        assert first_difference(mission, by_ftp) is None
+        assert first_difference(mission, by_protocol) is None
+        fence_report = link.upload(fence, transfer="ftp")
+        assert (fence_report.transfer, fence_report.verified) == ("MAVFTP", True)
+        assert first_difference(fence, link.download(MissionType.FENCE,
+                                                     transfer="mission")) is None
+        # And the other way: a mission-protocol upload read back by MAVFTP.
+        other = _field_mission(12)
+        assert link.upload(other, transfer="mission").transfer == "mission protocol"
+        assert first_difference(other, link.download(transfer="ftp")) is None

@@ -87,7 +87,8 @@ def test_payload_layout_is_the_specs() -> None:
 
 
 def test_round_trip_timeouts_follow_rfc6298_within_bounds() -> None:
-    rtt = RoundTrip(FtpConfig(initial_timeout_s=1.0, min_timeout_s=0.2, max_timeout_s=4.0))
+    rtt = RoundTrip(FtpConfig(initial_timeout_s=1.0, min_timeout_s=0.2, max_timeout_s=4.0,
+                              resends_before_backoff=0))
     assert rtt.timeout_s() == 1.0 and rtt.timeout_s(1) == 2.0 and rtt.timeout_s(5) == 4.0
     rtt.sample(0.1)
     assert rtt.srtt_s == pytest.approx(0.1) and rtt.timeout_s() == pytest.approx(0.3)
@@ -95,6 +96,10 @@ def test_round_trip_timeouts_follow_rfc6298_within_bounds() -> None:
         rtt.sample(0.01)
     assert rtt.timeout_s() == 0.2  # the floor
     assert rtt.timeout_s(3) == pytest.approx(1.6)
+    # By default the first resends wait the measured timeout (a radio's random loss is best
+    # answered at once); after three, each waits twice as long.
+    rtt = RoundTrip(FtpConfig(initial_timeout_s=1.0, min_timeout_s=0.2, max_timeout_s=4.0))
+    assert [rtt.timeout_s(n) for n in range(7)] == [1.0, 1.0, 1.0, 1.0, 2.0, 4.0, 4.0]
 
 
 def test_config_is_checked() -> None:
@@ -575,8 +580,8 @@ def test_a_vehicle_without_ftp_times_out_without_changing_anything() -> None:
     assert not done.vehicle_copy_may_have_changed
     creates = [p for p in run.sent if p.opcode == FtpOpcode.CREATE_FILE]
     assert len(creates) == 4 and len({p.seq for p in creates}) == 1
-    # 1 + 2 + 4 + 4 s (initial timeout doubled per resend, at most 4 s), then the end
-    assert run.now_s == pytest.approx(11.0 + 0.0, abs=0.01)
+    # 1 s each (the initial timeout: the first three resends do not wait longer), then the end
+    assert run.now_s == pytest.approx(4.0, abs=0.01)
     # An ordinary file is truncated by a CreateFile that may have arrived:
     _, done = write(ScriptedServer(silent=True), "/a.txt", b"x", config=dict(max_retries=0))
     assert isinstance(done, FtpFailed) and done.vehicle_copy_may_have_changed
@@ -844,7 +849,7 @@ def test_sitl_a_vehicle_without_ftp(rover) -> None:
         MISSION_PATH, encode_mission_file(rover_mission(5)), t), max_retries=3)
     assert isinstance(done, FtpFailed) and done.nak_error is None and "no answer" in done.reason
     assert not done.vehicle_copy_may_have_changed
-    assert clock.now_s == pytest.approx(11.0, abs=0.3)  # 1 + 2 + 4 + 4 s
+    assert clock.now_s == pytest.approx(4.0, abs=0.3)  # 1 s each: the initial timeout
 
 
 def test_sitl_cancel_mid_write_leaves_the_mission(rover) -> None:

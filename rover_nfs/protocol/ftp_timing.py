@@ -3,7 +3,8 @@
 RFC 6298 (TCP's retransmission timer): the first sample ``R`` sets ``srtt = R`` and
 ``rttvar = R / 2``; each later one ``rttvar = 3/4 rttvar + 1/4 |srtt - R|`` and
 ``srtt = 7/8 srtt + 1/8 R``; the timeout is ``srtt + 4 rttvar``, bounded by the config, and
-doubled for each resend of one request. Only replies to requests sent once are samples
+after the config's ``resends_before_backoff`` resends of one request grows by ``backoff``
+(doubles) with each. Only replies to requests sent once are samples
 (Karn's rule): a reply to a resent request may answer either copy.
 """
 
@@ -38,4 +39,5 @@ class RoundTrip:
         c = self.config
         base = c.initial_timeout_s if self.srtt_s is None else self.srtt_s + 4 * self.rttvar_s
         base = min(max(base, c.min_timeout_s), c.max_timeout_s)
-        return min(base * 2.0 ** min(resends, 16), c.max_timeout_s)
+        growth = min(max(resends - c.resends_before_backoff, 0), 16)
+        return min(base * c.backoff ** growth, c.max_timeout_s)
