@@ -29,8 +29,8 @@ Python API::
   ``set_wheels_blocked(blocked)`` (a stalled rover); ``reboot()``, ``schedule_reboot(n)``;
   ``summary()``.
 - ``SitlConfig(ftp=False)`` (``--no-ftp``): a vehicle without MAVFTP;
-  ``SitlConfig(storage_ready_s=1.5)`` (``--storage-ready-delay``): ArduPilot's first moments
-  after each boot, when the mission storage has no room (off by default).
+  ``SitlConfig(storage_ready_s=1.5)`` (``--storage-ready-delay``, the default): ArduPilot's
+  first moments after each boot, when the mission storage has no room (0: ready at once).
 - Clocks: :class:`RealClock` (``speedup``) and :class:`ManualClock` (moves only when told)
   for the vehicle; the link, and the mission protocol's and MAVFTP's timers, stay on wall time
   (``SitlConfig.protocol_clock``).

@@ -225,11 +225,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "serves ArduPilot's @MISSION/mission.dat, fence.dat and rally.dat "
                              "(read, CRC32, and write: stored when the file is closed)")
     parser.add_argument("--storage-ready-delay", dest="storage_ready_s", type=_non_negative,
-                        default=0.0, metavar="SECONDS",
+                        default=1.5, metavar="SECONDS",
                         help="for this long after each boot the mission storage has no room, "
                              "as ArduPilot's first 1.5 s or so: MISSION_COUNT gets NO_SPACE "
                              "(\"Only 0 items are supported\") and a mission file written over "
-                             "FTP leaves only home (default 0: ready at once)")
+                             "FTP leaves only home (default 1.5; 0: ready at once)")
     parser.add_argument("--signing-key", type=_signing_key, metavar="FILE|PASSPHRASE",
                         help="MAVLink 2 signing, as after ArduPilot's SETUP_SIGNING: sign "
                              "everything, ignore unsigned or wrongly signed messages. A file "
@@ -362,7 +362,7 @@ def config_from_args(args: argparse.Namespace) -> SitlConfig:
         signing_key=getattr(args, "signing_key", None),
         protocol_clock=getattr(args, "protocol_clock", "wall"),
         ftp=getattr(args, "ftp", True),
-        storage_ready_s=getattr(args, "storage_ready_s", 0.0),
+        storage_ready_s=getattr(args, "storage_ready_s", 1.5),
         faults=FaultConfig(loss=args.loss, dup=args.dup, reorder=args.reorder,
                            latency_ms=args.latency_ms, baud=args.baud, seed=args.seed,
                            drop_types=drop_types),

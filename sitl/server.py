@@ -132,7 +132,7 @@ class SitlConfig:
     ftp: bool = True
     """Serve MAVFTP and the ``@MISSION`` files (:mod:`sitl.ftp_server`); False: a vehicle
     without FTP, which ignores ``FILE_TRANSFER_PROTOCOL`` and does not advertise it."""
-    storage_ready_s: float = 0.0
+    storage_ready_s: float = 1.5
     """Simulated seconds after each boot before the mission storage has room: until then a
     ``MISSION_COUNT`` gets NO_SPACE ("Only 0 items are supported") and an FTP mission file
     leaves home alone, as ArduPilot's first 1.5 s or so; 0: no such phase."""

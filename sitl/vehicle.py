@@ -142,9 +142,9 @@ class VehicleConfig:
     heartbeat), in simulated seconds; then ``boot_s`` and ``ekf_delay_s`` run again."""
     ftp: bool = True
     """Serve MAVFTP (and advertise it); False: a vehicle without it."""
-    storage_ready_s: float = 0.0
-    """Simulated seconds after each boot before the mission storage has room (ArduPilot:
-    about 1.5 s); 0: ready at once."""
+    storage_ready_s: float = 1.5
+    """Simulated seconds after each boot before the mission storage has room (ArduPilot Rover
+    SITL: about 1.5 s); 0: ready at once."""
 
 
 @dataclass

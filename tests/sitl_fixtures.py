@@ -188,6 +188,8 @@ def start_rover() -> Iterator[Callable[..., SimulatedRover]]:
         kwargs.setdefault("speedup", 10.0)
         kwargs.setdefault("ekf_delay_s", 0.5)
         kwargs.setdefault("boot_s", 0.2)
+        # Booted at once, its storage ready: the boot phase has tests of its own.
+        kwargs.setdefault("storage_ready_s", 0.0)
         rover = SimulatedRover(SitlConfig(**kwargs))
         started.append(rover)
         rover.start()

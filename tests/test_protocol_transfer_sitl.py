@@ -195,7 +195,8 @@ def test_fence_and_rally_uploads_are_stored_separately() -> None:
 
 
 def test_clear_and_set_current_against_the_vehicle() -> None:
-    vehicle = Vehicle(VehicleConfig(home_lat_deg=HOME[0], home_lon_deg=HOME[1]))
+    vehicle = Vehicle(VehicleConfig(home_lat_deg=HOME[0], home_lon_deg=HOME[1],
+                                    storage_ready_s=0.0))
     side = Side(vehicle)
     assert isinstance(upload(route_mission(5), side)[0], TransferComplete)
     transfer = MissionTransfer(TransferConfig(), 1, 1)

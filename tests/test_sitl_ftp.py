@@ -541,14 +541,15 @@ def test_storage_boot_phase_after_each_boot() -> None:
 
 
 def test_config_and_command_line() -> None:
-    assert SitlConfig().ftp and SitlConfig().storage_ready_s == 0.0
+    # By default the rover's storage has no room for its first 1.5 s, as ArduPilot's.
+    assert SitlConfig().ftp and SitlConfig().storage_ready_s == 1.5
     with pytest.raises(ValueError, match="storage_ready_s"):
         SitlConfig(storage_ready_s=-1.0)
-    args = build_parser().parse_args(["--no-ftp", "--storage-ready-delay", "1.5"])
+    args = build_parser().parse_args(["--no-ftp", "--storage-ready-delay", "0"])
     config = config_from_args(args)
-    assert not config.ftp and config.storage_ready_s == 1.5
+    assert not config.ftp and config.storage_ready_s == 0.0
     defaults = config_from_args(build_parser().parse_args([]))
-    assert defaults.ftp and defaults.storage_ready_s == 0.0
+    assert defaults.ftp and defaults.storage_ready_s == 1.5
     with pytest.raises(SystemExit):
         build_parser().parse_args(["--storage-ready-delay", "-1"])
 

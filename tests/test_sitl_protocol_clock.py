@@ -27,7 +27,7 @@ SPEEDUP = 10.0
 
 def booted(speedup: float) -> tuple[Vehicle, float]:
     """A vehicle past boot and EKF; returns it and the simulated time."""
-    vehicle = Vehicle(VehicleConfig(boot_s=0.2, ekf_delay_s=0.5))
+    vehicle = Vehicle(VehicleConfig(boot_s=0.2, ekf_delay_s=0.5, storage_ready_s=0.0))
     vehicle.update(1.0, wall_s=1.0 / speedup)
     assert vehicle.ekf_ready
     return vehicle, 1.0
