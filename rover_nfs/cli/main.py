@@ -23,7 +23,10 @@ from rover_nfs.errors import RoverNfsError
 SUBCOMMANDS = ("demo", "plan", "run", "sitl", "mission", "upload", "download", "clear")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The whole parser; with ``only`` (a name in :data:`SUBCOMMANDS`), one that knows just
+    that subcommand, so that running it imports only its own module (a one-shot ``plan`` does
+    not load the link, pymavlink and the simulated rover)."""
     parser = argparse.ArgumentParser(
         prog="rover-nfs",
         description=(
@@ -36,7 +39,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser.add_argument("--version", action="version", version=f"rover-nfs {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in SUBCOMMANDS:
+    for name in SUBCOMMANDS if only is None else (only,):
         module = importlib.import_module(f"rover_nfs.cli.{name}_cmd")
         module.register(subparsers)
     return parser
@@ -85,9 +88,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     Bad arguments, ``--help`` and ``--version`` return their code too (argparse's exit is
     caught), so that callers in the same process get a code and never an exception.
     """
-    parser = build_parser()
+    arguments = attach_negative_values(sys.argv[1:] if argv is None else argv)
+    parser = build_parser(arguments[0] if arguments and arguments[0] in SUBCOMMANDS else None)
     try:
-        args = parser.parse_args(attach_negative_values(sys.argv[1:] if argv is None else argv))
+        args = parser.parse_args(arguments)
     except SystemExit as exit_:
         code = exit_.code
         return code if isinstance(code, int) else ExitCode.OK if code is None else ExitCode.USAGE
