@@ -188,7 +188,8 @@ class FtpMissions:
              on_progress: Callable[[FtpProgress], None]) -> FtpComplete:
         link = self.link
         client = FtpClient(self.config, link.vehicle.system_id, link.vehicle.component_id,
-                           GCS_SYSTEM_ID, GCS_COMPONENT_ID)
+                           GCS_SYSTEM_ID, GCS_COMPONENT_ID,
+                           round_trip=link.ftp_round_trip(self.config))
         start(client, link.clock())
         outcome: list[FtpComplete | FtpFailed] = []
 

@@ -47,6 +47,7 @@ from rover_nfs.protocol import (
 from rover_nfs.protocol.codec import Message
 from rover_nfs.protocol.exchanges import CapabilityQuery
 from rover_nfs.protocol.ftp_config import FtpConfig
+from rover_nfs.protocol.ftp_timing import RoundTrip
 
 __all__ = ["DEFAULT_RETRIES", "DEFAULT_STORAGE_WAIT_S", "DEFAULT_UPLOAD_ATTEMPTS",
            "UNSIGNED_REPLIES_WARNING",
@@ -122,6 +123,7 @@ class VehicleLink:
         #: Which transfer carried the last successful upload or download ("MAVFTP" or
         #: "mission protocol"), for reports.
         self.last_transfer: str | None = None
+        self._ftp_round_trip: RoundTrip | None = None
         self._capabilities: int | None = None
         self._capabilities_asked = False
         #: The link's one clock: every loop on it, and every wait, reads this.
@@ -168,6 +170,13 @@ class VehicleLink:
         """``mission`` numbered as this vehicle expects: ArduPilot keeps home at seq 0, other
         autopilots get the waypoints from seq 0 (the home item is dropped)."""
         return mission if self.vehicle.is_ardupilot else mission.without_home()
+
+    def ftp_round_trip(self, config: FtpConfig) -> RoundTrip:
+        """The link's MAVFTP round-trip estimate, kept from one operation to the next (a new
+        one when ``config`` changes)."""
+        if self._ftp_round_trip is None or self._ftp_round_trip.config != config:
+            self._ftp_round_trip = RoundTrip(config)
+        return self._ftp_round_trip
 
     @property
     def capabilities(self) -> int | None:

@@ -160,7 +160,8 @@ class FtpClient:
 
     ``target_system``/``target_component`` are the vehicle's ids (component 0: any component
     of that system); ``source_system``/``source_component`` are ours, used to ignore replies
-    addressed to another ground station.
+    addressed to another ground station. ``round_trip``: the round-trip estimate to start
+    from and to update (one per link, shared by its clients); ``None``: a fresh one.
     """
 
     def __init__(
@@ -170,6 +171,7 @@ class FtpClient:
         target_component: int = 1,
         source_system: int = DEFAULT_OWN_SYSTEM,
         source_component: int = DEFAULT_OWN_COMPONENT,
+        round_trip: RoundTrip | None = None,
     ) -> None:
         for name, value in (("target_system", target_system),
                             ("target_component", target_component),
@@ -189,7 +191,9 @@ class FtpClient:
         # Start the seq where an earlier client with the same session is unlikely to have
         # stopped (ArduPilot would answer a match with its cached reply).
         self._next_seq = (self._session << 8) & 0xFFFF
-        self._rtt = RoundTrip(self.config)
+        # Shared by the clients of one link, so that what one operation measured the next
+        # starts from (its first request would otherwise wait ``initial_timeout_s``).
+        self._rtt = round_trip if round_trip is not None else RoundTrip(self.config)
         self._phase = _Phase.IDLE
         self._operation: FtpOperation | None = None
         self._path = ""
