@@ -44,7 +44,8 @@ stored and read back), :mod:`sitl.mission_server` (the mission protocol state ma
 (parameters), :mod:`sitl.kinematics` (rover motion),
 :mod:`sitl.navigation` (running a mission in AUTO), :mod:`sitl.geofence`,
 :mod:`sitl.telemetry`, :mod:`sitl.collision`, :mod:`sitl.vehicle` (the autopilot: modes,
-arming, commands), :mod:`sitl.faults` (the faulty link), :mod:`sitl.transport` (sockets),
+arming, commands), :mod:`sitl.autopilot_faults` (ways the autopilot misbehaves, off by
+default), :mod:`sitl.faults` (the faulty link), :mod:`sitl.transport` (sockets),
 :mod:`sitl.server` (the runtime) and :mod:`sitl.cli` (the command line). Everything except
 transport, server and cli is sans-I/O and reads no clock.
 """

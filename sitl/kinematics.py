@@ -12,7 +12,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["LegCommand", "MotionLimits", "Pose", "Unicycle", "bearing_deg", "follow_leg"]
+__all__ = ["LegCommand", "MotionLimits", "Pose", "Unicycle", "bearing_deg", "circling",
+           "follow_leg"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -116,3 +117,9 @@ def follow_leg(
     if stop_at_destination:
         speed = min(speed, math.sqrt(2.0 * accel_max_m_s2 * remaining_m))
     return LegCommand(heading, speed)
+
+
+def circling(pose: Pose, speed_m_s: float) -> LegCommand:
+    """A hard turn at ``speed_m_s``: a heading a quarter turn to the right, so the rover turns
+    at its turn-rate limit and drives a small circle (``AutopilotFaults.circling``)."""
+    return LegCommand((pose.heading_deg + 90.0) % 360.0, speed_m_s)

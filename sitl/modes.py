@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from sitl.autopilot_faults import PREARM_FAULT_TEXT
 from sitl.codec import MavMessage, mavlink
 from sitl.mission_server import Outgoing
 from sitl.telemetry import ACRO, AUTO, GUIDED, HOLD, INITIALISING, MANUAL, RTL, heartbeat
@@ -59,6 +60,8 @@ def arm_disarm(vehicle: Vehicle, arm: float, magic: float, now_s: float
 
 def prearm_failure(vehicle: Vehicle) -> str | None:
     """Why arming is refused now (the text after "PreArm: "), or ``None``."""
+    if vehicle.faults.refuse_arming:
+        return PREARM_FAULT_TEXT
     if vehicle.mode == INITIALISING:
         return "Mode not armable"
     if vehicle.mode == AUTO and not vehicle._mission_present():
@@ -74,6 +77,8 @@ def set_mode_from_command(vehicle: Vehicle, base_mode: int, custom_mode: int, no
     """``MAV_CMD_DO_SET_MODE`` and ``SET_MODE``: only custom modes are taken."""
     if not base_mode & _R.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
         return _DENIED, []
+    if vehicle.faults.ignore_mode_changes:
+        return _ACCEPTED, []  # acknowledged, and not made (AutopilotFaults)
     ok, out = set_mode(vehicle, custom_mode, now_s)
     return (_ACCEPTED if ok else _FAILED), out
 
@@ -85,7 +90,8 @@ def set_mode(vehicle: Vehicle, mode: int, now_s: float) -> tuple[bool, list[Outg
     if mode not in MODE_NAMES or mode == INITIALISING:
         return False, [Outgoing(_text(f"No such mode {mode}", _R.MAV_SEVERITY_WARNING),
                                 None)]
-    refused = mode in _EKF_MODES and not vehicle.ekf_ready
+    refused = (mode in _EKF_MODES and not vehicle.ekf_ready) or (
+        mode == AUTO and vehicle.faults.refuse_auto)
     if mode == AUTO and not refused and not vehicle._mission_present():
         out.append(Outgoing(_text("No Mission. Can't set AUTO.", _R.MAV_SEVERITY_NOTICE),
                             None))
@@ -114,5 +120,7 @@ def mission_start(vehicle: Vehicle, first_item: float, last_item: float, now_s: 
     # AUTO, which in AUTO changes nothing (a completed mission is not restarted).
     if first_item != 0 or last_item != 0:
         return _DENIED, []
+    if vehicle.faults.ignore_mode_changes:
+        return _ACCEPTED, []
     ok, out = set_mode(vehicle, AUTO, now_s)
     return (_ACCEPTED if ok else _FAILED), out

@@ -28,6 +28,9 @@ messages to :class:`ParamStore`, commands to :mod:`sitl.commands`, modes and arm
   everything else gets ``COMMAND_ACK`` UNSUPPORTED;
 - ``wheels_blocked``: a stalled rover. It cannot move (speed 0, position and heading fixed)
   while its autopilot carries on as before (AUTO stays AUTO and reports no progress);
+- ``faults`` (:class:`~sitl.autopilot_faults.AutopilotFaults`, all off by default): an
+  autopilot that misbehaves (ignores mode changes or the current item, refuses AUTO or
+  arming, leaves the mission stopped in AUTO, drives in circles), settable at run time;
 - time: ``now_s`` is simulated time (boot, driving, telemetry); the mission protocol's
   timers (:mod:`sitl.mission_server`) run on ``wall_s``, the link's time, which the runtime
   hands in separately (without it they run on ``now_s``);
@@ -62,13 +65,14 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
+from sitl.autopilot_faults import AutopilotFaults
 from sitl.codec import MavMessage, deg_to_e7, e7_to_deg, mavlink
 from sitl.collision import CollisionEvent, CollisionMonitor
 from sitl.commands import handle_command
 from sitl.frames import EnuFrame
 from sitl.ftp_server import FtpServer, FtpServerConfig
 from sitl.geofence import Geofence
-from sitl.kinematics import LegCommand, MotionLimits, Pose, Unicycle, follow_leg
+from sitl.kinematics import LegCommand, MotionLimits, Pose, Unicycle, circling, follow_leg
 from sitl.mission_files import MissionFiles
 from sitl.mission_items import MISSION, StoredItem
 from sitl.mission_server import MissionServer, Outgoing, Peer
@@ -182,8 +186,11 @@ class Vehicle:
         collision_frame: EnuFrame | None = None,
         start_s: float = 0.0,
         ftp_config: FtpServerConfig | None = None,
+        faults: AutopilotFaults | None = None,
     ) -> None:
         self.config = c = config or VehicleConfig()
+        #: How the autopilot misbehaves (all off: as ArduPilot); a test may change it mid-run.
+        self.faults = faults if faults is not None else AutopilotFaults()
         self.params = params or ParamStore()
         self.missions = missions or MissionServer()
         self.missions._guided_handler = self._accept_guided_target
@@ -381,6 +388,8 @@ class Vehicle:
         return set_mode(self, mode, now_s)
 
     def _set_current(self, seq: int, now_s: float) -> tuple[bool, list[Outgoing]]:
+        if self.faults.ignore_set_current:
+            return False, []  # refused: the current item stays (AutopilotFaults)
         ok, messages = self.executor.set_current(
             seq, self._mission_items(), now_s, self.unicycle.pose, self._nav_context())
         return ok, self._broadcast(messages, now_s)
@@ -523,7 +532,7 @@ class Vehicle:
             ctx = self._nav_context()
             items = self._mission_items()
             was_complete = self.executor.complete
-            if self._auto_waiting_to_start:
+            if self._auto_waiting_to_start and not self.faults.mission_stays_stopped_in_auto:
                 self._auto_waiting_to_start = False
                 was_complete = False  # a complete mission starts again on entering AUTO
                 restart = self.params.get("MIS_RESTART") >= 1
@@ -541,6 +550,8 @@ class Vehicle:
         self.missions.mission_running = self.mode == AUTO and self.executor.running
         if command is None or not self.armed:
             command = LegCommand(pose.heading_deg, 0.0)
+        elif self.faults.circling:
+            command = circling(pose, self.unicycle.limits.speed_max_m_s)
         if self.wheels_blocked:
             # Stalled: whatever the controller asks, the rover stays where it is.
             new_pose = self.unicycle.pose = replace(pose, speed_m_s=0.0)

@@ -12,12 +12,13 @@ milliseconds.
 from __future__ import annotations
 
 from collections import Counter, deque
+from collections.abc import Callable
 from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from sitl.codec import Decoder, Encoder
-from sitl.faults import FaultConfig, FaultyChannel
+from sitl.faults import FaultConfig, FaultyChannel, unknown_message_reason
 from sitl.mission_server import MissionServer, MissionServerConfig, Peer
 from sitl.params import ParamStore
 from sitl.signing import VehicleSigning
@@ -190,3 +191,46 @@ class LossyMemoryConnection(MemoryConnection):
             if step_s >= until_s and not self._inbox:
                 return None
         return self._inbox.popleft()
+
+
+class DroppingMemoryConnection(MemoryConnection):
+    """:class:`MemoryConnection` whose vehicle-to-ground direction a test bends as a radio link
+    would, while the vehicle goes on as before: a message of a type in ``drop_types`` is lost
+    (a set the test may change during a run, named as ``sitl.faults.FaultConfig.drop_types``
+    names them for the socket runtime), so is one for which ``lose(message)`` is true, and from
+    ``silent_from_s`` on every one is (a radio gone quiet). The ground's messages all arrive;
+    ``commands`` keeps each ``COMMAND_LONG`` sent, as (time_s, command, param1, param2).
+
+    A message is judged as it reaches the ground, against the vehicle's state then.
+    """
+
+    def __init__(self, vehicle: Vehicle, clock: TestClock) -> None:
+        super().__init__(vehicle, clock)
+        self.drop_types: set[str] = set()
+        self._checked: frozenset[str] = frozenset()
+        self.lose: Callable[[Any], bool] | None = None
+        self.silent_from_s: float | None = None
+        self.commands: list[tuple[float, int, float, float]] = []
+
+    def send(self, message: Any) -> None:
+        if message.get_type() == "COMMAND_LONG":
+            self.commands.append((self.clock.now_s, int(message.command),
+                                  float(message.param1), float(message.param2)))
+        super().send(message)
+
+    def receive(self, until_s: float) -> Any | None:
+        while True:
+            message = super().receive(until_s)
+            if message is None or not self._lost(message):
+                return message
+
+    def _lost(self, message: Any) -> bool:
+        if self.drop_types != self._checked:  # a misspelt name would drop nothing, silently
+            for name in self.drop_types - self._checked:
+                reason = unknown_message_reason(name)
+                if reason is not None:
+                    raise ValueError(f"drop_types: {reason}")
+            self._checked = frozenset(self.drop_types)
+        silent = self.silent_from_s is not None and self.clock.now_s >= self.silent_from_s
+        return silent or message.get_type() in self.drop_types or (
+            self.lose is not None and self.lose(message))
