@@ -324,6 +324,11 @@ class MissionExecutor:
             elif item.command == _C.MAV_CMD_DO_CHANGE_SPEED and item.params[1] > 0:
                 self.speed_override_m_s = item.params[1]
                 out.append(_text(f"speed: {item.params[1]:.1f} m/s"))
+            if item.command != _C.MAV_CMD_DO_JUMP:
+                # A "do" item done at once is reported reached, as ArduPilot's
+                # ModeAuto::verify_command_callback does (seen on Rover SITL: 1 for the
+                # DO_CHANGE_SPEED at seq 1).
+                out.append(mavlink.MAVLink_mission_item_reached_message(index))
             index += 1
         out += self._finish(len(items))
         return out

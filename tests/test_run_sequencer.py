@@ -258,14 +258,9 @@ def test_waypoints_are_counted_without_the_speed_item() -> None:
     mission, route = plan(b, 3, speed_m_s=3.0)
     upload(b, mission)
     seq = sequencer(b, route)
-
-    def speed_item_reached(now: float, seq: RunSequencer, b: Bench) -> None:
-        # ArduPilot reports a "do" item reached as it runs it (ModeAuto's
-        # verify_command_callback); sitl does not, so the test delivers that report.
-        if seq.phase is Phase.DRIVING and not seq.state.reached_seqs:
-            seq.receive(decoded(M.MAVLink_mission_item_reached_message(1)), now)
-
-    events = run(seq, b, on_tick=speed_item_reached)
+    # ArduPilot reports a "do" item reached as it runs it (ModeAuto's verify_command_callback),
+    # and so does sitl: the speed change is item 1 done, not a waypoint.
+    events = run(seq, b)
     reached = [e for e in events if isinstance(e, WaypointReached)]
     assert [(e.seq, e.number, e.waypoints) for e in reached] == [
         (1, None, None), (2, 1, 3), (3, 2, 3), (4, 3, 3)]

@@ -185,6 +185,8 @@ def test_set_current_while_complete_moves_to_the_navigation_item_and_stays_stopp
     assert [t for t in texts(started) if t.startswith("Mission: ")] == [
         "Mission: 1 ChangeSpeed", "Mission: 2 WP"]
     assert currents(started)[-1] == (2, 3, ACTIVE)
+    # The speed change is reported reached as it runs, as ArduPilot Rover SITL does.
+    assert [int(m.seq) for m in started if m.get_type() == "MISSION_ITEM_REACHED"] == [1]
 
 
 def test_mission_set_current_message_is_echoed_then_the_navigation_item_reported() -> None:
