@@ -248,33 +248,35 @@ def test_storage_that_never_gets_ready_fails_clearly_within_the_bound(
     assert 5.0 <= clock.now_s <= 8.0
 
 
-class LoseFirst(MemoryConnection):
-    """Loses the first request of ``opcode`` the ground sends; notes when each went out."""
+class LoseOne(MemoryConnection):
+    """Loses the ``nth`` request of ``opcode`` the ground sends; notes when each went out."""
 
-    def __init__(self, vehicle: Any, clock: TestClock, opcode: int) -> None:
+    def __init__(self, vehicle: Any, clock: TestClock, opcode: int, nth: int) -> None:
         super().__init__(vehicle, clock)
         self.opcode = opcode
+        self.nth = nth
         self.sent_at: list[float] = []
 
     def send(self, message: Any) -> None:
         if message.get_type() == "FILE_TRANSFER_PROTOCOL" and bytes(message.payload)[3] == (
                 self.opcode):  # (payload byte 3: the opcode)
             self.sent_at.append(self.clock.now_s)
-            if len(self.sent_at) == 1:
+            if len(self.sent_at) == self.nth:
                 self.sent.append(message)
                 return
         super().send(message)
 
 
-def test_what_one_ftp_operation_measured_the_next_starts_from(no_system_clock: None) -> None:
-    # The read-back's first request (OpenFileRO) lost: it is sent again after the timeout the
-    # write measured (the floor, 0.2 s, on a link in memory), not after the 1 s a client
-    # waits before it has measured anything.
+def test_what_one_ftp_read_measured_the_next_starts_from(no_system_clock: None) -> None:
+    # The second read-back's first request (OpenFileRO) lost: it is sent again after the
+    # timeout the first read measured (the floor, 0.2 s, on a link in memory), not after the
+    # 1 s a client waits before it has measured anything.
     clock = TestClock()
     vehicle = memory_vehicle()
     open_read_only = 4
-    connection = LoseFirst(vehicle, clock, open_read_only)
+    connection = LoseOne(vehicle, clock, open_read_only, nth=2)
     link = _link(vehicle, clock, connection)
-    report = link.upload(_mission(20), transfer="ftp")
-    assert report.verified and len(connection.sent_at) == 2
-    assert connection.sent_at[1] - connection.sent_at[0] == pytest.approx(0.2)
+    assert link.upload(_mission(20), transfer="ftp").verified
+    assert link.upload(_mission(30), transfer="ftp").verified
+    assert len(connection.sent_at) == 3
+    assert connection.sent_at[2] - connection.sent_at[1] == pytest.approx(0.2)

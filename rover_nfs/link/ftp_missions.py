@@ -32,6 +32,7 @@ from rover_nfs.protocol import (
     FtpComplete,
     FtpConfig,
     FtpFailed,
+    FtpOperation,
     FtpProgress,
     NakError,
     Operation,
@@ -137,7 +138,8 @@ class FtpMissions:
         write_error: FtpTransferError | None = None
         written: FtpComplete | None = None
         try:
-            written = self._run(lambda client, now_s: client.start_write(path, data, now_s),
+            written = self._run(FtpOperation.WRITE,
+                                lambda client, now_s: client.start_write(path, data, now_s),
                                 _item_progress(Operation.UPLOAD, mission.mission_type,
                                                len(mission), progress))
         except FtpTransferError as error:
@@ -173,7 +175,7 @@ class FtpMissions:
 
     def _read(self, mission_type: MissionType, progress: ProgressCallback | None) -> Mission:
         path = mission_file_path(mission_type)
-        done = self._run(lambda client, now_s: client.start_read(path, now_s),
+        done = self._run(FtpOperation.READ, lambda client, now_s: client.start_read(path, now_s),
                          _item_progress(Operation.DOWNLOAD, mission_type, None, progress))
         assert done.data is not None  # a completed read carries its bytes
         try:
@@ -184,12 +186,12 @@ class FtpMissions:
                 f"file: {error}", operation="read", path=path,
                 vehicle_copy_may_have_changed=False) from error
 
-    def _run(self, start: Callable[[FtpClient, float], None],
+    def _run(self, operation: FtpOperation, start: Callable[[FtpClient, float], None],
              on_progress: Callable[[FtpProgress], None]) -> FtpComplete:
         link = self.link
         client = FtpClient(self.config, link.vehicle.system_id, link.vehicle.component_id,
                            GCS_SYSTEM_ID, GCS_COMPONENT_ID,
-                           round_trip=link.ftp_round_trip(self.config))
+                           round_trip=link.ftp_round_trip(self.config, operation))
         start(client, link.clock())
         outcome: list[FtpComplete | FtpFailed] = []
 

@@ -47,6 +47,7 @@ from rover_nfs.protocol import (
 from rover_nfs.protocol.codec import Message
 from rover_nfs.protocol.exchanges import CapabilityQuery
 from rover_nfs.protocol.ftp_config import FtpConfig
+from rover_nfs.protocol.ftp_events import FtpOperation
 from rover_nfs.protocol.ftp_timing import RoundTrip
 
 __all__ = ["DEFAULT_RETRIES", "DEFAULT_STORAGE_WAIT_S", "DEFAULT_UPLOAD_ATTEMPTS",
@@ -123,7 +124,7 @@ class VehicleLink:
         #: Which transfer carried the last successful upload or download ("MAVFTP" or
         #: "mission protocol"), for reports.
         self.last_transfer: str | None = None
-        self._ftp_round_trip: RoundTrip | None = None
+        self._ftp_round_trips: dict[FtpOperation, RoundTrip] = {}
         self._capabilities: int | None = None
         self._capabilities_asked = False
         #: The link's one clock: every loop on it, and every wait, reads this.
@@ -171,12 +172,15 @@ class VehicleLink:
         autopilots get the waypoints from seq 0 (the home item is dropped)."""
         return mission if self.vehicle.is_ardupilot else mission.without_home()
 
-    def ftp_round_trip(self, config: FtpConfig) -> RoundTrip:
-        """The link's MAVFTP round-trip estimate, kept from one operation to the next (a new
-        one when ``config`` changes)."""
-        if self._ftp_round_trip is None or self._ftp_round_trip.config != config:
-            self._ftp_round_trip = RoundTrip(config)
-        return self._ftp_round_trip
+    def ftp_round_trip(self, config: FtpConfig, operation: FtpOperation) -> RoundTrip:
+        """The link's MAVFTP round-trip estimate for ``operation``, kept from one such
+        operation to the next (a new one when ``config`` changes). One per kind: a write's
+        replies queue behind its window of writes on a slow radio, a burst read's first packet
+        comes at once, and a write timed by the read's round trips would resend too early."""
+        known = self._ftp_round_trips.get(operation)
+        if known is None or known.config != config:
+            known = self._ftp_round_trips[operation] = RoundTrip(config)
+        return known
 
     @property
     def capabilities(self) -> int | None:
