@@ -463,15 +463,23 @@ class FtpServer:
         reply.ack()
         return None
 
-    def _read(self, request: _Request, reply: _Reply, now_s: float) -> object:
+    def _open_file(self, reply: _Reply, *, write: bool) -> _OpenFile | None:
+        """The open file, if it is open the way a request needs; else NAK ``reply`` as
+        ArduPilot does (nothing open: FileNotFound; open the other way: Fail)."""
         if self._open is None:
             reply.nak(NakError.FILE_NOT_FOUND)
             return None
-        if self._open.write:
+        if self._open.write != write:
             reply.nak(NakError.FAIL)
             return None
+        return self._open
+
+    def _read(self, request: _Request, reply: _Reply, now_s: float) -> object:
+        opened = self._open_file(reply, write=False)
+        if opened is None:
+            return None
         try:
-            data = self._open.file.read(request.offset, min(DATA_BYTES, request.size))
+            data = opened.file.read(request.offset, min(DATA_BYTES, request.size))
         except FileSystemError as error:
             reply.nak(NakError.FAIL_ERRNO, error.errno)
             return None
@@ -483,14 +491,11 @@ class FtpServer:
         return None
 
     def _write(self, request: _Request, reply: _Reply, now_s: float) -> object:
-        if self._open is None:
-            reply.nak(NakError.FILE_NOT_FOUND)
-            return None
-        if not self._open.write:
-            reply.nak(NakError.FAIL)
+        opened = self._open_file(reply, write=True)
+        if opened is None:
             return None
         try:
-            self._open.file.write(request.offset, request.data[:request.size])
+            opened.file.write(request.offset, request.data[:request.size])
         except FileSystemError as error:
             reply.nak(NakError.FAIL_ERRNO, error.errno)
             return None
@@ -499,11 +504,7 @@ class FtpServer:
         return None
 
     def _burst_read(self, request: _Request, reply: _Reply, now_s: float) -> object:
-        if self._open is None:
-            reply.nak(NakError.FILE_NOT_FOUND)
-            return None
-        if self._open.write:
-            reply.nak(NakError.FAIL)
+        if self._open_file(reply, write=False) is None:
             return None
         max_read = request.size or DATA_BYTES
         self._burst = _Burst(reply, request.offset, request.offset, max_read, next_s=now_s)
