@@ -41,8 +41,6 @@ exit codes:
 
 DEFAULT_TIMEOUT_S = 10.0
 
-_TYPE_WORDS = {MissionType.MISSION: "mission", MissionType.FENCE: "fence",
-               MissionType.RALLY: "rally"}
 _OPERATION_WORDS = {Operation.UPLOAD: "upload", Operation.DOWNLOAD: "read-back"}
 
 
@@ -179,7 +177,7 @@ class ProgressBars:
             self.close()
             from tqdm import tqdm
 
-            label = f"{_TYPE_WORDS[event.mission_type]} " \
+            label = f"{event.mission_type.word} " \
                     f"{_OPERATION_WORDS.get(event.operation, event.operation.value)}"
             self._bar = tqdm(total=event.total, desc=label, unit="item", file=sys.stderr,
                              leave=False, dynamic_ncols=True)

@@ -41,22 +41,15 @@ from rover_nfs.protocol import (
     encode_mission_file,
     mission_file_path,
 )
+from rover_nfs.protocol.mission_file import HEADER_BYTES, ITEM_BYTES
 
 if TYPE_CHECKING:
     from rover_nfs.link.vehicle import ProgressCallback, VehicleLink
 
 __all__ = ["FtpMissions"]
 
-#: Pause between uploads while the vehicle's storage is not ready (see
-#: :data:`~rover_nfs.link.vehicle.DEFAULT_STORAGE_WAIT_S` for the bound).
-_STORAGE_RETRY_INTERVAL_S = 1.0
 #: The NAKs of a vehicle that has a file open (ours, if a close was lost; another station's).
 _BUSY_NAKS = (NakError.FAIL.name, NakError.INVALID_SESSION.name)
-#: Bytes of the file header and of one item (ArduPilot's ``AP_Filesystem_Mission``).
-_HEADER_BYTES = 10
-_ITEM_BYTES = 38
-_TYPE_WORDS = {MissionType.MISSION: "mission", MissionType.FENCE: "fence",
-               MissionType.RALLY: "rally"}
 
 
 class FtpMissions:
@@ -84,7 +77,7 @@ class FtpMissions:
         link = self.link
         started_s = link.clock()
         self.retries = 0
-        storage_deadline_s: float | None = None
+        storage = link.storage_wait()
         attempt = 0
         while True:
             attempt += 1
@@ -96,16 +89,11 @@ class FtpMissions:
                     raise
                 self._pause_if_busy(error)
                 continue
-            if _storage_not_ready(mission, read_back):
-                # ArduPilot's first seconds: the file is taken, and nothing of it kept.
-                if storage_deadline_s is None:
-                    storage_deadline_s = link.clock() + link.storage_wait_s
-                    link.tell("the vehicle's mission storage is not ready yet (it kept only "
-                              f"home of the file): retrying for up to {link.storage_wait_s:g} s")
-                if link.clock() + _STORAGE_RETRY_INTERVAL_S <= storage_deadline_s:
-                    attempt -= 1  # waiting for the storage is not a failed attempt
-                    link.pause(_STORAGE_RETRY_INTERVAL_S)
-                    continue
+            # ArduPilot's first seconds: the file is taken, and nothing of it kept.
+            if _storage_not_ready(mission, read_back) and storage.again(
+                    "it kept only home of the file"):
+                attempt -= 1  # waiting for the storage is not a failed attempt
+                continue
             difference = first_difference(mission, read_back, ardupilot=True)
             if difference is None:
                 break
@@ -182,7 +170,7 @@ class FtpMissions:
             return decode_mission_file(done.data, home_seq0=mission_type == MissionType.MISSION)
         except MissionError as error:
             raise FtpTransferError(
-                f"the vehicle's {path} cannot be read as a {_TYPE_WORDS[mission_type]} "
+                f"the vehicle's {path} cannot be read as a {mission_type.word} "
                 f"file: {error}", operation="read", path=path,
                 vehicle_copy_may_have_changed=False) from error
 
@@ -206,9 +194,7 @@ class FtpMissions:
         self.retries += client.stats.retries
         if interrupted:
             raise KeyboardInterrupt
-        if not outcome:  # cancelled by the loop without a verdict: treat as a failure
-            raise FtpTransferError("the MAVFTP operation ended without an answer",
-                                   operation="?", path="?", vehicle_copy_may_have_changed=True)
+        assert outcome, "a finished client has reported its end"
         event = outcome[-1]
         if isinstance(event, FtpFailed):
             raise FtpTransferError.from_event(event)
@@ -225,7 +211,7 @@ def _storage_not_ready(mission: Mission, read_back: Mission) -> bool:
 def _unproven(mission_type: MissionType, write_error: FtpTransferError | None,
               read_error: FtpTransferError) -> FtpTransferError:
     """The error when the vehicle's copy could not be read back to prove an upload."""
-    what = _TYPE_WORDS[mission_type]
+    what = mission_type.word
     if write_error is None:
         first = "the file was written and the vehicle confirmed its close"
     else:
@@ -246,8 +232,8 @@ def _item_progress(operation: Operation, mission_type: MissionType, total: int |
             return
         size = total
         if size is None and event.total_bytes is not None:
-            size = max(event.total_bytes - _HEADER_BYTES, 0) // _ITEM_BYTES
-        done = max(event.done_bytes - _HEADER_BYTES, 0) // _ITEM_BYTES
+            size = max(event.total_bytes - HEADER_BYTES, 0) // ITEM_BYTES
+        done = max(event.done_bytes - HEADER_BYTES, 0) // ITEM_BYTES
         progress(Progress(operation, mission_type, min(done, size or done), size or done))
 
     return report

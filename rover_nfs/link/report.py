@@ -8,8 +8,6 @@ from rover_nfs.mission.model import MissionType
 
 __all__ = ["UploadReport"]
 
-_TYPE_WORDS = {MissionType.MISSION: "mission", MissionType.FENCE: "fence",
-               MissionType.RALLY: "rally"}
 
 
 @dataclass(frozen=True, slots=True)
@@ -47,7 +45,7 @@ class UploadReport:
     def summary(self) -> str:
         """One line for people, such as ``101 mission items uploaded in 0.42 s (mission
         protocol); read-back matches: upload verified``."""
-        what = f"{self.item_count} {_TYPE_WORDS[self.mission_type]} items"
+        what = f"{self.item_count} {self.mission_type.word} items"
         timing = f"{self.elapsed_s:.2f} s ({self.transfer})"
         if not self.acknowledged:
             lost = "reply to the close" if self.transfer == "MAVFTP" else "final ACK"

@@ -81,8 +81,6 @@ ProgressCallback = Callable[[Progress], None]
 """Called with each :class:`~rover_nfs.protocol.Progress` of an operation (upload, then the
 read-back download when verifying)."""
 
-_TYPE_WORDS = {MissionType.MISSION: "mission", MissionType.FENCE: "fence",
-               MissionType.RALLY: "rally"}
 #: What :meth:`VehicleLink.signing_warning` says, once, on a signed link whose vehicle does not
 #: sign: its replies could come from anyone on the link.
 UNSIGNED_REPLIES_WARNING = "the vehicle's replies are not signed"
@@ -243,7 +241,7 @@ class VehicleLink:
             except FtpTransferError as error:
                 if method is not TransferMethod.AUTO or error.vehicle_copy_may_have_changed:
                     raise
-                self.tell(f"{error}; the vehicle's {_TYPE_WORDS[mission.mission_type]} is "
+                self.tell(f"{error}; the vehicle's {mission.mission_type.word} is "
                            f"unchanged: uploading by the {MISSION_WORDS} instead")
             except VerifyError as error:
                 # The vehicle took the file and holds something else (ArduPilot acknowledges
@@ -263,7 +261,7 @@ class VehicleLink:
         sent: Counter[str] = Counter()
         restarts = 0
         acknowledged = True
-        storage_deadline_s: float | None = None
+        storage = self.storage_wait()
         while True:
             try:
                 self._run(lambda t, now_s: t.start_upload(mission, now_s), progress, sent)
@@ -286,13 +284,7 @@ class VehicleLink:
                     restarts += 1
                     continue
                 if _storage_not_ready(error):
-                    if storage_deadline_s is None:
-                        storage_deadline_s = self.clock() + self.storage_wait_s
-                        self.tell(f"the vehicle's mission storage is not ready yet "
-                                   f"({_said(error)}): retrying for up to "
-                                   f"{self.storage_wait_s:g} s")
-                    if self.clock() + STORAGE_RETRY_INTERVAL_S <= storage_deadline_s:
-                        self.pause(STORAGE_RETRY_INTERVAL_S)
+                    if storage.again(_said(error)):
                         continue
                     error.reason = f"{error.reason}; still so after {self.storage_wait_s:g} s"
                 raise
@@ -365,7 +357,7 @@ class VehicleLink:
             if acknowledged:
                 raise
             raise TransferTimeoutError(
-                f"the final acknowledgement of the {_TYPE_WORDS[mission.mission_type]} upload "
+                f"the final acknowledgement of the {mission.mission_type.word} upload "
                 f"was lost, and reading it back to confirm failed: {error}",
                 result=error.result, operation="upload", mission_type=int(mission.mission_type),
                 maybe_completed=True) from error
@@ -400,6 +392,10 @@ class VehicleLink:
         assert isinstance(outcome, TransferComplete)
         return outcome
 
+    def storage_wait(self) -> StorageWait:
+        """A fresh wait for the vehicle's mission storage, for one upload's retries."""
+        return StorageWait(self)
+
     def pause(self, duration_s: float) -> None:
         """Wait ``duration_s`` on the link's clock, keeping our heartbeat going."""
         drive(self.connection, _Listen(self.clock() + duration_s, done=lambda: False),
@@ -432,6 +428,29 @@ class VehicleLink:
                 and message.severity <= mavlink2.MAV_SEVERITY_WARNING):
             texts.append(str(message.text))
             del texts[:-_TEXTS_KEPT]
+
+
+class StorageWait:
+    """Retries while the vehicle's mission storage is not ready (ArduPilot's first seconds):
+    says so once, pauses :data:`STORAGE_RETRY_INTERVAL_S` between tries, and ends
+    ``link.storage_wait_s`` after the first refusal. One per upload, for either transfer."""
+
+    def __init__(self, link: VehicleLink) -> None:
+        self.link = link
+        self.deadline_s: float | None = None
+
+    def again(self, said: str) -> bool:
+        """After a refusal (``said``: what the vehicle answered): True once paused for the
+        next try, False when the wait is over."""
+        link = self.link
+        if self.deadline_s is None:
+            self.deadline_s = link.clock() + link.storage_wait_s
+            link.tell(f"the vehicle's mission storage is not ready yet ({said}): retrying for "
+                      f"up to {link.storage_wait_s:g} s")
+        if link.clock() + STORAGE_RETRY_INTERVAL_S > self.deadline_s:
+            return False
+        link.pause(STORAGE_RETRY_INTERVAL_S)
+        return True
 
 
 class _OneOperation:

@@ -52,6 +52,11 @@ class MissionType(IntEnum):
     FENCE = 1
     RALLY = 2
 
+    @property
+    def word(self) -> str:
+        """How messages name the list: ``"mission"``, ``"fence"`` or ``"rally"``."""
+        return self.name.lower()
+
 
 class Frame(IntEnum):
     """The ``MAV_FRAME`` values a mission item may use."""

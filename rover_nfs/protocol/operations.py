@@ -56,8 +56,6 @@ from rover_nfs.protocol.results import MissionResult
 
 __all__ = ["Clear", "Context", "Download", "MissionOperation", "SetCurrent", "Upload"]
 
-_TYPE_WORDS = {MissionType.MISSION: "mission", MissionType.FENCE: "fence",
-               MissionType.RALLY: "rally"}
 _ITEM_WORDS = {MissionType.MISSION: "", MissionType.FENCE: "fence ",
                MissionType.RALLY: "rally "}
 
@@ -140,7 +138,7 @@ class MissionOperation:
 
     @property
     def type_word(self) -> str:
-        return _TYPE_WORDS[self.mission_type]
+        return MissionType(self.mission_type).word
 
     def _resend(self, now_s: float) -> None:
         raise NotImplementedError
