@@ -7,7 +7,6 @@ from planning_checks import assert_route_valid
 from shapely.geometry import Polygon, box
 
 from rover_nfs import Map, MapError, NoRouteError, Obstacle, plan, prepare
-from rover_nfs.planning import scene as scene_module
 from rover_nfs.planning.nfs import _Search
 from rover_nfs.testing import random_field
 
@@ -118,15 +117,13 @@ def test_clearance_zero_route_may_graze_corners() -> None:
     assert len(route.points) == 3  # around one corner
 
 
-def test_the_default_core_step_budget_is_twenty_per_node_though_rings_are_made_late(
-        monkeypatch: pytest.MonkeyPatch) -> None:
-    # The NFS view makes node rings only for the obstacles a query meets; the budget still
-    # counts every node, and is worked out only once the steps pass its lower bound.
-    monkeypatch.setattr(scene_module, "NODE_RINGS_AT_ONCE_MAX", 0)
+def test_the_default_core_step_budget_is_twenty_per_node_though_rings_are_made_late() -> None:
+    # The NFS view makes node rings when a query first reads one; the budget counts every
+    # node, and is worked out only once the steps pass its lower bound.
     scene = prepare(random_field(40, seed=2), 1.0).nfs_scene
     search = _Search(scene, None, 0)
     search.core_steps = search.budget_at_least
-    assert not search.over_budget() and "rings" not in vars(scene)
+    assert not search.over_budget() and "node_rings" not in vars(scene.ring_source)
     budget = 20 * (int(sum(o.convex_mask.sum() for o in scene.obstacles)) + 10)
     assert search.budget == budget
     search.core_steps = budget

@@ -5,11 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import shapely
 from shapely.geometry import Polygon, box
 
 from rover_nfs import prepare
+from rover_nfs.geometry import NODE_OFFSET_M
 from rover_nfs.maps.model import Map, Obstacle
-from rover_nfs.planning import scene as scene_module
 from rover_nfs.planning.scene import Scene
 from rover_nfs.testing import random_field
 
@@ -42,15 +43,9 @@ def l_shaped_field() -> Map:
     return Map(obstacles=obstacles, boundary=boundary)
 
 
-@pytest.mark.parametrize("one_by_one", [False, True])
 @pytest.mark.parametrize("field", ["l-shaped", "random"])
 @pytest.mark.parametrize("clearance_m", [0.0, 1.0])
-def test_corner_table_holds_each_usable_corner_once(field: str, clearance_m: float,
-                                                    one_by_one: bool,
-                                                    monkeypatch: pytest.MonkeyPatch) -> None:
-    # One by one, each obstacle's ring is made alone, the table from all at once: the same.
-    if one_by_one:
-        monkeypatch.setattr(scene_module, "NODE_RINGS_AT_ONCE_MAX", 0)
+def test_corner_table_holds_each_usable_corner_once(field: str, clearance_m: float) -> None:
     map_ = l_shaped_field() if field == "l-shaped" else random_field(60, seed=4)
     prepared = prepare(map_, clearance_m)
     for scene in (prepared.nfs_scene, prepared.exact_scene):
@@ -70,28 +65,35 @@ def test_the_exact_corner_table_is_built_when_the_map_is_prepared() -> None:
     assert "corner_table" in vars(prepared.exact_scene)  # cached already: no query pays for it
 
 
-@pytest.fixture
-def rings_made_when_read(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Every NFS view makes its node rings one by one, as a large map's does."""
-    monkeypatch.setattr(scene_module, "NODE_RINGS_AT_ONCE_MAX", 0)
-
-
-@pytest.mark.usefixtures("rings_made_when_read")
-def test_the_nfs_view_of_a_large_map_makes_node_rings_only_for_the_obstacles_read() -> None:
+def test_the_nfs_view_makes_node_rings_when_first_read_and_then_all_at_once() -> None:
     prepared = prepare(random_field(30, seed=1), 1.0)
     scene = prepared.nfs_scene
-    assert "rings" not in vars(scene) and "corner_table" not in vars(scene)
-    _ = scene.obstacles[3].ring
-    made = [i for i, o in enumerate(scene.obstacles) if "_node_ring" in vars(o)]
-    assert made == [3]
+    source = scene.ring_source
+    assert "node_rings" not in vars(source) and "corner_table" not in vars(scene)
+    _ = scene.index  # the index reads the blocking polygons' rings, not the node rings
+    assert "blocking_rings" in vars(source) and "node_rings" not in vars(source)
+    ring = scene.obstacles[3].ring
+    assert "node_rings" in vars(source)
+    offsets = source.node_rings.offsets
+    assert np.array_equal(ring, source.node_rings.xy[offsets[3]:offsets[4]])
 
 
-@pytest.mark.parametrize("one_by_one", [False, True])
 @pytest.mark.parametrize("field", ["l-shaped", "random"])
-def test_corners_of_a_subset_are_the_corner_table_rows_of_those_obstacles(
-        field: str, one_by_one: bool, monkeypatch: pytest.MonkeyPatch) -> None:
-    if one_by_one:
-        monkeypatch.setattr(scene_module, "NODE_RINGS_AT_ONCE_MAX", 0)
+def test_node_rings_are_the_blocking_polygons_grown_by_the_node_offset(field: str) -> None:
+    # Grown vertex by vertex (convex polygons) or by GEOS (the rest): every node lies the
+    # node offset outside its polygon, to within rounding.
+    map_ = l_shaped_field() if field == "l-shaped" else random_field(60, seed=4)
+    prepared = prepare(map_, 1.0)
+    for scene in (prepared.nfs_scene, prepared.exact_scene):
+        for obstacle in scene.obstacles:
+            gaps = shapely.distance(obstacle.blocking.exterior,
+                                    shapely.points(obstacle.ring))
+            assert np.all(gaps > 0.5 * NODE_OFFSET_M) and np.all(gaps < 3.0 * NODE_OFFSET_M)
+            assert not obstacle.blocking.intersects(shapely.multipoints(obstacle.ring))
+
+
+@pytest.mark.parametrize("field", ["l-shaped", "random"])
+def test_corners_of_a_subset_are_the_corner_table_rows_of_those_obstacles(field: str) -> None:
     map_ = l_shaped_field() if field == "l-shaped" else random_field(60, seed=4)
     for scene in (prepare(map_, 1.0).nfs_scene, prepare(map_, 1.0).exact_scene):
         subset = list(range(0, len(scene.obstacles), 3))[::-1]  # any order, as a set

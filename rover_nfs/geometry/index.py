@@ -66,6 +66,33 @@ def _clip_axis(start: float, delta: float, low: float, high: float,
     return None if t_lo > t_hi else (t_lo, t_hi)
 
 
+def _clip_convex(planes: Sequence[tuple[float, float, float]], px: float, py: float,
+                 dx: float, dy: float, length_m: float) -> tuple[float, float] | None:
+    """Where P + t·d, t in [0, 1], runs through the interior of the convex polygon given by
+    its open half-planes n·x < c (Cyrus–Beck): ``(t_enter, t_exit)``, or ``None`` when it
+    runs through it for no more than INTERIOR_TOLERANCE_M (``length_m``: |d|; 0 for a point,
+    which is inside or not)."""
+    t_enter, t_exit = 0.0, 1.0
+    for nx, ny, c in planes:
+        num = c - (nx * px + ny * py)
+        den = nx * dx + ny * dy
+        if den > 0.0:
+            bound = num / den
+            if bound < t_exit:
+                t_exit = bound
+        elif den < 0.0:
+            bound = num / den
+            if bound > t_enter:
+                t_enter = bound
+        elif num <= 0.0:
+            return None  # parallel to this edge and on or outside it
+        if t_enter >= t_exit:
+            return None
+    if length_m == 0.0 or (t_exit - t_enter) * length_m > INTERIOR_TOLERANCE_M:
+        return t_enter, t_exit
+    return None
+
+
 class SegmentIndex:
     """Obstacles as polygons in local metres, with fast "what does P→Q pass through" queries.
 
@@ -77,20 +104,25 @@ class SegmentIndex:
     False
     """
 
-    def __init__(self, polygons: Sequence[Polygon]) -> None:
+    def __init__(self, polygons: Sequence[Polygon],
+                 rings: tuple[FloatArray, IntArray] | None = None) -> None:
+        """Index ``polygons``; ``rings``: their :func:`rings_of`, when already made."""
         self.polygons: tuple[Polygon, ...] = tuple(polygons)
         n = len(self.polygons)
         # Everything per polygon is computed for all of them at once: a map of 10,000
         # obstacles took over half a second polygon by polygon.
         array = np.asarray(self.polygons, dtype=object)
-        coords, offsets = rings_of(self.polygons)
+        coords, offsets = rings if rings is not None else rings_of(self.polygons)
         counts = np.diff(offsets)
         if n:
-            hull_area = shapely.area(shapely.convex_hull(array))
-            convex = ((hull_area - shapely.area(array) <= 1e-12 * np.maximum(hull_area, 1.0))
-                      & (shapely.get_num_interior_rings(array) == 0))
             # Edge half-planes n·x < c of each ring, outward normals for CCW rings.
-            edges = ring_neighbours(coords, offsets)[1] - coords
+            before, after = ring_neighbours(coords, offsets)
+            edges = after - coords
+            # Convex: a simple ring (the polygons are valid) turning left at every vertex.
+            incoming = coords - before
+            left = incoming[:, 0] * edges[:, 1] - incoming[:, 1] * edges[:, 0] > 0.0
+            convex = (np.logical_and.reduceat(left, offsets[:-1])
+                      & (shapely.get_num_interior_rings(array) == 0))
             normals = np.column_stack([edges[:, 1], -edges[:, 0]])
             plane_rows = np.column_stack([normals, np.einsum("ij,ij->i", normals, coords)])
             # Each polygon's bounding circle, the first (cheap) test of a candidate.
@@ -265,6 +297,23 @@ class SegmentIndex:
         """
         return bool(self._scan(p, q, first_only=True))
 
+    def first_blocking(self, p: Sequence[float], q: Sequence[float]) -> int | None:
+        """The index of an obstacle whose interior P→Q passes through (the first the walk
+        from P finds), or ``None`` when the segment is free: :meth:`blocked` that says by
+        what."""
+        found = self._scan(p, q, first_only=True)
+        return found[0][0] if found else None
+
+    def passes_through(self, i: int, p: Sequence[float], q: Sequence[float]) -> bool:
+        """Whether P→Q passes through the interior of obstacle ``i``, by the same test (and
+        the same arithmetic) as :meth:`blocked` applies to each obstacle it meets."""
+        px, py = float(p[0]), float(p[1])
+        dx, dy = float(q[0]) - px, float(q[1]) - py
+        if not self._convex[i]:
+            return self._general_crossing(i, p, q) is not None
+        planes = self._planes[i] or self._planes_of(i)
+        return _clip_convex(planes, px, py, dx, dy, math.sqrt(dx * dx + dy * dy)) is not None
+
     def _scan(self, p: Sequence[float], q: Sequence[float], *, first_only: bool,
               from_end: bool = False, all_up_to: int = 0) -> list[Crossing]:
         """The crossings of P→Q with the obstacles registered in the cells it visits, walking
@@ -317,32 +366,15 @@ class SegmentIndex:
                 ex, ey = px + t * dx - cx, py + t * dy - cy
                 if ex * ex + ey * ey >= r * r:
                     continue
-                # Cyrus–Beck: clip P + t·d, t in [0, 1], to the open half-planes n·x < c.
-                t_enter, t_exit = 0.0, 1.0
-                for nx, ny, c in planes[i] or self._planes_of(i):
-                    num = c - (nx * px + ny * py)
-                    den = nx * dx + ny * dy
-                    if den > 0.0:
-                        bound = num / den
-                        if bound < t_exit:
-                            t_exit = bound
-                    elif den < 0.0:
-                        bound = num / den
-                        if bound > t_enter:
-                            t_enter = bound
-                    elif num <= 0.0:
-                        break  # parallel to this edge and on or outside it
-                    if t_enter >= t_exit:
-                        break
-                else:
-                    if length_sq == 0.0 or (t_exit - t_enter) * length > INTERIOR_TOLERANCE_M:
-                        found.append((i, t_enter, t_exit))
-                        if first_only:
-                            return found
-                        if from_end:
-                            latest_exit = max(latest_exit, t_exit)
-                            if len(found) > all_up_to:
-                                stop_after = 1.0 - latest_exit + _WALK_MARGIN
+                span = _clip_convex(planes[i] or self._planes_of(i), px, py, dx, dy, length)
+                if span is not None:
+                    found.append((i, span[0], span[1]))
+                    if first_only:
+                        return found
+                    if from_end:
+                        latest_exit = max(latest_exit, span[1])
+                        if len(found) > all_up_to:
+                            stop_after = 1.0 - latest_exit + _WALK_MARGIN
         return found
 
     def _general_crossing(self, i: int, p: Sequence[float], q: Sequence[float]) -> Crossing | None:

@@ -21,7 +21,9 @@ __all__ = [
     "MITRE_LIMIT",
     "NODE_OFFSET_M",
     "convex_hull_indices",
+    "drop_collinear",
     "extend_convex_ring",
+    "grow_rings",
     "inflate",
     "inflate_all",
     "ring_neighbours",
@@ -103,15 +105,67 @@ def rings_of(polygons: Sequence[Polygon]) -> tuple[FloatArray, npt.NDArray[np.in
     coords, owner = coords[~closing], owner[~closing]
     counts = counts - 1
     offsets = np.concatenate(([0], np.cumsum(counts))).astype(np.int64)
+    return drop_collinear(coords, offsets)
+
+
+def drop_collinear(coords: FloatArray, offsets: npt.NDArray[np.int64]
+                   ) -> tuple[FloatArray, npt.NDArray[np.int64]]:
+    """Rings stacked as :func:`rings_of` returns them, without their repeated and collinear
+    vertices (as :func:`ring_vertices` drops them)."""
     prev, nxt = ring_neighbours(coords, offsets)
-    # Drop repeated and collinear vertices, as ring_vertices does.
     incoming = coords - prev
     outgoing = nxt - coords
     cross = incoming[:, 0] * outgoing[:, 1] - incoming[:, 1] * outgoing[:, 0]
     scale = np.hypot(incoming[:, 0], incoming[:, 1]) * np.hypot(outgoing[:, 0], outgoing[:, 1])
     keep = (scale > 0.0) & (np.abs(cross) > 1e-12 * scale)
-    kept_counts = np.bincount(owner[keep], minlength=len(polygons))
+    owner = np.repeat(np.arange(len(offsets) - 1), np.diff(offsets))
+    kept_counts = np.bincount(owner[keep], minlength=len(offsets) - 1)
     return coords[keep], np.concatenate(([0], np.cumsum(kept_counts))).astype(np.int64)
+
+
+def grow_rings(polygons: Sequence[Polygon], distance_m: float,
+               rings: tuple[FloatArray, npt.NDArray[np.int64]] | None = None,
+               ) -> tuple[FloatArray, npt.NDArray[np.int64]]:
+    """:func:`rings_of` the polygons grown by a small ``distance_m`` (> 0) with mitred
+    corners, as :func:`inflate_all` grows them, in a few numpy calls for all of them.
+
+    A convex polygon whose corners all stay within the mitre limit is grown vertex by vertex:
+    each corner moves out along its bisector to where the two edges pushed out by
+    ``distance_m`` meet, ``v + d (n1 + n2) / (1 + n1·n2)`` with the edges' outward unit
+    normals, one vertex for one vertex. That is GEOS's mitre join, to within GEOS's rounding
+    (about 1e-10 m where it intersects nearly parallel offset edges; this formula has no such
+    cancellation), at a tenth of its cost. Other polygons (a reflex corner, a corner sharp
+    enough to be bevelled) go to GEOS. Each polygon's vertices come out the same whichever
+    others it is grown with. ``rings``: the polygons' own :func:`rings_of`, when already made.
+    """
+    xy, offsets = rings if rings is not None else rings_of(polygons)
+    if not len(xy):
+        return xy, offsets
+    prev, nxt = ring_neighbours(xy, offsets)
+    e_in, e_out = xy - prev, nxt - xy
+    len_in = np.hypot(e_in[:, 0], e_in[:, 1])
+    len_out = np.hypot(e_out[:, 0], e_out[:, 1])
+    n_in = np.column_stack([e_in[:, 1] / len_in, -e_in[:, 0] / len_in])
+    n_out = np.column_stack([e_out[:, 1] / len_out, -e_out[:, 0] / len_out])
+    dot = n_in[:, 0] * n_out[:, 0] + n_in[:, 1] * n_out[:, 1]
+    # Convex, and a mitre of at most MITRE_LIMIT times the distance: 2 / (1 + dot) <= limit².
+    plain = (e_in[:, 0] * e_out[:, 1] - e_in[:, 1] * e_out[:, 0] > 0.0) & (
+        (1.0 + dot) * MITRE_LIMIT**2 > 2.0 * (1.0 + 1e-9))
+    plain_polygon = np.logical_and.reduceat(plain, offsets[:-1])
+    grown = xy + (n_in + n_out) * (distance_m / (1.0 + dot))[:, None]
+    if not plain_polygon.all():
+        owner = np.repeat(np.arange(len(polygons)), np.diff(offsets))
+        by_geos = np.flatnonzero(~plain_polygon)
+        geos_xy, geos_offsets = rings_of(inflate_all([polygons[i] for i in by_geos.tolist()],
+                                                     distance_m))
+        mine = plain_polygon[owner]
+        grown = np.concatenate([grown[mine], geos_xy])
+        owners = np.concatenate([owner[mine], np.repeat(by_geos, np.diff(geos_offsets))])
+        order = np.argsort(owners, kind="stable")
+        grown = grown[order]
+        counts = np.bincount(owners, minlength=len(polygons))
+        offsets = np.concatenate(([0], np.cumsum(counts))).astype(np.int64)
+    return drop_collinear(grown, offsets)
 
 
 def ring_neighbours(coords: FloatArray, offsets: npt.NDArray[np.int64]

@@ -126,8 +126,9 @@ def make_polygons_or_none(point_lists: Sequence[object], *,
         return None
     ring_index = np.repeat(np.arange(len(counts)), counts)
     polygons = shapely.polygons(shapely.linearrings(coords[keep], indices=ring_index))
-    if not (shapely.area(shapely.convex_hull(polygons)) > 0.0).all() or not shapely.is_valid(
-            polygons).all():
+    # A valid polygon has an area, so its hull has one too: make_polygon's hull test (there
+    # to name collinear points rightly) has nothing to add here.
+    if not shapely.is_valid(polygons).all():
         return None
     return list(shapely.orient_polygons(polygons))
 

@@ -27,8 +27,8 @@ __all__ = ["Planner", "plan"]
 class Planner(enum.StrEnum):
     """The planners :func:`plan` offers."""
 
-    #: NFS pulled taut, with a reverse pass and re-routing among the obstacles met (never longer
-    #: than ``nfs-paper``; see :mod:`rover_nfs.planning.refine`)
+    #: NFS with a bounded look-back, pulled taut, with a reverse pass and re-routing among the
+    #: obstacles met (see :mod:`rover_nfs.planning.refine`)
     NFS = "nfs"
     NFS_PAPER = "nfs-paper"  #: NFS exactly as the paper describes it
     EXACT = "exact"  #: the true shortest route (visibility graph, A*)

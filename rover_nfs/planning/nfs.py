@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -71,25 +72,18 @@ def overcome_obstacle(scene: Scene, obstacle: int, source: XY, target: XY) -> li
     :class:`NfsFailure` when neither side stays inside the boundary, or when source or target
     is not a vertex of the hull (it lies within the node offset of the obstacle).
     """
-    # A source or target that is itself a corner of O appears once, as the source or target.
-    corners = [p for p in scene.obstacles[obstacle].node_points if p != source and p != target]
-    with_source = extend_convex_ring(corners, source) if len(corners) >= 3 else None
-    hull = extend_convex_ring(with_source, target) if with_source is not None else None
-    if hull is None:
-        raise NfsFailure(
-            f"source {source} or target {target} lies on the convex hull of obstacle "
-            f"{scene.obstacles[obstacle].label!r}: the core step is undefined there"
-        )
-    start = hull.index(source)
-    ring = hull[start:] + hull[:start]
-    t_pos = ring.index(target)
-    sides = [ring[1:t_pos], list(reversed(ring[t_pos + 1 :]))]
+    corners: Sequence[XY] = scene.obstacles[obstacle].node_points
+    if source in corners or target in corners:
+        # A source or target that is itself a corner of O appears once, as source or target.
+        corners = [p for p in corners if p != source and p != target]
+    sides = _hull_chains(corners, source, target)
+    if sides is None:
+        sides = _hull_chains_by_insertion(scene, obstacle, corners, source, target)
     best: list[XY] | None = None
     best_length_m = math.inf
     # Chains are corners of O: whether each is inside the boundary was worked out once.
     outside = scene.nodes_outside_boundary(obstacle)
-    for side in sides:
-        chain = side
+    for chain in sides:
         full = [source, *chain, target]
         if outside and not outside.isdisjoint(chain):
             continue
@@ -105,6 +99,83 @@ def overcome_obstacle(scene: Scene, obstacle: int, source: XY, target: XY) -> li
             f"both ways around obstacle {scene.obstacles[obstacle].label!r} leave the boundary"
         )
     return best
+
+
+def _hull_chains_by_insertion(scene: Scene, obstacle: int, corners: Sequence[XY], source: XY,
+                              target: XY) -> list[list[XY]]:
+    """The two chains of the convex hull of {source, target} ∪ ``corners`` (of obstacle O,
+    without source and target) between source and target, each from the source's end: the
+    hull made by inserting the source, then the target, into the corner ring. The general
+    case behind :func:`_hull_chains`."""
+    with_source = extend_convex_ring(corners, source) if len(corners) >= 3 else None
+    hull = extend_convex_ring(with_source, target) if with_source is not None else None
+    if hull is None:
+        raise NfsFailure(
+            f"source {source} or target {target} lies on the convex hull of obstacle "
+            f"{scene.obstacles[obstacle].label!r}: the core step is undefined there"
+        )
+    start = hull.index(source)
+    ring = hull[start:] + hull[:start]
+    t_pos = ring.index(target)
+    return [ring[1:t_pos], list(reversed(ring[t_pos + 1 :]))]
+
+
+def _seen_run(ring: Sequence[XY], after: Sequence[XY], point: XY) -> tuple[int, int] | None:
+    """The edges ``ring[i] → after[i]`` that ``point`` sees from outside, when they form one
+    run: ``(first, count)``; ``None`` for none, all, or several runs. The same test, in the
+    same arithmetic, as :func:`extend_convex_ring`'s."""
+    px, py = point
+    sees = [(bx - ax) * (py - ay) - (by - ay) * (px - ax) < 0.0
+            for (ax, ay), (bx, by) in zip(ring, after, strict=True)]
+    count = sees.count(True)
+    if count == 0 or count == len(sees):
+        return None
+    first = sees.index(True)
+    if first == 0 and not sees[-1]:
+        pass  # the run starts at edge 0
+    elif first == 0:
+        first = len(sees) - sees[::-1].index(False)  # the run wraps round the end
+    run = sees[first:] + sees[:first]
+    if run[:count] != [True] * count:
+        return None
+    return first, count
+
+
+def _hull_chains(ring: Sequence[XY], source: XY, target: XY) -> list[list[XY]] | None:
+    """:func:`_hull_chains_by_insertion` for the usual case, in one pass over the ring: the
+    source and target see disjoint runs of the ring's edges and neither sees an edge of the
+    other's tangents, so the hull is the source, the corners from its tangent point round to
+    the target's, the target, and the corners from its other tangent point round to the
+    source's. The same predicates as inserting one point, then the other, so where this gives
+    chains they are the chains of :func:`_hull_chains_by_insertion`; ``None`` otherwise (then
+    call that)."""
+    n = len(ring)
+    if n < 3:
+        return None
+    after = [*ring[1:], ring[0]]
+    seen_by_source = _seen_run(ring, after, source)
+    seen_by_target = _seen_run(ring, after, target)
+    if seen_by_source is None or seen_by_target is None:
+        return None
+    s_first, s_count = seen_by_source
+    t_first, t_count = seen_by_target
+    # Corners kept after the source goes in: from the end of its run round to its start.
+    s_end = (s_first + s_count) % n
+    kept = n - s_count + 1
+    # The target's run must lie among the kept corners' edges (kept - 1 of them).
+    t_at = (t_first - s_end) % n
+    if t_at + t_count > kept - 1:
+        return None
+    # ...and the target must not see the two edges the source added.
+    tx, ty = target
+    (ax, ay), (bx, by) = ring[s_first], source  # edge: ring[s_first] → source
+    if (bx - ax) * (ty - ay) - (by - ay) * (tx - ax) < 0.0:
+        return None
+    (ax, ay), (bx, by) = source, ring[s_end]  # edge: source → ring[s_end]
+    if (bx - ax) * (ty - ay) - (by - ay) * (tx - ax) < 0.0:
+        return None
+    rotated = [*ring[s_end:], *ring[:s_end]][:kept]
+    return [rotated[:t_at + 1], rotated[t_at + t_count:][::-1]]
 
 
 class _Search:
@@ -146,8 +217,18 @@ def plan_nfs(
     shortcut: bool = False,
     max_core_steps: int | None = None,
     met_limit: int = 0,
+    look_back: int | None = None,
 ) -> NfsResult:
     """Plan with NFS on ``scene`` (start and goal already checked to be in free space).
+
+    ``look_back`` (a count of temporary destinations) bounds how far back toward the goal each
+    back-chain starts; ``None``, the paper's rule, starts every one at the goal. Back-chaining
+    from the goal for every source costs a route of n corners about n²/2 core steps: across an
+    orchard of 10,000 trees, a route of 170 corners took 13,370. With ``look_back=k`` the
+    back-chain from a new source starts at the temporary destination k before it on the
+    previous back-chain (the goal when that chain was shorter), and a source that sees that
+    destination looks k further; the decisions nearer the goal are kept. Where no back-chain
+    finds more than k + 1 destinations this is the paper's search exactly.
 
     ``met_limit`` bounds what the search collects in ``met_obstacles`` (the re-routing of
     :mod:`rover_nfs.planning.refine` searches their corners). Each query walks back from its
@@ -157,14 +238,24 @@ def plan_nfs(
     reached the source. So the collection is every obstacle crossed while the legs cross few,
     and the ones nearest the targets otherwise. The route does not depend on it.
     """
+    if look_back is not None and look_back < 1:
+        raise ValueError(f"look_back must be at least 1 (or None), got {look_back!r}")
     start, goal = _as_xy(start), _as_xy(goal)
     search = _Search(scene, max_core_steps, met_limit)
     route = [start]
     visited_sources = {start}
     source = start
+    # The goal, then the temporary destinations of the latest back-chain in the order found;
+    # each back-chain starts at trail[anchor] (always the goal under the paper's rule).
+    trail = [goal]
+    anchor = 0
     while True:
-        destinations = _back_chain(scene, search, source, goal)
+        destinations = _back_chain(scene, search, source, trail[: anchor + 1])
         if not destinations:
+            if anchor > 0:
+                # The source sees the destination the chain started at: start further back.
+                anchor = max(anchor - (look_back or anchor), 0)
+                continue
             search.steps.append(NfsStep(source, (), goal))
             route.append(goal)
             break
@@ -175,6 +266,8 @@ def plan_nfs(
         visited_sources.add(next_source)
         route.append(next_source)
         source = next_source
+        trail = [*trail[: anchor + 1], *destinations[:-1]]
+        anchor = 0 if look_back is None else max(len(trail) - 1 - look_back, 0)
     sources = tuple(route[1:-1])
     skipped = 0
     queries = search.queries
@@ -190,18 +283,19 @@ def plan_nfs(
     return NfsResult(points=tuple(route), trace=trace, met_obstacles=frozenset(search.met))
 
 
-def _back_chain(scene: Scene, search: _Search, source: XY, goal: XY) -> list[XY]:
+def _back_chain(scene: Scene, search: _Search, source: XY, targets: list[XY]) -> list[XY]:
     """Step 1 of NFS.md's procedure from ``source``: the temporary destinations, in the order
-    found (the last is the one ``source`` sees), or none when ``source`` sees ``goal``.
+    found (the last is the one ``source`` sees), or none when ``source`` sees ``targets[-1]``,
+    where the chain starts (``targets``: the goal, then the destinations kept on the way to it).
 
     This loop owns the termination rules within one back-chain, which the paper leaves open: a
-    temporary destination repeated, a core step past the budget, a detour that leaves the
-    boundary or has no corner between its ends each end the search with :class:`NfsFailure`
-    (carrying the steps so far), and it is where ``search.met`` grows.
+    temporary destination repeated (among ``targets`` too), a core step past the budget, a
+    detour that leaves the boundary or has no corner between its ends each end the search with
+    :class:`NfsFailure` (carrying the steps so far), and it is where ``search.met`` grows.
     """
-    target = goal
+    target = targets[-1]
     destinations: list[XY] = []
-    seen_targets = {goal}
+    seen_targets = set(targets)
     while True:
         search.queries += 1
         # The step needs only the obstacle nearest the target; more only while ``met`` is

@@ -1,9 +1,16 @@
-"""NFS's improvements beyond the paper: a reverse pass, and re-routing among the obstacles met.
+"""NFS's improvements beyond the paper: a bounded look-back, a reverse pass, and re-routing.
+
+``nfs`` runs NFS with each back-chain starting at most :data:`LOOK_BACK_DESTINATIONS`
+temporary destinations back toward the goal instead of at the goal (``plan_nfs``'s
+``look_back``): the paper's rule costs a route of n corners about n²/2 core steps. Where no
+back-chain finds more than ``LOOK_BACK_DESTINATIONS + 1`` destinations, which holds for short
+routes, the search is the paper's; on long routes ``nfs`` keeps the decisions made nearer the
+goal and may come out shorter or longer than ``nfs-paper`` (``benchmarks/field_scale.py``).
 
 NFS chooses the side of each obstacle from that obstacle alone, so it can pass a group of
 obstacles on a side that is locally shorter but longer overall. Two cheap repairs, both
 bounded in work and both kept only when they shorten the route (so ``nfs`` is never longer than
-``nfs-paper``):
+NFS with the same look-back):
 
 1. **Reverse pass.** NFS from the goal back to the start meets the obstacles from the other
    end, often on the other side; it runs when the forward pass was cheap (at most
@@ -32,8 +39,15 @@ from rover_nfs.planning.nfs import NfsFailure, NfsResult, plan_nfs
 from rover_nfs.planning.route import path_length_m
 from rover_nfs.planning.scene import Scene
 
-__all__ = ["MAX_REFINE_EDGE_CHECKS", "MAX_REROUTE_OBSTACLES", "REVERSE_PASS_MAX_QUERIES",
-           "plan_nfs_improved"]
+__all__ = ["LOOK_BACK_DESTINATIONS", "MAX_REFINE_EDGE_CHECKS", "MAX_REROUTE_OBSTACLES",
+           "REVERSE_PASS_MAX_QUERIES", "plan_nfs_improved"]
+
+#: How far back toward the goal each back-chain of ``nfs`` starts (``plan_nfs``'s
+#: ``look_back``). Across ``rover_nfs.testing.orchard(100, 100, seed=0)`` (9,710 trees) the
+#: route took 13,370 core steps with every back-chain from the goal and 2,684 with this; on
+#: every query of ``benchmarks/planning.py`` (up to 1000 obstacles) the route is the same as
+#: with every back-chain from the goal.
+LOOK_BACK_DESTINATIONS = 16
 
 #: Leg tests the re-routing may spend before it keeps NFS's own route.
 MAX_REFINE_EDGE_CHECKS = 150
@@ -47,14 +61,15 @@ REVERSE_PASS_MAX_QUERIES = 64
 
 def plan_nfs_improved(scene: Scene, start: XY, goal: XY) -> NfsResult:
     """NFS pulled taut, with the reverse pass and the re-routing (see module docstring)."""
-    forward = plan_nfs(scene, start, goal, shortcut=True, met_limit=MAX_REROUTE_OBSTACLES)
+    forward = plan_nfs(scene, start, goal, shortcut=True, met_limit=MAX_REROUTE_OBSTACLES,
+                       look_back=LOOK_BACK_DESTINATIONS)
     best_points = forward.points
     met = set(forward.met_obstacles)
     queries = forward.trace.segment_queries
     if forward.trace.segment_queries <= REVERSE_PASS_MAX_QUERIES:
         try:
             reverse = plan_nfs(scene, goal, start, shortcut=True,
-                               met_limit=MAX_REROUTE_OBSTACLES)
+                               met_limit=MAX_REROUTE_OBSTACLES, look_back=LOOK_BACK_DESTINATIONS)
         except NfsFailure:
             reverse = None
         if reverse is not None:

@@ -38,7 +38,7 @@ from rover_nfs.geometry import (
     ring_previous,
     ring_vertices,
 )
-from rover_nfs.geometry.polygons import ring_neighbours, rings_of
+from rover_nfs.geometry.polygons import grow_rings, ring_neighbours, rings_of
 from rover_nfs.maps.model import MAX_EXTENT_M, Map
 from rover_nfs.maps.model import Point as XY
 from rover_nfs.planning.changes import ChangeKind, MapChange, summarise
@@ -52,15 +52,6 @@ FloatArray = npt.NDArray[np.float64]
 #: inside another.
 MERGE_GAP_M = 4 * NODE_OFFSET_M
 
-#: The NFS view grows every node ring when the map is prepared up to this many obstacles,
-#: and each when a query first meets it above. One ring made alone costs about ten times its
-#: share of a batch (numpy and GEOS call overheads), and queries on maps of up to a thousand
-#: obstacles meet a large share of them: made one by one, the median ``nfs`` query at 1000
-#: obstacles (``benchmarks/planning.py``) took 4.6 ms instead of 2.3 ms. Batched, they cost
-#: about 12 µs each.
-NODE_RINGS_AT_ONCE_MAX = 2000
-
-
 @dataclass(frozen=True)
 class SceneObstacle:
     """One obstacle as a planner sees it.
@@ -70,22 +61,20 @@ class SceneObstacle:
     blocking polygon grown by NODE_OFFSET_M), counter-clockwise; ``convex_mask`` marks the
     ring vertices that are corners a shortest path can bend around.
 
-    ``stacked`` is the ring and mask when they were made with every other obstacle's (the
-    exact view, whose search reads all corners); without it they are made when first read
-    (the NFS view: a query meets a few hundred of an orchard's thousands of obstacles). Both
-    ways give the same values (:func:`_node_rings` on one polygon or on many).
+    The ring and mask are rows ``position`` of the scene's rings (:class:`_RingSource`),
+    which are made for every obstacle at once when one of them is first read.
     """
 
     ids: tuple[str, ...]
     blocking: Polygon
-    stacked: tuple[FloatArray, npt.NDArray[np.bool_]] | None = field(default=None, repr=False)
+    source: _RingSource = field(repr=False, compare=False)
+    position: int = field(repr=False, compare=False)
 
     @cached_property
     def _node_ring(self) -> tuple[FloatArray, npt.NDArray[np.bool_]]:
-        if self.stacked is not None:
-            return self.stacked
-        rings = _node_rings([self.blocking])
-        return rings.xy, rings.convex
+        rings = self.source.node_rings
+        a, b = rings.offsets[self.position], rings.offsets[self.position + 1]
+        return rings.xy[a:b], rings.convex[a:b]
 
     @property
     def ring(self) -> FloatArray:
@@ -132,27 +121,33 @@ def _ring_and_convexity(polygon: Polygon) -> tuple[FloatArray, npt.NDArray[np.bo
     return ring, cross > 0.0
 
 
-def _node_rings(blocking: list[Polygon]) -> _Rings:
+class _RingSource:
+    """The blocking polygons of one scene with their rings (:func:`rings_of`, which the
+    segment index reads too) and node rings, each made once, for all of them, when first
+    read: a query that never reads a corner (the start sees the goal) pays for neither."""
+
+    def __init__(self, blocking: list[Polygon]) -> None:
+        self.blocking = blocking
+
+    @cached_property
+    def blocking_rings(self) -> tuple[FloatArray, npt.NDArray[np.int64]]:
+        return rings_of(self.blocking)
+
+    @cached_property
+    def node_rings(self) -> _Rings:
+        return _node_rings(self.blocking, self.blocking_rings)
+
+
+def _node_rings(blocking: list[Polygon],
+                rings: tuple[FloatArray, npt.NDArray[np.int64]] | None = None) -> _Rings:
     """The node rings of the ``blocking`` polygons (each grown by NODE_OFFSET_M) stacked,
-    with their convexity, in a few numpy and GEOS calls for all of them."""
-    grown = inflate_all(blocking, NODE_OFFSET_M)
-    xy, offsets = rings_of(grown)
+    with their convexity, in a few numpy calls for all of them (``rings``: the polygons'
+    own rings, when already made)."""
+    xy, offsets = grow_rings(blocking, NODE_OFFSET_M, rings)
     prev, nxt = ring_neighbours(xy, offsets)
     cross = (xy[:, 0] - prev[:, 0]) * (nxt[:, 1] - xy[:, 1]) - (xy[:, 1] - prev[:, 1]) * (
         nxt[:, 0] - xy[:, 0])
     return _Rings(xy, offsets, cross > 0.0)
-
-
-def _make_obstacles(items: list[tuple[tuple[str, ...], Polygon]]
-                    ) -> tuple[list[SceneObstacle], _Rings]:
-    """Scene obstacles for (ids, blocking polygon) pairs with their node rings, and the
-    rings stacked; all computed at once."""
-    rings = _node_rings([blocking for _, blocking in items])
-    bounds = rings.offsets.tolist()
-    obstacles = [SceneObstacle(ids=ids, blocking=blocking,
-                               stacked=(rings.xy[a:b], rings.convex[a:b]))
-                 for (ids, blocking), a, b in zip(items, bounds, bounds[1:], strict=False)]
-    return obstacles, rings
 
 
 def _components(polygons: list[Polygon], gap_m: float,
@@ -246,25 +241,21 @@ class Scene:
     boundary_nodes: FloatArray
     boundary_ring_prev: FloatArray
     boundary_ring_next: FloatArray
-    #: The node rings stacked, when built with the scene (see :attr:`rings`).
-    stacked_rings: _Rings | None = field(default=None, repr=False)
+    #: The obstacles' rings and node rings (see :attr:`rings`).
+    ring_source: _RingSource = field(repr=False)
     #: Convex pieces whose union has the interior of the blocking polygons (``None``: the
     #: blocking polygons themselves), for :meth:`visible`.
     blocking_parts: tuple[Polygon, ...] | None = field(default=None, repr=False)
 
     @classmethod
     def build(cls, items: list[tuple[tuple[str, ...], Polygon]], boundary: Polygon | None,
-              blocking_parts: list[Polygon] | None = None, *, nodes_now: bool = True
-              ) -> Scene:
+              blocking_parts: list[Polygon] | None = None) -> Scene:
         """The scene of the (ids, blocking polygon) pairs ``items`` inside ``boundary``; see
-        :attr:`blocking_parts`. With ``nodes_now`` False, each obstacle's node ring is made
-        when first read, and all of them (:attr:`rings`) only when something needs them all.
+        :attr:`blocking_parts`. Node rings are made when first read (:class:`_RingSource`).
         """
-        rings: _Rings | None = None
-        if nodes_now:
-            obstacles, rings = _make_obstacles(items)
-        else:
-            obstacles = [SceneObstacle(ids=ids, blocking=blocking) for ids, blocking in items]
+        source = _RingSource([blocking for _, blocking in items])
+        obstacles = [SceneObstacle(ids=ids, blocking=blocking, source=source, position=k)
+                     for k, (ids, blocking) in enumerate(items)]
         nodes = np.zeros((0, 2))
         prev = np.zeros((0, 2))
         nxt = np.zeros((0, 2))
@@ -285,7 +276,7 @@ class Scene:
             boundary_nodes=nodes,
             boundary_ring_prev=prev,
             boundary_ring_next=nxt,
-            stacked_rings=rings,
+            ring_source=source,
             blocking_parts=None if blocking_parts is None else tuple(blocking_parts),
         )
 
@@ -294,20 +285,19 @@ class Scene:
         """The blocking polygons, indexed: which of them a leg passes through."""
         if self.blocking_parts is None:
             return self.visibility_index
-        return SegmentIndex([o.blocking for o in self.obstacles])
+        return SegmentIndex(self.ring_source.blocking, self.ring_source.blocking_rings)
 
     @cached_property
     def visibility_index(self) -> SegmentIndex:
         """What :meth:`visible` tests legs against: :attr:`blocking_parts`, indexed."""
-        parts = self.blocking_parts
-        return SegmentIndex([o.blocking for o in self.obstacles] if parts is None else parts)
+        if self.blocking_parts is None:
+            return SegmentIndex(self.ring_source.blocking, self.ring_source.blocking_rings)
+        return SegmentIndex(self.blocking_parts)
 
-    @cached_property
+    @property
     def rings(self) -> _Rings:
         """Every obstacle's node ring, stacked (ring ``i`` the same as obstacle ``i``'s)."""
-        if self.stacked_rings is not None:
-            return self.stacked_rings
-        return _node_rings([o.blocking for o in self.obstacles])
+        return self.ring_source.node_rings
 
     @cached_property
     def _corner_owner_all(self) -> npt.NDArray[np.int64]:
@@ -533,12 +523,7 @@ class PreparedMap:
                     f"convex hulls of {', '.join(repr(n) for n in names)} overlap: NFS treats "
                     "them as one obstacle"))
             items = merged
-        # On a large map, node rings when a query first meets an obstacle: an NFS query
-        # across an orchard meets a few hundred of its 9,000 trees, and growing all of them
-        # cost a quarter of the one-shot plan. The re-routing reads the corners of the
-        # obstacles it met only (Scene.corners_of).
-        return Scene.build(items, self.boundary,
-                           nodes_now=len(items) <= NODE_RINGS_AT_ONCE_MAX)
+        return Scene.build(items, self.boundary)
 
     @cached_property
     def _merged_tree(self) -> tuple[list[tuple[tuple[str, ...], Polygon]], STRtree | None]:
