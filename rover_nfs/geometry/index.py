@@ -18,7 +18,6 @@ exact planner keeps true shapes) go to GEOS.
 
 from __future__ import annotations
 
-import itertools
 import math
 from collections.abc import Iterator, Sequence
 
@@ -160,7 +159,8 @@ class SegmentIndex:
             self._cell_m: float = 1.0
             self._box = (0.0, 0.0, 1.0, 1.0)
             self._nx = self._ny = 1
-            self._cells: list[list[int]] = [[]]
+            self._members: list[int] = []
+            self._cell_starts: list[int] = [0, 0]
             return
         bounds = shapely.bounds(np.asarray(self.polygons, dtype=object))
         xmin, ymin = bounds[:, 0].min(), bounds[:, 1].min()
@@ -192,14 +192,17 @@ class SegmentIndex:
         order = np.argsort(cell_of, kind="stable")
         members = owner[order].tolist()
         edges = np.searchsorted(cell_of[order], np.arange(self._nx * self._ny + 1)).tolist()
-        self._cells = [members[a:b] for a, b in itertools.pairwise(edges)]
+        # Cell c holds members[cell_starts[c]:cell_starts[c + 1]]: sliced as a walk visits it,
+        # not 10,000 lists made up front for the few hundred cells a query visits.
+        self._members = members
+        self._cell_starts = edges
 
     def candidates(self, p: Sequence[float], q: Sequence[float]) -> IntArray:
         """Indices of the obstacles registered in the grid cells that segment P→Q crosses."""
         found: set[int] = set()
-        cells = self._cells
+        members, starts = self._members, self._cell_starts
         for cell, _t in self._cells_on_segment(p, q):
-            found.update(cells[cell])
+            found.update(members[starts[cell]:starts[cell + 1]])
         return np.fromiter(found, dtype=np.int64, count=len(found))
 
     def _cells_on_segment(self, p: Sequence[float],
@@ -331,7 +334,8 @@ class SegmentIndex:
         dx, dy = float(q[0]) - px, float(q[1]) - py
         length_sq = dx * dx + dy * dy
         length = math.sqrt(length_sq)
-        circles, planes, convex, cells = self._circles, self._planes, self._convex, self._cells
+        circles, planes, convex = self._circles, self._planes, self._convex
+        members, starts = self._members, self._cell_starts
         tested: set[int] = set()
         found: list[Crossing] = []
         # from_end: stop once the walk back from Q enters a cell at 1 - t > 1 - latest exit.
@@ -341,7 +345,7 @@ class SegmentIndex:
         for cell, t_entry in walk:
             if t_entry > stop_after:
                 break
-            for i in cells[cell]:
+            for i in members[starts[cell]:starts[cell + 1]]:
                 if i in tested:
                     continue
                 tested.add(i)
