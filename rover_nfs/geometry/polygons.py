@@ -26,6 +26,7 @@ __all__ = [
     "grow_rings",
     "inflate",
     "inflate_all",
+    "ring_edges",
     "ring_neighbours",
     "ring_next",
     "ring_previous",
@@ -172,12 +173,16 @@ def ring_neighbours(coords: FloatArray, offsets: npt.NDArray[np.int64]
                     ) -> tuple[FloatArray, FloatArray]:
     """Each vertex's predecessor and successor around its own ring, for rings stacked as
     :func:`rings_of` returns them."""
-    counts = np.diff(offsets)
-    owner = np.repeat(np.arange(len(counts)), counts)
-    local = np.arange(len(coords)) - offsets[:-1][owner]
-    size = counts[owner]
-    base = offsets[:-1][owner]
-    return coords[base + (local - 1) % size], coords[base + (local + 1) % size]
+    # Each vertex's neighbour is the next or previous row, but at a ring's first and last
+    # vertex, which wrap round to its last and first.
+    starts, ends = offsets[:-1], offsets[1:]
+    filled = ends > starts
+    starts, ends = starts[filled], ends[filled]
+    before = np.arange(-1, len(coords) - 1)
+    before[starts] = ends - 1
+    after = np.arange(1, len(coords) + 1)
+    after[ends - 1] = starts
+    return coords[before], coords[after]
 
 
 def convex_hull_indices(points: Sequence[Sequence[float]] | FloatArray) -> list[int]:
@@ -211,6 +216,15 @@ def convex_hull_indices(points: Sequence[Sequence[float]] | FloatArray) -> list[
             upper.pop()
         upper.append(i)
     return lower[:-1] + upper[:-1]
+
+
+def ring_edges(ring: Sequence[tuple[float, float]]
+               ) -> tuple[tuple[float, float, float, float], ...]:
+    """Each edge ``ring[i] → ring[i + 1]`` of a ring (the last back to the first) as
+    ``(ax, ay, bx - ax, by - ay)``: what a test of many points against one convex ring's
+    edges reads, worked out once."""
+    return tuple((ax, ay, bx - ax, by - ay)
+                 for (ax, ay), (bx, by) in zip(ring, [*ring[1:], *ring[:1]], strict=True))
 
 
 def extend_convex_ring(

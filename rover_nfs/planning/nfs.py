@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rover_nfs.geometry.index import last_exit
-from rover_nfs.geometry.polygons import extend_convex_ring
+from rover_nfs.geometry.polygons import extend_convex_ring, ring_edges
 from rover_nfs.maps.model import Point as XY
 from rover_nfs.planning.route import NfsStep, NfsTrace, path_length_m
 from rover_nfs.planning.scene import Scene
@@ -72,11 +72,14 @@ def overcome_obstacle(scene: Scene, obstacle: int, source: XY, target: XY) -> li
     :class:`NfsFailure` when neither side stays inside the boundary, or when source or target
     is not a vertex of the hull (it lies within the node offset of the obstacle).
     """
-    corners: Sequence[XY] = scene.obstacles[obstacle].node_points
+    o = scene.obstacles[obstacle]
+    corners: Sequence[XY] = o.node_points
+    edges: Sequence[tuple[float, float, float, float]] | None = o.node_edges
     if source in corners or target in corners:
         # A source or target that is itself a corner of O appears once, as source or target.
         corners = [p for p in corners if p != source and p != target]
-    sides = _hull_chains(corners, source, target)
+        edges = None
+    sides = _hull_chains(corners, source, target, edges)
     if sides is None:
         sides = _hull_chains_by_insertion(scene, obstacle, corners, source, target)
     best: list[XY] | None = None
@@ -120,13 +123,13 @@ def _hull_chains_by_insertion(scene: Scene, obstacle: int, corners: Sequence[XY]
     return [ring[1:t_pos], list(reversed(ring[t_pos + 1 :]))]
 
 
-def _seen_run(ring: Sequence[XY], after: Sequence[XY], point: XY) -> tuple[int, int] | None:
-    """The edges ``ring[i] → after[i]`` that ``point`` sees from outside, when they form one
-    run: ``(first, count)``; ``None`` for none, all, or several runs. The same test, in the
-    same arithmetic, as :func:`extend_convex_ring`'s."""
+def _seen_run(edges: Sequence[tuple[float, float, float, float]], point: XY
+              ) -> tuple[int, int] | None:
+    """The edges ``(ax, ay, bx - ax, by - ay)`` that ``point`` sees from outside, when they
+    form one run: ``(first, count)``; ``None`` for none, all, or several runs. The same test,
+    in the same arithmetic, as :func:`extend_convex_ring`'s."""
     px, py = point
-    sees = [(bx - ax) * (py - ay) - (by - ay) * (px - ax) < 0.0
-            for (ax, ay), (bx, by) in zip(ring, after, strict=True)]
+    sees = [ex * (py - ay) - ey * (px - ax) < 0.0 for ax, ay, ex, ey in edges]
     count = sees.count(True)
     if count == 0 or count == len(sees):
         return None
@@ -141,20 +144,23 @@ def _seen_run(ring: Sequence[XY], after: Sequence[XY], point: XY) -> tuple[int, 
     return first, count
 
 
-def _hull_chains(ring: Sequence[XY], source: XY, target: XY) -> list[list[XY]] | None:
+def _hull_chains(ring: Sequence[XY], source: XY, target: XY,
+                 edges: Sequence[tuple[float, float, float, float]] | None = None,
+                 ) -> list[list[XY]] | None:
     """:func:`_hull_chains_by_insertion` for the usual case, in one pass over the ring: the
     source and target see disjoint runs of the ring's edges and neither sees an edge of the
     other's tangents, so the hull is the source, the corners from its tangent point round to
     the target's, the target, and the corners from its other tangent point round to the
     source's. The same predicates as inserting one point, then the other, so where this gives
     chains they are the chains of :func:`_hull_chains_by_insertion`; ``None`` otherwise (then
-    call that)."""
+    call that). ``edges``: the ring's :func:`ring_edges`, when already made."""
     n = len(ring)
     if n < 3:
         return None
-    after = [*ring[1:], ring[0]]
-    seen_by_source = _seen_run(ring, after, source)
-    seen_by_target = _seen_run(ring, after, target)
+    if edges is None:
+        edges = ring_edges(ring)
+    seen_by_source = _seen_run(edges, source)
+    seen_by_target = _seen_run(edges, target)
     if seen_by_source is None or seen_by_target is None:
         return None
     s_first, s_count = seen_by_source

@@ -38,7 +38,7 @@ from rover_nfs.geometry import (
     ring_previous,
     ring_vertices,
 )
-from rover_nfs.geometry.polygons import grow_rings, ring_neighbours, rings_of
+from rover_nfs.geometry.polygons import grow_rings, ring_edges, ring_neighbours, rings_of
 from rover_nfs.maps.model import MAX_EXTENT_M, Map
 from rover_nfs.maps.model import Point as XY
 from rover_nfs.planning.changes import ChangeKind, MapChange, summarise
@@ -94,6 +94,12 @@ class SceneObstacle:
         """The same corners as plain tuples, for the per-step code of NFS (made when NFS first
         meets the obstacle: most obstacles of a large map it never meets)."""
         return tuple((x, y) for x, y in self.nodes.tolist())
+
+    @cached_property
+    def node_edges(self) -> tuple[tuple[float, float, float, float], ...]:
+        """The edges between consecutive :attr:`node_points` (the last back to the first) as
+        ``(ax, ay, bx - ax, by - ay)``, for NFS's core step."""
+        return ring_edges(self.node_points)
 
     @property
     def label(self) -> str:
