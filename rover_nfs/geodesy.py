@@ -14,7 +14,10 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-import pymap3d
+
+# pymap3d is imported where a conversion runs: it pulls in dateutil and takes about 40 ms to
+# import, which every one-shot ``rover-nfs plan`` of a map in local metres would pay for
+# nothing.
 
 __all__ = ["GeoOrigin", "LocalFrame", "distance_m"]
 
@@ -65,6 +68,8 @@ class LocalFrame:
         plane (which rises 7.8 m above it 10 km out), so the up component is solved for: a
         few Newton steps make the inverse :meth:`to_local` exact to the micrometre.
         """
+        import pymap3d
+
         o = self.origin
         up_m: float | FloatArray = 0.0
         for _ in range(3):
@@ -78,6 +83,8 @@ class LocalFrame:
         self, lat_deg: float | FloatArray, lon_deg: float | FloatArray
     ) -> tuple[FloatArray, FloatArray]:
         """(lat_deg, lon_deg) on the origin's height to local (x_east_m, y_north_m)."""
+        import pymap3d
+
         o = self.origin
         east, north, _up = pymap3d.geodetic2enu(
             lat_deg, lon_deg, o.alt_m, o.lat_deg, o.lon_deg, o.alt_m, deg=True

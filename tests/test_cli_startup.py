@@ -34,3 +34,26 @@ def _commands(parser: Any) -> list[str]:
 def test_the_whole_parser_knows_every_subcommand() -> None:
     assert _commands(build_parser()) == list(SUBCOMMANDS)
     assert _commands(build_parser("plan")) == ["plan"]
+
+
+_LOCAL_PROBE = """
+import contextlib, io, sys
+from rover_nfs.cli.main import main
+with contextlib.redirect_stdout(io.StringIO()):
+    code = main(["plan", sys.argv[1], "--json"])
+print(code, "pymap3d" in sys.modules)
+"""
+
+
+def test_a_plan_in_local_metres_does_not_load_the_geodesy_library(tmp_path: Any) -> None:
+    # Latitude and longitude come into it only when the map has a geographic origin.
+    from rover_nfs.maps.io import save_map
+    from rover_nfs.testing import random_field
+
+    path = tmp_path / "field.json"
+    map_ = random_field(5, seed=1)
+    assert map_.origin is None
+    save_map(map_, path)
+    result = subprocess.run([sys.executable, "-c", _LOCAL_PROBE, str(path)], capture_output=True,
+                            text=True, timeout=60, check=True)
+    assert result.stdout.strip() == "0 False"
