@@ -6,7 +6,19 @@ start and goal. This module searches that graph with A* without building it:
 
 - **Bitangent pruning.** A shortest path leaves a corner only along a line that keeps both of
   the corner's neighbours on one side (a tangent); an edge that is not tangent at both ends is
-  never used. The test is vectorised over all nodes.
+  never used. The test is vectorised over the nodes an expansion can reach.
+- **Taut pruning.** A shortest route bends at a corner only to wrap around what is blocked
+  there: arriving at u from p, it leaves so that u's obstacle (or, at a reflex corner of the
+  boundary, the outside) lies inside the turn. Where it would lie outside, the inside of the
+  turn is free near u and cutting the corner is shorter. A* closes u through p on a shortest
+  path to u, so when it expands u it drops every edge that turns the wrong way after p→u (the
+  argument, and the care taken with signs near zero, are in ``_Graph._taut_at``). Without the
+  pruning the search does close some nodes through such edges (nodes first reached on a path
+  that is not taut); with it they close later, through a longer path, or not at all, and
+  nothing they push then comes before the edges of the route. So the route is the same,
+  unless two routes have the same length to within rounding. The argument needs every corner
+  a shortcut could bend at: a search over a subset of the corners
+  (``VisibilityNodes(subset=...)``) is not pruned.
 - **Lazy edges.** Candidate edges go on the heap unchecked; an edge is tested for visibility only
   when it is popped (lazy weighted A*). Most candidate edges are never popped, so most are never
   tested. With the Euclidean heuristic (consistent) the first valid pop of a node is optimal.
@@ -15,8 +27,24 @@ start and goal. This module searches that graph with A* without building it:
   stays in an ellipse around start and goal, and the corners outside it are left out before
   the search starts.
 - **One heap entry per expanded node.** An expanded node's candidate edges are sorted once
-  (numpy); the heap holds only the next untested one of each node, and popping it brings the
-  next. The edges are popped in the same order as from a heap of all of them.
+  (numpy); the heap holds only the next one of each node, and popping it brings the next. The
+  edges are popped in the same order as from a heap of all of them; an edge to a node already
+  closed, whose pop would change nothing, is passed over.
+- **Known-blocked edges.** Most edges popped are blocked, and those of one node mostly by the
+  few obstacles next to it. When a popped edge is blocked, the obstacle blocking it
+  (:meth:`~rover_nfs.geometry.SegmentIndex.first_blocking`) is tested at once against all of
+  the node's edges still to come, vectorised with the arithmetic of the index's own test, so
+  the answers are the ones a walk of the index would give; the edges it blocks need no walk.
+  They do not even enter the heap: how many of them would have popped with their target still
+  open, each counted as an edge tested, is worked out from the heap keys when the search ends,
+  so ``edges_checked`` is what it is without this. (That needs the pops in key order, which
+  rounding could in principle upset; the search checks, and runs again without it if so.) With
+  ``max_edge_checks`` they are popped and counted one by one, and the budget runs out at the
+  same edge.
+
+With ``p = prepare(rover_nfs.testing.orchard(70, 70, seed=0), 1.0)``,
+``plan_exact(p.exact_scene, p.map.start, p.map.goal).trace`` shows 9,227 nodes expanded and
+936,888 edges tested; with ``taut_pruning=False``, 10,206 and 1,160,861.
 
 Visibility tests go through :class:`~rover_nfs.geometry.SegmentIndex`, so no test looks at
 every obstacle.
@@ -33,6 +61,8 @@ import numpy as np
 import numpy.typing as npt
 
 from rover_nfs.errors import NoRouteError
+from rover_nfs.geometry import SegmentIndex
+from rover_nfs.geometry.index import INTERIOR_TOLERANCE_M
 from rover_nfs.maps.model import Point as XY
 from rover_nfs.planning.route import ExactTrace
 from rover_nfs.planning.scene import Scene
@@ -44,6 +74,7 @@ class SearchBudgetExceeded(Exception):
     """The search tested more edges than its ``max_edge_checks`` allowed."""
 
 FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
 
 #: Slack on the upper bound. The bound usually comes from NFS's route on the convex-hull view,
 #: whose corners sit up to a few NODE_OFFSET_M away from the exact view's (the offset direction
@@ -51,6 +82,10 @@ FloatArray = npt.NDArray[np.float64]
 #: length by micrometres. A tenth of a millimetre covers that with room to spare and prunes
 #: nothing that matters.
 _BOUND_SLACK_M = 1e-4
+
+#: A cross product of the taut test counts as signed only beyond this share of the terms it
+#: subtracts: thousands of times their rounding (a few 1e-16), and an angle of 1e-12 rad.
+_SIGN_TOLERANCE = 1e-12
 
 
 @dataclass(frozen=True)
@@ -63,7 +98,8 @@ class VisibilityNodes:
     """The corners of a scene with their ring neighbours, as arrays for vectorised tests.
 
     ``subset`` limits the corners to those of the given obstacle indices (boundary corners are
-    always included); legs are still tested against every obstacle.
+    always included); legs are still tested against every obstacle. ``complete`` says whether
+    every corner is there (no subset), which taut pruning needs.
     """
 
     def __init__(self, scene: Scene, subset: Iterable[int] | None = None) -> None:
@@ -73,6 +109,7 @@ class VisibilityNodes:
         self.xy: FloatArray = np.vstack([table.xy, scene.boundary_nodes])
         self.prev: FloatArray = np.vstack([table.prev, scene.boundary_ring_prev])
         self.next: FloatArray = np.vstack([table.next, scene.boundary_ring_next])
+        self.complete = subset is None
 
     def __len__(self) -> int:
         return len(self.xy)
@@ -84,11 +121,10 @@ class VisibilityNodes:
                 + np.hypot(self.xy[:, 0] - goal[0], self.xy[:, 1] - goal[1])) <= reach_m
         out = object.__new__(VisibilityNodes)
         out.xy, out.prev, out.next = self.xy[keep], self.prev[keep], self.next[keep]
+        # The corners left out cannot be on a route within the reach, so no shortcut of one
+        # needs them: the view stays complete for taut pruning.
+        out.complete = self.complete
         return out
-
-
-def _cross(ax: FloatArray, ay: FloatArray, bx: FloatArray, by: FloatArray) -> FloatArray:
-    return ax * by - ay * bx
 
 
 def plan_exact(
@@ -99,6 +135,8 @@ def plan_exact(
     nodes: VisibilityNodes | None = None,
     upper_bound_m: float | None = None,
     max_edge_checks: int | None = None,
+    taut_pruning: bool = True,
+    occluder_cache: bool = True,
 ) -> ExactResult:
     """Shortest route from ``start`` to ``goal`` on ``scene`` (both already checked free).
 
@@ -106,6 +144,11 @@ def plan_exact(
     candidate that cannot beat a known route; ``max_edge_checks`` bounds the work (raises
     :class:`SearchBudgetExceeded`). Raises :class:`NoRouteError` when the goal cannot be
     reached (within the bound, if one is given).
+
+    For comparisons, ``taut_pruning=False`` turns taut pruning off, and
+    ``occluder_cache=False`` the known-blocked edges (every edge popped walks the index; see
+    the module docstring): the route is the same either way, and the trace does not depend on
+    ``occluder_cache``.
     """
     start = (float(start[0]), float(start[1]))
     goal = (float(goal[0]), float(goal[1]))
@@ -113,9 +156,13 @@ def plan_exact(
         return ExactResult((start, goal), ExactTrace(nodes=0, expanded=1, edges_checked=1))
     bound = math.inf if upper_bound_m is None else upper_bound_m * (1 + 1e-9) + _BOUND_SLACK_M
     graph = _Graph(scene, nodes if nodes is not None else VisibilityNodes(scene), start, goal,
-                   bound)
-    search = _AStar(scene, graph, max_edge_checks)
-    search.run()
+                   bound, taut=taut_pruning)
+    search = _AStar(scene, graph, max_edge_checks, occluder_cache=occluder_cache,
+                    skip_known_blocked=max_edge_checks is None)
+    if not search.run():
+        search = _AStar(scene, graph, max_edge_checks, occluder_cache=occluder_cache,
+                        skip_known_blocked=False)
+        search.run()
     if not search.closed[graph.goal_id]:
         raise NoRouteError(
             f"no route from ({start[0]:g}, {start[1]:g}) to ({goal[0]:g}, {goal[1]:g}): the goal "
@@ -131,120 +178,436 @@ def plan_exact(
 class _Graph:
     """The nodes one search may use, as arrays: the corners within the bound, then the goal
     (node ``n``) and the start (node ``n + 1``), their heuristic, and the offsets to each
-    corner's ring neighbours that the tangent tests need."""
+    corner's ring neighbours that the tangent and taut tests need."""
 
     def __init__(self, scene: Scene, vis: VisibilityNodes, start: XY, goal: XY,
-                 bound: float) -> None:
+                 bound: float, *, taut: bool) -> None:
         if math.isfinite(bound):
             # A corner farther from start and goal together than the bound is never pushed
             # (g ≥ its distance from the start): leave it out of every vectorised step.
             vis = vis.within(start, goal, bound)
-        self.vis = vis
         self.bound = bound
         n = self.n = len(vis)
+        # Taut pruning needs every corner a shortcut could bend around (module docstring).
+        self.taut = taut and vis.complete
         self.xy: FloatArray = np.vstack([vis.xy, [goal], [start]])
         self.goal_id, self.start_id = n, n + 1
+        #: The same points as plain tuples, for the per-edge code.
+        self.points: list[XY] = [(x, y) for x, y in self.xy.tolist()]
+        # The columns of the nodes an edge can lead to (every corner and the goal).
+        self.x_m: FloatArray = np.ascontiguousarray(self.xy[: n + 1, 0])
+        self.y_m: FloatArray = np.ascontiguousarray(self.xy[: n + 1, 1])
         self.h: FloatArray = np.hypot(self.xy[:, 0] - goal[0], self.xy[:, 1] - goal[1])
+        self.h_to: FloatArray = self.h[: n + 1]
+        #: The bound with a margin for the first cut in :meth:`candidates` (``None``: no
+        #: bound).
+        self.reach_m = bound + 1e-9 * (1.0 + bound) if math.isfinite(bound) else None
         # Tangent at v: both ring neighbours of v on one side of the line u→v (checked per
         # u). The goal has no tangent constraint: its zero offsets always pass.
         self.vprev_dx = np.concatenate([vis.prev[:, 0] - vis.xy[:, 0], [0.0]])
         self.vprev_dy = np.concatenate([vis.prev[:, 1] - vis.xy[:, 1], [0.0]])
         self.vnext_dx = np.concatenate([vis.next[:, 0] - vis.xy[:, 0], [0.0]])
         self.vnext_dy = np.concatenate([vis.next[:, 1] - vis.xy[:, 1], [0.0]])
+        # A direction from each corner into what is blocked there (the obstacle; outside the
+        # boundary for its reflex corners): the sum of the offsets to its ring neighbours,
+        # which lies inside the cone they span (a convex corner's cone is under 180°).
+        cone_dx = (self.vprev_dx[:n] + self.vnext_dx[:n]).tolist()
+        cone_dy = (self.vprev_dy[:n] + self.vnext_dy[:n]).tolist()
+        self.cone: list[tuple[float, float]] = list(zip(cone_dx, cone_dy, strict=True))
 
-    def candidates(self, u: int, g: float, closed: npt.NDArray[np.bool_]
-                   ) -> tuple[list[float], list[float], list[int]] | None:
-        """The edges out of ``u`` (reached at cost ``g``) worth pushing: to open nodes,
-        tangent at both ends, within the bound; as ``(f, g, v)`` lists sorted as the heap
-        would pop them (by f, then g, then node). ``None`` when there are none."""
-        n, vis = self.n, self.vis
-        ux, uy = self.xy[u]
-        dx = self.xy[: n + 1, 0] - ux
-        dy = self.xy[: n + 1, 1] - uy
-        ok = ~closed[: n + 1]
-        c1 = _cross(dx, dy, self.vprev_dx, self.vprev_dy)
-        c2 = _cross(dx, dy, self.vnext_dx, self.vnext_dy)
-        ok &= (c1 * c2) >= 0.0
-        if u < n:
+    def candidates(self, u: int, g: float, parent: int, open_nodes: _OpenNodes
+                   ) -> tuple[FloatArray, FloatArray, IntArray] | None:
+        """The edges out of ``u`` (reached at cost ``g`` from ``parent``, -1 for the start)
+        worth pushing: to ``open_nodes``, within the bound, tangent at both ends, taut at
+        ``u``; as arrays ``(f, g, v)`` sorted as the heap would pop them (by f, then g, then
+        node). ``None`` when there are none.
+
+        Each test keeps or drops an edge on its own, so they run in the order that costs
+        least: over every open node only a cut by distance, then on fewer and fewer."""
+        ux, uy = self.points[u]
+        nodes = open_nodes
+        m = len(nodes.ids)
+        dx = np.subtract(nodes.x_m, ux, out=nodes.work_dx[:m])
+        dy = np.subtract(nodes.y_m, uy, out=nodes.work_dy[:m])
+        if self.reach_m is None:
+            at = np.flatnonzero(nodes.open)
+        else:
+            # Within the bound: |uv| ≤ bound - g - h(v). The bound test below computes |uv|
+            # with hypot, far too slow for every node; squared, with the margin of reach_m
+            # far above the rounding of either side, this keeps every edge that test keeps
+            # (and the odd one it drops).
+            reach = np.subtract(self.reach_m - g, nodes.h, out=nodes.work_reach[:m])
+            np.maximum(reach, 0.0, out=reach)
+            reach *= reach
+            dist_sq = np.multiply(dx, dx, out=nodes.work_dist_sq[:m])
+            dist_sq += np.multiply(dy, dy, out=nodes.work_dy2[:m])
+            ok = np.less_equal(dist_sq, reach, out=nodes.work_ok[:m])
+            ok &= nodes.open
+            at = np.flatnonzero(ok)
+        v = nodes.ids[at]
+        vdx, vdy = dx[at], dy[at]
+        if u < self.n:
             # Tangent at u: u's own neighbours on one side of u→v.
-            pdx, pdy = vis.prev[u, 0] - ux, vis.prev[u, 1] - uy
-            ndx, ndy = vis.next[u, 0] - ux, vis.next[u, 1] - uy
-            ok &= (_cross(dx, dy, pdx, pdy) * _cross(dx, dy, ndx, ndy)) >= 0.0
-        dist = np.hypot(dx, dy)
-        g_new = g + dist
-        f_new = g_new + self.h[: n + 1]
-        ok &= f_new <= self.bound
-        candidates = np.flatnonzero(ok)
-        if not len(candidates):
+            pdx, pdy = self.vprev_dx[u], self.vprev_dy[u]
+            ndx, ndy = self.vnext_dx[u], self.vnext_dy[u]
+            at = np.flatnonzero(((vdx * pdy - vdy * pdx) * (vdx * ndy - vdy * ndx)) >= 0.0)
+            v, vdx, vdy = v[at], vdx[at], vdy[at]
+            if self.taut and parent >= 0:
+                at = np.flatnonzero(self._taut_at(u, parent, vdx, vdy))
+                v, vdx, vdy = v[at], vdx[at], vdy[at]
+        # Tangent at v.
+        at = np.flatnonzero(((vdx * self.vprev_dy[v] - vdy * self.vprev_dx[v])
+                             * (vdx * self.vnext_dy[v] - vdy * self.vnext_dx[v])) >= 0.0)
+        v, vdx, vdy = v[at], vdx[at], vdy[at]
+        g_v = np.hypot(vdx, vdy)
+        g_v += g
+        f_v = g_v + self.h_to[v]
+        at = np.flatnonzero(f_v <= self.bound)
+        if not len(at):
             return None
-        order = np.lexsort((candidates, g_new[candidates], f_new[candidates]))
-        v_sorted = candidates[order]
-        return f_new[v_sorted].tolist(), g_new[v_sorted].tolist(), v_sorted.tolist()
+        v, g_v, f_v = v[at], g_v[at], f_v[at]
+        order = np.lexsort((v, g_v, f_v))
+        return f_v[order], g_v[order], v[order]
+
+    def _taut_at(self, u: int, parent: int, dx: FloatArray, dy: FloatArray
+                 ) -> npt.NDArray[np.bool_]:
+        """Which edges u→v (offsets ``dx``, ``dy``, all tangent at u) a shortest route may
+        take after ``parent`` → u: those that turn around what is blocked at u.
+
+        Why the others are never taken. A* closes u through ``parent`` p on a shortest path
+        to u, so a route through u arrives along p→u. Suppose a shortest route ran p→u→v,
+        turning at u (p, u, v not on one line). Both legs are tangent at u, so u's blocked
+        cone (under 180°: a convex corner, or the outside at a reflex corner of the
+        boundary) lies within one of the four sectors the lines p-u and u-v make at u. If
+        that is not the sector inside the turn (between u→p and u→v), the inside of the turn
+        is free near u, and cutting the corner there, between points of u→p and u→v close to
+        u, is strictly shorter and free. Pulled taut around whatever lies in the triangle p,
+        u, v, that shorter route is one of this graph: it bends only at convex corners
+        (every corner is a node; with a subset of them this pruning is off), its legs are
+        bitangent, and its corners are within the bound, being on a route shorter than the
+        shortest. That contradicts the route being shortest. The argument holds for every
+        shortest route, so ties do not matter: with several shortest paths to u, each one
+        is a way through u, and none can go on to v either.
+
+        The sector is the one holding ``cone`` (strictly inside the cone). A sign within
+        rounding of zero (a straight continuation, ``cone`` along a line) decides nothing:
+        the edge is kept. Each cross product counts only beyond ``_SIGN_TOLERANCE`` of a
+        bound on the terms it subtracts: |x0·y1| + |x1·y0| ≤ (|x0| + |x1|)·(|y0| + |y1|).
+        """
+        px, py = self.points[parent]
+        ux, uy = self.points[u]
+        ax, ay = ux - px, uy - py
+        cx, cy = self.cone[u]
+        # The sign of cross(a, cone) says on which side of p→u the cone lies. Flipping the
+        # signs of a and of the cone when it is right of p→u leaves what is tested the same
+        # (the cone is inside the turn when cross(a, cone), cross(a, v - u) and
+        # cross(v - u, cone) all have one sign) and the cone left of p→u: then the turn is
+        # slack when it goes right, or goes left with the cone right of u→v.
+        side = ax * cy - ay * cx
+        side_tolerance = (abs(ax * cy) + abs(ay * cx)) * _SIGN_TOLERANCE
+        size = np.abs(dx)
+        size += np.abs(dy)
+        if side < -side_tolerance:
+            ax, ay, cx, cy = -ax, -ay, -cx, -cy
+        turn = ax * dy - ay * dx  # cross(a, v - u): > 0 turning left
+        turn_tolerance = size * (_SIGN_TOLERANCE * (abs(ax) + abs(ay)))
+        cone_side = dx * cy - dy * cx  # cross(v - u, cone): > 0 with the cone left of u→v
+        cone_tolerance = size * (_SIGN_TOLERANCE * (abs(cx) + abs(cy)))
+        left = turn > turn_tolerance
+        if abs(side) > side_tolerance:
+            right = turn < -turn_tolerance
+            return ~(right | (left & (cone_side < -cone_tolerance)))
+        # The cone along p→u (within rounding): only the line u-v decides.
+        right = turn < -turn_tolerance
+        return ~((left & (cone_side < -cone_tolerance))
+                 | (right & (cone_side > cone_tolerance)))
 
     def point(self, i: int) -> XY:
-        return (float(self.xy[i, 0]), float(self.xy[i, 1]))
+        return self.points[i]
+
+
+#: A heap entry: an edge's (f, g, target, source, rank among the source's edges).
+Key = tuple[float, float, int, int, int]
+
+
+class _OpenNodes:
+    """The nodes an edge can still lead to (corners and the goal not yet closed), as the
+    arrays :meth:`_Graph.candidates` reads for each expansion: ``ids`` and their columns, an
+    ``open`` mask, and scratch space. Closed nodes are only masked at first; once a quarter
+    of the rows are closed, the arrays are rebuilt without them (a search closes about half
+    of its nodes, so the late expansions read far fewer rows)."""
+
+    def __init__(self, graph: _Graph) -> None:
+        self.graph = graph
+        size = graph.n + 1
+        self.work_dx, self.work_dy = np.empty(size), np.empty(size)
+        self.work_reach, self.work_dist_sq = np.empty(size), np.empty(size)
+        self.work_dy2 = np.empty(size)
+        self.work_ok = np.empty(size, dtype=bool)
+        #: Each node's row in the arrays (valid for the nodes in ``ids``).
+        self.row = np.arange(size)
+        self._keep(np.arange(size))
+
+    def _keep(self, ids: npt.NDArray[np.int64]) -> None:
+        graph = self.graph
+        self.ids = ids
+        self.x_m, self.y_m, self.h = graph.x_m[ids], graph.y_m[ids], graph.h_to[ids]
+        self.open = np.ones(len(ids), dtype=bool)
+        self.row[ids] = np.arange(len(ids))
+        self.closed_rows = 0
+
+    def close(self, v: int) -> None:
+        self.open[self.row[v]] = False
+        self.closed_rows += 1
+        if 4 * self.closed_rows > len(self.ids):
+            self._keep(self.ids[self.open])
+
+
+class _Edges:
+    """The candidate edges of one expanded node ``u``, sorted as the heap pops them: their
+    keys (arrays ``f``, ``g``, ``v_arr``; the targets also as the list ``v``, read for each
+    edge passed over), which of them an obstacle already found is known to block, the
+    non-convex obstacles found blocking some (tested edge by edge), and ``next``: the one in
+    the heap (all before it are done). A search holds one per expanded node, so only what
+    the search reads is kept."""
+
+    __slots__ = ("blocked", "f", "g", "next", "others", "v", "v_arr")
+
+    def __init__(self, f: FloatArray, g: FloatArray, v: IntArray) -> None:
+        self.f, self.g, self.v_arr = f, g, v
+        self.v: list[int] = v.tolist()
+        self.blocked = bytearray(len(self.v))
+        self.others: list[int] = []
+        self.next = 0
+
+    def key(self, k: int, u: int) -> Key:
+        """The heap entry of the ``k``-th edge (``u``: the node they leave)."""
+        return float(self.f[k]), float(self.g[k]), self.v[k], u, k
 
 
 class _AStar:
     """The lazy A* over a :class:`_Graph`: which nodes are closed, from where, and the work
-    done (nodes expanded, edges tested)."""
+    done (nodes expanded, edges tested). With ``skip_known_blocked`` (and the occluder
+    cache), edges known to be blocked never enter the heap (:meth:`run`)."""
 
-    def __init__(self, scene: Scene, graph: _Graph, max_edge_checks: int | None) -> None:
+    def __init__(self, scene: Scene, graph: _Graph, max_edge_checks: int | None, *,
+                 occluder_cache: bool, skip_known_blocked: bool) -> None:
         self.scene = scene
+        self.index = scene.visibility_index
         self.graph = graph
         self.max_edge_checks = max_edge_checks
-        self.closed = np.zeros(graph.n + 2, dtype=bool)
-        self.parent = np.full(graph.n + 2, -1, dtype=np.int64)
+        self.occluder_cache = occluder_cache
+        self.skip_known_blocked = skip_known_blocked and occluder_cache
+        self.closed = bytearray(graph.n + 2)
+        self.parent = [-1] * (graph.n + 2)
         self.expanded = 0
         self.checked = 0
+        self._planes: dict[int, Planes | None] = {}
+        #: ``closed`` as an array (a view: it follows every change).
+        self._closed_view = np.frombuffer(self.closed, dtype=np.bool_)
 
-    def run(self) -> None:
-        """Search from the start until the goal is closed or the heap runs dry."""
-        graph, closed = self.graph, self.closed
-        # Each heap entry is the next untested edge of one expanded node: (f, g, v, u, k), the
-        # k-th of u's candidates sorted by f. Popping it pushes u's (k + 1)-th. The heap pops
-        # the edges in the order a heap of every candidate edge would (same keys), but holds
-        # one entry per expanded node instead of thousands.
-        heap: list[tuple[float, float, int, int, int]] = [
-            (graph.h[graph.start_id], 0.0, graph.start_id, -1, 0)]
-        successors: dict[int, tuple[list[float], list[float], list[int]]] = {}
+    def run(self) -> bool:
+        """Search from the start until the goal is closed or the heap runs dry; ``False`` as
+        soon as the count of known-blocked edges cannot be trusted (then search again without
+        ``skip_known_blocked``).
+
+        Each heap entry is the next edge of one expanded node u: ``(f, g, v, u, k)``, the
+        k-th of u's candidates sorted by f. Popping it pushes u's next one. The heap pops the
+        edges in the order a heap of every candidate edge would (same keys, all distinct),
+        but holds one entry per expanded node instead of thousands.
+
+        An edge whose pop would change nothing is passed over: u's next edge is pushed in its
+        place, and the others still pop in the same order (it was not the smallest before its
+        time, and the next edge is larger). An edge to a closed node is one; so, with
+        ``skip_known_blocked``, is a known-blocked edge, but for the count: it counts as
+        tested if it would have popped with its target still open. That count is made at the
+        end from the keys. If every edge pushed is larger than the pop that pushed it, the
+        pops come in key order, and such an edge would have popped with its target open
+        exactly when its key is below the last pop and below the pop that closed its target.
+        Only rounding can put a node's first edge below the pop that closed the node (f would
+        have to fall along an edge); each expansion checks.
+        """
+        graph, closed, parent = self.graph, self.closed, self.parent
+        goal_id = graph.goal_id
+        open_nodes = _OpenNodes(graph)
+        skip = self.skip_known_blocked
+        limit = math.inf if self.max_edge_checks is None else self.max_edge_checks
+        # The pop that closed each node (skipping: for the count).
+        closing: list[Key | None] = [None] * (graph.n + 2)
+        last: Key | None = None
+        start: Key = (float(graph.h[graph.start_id]), 0.0, graph.start_id, -1, 0)
+        heap: list[Key] = [start]
+        successors: dict[int, _Edges] = {}
+        heappop, heapreplace, heappush = heapq.heappop, heapq.heapreplace, heapq.heappush
+        checked = 0
         while heap:
-            _f, g, u, par, k = heapq.heappop(heap)
-            if par >= 0:
-                f_list, g_list, v_list = successors[par]
-                if k + 1 < len(v_list):
-                    heapq.heappush(heap, (f_list[k + 1], g_list[k + 1], v_list[k + 1], par,
-                                          k + 1))
-            if closed[u]:
-                continue
-            if par >= 0 and not self._leg_usable(par, u):
-                continue
-            closed[u] = True
-            self.parent[u] = par
-            if u == graph.goal_id:
-                return
+            top = heap[0]
+            _f, g, v, u, k = top
+            if u >= 0:
+                edges = successors[u]
+                if closed[v]:
+                    free = False
+                else:
+                    checked += 1
+                    if checked > limit:
+                        raise SearchBudgetExceeded(f"more than {self.max_edge_checks} edges tested")
+                    free = not edges.blocked[k] and self._edge_free(edges, u, k, v)
+                v_list, blocked = edges.v, edges.blocked
+                later, end = k + 1, len(v_list)
+                while later < end and (closed[v_list[later]] or (skip and blocked[later])):
+                    later += 1
+                edges.next = later
+                if later < end:
+                    heapreplace(heap, edges.key(later, u))
+                else:
+                    heappop(heap)
+                if not free:
+                    continue
+            else:
+                heappop(heap)
+            closed[v] = True
+            parent[v] = u
+            closing[v] = top
+            if v == goal_id:
+                last = top
+                break
+            if v < goal_id:  # not the start, which no edge leads to
+                open_nodes.close(v)
             self.expanded += 1
-            found = graph.candidates(u, g, closed)
+            found = graph.candidates(v, g, u, open_nodes)
             if found is not None:
-                successors[u] = found
-                f_sorted, g_sorted, v_sorted = found
-                heapq.heappush(heap, (f_sorted[0], g_sorted[0], v_sorted[0], u, 0))
+                successors[v] = edges = _Edges(*found)
+                first = edges.key(0, v)
+                if skip and not first > top:
+                    return False
+                heappush(heap, first)
+        if skip:
+            checked += _skipped_pops(successors, closing, last)
+        self.checked = checked
+        return True
 
-    def _leg_usable(self, par: int, u: int) -> bool:
-        """Whether the popped edge ``par → u`` is free; counts the test against the budget."""
-        self.checked += 1
-        if self.max_edge_checks is not None and self.checked > self.max_edge_checks:
-            raise SearchBudgetExceeded(f"more than {self.max_edge_checks} edges tested")
-        a, b = self.graph.point(par), self.graph.point(u)
-        if self.scene.visibility_index.blocked(a, b):
-            return False
+    def _edge_free(self, edges: _Edges, u: int, k: int, v: int) -> bool:
+        """Whether ``u``'s ``k``-th edge, to ``v`` (not known to be blocked), is free."""
+        a, b = self.graph.points[u], self.graph.points[v]
+        index = self.index
+        if not self.occluder_cache:
+            if index.blocked(a, b):
+                return False
+        else:
+            # The edges out of one node are mostly blocked by the few obstacles next to it.
+            # Each one found blocking an edge is tested at once against the node's edges
+            # still to come (vectorised, with the very arithmetic of the walk's test, so the
+            # answers are the walk's): the edges it blocks are then known blocked (see run).
+            # Non-convex ones are tried one edge at a time, before the walk.
+            others = edges.others
+            for j, i in enumerate(others):
+                if index.passes_through(i, a, b):
+                    if j:
+                        others.insert(0, others.pop(j))
+                    return False
+            blocking = index.first_blocking(a, b)
+            if blocking is not None:
+                if not self._mark_blocked(edges, k + 1, blocking, a):
+                    others.insert(0, blocking)
+                return False
         # Every corner searched is inside the boundary (the corner table holds only those),
         # and so are start and goal: inside a convex boundary so is every leg between them.
         return self.scene.boundary_is_convex or self.scene.segment_inside_boundary(a, b)
+
+    def _mark_blocked(self, edges: _Edges, first: int, obstacle: int, a: XY) -> bool:
+        """Mark the edges from ``first`` on that pass through ``obstacle`` as blocked, by
+        :func:`_passes_through_all`; ``False`` (nothing marked) when it is not convex."""
+        if obstacle in self._planes:
+            planes = self._planes[obstacle]
+        else:
+            planes = self._planes[obstacle] = _half_planes(self.index, obstacle)
+        if planes is None:
+            return False
+        # Only the edges still to be decided: not known blocked, to nodes still open.
+        todo = np.frombuffer(edges.blocked, dtype=np.bool_)[first:] == 0
+        todo &= ~self._closed_view[edges.v_arr[first:]]
+        rest = np.flatnonzero(todo)
+        if not len(rest):
+            return True
+        rest += first
+        # The offsets as candidates() made them (the same subtraction).
+        targets = edges.v_arr[rest]
+        graph = self.graph
+        hit = _passes_through_all(planes, a, graph.x_m[targets] - a[0], graph.y_m[targets] - a[1])
+        blocked = edges.blocked
+        for j in rest[hit].tolist():
+            blocked[j] = 1
+        return True
 
     def path_points(self) -> tuple[XY, ...]:
         """The route found, from the start to the (closed) goal."""
         path = [self.graph.goal_id]
         while path[-1] != self.graph.start_id:
-            path.append(int(self.parent[path[-1]]))
+            path.append(self.parent[path[-1]])
         return tuple(self.graph.point(i) for i in reversed(path))
+
+
+Planes = tuple[FloatArray, FloatArray, FloatArray]
+
+
+def _half_planes(index: SegmentIndex, obstacle: int) -> Planes | None:
+    """The half-planes n·x < c of a convex obstacle of ``index`` as columns (nx, ny, c),
+    shaped to broadcast against a row of edges; ``None`` for a non-convex one. They are the
+    index's own rows, the ones its test reads."""
+    if not index._convex[obstacle]:
+        return None
+    rows = index._plane_rows[index._plane_offsets[obstacle]:index._plane_offsets[obstacle + 1]]
+    return rows[:, 0:1].copy(), rows[:, 1:2].copy(), rows[:, 2:3].copy()
+
+
+def _passes_through_all(planes: Planes, p: XY, dx: FloatArray, dy: FloatArray
+                        ) -> npt.NDArray[np.bool_]:
+    """:meth:`SegmentIndex.passes_through` of the convex obstacle with ``planes`` for the
+    segments from ``p`` by each offset (``dx``, ``dy``), all at once, with the same result.
+
+    It is the same Cyrus–Beck clipping, operation for operation (IEEE float64 arithmetic
+    gives the same in numpy elementwise as in Python): the loop there leaves early only when
+    its answer can no longer change, so the span clipped is the largest entry and the
+    smallest exit over all the planes.
+    """
+    nx, ny, c = planes
+    px, py = p
+    num = c - (nx * px + ny * py)
+    den = nx * dx + ny * dy
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = num / den
+    t_exit = np.where(den > 0.0, t, 1.0).min(axis=0)
+    t_enter = np.where(den < 0.0, t, 0.0).max(axis=0)
+    outside = ((den == 0.0) & (num <= 0.0)).any(axis=0)
+    length_m = np.sqrt(dx * dx + dy * dy)
+    return (t_enter < t_exit) & ~outside & (
+        (length_m == 0.0) | ((t_exit - t_enter) * length_m > INTERIOR_TOLERANCE_M))
+
+
+def _skipped_pops(successors: dict[int, _Edges], closing: list[Key | None],
+                  last: Key | None) -> int:
+    """How many known-blocked edges passed over would have popped with their target open,
+    when the pops come in key order (:meth:`_AStar.run`): those below the last pop (``None``:
+    the heap ran dry) and below their target's closing pop (``None``: never closed). Keys
+    compare as the heap's tuples ``(f, g, v, u, k)`` do, element by element."""
+    parts = []
+    for source, edges in successors.items():
+        if edges.next:
+            at = np.flatnonzero(np.frombuffer(edges.blocked, dtype=np.uint8, count=edges.next))
+            if len(at):
+                parts.append((edges.f[at], edges.g[at], edges.v_arr[at],
+                              np.full(len(at), source), at))
+    if not parts:
+        return 0
+    f, g, v, u, k = (np.concatenate(column) for column in zip(*parts, strict=True))
+    never: Key = (math.inf, 0.0, 0, 0, 0)
+    cf, cg, _cv, cu, ck = (np.asarray(column)[v] for column in zip(
+        *(key if key is not None else never for key in closing), strict=True))
+    # Below the target's closing key (the target is the same, so v compares equal).
+    counted = (f < cf) | ((f == cf) & ((g < cg) | ((g == cg) & (
+        (u < cu) | ((u == cu) & (k < ck))))))
+    if last is not None:
+        lf, lg, lv, lu, lk = last
+        counted &= (f < lf) | ((f == lf) & ((g < lg) | ((g == lg) & (
+            (v < lv) | ((v == lv) & ((u < lu) | ((u == lu) & (k < lk))))))))
+    return int(np.count_nonzero(counted))
