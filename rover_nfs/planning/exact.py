@@ -53,6 +53,7 @@ every obstacle.
 from __future__ import annotations
 
 import heapq
+import itertools
 import math
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -365,24 +366,22 @@ class _OpenNodes:
 
 class _Edges:
     """The candidate edges of one expanded node ``u``, sorted as the heap pops them: their
-    keys (arrays ``f``, ``g``, ``v_arr``; the targets also as the list ``v``, read for each
-    edge passed over), which of them an obstacle already found is known to block, the
-    non-convex obstacles found blocking some (tested edge by edge), and ``next``: the one in
-    the heap (all before it are done). A search holds one per expanded node, so only what
-    the search reads is kept."""
+    keys (arrays ``f``, ``g``, ``v``), which of them an obstacle already found is known to
+    block, the non-convex obstacles found blocking some (tested edge by edge), and
+    ``next``: the one in the heap (all before it are done). A search holds one per expanded
+    node, millions of edges on a large map: 25 bytes each."""
 
-    __slots__ = ("blocked", "f", "g", "next", "others", "v", "v_arr")
+    __slots__ = ("blocked", "f", "g", "next", "others", "v")
 
     def __init__(self, f: FloatArray, g: FloatArray, v: IntArray) -> None:
-        self.f, self.g, self.v_arr = f, g, v
-        self.v: list[int] = v.tolist()
-        self.blocked = bytearray(len(self.v))
+        self.f, self.g, self.v = f, g, v
+        self.blocked = bytearray(len(v))
         self.others: list[int] = []
         self.next = 0
 
     def key(self, k: int, u: int) -> Key:
         """The heap entry of the ``k``-th edge (``u``: the node they leave)."""
-        return float(self.f[k]), float(self.g[k]), self.v[k], u, k
+        return float(self.f[k]), float(self.g[k]), int(self.v[k]), u, k
 
 
 class _AStar:
@@ -452,9 +451,10 @@ class _AStar:
                     if checked > limit:
                         raise SearchBudgetExceeded(f"more than {self.max_edge_checks} edges tested")
                     free = not edges.blocked[k] and self._edge_free(edges, u, k, v)
-                v_list, blocked = edges.v, edges.blocked
-                later, end = k + 1, len(v_list)
-                while later < end and (closed[v_list[later]] or (skip and blocked[later])):
+                blocked, targets = edges.blocked, edges.v
+                later, end = k + 1, len(blocked)
+                # Known-blocked edges first: they need no look at their target.
+                while later < end and ((skip and blocked[later]) or closed[targets[later]]):
                     later += 1
                 edges.next = later
                 if later < end:
@@ -525,13 +525,13 @@ class _AStar:
             return False
         # Only the edges still to be decided: not known blocked, to nodes still open.
         todo = np.frombuffer(edges.blocked, dtype=np.bool_)[first:] == 0
-        todo &= ~self._closed_view[edges.v_arr[first:]]
+        todo &= ~self._closed_view[edges.v[first:]]
         rest = np.flatnonzero(todo)
         if not len(rest):
             return True
         rest += first
         # The offsets as candidates() made them (the same subtraction).
-        targets = edges.v_arr[rest]
+        targets = edges.v[rest]
         graph = self.graph
         hit = _passes_through_all(planes, a, graph.x_m[targets] - a[0], graph.y_m[targets] - a[1])
         blocked = edges.blocked
@@ -589,25 +589,36 @@ def _skipped_pops(successors: dict[int, _Edges], closing: list[Key | None],
     """How many known-blocked edges passed over would have popped with their target open,
     when the pops come in key order (:meth:`_AStar.run`): those below the last pop (``None``:
     the heap ran dry) and below their target's closing pop (``None``: never closed). Keys
-    compare as the heap's tuples ``(f, g, v, u, k)`` do, element by element."""
-    parts = []
-    for source, edges in successors.items():
-        if edges.next:
-            at = np.flatnonzero(np.frombuffer(edges.blocked, dtype=np.uint8, count=edges.next))
-            if len(at):
-                parts.append((edges.f[at], edges.g[at], edges.v_arr[at],
-                              np.full(len(at), source), at))
-    if not parts:
-        return 0
-    f, g, v, u, k = (np.concatenate(column) for column in zip(*parts, strict=True))
+    compare as the heap's tuples ``(f, g, v, u, k)`` do, element by element. The edges are
+    compared a few hundred thousand at a time (a large map passes over millions)."""
     never: Key = (math.inf, 0.0, 0, 0, 0)
-    cf, cg, _cv, cu, ck = (np.asarray(column)[v] for column in zip(
+    closed_f, closed_g, _closed_v, closed_u, closed_k = (np.asarray(column) for column in zip(
         *(key if key is not None else never for key in closing), strict=True))
-    # Below the target's closing key (the target is the same, so v compares equal).
-    counted = (f < cf) | ((f == cf) & ((g < cg) | ((g == cg) & (
-        (u < cu) | ((u == cu) & (k < ck))))))
-    if last is not None:
-        lf, lg, lv, lu, lk = last
-        counted &= (f < lf) | ((f == lf) & ((g < lg) | ((g == lg) & (
-            (v < lv) | ((v == lv) & ((u < lu) | ((u == lu) & (k < lk))))))))
-    return int(np.count_nonzero(counted))
+    count = 0
+    parts: list[tuple[FloatArray, FloatArray, IntArray, IntArray, IntArray]] = []
+    size = 0
+    for source, edges in itertools.chain(successors.items(), [(-1, None)]):
+        if edges is not None:
+            if not edges.next:
+                continue
+            at = np.flatnonzero(np.frombuffer(edges.blocked, dtype=np.uint8, count=edges.next))
+            if not len(at):
+                continue
+            parts.append((edges.f[at], edges.g[at], edges.v[at], np.full(len(at), source), at))
+            size += len(at)
+            if size < 1 << 18:
+                continue
+        if not parts:
+            break
+        f, g, v, u, k = (np.concatenate(column) for column in zip(*parts, strict=True))
+        parts, size = [], 0
+        cf, cg, cu, ck = closed_f[v], closed_g[v], closed_u[v], closed_k[v]
+        # Below the target's closing key (the target is the same, so v compares equal).
+        counted = (f < cf) | ((f == cf) & ((g < cg) | ((g == cg) & (
+            (u < cu) | ((u == cu) & (k < ck))))))
+        if last is not None:
+            lf, lg, lv, lu, lk = last
+            counted &= (f < lf) | ((f == lf) & ((g < lg) | ((g == lg) & (
+                (v < lv) | ((v == lv) & ((u < lu) | ((u == lu) & (k < lk))))))))
+        count += int(np.count_nonzero(counted))
+    return count
