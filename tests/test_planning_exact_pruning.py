@@ -12,8 +12,9 @@ import math
 
 import numpy as np
 import pytest
+from shapely.geometry import Polygon, box
 
-from rover_nfs import prepare
+from rover_nfs import Map, NoRouteError, prepare
 from rover_nfs.planning import exact
 from rover_nfs.planning.exact import SearchBudgetExceeded, VisibilityNodes, plan_exact
 from rover_nfs.planning.route import path_length_m
@@ -47,6 +48,32 @@ def dijkstra_length_m(scene: Scene, start: XY, goal: XY) -> float:
     return math.inf
 
 
+def l_field(seed: int) -> tuple[Map, list[tuple[XY, XY]]]:
+    """L-shaped (non-convex) obstacles and boxes in an L-shaped (non-convex) boundary, and a
+    few start/goal pairs in free space."""
+    rng = np.random.default_rng(seed)
+    shapes: list[Polygon] = []
+    for i, j in itertools.product(range(4), range(4)):
+        x, y = 12.0 * i + float(rng.uniform(0, 3)), 12.0 * j + float(rng.uniform(0, 3))
+        if (i + j) % 2:
+            shapes.append(Polygon([(x, y), (x + 7, y), (x + 7, y + 2), (x + 2, y + 2),
+                                   (x + 2, y + 7), (x, y + 7)]))
+        else:
+            shapes.append(box(x, y, x + 4, y + 3))
+    boundary = Polygon([(-6, -6), (52, -6), (52, 52), (26, 52), (26, 30), (-6, 30)])
+    map_ = Map.create(shapes, boundary=boundary)
+    prepared = prepare(map_, 0.5)
+    free: list[XY] = []
+    while len(free) < 6:
+        point = (float(rng.uniform(-5, 51)), float(rng.uniform(-5, 51)))
+        try:
+            prepared.check_endpoint("point", point)
+        except NoRouteError:
+            continue
+        free.append(point)
+    return map_, list(zip(free[::2], free[1::2], strict=True))
+
+
 def trace_of(result: exact.ExactResult) -> tuple[int, int, int]:
     return result.trace.nodes, result.trace.expanded, result.trace.edges_checked
 
@@ -62,6 +89,18 @@ def test_route_is_the_brute_force_shortest(n_obstacles: int, seed: int) -> None:
             found = plan_exact(scene, start, goal, upper_bound_m=bound)
             assert path_length_m(found.points) == pytest.approx(reference_m, abs=1e-9)
             assert found.points == plain.points
+
+
+def test_route_is_the_brute_force_shortest_among_non_convex_shapes() -> None:
+    map_, pairs = l_field(seed=1)
+    scene = prepare(map_, 0.5).exact_scene
+    assert not scene.boundary_is_convex
+    for start, goal in pairs:
+        reference_m = dijkstra_length_m(scene, start, goal)
+        plain = plan_exact(scene, start, goal, taut_pruning=False, occluder_cache=False)
+        found = plan_exact(scene, start, goal)
+        assert path_length_m(found.points) == pytest.approx(reference_m, abs=1e-9)
+        assert found.points == plain.points
 
 
 def test_taut_pruning_tests_fewer_edges_for_the_same_route() -> None:
@@ -99,6 +138,10 @@ def known_blocked_cases() -> list[tuple[Scene, XY, XY]]:
     prepared = prepare(field, 0.5)
     cases += [(prepared.exact_scene, s, g)
               for s, g in random_endpoints(field, 4, seed=5, clearance_m=0.5)]
+    # Non-convex obstacles: tested edge by edge, not vectorised.
+    l_map, pairs = l_field(seed=2)
+    prepared = prepare(l_map, 0.5)
+    cases += [(prepared.exact_scene, s, g) for s, g in pairs]
     return cases
 
 
