@@ -307,6 +307,14 @@ class SegmentIndex:
         found = self._scan(p, q, first_only=True)
         return found[0][0] if found else None
 
+    def convex_half_planes(self, i: int) -> FloatArray | None:
+        """The open half-planes ``n·x < c`` of obstacle ``i`` as rows ``(nx, ny, c)``, the
+        ones its test reads, when it is tested as a convex polygon; ``None`` when it is not
+        (its test goes to GEOS). For tests of many segments against one obstacle at once."""
+        if not self._convex[i]:
+            return None
+        return self._plane_rows[self._plane_offsets[i]:self._plane_offsets[i + 1]]
+
     def passes_through(self, i: int, p: Sequence[float], q: Sequence[float]) -> bool:
         """Whether P→Q passes through the interior of obstacle ``i``, by the same test (and
         the same arithmetic) as :meth:`blocked` applies to each obstacle it meets."""

@@ -11,7 +11,7 @@ from rover_nfs.maps.model import Map
 from rover_nfs.maps.model import Point as XY
 from rover_nfs.planning.exact import plan_exact
 from rover_nfs.planning.nfs import NfsFailure, plan_nfs
-from rover_nfs.planning.refine import plan_nfs_improved
+from rover_nfs.planning.refine import LOOK_BACK_DESTINATIONS, plan_nfs_improved
 from rover_nfs.planning.route import (
     ExactTrace,
     NfsTrace,
@@ -144,10 +144,12 @@ def plan(
 
 
 def _nfs_route_length(prepared: PreparedMap, start: XY, goal: XY) -> float:
-    """Length of NFS's taut route: valid on the exact view too (hulls contain the true shapes),
-    so an upper bound for the exact search."""
+    """Length of NFS's taut route (with ``nfs``'s look-back: any valid route bounds the
+    search, and the paper's rule costs a long route quadratic work): valid on the exact view
+    too (hulls contain the true shapes), so an upper bound for the exact search."""
     scene = prepared.nfs_scene
     if scene.obstacle_containing(start) or scene.obstacle_containing(goal):
         raise NfsFailure("endpoint inside a merged hull")
-    return path_length_m(plan_nfs(scene, start, goal, shortcut=True).points)
+    return path_length_m(plan_nfs(scene, start, goal, shortcut=True,
+                                  look_back=LOOK_BACK_DESTINATIONS).points)
 

@@ -554,9 +554,9 @@ def _half_planes(index: SegmentIndex, obstacle: int) -> Planes | None:
     """The half-planes n·x < c of a convex obstacle of ``index`` as columns (nx, ny, c),
     shaped to broadcast against a row of edges; ``None`` for a non-convex one. They are the
     index's own rows, the ones its test reads."""
-    if not index._convex[obstacle]:
+    rows = index.convex_half_planes(obstacle)
+    if rows is None:
         return None
-    rows = index._plane_rows[index._plane_offsets[obstacle]:index._plane_offsets[obstacle + 1]]
     return rows[:, 0:1].copy(), rows[:, 1:2].copy(), rows[:, 2:3].copy()
 
 
