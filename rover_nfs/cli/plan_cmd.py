@@ -56,7 +56,7 @@ the origin, start and goal came from.
 
 EPILOG = """\
 planners:
-  nfs        Next First Search, each back-chain reaching at most 16 temporary destinations
+  nfs        Next First Search, each back-chain reaching at most 8 temporary destinations
              back, then pulled taut and re-routed among the obstacles it met (default)
   nfs-paper  Next First Search exactly as the paper describes it
   exact      the true shortest route on the inflated map (visibility graph, A*)
