@@ -27,6 +27,7 @@ from rover_nfs.cli.exit_codes import ExitCode
 from rover_nfs.errors import InputError, NoRouteError
 from rover_nfs.geodesy import LocalFrame
 from rover_nfs.maps.geojson import great_circle_m
+from rover_nfs.maps.io import cyclic_gc_paused
 from rover_nfs.maps.local_json import MAX_LOCAL_DISTANCE_M
 from rover_nfs.maps.model import Map, Point
 from rover_nfs.planning import NfsTrace, Planner, Route, plan, prepare
@@ -259,6 +260,13 @@ def register(subparsers: Any) -> None:
 
 
 def run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
+    # A one-shot plan keeps nearly all it makes (the map, both views, the index) until it
+    # ends: the collector's passes over them cost an orchard's plan about 60 ms.
+    with cyclic_gc_paused():
+        return _run(args, parser=parser)
+
+
+def _run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
     map_ = load_map_argument(args.map)
     try:
         map_ = map_with_endpoints(args, map_)
