@@ -58,7 +58,7 @@ from rover_nfs.testing import orchard, random_field
 
 CLEARANCE_M = 1.0
 #: One-shot runs per case for nfs and the floor (the median is shown); exact runs once.
-REPEATS = 3
+REPEATS = 5
 #: A one-shot exact run is stopped after this many seconds.
 EXACT_LIMIT_S = 300.0
 #: Random fields larger than this are planned with nfs only.
