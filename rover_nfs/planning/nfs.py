@@ -18,6 +18,11 @@ back-chain, a temporary source repeated, or more core steps than ``max_core_step
 search with :class:`NfsFailure`; the caller decides what to do (``rover_nfs.plan`` falls back to
 the exact planner and says so in the trace).
 
+``look_back=k`` departs from the paper where its routes grow long: each back-chain starts at
+most k temporary destinations back toward the goal (on the previous back-chain) instead of at
+the goal, so a route of n corners costs about k·n core steps instead of n²/2; where no
+back-chain finds more than k + 1 destinations the search is the paper's (``plan_nfs``).
+
 ``shortcut=True`` adds one improvement beyond the paper: the finished route is pulled taut by
 dropping the temporary sources that the route can skip (a later point is directly visible).
 By the triangle inequality that never lengthens the route.
