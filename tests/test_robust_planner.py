@@ -2,8 +2,8 @@
 
 For every query, each planner either returns a route that keeps the clearance (checked
 independently with shapely) or raises :class:`NoRouteError`; the planners agree on whether a
-route exists; ``nfs`` is never longer than ``nfs-paper`` (on maps this small its look-back
-never cuts a back-chain short) and never shorter than ``exact``; and when NFS gives up,
+route exists; ``nfs`` is never longer than ``nfs-paper`` (its look-back can make it longer on
+long routes; these are short) and never shorter than ``exact``; and when NFS gives up,
 ``route.trace`` says so and why. Every query runs under a wall-clock guard, so a planner that
 loops fails the test with the query that hung instead of stalling the suite.
 
