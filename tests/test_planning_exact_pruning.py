@@ -1,17 +1,18 @@
 """The exact planner's taut pruning and its known-blocked edges change only the work done.
 
-Checked against a brute-force search (Dijkstra over every pair of nodes, tested with the
-scene's own leg test), and against the planner with each of them turned off.
+Checked against a brute-force search (``planning_checks.brute_force_length_m``: Dijkstra over
+every pair of nodes, each leg tested with GEOS), and against the planner with each of them
+turned off.
 """
 
 from __future__ import annotations
 
-import heapq
 import itertools
 import math
 
 import numpy as np
 import pytest
+from planning_checks import brute_force_length_m
 from shapely.geometry import Polygon, box
 
 from rover_nfs import Map, NoRouteError, prepare
@@ -22,30 +23,6 @@ from rover_nfs.planning.scene import Scene
 from rover_nfs.testing import orchard, random_endpoints, random_field
 
 XY = tuple[float, float]
-
-
-def dijkstra_length_m(scene: Scene, start: XY, goal: XY) -> float:
-    """Shortest path over every pair of nodes (corners, start, goal) that ``scene.visible``
-    joins: no tangent test, no bound, nothing lazy."""
-    nodes: list[XY] = [start, *((x, y) for x, y in VisibilityNodes(scene).xy.tolist()), goal]
-    dist = [math.inf] * len(nodes)
-    dist[0] = 0.0
-    done = [False] * len(nodes)
-    heap = [(0.0, 0)]
-    while heap:
-        d, u = heapq.heappop(heap)
-        if done[u]:
-            continue
-        done[u] = True
-        if u == len(nodes) - 1:
-            return d
-        for v, q in enumerate(nodes):
-            if not done[v] and scene.visible(nodes[u], q):
-                through_u = d + math.dist(nodes[u], q)
-                if through_u < dist[v]:
-                    dist[v] = through_u
-                    heapq.heappush(heap, (through_u, v))
-    return math.inf
 
 
 def l_field(seed: int) -> tuple[Map, list[tuple[XY, XY]]]:
@@ -83,7 +60,7 @@ def test_route_is_the_brute_force_shortest(n_obstacles: int, seed: int) -> None:
     map_ = random_field(n_obstacles, seed=seed)
     scene = prepare(map_, 0.5).exact_scene
     for start, goal in random_endpoints(map_, 3, seed=seed, clearance_m=0.5):
-        reference_m = dijkstra_length_m(scene, start, goal)
+        reference_m = brute_force_length_m(scene, start, goal)
         plain = plan_exact(scene, start, goal, taut_pruning=False, occluder_cache=False)
         for bound in (None, reference_m):
             found = plan_exact(scene, start, goal, upper_bound_m=bound)
@@ -96,7 +73,7 @@ def test_route_is_the_brute_force_shortest_among_non_convex_shapes() -> None:
     scene = prepare(map_, 0.5).exact_scene
     assert not scene.boundary_is_convex
     for start, goal in pairs:
-        reference_m = dijkstra_length_m(scene, start, goal)
+        reference_m = brute_force_length_m(scene, start, goal)
         plain = plan_exact(scene, start, goal, taut_pruning=False, occluder_cache=False)
         found = plan_exact(scene, start, goal)
         assert path_length_m(found.points) == pytest.approx(reference_m, abs=1e-9)

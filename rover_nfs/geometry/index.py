@@ -359,34 +359,29 @@ class SegmentIndex:
                 tested.add(i)
                 if not convex[i]:
                     hit = self._general_crossing(i, p, q)
-                    if hit is not None:
-                        found.append(hit)
-                        if first_only:
-                            return found
-                        if from_end:
-                            latest_exit = max(latest_exit, hit[2])
-                            if len(found) > all_up_to:
-                                stop_after = 1.0 - latest_exit + _WALK_MARGIN
-                    continue
-                # Bounding-circle rejection: distance from the centre to the segment.
-                cx, cy, r = circles[i]
-                if length_sq > 0.0:
-                    t = ((cx - px) * dx + (cy - py) * dy) / length_sq
-                    t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
                 else:
-                    t = 0.0
-                ex, ey = px + t * dx - cx, py + t * dy - cy
-                if ex * ex + ey * ey >= r * r:
+                    # Bounding-circle rejection: distance from the centre to the segment.
+                    cx, cy, r = circles[i]
+                    if length_sq > 0.0:
+                        t = ((cx - px) * dx + (cy - py) * dy) / length_sq
+                        t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+                    else:
+                        t = 0.0
+                    ex, ey = px + t * dx - cx, py + t * dy - cy
+                    if ex * ex + ey * ey >= r * r:
+                        continue
+                    span = _clip_convex(planes[i] or self._planes_of(i), px, py, dx, dy,
+                                        length)
+                    hit = None if span is None else (i, span[0], span[1])
+                if hit is None:
                     continue
-                span = _clip_convex(planes[i] or self._planes_of(i), px, py, dx, dy, length)
-                if span is not None:
-                    found.append((i, span[0], span[1]))
-                    if first_only:
-                        return found
-                    if from_end:
-                        latest_exit = max(latest_exit, span[1])
-                        if len(found) > all_up_to:
-                            stop_after = 1.0 - latest_exit + _WALK_MARGIN
+                found.append(hit)
+                if first_only:
+                    return found
+                if from_end:
+                    latest_exit = max(latest_exit, hit[2])
+                    if len(found) > all_up_to:
+                        stop_after = 1.0 - latest_exit + _WALK_MARGIN
         return found
 
     def _general_crossing(self, i: int, p: Sequence[float], q: Sequence[float]) -> Crossing | None:

@@ -104,8 +104,8 @@ class VisibilityNodes:
     """
 
     def __init__(self, scene: Scene, subset: Iterable[int] | None = None) -> None:
-        # A subset (the obstacles an NFS query met) reads only its own obstacles' rings: the
-        # NFS view makes the rings of the others only if something needs them all.
+        # A subset (the obstacles an NFS query met) reads only its own obstacles' corners, not
+        # the whole corner table (an orchard of 10,000 trees has over 90,000).
         table = scene.corner_table if subset is None else scene.corners_of(subset)
         self.xy: FloatArray = np.vstack([table.xy, scene.boundary_nodes])
         self.prev: FloatArray = np.vstack([table.prev, scene.boundary_ring_prev])

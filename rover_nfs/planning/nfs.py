@@ -139,9 +139,7 @@ def _seen_run(edges: Sequence[tuple[float, float, float, float]], point: XY
     if count == 0 or count == len(sees):
         return None
     first = sees.index(True)
-    if first == 0 and not sees[-1]:
-        pass  # the run starts at edge 0
-    elif first == 0:
+    if first == 0 and sees[-1]:
         first = len(sees) - sees[::-1].index(False)  # the run wraps round the end
     run = sees[first:] + sees[:first]
     if run[:count] != [True] * count:

@@ -45,9 +45,9 @@ __all__ = ["LOOK_BACK_DESTINATIONS", "MAX_REFINE_EDGE_CHECKS", "MAX_REROUTE_OBST
 #: How far back toward the goal each back-chain of ``nfs`` starts (``plan_nfs``'s
 #: ``look_back``). Across ``rover_nfs.testing.orchard(100, 100, seed=0)`` (9,710 trees) the
 #: route took 13,370 core steps with every back-chain from the goal and 1,486 with this, and
-#: came out 0.30% shorter (``benchmarks/field_scale.py`` has its error against ``exact``). On
-#: every query of ``benchmarks/planning.py`` (up to 1000 obstacles) the route is the same as
-#: with every back-chain from the goal.
+#: came out 0.30% shorter. On every query of ``benchmarks/planning.py`` (up to 1000 obstacles)
+#: the route is the same as with every back-chain from the goal; errors against ``exact`` on
+#: seven orchards, for this and other look-backs: ``benchmarks/look_back.py``.
 LOOK_BACK_DESTINATIONS = 8
 
 #: Leg tests the re-routing may spend before it keeps NFS's own route.
