@@ -112,6 +112,8 @@ class SegmentIndex:
         # obstacles took over half a second polygon by polygon.
         array = np.asarray(self.polygons, dtype=object)
         coords, offsets = rings if rings is not None else rings_of(self.polygons)
+        #: The polygons' :func:`rings_of` (vertices counter-clockwise, and where each starts).
+        self.rings: tuple[FloatArray, IntArray] = (coords, offsets)
         counts = np.diff(offsets)
         if n:
             # Edge half-planes n·x < c of each ring, outward normals for CCW rings.

@@ -42,9 +42,21 @@ start and goal. This module searches that graph with A* without building it:
   ``max_edge_checks`` they are popped and counted one by one, and the budget runs out at the
   same edge.
 
+- **Sector reads.** Testing every open node costs each expansion time in proportion to the
+  map. On a large map (from ``SECTOR_READS_MIN_NODES`` nodes, with a bound) an expansion of
+  corner u reads only the nodes in u's tangent arcs (:mod:`.sectors`, strips of nodes sorted
+  both ways): out to a radius of ``_OCCLUSION_SPACINGS`` node spacings in full, beyond it only
+  in the directions the obstacle parts within that radius leave open (:mod:`.occlusion`), and
+  all of it cut to the ellipse of the bound. A node left out fails the tangent test, lies
+  beyond the bound, or is hidden behind a part by at least 2 mm (which the walk would find
+  blocked): the route and the nodes expanded are the same as with every open node tested;
+  the hidden edges are never candidates, so fewer edges are tested.
+
 With ``p = prepare(rover_nfs.testing.orchard(70, 70, seed=0), 1.0)``,
-``plan_exact(p.exact_scene, p.map.start, p.map.goal).trace`` shows 9,227 nodes expanded and
-936,888 edges tested; with ``taut_pruning=False``, 10,206 and 1,160,861.
+``plan_exact(p.exact_scene, p.map.start, p.map.goal).trace`` (no bound, so no sector reads)
+shows 9,227 nodes expanded and 936,888 edges tested; with ``taut_pruning=False``, 10,206 and
+1,160,861. ``rover_nfs.plan(p, planner="exact")`` (NFS's length as the bound, sector reads)
+expands the same 9,227 and tests 57,800.
 
 Visibility tests go through :class:`~rover_nfs.geometry.SegmentIndex`, so no test looks at
 every obstacle.
@@ -65,8 +77,10 @@ from rover_nfs.errors import NoRouteError
 from rover_nfs.geometry import SegmentIndex
 from rover_nfs.geometry.index import INTERIOR_TOLERANCE_M
 from rover_nfs.maps.model import Point as XY
+from rover_nfs.planning.occlusion import Occluders, open_arcs
 from rover_nfs.planning.route import ExactTrace
 from rover_nfs.planning.scene import Scene
+from rover_nfs.planning.sectors import Read, SectorIndex, tangent_arcs
 
 __all__ = ["ExactResult", "SearchBudgetExceeded", "VisibilityNodes", "plan_exact"]
 
@@ -83,6 +97,18 @@ IntArray = npt.NDArray[np.int64]
 #: length by micrometres. A tenth of a millimetre covers that with room to spare and prunes
 #: nothing that matters.
 _BOUND_SLACK_M = 1e-4
+
+#: From this many nodes on, an expansion reads only the nodes in its tangent arcs
+#: (:mod:`rover_nfs.planning.sectors`) instead of testing every open one (module docstring):
+#: below it, testing them all costs about as much as the reads.
+SECTOR_READS_MIN_NODES = 20_000
+#: The strips of the sector reads are this many times the mean spacing of the nodes wide.
+_STRIP_SPACINGS = 2.0
+#: An expansion reads its tangent arcs in full out to this many node spacings, and beyond
+#: only where the obstacle parts within it leave them open (:mod:`.occlusion`).
+_OCCLUSION_SPACINGS = 6.5
+#: Tangent arcs narrower than this (radians; a corner within 0.06° of straight) are not read.
+_MIN_ARC_RAD = 1e-3
 
 #: A cross product of the taut test counts as signed only beyond this share of the terms it
 #: subtracts: thousands of times their rounding (a few 1e-16), and an angle of 1e-12 rad.
@@ -138,6 +164,7 @@ def plan_exact(
     max_edge_checks: int | None = None,
     taut_pruning: bool = True,
     occluder_cache: bool = True,
+    sector_reads: bool | None = None,
 ) -> ExactResult:
     """Shortest route from ``start`` to ``goal`` on ``scene`` (both already checked free).
 
@@ -149,7 +176,10 @@ def plan_exact(
     For comparisons, ``taut_pruning=False`` turns taut pruning off, and
     ``occluder_cache=False`` the known-blocked edges (every edge popped walks the index; see
     the module docstring): the route is the same either way, and the trace does not depend on
-    ``occluder_cache``.
+    ``occluder_cache``. ``sector_reads`` forces reading each expansion's tangent arcs on or
+    off (default: from ``SECTOR_READS_MIN_NODES`` nodes on; only with a bound): it changes
+    neither the route nor the nodes expanded, and tests fewer edges (``max_edge_checks``
+    counts those).
     """
     start = (float(start[0]), float(start[1]))
     goal = (float(goal[0]), float(goal[1]))
@@ -157,7 +187,7 @@ def plan_exact(
         return ExactResult((start, goal), ExactTrace(nodes=0, expanded=1, edges_checked=1))
     bound = math.inf if upper_bound_m is None else upper_bound_m * (1 + 1e-9) + _BOUND_SLACK_M
     graph = _Graph(scene, nodes if nodes is not None else VisibilityNodes(scene), start, goal,
-                   bound, taut=taut_pruning)
+                   bound, taut=taut_pruning, sector_reads=sector_reads)
     search = _AStar(scene, graph, max_edge_checks, occluder_cache=occluder_cache,
                     skip_known_blocked=max_edge_checks is None)
     if not search.run():
@@ -182,7 +212,7 @@ class _Graph:
     corner's ring neighbours that the tangent and taut tests need."""
 
     def __init__(self, scene: Scene, vis: VisibilityNodes, start: XY, goal: XY,
-                 bound: float, *, taut: bool) -> None:
+                 bound: float, *, taut: bool, sector_reads: bool | None = None) -> None:
         if math.isfinite(bound):
             # A corner farther from start and goal together than the bound is never pushed
             # (g ≥ its distance from the start): leave it out of every vectorised step.
@@ -215,6 +245,30 @@ class _Graph:
         cone_dx = (self.vprev_dx[:n] + self.vnext_dx[:n]).tolist()
         cone_dy = (self.vprev_dy[:n] + self.vnext_dy[:n]).tolist()
         self.cone: list[tuple[float, float]] = list(zip(cone_dx, cone_dy, strict=True))
+        self.goal = goal
+        if sector_reads is None:
+            sector_reads = n + 1 >= SECTOR_READS_MIN_NODES
+        #: The sorted nodes an expansion reads its tangent arcs from (needs a bound: the
+        #: arcs are cut to the ellipse).
+        self.sectors: SectorIndex | None = None
+        if sector_reads and self.reach_m is not None:
+            width_m = float(np.ptp(self.x_m)) + 1.0
+            height_m = float(np.ptp(self.y_m)) + 1.0
+            spacing_m = math.sqrt(width_m * height_m / (n + 1))
+            self.sectors = SectorIndex(self.x_m, self.y_m, _STRIP_SPACINGS * spacing_m)
+            self._occlusion_m = _OCCLUSION_SPACINGS * spacing_m
+            self._occluders = Occluders(scene.visibility_index.rings, 0.5 * self._occlusion_m)
+            scale = self.sectors.tolerance_m
+            # Directions are computed from coordinates rounded to about 1e-16 of their size:
+            # the arcs are widened by far more than that costs in angle at the ring
+            # neighbours' distance, and nodes nearer than where it would cost more are read
+            # whatever their direction.
+            coordinate_error = 4e-16 * (float(np.abs(self.xy).max()) + 1.0)
+            self._near_m = 1e6 * coordinate_error + scale
+            offsets = np.minimum(np.hypot(self.vprev_dx[:n], self.vprev_dy[:n]),
+                                 np.hypot(self.vnext_dx[:n], self.vnext_dy[:n]))
+            with np.errstate(divide="ignore"):
+                self._arc_margin = (1e-9 + 2.0 * coordinate_error / offsets).tolist()
 
     def candidates(self, u: int, g: float, parent: int, open_nodes: _OpenNodes
                    ) -> tuple[FloatArray, FloatArray, IntArray] | None:
@@ -224,29 +278,18 @@ class _Graph:
         node). ``None`` when there are none.
 
         Each test keeps or drops an edge on its own, so they run in the order that costs
-        least: over every open node only a cut by distance, then on fewer and fewer."""
+        least: over every open node only a cut by distance (or, with sector reads, none: the
+        nodes read are already cut to the ellipse), then on fewer and fewer."""
         ux, uy = self.points[u]
-        nodes = open_nodes
-        m = len(nodes.ids)
-        dx = np.subtract(nodes.x_m, ux, out=nodes.work_dx[:m])
-        dy = np.subtract(nodes.y_m, uy, out=nodes.work_dy[:m])
-        if self.reach_m is None:
-            at = np.flatnonzero(nodes.open)
+        rows = self._sector_rows(u, g) if self.sectors is not None and u < self.n else None
+        if rows is None:
+            v, vdx, vdy = self._scan(ux, uy, g, open_nodes)
         else:
-            # Within the bound: |uv| ≤ bound - g - h(v). The bound test below computes |uv|
-            # with hypot, far too slow for every node; squared, with the margin of reach_m
-            # far above the rounding of either side, this keeps every edge that test keeps
-            # (and the odd one it drops).
-            reach = np.subtract(self.reach_m - g, nodes.h, out=nodes.work_reach[:m])
-            np.maximum(reach, 0.0, out=reach)
-            reach *= reach
-            dist_sq = np.multiply(dx, dx, out=nodes.work_dist_sq[:m])
-            dist_sq += np.multiply(dy, dy, out=nodes.work_dy2[:m])
-            ok = np.less_equal(dist_sq, reach, out=nodes.work_ok[:m])
-            ok &= nodes.open
-            at = np.flatnonzero(ok)
-        v = nodes.ids[at]
-        vdx, vdy = dx[at], dy[at]
+            # The same tests on fewer nodes, with the same arithmetic: the same edges. (The
+            # scan's cut by distance is only a cheap first pass of the bound test below:
+            # the nodes read are already cut to the ellipse.)
+            v = rows[open_nodes.is_open[rows]]
+            vdx, vdy = self.x_m[v] - ux, self.y_m[v] - uy
         if u < self.n:
             # Tangent at u: u's own neighbours on one side of u→v.
             pdx, pdy = self.vprev_dx[u], self.vprev_dy[u]
@@ -269,6 +312,55 @@ class _Graph:
         v, g_v, f_v = v[at], g_v[at], f_v[at]
         order = np.lexsort((v, g_v, f_v))
         return f_v[order], g_v[order], v[order]
+
+    def _scan(self, ux: float, uy: float, g: float, open_nodes: _OpenNodes
+              ) -> tuple[IntArray, FloatArray, FloatArray]:
+        """The open nodes within the bound from u at (``ux``, ``uy``), reached at cost ``g``,
+        with their offsets from u: a test of every open node."""
+        nodes = open_nodes
+        m = len(nodes.ids)
+        dx = np.subtract(nodes.x_m, ux, out=nodes.work_dx[:m])
+        dy = np.subtract(nodes.y_m, uy, out=nodes.work_dy[:m])
+        if self.reach_m is None:
+            at = np.flatnonzero(nodes.open)
+        else:
+            # Within the bound: |uv| ≤ bound - g - h(v). The bound test below computes |uv|
+            # with hypot, far too slow for every node; squared, with the margin of reach_m
+            # far above the rounding of either side, this keeps every edge that test keeps
+            # (and the odd one it drops).
+            reach = np.subtract(self.reach_m - g, nodes.h, out=nodes.work_reach[:m])
+            np.maximum(reach, 0.0, out=reach)
+            reach *= reach
+            dist_sq = np.multiply(dx, dx, out=nodes.work_dist_sq[:m])
+            dist_sq += np.multiply(dy, dy, out=nodes.work_dy2[:m])
+            ok = np.less_equal(dist_sq, reach, out=nodes.work_ok[:m])
+            ok &= nodes.open
+            at = np.flatnonzero(ok)
+        return nodes.ids[at], dx[at], dy[at]
+
+    def _sector_rows(self, u: int, g: float) -> IntArray | None:
+        """Every open-or-closed node that can pass the bound and the tangent test at corner u
+        (reached at cost ``g``), and some more: those in u's tangent arcs, within the
+        ellipse of the bound, and those too near u for their direction to be sure. ``None``
+        when u's ring neighbours are nearly parallel or its arcs very narrow (then every node
+        is tested: reading round u to ``_near_m`` would need a sector reaching far behind)."""
+        assert self.sectors is not None and self.reach_m is not None
+        arcs = tangent_arcs(float(self.vprev_dx[u]), float(self.vprev_dy[u]),
+                            float(self.vnext_dx[u]), float(self.vnext_dy[u]),
+                            self._arc_margin[u])
+        if arcs is None or min(hi - lo for lo, hi in arcs) < _MIN_ARC_RAD:
+            return None
+        ux, uy = self.points[u]
+        # The nodes that pass the bound lie in the ellipse |uv| + |vG| <= reach (within
+        # rounding): widened.
+        reach = (self.reach_m - g) * (1.0 + 1e-9) + self.sectors.tolerance_m
+        # Out to the radius, the whole arcs (and the nodes too near u to tell their
+        # direction); beyond it, what the parts within it leave open.
+        radius_m = self._occlusion_m
+        reads = [Read(lo, hi, radius_m, self._near_m) for lo, hi in arcs]
+        shadows = self._occluders.shadows(ux, uy, radius_m)
+        reads += [Read(lo, hi) for lo, hi in open_arcs(arcs, shadows)]
+        return self.sectors.rows_in(ux, uy, reads, self.goal, reach)
 
     def _taut_at(self, u: int, parent: int, dx: FloatArray, dy: FloatArray
                  ) -> npt.NDArray[np.bool_]:
@@ -347,6 +439,8 @@ class _OpenNodes:
         self.work_ok = np.empty(size, dtype=bool)
         #: Each node's row in the arrays (valid for the nodes in ``ids``).
         self.row = np.arange(size)
+        #: Which nodes are open, by node.
+        self.is_open = np.ones(size, dtype=bool)
         self._keep(np.arange(size))
 
     def _keep(self, ids: npt.NDArray[np.int64]) -> None:
@@ -358,10 +452,13 @@ class _OpenNodes:
         self.closed_rows = 0
 
     def close(self, v: int) -> None:
+        self.is_open[v] = False
         self.open[self.row[v]] = False
         self.closed_rows += 1
         if 4 * self.closed_rows > len(self.ids):
             self._keep(self.ids[self.open])
+            if self.graph.sectors is not None:
+                self.graph.sectors.keep(self.is_open)
 
 
 class _Edges:
