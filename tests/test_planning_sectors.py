@@ -115,28 +115,37 @@ def test_a_shadow_hides_everything_beyond_its_radius(seed: int) -> None:
     occluders = Occluders(rings_of(parts), 4.0)
     assert len(occluders) == len(parts) - 2
     union = unary_union(parts)
-    checked = 0
+    checked = hidden_points = 0
     while checked < 30:
         u = (float(rng.uniform(-5.0, 65.0)), float(rng.uniform(-5.0, 65.0)))
         if union.buffer(1e-6).contains(Point(u)):
             continue
         radius = float(rng.uniform(2.0, 8.0))
         shadows = occluders.shadows(*u, radius)
-        for lo, hi in shadows:
+        for (lo, hi), beyond in zip(shadows.arcs(), shadows.beyond_m.tolist(), strict=True):
+            assert beyond <= radius
             assert 0.0 < hi - lo < math.pi
             for angle in [*rng.uniform(lo, hi, 5).tolist(), lo, hi]:
-                far = radius * float(rng.uniform(1.0, 3.0))
+                far = beyond * float(rng.uniform(1.0, 3.0))
                 v = (u[0] + far * math.cos(angle), u[1] + far * math.sin(angle))
-                # Through some part for at least 2·SHRINK_M (in the one that cast it).
+                # Through some part for at least 2·SHRINK_M (the one that cast it).
                 crossed = max(LineString([u, v]).intersection(p).length for p in parts)
                 assert crossed >= 2 * SHRINK_M * (1 - 1e-6)
+        # What hide() says is hidden is: the segment to it crosses a part.
+        dx, dy = rng.uniform(-3 * radius, 3 * radius, (2, 200))
+        hidden = shadows.hide(dx, dy, np.hypot(dx, dy))
+        hidden_points += int(np.count_nonzero(hidden))
+        for x, y in zip(dx[hidden].tolist(), dy[hidden].tolist(), strict=True):
+            segment = LineString([u, (u[0] + x, u[1] + y)])
+            assert max(segment.intersection(p).length for p in parts) >= 2 * SHRINK_M * (1 - 1e-6)
         checked += 1
+    assert hidden_points > 100
 
 
 def test_shadows_reach_no_further_than_asked() -> None:
     occluders = Occluders(rings_of([box(9.0, -1.0, 11.0, 1.0)]), 6.0)
-    assert occluders.shadows(0.0, 0.0, 4.0) == []
-    (lo, hi), = occluders.shadows(0.0, 0.0, 12.0)
+    assert not occluders.shadows(0.0, 0.0, 4.0)
+    (lo, hi), = occluders.shadows(0.0, 0.0, 12.0).arcs()
     # The disc inside the square, less SHRINK_M, seen from 10 m.
     assert hi - lo == pytest.approx(2.0 * math.asin((1.0 - SHRINK_M) / 10.0))
 

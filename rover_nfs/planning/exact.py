@@ -47,16 +47,17 @@ start and goal. This module searches that graph with A* without building it:
   corner u reads only the nodes in u's tangent arcs (:mod:`.sectors`, strips of nodes sorted
   both ways): out to a radius of ``_OCCLUSION_SPACINGS`` node spacings in full, beyond it only
   in the directions the obstacle parts within that radius leave open (:mod:`.occlusion`), and
-  all of it cut to the ellipse of the bound. A node left out fails the tangent test, lies
-  beyond the bound, or is hidden behind a part by at least 2 mm (which the walk would find
-  blocked): the route and the nodes expanded are the same as with every open node tested;
-  the hidden edges are never candidates, so fewer edges are tested.
+  all of it cut to the ellipse of the bound; of the nodes read, those the same parts hide are
+  dropped too. A node left out fails the tangent test, lies beyond the bound, or is hidden
+  behind a part by at least 2 mm (which the walk would find blocked): the route and the nodes
+  expanded are the same as with every open node tested; the hidden edges are never
+  candidates, so fewer edges are tested.
 
 With ``p = prepare(rover_nfs.testing.orchard(70, 70, seed=0), 1.0)``,
 ``plan_exact(p.exact_scene, p.map.start, p.map.goal).trace`` (no bound, so no sector reads)
 shows 9,227 nodes expanded and 936,888 edges tested; with ``taut_pruning=False``, 10,206 and
-1,160,861. ``rover_nfs.plan(p, planner="exact")`` (NFS's length as the bound, sector reads)
-expands the same 9,227 and tests 57,800.
+1,160,861. With NFS's length as the bound (as ``rover_nfs.plan`` gives it) and
+``sector_reads=True``: the same 9,227 expanded, and 48,892 edges tested (936,888 without).
 
 Visibility tests go through :class:`~rover_nfs.geometry.SegmentIndex`, so no test looks at
 every obstacle.
@@ -77,7 +78,7 @@ from rover_nfs.errors import NoRouteError
 from rover_nfs.geometry import SegmentIndex
 from rover_nfs.geometry.index import INTERIOR_TOLERANCE_M
 from rover_nfs.maps.model import Point as XY
-from rover_nfs.planning.occlusion import Occluders, open_arcs
+from rover_nfs.planning.occlusion import Occluders, Shadows, open_arcs
 from rover_nfs.planning.route import ExactTrace
 from rover_nfs.planning.scene import Scene
 from rover_nfs.planning.sectors import Read, SectorIndex, tangent_arcs
@@ -258,17 +259,18 @@ class _Graph:
             self.sectors = SectorIndex(self.x_m, self.y_m, _STRIP_SPACINGS * spacing_m)
             self._occlusion_m = _OCCLUSION_SPACINGS * spacing_m
             self._occluders = Occluders(scene.visibility_index.rings, 0.5 * self._occlusion_m)
-            scale = self.sectors.tolerance_m
-            # Directions are computed from coordinates rounded to about 1e-16 of their size:
-            # the arcs are widened by far more than that costs in angle at the ring
-            # neighbours' distance, and nodes nearer than where it would cost more are read
-            # whatever their direction.
+            # Directions are worked out from offsets between coordinates, each rounded to
+            # about 1e-16 of their size: an offset of length r points within 2·error/r of
+            # its true direction. Nodes within _near_m of u are read whatever their
+            # direction; beyond it, and from ring neighbours at their distance, the arcs are
+            # widened by more than the direction can be off.
             coordinate_error = 4e-16 * (float(np.abs(self.xy).max()) + 1.0)
-            self._near_m = 1e6 * coordinate_error + scale
+            self._near_m = self.sectors.tolerance_m
             offsets = np.minimum(np.hypot(self.vprev_dx[:n], self.vprev_dy[:n]),
                                  np.hypot(self.vnext_dx[:n], self.vnext_dy[:n]))
             with np.errstate(divide="ignore"):
-                self._arc_margin = (1e-9 + 2.0 * coordinate_error / offsets).tolist()
+                self._arc_margin = (1e-9 + 2.0 * coordinate_error
+                                    * (1.0 / offsets + 1.0 / self._near_m)).tolist()
 
     def candidates(self, u: int, g: float, parent: int, open_nodes: _OpenNodes
                    ) -> tuple[FloatArray, FloatArray, IntArray] | None:
@@ -281,13 +283,15 @@ class _Graph:
         least: over every open node only a cut by distance (or, with sector reads, none: the
         nodes read are already cut to the ellipse), then on fewer and fewer."""
         ux, uy = self.points[u]
-        rows = self._sector_rows(u, g) if self.sectors is not None and u < self.n else None
-        if rows is None:
+        read = self._sector_rows(u, g) if self.sectors is not None and u < self.n else None
+        shadows = None
+        if read is None:
             v, vdx, vdy = self._scan(ux, uy, g, open_nodes)
         else:
             # The same tests on fewer nodes, with the same arithmetic: the same edges. (The
             # scan's cut by distance is only a cheap first pass of the bound test below:
             # the nodes read are already cut to the ellipse.)
+            rows, shadows = read
             v = rows[open_nodes.is_open[rows]]
             vdx, vdy = self.x_m[v] - ux, self.y_m[v] - uy
         if u < self.n:
@@ -304,6 +308,10 @@ class _Graph:
                              * (vdx * self.vnext_dy[v] - vdy * self.vnext_dx[v])) >= 0.0)
         v, vdx, vdy = v[at], vdx[at], vdy[at]
         g_v = np.hypot(vdx, vdy)
+        if shadows:
+            # Nodes read within the occlusion radius that a part there hides: blocked.
+            at = np.flatnonzero(~shadows.hide(vdx, vdy, g_v))
+            v, g_v = v[at], g_v[at]
         g_v += g
         f_v = g_v + self.h_to[v]
         at = np.flatnonzero(f_v <= self.bound)
@@ -338,10 +346,11 @@ class _Graph:
             at = np.flatnonzero(ok)
         return nodes.ids[at], dx[at], dy[at]
 
-    def _sector_rows(self, u: int, g: float) -> IntArray | None:
+    def _sector_rows(self, u: int, g: float) -> tuple[IntArray, Shadows] | None:
         """Every open-or-closed node that can pass the bound and the tangent test at corner u
-        (reached at cost ``g``), and some more: those in u's tangent arcs, within the
-        ellipse of the bound, and those too near u for their direction to be sure. ``None``
+        (reached at cost ``g``) and is not hidden beyond the occlusion radius, and some more:
+        those in u's tangent arcs, within the ellipse of the bound, and those too near u for
+        their direction to be sure; and the shadows of the parts within the radius. ``None``
         when u's ring neighbours are nearly parallel or its arcs very narrow (then every node
         is tested: reading round u to ``_near_m`` would need a sector reaching far behind)."""
         assert self.sectors is not None and self.reach_m is not None
@@ -359,8 +368,8 @@ class _Graph:
         radius_m = self._occlusion_m
         reads = [Read(lo, hi, radius_m, self._near_m) for lo, hi in arcs]
         shadows = self._occluders.shadows(ux, uy, radius_m)
-        reads += [Read(lo, hi) for lo, hi in open_arcs(arcs, shadows)]
-        return self.sectors.rows_in(ux, uy, reads, self.goal, reach)
+        reads += [Read(lo, hi) for lo, hi in open_arcs(arcs, shadows.arcs())]
+        return self.sectors.rows_in(ux, uy, reads, self.goal, reach), shadows
 
     def _taut_at(self, u: int, parent: int, dx: FloatArray, dy: FloatArray
                  ) -> npt.NDArray[np.bool_]:

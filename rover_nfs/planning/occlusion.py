@@ -25,7 +25,7 @@ import numpy.typing as npt
 
 from rover_nfs.geometry.polygons import ring_neighbours
 
-__all__ = ["SHRINK_M", "Occluders", "open_arcs"]
+__all__ = ["NO_SHADOWS", "SHRINK_M", "Occluders", "Shadows", "open_arcs"]
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -112,16 +112,15 @@ class Occluders:
     def __len__(self) -> int:
         return self.count
 
-    def shadows(self, x: float, y: float, radius_m: float) -> list[Arc]:
-        """The arcs ``(from, to)`` (radians, ``to - from < π``) of directions from (``x``,
-        ``y``) in which every point farther than ``radius_m`` is hidden by a disc lying
-        within it. The point must lie outside every part (a corner of the scene does)."""
+    def shadows(self, x: float, y: float, radius_m: float) -> Shadows:
+        """The shadows seen from (``x``, ``y``) of the discs lying within ``radius_m`` of it.
+        The point must lie outside every part (a corner of the scene does)."""
         if not self.nx:
-            return []
+            return NO_SHADOWS
         i = math.floor((x - self.x0) / self.cell_m)
         j = math.floor((y - self.y0) / self.cell_m)
         if not (0 <= i < self.nx and 0 <= j < self.ny):
-            return []
+            return NO_SHADOWS
         cell = j * self.nx + i
         at = slice(self._starts[cell], self._starts[cell + 1])
         dx, dy = self.x_m[at] - x, self.y_m[at] - y
@@ -129,13 +128,46 @@ class Occluders:
         distance = np.hypot(dx, dy)
         # A segment in a disc's arc that goes on past its far side (and SHRINK_M more)
         # crosses the part for at least 2·SHRINK_M.
-        near = np.flatnonzero(distance + radius <= radius_m - SHRINK_M)
+        beyond = distance + radius
+        beyond += SHRINK_M
+        near = np.flatnonzero(beyond <= radius_m)
         if not len(near):
-            return []
+            return NO_SHADOWS
         # The point lies outside every part, so outside its disc: the ratio is below 1.
         half = np.arcsin(radius[near] / distance[near])
         centre = np.arctan2(dy[near], dx[near])
-        return list(zip((centre - half).tolist(), (centre + half).tolist(), strict=True))
+        return Shadows(centre - half, 2.0 * half, beyond[near])
+
+
+class Shadows:
+    """Arcs of directions from a point, each with a distance beyond which everything in it
+    is hidden: arc ``k`` runs from ``lo[k]`` for ``width[k]`` radians (under π), hiding
+    what lies farther than ``beyond_m[k]``."""
+
+    __slots__ = ("beyond_m", "lo", "width")
+
+    def __init__(self, lo: FloatArray, width: FloatArray, beyond_m: FloatArray) -> None:
+        self.lo, self.width, self.beyond_m = lo, width, beyond_m
+
+    def __len__(self) -> int:
+        return len(self.lo)
+
+    def arcs(self) -> list[Arc]:
+        """The arcs as ``(from, to)`` pairs."""
+        return list(zip(self.lo.tolist(), (self.lo + self.width).tolist(), strict=True))
+
+    def hide(self, dx: FloatArray, dy: FloatArray, distance_m: FloatArray
+             ) -> npt.NDArray[np.bool_]:
+        """Which of the points at offsets ``dx``, ``dy`` (at ``distance_m``) some arc hides."""
+        angle = np.arctan2(dy, dx)
+        into = np.subtract(angle[None, :], self.lo[:, None])
+        np.remainder(into, _TAU, out=into)
+        hidden = into <= self.width[:, None]
+        hidden &= distance_m[None, :] > self.beyond_m[:, None]
+        return np.logical_or.reduce(hidden, axis=0)
+
+
+NO_SHADOWS = Shadows(np.zeros(0), np.zeros(0), np.zeros(0))
 
 
 def open_arcs(arcs: list[Arc], shadows: list[Arc]) -> list[Arc]:
