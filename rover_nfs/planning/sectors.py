@@ -92,97 +92,100 @@ class _Strips:
         at = kept[self.order]
         self.order, self.keys = self.order[at], self.keys[at]
 
-    def rows(self, wedges: list[_Wedge], box: tuple[float, float, float, float],
-             band: _Band | None, tolerance_m: float) -> IntArray:
-        """The nodes (with repeats) whose strip meets one of ``wedges`` inside ``box``
-        (across_lo, across_hi, along_lo, along_hi) and whose along coordinate lies within
-        that wedge's extent over the strip, all widened by ``tolerance_m``.
 
-        The wedges are read together, all their strips in one array: a strip's extent along is
-        spanned by the wedge's two rays at the strip's two sides (a cut of a cone by a line
-        across is the segment between its rays, when both rays point forward across)."""
+#: A sorting's frame for one read: the box (across_lo, across_hi, along_lo, along_hi) and the
+#: band (at_across, low, high, slope) to cut each wedge to.
+_Frame = tuple[tuple[float, float, float, float], tuple[float, float, float, float]]
+
+
+def _read(sortings: tuple[_Strips, _Strips], wedges: tuple[list[_Wedge], list[_Wedge]],
+          frames: tuple[_Frame, _Frame], tolerance_m: float) -> IntArray:
+    """The nodes (with repeats) whose strip, in the wedge's sorting, meets one of the wedges
+    inside its frame's box and whose along coordinate lies within that wedge's extent over
+    the strip (cut to the frame's band), all widened by ``tolerance_m``.
+
+    The wedges of both sortings are read together, all their strips in one array (plain
+    ufuncs and array methods throughout: numpy's wrappers cost more than the work on a few
+    dozen strips). A strip's extent along is spanned by the wedge's two rays at the strip's
+    two sides: a cut of a cone by a line across is the segment between its rays, when both
+    rays point forward across."""
+    values: list[tuple[float, ...]] = []
+    counts: list[int] = []
+    starts: list[int] = []
+    split = 0  # strips of the first sorting
+    for side, (sorting, (box, band)) in enumerate(zip(sortings, frames, strict=True)):
         box_lo, box_hi, along_lo, along_hi = box
-        lo, strip_m, last_strip = self.lo, self.strip_m, self.count - 1
-        # Per wedge: first and last strip, its span across (cut to the box, widened), its
-        # apex and the slopes of its rays.
-        values: list[tuple[float, float, float, float, float, float]] = []
-        counts: list[int] = []
-        starts: list[int] = []
-        for w in wedges:
+        lo, strip_m, last_strip = sorting.lo, sorting.strip_m, sorting.count - 1
+        frame = (along_lo, along_hi, *band, lo, sorting.span, sorting.along0)
+        for w in wedges[side]:
             first = max(min(w.apex_across, w.end_across), box_lo) - tolerance_m
             last = min(max(w.apex_across, w.end_across), box_hi) + tolerance_m
             j0 = max(0, math.floor((first - lo) / strip_m))
             j1 = min(last_strip, math.floor((last - lo) / strip_m))
             if j1 < j0:
                 continue
-            values.append((first, last, w.apex_across, w.slope_a, w.slope_b, w.apex_along))
+            values.append((first, last, w.apex_across, w.slope_a, w.slope_b, w.apex_along,
+                           *frame))
             counts.append(j1 - j0 + 1)
             starts.append(j0)
-        if not counts:
-            return np.empty(0, dtype=np.int64)
-        # Every strip of every wedge in one array, with its wedge's values beside it. (Plain
-        # ufuncs and array methods throughout: numpy's wrappers cost more than the work on
-        # a few dozen strips.)
-        per_strip = np.array(values).T.repeat(counts, axis=1)
-        firsts, lasts, apex_across, slope_a, slope_b, apex_along = per_strip
-        first_strips = np.array(starts)
-        j = runs(first_strips, first_strips + np.array(counts)).astype(np.float64)
-        edge = j * strip_m
-        edge += lo
-        # Each strip's sides, measured from the apex.
-        left = np.subtract(edge, tolerance_m)
-        np.maximum(left, firsts, out=left)
-        left -= apex_across
-        right = np.add(edge, strip_m + tolerance_m)
-        np.minimum(right, lasts, out=right)
-        right -= apex_across
-        # Along each ray at each side: the extent is spanned by the four.
-        a_left, a_right = left * slope_a, right * slope_a
-        b_left, b_right = left * slope_b, right * slope_b
-        low = np.minimum(a_left, a_right)
-        np.minimum(low, np.minimum(b_left, b_right), out=low)
-        low += apex_along
-        high = np.maximum(a_left, a_right)
-        np.maximum(high, np.maximum(b_left, b_right), out=high)
-        high += apex_along
-        np.maximum(low, along_lo, out=low)
-        np.minimum(high, along_hi, out=high)
-        if band is not None:
-            # The band's edges are lines too: over a strip, its lower edge is lowest and its
-            # upper edge highest at one of the strip's sides.
-            shift = band.at_across
-            left += apex_across
-            left -= shift
-            left *= band.slope
-            right += apex_across
-            right -= shift
-            right *= band.slope
-            np.maximum(low, np.minimum(left, right) + band.low, out=low)
-            np.minimum(high, np.maximum(left, right) + band.high, out=high)
-        # The same expression as the nodes' keys: rounding is monotone, so a node within the
-        # bounds has its key within the keys of the bounds.
-        base = j * self.span
-        low -= self.along0 + tolerance_m
-        np.maximum(low, 0.0, out=low)
-        np.minimum(low, self.span, out=low)
-        high -= self.along0 - tolerance_m
-        np.maximum(high, 0.0, out=high)
-        np.minimum(high, self.span, out=high)
-        low += base
-        high += base
-        start = self.keys.searchsorted(low, side="left")
-        stop = self.keys.searchsorted(high, side="right")
-        return self.order[runs(start, stop)]
-
-
-class _Band:
-    """The strip of the plane between two parallel lines, in the frame of one sorting: along
-    from ``low`` to ``high`` at ``at_across``, rising ``slope`` along per across."""
-
-    __slots__ = ("at_across", "high", "low", "slope")
-
-    def __init__(self, at_across: float, low: float, high: float, slope: float) -> None:
-        self.at_across, self.low, self.high, self.slope = at_across, low, high, slope
+        if not side:
+            split = sum(counts)
+    if not counts:
+        return np.empty(0, dtype=np.int64)
+    per_strip = np.array(values).T.repeat(counts, axis=1)
+    (firsts, lasts, apex_across, slope_a, slope_b, apex_along, along_lo, along_hi,
+     band_at, band_low, band_high, band_slope, lo, span, along0) = per_strip
+    first_strips = np.array(starts)
+    j = runs(first_strips, first_strips + np.array(counts)).astype(np.float64)
+    strip_m = sortings[0].strip_m
+    edge = j * strip_m
+    edge += lo
+    # Each strip's sides, measured from the apex.
+    left = np.subtract(edge, tolerance_m)
+    np.maximum(left, firsts, out=left)
+    left -= apex_across
+    right = np.add(edge, strip_m + tolerance_m)
+    np.minimum(right, lasts, out=right)
+    right -= apex_across
+    # Along each ray at each side: the extent is spanned by the four.
+    a_left, a_right = left * slope_a, right * slope_a
+    b_left, b_right = left * slope_b, right * slope_b
+    low = np.minimum(a_left, a_right)
+    np.minimum(low, np.minimum(b_left, b_right), out=low)
+    low += apex_along
+    high = np.maximum(a_left, a_right)
+    np.maximum(high, np.maximum(b_left, b_right), out=high)
+    high += apex_along
+    np.maximum(low, along_lo, out=low)
+    np.minimum(high, along_hi, out=high)
+    # The band's edges are lines too: over a strip, its lower edge is lowest and its upper
+    # edge highest at one of the strip's sides.
+    shift = apex_across - band_at
+    left += shift
+    left *= band_slope
+    right += shift
+    right *= band_slope
+    np.maximum(low, np.minimum(left, right) + band_low, out=low)
+    np.minimum(high, np.maximum(left, right) + band_high, out=high)
+    # The same expression as the nodes' keys: rounding is monotone, so a node within the
+    # bounds has its key within the keys of the bounds.
+    base = j * span
+    low -= along0 + tolerance_m
+    np.maximum(low, 0.0, out=low)
+    np.minimum(low, span, out=low)
+    high -= along0 - tolerance_m
+    np.maximum(high, 0.0, out=high)
+    np.minimum(high, span, out=high)
+    low += base
+    high += base
+    found = []
+    for sorting, at in ((sortings[0], slice(0, split)), (sortings[1], slice(split, None))):
+        if at.start == at.stop or (at.start == len(j)):
+            continue
+        start = sorting.keys.searchsorted(low[at], side="left")
+        stop = sorting.keys.searchsorted(high[at], side="right")
+        found.append(sorting.order[runs(start, stop)])
+    return np.concatenate(found) if len(found) > 1 else found[0]
 
 
 class _Wedge:
@@ -279,16 +282,10 @@ class SectorIndex:
                     across_y.append(_Wedge(apex_y, apex_x, 1.0 / math.tan(a), 1.0 / math.tan(b),
                                            apex_y + math.copysign(far_m, sin_mid)))
         x_lo, x_hi, y_lo, y_hi = cx - half_x, cx + half_x, cy - half_y, cy + half_y
-        parts = []
-        if across_x:
-            parts.append(self._across_x.rows(
-                across_x, (x_lo, x_hi, y_lo, y_hi), _band(cx, cy, cos_phi, sin_phi, minor),
-                self.tolerance_m))
-        if across_y:
-            parts.append(self._across_y.rows(
-                across_y, (y_lo, y_hi, x_lo, x_hi), _band(cy, cx, sin_phi, cos_phi, minor),
-                self.tolerance_m))
-        rows = np.concatenate(parts) if len(parts) > 1 else parts[0]
+        frames = (((x_lo, x_hi, y_lo, y_hi), _band(cx, cy, cos_phi, sin_phi, minor)),
+                  ((y_lo, y_hi, x_lo, x_hi), _band(cy, cx, sin_phi, cos_phi, minor)))
+        rows = _read((self._across_x, self._across_y), (across_x, across_y), frames,
+                     self.tolerance_m)
         if len(rows) < 2:
             return rows
         rows.sort()
@@ -301,11 +298,11 @@ _BAND_MIN_COS = 0.3
 
 
 def _band(centre_across: float, centre_along: float, cos_across: float, cos_along: float,
-          half_width_m: float) -> _Band | None:
+          half_width_m: float) -> tuple[float, float, float, float]:
     """The band within ``half_width_m`` of the line through the centre in direction
-    (``cos_across``, ``cos_along``), in a sorting's frame; ``None`` where it is steep."""
+    (``cos_across``, ``cos_along``), in a sorting's frame, as (at_across, low, high, slope);
+    where it is steep, a band that cuts nothing."""
     if abs(cos_across) < _BAND_MIN_COS:
-        return None
+        return (centre_across, -math.inf, math.inf, 0.0)
     half = half_width_m / abs(cos_across)
-    return _Band(centre_across, centre_along - half, centre_along + half,
-                 cos_along / cos_across)
+    return (centre_across, centre_along - half, centre_along + half, cos_along / cos_across)
