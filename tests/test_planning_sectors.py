@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import functools
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -209,3 +211,14 @@ def test_sector_reads_test_far_fewer_edges_on_an_orchard() -> None:
     scanned = plan_exact(scene, start, goal, upper_bound_m=bound, sector_reads=False)
     assert read.points == scanned.points
     assert read.trace.edges_checked < 0.6 * scanned.trace.edges_checked
+
+
+def test_the_sector_reads_benchmark_runs_and_finds_the_same_route(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
+    import exact_reads
+
+    assert exact_reads.main(["--trees", "10", "--runs", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "routes the same point for point: yes" in out
+    assert out.count("| on |") == 1 and out.count("| off |") == 1
