@@ -284,42 +284,62 @@ class _Graph:
         nodes read are already cut to the ellipse), then on fewer and fewer."""
         ux, uy = self.points[u]
         read = self._sector_rows(u, g) if self.sectors is not None and u < self.n else None
-        shadows = None
         if read is None:
             v, vdx, vdy = self._scan(ux, uy, g, open_nodes)
+            if u < self.n:
+                at = np.flatnonzero(self._tangent_at_u(u, vdx, vdy))
+                v, vdx, vdy = v[at], vdx[at], vdy[at]
+                if self.taut and parent >= 0:
+                    at = np.flatnonzero(self._taut_at(u, parent, vdx, vdy))
+                    v, vdx, vdy = v[at], vdx[at], vdy[at]
+            at = np.flatnonzero(self._tangent_at_v(v, vdx, vdy))
+            v, vdx, vdy = v[at], vdx[at], vdy[at]
+            g_v = np.hypot(vdx, vdy)
+            g_v += g
+            f_v = g_v + self.h_to[v]
+            at = np.flatnonzero(f_v <= self.bound)
         else:
             # The same tests on fewer nodes, with the same arithmetic: the same edges. (The
-            # scan's cut by distance is only a cheap first pass of the bound test below:
-            # the nodes read are already cut to the ellipse.)
+            # scan's cut by distance is only a cheap first pass of the bound test: the
+            # nodes read are already cut to the ellipse.) The few hundred nodes read are
+            # tested all at once, then filtered once: numpy's calls, not its arithmetic,
+            # are what costs here.
             rows, shadows = read
-            v = rows[open_nodes.is_open[rows]]
+            v = rows
             vdx, vdy = self.x_m[v] - ux, self.y_m[v] - uy
-        if u < self.n:
-            # Tangent at u: u's own neighbours on one side of u→v.
-            pdx, pdy = self.vprev_dx[u], self.vprev_dy[u]
-            ndx, ndy = self.vnext_dx[u], self.vnext_dy[u]
-            at = np.flatnonzero(((vdx * pdy - vdy * pdx) * (vdx * ndy - vdy * ndx)) >= 0.0)
-            v, vdx, vdy = v[at], vdx[at], vdy[at]
+            keep = open_nodes.is_open[v]
+            keep &= self._tangent_at_u(u, vdx, vdy)
             if self.taut and parent >= 0:
-                at = np.flatnonzero(self._taut_at(u, parent, vdx, vdy))
-                v, vdx, vdy = v[at], vdx[at], vdy[at]
-        # Tangent at v.
-        at = np.flatnonzero(((vdx * self.vprev_dy[v] - vdy * self.vprev_dx[v])
-                             * (vdx * self.vnext_dy[v] - vdy * self.vnext_dx[v])) >= 0.0)
-        v, vdx, vdy = v[at], vdx[at], vdy[at]
-        g_v = np.hypot(vdx, vdy)
-        if shadows:
-            # Nodes read within the occlusion radius that a part there hides: blocked.
-            at = np.flatnonzero(~shadows.hide(vdx, vdy, g_v))
-            v, g_v = v[at], g_v[at]
-        g_v += g
-        f_v = g_v + self.h_to[v]
-        at = np.flatnonzero(f_v <= self.bound)
+                keep &= self._taut_at(u, parent, vdx, vdy)
+            keep &= self._tangent_at_v(v, vdx, vdy)
+            length = np.hypot(vdx, vdy)
+            g_v = length + g
+            f_v = g_v + self.h_to[v]
+            keep &= f_v <= self.bound
+            at = np.flatnonzero(keep)
+            if shadows and len(at):
+                # Nodes read within the occlusion radius that a part there hides: blocked
+                # (tested last, on the few left: it compares each with every shadow).
+                at = at[~shadows.hide(vdx[at], vdy[at], length[at])]
         if not len(at):
             return None
         v, g_v, f_v = v[at], g_v[at], f_v[at]
         order = np.lexsort((v, g_v, f_v))
         return f_v[order], g_v[order], v[order]
+
+    def _tangent_at_u(self, u: int, dx: FloatArray, dy: FloatArray) -> npt.NDArray[np.bool_]:
+        """Which edges from corner ``u`` by offsets ``dx``, ``dy`` keep u's own ring
+        neighbours on one side."""
+        pdx, pdy = self.vprev_dx[u], self.vprev_dy[u]
+        ndx, ndy = self.vnext_dx[u], self.vnext_dy[u]
+        return ((dx * pdy - dy * pdx) * (dx * ndy - dy * ndx)) >= 0.0
+
+    def _tangent_at_v(self, v: IntArray, dx: FloatArray, dy: FloatArray
+                      ) -> npt.NDArray[np.bool_]:
+        """Which edges into nodes ``v`` (by offsets ``dx``, ``dy``) keep each one's ring
+        neighbours on one side (the goal's zero offsets always do)."""
+        return ((dx * self.vprev_dy[v] - dy * self.vprev_dx[v])
+                * (dx * self.vnext_dy[v] - dy * self.vnext_dx[v])) >= 0.0
 
     def _scan(self, ux: float, uy: float, g: float, open_nodes: _OpenNodes
               ) -> tuple[IntArray, FloatArray, FloatArray]:

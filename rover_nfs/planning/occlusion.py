@@ -158,12 +158,15 @@ class Shadows:
 
     def hide(self, dx: FloatArray, dy: FloatArray, distance_m: FloatArray
              ) -> npt.NDArray[np.bool_]:
-        """Which of the points at offsets ``dx``, ``dy`` (at ``distance_m``) some arc hides."""
-        angle = np.arctan2(dy, dx)
-        into = np.subtract(angle[None, :], self.lo[:, None])
-        np.remainder(into, _TAU, out=into)
-        hidden = into <= self.width[:, None]
-        hidden &= distance_m[None, :] > self.beyond_m[:, None]
+        """Which of the points at offsets ``dx``, ``dy`` (at ``distance_m``) some arc hides.
+
+        A direction lies in an arc under π wide when it is left of the arc's first end and
+        right of its last: two cross products, no angles. (At an end, rounding may say
+        either; a segment there still crosses the part for nearly 2·SHRINK_M.)"""
+        lo, hi = self.lo[:, None], (self.lo + self.width)[:, None]
+        hidden = np.cos(lo) * dy >= np.sin(lo) * dx
+        hidden &= np.sin(hi) * dx >= np.cos(hi) * dy
+        hidden &= distance_m > self.beyond_m[:, None]
         return np.logical_or.reduce(hidden, axis=0)
 
 

@@ -207,14 +207,14 @@ def runs(start: IntArray, stop: IntArray) -> IntArray:
     is not past its start is empty)."""
     lengths = stop - start
     np.maximum(lengths, 0, out=lengths)
-    total = int(lengths.sum())
+    ends = lengths.cumsum()
+    total = int(ends[-1]) if len(ends) else 0
     if not total:
         return np.empty(0, dtype=np.int64)
-    offsets = lengths.cumsum()
-    offsets -= lengths
-    offsets -= start
+    ends -= lengths
+    ends -= start
     at = np.arange(total, dtype=np.int64)
-    at -= offsets.repeat(lengths)
+    at -= ends.repeat(lengths)
     return at
 
 
