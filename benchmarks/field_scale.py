@@ -2,7 +2,8 @@
 
 Per case the map is written as local JSON and planned as a user would, each time in a new
 process: ``rover-nfs plan MAP --json`` (nfs, then ``--planner exact``), with its wall time and
-peak memory (the child's maximum resident set). Beside it, in the same run, the **floor**: a
+peak memory (the child's maximum resident set); each is the median of several runs, taking
+turns with the floor's. Beside it, in the same run, the **floor**: a
 new process that reads the JSON, builds every obstacle with shapely, inflates them and merges
 the touching ones (index pairs, a union per group) — what any planner must at least do. In
 this process the steps are timed apart: load, prepare (what ``plan`` builds for nfs; for
@@ -57,8 +58,10 @@ from rover_nfs.maps.model import Map
 from rover_nfs.testing import orchard, random_field
 
 CLEARANCE_M = 1.0
-#: One-shot runs per case for nfs and the floor (the median is shown); exact runs once.
+#: One-shot runs per case for nfs and the floor (the median is shown).
 REPEATS = 5
+#: One-shot runs of exact per case (the median is shown), each followed by one more floor run.
+EXACT_REPEATS = 3
 #: A one-shot exact run is stopped after this many seconds.
 EXACT_LIMIT_S = 300.0
 #: Random fields larger than this are planned with nfs only.
@@ -197,9 +200,20 @@ def measure(case: Case, folder: Path, with_exact: bool) -> None:
     check_route(case, map_, "nfs", nfs["points"])
     if not with_exact:
         return
-    case.exact_s, case.exact_mb, out = run_child(plan_args(path, "exact"), EXACT_LIMIT_S)
-    if not out:
-        return  # stopped at the limit: no step-by-step timing either
+    # Exact's one-shot runs EXACT_REPEATS times, each followed by a floor run (the floor's
+    # median then spans the exact runs too): one run alone moved by 1.4× with the machine.
+    exact_runs: list[float] = []
+    for _ in range(EXACT_REPEATS):
+        wall_s, peak_mb, out = run_child(plan_args(path, "exact"), EXACT_LIMIT_S)
+        if not out:
+            return  # stopped at the limit: no step-by-step timing either
+        exact_runs.append(wall_s)
+        case.exact_mb = max(peak_mb, case.exact_mb) if case.exact_mb == case.exact_mb else (
+            peak_mb)
+        wall_s, peak_mb, _out = run_child([sys.executable, __file__, "--floor", path])
+        case.floor_s.append(wall_s)
+        case.floor_mb = max(case.floor_mb, peak_mb)
+    case.exact_s = statistics.median(exact_runs)
     exact = json.loads(out)
     case.exact_m = exact["length_m"]
     check_route(case, map_, "exact", exact["points"])
@@ -350,7 +364,7 @@ def main() -> int:
     compileall.compile_dir(Path(rover_nfs.__file__).parent, quiet=1)
     print(describe())
     print(f"clearance {CLEARANCE_M:g} m; one-shot times are medians of {REPEATS} new "
-          "processes (exact: one)")
+          f"processes (exact: of {EXACT_REPEATS}, the floor: of {REPEATS} + {EXACT_REPEATS})")
     rows = cases(args.quick)
     with tempfile.TemporaryDirectory() as folder:
         for case in rows:
