@@ -7,13 +7,15 @@ which directions those obstacles close: for u and a radius ρ, the arcs of direc
 every point farther than ρ from u is certainly hidden. The planner then reads the nodes of its
 tangent arcs only out to ρ, and beyond ρ only in the directions left open.
 
-*Certainly* hidden: each convex part of an obstacle (the scene's visibility index tests legs
-against the same parts) is shrunk by :data:`SHRINK_M`. A segment from u in a direction of the
-arc the shrunk part spans meets it at some point q; the disc of radius SHRINK_M around q lies
-in the part, so a segment that goes on past the part (beyond ρ, where every part used lies)
+*Certainly* hidden: inside each convex part of an obstacle (the scene's visibility index tests
+legs against the same parts) lies a disc, shrunk by :data:`SHRINK_M` from the largest around
+the part's centre. A segment from u in a direction of the arc the disc spans meets it at some
+point q; the disc of radius SHRINK_M around q lies in the part, so a segment that goes on past
+the disc's far side by SHRINK_M (each disc's shadow starts there, :attr:`Shadows.beyond_m`)
 runs through the part's interior for at least 2·SHRINK_M, a million times the index's
 tolerance. No rounding of angles can undo that, and the edges dropped are ones the search's
-own test would find blocked: the route and the nodes expanded stay the same.
+own test would find blocked: the route and the nodes expanded stay the same. The same shadows
+also drop the nodes read within ρ that lie behind a disc (:meth:`Shadows.hide`).
 """
 
 from __future__ import annotations
