@@ -202,18 +202,17 @@ def measure(case: Case, folder: Path, with_exact: bool) -> None:
         return
     # Exact's one-shot runs EXACT_REPEATS times, each followed by a floor run (the floor's
     # median then spans the exact runs too): one run alone moved by 1.4× with the machine.
-    exact_runs: list[float] = []
+    exact_runs: list[tuple[float, float]] = []
     for _ in range(EXACT_REPEATS):
         wall_s, peak_mb, out = run_child(plan_args(path, "exact"), EXACT_LIMIT_S)
         if not out:
             return  # stopped at the limit: no step-by-step timing either
-        exact_runs.append(wall_s)
-        case.exact_mb = max(peak_mb, case.exact_mb) if case.exact_mb == case.exact_mb else (
-            peak_mb)
+        exact_runs.append((wall_s, peak_mb))
         wall_s, peak_mb, _out = run_child([sys.executable, __file__, "--floor", path])
         case.floor_s.append(wall_s)
         case.floor_mb = max(case.floor_mb, peak_mb)
-    case.exact_s = statistics.median(exact_runs)
+    case.exact_s = statistics.median(wall for wall, _ in exact_runs)
+    case.exact_mb = max(peak for _, peak in exact_runs)
     exact = json.loads(out)
     case.exact_m = exact["length_m"]
     check_route(case, map_, "exact", exact["points"])

@@ -21,7 +21,7 @@ from shapely.geometry import LineString, Point, Polygon, box
 from shapely.ops import unary_union
 
 from rover_nfs import Map, prepare
-from rover_nfs.geometry.polygons import rings_of
+from rover_nfs.geometry import SegmentIndex
 from rover_nfs.planning.exact import plan_exact
 from rover_nfs.planning.occlusion import SHRINK_M, Occluders, open_arcs
 from rover_nfs.planning.scene import Scene
@@ -111,11 +111,14 @@ def random_parts(rng: np.random.Generator, count: int) -> list[Polygon]:
 def test_a_shadow_hides_everything_beyond_its_radius(seed: int) -> None:
     rng = np.random.default_rng(seed)
     parts = random_parts(rng, 60)
-    # Parts that are not convex are left out; so are parts too thin to hold a disc.
+    # Parts that are not convex are left out, and so are parts with holes (a disc could
+    # cover the hole) and parts too thin to hold a disc.
     parts.append(Polygon([(0, 0), (6, 0), (6, 6), (5, 6), (5, 1), (0, 1)]))
+    parts.append(Polygon(box(40.0, 40.0, 50.0, 50.0).exterior,
+                         [box(41.0, 41.0, 49.0, 49.0).exterior]))
     parts.append(box(30.0, 30.0, 40.0, 30.0015))
-    occluders = Occluders(rings_of(parts), 4.0)
-    assert len(occluders) == len(parts) - 2
+    occluders = Occluders(*SegmentIndex(parts).inner_discs(), 4.0)
+    assert len(occluders) == len(parts) - 3
     union = unary_union(parts)
     checked = hidden_points = 0
     while checked < 30:
@@ -145,7 +148,7 @@ def test_a_shadow_hides_everything_beyond_its_radius(seed: int) -> None:
 
 
 def test_shadows_reach_no_further_than_asked() -> None:
-    occluders = Occluders(rings_of([box(9.0, -1.0, 11.0, 1.0)]), 6.0)
+    occluders = Occluders(*SegmentIndex([box(9.0, -1.0, 11.0, 1.0)]).inner_discs(), 6.0)
     assert not occluders.shadows(0.0, 0.0, 4.0)
     (lo, hi), = occluders.shadows(0.0, 0.0, 12.0).arcs()
     # The disc inside the square, less SHRINK_M, seen from 10 m.

@@ -112,8 +112,6 @@ class SegmentIndex:
         # obstacles took over half a second polygon by polygon.
         array = np.asarray(self.polygons, dtype=object)
         coords, offsets = rings if rings is not None else rings_of(self.polygons)
-        #: The polygons' :func:`rings_of` (vertices counter-clockwise, and where each starts).
-        self.rings: tuple[FloatArray, IntArray] = (coords, offsets)
         counts = np.diff(offsets)
         if n:
             # Edge half-planes n·x < c of each ring, outward normals for CCW rings.
@@ -135,6 +133,8 @@ class SegmentIndex:
             convex = np.zeros(0, dtype=bool)
             plane_rows = np.zeros((0, 3))
             centres, radii = np.zeros((0, 2)), np.zeros(0)
+        self._convex_mask = convex
+        self._centres = centres
         # Plain lists: the scan reads one entry per candidate, where numpy indexing is slow.
         self._convex: list[bool] = convex.tolist()
         self._circles: list[tuple[float, float, float]] = list(
@@ -316,6 +316,24 @@ class SegmentIndex:
         if not self._convex[i]:
             return None
         return self._plane_rows[self._plane_offsets[i]:self._plane_offsets[i + 1]]
+
+    def inner_discs(self) -> tuple[FloatArray, FloatArray]:
+        """For each obstacle tested as convex, the disc around the mean of its vertices as
+        large as its nearest edge allows, which lies inside it: centres (n, 2) and radii
+        (n,); the radius is ``-inf`` for the other obstacles (not convex, or with holes)."""
+        rows, offsets, centres = self._plane_rows, self._plane_offsets, self._centres
+        if not len(centres):
+            return centres, np.zeros(0)
+        owner = np.repeat(np.arange(len(centres)), np.diff(offsets))
+        # Distance from the centre to each edge's line, positive inside (n·x < c).
+        normal = np.hypot(rows[:, 0], rows[:, 1])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inward = (rows[:, 2] - rows[:, 0] * centres[owner, 0]
+                      - rows[:, 1] * centres[owner, 1]) / normal
+        inward[~(normal > 0.0)] = np.inf
+        radii = np.minimum.reduceat(inward, offsets[:-1])
+        radii[~self._convex_mask] = -np.inf
+        return centres, radii
 
     def passes_through(self, i: int, p: Sequence[float], q: Sequence[float]) -> bool:
         """Whether P→Q passes through the interior of obstacle ``i``, by the same test (and

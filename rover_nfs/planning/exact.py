@@ -258,7 +258,8 @@ class _Graph:
             spacing_m = math.sqrt(width_m * height_m / (n + 1))
             self.sectors = SectorIndex(self.x_m, self.y_m, _STRIP_SPACINGS * spacing_m)
             self._occlusion_m = _OCCLUSION_SPACINGS * spacing_m
-            self._occluders = Occluders(scene.visibility_index.rings, 0.5 * self._occlusion_m)
+            self._occluders = Occluders(*scene.visibility_index.inner_discs(),
+                                        0.5 * self._occlusion_m)
             # Directions are worked out from offsets between coordinates, each rounded to
             # about 1e-16 of their size: an offset of length r points within 2·error/r of
             # its true direction. Nodes within _near_m of u are read whatever their
@@ -307,7 +308,7 @@ class _Graph:
             rows, shadows = read
             v = rows
             vdx, vdy = self.x_m[v] - ux, self.y_m[v] - uy
-            keep = open_nodes.is_open[v]
+            keep = ~open_nodes.closed[v]
             keep &= self._tangent_at_u(u, vdx, vdy)
             if self.taut and parent >= 0:
                 keep &= self._taut_at(u, parent, vdx, vdy)
@@ -436,11 +437,10 @@ class _Graph:
         cone_side = dx * cy - dy * cx  # cross(v - u, cone): > 0 with the cone left of u→v
         cone_tolerance = size * (_SIGN_TOLERANCE * (abs(cx) + abs(cy)))
         left = turn > turn_tolerance
+        right = turn < -turn_tolerance
         if abs(side) > side_tolerance:
-            right = turn < -turn_tolerance
             return ~(right | (left & (cone_side < -cone_tolerance)))
         # The cone along p→u (within rounding): only the line u-v decides.
-        right = turn < -turn_tolerance
         return ~((left & (cone_side < -cone_tolerance))
                  | (right & (cone_side > cone_tolerance)))
 
@@ -457,10 +457,12 @@ class _OpenNodes:
     arrays :meth:`_Graph.candidates` reads for each expansion: ``ids`` and their columns, an
     ``open`` mask, and scratch space. Closed nodes are only masked at first; once a quarter
     of the rows are closed, the arrays are rebuilt without them (a search closes about half
-    of its nodes, so the late expansions read far fewer rows)."""
+    of its nodes, so the late expansions read far fewer rows), and so are the graph's sector
+    strips. ``closed`` is the search's own mask by node (which a sector read tests)."""
 
-    def __init__(self, graph: _Graph) -> None:
+    def __init__(self, graph: _Graph, closed: npt.NDArray[np.bool_]) -> None:
         self.graph = graph
+        self.closed = closed
         size = graph.n + 1
         self.work_dx, self.work_dy = np.empty(size), np.empty(size)
         self.work_reach, self.work_dist_sq = np.empty(size), np.empty(size)
@@ -468,8 +470,6 @@ class _OpenNodes:
         self.work_ok = np.empty(size, dtype=bool)
         #: Each node's row in the arrays (valid for the nodes in ``ids``).
         self.row = np.arange(size)
-        #: Which nodes are open, by node.
-        self.is_open = np.ones(size, dtype=bool)
         self._keep(np.arange(size))
 
     def _keep(self, ids: npt.NDArray[np.int64]) -> None:
@@ -481,13 +481,12 @@ class _OpenNodes:
         self.closed_rows = 0
 
     def close(self, v: int) -> None:
-        self.is_open[v] = False
         self.open[self.row[v]] = False
         self.closed_rows += 1
         if 4 * self.closed_rows > len(self.ids):
             self._keep(self.ids[self.open])
             if self.graph.sectors is not None:
-                self.graph.sectors.keep(self.is_open)
+                self.graph.sectors.keep(~self.closed[: self.graph.n + 1])
 
 
 class _Edges:
@@ -554,7 +553,7 @@ class _AStar:
         """
         graph, closed, parent = self.graph, self.closed, self.parent
         goal_id = graph.goal_id
-        open_nodes = _OpenNodes(graph)
+        open_nodes = _OpenNodes(graph, self._closed_view)
         skip = self.skip_known_blocked
         limit = math.inf if self.max_edge_checks is None else self.max_edge_checks
         # The pop that closed each node (skipping: for the count).

@@ -25,59 +25,37 @@ import math
 import numpy as np
 import numpy.typing as npt
 
-from rover_nfs.geometry.polygons import ring_neighbours
+from rover_nfs.planning.sectors import Arc
 
 __all__ = ["NO_SHADOWS", "SHRINK_M", "Occluders", "Shadows", "open_arcs"]
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
-Arc = tuple[float, float]
 
-#: How far inside a part its shrunk copy lies (metres).
+#: How much each disc is shrunk from the largest its part holds (metres).
 SHRINK_M = 1e-3
 #: The cells around a query's cell whose discs it reads (a 5 × 5 block).
 _BLOCK_REACH = 2
-_TAU = 2.0 * math.pi
 
 
 class Occluders:
-    """A disc inside each convex part whose ring is in ``rings`` (as
-    :func:`~rover_nfs.geometry.polygons.rings_of` gives them, counter-clockwise): around the
-    ring's vertices' mean, as large as its nearest edge allows, less :data:`SHRINK_M` (parts
-    not convex or too thin are left out). The discs sit in a grid of ``cell_m`` cells by
-    centre, and :meth:`shadows` reads those of the cells within :data:`_BLOCK_REACH` of the
-    point's cell, so its radius must not exceed ``_BLOCK_REACH * cell_m`` (discs farther off
-    would be missed: fewer shadows, never a wrong one).
+    """The discs ``centres``, ``radii`` (as
+    :meth:`~rover_nfs.geometry.SegmentIndex.inner_discs` gives them, each inside an obstacle
+    part), each shrunk by :data:`SHRINK_M` (those left without an area are dropped). They sit
+    in a grid of ``cell_m`` cells by centre, and :meth:`shadows` reads those of the cells
+    within :data:`_BLOCK_REACH` of the point's cell, so its radius must not exceed
+    ``_BLOCK_REACH * cell_m`` (discs farther off would be missed: fewer shadows, never a
+    wrong one).
 
     A disc stands for its part because its shadow is one arc worked out from the distance to
     its centre alone, the cheapest test an expansion can make; inside a 12-gon it gives up
     3% of the radius."""
 
-    def __init__(self, rings: tuple[FloatArray, IntArray], cell_m: float) -> None:
-        coords, offsets = rings
-        count = len(offsets) - 1
+    def __init__(self, centres: FloatArray, radii: FloatArray, cell_m: float) -> None:
         self.cell_m = cell_m
-        if count:
-            before, after = ring_neighbours(coords, offsets)
-            edge = after - coords
-            incoming = coords - before
-            # Convex: turning left at every vertex (the rings are counter-clockwise).
-            left = incoming[:, 0] * edge[:, 1] - incoming[:, 1] * edge[:, 0] > 0.0
-            convex = np.logical_and.reduceat(left, offsets[:-1])
-            counts = np.diff(offsets)
-            centre = np.add.reduceat(coords, offsets[:-1], axis=0) / counts[:, None]
-            owner = np.repeat(np.arange(count), counts)
-            # Distance from the centre to each edge's line, positive inside.
-            length = np.hypot(edge[:, 0], edge[:, 1])
-            rel = centre[owner] - coords
-            with np.errstate(divide="ignore", invalid="ignore"):
-                inward = (edge[:, 0] * rel[:, 1] - edge[:, 1] * rel[:, 0]) / length
-            inward[~(length > 0.0)] = np.inf
-            radius = np.minimum.reduceat(inward, offsets[:-1]) - SHRINK_M
-            keep = convex & (radius > 0.0)
-            centre, radius = centre[keep], radius[keep]
-        else:
-            centre, radius = np.zeros((0, 2)), np.zeros(0)
+        radius = radii - SHRINK_M
+        keep = radius > 0.0
+        centre, radius = centres[keep], radius[keep]
         self.count = len(radius)
         if self.count:
             # The grid reaches a block beyond the outermost centres: a point there can still
@@ -185,8 +163,8 @@ def open_arcs(arcs: list[Arc], shadows: list[Arc]) -> list[Arc]:
         cuts: list[tuple[float, float]] = []
         for s, e in shadows:
             # The shadow in the arc's frame (0 at lo), in the two turns it can touch.
-            d = (s - lo) % _TAU
-            for start in (d, d - _TAU):
+            d = (s - lo) % math.tau
+            for start in (d, d - math.tau):
                 end = start + (e - s)
                 if end >= 0.0 and start <= width:
                     cuts.append((start, end))

@@ -30,7 +30,6 @@ IntArray = npt.NDArray[np.int64]
 #: A closed arc of directions ``(from, to)`` in radians, counter-clockwise, ``from < to``.
 Arc = tuple[float, float]
 
-_TAU = 2.0 * math.pi
 #: Sectors wider than this are read as several. A sector is read in the sorting whose strips
 #: its middle crosses within 45° of square, so both its rays cross them within 67.5°: their
 #: slopes stay below 2.5 and its cut by a strip is the segment between them.
@@ -51,13 +50,13 @@ def tangent_arcs(prev_dx: float, prev_dy: float, next_dx: float, next_dy: float,
         return None
     a, b = math.atan2(prev_dy, prev_dx), math.atan2(next_dy, next_dx)
     # The product changes sign where d runs along P or N: four directions, two opposite pairs.
-    zeros = sorted(angle % _TAU for angle in (a, a + math.pi, b, b + math.pi))
+    zeros = sorted(angle % math.tau for angle in (a, a + math.pi, b, b + math.pi))
     mid = 0.5 * (zeros[0] + zeros[1])
     dx, dy = math.cos(mid), math.sin(mid)
     if (dx * prev_dy - dy * prev_dx) * (dx * next_dy - dy * next_dx) > 0.0:
         arcs = [(zeros[0], zeros[1]), (zeros[2], zeros[3])]
     else:
-        arcs = [(zeros[1], zeros[2]), (zeros[3], zeros[0] + _TAU)]
+        arcs = [(zeros[1], zeros[2]), (zeros[3], zeros[0] + math.tau)]
     return [(lo - margin_rad, hi + margin_rad) for lo, hi in arcs]
 
 
@@ -268,7 +267,7 @@ class SectorIndex:
             for k in range(pieces):
                 mid = lo + (2 * k + 1) * half
                 # The direction of the piece nearest the focus: cos(θ - φ) at its largest.
-                off = abs(math.remainder(mid - phi, _TAU))
+                off = abs(math.remainder(mid - phi, math.tau))
                 nearest = 1.0 if off <= half else math.cos(off - half)
                 far_m = chord / (2.0 * (reach_m - focal_m * nearest)) if chord > 0.0 else 0.0
                 far_m = min(far_m, radius_m) * (1.0 + 1e-9) + self.tolerance_m + back_m
