@@ -135,7 +135,7 @@ def _read_text(path: Path, source: str) -> str:
         line = raw.count(b"\n", 0, err.start) + 1
         raise MapError(f"not UTF-8 text (byte 0x{raw[err.start]:02x} at offset {err.start})",
                        source=source, line=line) from None
-    if not text.strip():
+    if not text or text.isspace():  # as ``not text.strip()``, without copying the text
         raise MapError("map file is empty", source=source)
     return text
 

@@ -283,14 +283,20 @@ def _parse_obstacles(raw: list[Any]) -> list[Obstacle]:
     """Every obstacle; when all are plain polygons (``{"id": ..., "polygon": [...]}``), their
     points are checked together (:func:`make_polygons_or_none`), else one by one."""
     plain_keys = {"id", "polygon"}
-    if all(type(obs) is dict and obs.keys() <= plain_keys and obs.get("polygon") is not None
-           and (obs.get("id") is None or (type(obs["id"]) is str and obs["id"].strip()))
-           for obs in raw):
-        polygons = make_polygons_or_none([obs["polygon"] for obs in raw],
-                                         max_distance_m=MAX_LOCAL_DISTANCE_M)
-        if polygons is not None:
-            return [Obstacle(f"obstacle-{i + 1}" if obs.get("id") is None else obs["id"], poly)
-                    for i, (obs, poly) in enumerate(zip(raw, polygons, strict=True))]
+    # Each test runs over all obstacles in one builtin (map, set, all) rather than a Python
+    # expression per obstacle: a map of 10,000 trees spent more time on them than on
+    # building its polygons.
+    if set(map(type, raw)) <= {dict} and all(map(plain_keys.issuperset, raw)):
+        point_lists = [obs.get("polygon") for obs in raw]
+        ids = [obs.get("id") for obs in raw]
+        named = [i for i in ids if i is not None] if None in ids else ids
+        if (None not in point_lists and set(map(type, named)) <= {str}
+                and all(map(str.strip, named))):
+            polygons = make_polygons_or_none(point_lists, max_distance_m=MAX_LOCAL_DISTANCE_M)
+            if polygons is not None:
+                if named is not ids:
+                    ids = [f"obstacle-{k + 1}" if i is None else i for k, i in enumerate(ids)]
+                return list(map(Obstacle, ids, polygons))
     # Something is not plain: the checks one by one say what, and where.
     return [_parse_obstacle(obs, i) for i, obs in enumerate(raw)]
 

@@ -40,7 +40,7 @@ import numpy as np
 from rover_nfs.geometry.index import last_exit
 from rover_nfs.geometry.polygons import extend_convex_ring, ring_edges
 from rover_nfs.maps.model import Point as XY
-from rover_nfs.planning.route import NfsStep, NfsTrace, path_length_m
+from rover_nfs.planning.route import NfsStep, NfsTrace
 from rover_nfs.planning.scene import Scene
 
 __all__ = ["NfsFailure", "NfsResult", "overcome_obstacle", "plan_nfs"]
@@ -99,7 +99,9 @@ def overcome_obstacle(scene: Scene, obstacle: int, source: XY, target: XY) -> li
             scene.segment_inside_boundary(a, b) for a, b in itertools.pairwise(full)
         ):
             continue
-        length_m = path_length_m(full)
+        # path_length_m's sum, of the same legs (fsum is exact), without its generator: this
+        # runs twice per core step.
+        length_m = math.fsum(map(math.dist, full, full[1:]))
         if length_m < best_length_m:
             best, best_length_m = chain, length_m
     if best is None:
@@ -141,8 +143,14 @@ def _seen_run(edges: Sequence[tuple[float, float, float, float]], point: XY
     first = sees.index(True)
     if first == 0 and sees[-1]:
         first = len(sees) - sees[::-1].index(False)  # the run wraps round the end
-    run = sees[first:] + sees[:first]
-    if run[:count] != [True] * count:
+    # One run: no edge seen after the first ``count`` from ``first`` round the ring.
+    if first + count <= len(sees):
+        after = sees[first + count:]
+        before = sees[:first]
+    else:
+        after = sees[first + count - len(sees):first]
+        before = []
+    if True in after or True in before:
         return None
     return first, count
 

@@ -150,10 +150,19 @@ def _node_rings(blocking: list[Polygon],
     with their convexity, in a few numpy calls for all of them (``rings``: the polygons'
     own rings, when already made)."""
     xy, offsets = grow_rings(blocking, NODE_OFFSET_M, rings)
-    prev, nxt = ring_neighbours(xy, offsets)
-    cross = (xy[:, 0] - prev[:, 0]) * (nxt[:, 1] - xy[:, 1]) - (xy[:, 1] - prev[:, 1]) * (
-        nxt[:, 0] - xy[:, 0])
-    return _Rings(xy, offsets, cross > 0.0)
+    # (v - prev) × (next - v) at each vertex, from the edges round each ring: the same
+    # differences as from ring_neighbours' rows, without gathering them.
+    starts, ends = offsets[:-1], offsets[1:]
+    filled = ends > starts
+    starts, ends = starts[filled], ends[filled]
+    x, y = xy[:, 0], xy[:, 1]
+    ex, ey = np.empty_like(x), np.empty_like(y)  # edge k: vertex k to the next
+    ex[:-1], ey[:-1] = x[1:] - x[:-1], y[1:] - y[:-1]
+    ex[ends - 1], ey[ends - 1] = x[starts] - x[ends - 1], y[starts] - y[ends - 1]
+    ex_in, ey_in = np.empty_like(ex), np.empty_like(ey)  # the edge before vertex k
+    ex_in[1:], ey_in[1:] = ex[:-1], ey[:-1]
+    ex_in[starts], ey_in[starts] = ex[ends - 1], ey[ends - 1]
+    return _Rings(xy, offsets, ex_in * ey - ey_in * ex > 0.0)
 
 
 def _components(polygons: list[Polygon], gap_m: float,
@@ -200,18 +209,37 @@ def _merge_groups(polygons: list[Polygon], groups: list[list[int]]
         return {}
     members = [i for g in several for i in g]
     grown = inflate_all([polygons[i] for i in members], MERGE_GAP_M)
-    unions: list[Polygon] = []
+    united = _unions(grown, [len(g) for g in several])
+    # A polygon without holes is its own _as_polygon: only the others are made again.
+    remade = np.flatnonzero((shapely.get_type_id(united) != shapely.GeometryType.POLYGON)
+                            | (shapely.get_num_interior_rings(united) > 0)).tolist()
+    unions = united.copy()
+    for k in remade:
+        unions[k] = _as_polygon(united[k])
     parts: list[list[Polygon]] = []
     start = 0
-    for group in several:
+    for group, union, whole in zip(several, unions.tolist(), united.tolist(), strict=True):
         pieces = grown[start:start + len(group)]
         start += len(group)
-        united = shapely.union_all(pieces)
-        unions.append(_as_polygon(united))
-        parts.append(pieces if isinstance(united, Polygon) else [unions[-1]])
-    oriented = shapely.orient_polygons(np.asarray(unions, dtype=object)).tolist()
+        parts.append(pieces if isinstance(whole, Polygon) else [union])
+    oriented = shapely.orient_polygons(unions).tolist()
     return {g[0]: (union, pieces) for g, union, pieces in zip(several, oriented, parts,
                                                               strict=True)}
+
+
+def _unions(pieces: list[Polygon], sizes: list[int]) -> npt.NDArray[np.object_]:
+    """The union of each run of ``pieces``, ``sizes`` long each, in order: a GEOS call for
+    all runs of one size (a row of them each) instead of one per run, the same union as
+    ``shapely.union_all`` of the run alone. An orchard of 10,000 trees has 516 runs, nearly
+    all of two or three trees."""
+    stacked = np.asarray(pieces, dtype=object)
+    lengths = np.asarray(sizes, dtype=np.int64)
+    starts = np.cumsum(lengths) - lengths
+    out = np.empty(len(lengths), dtype=object)
+    for size in np.unique(lengths).tolist():
+        rows = np.flatnonzero(lengths == size)
+        out[rows] = shapely.union_all(stacked[starts[rows, None] + np.arange(size)], axis=1)
+    return out
 
 
 def _as_polygon(geom: BaseGeometry) -> Polygon:
@@ -260,7 +288,8 @@ class Scene:
         :attr:`blocking_parts`. Node rings are made when first read (:class:`_RingSource`).
         """
         source = _RingSource([blocking for _, blocking in items])
-        obstacles = [SceneObstacle(ids=ids, blocking=blocking, source=source, position=k)
+        # Positional: keywords cost a map of 10,000 obstacles a few milliseconds here.
+        obstacles = [SceneObstacle(ids, blocking, source, k)
                      for k, (ids, blocking) in enumerate(items)]
         nodes = np.zeros((0, 2))
         prev = np.zeros((0, 2))
@@ -347,8 +376,14 @@ class Scene:
         found = self._outside_of.get(obstacle)
         if found is None:
             o = self.obstacles[obstacle]
-            nodes = o.ring[o.convex_mask]
-            outside = nodes[~self.inside_boundary_all(nodes)]
+            if self.boundary_is_convex:
+                # Every corner at once is cheaper than a numpy pass per obstacle met (the
+                # same arithmetic, row by row).
+                a, b = self.rings.offsets[obstacle], self.rings.offsets[obstacle + 1]
+                outside = o.ring[o.convex_mask & ~self._inside_all[a:b]]
+            else:
+                nodes = o.ring[o.convex_mask]
+                outside = nodes[~self.inside_boundary_all(nodes)]
             found = self._outside_of[obstacle] = frozenset(
                 (x, y) for x, y in outside.tolist())
         return found
@@ -471,11 +506,12 @@ class PreparedMap:
         # each of its trees (see Scene.blocking_parts).
         self._exact_parts: list[Polygon] = []
         for group in groups:
-            names = tuple(ids[i] for i in group)
             if len(group) == 1:
-                clusters.append((names, self._inflated[group[0]]))
-                self._exact_parts.append(self._inflated[group[0]])
+                alone = self._inflated[group[0]]
+                clusters.append(((ids[group[0]],), alone))
+                self._exact_parts.append(alone)
                 continue
+            names = tuple(ids[i] for i in group)
             union, parts = merged[group[0]]
             clusters.append((names, union))
             self._exact_parts.extend(parts)
