@@ -1,13 +1,14 @@
 """The exact planner with and without sector reads, on the same orchard in one process.
 
-Each expansion either tests every open corner (``sector_reads=False``) or reads only the
-corners in its tangent directions, beyond a few metres only where the obstacles next to it
-leave directions open (``sector_reads=True``, the default from
-``rover_nfs.planning.exact.SECTOR_READS_MIN_NODES`` corners on). The map is prepared once and
-the bound is NFS's route length, as ``rover_nfs.plan`` gives it; the two take turns, so a
-change in the machine's speed during the run touches both. Printed per run: the query's wall
-time, corners expanded and edges tested; then whether the routes are the same point for
-point.
+Each expansion either tests every open corner (``sector_reads=False``) or only the nodes of
+its sight lines (``sector_reads=True``, the default from
+``rover_nfs.planning.exact.SECTOR_READS_MIN_NODES`` corners on): those in its tangent
+directions, beyond a few metres only where the obstacles next to it leave directions open,
+tangent at their other end and not hidden, made for blocks of nearby corners at once
+(``rover_nfs.planning.sightlines``). The map is prepared once and the bound is NFS's route
+length, as ``rover_nfs.plan`` gives it; the two take turns, so a change in the machine's
+speed during the run touches both. Printed per run: the query's wall time, corners expanded
+and edges tested; then whether the routes are the same point for point.
 
     python benchmarks/exact_reads.py                 # the 100×100 orchard, 2 runs each
     python benchmarks/exact_reads.py --trees 70 --runs 3

@@ -44,14 +44,20 @@ start and goal. This module searches that graph with A* without building it:
 
 - **Sector reads.** Testing every open node costs each expansion time in proportion to the
   map. On a large map (from ``SECTOR_READS_MIN_NODES`` nodes, with a bound) an expansion of
-  corner u reads only the nodes in u's tangent arcs (:mod:`.sectors`, strips of nodes sorted
-  both ways): out to a radius of ``_OCCLUSION_SPACINGS`` node spacings in full, beyond it only
-  in the directions the obstacle parts within that radius leave open (:mod:`.occlusion`), and
-  all of it cut to the ellipse of the bound; of the nodes read, those the same parts hide are
-  dropped too. A node left out fails the tangent test, lies beyond the bound, or is hidden
-  behind a part by at least 2 mm (which the walk would find blocked): the route and the nodes
-  expanded are the same as with every open node tested; the hidden edges are never
-  candidates, so fewer edges are tested.
+  corner u tests only the nodes of its sight lines (:mod:`.sightlines`): those in u's
+  tangent arcs (:mod:`.sectors`, strips of nodes sorted both ways), out to a radius of
+  ``_OCCLUSION_SPACINGS`` node spacings in full, beyond it only in the directions the
+  obstacle parts within that radius leave open (:mod:`.occlusion`), all of it cut to the
+  ellipse of the bound from u's distance from the start; of them, those tangent at their
+  other end and not hidden behind the same parts. None of that depends on the search, so it
+  is made for a block of nearby corners at once, in array operations, the first time one of
+  them is expanded; the expansion tests what does (open, taut, the bound with its cost). A
+  node left out fails the tangent tests, lies beyond the bound, or is hidden behind a part by
+  at least 2 mm (which the walk would find blocked): the route and the nodes expanded are the
+  same as with every open node tested; the hidden edges are never candidates, so fewer edges
+  are tested. Where the parts near a corner hide little (a sparse field), the reads hold
+  nearly as many nodes as a scan tests and cost more: after the first block the sight lines
+  give up, and every corner is scanned.
 
 With ``p = prepare(rover_nfs.testing.orchard(70, 70, seed=0), 1.0)``,
 ``plan_exact(p.exact_scene, p.map.start, p.map.goal).trace`` (no bound, so no sector reads)
@@ -78,10 +84,11 @@ from rover_nfs.errors import NoRouteError
 from rover_nfs.geometry import SegmentIndex
 from rover_nfs.geometry.index import INTERIOR_TOLERANCE_M
 from rover_nfs.maps.model import Point as XY
-from rover_nfs.planning.occlusion import Occluders, Shadows, open_arcs
+from rover_nfs.planning.occlusion import Occluders
 from rover_nfs.planning.route import ExactTrace
 from rover_nfs.planning.scene import Scene
-from rover_nfs.planning.sectors import Read, SectorIndex, tangent_arcs
+from rover_nfs.planning.sectors import SectorIndex
+from rover_nfs.planning.sightlines import SightLines
 
 __all__ = ["ExactResult", "SearchBudgetExceeded", "VisibilityNodes", "plan_exact"]
 
@@ -99,17 +106,16 @@ IntArray = npt.NDArray[np.int64]
 #: nothing that matters.
 _BOUND_SLACK_M = 1e-4
 
-#: From this many nodes on, an expansion reads only the nodes in its tangent arcs
-#: (:mod:`rover_nfs.planning.sectors`) instead of testing every open one (module docstring):
-#: below it, testing them all costs about as much as the reads.
-SECTOR_READS_MIN_NODES = 20_000
+#: From this many nodes on, an expansion tests only the nodes of its sight lines
+#: (:mod:`rover_nfs.planning.sightlines`) instead of every open one (module docstring): below
+#: it, testing them all costs little either way (on a 24 × 24 orchard, 2,090 nodes, the
+#: reads saved a quarter of 0.2 s).
+SECTOR_READS_MIN_NODES = 5_000
 #: The strips of the sector reads are this many times the mean spacing of the nodes wide.
 _STRIP_SPACINGS = 2.0
-#: An expansion reads its tangent arcs in full out to this many node spacings, and beyond
-#: only where the obstacle parts within it leave them open (:mod:`.occlusion`).
+#: A corner's tangent arcs are read in full out to this many node spacings, and beyond only
+#: where the obstacle parts within it leave them open (:mod:`.occlusion`).
 _OCCLUSION_SPACINGS = 6.5
-#: Tangent arcs narrower than this (radians; a corner within 0.06° of straight) are not read.
-_MIN_ARC_RAD = 1e-3
 
 #: A cross product of the taut test counts as signed only beyond this share of the terms it
 #: subtracts: thousands of times their rounding (a few 1e-16), and an angle of 1e-12 rad.
@@ -187,22 +193,28 @@ def plan_exact(
     if scene.visible(start, goal):
         return ExactResult((start, goal), ExactTrace(nodes=0, expanded=1, edges_checked=1))
     bound = math.inf if upper_bound_m is None else upper_bound_m * (1 + 1e-9) + _BOUND_SLACK_M
-    graph = _Graph(scene, nodes if nodes is not None else VisibilityNodes(scene), start, goal,
-                   bound, taut=taut_pruning, sector_reads=sector_reads)
-    search = _AStar(scene, graph, max_edge_checks, occluder_cache=occluder_cache,
-                    skip_known_blocked=max_edge_checks is None)
-    if not search.run():
-        search = _AStar(scene, graph, max_edge_checks, occluder_cache=occluder_cache,
-                        skip_known_blocked=False)
-        search.run()
-    if not search.closed[graph.goal_id]:
+    vis = nodes if nodes is not None else VisibilityNodes(scene)
+
+    def search(skip_known_blocked: bool) -> _AStar | None:
+        # A graph per search: a search drops the nodes it closes from the graph's sector
+        # strips.
+        graph = _Graph(scene, vis, start, goal, bound, taut=taut_pruning,
+                       sector_reads=sector_reads)
+        run = _AStar(scene, graph, max_edge_checks, occluder_cache=occluder_cache,
+                     skip_known_blocked=skip_known_blocked)
+        return run if run.run() else None
+
+    done = search(max_edge_checks is None) or search(False)
+    assert done is not None  # without skipping, a search always ends
+    graph = done.graph
+    if not done.closed[graph.goal_id]:
         raise NoRouteError(
             f"no route from ({start[0]:g}, {start[1]:g}) to ({goal[0]:g}, {goal[1]:g}): the goal "
             "is cut off by obstacles or the boundary"
         )
     return ExactResult(
-        search.path_points(),
-        ExactTrace(nodes=graph.n, expanded=search.expanded, edges_checked=search.checked,
+        done.path_points(),
+        ExactTrace(nodes=graph.n, expanded=done.expanded, edges_checked=done.checked,
                    upper_bound_m=upper_bound_m),
     )
 
@@ -249,29 +261,32 @@ class _Graph:
         self.goal = goal
         if sector_reads is None:
             sector_reads = n + 1 >= SECTOR_READS_MIN_NODES
-        #: The sorted nodes an expansion reads its tangent arcs from (needs a bound: the
-        #: arcs are cut to the ellipse).
+        #: Each corner's nodes that pass the tests not depending on the search, read from
+        #: its tangent arcs (needs a bound: the arcs are cut to the ellipse).
+        self.sight: SightLines | None = None
         self.sectors: SectorIndex | None = None
         if sector_reads and self.reach_m is not None:
             width_m = float(np.ptp(self.x_m)) + 1.0
             height_m = float(np.ptp(self.y_m)) + 1.0
             spacing_m = math.sqrt(width_m * height_m / (n + 1))
             self.sectors = SectorIndex(self.x_m, self.y_m, _STRIP_SPACINGS * spacing_m)
-            self._occlusion_m = _OCCLUSION_SPACINGS * spacing_m
-            self._occluders = Occluders(*scene.visibility_index.inner_discs(),
-                                        0.5 * self._occlusion_m)
+            occlusion_m = _OCCLUSION_SPACINGS * spacing_m
+            occluders = Occluders(*scene.visibility_index.inner_discs(), 0.5 * occlusion_m)
             # Directions are worked out from offsets between coordinates, each rounded to
             # about 1e-16 of their size: an offset of length r points within 2·error/r of
-            # its true direction. Nodes within _near_m of u are read whatever their
+            # its true direction. Nodes within near_m of u are read whatever their
             # direction; beyond it, and from ring neighbours at their distance, the arcs are
             # widened by more than the direction can be off.
             coordinate_error = 4e-16 * (float(np.abs(self.xy).max()) + 1.0)
-            self._near_m = self.sectors.tolerance_m
+            near_m = self.sectors.tolerance_m
             offsets = np.minimum(np.hypot(self.vprev_dx[:n], self.vprev_dy[:n]),
                                  np.hypot(self.vnext_dx[:n], self.vnext_dy[:n]))
             with np.errstate(divide="ignore"):
-                self._arc_margin = (1e-9 + 2.0 * coordinate_error
-                                    * (1.0 / offsets + 1.0 / self._near_m)).tolist()
+                arc_margin = 1e-9 + 2.0 * coordinate_error * (1.0 / offsets + 1.0 / near_m)
+            self.sight = SightLines(
+                self.x_m, self.y_m, n, (self.vprev_dx, self.vprev_dy, self.vnext_dx, self.vnext_dy),
+                start, goal, self.reach_m, self.sectors, occluders, occlusion_m, near_m,
+                arc_margin, spacing_m)
 
     def candidates(self, u: int, g: float, parent: int, open_nodes: _OpenNodes
                    ) -> tuple[FloatArray, FloatArray, IntArray] | None:
@@ -284,8 +299,8 @@ class _Graph:
         least: over every open node only a cut by distance (or, with sector reads, none: the
         nodes read are already cut to the ellipse), then on fewer and fewer."""
         ux, uy = self.points[u]
-        read = self._sector_rows(u, g) if self.sectors is not None and u < self.n else None
-        if read is None:
+        sight = self.sight.nodes_from(u) if self.sight is not None and u < self.n else None
+        if sight is None:
             v, vdx, vdy = self._scan(ux, uy, g, open_nodes)
             if u < self.n:
                 at = np.flatnonzero(self._tangent_at_u(u, vdx, vdy))
@@ -300,28 +315,19 @@ class _Graph:
             f_v = g_v + self.h_to[v]
             at = np.flatnonzero(f_v <= self.bound)
         else:
-            # The same tests on fewer nodes, with the same arithmetic: the same edges. (The
-            # scan's cut by distance is only a cheap first pass of the bound test: the
-            # nodes read are already cut to the ellipse.) The few hundred nodes read are
-            # tested all at once, then filtered once: numpy's calls, not its arithmetic,
-            # are what costs here.
-            rows, shadows = read
-            v = rows
+            # The nodes that passed the tests not depending on the search (tangent at both
+            # ends, not hidden, within the bound from u's distance from the start), tested
+            # for the rest with the same arithmetic: the same edges as a scan gives.
+            v = sight
             vdx, vdy = self.x_m[v] - ux, self.y_m[v] - uy
             keep = ~open_nodes.closed[v]
-            keep &= self._tangent_at_u(u, vdx, vdy)
             if self.taut and parent >= 0:
                 keep &= self._taut_at(u, parent, vdx, vdy)
-            keep &= self._tangent_at_v(v, vdx, vdy)
-            length = np.hypot(vdx, vdy)
-            g_v = length + g
+            g_v = np.hypot(vdx, vdy)
+            g_v += g
             f_v = g_v + self.h_to[v]
             keep &= f_v <= self.bound
             at = np.flatnonzero(keep)
-            if shadows and len(at):
-                # Nodes read within the occlusion radius that a part there hides: blocked
-                # (tested last, on the few left: it compares each with every shadow).
-                at = at[~shadows.hide(vdx[at], vdy[at], length[at])]
         if not len(at):
             return None
         v, g_v, f_v = v[at], g_v[at], f_v[at]
@@ -366,31 +372,6 @@ class _Graph:
             ok &= nodes.open
             at = np.flatnonzero(ok)
         return nodes.ids[at], dx[at], dy[at]
-
-    def _sector_rows(self, u: int, g: float) -> tuple[IntArray, Shadows] | None:
-        """Every open-or-closed node that can pass the bound and the tangent test at corner u
-        (reached at cost ``g``) and is not hidden beyond the occlusion radius, and some more:
-        those in u's tangent arcs, within the ellipse of the bound, and those too near u for
-        their direction to be sure; and the shadows of the parts within the radius. ``None``
-        when u's ring neighbours are nearly parallel or its arcs very narrow (then every node
-        is tested: reading round u to ``_near_m`` would need a sector reaching far behind)."""
-        assert self.sectors is not None and self.reach_m is not None
-        arcs = tangent_arcs(float(self.vprev_dx[u]), float(self.vprev_dy[u]),
-                            float(self.vnext_dx[u]), float(self.vnext_dy[u]),
-                            self._arc_margin[u])
-        if arcs is None or min(hi - lo for lo, hi in arcs) < _MIN_ARC_RAD:
-            return None
-        ux, uy = self.points[u]
-        # The nodes that pass the bound lie in the ellipse |uv| + |vG| <= reach (within
-        # rounding): widened.
-        reach = (self.reach_m - g) * (1.0 + 1e-9) + self.sectors.tolerance_m
-        # Out to the radius, the whole arcs (and the nodes too near u to tell their
-        # direction); beyond it, what the parts within it leave open.
-        radius_m = self._occlusion_m
-        reads = [Read(lo, hi, radius_m, self._near_m) for lo, hi in arcs]
-        shadows = self._occluders.shadows(ux, uy, radius_m)
-        reads += [Read(lo, hi) for lo, hi in open_arcs(arcs, shadows.arcs())]
-        return self.sectors.rows_in(ux, uy, reads, self.goal, reach), shadows
 
     def _taut_at(self, u: int, parent: int, dx: FloatArray, dy: FloatArray
                  ) -> npt.NDArray[np.bool_]:
