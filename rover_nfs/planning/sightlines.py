@@ -148,8 +148,9 @@ class SightLines:
         if first_block and len(v) > MAX_READ_SHARE * len(self.x_m) * count:
             self.gave_up = True
         # The tests that do not depend on the search, with the arithmetic the search's own
-        # tests use (the same offsets, the same products), most selective first: tangent at
-        # v drops about two nodes in three.
+        # tests use (the same offsets, the same products), most selective first: on the
+        # 100 × 100 orchard tangent at v drops four nodes read in five (the reads already
+        # hold only directions tangent at u).
         dx = self.x_m[v]
         dx -= x[of]
         dy = self.y_m[v]
