@@ -3,9 +3,10 @@
 Per case the map is written as local JSON and planned as a user would, each time in a new
 process: ``rover-nfs plan MAP --json`` (nfs, then ``--planner exact``), with its wall time and
 peak memory (the child's maximum resident set); each is the median of several runs, taking
-turns with the floor's. Beside it, in the same run, the **floor**: a
-new process that reads the JSON, builds every obstacle with shapely, inflates them and merges
-the touching ones (index pairs, a union per group) — what any planner must at least do. In
+turns with the floor's. Beside it, in the same run, the **floor** (``floor.py``): a new
+process that reads the JSON, builds every obstacle with shapely, inflates them and merges the
+touching ones (index pairs, a union per group) — what any planner must at least do — and
+imports nothing else (json, numpy, shapely). In
 this process the steps are timed apart: load, prepare (what ``plan`` builds for nfs; for
 exact, its view in addition), and the query. Every route is checked with shapely (no leg
 within the clearance of an obstacle as given, all inside the shrunk boundary), and nfs's
@@ -98,37 +99,12 @@ class Case:
     with_exact: bool = False
 
 
-def floor(path: str) -> None:
-    """What any planner must at least do: read, build, inflate, merge touching obstacles."""
-    import numpy as np
-    import shapely
+#: The floor (``floor.py``): a script that imports only what its work needs.
+FLOOR_SCRIPT = Path(__file__).resolve().parent / "floor.py"
 
-    with open(path, encoding="utf-8") as file:
-        data = json.load(file)
-    rings = [o["polygon"] for o in data["obstacles"]]
-    counts = np.fromiter(map(len, rings), dtype=np.int64, count=len(rings))
-    coords = np.array([p for ring in rings for p in ring], dtype=np.float64)
-    polygons = shapely.polygons(shapely.linearrings(
-        coords, indices=np.repeat(np.arange(len(rings)), counts)))
-    grown = shapely.buffer(polygons, CLEARANCE_M, join_style="mitre", mitre_limit=2.0)
-    left, right = shapely.STRtree(grown).query(grown, predicate="dwithin", distance=4e-6)
-    parent = list(range(len(grown)))
 
-    def find(i: int) -> int:
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
-    for a, b in zip(left.tolist(), right.tolist(), strict=True):
-        ra, rb = find(a), find(b)
-        if ra != rb:
-            parent[ra] = rb
-    groups: dict[int, list[int]] = {}
-    for i in range(len(grown)):
-        groups.setdefault(find(i), []).append(i)
-    merged = [shapely.union_all(grown[g]) for g in groups.values() if len(g) > 1]
-    print(len(groups), len(merged))
+def floor_args(path: str) -> list[str]:
+    return [sys.executable, str(FLOOR_SCRIPT), path, str(CLEARANCE_M)]
 
 
 #: Runs each child and reports its peak memory. Not the rusage of a child of this process:
@@ -189,7 +165,7 @@ def measure(case: Case, folder: Path, with_exact: bool) -> None:
         statistics.median(column) for column in zip(*steps, strict=True))
     # New processes, nfs and the floor taking turns.
     for _ in range(REPEATS):
-        wall_s, peak_mb, _out = run_child([sys.executable, __file__, "--floor", path])
+        wall_s, peak_mb, _out = run_child(floor_args(path))
         case.floor_s.append(wall_s)
         case.floor_mb = max(case.floor_mb, peak_mb)
         wall_s, peak_mb, out = run_child(plan_args(path, "nfs"))
@@ -208,7 +184,7 @@ def measure(case: Case, folder: Path, with_exact: bool) -> None:
         if not out:
             return  # stopped at the limit: no step-by-step timing either
         exact_runs.append((wall_s, peak_mb))
-        wall_s, peak_mb, _out = run_child([sys.executable, __file__, "--floor", path])
+        wall_s, peak_mb, _out = run_child(floor_args(path))
         case.floor_s.append(wall_s)
         case.floor_mb = max(case.floor_mb, peak_mb)
     case.exact_s = statistics.median(wall for wall, _ in exact_runs)
@@ -348,7 +324,6 @@ def draw(rows: list[Case], path: Path) -> None:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--floor", metavar="MAP", help=argparse.SUPPRESS)
     parser.add_argument("--quick", action="store_true", help="small cases only")
     parser.add_argument("--no-exact", action="store_true", help="skip the exact planner")
     parser.add_argument("--peer", action="store_true",
@@ -356,9 +331,6 @@ def main() -> int:
     parser.add_argument("--plot", type=Path, default=DEFAULT_PLOT, metavar="FILE",
                         help=f"the picture (default {DEFAULT_PLOT.name} beside this script)")
     args = parser.parse_args()
-    if args.floor:
-        floor(args.floor)
-        return 0
     # Bytecode as an installed package has it (see the module docstring).
     compileall.compile_dir(Path(rover_nfs.__file__).parent, quiet=1)
     print(describe())

@@ -138,3 +138,27 @@ def test_an_nfs_query_builds_only_the_nfs_view() -> None:
     assert "nfs_scene" in vars(prepared) and "exact_scene" not in vars(prepared)
     plan(prepared, planner="exact")
     assert "exact_scene" in vars(prepared)
+
+
+def test_the_floor_merges_what_the_planner_merges_and_imports_nothing_of_ours(
+        tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    map_ = orchard(8, 8, seed=1)
+    path = tmp_path / "orchard.json"
+    save_map(map_, path)
+    floor = Path(__file__).resolve().parent.parent / "benchmarks" / "floor.py"
+    # The floor is what any planner must at least do: none of this package may be in it.
+    probe = (f"import runpy, sys; sys.argv = [{str(floor)!r}, {str(path)!r}, '1.0']; "
+             "runpy.run_path(sys.argv[0], run_name='__main__'); "
+             "print(sorted(m for m in sys.modules if m.startswith('rover_nfs')))")
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                          check=True, timeout=60)
+    counts, ours = done.stdout.splitlines()
+    assert ours == "[]"
+    groups, merged = (int(word) for word in counts.split())
+    prepared = prepare(map_, 1.0)
+    merged_clusters = [c for c in prepared._exact_clusters if len(c[0]) > 1]
+    assert (groups, merged) == (len(prepared._exact_clusters), len(merged_clusters))
+    assert merged > 0
