@@ -296,8 +296,9 @@ class _Graph:
         node). ``None`` when there are none.
 
         Each test keeps or drops an edge on its own, so they run in the order that costs
-        least: over every open node only a cut by distance (or, with sector reads, none: the
-        nodes read are already cut to the ellipse), then on fewer and fewer."""
+        least: over every open node only a cut by distance, then on fewer and fewer; with
+        sight lines, the tests that do not depend on the search were made beforehand, for a
+        block of corners at once (:mod:`.sightlines`), and only the others run here."""
         ux, uy = self.points[u]
         sight = self.sight.nodes_from(u) if self.sight is not None and u < self.n else None
         if sight is None:
