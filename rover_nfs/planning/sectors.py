@@ -26,14 +26,11 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["Arc", "Reads", "SectorIndex", "runs", "tangent_arcs"]
+__all__ = ["Reads", "SectorIndex", "runs", "tangent_arcs"]
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 BoolArray = npt.NDArray[np.bool_]
-
-#: A closed arc of directions ``(from, to)`` in radians, counter-clockwise, ``from < to``.
-Arc = tuple[float, float]
 
 #: Sectors wider than this are read as several. A sector is read in the sorting whose strips
 #: its middle crosses within 45° of square, so both its rays cross them within 67.5°: their

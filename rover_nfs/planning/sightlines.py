@@ -72,8 +72,7 @@ class SightLines:
                  sectors: SectorIndex, occluders: Occluders, occlusion_m: float,
                  near_m: float, arc_margin_rad: FloatArray, spacing_m: float) -> None:
         self.x_m, self.y_m = x_m, y_m
-        self.prev_dx, self.prev_dy, self.next_dx, self.next_dy = offsets
-        #: The same offsets as rows (prev dx, prev dy, next dx, next dy): one gather a node.
+        #: The offsets as rows (prev dx, prev dy, next dx, next dy): one gather a node.
         self._offsets: FloatArray = np.stack(offsets, axis=1)
         self.h_m: FloatArray = np.hypot(x_m - goal[0], y_m - goal[1])
         self.start, self.goal, self.reach_m = start, goal, reach_m
@@ -116,13 +115,14 @@ class SightLines:
         """Make the nodes of the corners ``ids`` (one block) in array operations."""
         first_block = not self.made
         self.made += len(ids)
-        lo, hi, valid = tangent_arcs(self.prev_dx[ids], self.prev_dy[ids],
-                                     self.next_dx[ids], self.next_dy[ids],
+        offsets = self._offsets[ids]
+        prev_dx, prev_dy, next_dx, next_dy = offsets.T
+        lo, hi, valid = tangent_arcs(prev_dx, prev_dy, next_dx, next_dy,
                                      self.arc_margin_rad[ids])
         valid &= (hi - lo).min(axis=1) >= MIN_ARC_RAD
         for u in ids[~valid].tolist():
             self._nodes[u] = None
-        ids, lo, hi = ids[valid], lo[valid], hi[valid]
+        ids, lo, hi, offsets = ids[valid], lo[valid], hi[valid], offsets[valid]
         count = len(ids)
         if not count:
             return
@@ -157,7 +157,7 @@ class SightLines:
         dy -= y[of]
         at = np.flatnonzero(_tangent(dx, dy, self._offsets[v]))
         of, v, dx, dy = of[at], v[at], dx[at], dy[at]
-        keep = _tangent(dx, dy, self._offsets[ids][of])
+        keep = _tangent(dx, dy, offsets[of])
         keep &= v != ids[of]
         length = np.hypot(dx, dy)
         keep &= length + self.h_m[v] <= reach_left[of] + 1e-6
