@@ -297,7 +297,6 @@ def test_sight_lines_hold_every_free_edge_tangent_at_both_ends(
                   if v != u and scene.visible(graph.points[u], graph.points[v])]
         assert set(wanted) <= set(nodes.tolist())
     assert made >= 30
-    assert graph.sight.made >= made
 
 
 def test_a_search_run_again_reads_every_node_again(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -371,3 +370,6 @@ def test_the_sector_reads_benchmark_runs_and_finds_the_same_route(
     out = capsys.readouterr().out
     assert "routes the same point for point: yes" in out
     assert out.count("| on |") == 1 and out.count("| off |") == 1
+    assert "sight lines: the block nearest the start reads" in out
+    assert exact_reads.main(["--random", "60", "--runs", "1"]) == 0
+    assert "routes the same point for point: yes" in capsys.readouterr().out

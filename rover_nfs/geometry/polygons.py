@@ -26,6 +26,7 @@ __all__ = [
     "grow_rings",
     "inflate",
     "inflate_all",
+    "ring_edge_vectors",
     "ring_edges",
     "ring_neighbours",
     "ring_next",
@@ -183,6 +184,25 @@ def ring_neighbours(coords: FloatArray, offsets: npt.NDArray[np.int64]
     after = np.arange(1, len(coords) + 1)
     after[ends - 1] = starts
     return coords[before], coords[after]
+
+
+def ring_edge_vectors(coords: FloatArray, offsets: npt.NDArray[np.int64]
+                      ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """For rings stacked as :func:`rings_of` returns them: at each vertex the edge to the next
+    vertex round its ring (``ex``, ``ey``) and the edge from the previous one (``ex_in``,
+    ``ey_in``), by differences of neighbouring rows (the same differences as from
+    :func:`ring_neighbours`' rows, without gathering them)."""
+    starts, ends = offsets[:-1], offsets[1:]
+    filled = ends > starts
+    starts, ends = starts[filled], ends[filled]
+    x, y = coords[:, 0], coords[:, 1]
+    ex, ey = np.empty_like(x), np.empty_like(y)
+    ex[:-1], ey[:-1] = x[1:] - x[:-1], y[1:] - y[:-1]
+    ex[ends - 1], ey[ends - 1] = x[starts] - x[ends - 1], y[starts] - y[ends - 1]
+    ex_in, ey_in = np.empty_like(ex), np.empty_like(ey)
+    ex_in[1:], ey_in[1:] = ex[:-1], ey[:-1]
+    ex_in[starts], ey_in[starts] = ex[ends - 1], ey[ends - 1]
+    return ex, ey, ex_in, ey_in
 
 
 def convex_hull_indices(points: Sequence[Sequence[float]] | FloatArray) -> list[int]:

@@ -27,6 +27,7 @@ from shapely.validation import explain_validity
 
 from rover_nfs.errors import MapError
 from rover_nfs.geodesy import GeoOrigin
+from rover_nfs.geometry.polygons import ring_edge_vectors
 
 __all__ = ["MAX_EXTENT_M", "Map", "Obstacle", "Point", "make_polygon", "make_polygons_or_none"]
 
@@ -155,17 +156,11 @@ def _convex_turn(coords: npt.NDArray[np.float64], counts: npt.NDArray[np.int64]
     clockwise, 0 otherwise. Beyond doubt: every corner turns the same way, with a sine of at
     least :data:`_CONVEX_SINE`, and the edges turn round once (not a star that winds twice).
     Such a ring is a simple polygon, valid as GEOS tests it."""
-    ends = np.cumsum(counts)
-    starts = ends - counts
-    # Edge k runs from vertex k to the next one round its ring; vertex k's corner turns from
-    # the edge before it (``ex_in``, ``ey_in``) to edge k.
-    x, y = coords[:, 0], coords[:, 1]
-    ex, ey = np.empty_like(x), np.empty_like(y)
-    ex[:-1], ey[:-1] = x[1:] - x[:-1], y[1:] - y[:-1]
-    ex[ends - 1], ey[ends - 1] = x[starts] - x[ends - 1], y[starts] - y[ends - 1]
-    ex_in, ey_in = np.empty_like(ex), np.empty_like(ey)
-    ex_in[1:], ey_in[1:] = ex[:-1], ey[:-1]
-    ex_in[starts], ey_in[starts] = ex[ends - 1], ey[ends - 1]
+    offsets = np.concatenate(([0], np.cumsum(counts))).astype(np.int64)
+    starts = offsets[:-1]
+    # Vertex k's corner turns from the edge before it (``ex_in``, ``ey_in``) to the edge to
+    # the next vertex round its ring.
+    ex, ey, ex_in, ey_in = ring_edge_vectors(coords, offsets)
     cross = ex_in * ey - ey_in * ex
     clear = cross * cross > _CONVEX_SINE**2 * (ex_in * ex_in + ey_in * ey_in) * (ex * ex + ey * ey)
     left = np.logical_and.reduceat(clear & (cross > 0.0), starts)

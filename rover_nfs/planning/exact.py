@@ -87,7 +87,7 @@ from rover_nfs.maps.model import Point as XY
 from rover_nfs.planning.occlusion import Occluders
 from rover_nfs.planning.route import ExactTrace
 from rover_nfs.planning.scene import Scene
-from rover_nfs.planning.sectors import SectorIndex
+from rover_nfs.planning.sectors import SectorIndex, tangent
 from rover_nfs.planning.sightlines import SightLines
 
 __all__ = ["ExactResult", "SearchBudgetExceeded", "VisibilityNodes", "plan_exact"]
@@ -183,8 +183,9 @@ def plan_exact(
     For comparisons, ``taut_pruning=False`` turns taut pruning off, and
     ``occluder_cache=False`` the known-blocked edges (every edge popped walks the index; see
     the module docstring): the route is the same either way, and the trace does not depend on
-    ``occluder_cache``. ``sector_reads`` forces reading each expansion's tangent arcs on or
-    off (default: from ``SECTOR_READS_MIN_NODES`` nodes on; only with a bound): it changes
+    ``occluder_cache``. ``sector_reads`` forces the sight lines (each corner's candidates read
+    from its tangent arcs, see the module docstring) on or off (default: from
+    ``SECTOR_READS_MIN_NODES`` nodes on; only with a bound): it changes
     neither the route nor the nodes expanded, and tests fewer edges (``max_edge_checks``
     counts those).
     """
@@ -258,7 +259,6 @@ class _Graph:
         cone_dx = (self.vprev_dx[:n] + self.vnext_dx[:n]).tolist()
         cone_dy = (self.vprev_dy[:n] + self.vnext_dy[:n]).tolist()
         self.cone: list[tuple[float, float]] = list(zip(cone_dx, cone_dy, strict=True))
-        self.goal = goal
         if sector_reads is None:
             sector_reads = n + 1 >= SECTOR_READS_MIN_NODES
         #: Each corner's nodes that pass the tests not depending on the search, read from
@@ -284,7 +284,8 @@ class _Graph:
             with np.errstate(divide="ignore"):
                 arc_margin = 1e-9 + 2.0 * coordinate_error * (1.0 / offsets + 1.0 / near_m)
             self.sight = SightLines(
-                self.x_m, self.y_m, n, (self.vprev_dx, self.vprev_dy, self.vnext_dx, self.vnext_dy),
+                self.x_m, self.y_m, self.h_to, n,
+                (self.vprev_dx, self.vprev_dy, self.vnext_dx, self.vnext_dy),
                 start, goal, self.reach_m, self.sectors, occluders, occlusion_m, near_m,
                 arc_margin, spacing_m)
 
@@ -338,16 +339,15 @@ class _Graph:
     def _tangent_at_u(self, u: int, dx: FloatArray, dy: FloatArray) -> npt.NDArray[np.bool_]:
         """Which edges from corner ``u`` by offsets ``dx``, ``dy`` keep u's own ring
         neighbours on one side."""
-        pdx, pdy = self.vprev_dx[u], self.vprev_dy[u]
-        ndx, ndy = self.vnext_dx[u], self.vnext_dy[u]
-        return ((dx * pdy - dy * pdx) * (dx * ndy - dy * ndx)) >= 0.0
+        return tangent(dx, dy, self.vprev_dx[u], self.vprev_dy[u], self.vnext_dx[u],
+                       self.vnext_dy[u])
 
     def _tangent_at_v(self, v: IntArray, dx: FloatArray, dy: FloatArray
                       ) -> npt.NDArray[np.bool_]:
         """Which edges into nodes ``v`` (by offsets ``dx``, ``dy``) keep each one's ring
         neighbours on one side (the goal's zero offsets always do)."""
-        return ((dx * self.vprev_dy[v] - dy * self.vprev_dx[v])
-                * (dx * self.vnext_dy[v] - dy * self.vnext_dx[v])) >= 0.0
+        return tangent(dx, dy, self.vprev_dx[v], self.vprev_dy[v], self.vnext_dx[v],
+                       self.vnext_dy[v])
 
     def _scan(self, ux: float, uy: float, g: float, open_nodes: _OpenNodes
               ) -> tuple[IntArray, FloatArray, FloatArray]:

@@ -38,7 +38,13 @@ from rover_nfs.geometry import (
     ring_previous,
     ring_vertices,
 )
-from rover_nfs.geometry.polygons import grow_rings, ring_edges, ring_neighbours, rings_of
+from rover_nfs.geometry.polygons import (
+    grow_rings,
+    ring_edge_vectors,
+    ring_edges,
+    ring_neighbours,
+    rings_of,
+)
 from rover_nfs.maps.model import MAX_EXTENT_M, Map
 from rover_nfs.maps.model import Point as XY
 from rover_nfs.planning.changes import ChangeKind, MapChange, summarise
@@ -150,18 +156,8 @@ def _node_rings(blocking: list[Polygon],
     with their convexity, in a few numpy calls for all of them (``rings``: the polygons'
     own rings, when already made)."""
     xy, offsets = grow_rings(blocking, NODE_OFFSET_M, rings)
-    # (v - prev) × (next - v) at each vertex, from the edges round each ring: the same
-    # differences as from ring_neighbours' rows, without gathering them.
-    starts, ends = offsets[:-1], offsets[1:]
-    filled = ends > starts
-    starts, ends = starts[filled], ends[filled]
-    x, y = xy[:, 0], xy[:, 1]
-    ex, ey = np.empty_like(x), np.empty_like(y)  # edge k: vertex k to the next
-    ex[:-1], ey[:-1] = x[1:] - x[:-1], y[1:] - y[:-1]
-    ex[ends - 1], ey[ends - 1] = x[starts] - x[ends - 1], y[starts] - y[ends - 1]
-    ex_in, ey_in = np.empty_like(ex), np.empty_like(ey)  # the edge before vertex k
-    ex_in[1:], ey_in[1:] = ex[:-1], ey[:-1]
-    ex_in[starts], ey_in[starts] = ex[ends - 1], ey[ends - 1]
+    # (v - prev) × (next - v) at each vertex.
+    ex, ey, ex_in, ey_in = ring_edge_vectors(xy, offsets)
     return _Rings(xy, offsets, ex_in * ey - ey_in * ex > 0.0)
 
 

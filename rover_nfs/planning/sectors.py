@@ -26,7 +26,7 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["Reads", "SectorIndex", "runs", "tangent_arcs"]
+__all__ = ["Reads", "SectorIndex", "runs", "tangent", "tangent_arcs"]
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -41,11 +41,21 @@ _MAX_SECTOR_RAD = math.pi / 4
 _PARALLEL_SINE = 1e-6
 
 
+def tangent(dx: FloatArray, dy: FloatArray, prev_dx: FloatArray | float,
+            prev_dy: FloatArray | float, next_dx: FloatArray | float,
+            next_dy: FloatArray | float) -> BoolArray:
+    """Which lines through a corner, by offsets ``dx``, ``dy``, keep its ring neighbours (at
+    offsets ``prev_*`` and ``next_*``) on one side: ``cross(d, P) * cross(d, N) >= 0``. The
+    exact planner's tangent test, at either end of an edge; every caller computes it here,
+    so that the same edge gets the same answer wherever it is tested."""
+    return ((dx * prev_dy - dy * prev_dx) * (dx * next_dy - dy * next_dx)) >= 0.0
+
+
 def tangent_arcs(prev_dx: FloatArray, prev_dy: FloatArray, next_dx: FloatArray,
                  next_dy: FloatArray, margin_rad: FloatArray | float
                  ) -> tuple[FloatArray, FloatArray, BoolArray]:
-    """For each corner, the directions d with ``cross(d, P) * cross(d, N) >= 0`` for the
-    offsets P (to the previous ring neighbour) and N (to the next): the lines through the
+    """For each corner, the directions d that pass :func:`tangent` for the offsets P (to
+    the previous ring neighbour) and N (to the next): the lines through the
     corner that keep both neighbours on one side. They form two opposite closed arcs,
     returned as ``lo``, ``hi`` (shape (m, 2)) widened by ``margin_rad`` at each end, and
     ``valid``: ``False`` where P and N are (nearly) parallel (the arcs are then meaningless)."""

@@ -23,7 +23,7 @@ import numpy as np
 import numpy.typing as npt
 
 from rover_nfs.planning.occlusion import Occluders, open_arcs
-from rover_nfs.planning.sectors import Reads, SectorIndex, tangent_arcs
+from rover_nfs.planning.sectors import Reads, SectorIndex, tangent, tangent_arcs
 
 __all__ = ["SightLines"]
 
@@ -39,10 +39,11 @@ _BLOCK_SPACINGS = 16.0
 #: open node at a few array operations each, a read costs several times that per node read
 #: (and is made for corners never expanded too). When the first block's corners read more
 #: than this share of the nodes on average, the sight lines give up and every corner not
-#: made yet is scanned. Measured on the exact queries of ``benchmarks/field_scale.py``'s
-#: maps: orchards' first blocks read at most 0.05 of the nodes (and the reads were up to
-#: 2.4 times faster), random fields of rectangles, where the parts near a corner hide
-#: little, 0.13 and more (and the reads were up to 2 times slower).
+#: made yet is scanned. ``benchmarks/exact_reads.py`` prints the share: 0.008 on the
+#: 100 × 100 orchard (the reads about 3 times faster), 0.158 on a random field of 10,000
+#: rectangles (``--random 10000``), where the parts near a corner hide little; on the
+#: orchards and random fields of ``benchmarks/field_scale.py`` orchards read at most 0.05
+#: and random fields 0.13 and more.
 MAX_READ_SHARE = 0.1
 #: Above this many shadows in its arcs per corner, a block's nodes are not tested against
 #: them (the test compares each node with each shadow; the nodes it would drop are ones the
@@ -53,8 +54,9 @@ _PENDING = np.empty(0, dtype=np.int64)
 
 
 class SightLines:
-    """The nodes at ``x_m``, ``y_m`` (corners ``0 .. corners - 1``, then the goal), with the
-    offsets to each one's ring neighbours (zeros for the goal), searched from ``start`` to
+    """The nodes at ``x_m``, ``y_m`` (corners ``0 .. corners - 1``, then the goal), ``h_m``
+    from the goal, with the offsets to each one's ring neighbours (zeros for the goal),
+    searched from ``start`` to
     ``goal`` within ``reach_m``: for each corner u, :meth:`nodes_from` gives the nodes v ≠ u
     (sorted, each once) with the edge u→v tangent at both ends, ``|su| + |uv| + |vG|`` within
     ``reach_m``, and not hidden behind a part within ``occlusion_m`` of u (the shadows of
@@ -66,7 +68,7 @@ class SightLines:
     of its offsets can turn them; ``near_m``: the nodes within it of u are read whatever
     their direction."""
 
-    def __init__(self, x_m: FloatArray, y_m: FloatArray, corners: int,
+    def __init__(self, x_m: FloatArray, y_m: FloatArray, h_m: FloatArray, corners: int,
                  offsets: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
                  start: tuple[float, float], goal: tuple[float, float], reach_m: float,
                  sectors: SectorIndex, occluders: Occluders, occlusion_m: float,
@@ -74,7 +76,7 @@ class SightLines:
         self.x_m, self.y_m = x_m, y_m
         #: The offsets as rows (prev dx, prev dy, next dx, next dy): one gather a node.
         self._offsets: FloatArray = np.stack(offsets, axis=1)
-        self.h_m: FloatArray = np.hypot(x_m - goal[0], y_m - goal[1])
+        self.h_m = h_m
         self.start, self.goal, self.reach_m = start, goal, reach_m
         self.sectors, self.occluders = sectors, occluders
         self.occlusion_m, self.near_m = occlusion_m, near_m
@@ -97,8 +99,10 @@ class SightLines:
         self._block_of: list[int] = block_of.tolist()
         #: Corners made in blocks so far (for tests and benchmarks).
         self.made = 0
-        #: Set when the first block read too many nodes (``MAX_READ_SHARE``): from then on
-        #: every corner not made yet is scanned.
+        #: The share of the nodes the first block's corners read on average (``None``
+        #: before it is made), and whether that was too many (``MAX_READ_SHARE``): from then
+        #: on every corner not made yet is scanned.
+        self.first_share: float | None = None
         self.gave_up = False
 
     def nodes_from(self, u: int) -> IntArray | None:
@@ -113,7 +117,6 @@ class SightLines:
 
     def _make(self, ids: IntArray) -> None:
         """Make the nodes of the corners ``ids`` (one block) in array operations."""
-        first_block = not self.made
         self.made += len(ids)
         offsets = self._offsets[ids]
         prev_dx, prev_dy, next_dx, next_dy = offsets.T
@@ -145,8 +148,9 @@ class SightLines:
             np.concatenate([np.full(2 * count, self.near_m), np.zeros(len(arc_of))]),
         )
         of, v = self.sectors.rows_in(x, y, reach, self.goal, reads)
-        if first_block and len(v) > MAX_READ_SHARE * len(self.x_m) * count:
-            self.gave_up = True
+        if self.first_share is None:
+            self.first_share = len(v) / (len(self.x_m) * count)
+            self.gave_up = self.first_share > MAX_READ_SHARE
         # The tests that do not depend on the search, with the arithmetic the search's own
         # tests use (the same offsets, the same products), most selective first: on the
         # 100 × 100 orchard tangent at v drops four nodes read in five (the reads already
@@ -155,9 +159,9 @@ class SightLines:
         dx -= x[of]
         dy = self.y_m[v]
         dy -= y[of]
-        at = np.flatnonzero(_tangent(dx, dy, self._offsets[v]))
+        at = np.flatnonzero(tangent(dx, dy, *self._offsets[v].T))
         of, v, dx, dy = of[at], v[at], dx[at], dy[at]
-        keep = _tangent(dx, dy, offsets[of])
+        keep = tangent(dx, dy, *offsets[of].T)
         keep &= v != ids[of]
         length = np.hypot(dx, dy)
         keep &= length + self.h_m[v] <= reach_left[of] + 1e-6
@@ -176,10 +180,3 @@ class SightLines:
             self._nodes[u_id] = v[begin:end]
             begin = end
 
-
-def _tangent(dx: FloatArray, dy: FloatArray, offsets: FloatArray) -> npt.NDArray[np.bool_]:
-    """Which edges by offsets ``dx``, ``dy`` keep the ring neighbours of their corner (rows of
-    ``offsets``: prev dx, prev dy, next dx, next dy) on one side: the products of the
-    exact planner's own tangent tests."""
-    return ((dx * offsets[:, 1] - dy * offsets[:, 0])
-            * (dx * offsets[:, 3] - dy * offsets[:, 2])) >= 0.0
