@@ -18,14 +18,18 @@ import shapely
 from shapely.geometry import Polygon
 
 __all__ = [
+    "CONVEX_SINE",
     "MITRE_LIMIT",
     "NODE_OFFSET_M",
     "convex_hull_indices",
+    "convex_turn",
     "drop_collinear",
     "extend_convex_ring",
     "grow_rings",
+    "grows_plainly",
     "inflate",
     "inflate_all",
+    "lowest_first",
     "ring_edge_vectors",
     "ring_edges",
     "ring_neighbours",
@@ -33,6 +37,7 @@ __all__ = [
     "ring_previous",
     "ring_vertices",
     "rings_of",
+    "take_rings",
 ]
 
 FloatArray = npt.NDArray[np.float64]
@@ -57,8 +62,9 @@ def inflate(polygon: Polygon, distance_m: float) -> Polygon:
 def inflate_all(polygons: Sequence[Polygon], distance_m: float) -> list[Polygon]:
     """:func:`inflate` for each of ``polygons``, in one call to GEOS for them all."""
     # GEOS returns an empty polygon for subnormal distances; nothing below a picometre is real.
+    # Oriented either way, so that the result always runs counter-clockwise.
     if distance_m <= 1e-12:
-        return list(polygons)
+        return list(shapely.orient_polygons(np.asarray(polygons, dtype=object)))
     grown = shapely.buffer(np.asarray(polygons, dtype=object), distance_m, join_style="mitre",
                            mitre_limit=MITRE_LIMIT)
     return list(shapely.orient_polygons(grown))
@@ -80,31 +86,34 @@ def ring_vertices(polygon: Polygon) -> FloatArray:
     ring = shapely.orient_polygons(polygon).exterior
     coords = np.asarray(ring.coords, dtype=np.float64)[:-1]
     # Drop repeated and collinear vertices: they are no corners and would only add nodes.
-    incoming = coords - ring_previous(coords)
-    outgoing = ring_next(coords) - coords
-    cross = incoming[:, 0] * outgoing[:, 1] - incoming[:, 1] * outgoing[:, 0]
-    scale = np.hypot(incoming[:, 0], incoming[:, 1]) * np.hypot(outgoing[:, 0], outgoing[:, 1])
-    keep = (scale > 0.0) & (np.abs(cross) > 1e-12 * scale)
-    return coords[keep]
+    return drop_collinear(coords, np.array([0, len(coords)], dtype=np.int64))[0]
 
 
-def rings_of(polygons: Sequence[Polygon]) -> tuple[FloatArray, npt.NDArray[np.int64]]:
+def rings_of(polygons: Sequence[Polygon], *, counter_clockwise: bool = False
+             ) -> tuple[FloatArray, npt.NDArray[np.int64]]:
     """:func:`ring_vertices` of every polygon at once: all vertices stacked as (n, 2), and the
     index where each polygon's ring starts (one more entry at the end: the total).
 
     The same vertices as :func:`ring_vertices` polygon by polygon, in a few numpy and GEOS
     calls: preparing a map of 10,000 obstacles took a second polygon by polygon.
+    ``counter_clockwise``: the exteriors are known to run counter-clockwise already (as
+    :func:`inflate_all` leaves them), so they are not oriented again.
     """
     if not len(polygons):
         return np.zeros((0, 2)), np.zeros(1, dtype=np.int64)
-    rings = shapely.get_exterior_ring(shapely.orient_polygons(np.asarray(polygons,
-                                                                         dtype=object)))
-    coords, owner = shapely.get_coordinates(rings, return_index=True)
+    array = np.asarray(polygons, dtype=object)
+    if not counter_clockwise:
+        array = shapely.orient_polygons(array)
+    # A polygon's coordinates are its exterior's, then its holes': only with holes is the
+    # exterior taken out first (it costs an object per polygon).
+    if shapely.get_num_interior_rings(array).any():
+        array = shapely.get_exterior_ring(array)
+    coords, owner = shapely.get_coordinates(array, return_index=True)
     counts = np.bincount(owner, minlength=len(polygons))
     ends = np.cumsum(counts)
     closing = np.zeros(len(coords), dtype=bool)
     closing[ends - 1] = True
-    coords, owner = coords[~closing], owner[~closing]
+    coords = coords[~closing]
     counts = counts - 1
     offsets = np.concatenate(([0], np.cumsum(counts))).astype(np.int64)
     return drop_collinear(coords, offsets)
@@ -112,17 +121,55 @@ def rings_of(polygons: Sequence[Polygon]) -> tuple[FloatArray, npt.NDArray[np.in
 
 def drop_collinear(coords: FloatArray, offsets: npt.NDArray[np.int64]
                    ) -> tuple[FloatArray, npt.NDArray[np.int64]]:
-    """Rings stacked as :func:`rings_of` returns them, without their repeated and collinear
-    vertices (as :func:`ring_vertices` drops them)."""
-    prev, nxt = ring_neighbours(coords, offsets)
+    """Rings stacked as :func:`rings_of` returns them, without their repeated vertices (one
+    of each run kept) and then their collinear ones."""
+    prev, _ = ring_neighbours(coords, offsets)
+    # A repeated vertex first: kept once. Left in, both copies would go below (the edge
+    # between them has no length), and with them a corner of the polygon.
+    fresh = (coords != prev).any(axis=1)
+    if not fresh.all():
+        coords, offsets = _keep_rows(coords, offsets, fresh)
+        prev, _ = ring_neighbours(coords, offsets)
+    nxt = ring_neighbours(coords, offsets)[1]
     incoming = coords - prev
     outgoing = nxt - coords
     cross = incoming[:, 0] * outgoing[:, 1] - incoming[:, 1] * outgoing[:, 0]
     scale = np.hypot(incoming[:, 0], incoming[:, 1]) * np.hypot(outgoing[:, 0], outgoing[:, 1])
     keep = (scale > 0.0) & (np.abs(cross) > 1e-12 * scale)
+    return _keep_rows(coords, offsets, keep)
+
+
+def _keep_rows(coords: FloatArray, offsets: npt.NDArray[np.int64], keep: npt.NDArray[np.bool_]
+               ) -> tuple[FloatArray, npt.NDArray[np.int64]]:
+    """The rows ``keep`` of rings stacked as :func:`rings_of` returns them, stacked so."""
     owner = np.repeat(np.arange(len(offsets) - 1), np.diff(offsets))
     kept_counts = np.bincount(owner[keep], minlength=len(offsets) - 1)
     return coords[keep], np.concatenate(([0], np.cumsum(kept_counts))).astype(np.int64)
+
+
+def _mitre_corners(xy: FloatArray, offsets: npt.NDArray[np.int64]
+                   ) -> tuple[npt.NDArray[np.bool_], FloatArray, FloatArray, FloatArray]:
+    """At each vertex of rings stacked as :func:`rings_of` returns them: whether the corner
+    is convex with a mitre of at most MITRE_LIMIT times the distance (grown vertex for
+    vertex, see :func:`grow_rings`), and the outward unit normals of the edges into and out
+    of it with their dot product."""
+    prev, nxt = ring_neighbours(xy, offsets)
+    e_in, e_out = xy - prev, nxt - xy
+    len_in = np.hypot(e_in[:, 0], e_in[:, 1])
+    len_out = np.hypot(e_out[:, 0], e_out[:, 1])
+    n_in = np.column_stack([e_in[:, 1] / len_in, -e_in[:, 0] / len_in])
+    n_out = np.column_stack([e_out[:, 1] / len_out, -e_out[:, 0] / len_out])
+    dot = n_in[:, 0] * n_out[:, 0] + n_in[:, 1] * n_out[:, 1]
+    # Convex, and a mitre of at most MITRE_LIMIT times the distance: 2 / (1 + dot) <= limit².
+    plain = (e_in[:, 0] * e_out[:, 1] - e_in[:, 1] * e_out[:, 0] > 0.0) & (
+        (1.0 + dot) * MITRE_LIMIT**2 > 2.0 * (1.0 + 1e-9))
+    return plain, n_in, n_out, dot
+
+
+def grows_plainly(xy: FloatArray, offsets: npt.NDArray[np.int64]) -> npt.NDArray[np.bool_]:
+    """For each ring stacked as :func:`rings_of` returns them (none empty): whether
+    :func:`grow_rings` grows it vertex for vertex, without GEOS."""
+    return np.logical_and.reduceat(_mitre_corners(xy, offsets)[0], offsets[:-1])
 
 
 def grow_rings(polygons: Sequence[Polygon], distance_m: float,
@@ -143,23 +190,14 @@ def grow_rings(polygons: Sequence[Polygon], distance_m: float,
     xy, offsets = rings if rings is not None else rings_of(polygons)
     if not len(xy):
         return xy, offsets
-    prev, nxt = ring_neighbours(xy, offsets)
-    e_in, e_out = xy - prev, nxt - xy
-    len_in = np.hypot(e_in[:, 0], e_in[:, 1])
-    len_out = np.hypot(e_out[:, 0], e_out[:, 1])
-    n_in = np.column_stack([e_in[:, 1] / len_in, -e_in[:, 0] / len_in])
-    n_out = np.column_stack([e_out[:, 1] / len_out, -e_out[:, 0] / len_out])
-    dot = n_in[:, 0] * n_out[:, 0] + n_in[:, 1] * n_out[:, 1]
-    # Convex, and a mitre of at most MITRE_LIMIT times the distance: 2 / (1 + dot) <= limit².
-    plain = (e_in[:, 0] * e_out[:, 1] - e_in[:, 1] * e_out[:, 0] > 0.0) & (
-        (1.0 + dot) * MITRE_LIMIT**2 > 2.0 * (1.0 + 1e-9))
+    plain, n_in, n_out, dot = _mitre_corners(xy, offsets)
     plain_polygon = np.logical_and.reduceat(plain, offsets[:-1])
     grown = xy + (n_in + n_out) * (distance_m / (1.0 + dot))[:, None]
     if not plain_polygon.all():
         owner = np.repeat(np.arange(len(polygons)), np.diff(offsets))
         by_geos = np.flatnonzero(~plain_polygon)
         geos_xy, geos_offsets = rings_of(inflate_all([polygons[i] for i in by_geos.tolist()],
-                                                     distance_m))
+                                                     distance_m), counter_clockwise=True)
         mine = plain_polygon[owner]
         grown = np.concatenate([grown[mine], geos_xy])
         owners = np.concatenate([owner[mine], np.repeat(by_geos, np.diff(geos_offsets))])
@@ -168,6 +206,63 @@ def grow_rings(polygons: Sequence[Polygon], distance_m: float,
         counts = np.bincount(owners, minlength=len(polygons))
         offsets = np.concatenate(([0], np.cumsum(counts))).astype(np.int64)
     return drop_collinear(grown, offsets)
+
+
+#: How clearly every corner of a ring must turn one way for :func:`convex_turn` to call the
+#: ring convex: the sine of the turn, far above the rounding of the cross product.
+CONVEX_SINE = 1e-9
+
+
+def convex_turn(coords: FloatArray, offsets: npt.NDArray[np.int64]) -> npt.NDArray[np.int8]:
+    """For rings stacked as :func:`rings_of` returns them (at least three vertices each, no
+    closing point): 1 where the ring is convex and counter-clockwise beyond doubt, -1 where
+    it is so clockwise, 0 otherwise. Beyond doubt: every corner turns the same way, with a
+    sine of at least :data:`CONVEX_SINE`, and the edges turn round once (not a star that
+    winds twice). Such a ring is a simple polygon, valid as GEOS tests it, and every vertex
+    of it is a vertex of its convex hull."""
+    starts = offsets[:-1]
+    # Vertex k's corner turns from the edge before it (``ex_in``, ``ey_in``) to the edge to
+    # the next vertex round its ring.
+    ex, ey, ex_in, ey_in = ring_edge_vectors(coords, offsets)
+    cross = ex_in * ey - ey_in * ex
+    clear = cross * cross > CONVEX_SINE**2 * (ex_in * ex_in + ey_in * ey_in) * (ex * ex + ey * ey)
+    left = np.logical_and.reduceat(clear & (cross > 0.0), starts)
+    right = np.logical_and.reduceat(clear & (cross < 0.0), starts)
+    # Turning one way by less than half a turn at each corner, the edges' direction passes
+    # from below the x axis (ey < 0) to above it once per full turn: once for a simple ring,
+    # twice for a pentagram. (Signs of differences of floats are exact.)
+    rises = np.add.reduceat(((ey_in < 0.0) & (ey >= 0.0)).astype(np.int64), starts)
+    once = rises == 1
+    return np.where(left & once, 1, np.where(right & once, -1, 0)).astype(np.int8)
+
+
+def take_rings(coords: FloatArray, offsets: npt.NDArray[np.int64], rows: npt.NDArray[np.int64]
+               ) -> tuple[FloatArray, npt.NDArray[np.int64]]:
+    """Rings ``rows`` (in that order) of rings stacked as :func:`rings_of` returns them,
+    stacked the same way."""
+    counts = np.diff(offsets)[rows]
+    out_offsets = np.concatenate(([0], np.cumsum(counts))).astype(np.int64)
+    # Output row k of ring j comes from its input row offsets[rows[j]] + (k - out_offsets[j]).
+    shift = np.repeat(offsets[:-1][rows] - out_offsets[:-1], counts)
+    return coords[np.arange(int(out_offsets[-1])) + shift], out_offsets
+
+
+def lowest_first(coords: FloatArray, offsets: npt.NDArray[np.int64]) -> FloatArray:
+    """Each ring stacked as :func:`rings_of` returns them (none empty, no vertex twice),
+    turned to start at its lowest vertex (least y, then least x), keeping its order: where
+    GEOS starts the convex hull of a convex polygon, once oriented counter-clockwise."""
+    starts = offsets[:-1]
+    counts = np.diff(offsets)
+    x, y = coords[:, 0], coords[:, 1]
+    owner = np.repeat(np.arange(len(counts)), counts)
+    low = y == np.minimum.reduceat(y, starts)[owner]
+    low_x = np.where(low, x, np.inf)
+    first = np.flatnonzero(low & (x == np.minimum.reduceat(low_x, starts)[owner]))
+    # One lowest vertex per ring (no vertex twice); row k of a ring takes the vertex
+    # (k + first - start) round it.
+    turn = (first - starts)[owner]
+    local = np.arange(len(coords)) - starts[owner]
+    return coords[starts[owner] + (local + turn) % counts[owner]]
 
 
 def ring_neighbours(coords: FloatArray, offsets: npt.NDArray[np.int64]

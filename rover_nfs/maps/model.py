@@ -20,14 +20,13 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import numpy.typing as npt
 import shapely
 from shapely.geometry import Polygon
 from shapely.validation import explain_validity
 
 from rover_nfs.errors import MapError
 from rover_nfs.geodesy import GeoOrigin
-from rover_nfs.geometry.polygons import ring_edge_vectors
+from rover_nfs.geometry.polygons import convex_turn
 
 __all__ = ["MAX_EXTENT_M", "Map", "Obstacle", "Point", "make_polygon", "make_polygons_or_none"]
 
@@ -133,7 +132,7 @@ def make_polygons_or_none(point_lists: Sequence[object], *,
     # to name collinear points rightly) has nothing to add here. GEOS's validity test cost
     # an orchard of 10,000 trees more than building them; a ring that is convex beyond doubt
     # is simple, so only the others need it.
-    turn = _convex_turn(coords, counts)
+    turn = convex_turn(coords, np.concatenate(([0], np.cumsum(counts))).astype(np.int64))
     unsure = np.flatnonzero(turn == 0)
     if len(unsure) and not shapely.is_valid(polygons[unsure]).all():
         return None
@@ -142,35 +141,6 @@ def make_polygons_or_none(point_lists: Sequence[object], *,
     if len(turned):
         polygons[turned] = shapely.orient_polygons(polygons[turned])
     return list(polygons)
-
-
-#: How clearly every corner of a ring must turn one way for :func:`_convex_turn` to call the
-#: ring convex: the sine of the turn, far above the rounding of the cross product.
-_CONVEX_SINE = 1e-9
-
-
-def _convex_turn(coords: npt.NDArray[np.float64], counts: npt.NDArray[np.int64]
-                 ) -> npt.NDArray[np.int8]:
-    """For rings stacked in ``coords`` (``counts`` vertices each, at least three, no closing
-    point): 1 where the ring is convex and counter-clockwise beyond doubt, -1 where it is so
-    clockwise, 0 otherwise. Beyond doubt: every corner turns the same way, with a sine of at
-    least :data:`_CONVEX_SINE`, and the edges turn round once (not a star that winds twice).
-    Such a ring is a simple polygon, valid as GEOS tests it."""
-    offsets = np.concatenate(([0], np.cumsum(counts))).astype(np.int64)
-    starts = offsets[:-1]
-    # Vertex k's corner turns from the edge before it (``ex_in``, ``ey_in``) to the edge to
-    # the next vertex round its ring.
-    ex, ey, ex_in, ey_in = ring_edge_vectors(coords, offsets)
-    cross = ex_in * ey - ey_in * ex
-    clear = cross * cross > _CONVEX_SINE**2 * (ex_in * ex_in + ey_in * ey_in) * (ex * ex + ey * ey)
-    left = np.logical_and.reduceat(clear & (cross > 0.0), starts)
-    right = np.logical_and.reduceat(clear & (cross < 0.0), starts)
-    # Turning one way by less than half a turn at each corner, the edges' direction passes
-    # from below the x axis (ey < 0) to above it once per full turn: once for a simple ring,
-    # twice for a pentagram. (Signs of differences of floats are exact.)
-    rises = np.add.reduceat(((ey_in < 0.0) & (ey >= 0.0)).astype(np.int64), starts)
-    once = rises == 1
-    return np.where(left & once, 1, np.where(right & once, -1, 0)).astype(np.int8)
 
 
 @dataclass(frozen=True)

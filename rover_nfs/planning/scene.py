@@ -18,9 +18,10 @@ queried many times.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import overload
 
 import numpy as np
 import numpy.typing as npt
@@ -39,11 +40,15 @@ from rover_nfs.geometry import (
     ring_vertices,
 )
 from rover_nfs.geometry.polygons import (
+    convex_turn,
     grow_rings,
+    grows_plainly,
+    lowest_first,
     ring_edge_vectors,
     ring_edges,
     ring_neighbours,
     rings_of,
+    take_rings,
 )
 from rover_nfs.maps.model import MAX_EXTENT_M, Map
 from rover_nfs.maps.model import Point as XY
@@ -67,8 +72,8 @@ class SceneObstacle:
     blocking polygon grown by NODE_OFFSET_M), counter-clockwise; ``convex_mask`` marks the
     ring vertices that are corners a shortest path can bend around.
 
-    The ring and mask are rows ``position`` of the scene's rings (:class:`_RingSource`),
-    which are made for every obstacle at once when one of them is first read.
+    The ring and mask are row ``position`` of the scene's node rings (:class:`_RingSource`),
+    made with its neighbours' when one of them is first read.
     """
 
     ids: tuple[str, ...]
@@ -78,9 +83,7 @@ class SceneObstacle:
 
     @cached_property
     def _node_ring(self) -> tuple[FloatArray, npt.NDArray[np.bool_]]:
-        rings = self.source.node_rings
-        a, b = rings.offsets[self.position], rings.offsets[self.position + 1]
-        return rings.xy[a:b], rings.convex[a:b]
+        return self.source.node_ring(self.position)
 
     @property
     def ring(self) -> FloatArray:
@@ -133,13 +136,29 @@ def _ring_and_convexity(polygon: Polygon) -> tuple[FloatArray, npt.NDArray[np.bo
     return ring, cross > 0.0
 
 
+#: Obstacles whose node rings are made together when the first of them is read (neighbours
+#: in the map's order: a row of trees, say).
+NODE_RING_BLOCK = 16
+
+
 class _RingSource:
     """The blocking polygons of one scene with their rings (:func:`rings_of`, which the
-    segment index reads too) and node rings, each made once, for all of them, when first
-    read: a query that never reads a corner (the start sees the goal) pays for neither."""
+    segment index reads too) and node rings, each made once when first read: a query that
+    never reads a corner (the start sees the goal) pays for neither.
 
-    def __init__(self, blocking: list[Polygon]) -> None:
+    The node rings of all obstacles (:attr:`node_rings`, which the exact planner reads) are
+    made at once; one obstacle's (:meth:`node_ring`, which NFS reads) with the
+    :data:`NODE_RING_BLOCK` around it, unless all are made: an NFS query across an orchard of
+    10,000 trees reads about 170, and making all cost it 17 ms. Either way a ring is the
+    same, vertex for vertex (:func:`grow_rings` grows each polygon alike whatever others it
+    grows with).
+    """
+
+    def __init__(self, blocking: list[Polygon],
+                 rings: tuple[FloatArray, npt.NDArray[np.int64]] | None = None) -> None:
         self.blocking = blocking
+        if rings is not None:  # already made: the cached property's value
+            self.__dict__["blocking_rings"] = rings
 
     @cached_property
     def blocking_rings(self) -> tuple[FloatArray, npt.NDArray[np.int64]]:
@@ -148,6 +167,26 @@ class _RingSource:
     @cached_property
     def node_rings(self) -> _Rings:
         return _node_rings(self.blocking, self.blocking_rings)
+
+    @cached_property
+    def _node_ring_blocks(self) -> dict[int, _Rings]:
+        return {}
+
+    def node_ring(self, k: int) -> tuple[FloatArray, npt.NDArray[np.bool_]]:
+        """Obstacle ``k``'s node ring and which of its vertices are convex."""
+        rings = self.__dict__.get("node_rings")
+        if rings is None:
+            block, k = divmod(k, NODE_RING_BLOCK)
+            rings = self._node_ring_blocks.get(block)
+            if rings is None:
+                lo = block * NODE_RING_BLOCK
+                hi = min(lo + NODE_RING_BLOCK, len(self.blocking))
+                xy, offsets = self.blocking_rings
+                rings = self._node_ring_blocks[block] = _node_rings(
+                    self.blocking[lo:hi],
+                    (xy[offsets[lo]:offsets[hi]], offsets[lo:hi + 1] - offsets[lo]))
+        a, b = rings.offsets[k], rings.offsets[k + 1]
+        return rings.xy[a:b], rings.convex[a:b]
 
 
 def _node_rings(blocking: list[Polygon],
@@ -161,12 +200,60 @@ def _node_rings(blocking: list[Polygon],
     return _Rings(xy, offsets, ex_in * ey - ey_in * ex > 0.0)
 
 
-def _components(polygons: list[Polygon], gap_m: float,
-                tree: STRtree | None = None) -> list[list[int]]:
+class _SceneObstacles(Sequence[SceneObstacle]):
+    """A scene's obstacles, each :class:`SceneObstacle` made when first read: a query on a
+    map of 10,000 obstacles reads a few hundred of them, and making them all cost it 10-20
+    ms."""
+
+    def __init__(self, items: list[tuple[tuple[str, ...], Polygon]],
+                 source: _RingSource) -> None:
+        self._items = items
+        self._source = source
+        self._made: list[SceneObstacle | None] = [None] * len(items)
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    @overload
+    def __getitem__(self, k: int) -> SceneObstacle: ...
+
+    @overload
+    def __getitem__(self, k: slice) -> tuple[SceneObstacle, ...]: ...
+
+    def __getitem__(self, k: int | slice) -> SceneObstacle | tuple[SceneObstacle, ...]:
+        if isinstance(k, slice):
+            return tuple(self[i] for i in range(*k.indices(len(self._items))))
+        made = self._made[k]  # IndexError, and negative k, as a list has them
+        if made is None:
+            k %= len(self._items)
+            ids, blocking = self._items[k]
+            # Positional: keywords cost a map of 10,000 obstacles a few milliseconds.
+            made = self._made[k] = SceneObstacle(ids, blocking, self._source, k)
+        return made
+
+    def __iter__(self) -> Iterator[SceneObstacle]:
+        return (self[k] for k in range(len(self._items)))
+
+
+def _components(polygons: list[Polygon], gap_m: float, tree: STRtree | None = None,
+                only: npt.NDArray[np.int64] | None = None) -> list[list[int]]:
     """Groups of indices of polygons that are within ``gap_m`` of each other, transitively:
     the index gives the close pairs, a union-find joins them (``tree``: an index of
-    ``polygons`` already built)."""
+    ``polygons`` already built). ``only``: the indices of the polygons that may be close to
+    another, when no two of the others are; only they are looked up in the index."""
     n = len(polygons)
+    if not n:
+        return []
+    tree = tree if tree is not None else STRtree(polygons)
+    if only is None:
+        left, right = tree.query(polygons, predicate="dwithin", distance=gap_m)
+    else:
+        left, right = tree.query(np.asarray(polygons, dtype=object)[only],
+                                 predicate="dwithin", distance=gap_m)
+        left = only[left]
+    apart = left != right
+    if not apart.any():
+        return [[i] for i in range(n)]
     parent = list(range(n))
 
     def find(i: int) -> int:
@@ -175,14 +262,10 @@ def _components(polygons: list[Polygon], gap_m: float,
             i = parent[i]
         return i
 
-    if n:
-        tree = tree if tree is not None else STRtree(polygons)
-        left, right = tree.query(polygons, predicate="dwithin", distance=gap_m)
-        apart = left != right
-        for a, b in zip(left[apart].tolist(), right[apart].tolist(), strict=True):
-            ra, rb = find(a), find(b)
-            if ra != rb:
-                parent[ra] = rb
+    for a, b in zip(left[apart].tolist(), right[apart].tolist(), strict=True):
+        ra, rb = find(a), find(b)
+        if ra != rb:
+            parent[ra] = rb
     groups: dict[int, list[int]] = {}
     for i in range(n):
         groups.setdefault(find(i), []).append(i)
@@ -266,7 +349,7 @@ class CornerTable:
 class Scene:
     """Obstacles, nodes and boundary of one view of a prepared map (see module docstring)."""
 
-    obstacles: tuple[SceneObstacle, ...]
+    obstacles: Sequence[SceneObstacle]
     boundary: Polygon | None
     boundary_nodes: FloatArray
     boundary_ring_prev: FloatArray
@@ -279,14 +362,14 @@ class Scene:
 
     @classmethod
     def build(cls, items: list[tuple[tuple[str, ...], Polygon]], boundary: Polygon | None,
-              blocking_parts: list[Polygon] | None = None) -> Scene:
+              blocking_parts: list[Polygon] | None = None,
+              rings: tuple[FloatArray, npt.NDArray[np.int64]] | None = None) -> Scene:
         """The scene of the (ids, blocking polygon) pairs ``items`` inside ``boundary``; see
-        :attr:`blocking_parts`. Node rings are made when first read (:class:`_RingSource`).
+        :attr:`blocking_parts`. ``rings``: the blocking polygons' :func:`rings_of`, when
+        already made. Node rings are made when first read (:class:`_RingSource`).
         """
-        source = _RingSource([blocking for _, blocking in items])
-        # Positional: keywords cost a map of 10,000 obstacles a few milliseconds here.
-        obstacles = [SceneObstacle(ids, blocking, source, k)
-                     for k, (ids, blocking) in enumerate(items)]
+        source = _RingSource([blocking for _, blocking in items], rings)
+        obstacles = _SceneObstacles(items, source)
         nodes = np.zeros((0, 2))
         prev = np.zeros((0, 2))
         nxt = np.zeros((0, 2))
@@ -302,7 +385,7 @@ class Scene:
                 prev = ring_previous(ring)[reflex]
                 nxt = ring_next(ring)[reflex]
         return cls(
-            obstacles=tuple(obstacles),
+            obstacles=obstacles,
             boundary=boundary,
             boundary_nodes=nodes,
             boundary_ring_prev=prev,
@@ -371,15 +454,8 @@ class Scene:
             return frozenset()
         found = self._outside_of.get(obstacle)
         if found is None:
-            o = self.obstacles[obstacle]
-            if self.boundary_is_convex:
-                # Every corner at once is cheaper than a numpy pass per obstacle met (the
-                # same arithmetic, row by row).
-                a, b = self.rings.offsets[obstacle], self.rings.offsets[obstacle + 1]
-                outside = o.ring[o.convex_mask & ~self._inside_all[a:b]]
-            else:
-                nodes = o.ring[o.convex_mask]
-                outside = nodes[~self.inside_boundary_all(nodes)]
+            nodes = self.obstacles[obstacle].nodes
+            outside = nodes[~self.inside_boundary_all(nodes)]
             found = self._outside_of[obstacle] = frozenset(
                 (x, y) for x, y in outside.tolist())
         return found
@@ -519,49 +595,99 @@ class PreparedMap:
         return clusters
 
     @cached_property
+    def _cluster_rings(self) -> tuple[FloatArray, npt.NDArray[np.int64]]:
+        """The rings (:func:`rings_of`) of the exact view's blocking polygons, which the NFS
+        view starts from too."""
+        # Counter-clockwise: inflate_all and _merge_groups orient what they make.
+        return rings_of([poly for _, poly in self._exact_clusters], counter_clockwise=True)
+
+    @cached_property
     def exact_scene(self) -> Scene:
         """True shapes (merged where touching): what the exact planner searches."""
-        scene = Scene.build(self._exact_clusters, self.boundary, self._exact_parts)
+        scene = Scene.build(self._exact_clusters, self.boundary, self._exact_parts,
+                            self._cluster_rings)
         _ = scene.corner_table  # part of preparing the map, not of its first query
         return scene
 
     @cached_property
     def nfs_scene(self) -> Scene:
-        """Convex hulls, merged until none touch: what NFS searches."""
-        if self._exact_clusters:
-            polygons = np.asarray([poly for _, poly in self._exact_clusters], dtype=object)
-            hulls = shapely.convex_hull(polygons)
-            hull_area = shapely.area(hulls)
-            not_convex = hull_area - shapely.area(polygons) > 1e-9 * np.maximum(hull_area, 1.0)
-            for k in np.flatnonzero(not_convex).tolist():
-                names = self._exact_clusters[k][0]
-                self.changes.append(MapChange(
-                    ChangeKind.HULL, names,
-                    f"obstacle {'+'.join(names)!r} is not convex: NFS plans around its convex "
-                    "hull (the exact planner uses its true shape)"))
-            oriented = shapely.orient_polygons(hulls).tolist()
-        else:
-            oriented = []
-        items = [(names, hull) for (names, _), hull in zip(self._exact_clusters, oriented,
+        """Convex hulls, merged until none touch: what NFS searches.
+
+        A single obstacle convex beyond doubt (:func:`convex_turn`) is its own hull: it is
+        taken as it is, its ring turned to start where GEOS starts the hull
+        (:func:`lowest_first`), so the view is the one GEOS's hulls give, vertex for vertex,
+        at a fraction of the cost on a map of 10,000 trees. Only the others (merged groups,
+        non-convex shapes) are given to GEOS. Two obstacles taken as they are were apart
+        after inflation (else they would be one group), so only hulls that grew, and then
+        hulls merged, can touch another.
+        """
+        clusters = self._exact_clusters
+        if not clusters:
+            return Scene.build([], self.boundary)
+        xy, offsets = self._cluster_rings
+        n = len(clusters)
+        counts = np.diff(offsets)
+        single = np.fromiter((len(names) == 1 for names, _ in clusters), dtype=bool, count=n)
+        candidates = np.flatnonzero(single & (counts >= 3))
+        cand_xy, cand_offsets = take_rings(xy, offsets, candidates)
+        # Grown vertex for vertex too (grow_rings): GEOS, which would grow the rest, may start
+        # the grown ring elsewhere for a polygon that starts elsewhere.
+        as_is = (convex_turn(cand_xy, cand_offsets) == 1) & grows_plainly(cand_xy, cand_offsets)
+        own = np.zeros(n, dtype=bool)
+        own[candidates[as_is]] = True
+        rest = np.flatnonzero(~own)
+        polygons = np.asarray([poly for _, poly in clusters], dtype=object)
+        hulls = shapely.convex_hull(polygons[rest])
+        hull_area = shapely.area(hulls)
+        not_convex = hull_area - shapely.area(polygons[rest]) > 1e-9 * np.maximum(hull_area, 1.0)
+        for k in rest[not_convex].tolist():
+            names = clusters[k][0]
+            self.changes.append(MapChange(
+                ChangeKind.HULL, names,
+                f"obstacle {'+'.join(names)!r} is not convex: NFS plans around its convex "
+                "hull (the exact planner uses its true shape)"))
+        oriented = shapely.orient_polygons(hulls)
+        polygons[rest] = oriented
+        # Stacked rings: the candidates' (turned), then the hulls'; each item's row in them.
+        rest_xy, rest_offsets = rings_of(oriented, counter_clockwise=True)
+        ring_xy = np.concatenate([lowest_first(cand_xy, cand_offsets), rest_xy])
+        ring_offsets = np.concatenate([cand_offsets[:-1], rest_offsets + cand_offsets[-1]])
+        rows = np.empty(n, dtype=np.int64)
+        rows[candidates] = np.arange(len(candidates))
+        rows[rest] = len(candidates) + np.arange(len(rest))
+        items = [(names, hull) for (names, _), hull in zip(clusters, polygons.tolist(),
                                                             strict=True)]
+        may_touch = rest
         while True:
-            groups = _components([p for _, p in items], MERGE_GAP_M)
-            if all(len(g) == 1 for g in groups):
+            groups = _components([p for _, p in items], MERGE_GAP_M, only=may_touch)
+            if len(groups) == len(items):
                 break
             merged: list[tuple[tuple[str, ...], Polygon]] = []
+            merged_rows: list[int] = []
+            grown: list[int] = []
             for group in groups:
                 if len(group) == 1:
                     merged.append(items[group[0]])
+                    merged_rows.append(int(rows[group[0]]))
                     continue
                 names = tuple(n for i in group for n in items[i][0])
                 hull = shapely.union_all([items[i][1] for i in group]).convex_hull
+                grown.append(len(merged))
                 merged.append((names, shapely.orient_polygons(Polygon(hull.exterior))))
+                merged_rows.append(-1)
                 self.changes.append(MapChange(
                     ChangeKind.HULLS_MERGED, names,
                     f"convex hulls of {', '.join(repr(n) for n in names)} overlap: NFS treats "
                     "them as one obstacle"))
+            new_xy, new_offsets = rings_of([merged[k][1] for k in grown], counter_clockwise=True)
+            first_new = len(ring_offsets) - 1
+            ring_xy = np.concatenate([ring_xy, new_xy])
+            ring_offsets = np.concatenate([ring_offsets[:-1], new_offsets + ring_offsets[-1]])
+            rows = np.asarray(merged_rows, dtype=np.int64)
+            may_touch = np.asarray(grown, dtype=np.int64)
+            rows[may_touch] = first_new + np.arange(len(grown))
             items = merged
-        return Scene.build(items, self.boundary)
+        return Scene.build(items, self.boundary, rings=take_rings(ring_xy, ring_offsets, rows))
 
     @cached_property
     def _merged_tree(self) -> tuple[list[tuple[tuple[str, ...], Polygon]], STRtree | None]:
