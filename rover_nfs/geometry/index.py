@@ -26,7 +26,7 @@ import numpy.typing as npt
 import shapely
 from shapely.geometry import LineString, Point, Polygon
 
-from rover_nfs.geometry.polygons import ring_neighbours, rings_of
+from rover_nfs.geometry.polygons import ring_edge_vectors, rings_of
 
 __all__ = ["Crossing", "SegmentIndex", "last_exit"]
 
@@ -114,16 +114,13 @@ class SegmentIndex:
         coords, offsets = rings if rings is not None else rings_of(self.polygons)
         counts = np.diff(offsets)
         if n:
-            # Edge half-planes n·x < c of each ring, outward normals for CCW rings.
-            before, after = ring_neighbours(coords, offsets)
-            edges = after - coords
+            # Edge half-planes n·x < c of each ring, outward normals (ey, -ex) for CCW rings.
+            ex, ey, ex_in, ey_in = ring_edge_vectors(coords, offsets)
             # Convex: a simple ring (the polygons are valid) turning left at every vertex.
-            incoming = coords - before
-            left = incoming[:, 0] * edges[:, 1] - incoming[:, 1] * edges[:, 0] > 0.0
+            left = ex_in * ey - ey_in * ex > 0.0
             convex = (np.logical_and.reduceat(left, offsets[:-1])
                       & (shapely.get_num_interior_rings(array) == 0))
-            normals = np.column_stack([edges[:, 1], -edges[:, 0]])
-            plane_rows = np.column_stack([normals, np.einsum("ij,ij->i", normals, coords)])
+            plane_rows = np.column_stack([ey, -ex, ey * coords[:, 0] + (-ex) * coords[:, 1]])
             # Each polygon's bounding circle, the first (cheap) test of a candidate.
             owner = np.repeat(np.arange(n), counts)
             centres = np.add.reduceat(coords, offsets[:-1], axis=0) / counts[:, None]

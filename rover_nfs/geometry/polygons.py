@@ -123,18 +123,15 @@ def drop_collinear(coords: FloatArray, offsets: npt.NDArray[np.int64]
                    ) -> tuple[FloatArray, npt.NDArray[np.int64]]:
     """Rings stacked as :func:`rings_of` returns them, without their repeated vertices (one
     of each run kept) and then their collinear ones."""
-    prev, _ = ring_neighbours(coords, offsets)
+    ex, ey, ex_in, ey_in = ring_edge_vectors(coords, offsets)
     # A repeated vertex first: kept once. Left in, both copies would go below (the edge
     # between them has no length), and with them a corner of the polygon.
-    fresh = (coords != prev).any(axis=1)
+    fresh = (ex_in != 0.0) | (ey_in != 0.0)
     if not fresh.all():
         coords, offsets = _keep_rows(coords, offsets, fresh)
-        prev, _ = ring_neighbours(coords, offsets)
-    nxt = ring_neighbours(coords, offsets)[1]
-    incoming = coords - prev
-    outgoing = nxt - coords
-    cross = incoming[:, 0] * outgoing[:, 1] - incoming[:, 1] * outgoing[:, 0]
-    scale = np.hypot(incoming[:, 0], incoming[:, 1]) * np.hypot(outgoing[:, 0], outgoing[:, 1])
+        ex, ey, ex_in, ey_in = ring_edge_vectors(coords, offsets)
+    cross = ex_in * ey - ey_in * ex
+    scale = np.hypot(ex_in, ey_in) * np.hypot(ex, ey)
     keep = (scale > 0.0) & (np.abs(cross) > 1e-12 * scale)
     return _keep_rows(coords, offsets, keep)
 
@@ -153,15 +150,14 @@ def _mitre_corners(xy: FloatArray, offsets: npt.NDArray[np.int64]
     is convex with a mitre of at most MITRE_LIMIT times the distance (grown vertex for
     vertex, see :func:`grow_rings`), and the outward unit normals of the edges into and out
     of it with their dot product."""
-    prev, nxt = ring_neighbours(xy, offsets)
-    e_in, e_out = xy - prev, nxt - xy
-    len_in = np.hypot(e_in[:, 0], e_in[:, 1])
-    len_out = np.hypot(e_out[:, 0], e_out[:, 1])
-    n_in = np.column_stack([e_in[:, 1] / len_in, -e_in[:, 0] / len_in])
-    n_out = np.column_stack([e_out[:, 1] / len_out, -e_out[:, 0] / len_out])
+    ex, ey, ex_in, ey_in = ring_edge_vectors(xy, offsets)
+    len_in = np.hypot(ex_in, ey_in)
+    len_out = np.hypot(ex, ey)
+    n_in = np.column_stack([ey_in / len_in, -ex_in / len_in])
+    n_out = np.column_stack([ey / len_out, -ex / len_out])
     dot = n_in[:, 0] * n_out[:, 0] + n_in[:, 1] * n_out[:, 1]
     # Convex, and a mitre of at most MITRE_LIMIT times the distance: 2 / (1 + dot) <= limit².
-    plain = (e_in[:, 0] * e_out[:, 1] - e_in[:, 1] * e_out[:, 0] > 0.0) & (
+    plain = (ex_in * ey - ey_in * ex > 0.0) & (
         (1.0 + dot) * MITRE_LIMIT**2 > 2.0 * (1.0 + 1e-9))
     return plain, n_in, n_out, dot
 
