@@ -266,3 +266,34 @@ def test_node_rings_made_a_block_at_a_time_are_those_made_at_once() -> None:
         a, b = at_once.offsets[k], at_once.offsets[k + 1]
         assert np.array_equal(ring, at_once.xy[a:b]) and np.array_equal(convex,
                                                                         at_once.convex[a:b])
+
+
+def _union_find_groups(polygons: list[shapely.Polygon], gap_m: float) -> list[list[int]]:
+    parent = list(range(len(polygons)))
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            i = parent[i]
+        return i
+
+    for i, p in enumerate(polygons):
+        for j, q in enumerate(polygons):
+            if i != j and shapely.dwithin(p, q, gap_m):
+                parent[find(i)] = find(j)
+    groups: dict[int, list[int]] = {}
+    for i in range(len(polygons)):
+        groups.setdefault(find(i), []).append(i)
+    return sorted(groups.values())
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_components_are_the_groups_a_union_find_makes(seed: int) -> None:
+    # Random boxes, and a long chain of touching ones numbered against its order (many
+    # rounds of the label propagation), shuffled together.
+    rng = np.random.default_rng(seed)
+    boxes = [shapely.box(x, y, x + w, y + w) for (x, y), w in zip(
+        rng.uniform(0, 30, size=(60, 2)), rng.uniform(0.5, 3.0, size=60), strict=True)]
+    boxes += [shapely.box(40.0 + i, 0.0, 41.0 + i, 1.0) for i in range(25)]
+    order = rng.permutation(len(boxes))
+    shuffled = [boxes[i] for i in order]
+    assert _components(shuffled, MERGE_GAP_M) == _union_find_groups(shuffled, MERGE_GAP_M)
