@@ -11,7 +11,7 @@ from shapely.geometry import Polygon, box
 from rover_nfs import prepare
 from rover_nfs.geometry import NODE_OFFSET_M
 from rover_nfs.maps.model import Map, Obstacle
-from rover_nfs.planning.scene import NODE_RING_BLOCK, Scene
+from rover_nfs.planning.scene import Scene
 from rover_nfs.testing import random_field
 
 
@@ -65,19 +65,17 @@ def test_the_exact_corner_table_is_built_when_the_map_is_prepared() -> None:
     assert "corner_table" in vars(prepared.exact_scene)  # cached already: no query pays for it
 
 
-def test_the_nfs_view_makes_node_rings_a_block_at_a_time_when_first_read() -> None:
-    prepared = prepare(random_field(60, seed=1), 1.0)
+def test_the_nfs_view_makes_node_rings_when_first_read_and_then_all_at_once() -> None:
+    prepared = prepare(random_field(30, seed=1), 1.0)
     scene = prepared.nfs_scene
     source = scene.ring_source
     assert "node_rings" not in vars(source) and "corner_table" not in vars(scene)
     _ = scene.index  # the index reads the blocking polygons' rings, not the node rings
     assert "blocking_rings" in vars(source) and "node_rings" not in vars(source)
-    k = NODE_RING_BLOCK + 3
-    ring = scene.obstacles[k].ring
-    # Only the block around obstacle k is made, not every obstacle's.
-    assert "node_rings" not in vars(source) and list(source._node_ring_blocks) == [1]
-    offsets = source.node_rings.offsets  # all at once, as the exact planner reads them
-    assert np.array_equal(ring, source.node_rings.xy[offsets[k]:offsets[k + 1]])
+    ring = scene.obstacles[3].ring
+    assert "node_rings" in vars(source)
+    offsets = source.node_rings.offsets
+    assert np.array_equal(ring, source.node_rings.xy[offsets[3]:offsets[4]])
 
 
 @pytest.mark.parametrize("field", ["l-shaped", "random"])

@@ -1,7 +1,7 @@
 """The shortcuts that read and prepare a large map quickly give exactly what the general code
 gave: GEOS's validity test skipped for rings convex beyond doubt, the unions of merged groups
 made size by size, the node rings' convexity from their edges, the NFS view's hulls of single
-convex obstacles taken as they are, node rings made a block at a time."""
+convex obstacles taken as they are, groups of touching obstacles joined in numpy."""
 
 from __future__ import annotations
 
@@ -254,18 +254,6 @@ def test_components_looked_up_for_some_are_those_of_all() -> None:
     assert _components(boxes, MERGE_GAP_M, only=np.array([4, 9])) == every
     apart = [shapely.box(3.0 * i, 0.0, 3.0 * i + 1.0, 1.0) for i in range(5)]
     assert _components(apart, MERGE_GAP_M, only=np.array([2])) == [[i] for i in range(5)]
-
-
-def test_node_rings_made_a_block_at_a_time_are_those_made_at_once() -> None:
-    prepared = prepare(_mixed_map(0), 1.0)
-    source = prepare(_mixed_map(0), 1.0).nfs_scene.ring_source
-    first = [source.node_ring(k) for k in range(len(source.blocking))[::-7]]
-    assert "node_rings" not in vars(source)
-    at_once = prepared.nfs_scene.ring_source.node_rings
-    for k, (ring, convex) in zip(range(len(source.blocking))[::-7], first, strict=True):
-        a, b = at_once.offsets[k], at_once.offsets[k + 1]
-        assert np.array_equal(ring, at_once.xy[a:b]) and np.array_equal(convex,
-                                                                        at_once.convex[a:b])
 
 
 def _union_find_groups(polygons: list[shapely.Polygon], gap_m: float) -> list[list[int]]:

@@ -72,8 +72,8 @@ class SceneObstacle:
     blocking polygon grown by NODE_OFFSET_M), counter-clockwise; ``convex_mask`` marks the
     ring vertices that are corners a shortest path can bend around.
 
-    The ring and mask are row ``position`` of the scene's node rings (:class:`_RingSource`),
-    made with its neighbours' when one of them is first read.
+    The ring and mask are rows ``position`` of the scene's rings (:class:`_RingSource`),
+    which are made for every obstacle at once when one of them is first read.
     """
 
     ids: tuple[str, ...]
@@ -83,7 +83,9 @@ class SceneObstacle:
 
     @cached_property
     def _node_ring(self) -> tuple[FloatArray, npt.NDArray[np.bool_]]:
-        return self.source.node_ring(self.position)
+        rings = self.source.node_rings
+        a, b = rings.offsets[self.position], rings.offsets[self.position + 1]
+        return rings.xy[a:b], rings.convex[a:b]
 
     @property
     def ring(self) -> FloatArray:
@@ -136,23 +138,13 @@ def _ring_and_convexity(polygon: Polygon) -> tuple[FloatArray, npt.NDArray[np.bo
     return ring, cross > 0.0
 
 
-#: Obstacles whose node rings are made together when the first of them is read (neighbours
-#: in the map's order: a row of trees, say).
-NODE_RING_BLOCK = 16
-
-
 class _RingSource:
     """The blocking polygons of one scene with their rings (:func:`rings_of`, which the
-    segment index reads too) and node rings, each made once when first read: a query that
-    never reads a corner (the start sees the goal) pays for neither.
-
-    The node rings of all obstacles (:attr:`node_rings`, which the exact planner reads) are
-    made at once; one obstacle's (:meth:`node_ring`, which NFS reads) with the
-    :data:`NODE_RING_BLOCK` around it, unless all are made: an NFS query across an orchard of
-    10,000 trees reads about 170, and making all cost it 17 ms. Either way a ring is the
-    same, vertex for vertex (:func:`grow_rings` grows each polygon alike whatever others it
-    grows with).
-    """
+    segment index reads too) and node rings, each made once, for all of them, when first
+    read: a query that never reads a corner (the start sees the goal) pays for neither.
+    (Made a block of nearby obstacles at a time instead, the node rings an NFS query across
+    an orchard of 10,000 trees reads cost it more: its route meets about 170 obstacles in
+    about 100 places.)"""
 
     def __init__(self, blocking: list[Polygon],
                  rings: tuple[FloatArray, npt.NDArray[np.int64]] | None = None) -> None:
@@ -167,26 +159,6 @@ class _RingSource:
     @cached_property
     def node_rings(self) -> _Rings:
         return _node_rings(self.blocking, self.blocking_rings)
-
-    @cached_property
-    def _node_ring_blocks(self) -> dict[int, _Rings]:
-        return {}
-
-    def node_ring(self, k: int) -> tuple[FloatArray, npt.NDArray[np.bool_]]:
-        """Obstacle ``k``'s node ring and which of its vertices are convex."""
-        rings = self.__dict__.get("node_rings")
-        if rings is None:
-            block, k = divmod(k, NODE_RING_BLOCK)
-            rings = self._node_ring_blocks.get(block)
-            if rings is None:
-                lo = block * NODE_RING_BLOCK
-                hi = min(lo + NODE_RING_BLOCK, len(self.blocking))
-                xy, offsets = self.blocking_rings
-                rings = self._node_ring_blocks[block] = _node_rings(
-                    self.blocking[lo:hi],
-                    (xy[offsets[lo]:offsets[hi]], offsets[lo:hi + 1] - offsets[lo]))
-        a, b = rings.offsets[k], rings.offsets[k + 1]
-        return rings.xy[a:b], rings.convex[a:b]
 
 
 def _node_rings(blocking: list[Polygon],
@@ -461,8 +433,15 @@ class Scene:
             return frozenset()
         found = self._outside_of.get(obstacle)
         if found is None:
-            nodes = self.obstacles[obstacle].nodes
-            outside = nodes[~self.inside_boundary_all(nodes)]
+            o = self.obstacles[obstacle]
+            if self.boundary_is_convex:
+                # Every corner at once is cheaper than a numpy pass per obstacle met (the
+                # same arithmetic, row by row).
+                a, b = self.rings.offsets[obstacle], self.rings.offsets[obstacle + 1]
+                outside = o.ring[o.convex_mask & ~self._inside_all[a:b]]
+            else:
+                nodes = o.ring[o.convex_mask]
+                outside = nodes[~self.inside_boundary_all(nodes)]
             found = self._outside_of[obstacle] = frozenset(
                 (x, y) for x, y in outside.tolist())
         return found
