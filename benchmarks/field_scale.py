@@ -59,8 +59,9 @@ from rover_nfs.maps.model import Map
 from rover_nfs.testing import orchard, random_field
 
 CLEARANCE_M = 1.0
-#: One-shot runs per case for nfs and the floor (the median is shown).
-REPEATS = 5
+#: One-shot runs per case for nfs and the floor (the median is shown). Nine: with five, the
+#: 100x100 orchard's ratio moved between 1.15x and 1.27x from run to run.
+REPEATS = 9
 #: One-shot runs of exact per case (the median is shown), each followed by one more floor run.
 EXACT_REPEATS = 3
 #: A one-shot exact run is stopped after this many seconds.
