@@ -1,7 +1,7 @@
 """The shortcuts that read and prepare a large map quickly give exactly what the general code
 gave: GEOS's validity test skipped for rings convex beyond doubt, the unions of merged groups
 made size by size, the node rings' convexity from their edges, the NFS view's hulls of single
-convex obstacles taken as they are, groups of touching obstacles joined in numpy."""
+convex obstacles taken as they are, only grown hulls looked up for touching ones."""
 
 from __future__ import annotations
 
@@ -208,6 +208,16 @@ def test_lowest_first_starts_a_convex_ring_where_geos_starts_its_hull() -> None:
     assert np.array_equal(lowest_first(ring_xy, ring_offsets), hull_xy)
 
 
+def test_lowest_first_takes_the_first_lowest_vertex_when_it_appears_twice() -> None:
+    # Not a ring a valid polygon has, but one the turning must not trip over.
+    rings = np.array([[2.0, 1.0], [0.0, 0.0], [1.0, 1.0], [0.0, 0.0], [3.0, 3.0],
+                      [5.0, 5.0], [4.0, 4.0], [6.0, 4.0]])
+    offsets = np.array([0, 5, 8])
+    assert lowest_first(rings, offsets).tolist() == [
+        [0.0, 0.0], [1.0, 1.0], [0.0, 0.0], [3.0, 3.0], [2.0, 1.0],
+        [4.0, 4.0], [6.0, 4.0], [5.0, 5.0]]
+
+
 def test_take_rings_takes_whole_rings_in_the_order_asked() -> None:
     polygons = [shapely.box(i, 0, i + 1, 1 + i) for i in range(4)] + [
         shapely.Polygon([(0, 0), (3, 0), (1, 2)])]
@@ -276,8 +286,7 @@ def _union_find_groups(polygons: list[shapely.Polygon], gap_m: float) -> list[li
 
 @pytest.mark.parametrize("seed", [0, 1, 2, 3])
 def test_components_are_the_groups_a_union_find_makes(seed: int) -> None:
-    # Random boxes, and a long chain of touching ones numbered against its order (many
-    # rounds of the label propagation), shuffled together.
+    # Random boxes, and a long chain of touching ones, shuffled together.
     rng = np.random.default_rng(seed)
     boxes = [shapely.box(x, y, x + w, y + w) for (x, y), w in zip(
         rng.uniform(0, 30, size=(60, 2)), rng.uniform(0.5, 3.0, size=60), strict=True)]

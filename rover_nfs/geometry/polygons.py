@@ -244,18 +244,22 @@ def take_rings(coords: FloatArray, offsets: npt.NDArray[np.int64], rows: npt.NDA
 
 
 def lowest_first(coords: FloatArray, offsets: npt.NDArray[np.int64]) -> FloatArray:
-    """Each ring stacked as :func:`rings_of` returns them (none empty, no vertex twice),
-    turned to start at its lowest vertex (least y, then least x), keeping its order: where
-    GEOS starts the convex hull of a convex polygon, once oriented counter-clockwise."""
+    """Each ring stacked as :func:`rings_of` returns them (none empty), turned to start at
+    its lowest vertex (least y, then least x; the first such, should one appear twice),
+    keeping its order: where GEOS starts the convex hull of a convex polygon, once oriented
+    counter-clockwise."""
     starts = offsets[:-1]
     counts = np.diff(offsets)
     x, y = coords[:, 0], coords[:, 1]
     owner = np.repeat(np.arange(len(counts)), counts)
     low = y == np.minimum.reduceat(y, starts)[owner]
     low_x = np.where(low, x, np.inf)
-    first = np.flatnonzero(low & (x == np.minimum.reduceat(low_x, starts)[owner]))
-    # One lowest vertex per ring (no vertex twice); row k of a ring takes the vertex
-    # (k + first - start) round it.
+    lowest = low & (x == np.minimum.reduceat(low_x, starts)[owner])
+    # The first lowest row of each ring: the one with no lowest row before it in its ring.
+    seen = np.cumsum(lowest)
+    before = (seen - lowest)[starts]
+    first = np.flatnonzero(lowest & (seen - before[owner] == 1))
+    # Row k of a ring takes the vertex (k + first - start) round it.
     turn = (first - starts)[owner]
     local = np.arange(len(coords)) - starts[owner]
     return coords[starts[owner] + (local + turn) % counts[owner]]

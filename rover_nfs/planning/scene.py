@@ -211,7 +211,7 @@ def _components(polygons: list[Polygon], gap_m: float, tree: STRtree | None = No
                 only: npt.NDArray[np.int64] | None = None) -> list[list[int]]:
     """Groups of indices of polygons that are within ``gap_m`` of each other, transitively,
     each in increasing order and ordered by their least index: the index gives the close
-    pairs, and they are joined in numpy (``tree``: an index of ``polygons`` already built).
+    pairs, a union-find joins them (``tree``: an index of ``polygons`` already built).
     ``only``: the indices of the polygons that may be close to another, when no two of the
     others are; only they are looked up in the index."""
     n = len(polygons)
@@ -227,28 +227,22 @@ def _components(polygons: list[Polygon], gap_m: float, tree: STRtree | None = No
     apart = left != right
     if not apart.any():
         return [[i] for i in range(n)]
-    # Connected components by label propagation: each pair's ends take the smaller of their
-    # labels, then each label its own label's (pointer jumping), until nothing changes. A
-    # label only ever falls to the index of another member, so each member ends with its
-    # group's least index; each round that changes something lowers a label, so it ends. In
-    # numpy: a map of 10,000 trees with 1,200 close pairs took 10 ms as a union-find in
-    # Python.
-    a, b = left[apart], right[apart]
-    label = np.arange(n)
-    while True:
-        low = np.minimum(label[a], label[b])
-        moved = label.copy()
-        np.minimum.at(moved, a, low)
-        np.minimum.at(moved, b, low)
-        moved = moved[moved]
-        if np.array_equal(moved, label):
-            break
-        label = moved
-    # By least index, each group in increasing order (a stable sort by label).
-    order = np.argsort(label, kind="stable")
-    starts = np.flatnonzero(np.diff(label[order], prepend=-1)).tolist()
-    members = order.tolist()
-    return [members[i:j] for i, j in zip(starts, [*starts[1:], n], strict=True)]
+    parent = list(range(n))
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for a, b in zip(left[apart].tolist(), right[apart].tolist(), strict=True):
+        ra, rb = find(a), find(b)
+        if ra != rb:
+            parent[ra] = rb
+    groups: dict[int, list[int]] = {}
+    for i in range(n):
+        groups.setdefault(find(i), []).append(i)
+    return sorted(groups.values())
 
 
 def _merge_groups(polygons: list[Polygon], groups: list[list[int]]
@@ -558,21 +552,21 @@ class PreparedMap:
         ids = [o.id for o in self.map.obstacles]
         groups = _components(self._inflated, MERGE_GAP_M, self._inflated_tree)
         merged = _merge_groups(self._inflated, groups)
-        inflated = self._inflated
-        # Comprehensions, the groups of one obstacle first and alone: an orchard of 10,000
-        # trees has 9,000 groups, and a loop with a branch per group cost it 10 ms.
-        clusters: list[tuple[tuple[str, ...], Polygon]] = [
-            ((ids[group[0]],), inflated[group[0]]) if len(group) == 1 else
-            (tuple(ids[i] for i in group), merged[group[0]][0]) for group in groups]
+        clusters: list[tuple[tuple[str, ...], Polygon]] = []
         # The exact planner tests legs against the convex parts of merged obstacles: in
         # GEOS, a leg against a merged row of trees cost several times the scalar test of
         # each of its trees (see Scene.blocking_parts).
-        self._exact_parts: list[Polygon] = [
-            part for group in groups
-            for part in ((inflated[group[0]],) if len(group) == 1 else merged[group[0]][1])]
-        for names, _union in clusters:
-            if len(names) == 1:
+        self._exact_parts: list[Polygon] = []
+        for group in groups:
+            if len(group) == 1:
+                alone = self._inflated[group[0]]
+                clusters.append(((ids[group[0]],), alone))
+                self._exact_parts.append(alone)
                 continue
+            names = tuple(ids[i] for i in group)
+            union, parts = merged[group[0]]
+            clusters.append((names, union))
+            self._exact_parts.extend(parts)
             self.changes.append(MapChange(
                 ChangeKind.MERGED, names,
                 f"obstacles {', '.join(repr(n) for n in names)} touch or overlap after "
