@@ -257,10 +257,10 @@ def test_components_looked_up_for_some_are_those_of_all() -> None:
     # Boxes in a row, apart but for the pairs around the two that grew: asking only of the
     # grown ones finds the same groups as asking of all.
     boxes = [shapely.box(3.0 * i, 0.0, 3.0 * i + 1.0, 1.0) for i in range(12)]
-    boxes[4] = shapely.box(10.5, 0.0, 13.5, 1.0)  # reaches boxes 3 and 5... (9-10, 15-16)
-    boxes[9] = shapely.box(27.0, 0.0, 31.0, 1.0)  # reaches box 10 (30-31)
+    boxes[4] = shapely.box(10.0, 0.0, 15.0, 1.0)  # touches boxes 3 (9-10) and 5 (15-16)
+    boxes[9] = shapely.box(27.0, 0.0, 31.0, 1.0)  # overlaps box 10 (30-31)
     every = _components(boxes, MERGE_GAP_M)
-    assert any(len(g) > 1 for g in every)
+    assert [g for g in every if len(g) > 1] == [[3, 4, 5], [9, 10]]
     assert _components(boxes, MERGE_GAP_M, only=np.array([4, 9])) == every
     apart = [shapely.box(3.0 * i, 0.0, 3.0 * i + 1.0, 1.0) for i in range(5)]
     assert _components(apart, MERGE_GAP_M, only=np.array([2])) == [[i] for i in range(5)]

@@ -40,7 +40,7 @@ import numpy as np
 from rover_nfs.geometry.index import last_exit
 from rover_nfs.geometry.polygons import extend_convex_ring, ring_edges
 from rover_nfs.maps.model import Point as XY
-from rover_nfs.planning.route import NfsStep, NfsTrace
+from rover_nfs.planning.route import NfsStep, NfsTrace, path_length_m
 from rover_nfs.planning.scene import Scene
 
 __all__ = ["NfsFailure", "NfsResult", "overcome_obstacle", "plan_nfs"]
@@ -99,9 +99,7 @@ def overcome_obstacle(scene: Scene, obstacle: int, source: XY, target: XY) -> li
             scene.segment_inside_boundary(a, b) for a, b in itertools.pairwise(full)
         ):
             continue
-        # path_length_m's sum, of the same legs (fsum is exact), without its generator: this
-        # runs twice per core step.
-        length_m = math.fsum(map(math.dist, full, full[1:]))
+        length_m = path_length_m(full)
         if length_m < best_length_m:
             best, best_length_m = chain, length_m
     if best is None:

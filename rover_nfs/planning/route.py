@@ -4,7 +4,6 @@ corners on a straight line between their neighbours)."""
 
 from __future__ import annotations
 
-import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -35,7 +34,8 @@ COLLINEAR_TOLERANCE_M = NODE_OFFSET_M / 10
 
 def path_length_m(points: Sequence[Point]) -> float:
     """Sum of the straight legs between consecutive points, in metres."""
-    return math.fsum(math.dist(a, b) for a, b in itertools.pairwise(points))
+    # map over two slices, not a generator of pairs: NFS's core step calls this twice.
+    return math.fsum(map(math.dist, points, points[1:]))
 
 
 def _distance_to_segment_m(p: Point, a: Point, b: Point) -> float:
