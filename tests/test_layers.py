@@ -19,8 +19,8 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 
 #: The layers of ``rover_nfs``, lowest first: each may import only those before it.
-LAYERS = ("errors", "text", "geodesy", "geometry", "maps", "examples", "testing", "planning",
-          "mission", "plotting", "protocol", "link", "run", "cli")
+LAYERS = ("errors", "interrupts", "text", "geodesy", "geometry", "maps", "examples", "testing",
+          "planning", "mission", "plotting", "protocol", "link", "run", "cli")
 #: The package itself (its re-exports) stands after these, before the rest.
 PACKAGE_AFTER = "planning"
 

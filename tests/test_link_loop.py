@@ -108,7 +108,8 @@ def test_ctrl_c_cancels_the_machine_and_a_second_one_gives_up() -> None:
     clock = TestClock()
     timer = Timer(end_s=10.0, interrupt_at_s=1.0)
     connection = Script(clock, [])
-    assert drive(connection, timer, clock=clock) is True
+    interrupt = drive(connection, timer, clock=clock)
+    assert isinstance(interrupt, KeyboardInterrupt)
     assert timer.cancelled_at == pytest.approx(1.0)
     assert connection.sent[-1][1] == "STATUSTEXT"  # its last words went out
 

@@ -10,8 +10,9 @@ from collections.abc import Mapping
 from enum import IntEnum
 
 from rover_nfs.errors import ErrorKind
+from rover_nfs.interrupts import StopCause
 
-__all__ = ["EXIT_CODES", "ExitCode", "exit_code_for"]
+__all__ = ["EXIT_CODES", "STOP_EXIT_CODES", "ExitCode", "exit_code_for"]
 
 
 class ExitCode(IntEnum):
@@ -31,7 +32,10 @@ class ExitCode(IntEnum):
     #: away from the start or the mission), or reports no position to check
     NO_PROGRESS = 11  #: during a run: no progress along the route (stalled), or AUTO without
     #: the mission running; the vehicle is told to HOLD first
+    HUNG_UP = 129  #: stopped by SIGHUP: the terminal or ssh session closed (HOLD first)
     INTERRUPTED = 130  #: stopped by Ctrl-C (the vehicle is told to HOLD first)
+    OUTPUT_CLOSED = 141  #: stopped because the output was closed (``| head``; HOLD first)
+    TERMINATED = 143  #: stopped by SIGTERM (``kill``, ``systemctl stop``; HOLD first)
 
 
 #: The exit code of each kind of failure.
@@ -49,8 +53,23 @@ EXIT_CODES: Mapping[ErrorKind, ExitCode] = {
 }
 
 
-def exit_code_for(kind: ErrorKind | None) -> ExitCode:
-    """The exit code of a failure of ``kind``; no kind is a bug (``INTERNAL_ERROR``)."""
+#: The exit code of each way the process is asked to stop (``128 +`` the signal's number, as
+#: a shell reports a process the signal ended; a closed output counts as SIGPIPE's 13).
+STOP_EXIT_CODES: Mapping[StopCause, ExitCode] = {
+    StopCause.INTERRUPT: ExitCode.INTERRUPTED,
+    StopCause.TERMINATE: ExitCode.TERMINATED,
+    StopCause.HANGUP: ExitCode.HUNG_UP,
+    StopCause.OUTPUT_CLOSED: ExitCode.OUTPUT_CLOSED,
+}
+
+
+def exit_code_for(kind: ErrorKind | None, cause: StopCause | None = None) -> ExitCode:
+    """The exit code of a failure of ``kind``; no kind is a bug (``INTERNAL_ERROR``).
+
+    An interruption (``kind`` INTERRUPTED) has the code of its ``cause`` when one is known.
+    """
     if not isinstance(kind, ErrorKind):
         return ExitCode.INTERNAL_ERROR
+    if kind is ErrorKind.INTERRUPTED and cause is not None:
+        return STOP_EXIT_CODES[cause]
     return EXIT_CODES[kind]

@@ -4,7 +4,10 @@ Each subcommand lives in its own module with two functions: ``register(subparser
 parser and sets ``handler`` (a callable taking the parsed arguments and returning an exit code).
 Errors the package raises on purpose become one clear line on stderr and their own exit code;
 anything else is a bug and is reported as such, still without a traceback unless
-``ROVER_NFS_DEBUG=1``.
+``ROVER_NFS_DEBUG=1``. While a subcommand runs, SIGTERM and SIGHUP stop it as Ctrl-C does, and
+an output nobody reads any more (a closed pipe, a hung-up terminal) stops it too: a run puts
+the rover in HOLD first (:mod:`rover_nfs.interrupts`, :mod:`rover_nfs.cli.output`). Each
+way of stopping has its own exit code (130 Ctrl-C, 143 SIGTERM, 129 SIGHUP, 141 closed output).
 """
 
 from __future__ import annotations
@@ -17,7 +20,9 @@ import sys
 from collections.abc import Sequence
 
 from rover_nfs.cli.exit_codes import ExitCode, exit_code_for
-from rover_nfs.errors import RoverNfsError
+from rover_nfs.cli.output import guarded_output, say
+from rover_nfs.errors import ErrorKind, RoverNfsError
+from rover_nfs.interrupts import cause_of, stop_signals
 
 #: Subcommand modules, in the order ``--help`` lists them.
 SUBCOMMANDS = ("demo", "plan", "run", "sitl", "mission", "upload", "download", "clear")
@@ -55,11 +60,8 @@ def error_exit_code(error: BaseException) -> ExitCode:
 
 
 def _report_bug(prefix: str, error: BaseException) -> int:
-    print(
-        f"{prefix}: internal error: {type(error).__name__}: {error}\n"
-        "This is a bug in rover-nfs. Run again with ROVER_NFS_DEBUG=1 for the traceback.",
-        file=sys.stderr,
-    )
+    say(f"{prefix}: internal error: {type(error).__name__}: {error}\n"
+        "This is a bug in rover-nfs. Run again with ROVER_NFS_DEBUG=1 for the traceback.")
     return ExitCode.INTERNAL_ERROR
 
 
@@ -102,20 +104,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help(sys.stderr)
         return ExitCode.USAGE
+    with stop_signals(), guarded_output():
+        return _run_handler(args)
+
+
+def _run_handler(args: argparse.Namespace) -> int:
+    """The subcommand, with every way it can end turned into an exit code and one line."""
     try:
         return int(args.handler(args))
-    except KeyboardInterrupt:
-        print("rover-nfs: interrupted", file=sys.stderr)
-        return ExitCode.INTERRUPTED
-    except BrokenPipeError:
-        # The reader (``| head``) went away: not an error of ours; say nothing more.
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        return ExitCode.OK
+    except KeyboardInterrupt as interrupt:
+        # Ctrl-C, SIGTERM, SIGHUP or a closed output outside a run's loop (a run in its loop
+        # turns them into a stopped result itself, with the rover in HOLD).
+        cause = cause_of(interrupt)
+        say(f"rover-nfs {args.command}: {cause.value}")
+        return exit_code_for(ErrorKind.INTERRUPTED, cause)
     except RoverNfsError as error:
         code = error_exit_code(error)
         if code != ExitCode.INTERNAL_ERROR:
-            print(f"rover-nfs {args.command}: error: {error}", file=sys.stderr)
+            say(f"rover-nfs {args.command}: error: {error}")
             return code
         # Raised on purpose but with no code of its own: still a bug, and said so.
         if os.environ.get("ROVER_NFS_DEBUG") == "1":
@@ -125,7 +131,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         if os.environ.get("ROVER_NFS_DEBUG") == "1":
             raise
         return _report_bug(f"rover-nfs {args.command}", error)
-
 
 if __name__ == "__main__":
     sys.exit(main())

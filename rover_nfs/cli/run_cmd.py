@@ -58,9 +58,10 @@ The end is taken from every signal the vehicle gives (last waypoint reached, mis
 complete, position within WP_RADIUS of the goal), so one lost message does not hide it. No
 progress along the route for --stall-timeout seconds while standing still (or for
 --no-progress-timeout seconds at any speed) puts the rover in HOLD and ends the run with exit
-code 11; so do Ctrl-C (130), a link silent for --link-timeout seconds (5), and an error the
-vehicle reports (8). A run record (plan, mission, driven track, picture, summary) is written
-to --record (default: runs/<date-time>).
+code 11; so do Ctrl-C (130), SIGTERM (143), SIGHUP (129), an output nobody reads any more
+(141), a link silent for --link-timeout seconds (5), and an error the vehicle reports (8).
+A run record (plan, mission, driven track, picture, summary) is written to --record
+(default: runs/<date-time>).
 """
 
 EPILOG = """\
@@ -71,7 +72,9 @@ exit codes:
   error it reported), 9 fence breach, 10 the vehicle is not where the run assumes (off the
   map, outside its boundary, in or near an obstacle, away from --start, no position fix),
   11 no progress (stalled, or in AUTO without running the mission; rover in HOLD),
-  130 stopped by Ctrl-C (rover in HOLD), 1 internal error
+  130 stopped by Ctrl-C, 143 by SIGTERM, 129 by SIGHUP (the terminal or ssh session
+  closed), 141 because the output was closed (| head, a tee that died): each with the rover
+  in HOLD, confirmed by its heartbeat; 1 internal error
 
 examples:
   rover-nfs run field.json --connect tcp:127.0.0.1:5760 --goal 120,40 --clearance 1.5
@@ -238,7 +241,9 @@ def execute(run: FieldRun, args: argparse.Namespace, *, record_dir: Path,
             line += (f" ({reported} of them reported reached by the vehicle, the rest lost on "
                      f"the link; the end was seen because {result.how})")
         print(line)
-    return ExitCode.OK if result.outcome == "complete" else exit_code_for(result.kind)
+    if result.outcome == "complete":
+        return ExitCode.OK
+    return exit_code_for(result.kind, result.stop_cause)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -132,8 +132,7 @@ def find_vehicle(connection: MavConnection, *, target_system: int | None = None,
     """
     search = VehicleDiscovery(connection.url, target_system=target_system, timeout_s=timeout_s,
                               now_s=clock())
-    if drive(connection, search, clock=clock, heartbeat=heartbeat):
-        raise KeyboardInterrupt
+    drive(connection, search, clock=clock, heartbeat=heartbeat, raise_interrupt=True)
     if search.found is None:
         assert search.error is not None  # a finished search found a vehicle or failed
         raise search.error

@@ -189,11 +189,11 @@ class FtpMissions:
             elif isinstance(event, (FtpComplete, FtpFailed)):
                 outcome.append(event)
 
-        interrupted = drive(link.connection, client, clock=link.clock,
-                            heartbeat=link.heartbeat, on_event=on_event)
-        self.retries += client.stats.retries
-        if interrupted:
-            raise KeyboardInterrupt
+        try:
+            drive(link.connection, client, clock=link.clock, heartbeat=link.heartbeat,
+                  on_event=on_event, raise_interrupt=True)
+        finally:
+            self.retries += client.stats.retries
         assert outcome, "a finished client has reported its end"
         event = outcome[-1]
         if isinstance(event, FtpFailed):

@@ -18,7 +18,8 @@ parameter read or write, a mode change, finding the vehicle, waiting for its pos
 ground-station heartbeat once a second (:class:`Heartbeat`, shared by every loop on a link),
 waits for the next message no later than the machine's deadline, hands it over with the time,
 wakes the machine at its deadline, reports events and messages to the caller, and on Ctrl-C
-cancels the machine and lets it finish (a second Ctrl-C gives up at once). Filtering by system
+(or SIGTERM, SIGHUP, a closed output: :mod:`rover_nfs.interrupts`) cancels the machine
+and lets it finish (a second Ctrl-C gives up at once). Filtering by system
 id is the machines' (they know their vehicle); signing is the connection's. The clock is
 injected: tests drive a loop with a clock of their own, and nothing else in the link and run
 layers reads one.
@@ -37,6 +38,7 @@ from typing import Any, Protocol
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from rover_nfs.errors import LinkError
+from rover_nfs.interrupts import cause_of
 
 __all__ = ["HEARTBEAT_INTERVAL_S", "SYSTEM_CLOCK", "Clock", "Heartbeat", "Machine", "drive",
            "gcs_heartbeat"]
@@ -117,19 +119,28 @@ def drive(
     on_event: Callable[[Any], None] | None = None,
     on_message: Callable[[Message, float], None] | None = None,
     on_tick: Callable[[float], None] | None = None,
-) -> bool:
-    """Run ``machine`` over ``connection`` until it has finished; True when a Ctrl-C
-    cancelled it (the caller decides whether that is the end of the program).
+    on_cancel: Callable[[KeyboardInterrupt, float], None] | None = None,
+    raise_interrupt: bool = False,
+) -> KeyboardInterrupt | None:
+    """Run ``machine`` over ``connection`` until it has finished; returns the interrupt that
+    cancelled it (Ctrl-C, or any :class:`~rover_nfs.interrupts.Interrupted`: SIGTERM,
+    SIGHUP, a closed output), or ``None``. With ``raise_interrupt`` that interrupt is raised
+    once the machine has finished instead, so that no caller can drop it.
 
     ``on_event`` gets each event, ``on_message`` each message received (with its time, before
-    the machine does), ``on_tick`` the time after every turn. A machine that expects to send a
-    message next (``expected_message()``: the next upload item) has it packed while the vehicle
-    works. A :class:`LinkError` from the
-    connection ends the loop; so does a second Ctrl-C (``KeyboardInterrupt`` is raised again),
-    after the machine's last words have been sent.
+    the machine does), ``on_tick`` the time after every turn. An interrupt cancels the machine
+    (``machine.cancel(now_s)``, or ``on_cancel(interrupt, now_s)`` when given: a run stops
+    with the interrupt's words) and the loop goes on until the machine has finished: a run
+    waits for HOLD. An interrupt raised by the callbacks themselves (an output that closed
+    while an event was printed) is handled the same way. A second Ctrl-C gives up at once
+    (``KeyboardInterrupt`` is raised again, after the machine's last words have been sent); a
+    second SIGTERM or SIGHUP does not cut the stop short. A machine that expects to send a
+    message next (``expected_message()``: the next upload item) has it packed while the
+    vehicle works. A :class:`LinkError` from the connection ends the loop.
     """
     beat = heartbeat if heartbeat is not None else Heartbeat()
-    cancelled = interrupted = False
+    interrupted: KeyboardInterrupt | None = None
+    pending: KeyboardInterrupt | None = None  # caught, not yet handed to the machine
     expected = getattr(machine, "expected_message", None)
     prepare = getattr(connection, "prepare", None)
 
@@ -143,9 +154,23 @@ def drive(
             on_tick(now_s)
 
     now_s = clock()
-    flush(now_s)
-    while not machine.finished:
+    started = False
+    while True:
         try:
+            if pending is not None:
+                # Cancelled inside the try, so that an interrupt raised while the cancel's
+                # events are reported is caught like any other.
+                interrupted, pending = pending, None
+                if on_cancel is not None:
+                    on_cancel(interrupted, now_s)
+                else:
+                    machine.cancel(now_s)
+                flush(now_s)
+            if not started:
+                started = True
+                flush(now_s)
+            if machine.finished:
+                break
             beat.send_if_due(connection, now_s)
             deadline_s = machine.next_deadline_s()
             until_s = min(beat.next_s, now_s + POLL_S if deadline_s is None else deadline_s)
@@ -161,14 +186,16 @@ def drive(
                 machine.receive(message, now_s)
             machine.handle_timer(now_s)
             flush(now_s)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as interrupt:
             now_s = clock()
-            if cancelled:
+            if interrupted is None:
+                pending = interrupt
+            elif cause_of(interrupt).user_asked:
                 with contextlib.suppress(LinkError):
                     for message in machine.messages_to_send():
                         connection.send(message)
                 raise
-            cancelled = interrupted = True
-            machine.cancel(now_s)
-            flush(now_s)
+            # else: a second SIGTERM/SIGHUP, or the output closing while stopping: go on.
+    if raise_interrupt and interrupted is not None:
+        raise interrupted
     return interrupted

@@ -190,8 +190,8 @@ class VehicleLink:
             query = CapabilityQuery((self.vehicle.system_id, self.vehicle.component_id),
                                     now_s=self.clock(), timeout_s=CAPABILITIES_TIMEOUT_S,
                                     retry_interval_s=1.0)
-            if drive(self.connection, query, clock=self.clock, heartbeat=self.heartbeat):
-                raise KeyboardInterrupt
+            drive(self.connection, query, clock=self.clock, heartbeat=self.heartbeat,
+                  raise_interrupt=True)
             self._capabilities = query.result
         return self._capabilities
 
@@ -379,11 +379,10 @@ class VehicleLink:
             if isinstance(event, Progress) and progress is not None:
                 progress(event)
 
-        interrupted = drive(self.connection, operation, clock=self.clock,
-                            heartbeat=self.heartbeat, on_event=on_event,
-                            on_message=lambda message, _now_s: self._note_text(message, texts))
-        if interrupted:  # the vehicle has been told (the cancel went out): Ctrl-C ends it
-            raise KeyboardInterrupt
+        # An interrupt is raised once the vehicle has been told (the cancel went out).
+        drive(self.connection, operation, clock=self.clock, heartbeat=self.heartbeat,
+              on_event=on_event, raise_interrupt=True,
+              on_message=lambda message, _now_s: self._note_text(message, texts))
         outcome = operation.outcome
         if isinstance(outcome, TransferFailed):
             if outcome.by_vehicle and not texts:
@@ -399,7 +398,7 @@ class VehicleLink:
     def pause(self, duration_s: float) -> None:
         """Wait ``duration_s`` on the link's clock, keeping our heartbeat going."""
         drive(self.connection, _Listen(self.clock() + duration_s, done=lambda: False),
-              clock=self.clock, heartbeat=self.heartbeat)
+              clock=self.clock, heartbeat=self.heartbeat, raise_interrupt=True)
 
     def tell(self, sentence: str) -> None:
         """Say ``sentence`` to :attr:`notice` (if set)."""
@@ -411,6 +410,7 @@ class VehicleLink:
         ``MISSION_ACK`` first, then the STATUSTEXT saying why)."""
         wait = _Listen(self.clock() + _TEXT_GRACE_S, done=lambda: bool(texts))
         drive(self.connection, wait, clock=self.clock, heartbeat=self.heartbeat,
+              raise_interrupt=True,
               on_message=lambda message, _now_s: self._note_text(message, texts))
 
     def _hinting(self, error: TransferError) -> TransferError:

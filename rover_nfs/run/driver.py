@@ -2,9 +2,12 @@
 one loop (:func:`~rover_nfs.link.loop.drive`), and how the run ended (:class:`RunResult`).
 
 Around the loop it records the driven track from ``GLOBAL_POSITION_INT`` and reports to the
-caller. Ctrl-C (the loop's cancel) or ``stop_requested()`` turns into the sequencer's stop, so
-the vehicle is told to HOLD and the run waits for it to show HOLD; a second Ctrl-C while
-stopping gives up at once.
+caller. Every interrupt the loop catches (Ctrl-C, SIGTERM, SIGHUP, a closed output: see
+:mod:`rover_nfs.interrupts`) or ``stop_requested()`` turns into the sequencer's stop, so the
+vehicle is told to HOLD and the run waits for it to show HOLD; a second Ctrl-C while stopping
+gives up at once. A link that closes under the run (the other end of a TCP connection gone)
+ends it too, with a result that says HOLD could not be sent, so that the caller still writes
+the record and exits with the link's code.
 """
 
 from __future__ import annotations
@@ -13,8 +16,9 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from rover_nfs.errors import ErrorKind
+from rover_nfs.errors import ErrorKind, LinkError
 from rover_nfs.geodesy import LocalFrame
+from rover_nfs.interrupts import StopCause, cause_of
 from rover_nfs.link import VehicleLink
 from rover_nfs.link.loop import drive
 from rover_nfs.run.record import TrackPoint
@@ -50,6 +54,8 @@ class RunResult:
     reached: list[int] = field(default_factory=list)
     holding: bool = False
     how: str | None = None
+    #: What asked the run to stop (Ctrl-C, SIGTERM, SIGHUP, a closed output), if anything did.
+    stop_cause: StopCause | None = None
 
     def __repr__(self) -> str:
         parts = [f"outcome={self.outcome!r}"]
@@ -64,6 +70,8 @@ class RunResult:
         parts += [f"reached={self.reached}", f"track=<{len(self.track)} points>"]
         if self.holding:
             parts.append("holding=True")
+        if self.stop_cause is not None:
+            parts.append(f"stop_cause={self.stop_cause.name}")
         return f"RunResult({', '.join(parts)})"
 
     def __str__(self) -> str:
@@ -110,16 +118,30 @@ def run_sequencer(
         if stop_requested is not None and not sequencer.finished and stop_requested():
             sequencer.stop("stopped by the caller", now_s)
 
+    def cancel(interrupt: KeyboardInterrupt, now_s: float) -> None:
+        sequencer.stop(cause_of(interrupt).value, now_s, kind=ErrorKind.INTERRUPTED)
+
     sequencer.start(started_s)
-    drive(link.connection, sequencer, clock=link.clock, heartbeat=link.heartbeat,
-          on_event=event, on_message=record, on_tick=tick)
+    try:
+        interrupt = drive(link.connection, sequencer, clock=link.clock, heartbeat=link.heartbeat,
+                          on_event=event, on_message=record, on_tick=tick, on_cancel=cancel)
+    except LinkError as error:
+        # The link itself is gone (not merely silent: that the sequencer handles): nothing
+        # more can be sent, HOLD included.
+        reason = (f"{error}; HOLD could not be sent: the rover is left to its own failsafe "
+                  f"(the run was {sequencer.phase.value})")
+        event(RunFailed(reason, ErrorKind.LINK, link.clock()))
+        return RunResult("failed", ErrorKind.LINK, reason, None, track,
+                         list(sequencer.state.reached_seqs))
+    stop_cause = cause_of(interrupt) if interrupt is not None else None
     reached = list(sequencer.state.reached_seqs)
     last = ended[-1] if ended else sequencer.failure
     if isinstance(last, MissionComplete):
-        return RunResult("complete", None, None, last.driving_s, track, reached, how=last.how)
+        return RunResult("complete", None, None, last.driving_s, track, reached, how=last.how,
+                         stop_cause=stop_cause)
     if isinstance(last, Stopped):
         return RunResult("stopped", ErrorKind.INTERRUPTED, last.reason, None, track, reached,
-                         holding=True)
+                         holding=True, stop_cause=stop_cause)
     assert isinstance(last, RunFailed)  # a finished sequencer ended one of three ways
     return RunResult("failed", last.kind, last.reason, None, track, reached,
-                     holding=last.holding)
+                     holding=last.holding, stop_cause=stop_cause)

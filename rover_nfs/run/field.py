@@ -30,6 +30,7 @@ from typing import Any
 
 from rover_nfs.errors import LinkError, MapError, NoRouteError
 from rover_nfs.geodesy import LocalFrame
+from rover_nfs.interrupts import shielded, stop_signals
 from rover_nfs.link import TransferMethod, UploadReport, VehicleLink, connect
 from rover_nfs.link.loop import drive
 from rover_nfs.link.signing import load_signing_key
@@ -61,8 +62,8 @@ def hold(link: VehicleLink, *, timeout_s: float = 10.0) -> None:
     """Put the vehicle in HOLD and wait until its heartbeat shows it (or raise LinkError)."""
     change = ModeChange((link.vehicle.system_id, link.vehicle.component_id), RoverMode.HOLD,
                         now_s=link.clock(), timeout_s=timeout_s, mode_name="HOLD")
-    if drive(link.connection, change, clock=link.clock, heartbeat=link.heartbeat):
-        raise KeyboardInterrupt
+    drive(link.connection, change, clock=link.clock, heartbeat=link.heartbeat,
+          raise_interrupt=True)
     if change.error is not None:
         raise LinkError(f"the vehicle on {link.url}: {change.error}")
 
@@ -106,6 +107,13 @@ class FieldRun:
         self.fix: VehicleFix | None = None
         self.uploads: list[UploadReport] = []
         self.warnings: list[str] = []
+        #: A run began and did not come to its verdict (start() raised: a bug, an exception
+        #: from a caller's callback, a second Ctrl-C): leaving the ``with`` block (or
+        #: :meth:`close`) puts the vehicle in HOLD first. A verdict has handled the end
+        #: itself (HOLD confirmed, or the reason it could not be in ``RunResult.reason``).
+        self.may_be_driving = False
+        #: How the HOLD on leaving went, in words (``None``: none was needed).
+        self.hold_on_exit: str | None = None
 
     @classmethod
     def connect(cls, url: str, map_: Map, *, target_system: int | None = None,
@@ -131,7 +139,24 @@ class FieldRun:
         self.close()
 
     def close(self) -> None:
-        self.link.close()
+        """Put the vehicle in HOLD if a run may have left it driving (see
+        :attr:`may_be_driving`), then close the link. The HOLD is shielded from signals and
+        bounded by the run's ``stop_timeout_s``; its outcome is in :attr:`hold_on_exit`."""
+        try:
+            if self.may_be_driving:
+                with shielded():
+                    self._hold_on_exit()
+        finally:
+            self.link.close()
+
+    def _hold_on_exit(self) -> None:
+        try:
+            hold(self.link, timeout_s=self.run_config.stop_timeout_s)
+        except (LinkError, OSError) as error:
+            self.hold_on_exit = f"HOLD could not be confirmed: {error}"
+            return
+        self.may_be_driving = False
+        self.hold_on_exit = "the vehicle is in HOLD (confirmed by its heartbeat)"
 
     # -- steps ---------------------------------------------------------------------------------
 
@@ -273,8 +298,14 @@ class FieldRun:
             first_item_seq=1 if self.mission.home_seq0 else 0,
             config=replace(self.run_config, acceptance_radius_m=self.acceptance_radius_m),
         )
-        return run_sequencer(self.link, sequencer, frame=self.frame, on_event=on_event,
-                             on_tick=on_tick, stop_requested=stop_requested)
+        # From the first command on, the vehicle may move: until the run has come to its
+        # verdict, leaving this object holds it.
+        self.may_be_driving = True
+        with stop_signals():  # SIGTERM and SIGHUP stop the run as Ctrl-C does
+            result = run_sequencer(self.link, sequencer, frame=self.frame, on_event=on_event,
+                                   on_tick=on_tick, stop_requested=stop_requested)
+        self.may_be_driving = False
+        return result
 
     def stop(self, *, timeout_s: float = 10.0) -> None:
         """HOLD now (outside :meth:`start`, e.g. from a script's own error handling)."""

@@ -26,8 +26,8 @@ def _exchange(link: VehicleLink, names: list[str], make: Callable[[str], Message
     exchange = ParamExchange((link.vehicle.system_id, link.vehicle.component_id), names, make,
                              now_s=link.clock(), timeout_s=timeout_s,
                              retry_interval_s=retry_interval_s, accepts=accepts)
-    if drive(link.connection, exchange, clock=link.clock, heartbeat=link.heartbeat):
-        raise KeyboardInterrupt
+    drive(link.connection, exchange, clock=link.clock, heartbeat=link.heartbeat,
+          raise_interrupt=True)
     return exchange
 
 

@@ -79,8 +79,8 @@ def read_vehicle_fix(link: VehicleLink, *, timeout_s: float, rate_hz: float = 5.
     what its GPS reports when it gives none (a silent link is a :class:`LinkError`)."""
     wait = PositionWait((link.vehicle.system_id, link.vehicle.component_id),
                         now_s=link.clock(), timeout_s=timeout_s, rate_hz=rate_hz)
-    if drive(link.connection, wait, clock=link.clock, heartbeat=link.heartbeat):
-        raise KeyboardInterrupt
+    drive(link.connection, wait, clock=link.clock, heartbeat=link.heartbeat,
+          raise_interrupt=True)
     if wait.result is not None:
         return VehicleFix(*wait.result)
     if not wait.heard:
