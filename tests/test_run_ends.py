@@ -27,6 +27,7 @@ from rover_nfs.errors import ErrorKind
 from rover_nfs.examples import load_example
 from rover_nfs.link import connect
 from rover_nfs.run import FieldRun
+from rover_nfs.run.params import set_param
 
 HOLD = 4
 AUTO = 10
@@ -144,3 +145,19 @@ def test_an_exception_out_of_a_run_holds_the_rover_when_the_field_run_is_left() 
         assert run.hold_on_exit is not None and "HOLD" in run.hold_on_exit
         assert not run.may_be_driving
         assert rover.state.mode == HOLD
+
+
+def test_a_fence_breach_that_only_reports_is_held_rather_than_driven_on() -> None:
+    """FENCE_ACTION 0 reports a breach and lets the rover drive on in AUTO: the run holds it."""
+    map_ = load_example("field")
+    params = {"FENCE_TYPE": 2, "FENCE_RADIUS": 15.0, "FENCE_ACTION": 0, "FENCE_ENABLE": 1}
+    with rover_on_start(map_, speedup=10.0, ekf_delay_s=1.0) as rover, FieldRun(
+            connect(rover.endpoints[0]), map_) as run:
+        for name, value in params.items():  # a fence around home that the route leaves
+            set_param(run.link, name, value)
+        run.plan()
+        run.upload()
+        result = run.start()
+        assert rover.state.mode == HOLD
+    assert result.outcome == "failed" and result.kind is ErrorKind.FENCE_BREACH
+    assert "drove on in AUTO" in (result.reason or "") and result.holding

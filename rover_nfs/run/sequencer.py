@@ -39,9 +39,10 @@ none for ``stall_timeout_s`` while the speed is below ``stall_speed_m_s``, or no
 its own kind of failure. The vehicle leaving AUTO or disarming on its own, or a status text of
 severity ERROR or worse, ends the run as a vehicle fault (on an error text the run asks for
 HOLD first); a fence breach is a kind of its own, and the vehicle's own FENCE_ACTION is left
-to act; no heartbeat for ``link_timeout_s`` is a lost link: HOLD is sent in case the link
-recovers, and the run fails. :meth:`RunSequencer.stop` (Ctrl-C, a script's stop) asks for HOLD
-until the heartbeat shows it.
+to act, unless the vehicle is still in AUTO a retry interval later (FENCE_ACTION 0 only
+reports): then the run puts it in HOLD; no heartbeat for ``link_timeout_s`` is a lost link:
+HOLD is sent in case the link recovers, and the run fails. :meth:`RunSequencer.stop` (Ctrl-C,
+a script's stop) asks for HOLD until the heartbeat shows it.
 """
 
 from __future__ import annotations
@@ -330,6 +331,7 @@ class RunSequencer:
         self._texts_seen = 0
         self._driving_texts_from = 0
         self._left_auto_s: float | None = None
+        self._breach_s: float | None = None  # when a fence breach was first seen in AUTO
 
     def __repr__(self) -> str:
         return (f"<RunSequencer {self.phase.name} vehicle {self.target[0]}/{self.target[1]} "
@@ -417,9 +419,9 @@ class RunSequencer:
         candidates = [self._pending.next_send_s, self._pending.deadline_s]
         if self.phase is Phase.DRIVING:
             candidates += self._watchdog_deadlines()
-        if self._left_auto_s is not None and (
-                self._left_auto_s + self.config.retry_interval_s > self._now_s):
-            candidates.append(self._left_auto_s + self.config.retry_interval_s)
+        for since_s in (self._left_auto_s, self._breach_s):
+            if since_s is not None and since_s + self.config.retry_interval_s > self._now_s:
+                candidates.append(since_s + self.config.retry_interval_s)
         link_deadline_s = self._link_reference_s() + self.config.link_timeout_s
         if link_deadline_s > self._now_s:  # once passed, it needs no more wake-ups
             candidates.append(link_deadline_s)
@@ -735,10 +737,19 @@ class RunSequencer:
         s = self.state
         breach = self._fence_text_while_driving()
         if breach is not None:
-            # The vehicle's own fence action (FENCE_ACTION) is under way: don't override it.
-            now_in = "" if s.custom_mode == RoverMode.AUTO else (
-                f"; the vehicle is now in {mode_name(s.custom_mode or 0)}")
-            self._fail(f"fence breach: {breach}{now_in}", ErrorKind.FENCE_BREACH, now_s)
+            if s.custom_mode != RoverMode.AUTO:
+                # The vehicle's own fence action (FENCE_ACTION) is under way: don't override it.
+                self._fail(f"fence breach: {breach}; the vehicle is now in "
+                           f"{mode_name(s.custom_mode or 0)}", ErrorKind.FENCE_BREACH, now_s)
+                return True
+            # Still in AUTO: its action may show in the next heartbeat (give it a retry
+            # interval); after that it is one that only reports (FENCE_ACTION 0), and the rover
+            # would drive on outside its fence with nobody in charge: HOLD.
+            if self._breach_s is None:
+                self._breach_s = now_s
+            elif now_s >= self._breach_s + self.config.retry_interval_s - 1e-9:
+                self.stop(f"fence breach: {breach}; the vehicle drove on in AUTO (its fence "
+                          "action only reports the breach)", now_s, kind=ErrorKind.FENCE_BREACH)
             return True
         error_text = self._new_error_text()
         if error_text is not None:
