@@ -135,3 +135,54 @@ def test_mavftp_upload_download_and_proof_against_ardupilot_sitl(tmp_path: Path)
         other = _field_mission(12)
         assert link.upload(other, transfer="mission").transfer == "mission protocol"
         assert first_difference(other, link.download(transfer="ftp")) is None
+
+
+def _vehicle_mode(endpoint: str, timeout_s: float = 10.0) -> int | None:
+    """The custom mode in the vehicle's next heartbeat, read on a connection of its own."""
+    from rover_nfs.link import open_connection
+    from rover_nfs.link.loop import SYSTEM_CLOCK
+
+    connection = open_connection(endpoint)
+    try:
+        deadline_s = SYSTEM_CLOCK() + timeout_s
+        while SYSTEM_CLOCK() < deadline_s:
+            message = connection.receive(deadline_s)
+            if (message is not None and message.get_type() == "HEARTBEAT"
+                    and message.autopilot == 3):
+                return int(message.custom_mode)
+        return None
+    finally:
+        connection.close()
+
+
+@pytest.mark.timeout(600)
+def test_sigterm_mid_drive_holds_ardupilot_and_exits_143(tmp_path: Path) -> None:
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    with ArduPilotSitl(_config(tmp_path)) as sitl:
+        process = subprocess.Popen(
+            [sys.executable, "-m", "rover_nfs.cli.main", "run", "example:field", "--connect",
+             sitl.endpoint, "--timeout", "60", "--ready-timeout", "180",
+             "--record", str(tmp_path / "rec")],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            env={**os.environ, "PYTHONUNBUFFERED": "1"})
+        lines: list[str] = []
+        try:
+            assert process.stdout is not None
+            for line in process.stdout:
+                lines.append(line)
+                if "driving the mission" in line:
+                    break
+            time.sleep(2.0)  # some way along the route
+            process.send_signal(signal.SIGTERM)
+            out, err = process.communicate(timeout=60)
+        finally:
+            if process.poll() is None:
+                process.kill()
+                process.communicate()
+        assert process.returncode == 143, "".join(lines) + out + err
+        assert "terminated (SIGTERM); the rover is in HOLD" in out
+        assert _vehicle_mode(sitl.endpoint) == 4  # HOLD, as the run said
