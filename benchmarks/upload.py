@@ -168,7 +168,7 @@ def measure(link_name: str, baud: int | None, n_items: int, repeats: int,
     its own connection (not timed), so that no idle client shares the rover meanwhile."""
     mission = flight_plan(n_items)
     path = workdir / f"m{n_items}.waypoints"
-    save_waypoints(path, mission)
+    save_waypoints(mission, path)
     ours: list[float] = []
     baseline: list[float] = []
     turnaround: list[float] = []

@@ -19,6 +19,11 @@ Layout, in layers: each imports only the layers before it (``tests/test_layers.p
 - :mod:`rover_nfs.cli`: the ``rover-nfs`` command, the only part that prints.
 
 The simulated rover is the separate package :mod:`sitl`.
+
+The top-level API is the command line's: :func:`load_map` takes a file or ``example:NAME``
+as ``MAP`` does, :func:`plan` and :func:`prepare` plan with :data:`DEFAULT_CLEARANCE_M` as
+``rover-nfs plan`` does, only the package's errors are raised, and every ``save_*`` takes the
+object first, then the path.
 """
 
 from rover_nfs.errors import (
@@ -29,15 +34,17 @@ from rover_nfs.errors import (
     NoRouteError,
     RoverNfsError,
 )
+from rover_nfs.examples import load_map
 from rover_nfs.geodesy import GeoOrigin, LocalFrame
-from rover_nfs.maps import load_map, save_map
+from rover_nfs.maps import save_map
 from rover_nfs.maps.model import Map, Obstacle
-from rover_nfs.planning import Planner, PreparedMap, plan, prepare
+from rover_nfs.planning import DEFAULT_CLEARANCE_M, Planner, PreparedMap, plan, prepare
 from rover_nfs.planning.route import ExactTrace, NfsTrace, Route
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "DEFAULT_CLEARANCE_M",
     "ErrorKind",
     "ExactTrace",
     "GeoOrigin",

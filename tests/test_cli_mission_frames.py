@@ -113,8 +113,8 @@ def test_output_into_a_missing_folder_is_refused_at_parse_time(name: str, tmp_pa
 
 
 def test_output_extension_is_still_checked(tmp_path: Path, capsys) -> None:
-    assert main(["mission", "example:field", "-o", str(tmp_path / "m.txt")]) == ExitCode.USAGE
-    assert "use one of .waypoints, .plan, .geojson" in capsys.readouterr().err
+    assert main(["mission", "example:field", "-o", str(tmp_path / "m.csv")]) == ExitCode.USAGE
+    assert "use one of .waypoints, .txt, .plan, .geojson" in capsys.readouterr().err
 
 
 def test_a_plan_written_by_mission_reads_back_with_the_routes_ends(tmp_path: Path,

@@ -60,9 +60,9 @@ def test_plan_start_and_goal_override_the_map(capsys) -> None:
 @pytest.mark.parametrize(
     ("args", "code", "message"),
     [
-        (["plan", "missing.json"], ExitCode.BAD_INPUT, "missing.json: map file not found"),
+        (["plan", "missing.json"], ExitCode.BAD_INPUT, "missing.json: no such file"),
         (["plan", "example:paper", "--start", "20,0"], ExitCode.NO_ROUTE,
-         "start (20, 0) is inside obstacle 'obstacle-1'"),
+         "start (20, 0; lat -35.3632610, lon 149.1654500) is inside obstacle 'obstacle-1'"),
         (["plan", "example:paper", "--goal", "500,0"], ExitCode.NO_ROUTE, "outside the boundary"),
         (["plan", "example:paper", "--start", "1;2"], ExitCode.USAGE, "expected X,Y"),
         (["plan", "example:paper", "--clearance", "-1"], ExitCode.USAGE, "finite distance >= 0"),
@@ -295,8 +295,9 @@ def test_no_route_from_a_start_the_file_chose_says_where_it_came_from(tmp_path: 
                       obstacle=(-5, -5, 5, 5))
     assert main(["plan", str(path)]) == ExitCode.NO_ROUTE
     err = capsys.readouterr().err
-    assert err == ("rover-nfs plan: error: start (0, 0) is inside obstacle 'exclusion-polygon-1' "
-                   "or within its clearance of 1 m (the start is mission.plannedHomePosition)\n")
+    assert err == ("rover-nfs plan: error: start (0, 0; lat -35.3632610, lon 149.1652300) is "
+                   "inside obstacle 'exclusion-polygon-1' (5 m from its edge) (the start is "
+                   "mission.plannedHomePosition)\n")
     # Given by the user, the point needs no explanation.
     assert main(["plan", str(path), "--start", "1,1"]) == ExitCode.NO_ROUTE
     assert "the start is" not in capsys.readouterr().err

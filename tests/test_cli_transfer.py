@@ -110,7 +110,7 @@ def test_upload_over_capacity_says_what_the_vehicle_answered(
         start_rover, tmp_path: Path, capsys) -> None:  # noqa: F811
     rover = start_rover(speedup=20.0)
     mission_file = tmp_path / "big.waypoints"
-    save_waypoints(mission_file, flight_plan(700))
+    save_waypoints(flight_plan(700), mission_file)
     code = main(["upload", str(mission_file), "--connect", rover.endpoints[0],
                  "--transfer", "mission"])
     assert code == ExitCode.VEHICLE_REJECTED == 6
@@ -126,7 +126,7 @@ def test_upload_over_capacity_by_ftp_says_what_the_vehicle_holds_then_why(
     # mission protocol then says why, and the note says what the vehicle holds meanwhile.
     rover = start_rover(speedup=20.0)
     mission_file = tmp_path / "big.waypoints"
-    save_waypoints(mission_file, flight_plan(700))
+    save_waypoints(flight_plan(700), mission_file)
     code = main(["upload", str(mission_file), "--connect", rover.endpoints[0], "-q"])
     assert code == ExitCode.VEHICLE_REJECTED
     err = capsys.readouterr().err
@@ -142,7 +142,7 @@ def test_upload_with_a_lost_final_ack_and_no_verify_is_confirmed_by_read_back(
     rover = start_rover(speedup=20.0, listen=["udpin:127.0.0.1:0"])
     proxy = udp_proxy(rover.endpoints[0], drop_first_accepted_ack())
     mission_file = tmp_path / "m.waypoints"
-    save_waypoints(mission_file, flight_plan(12))
+    save_waypoints(flight_plan(12), mission_file)
     # With the spec's 1.5 s timeouts: the last item is sent again, the rover answers ERROR
     # (its upload has ended), and after one more timeout the read-back decides.
     code = main(["upload", str(mission_file), "--connect", proxy.url, "--no-verify", "-q",
@@ -162,7 +162,7 @@ def test_bad_mission_file_fails_before_connecting(tmp_path: Path, capsys) -> Non
 
 def test_no_vehicle_exits_5_without_a_traceback(tmp_path: Path) -> None:
     mission_file = tmp_path / "m.waypoints"
-    save_waypoints(mission_file, flight_plan(3))
+    save_waypoints(flight_plan(3), mission_file)
     url = f"tcp:127.0.0.1:{closed_tcp_port()}"
     result = run_cli("upload", str(mission_file), "--connect", url, "--timeout", "1")
     assert result.returncode == ExitCode.LINK_ERROR == 5
@@ -174,7 +174,7 @@ def test_no_vehicle_exits_5_without_a_traceback(tmp_path: Path) -> None:
 def test_subprocess_upload_to_the_simulated_rover(start_rover, tmp_path: Path) -> None:  # noqa: F811
     rover = start_rover(speedup=20.0)
     mission_file = tmp_path / "m.waypoints"
-    save_waypoints(mission_file, flight_plan(30))
+    save_waypoints(flight_plan(30), mission_file)
     result = run_cli("upload", str(mission_file), "--connect", rover.endpoints[0])
     assert result.returncode == 0, result.stderr
     assert "Traceback" not in result.stderr and result.stderr == ""  # stderr is no TTY: no bar
@@ -200,7 +200,7 @@ def test_download_into_a_missing_folder_is_refused_before_connecting(
 
 @pytest.mark.parametrize("name, message", [
     ("taken.plan", "expected a file name, got a folder"),  # made a folder below
-    ("x.txt", "the extension picks the format"),
+    ("x.csv", "the extension picks the format"),
     ("x\x00.plan", "cannot contain NUL characters"),
 ])
 def test_download_refuses_bad_output_names(name: str, message: str, tmp_path: Path,

@@ -152,7 +152,7 @@ def test_save_onto_a_directory(tmp_path: Path) -> None:
     path.mkdir()
     with pytest.raises(MapError) as info:
         save_map(Map(), path)
-    assert "directory" in info.value.reason
+    assert "is a folder, not a map file" in info.value.reason
 
 
 # --- bad files: one test per case ----------------------------------------------------------
@@ -160,14 +160,14 @@ def test_save_onto_a_directory(tmp_path: Path) -> None:
 
 def test_missing_file(tmp_path: Path) -> None:
     err = load_error(tmp_path / "nope.json")
-    assert "not found" in err.reason
+    assert err.reason.startswith("no such file")
 
 
 def test_directory(tmp_path: Path) -> None:
     path = tmp_path / "maps.json"
     path.mkdir()
     err = load_error(path)
-    assert "directory" in err.reason
+    assert "is a folder, not a map file" in err.reason
 
 
 def test_permission_denied(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

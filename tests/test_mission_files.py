@@ -26,21 +26,21 @@ from rover_nfs.mission import (
     Plan,
     Rally,
     RallyPoint,
-    dump_waypoints,
     dumps_plan,
+    dumps_waypoints,
     first_difference,
     frames_equivalent,
     load_plan,
     load_waypoints,
     loads_plan,
+    loads_waypoints,
     map_to_fence,
-    parse_waypoints,
     route_to_mission,
     save_plan,
     save_waypoints,
 )
-from rover_nfs.mission.geojson_export import save_geojson, to_geojson
-from rover_nfs.mission.plan_file import dict_to_plan, plan_to_dict
+from rover_nfs.mission.geojson_export import dump_geojson, save_geojson
+from rover_nfs.mission.plan_file import dump_plan, parse_plan
 from rover_nfs.planning.route import ExactTrace, Route
 
 FRAME = LocalFrame(GeoOrigin(-35.363261, 149.165230, 584.0))
@@ -64,32 +64,32 @@ def _as_file_frames(mission: Mission) -> Mission:
 
 def test_waypoints_round_trip_is_exact_up_to_the_frames_int_twin(tmp_path: Path) -> None:
     path = tmp_path / "route.waypoints"
-    save_waypoints(path, MISSION)
+    save_waypoints(MISSION, path)
     text = path.read_text()
     assert text.startswith("QGC WPL 110\n0\t1\t0\t16\t")
     assert all(len(line.split("\t")) == 12 for line in text.splitlines()[1:])
     back = load_waypoints(path)
     assert back == _as_file_frames(MISSION)  # every value exact, 6 read as 3
     assert first_difference(MISSION, back, ardupilot=False) is None  # the same mission
-    assert dump_waypoints(back) == text  # and written again, the same file
+    assert dumps_waypoints(back) == text  # and written again, the same file
 
 
 def test_waypoints_are_written_in_frame_3_as_mission_planner_writes_them() -> None:
     assert [i.frame for i in MISSION.items] == [0, 2, 6, 6, 6]  # home, speed, waypoints
-    rows = [line.split("\t") for line in dump_waypoints(MISSION).splitlines()[1:]]
+    rows = [line.split("\t") for line in dumps_waypoints(MISSION).splitlines()[1:]]
     assert [int(row[2]) for row in rows] == [0, 2, 3, 3, 3]
     items = tuple(MissionItem(command=16, frame=f, lat_deg=1.0, lon_deg=2.0) for f in
                   (Frame.GLOBAL_INT, Frame.GLOBAL, Frame.GLOBAL_TERRAIN_ALT_INT,
                    Frame.GLOBAL_RELATIVE_ALT))
     rows = [line.split("\t") for line in
-            dump_waypoints(Mission(items, home_seq0=True)).splitlines()[1:]]
+            dumps_waypoints(Mission(items, home_seq0=True)).splitlines()[1:]]
     assert [int(row[2]) for row in rows] == [0, 0, 10, 3]
 
 
 def test_waypoints_file_verifies_against_what_ardupilot_reads_back() -> None:
     from test_mission_verify import ardupilot_read_back
 
-    loaded = parse_waypoints(dump_waypoints(MISSION))
+    loaded = loads_waypoints(dumps_waypoints(MISSION))
     # The vehicle stores 3 whether it got 3 (this file) or 6 (the planned mission).
     assert ardupilot_read_back(loaded) == ardupilot_read_back(MISSION)
     assert first_difference(loaded, ardupilot_read_back(loaded)) is None
@@ -101,7 +101,7 @@ def test_waypoints_file_loads_in_pymavlink_mavwp_to_the_same_items(tmp_path: Pat
     from pymavlink import mavwp
 
     path = tmp_path / "route.waypoints"
-    save_waypoints(path, MISSION)
+    save_waypoints(MISSION, path)
     loader = mavwp.MAVWPLoader()
     assert loader.load(str(path)) == len(MISSION.items)
     for seq, item in enumerate(MISSION.items):
@@ -122,7 +122,7 @@ def test_mission_planner_style_file_parses() -> None:
             "1 0 3 16 0 0 0 0 -35.36300000 149.16500000 10.000000 1\r\n"  # spaces, as MAVProxy
             "# a comment line\n\n"
             "2\t0\t6\t178\t1\t2.5\t0\t0\t0\t0\t0\t1\n")
-    mission = parse_waypoints(text)
+    mission = loads_waypoints(text)
     assert mission.home_seq0 and len(mission) == 3
     assert mission.items[1].lat_deg == -35.363 and mission.items[1].frame == 3
     assert mission.items[2].param2 == 2.5
@@ -139,7 +139,7 @@ def test_mission_planner_style_file_parses() -> None:
 ])
 def test_waypoints_errors_name_the_line(text: str, line: int, field: str | None) -> None:
     with pytest.raises(MissionError) as info:
-        parse_waypoints(text, source="bad.waypoints")
+        loads_waypoints(text, source="bad.waypoints")
     assert info.value.line == line and info.value.field == field
     assert str(info.value).startswith(f"bad.waypoints: line {line}")
 
@@ -147,14 +147,14 @@ def test_waypoints_errors_name_the_line(text: str, line: int, field: str | None)
 def test_tiny_and_huge_numbers_are_written_exactly_without_exponents() -> None:
     item = MissionItem(command=16, frame=6, param1=2.220446049250313e-16, param2=1e30,
                        alt_m=1.8e-233)
-    text = dump_waypoints(Mission((item,), home_seq0=True))
+    text = dumps_waypoints(Mission((item,), home_seq0=True))
     assert "e" not in text.split("\n", 1)[1].lower().replace("nan", "")
-    assert parse_waypoints(text).items[0] == replace(item, frame=Frame.GLOBAL_RELATIVE_ALT)
+    assert loads_waypoints(text).items[0] == replace(item, frame=Frame.GLOBAL_RELATIVE_ALT)
 
 
 def test_waypoints_need_a_home_line() -> None:
     with pytest.raises(MissionError, match="home"):
-        dump_waypoints(MISSION.without_home())
+        dumps_waypoints(MISSION.without_home())
 
 
 @settings(max_examples=50, deadline=None)
@@ -166,13 +166,13 @@ def test_waypoints_round_trip_any_values(rows) -> None:
     items = tuple(MissionItem(command=16, frame=6, param1=p, lat_deg=lat, lon_deg=lon,
                               alt_m=alt, autocontinue=ac) for lat, lon, alt, p, ac in rows)
     mission = Mission(items, home_seq0=True)
-    text = dump_waypoints(mission)
-    back = parse_waypoints(text)
+    text = dumps_waypoints(mission)
+    back = loads_waypoints(text)
     # The same mission, its frames the float twin the file stores (6 as 3) ...
     assert first_difference(mission, back, ardupilot=False) is None
     assert back.content_hash() == _as_file_frames(mission).content_hash()
     # ... and loading is the fixed point: the file written again is the same text.
-    assert dump_waypoints(back) == text
+    assert dumps_waypoints(back) == text
     for a, b in zip(mission.items, back.items, strict=True):
         assert (a.lat_deg, a.lon_deg, a.alt_m) == (b.lat_deg, b.lon_deg, b.alt_m)
         assert a.param1 == b.param1 or (math.isnan(a.param1) and math.isnan(b.param1))
@@ -184,7 +184,7 @@ def test_plan_follows_qgroundcontrols_schema() -> None:
     rally = Rally((RallyPoint(-35.3632, 149.1652, 20.0),))
     fence = Fence(FENCE.polygons, (FenceCircle((-35.3631, 149.1651), 12.0, True),),
                   FenceReturnPoint(-35.3633, 149.1653, 15.0))
-    data = plan_to_dict(Plan(MISSION, fence, rally))
+    data = dump_plan(Plan(MISSION, fence, rally))
     assert (data["fileType"], data["version"], data["groundStation"]) == ("Plan", 1,
                                                                          "rover-nfs")
     mission = data["mission"]
@@ -210,7 +210,7 @@ def test_plan_follows_qgroundcontrols_schema() -> None:
 def test_plan_round_trip(tmp_path: Path) -> None:
     plan = Plan(MISSION, FENCE, Rally((RallyPoint(-35.36, 149.16, 30.0),)))
     path = tmp_path / "field.plan"
-    save_plan(path, plan)
+    save_plan(plan, path)
     back = load_plan(path)
     assert back.rally == plan.rally and back.fence is not None
     assert [(p.vertices, p.inclusion) for p in back.fence.polygons] == [
@@ -259,7 +259,7 @@ QGC_DOCUMENTED_EXAMPLE = {  # the example of QGroundControl's plan format docume
 
 
 def test_qgroundcontrols_documented_example_loads() -> None:
-    plan = dict_to_plan(QGC_DOCUMENTED_EXAMPLE)
+    plan = parse_plan(QGC_DOCUMENTED_EXAMPLE)
     home, takeoff = plan.mission.items
     assert (home.lat_deg, home.alt_m) == (47.3977419, 487.989) and home.frame == Frame.GLOBAL
     assert takeoff.command == 22 and math.isnan(takeoff.param4) and takeoff.alt_m == 50
@@ -281,7 +281,7 @@ def test_plan_errors_name_the_key(change, field: str) -> None:
     data = json.loads(json.dumps(QGC_DOCUMENTED_EXAMPLE))
     change(data)
     with pytest.raises(MissionError) as info:
-        dict_to_plan(data)
+        parse_plan(data)
     assert info.value.field == field
 
 
@@ -295,7 +295,7 @@ def test_plan_text_errors_carry_the_source() -> None:
 
 def test_geojson_is_lon_lat_with_closed_counter_clockwise_rings(tmp_path: Path) -> None:
     fence = Fence(FENCE.polygons, (FenceCircle((-35.3631, 149.1651), 5.0, False),))
-    data = to_geojson(MISSION, fence=fence, rally=Rally((RallyPoint(-35.36, 149.16, 9.0),)))
+    data = dump_geojson(MISSION, fence=fence, rally=Rally((RallyPoint(-35.36, 149.16, 9.0),)))
     assert data["type"] == "FeatureCollection"
     kinds = [f["properties"]["kind"] for f in data["features"]]
     # DO_CHANGE_SPEED has no position: home and the three waypoints only
@@ -314,7 +314,7 @@ def test_geojson_is_lon_lat_with_closed_counter_clockwise_rings(tmp_path: Path) 
         assert area2 > 0  # counter-clockwise exterior (RFC 7946 §3.1.6)
         assert all(140 < lon < 160 and -40 < lat < -30 for lon, lat in ring)
     path = tmp_path / "out.geojson"
-    save_geojson(path, MISSION, fence=fence)
+    save_geojson(MISSION, path, fence=fence)
     assert json.loads(path.read_text())["features"][0]["properties"]["kind"] == "route"
 
 

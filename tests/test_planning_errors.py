@@ -6,7 +6,7 @@ import pytest
 from planning_checks import assert_route_valid
 from shapely.geometry import Polygon, box
 
-from rover_nfs import Map, MapError, NoRouteError, Obstacle, plan, prepare
+from rover_nfs import InputError, Map, MapError, NoRouteError, Obstacle, plan, prepare
 from rover_nfs.planning.nfs import _Search
 from rover_nfs.testing import random_field
 
@@ -27,7 +27,8 @@ def test_start_inside_obstacle_names_it(planner: str) -> None:
 
 
 def test_goal_within_clearance_says_so() -> None:
-    expected = r"goal .* inside obstacle 'shed' or within its clearance"
+    expected = (r"goal \(27.5, 3\) is 1.5 m from obstacle 'shed', closer than the clearance "
+                r"2 m$")
     with pytest.raises(NoRouteError, match=expected):
         plan(crate_map(), (2, 2), (27.5, 3), clearance_m=2.0)
 
@@ -35,7 +36,8 @@ def test_goal_within_clearance_says_so() -> None:
 def test_goal_outside_boundary() -> None:
     with pytest.raises(NoRouteError, match="goal \\(50, 0\\) is outside the boundary"):
         plan(crate_map(), (2, 2), (50, 0))
-    with pytest.raises(NoRouteError, match="or within 1 m of it"):
+    with pytest.raises(NoRouteError, match=r"is 0\.5 m from the boundary, closer than the "
+                                           r"clearance 1 m"):
         plan(crate_map(), (2, 2), (39.5, 0), clearance_m=1.0)
 
 
@@ -88,18 +90,18 @@ def test_missing_start_is_a_map_error() -> None:
 
 
 def test_unknown_planner_lists_choices() -> None:
-    with pytest.raises(ValueError, match="choose one of 'nfs', 'nfs-paper', 'exact'"):
+    with pytest.raises(InputError, match="choose one of 'nfs', 'nfs-paper', 'exact'"):
         plan(crate_map(), (2, 2), (35, 20), planner="dijkstra")
 
 
 def test_negative_clearance_is_refused() -> None:
-    with pytest.raises(ValueError, match="clearance_m must be a finite number >= 0"):
+    with pytest.raises(InputError, match="clearance_m: must be a finite number of metres >= 0"):
         prepare(crate_map(), -1.0)
 
 
 def test_prepared_map_refuses_a_different_clearance() -> None:
     prepared = prepare(crate_map(), 1.0)
-    with pytest.raises(ValueError, match="prepared with clearance_m=1"):
+    with pytest.raises(InputError, match="prepared with clearance_m=1"):
         plan(prepared, (2, 2), (35, 20), clearance_m=2.0)
 
 

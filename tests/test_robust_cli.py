@@ -254,10 +254,12 @@ NO_ROUTE = {
     "start-inside-obstacle": (["--start", "5,5"], "start (5, 5) is inside obstacle 'crate'"),
     "goal-inside-obstacle": (["--goal", "25,5"], "goal (25, 5) is inside obstacle 'shed'"),
     "goal-within-clearance": (["--goal", "11,5", "--clearance", "2"],
-                              "goal (11, 5) is inside obstacle 'crate' or within its clearance"),
+                              "goal (11, 5) is 1 m from obstacle 'crate', closer than the "
+                              "clearance 2 m"),
     "start-outside-boundary": (["--start", "-30,0"], "start (-30, 0) is outside the boundary"),
     "goal-outside-boundary": (["--goal", "39.5,0", "--clearance", "1"],
-                              "goal (39.5, 0) is outside the boundary or within 1 m of it"),
+                              "goal (39.5, 0) is 0.5 m from the boundary, closer than the "
+                              "clearance 1 m"),
 }
 
 

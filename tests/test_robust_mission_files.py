@@ -14,14 +14,20 @@ from rover_nfs.cli.main import main
 from rover_nfs.errors import InputError
 from rover_nfs.examples import load_example
 from rover_nfs.geodesy import LocalFrame
-from rover_nfs.mission import Mission, dump_waypoints, loads_plan, parse_waypoints, route_to_mission
+from rover_nfs.mission import (
+    Mission,
+    dumps_waypoints,
+    loads_plan,
+    loads_waypoints,
+    route_to_mission,
+)
 from rover_nfs.mission.plan_file import Plan, dumps_plan
 from rover_nfs.planning import plan
 
 _MAP = load_example("paper")
 _MISSION: Mission = route_to_mission(plan(_MAP, clearance_m=1.0), LocalFrame(_MAP.origin),
                                      speed_m_s=1.5)
-VALID_WAYPOINTS = dump_waypoints(_MISSION)
+VALID_WAYPOINTS = dumps_waypoints(_MISSION)
 VALID_PLAN = dumps_plan(Plan(mission=_MISSION))
 
 _JUNK = ["", "nan", "inf", "-inf", "1e999", "-1", "abc", "\t", "3.5.1", "0x10", "1" * 400,
@@ -84,7 +90,7 @@ def parses_or_says_where(parse, text: str) -> None:
 @given(st.integers(0, 2**32 - 1))
 def test_mutated_waypoints_files(seed: int) -> None:
     text = mutate_lines(VALID_WAYPOINTS, random.Random(seed))
-    parses_or_says_where(lambda t: parse_waypoints(t, source="m.waypoints"), text)
+    parses_or_says_where(lambda t: loads_waypoints(t, source="m.waypoints"), text)
 
 
 @settings(max_examples=300)
@@ -100,7 +106,7 @@ def test_mutated_plan_files(seed: int) -> None:
 @settings(max_examples=150)
 @given(st.text(max_size=300))
 def test_random_text_as_either_format(text: str) -> None:
-    parses_or_says_where(lambda t: parse_waypoints(t, source="m.waypoints"), text)
+    parses_or_says_where(lambda t: loads_waypoints(t, source="m.waypoints"), text)
     parses_or_says_where(lambda t: loads_plan(t, source="m.plan"), text)
 
 
@@ -115,7 +121,7 @@ def test_named_bad_waypoints_cases() -> None:
     }
     for name, text in cases.items():
         try:
-            parse_waypoints(text, source="m.waypoints")
+            loads_waypoints(text, source="m.waypoints")
         except InputError as error:
             assert "m.waypoints" in str(error), name
         else:

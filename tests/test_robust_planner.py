@@ -26,7 +26,7 @@ from planning_checks import assert_route_valid
 from shapely.affinity import rotate, translate
 from shapely.geometry import Polygon, box
 
-from rover_nfs import Map, MapError, NoRouteError, Obstacle, plan, prepare
+from rover_nfs import InputError, Map, MapError, NoRouteError, Obstacle, plan, prepare
 from rover_nfs.planning import NfsTrace
 from rover_nfs.planning.scene import PreparedMap
 
@@ -332,18 +332,19 @@ def test_query_guard_stops_a_query_that_never_ends() -> None:
 def test_regression_huge_clearance_is_refused_clearly(clearance_m: float, bounded: bool) -> None:
     # Once a GEOSException or an AttributeError from inside the planner.
     map_ = Map.create([box(0, 0, 1, 1)], boundary=box(-5, -5, 5, 5) if bounded else None)
-    with pytest.raises(ValueError, match="clearance_m must be a finite number >= 0 and at most"):
+    with pytest.raises(InputError, match="clearance_m: must be a finite number of metres >= 0 "
+                                         "and at most 10000000 "):
         plan(prepare(map_, clearance_m), (-2, -2), (3, 3))
 
 
 @pytest.mark.parametrize("planner", ["nfs", "exact"])
 def test_regression_huge_coordinates_are_refused_clearly(planner: str) -> None:
     # Once "zero-size array to reduction operation maximum" from the geometry index.
-    with pytest.raises(MapError, match="must be within 1e\\+07 m of the origin"):
+    with pytest.raises(MapError, match="must be within 10000000 m of the origin"):
         Map.create([[(0, 0), (1e155, 0), (0, 1e155)]])
     # A map built without the checks of Map.create is refused when prepared.
     raw = Map(obstacles=(Obstacle("far", box(0, 0, 1e155, 1e155)),))
-    with pytest.raises(MapError, match="obstacle 'far' reaches beyond 1e\\+07 m"):
+    with pytest.raises(MapError, match="obstacle 'far' reaches beyond 10000000 m"):
         plan(raw, (-1, -1), (-2, -2), planner=planner)
     with pytest.raises(MapError, match="goal is beyond"):
-        plan(Map.create([box(0, 0, 1, 1)]), (-1, -1), (-1e105, 1e105), planner=planner)
+        plan(Map.create([box(0, 0, 1, 1)]), (-3, -3), (-1e105, 1e105), planner=planner)

@@ -680,7 +680,7 @@ def test_every_wait_has_a_deadline_while_the_run_is_on() -> None:
 
 
 def test_config_is_checked() -> None:
-    with pytest.raises(ValueError, match="link_timeout_s must be a finite number > 0"):
+    with pytest.raises(ValueError, match="link_timeout_s: must be a finite number > 0"):
         RunConfig(link_timeout_s=0)
     with pytest.raises(ValueError, match="stall_timeout_s"):
         RunConfig(stall_timeout_s=float("nan"))

@@ -224,7 +224,7 @@ def test_cli_upload_with_signing_key_file(start_rover, tmp_path: Path, capsys) -
     key_file = tmp_path / "rover.key"
     key_file.write_text(KEY.hex() + "\n")
     mission_file = tmp_path / "m.waypoints"
-    save_waypoints(mission_file, flight_plan(6))
+    save_waypoints(flight_plan(6), mission_file)
     code = main(["upload", str(mission_file), "--connect", rover.endpoints[0],
                  "--signing-key", str(key_file), "-q"])
     captured = capsys.readouterr()
@@ -238,7 +238,7 @@ def test_cli_warns_once_about_an_unsigned_rover_and_never_shows_the_key(
         start_rover, tmp_path: Path, capsys) -> None:  # noqa: F811
     rover = start_rover(speedup=SPEEDUP)
     mission_file = tmp_path / "m.waypoints"
-    save_waypoints(mission_file, flight_plan(4))
+    save_waypoints(flight_plan(4), mission_file)
     code = main(["upload", str(mission_file), "--connect", rover.endpoints[0],
                  "--signing-key", PASSPHRASE, "-q"])
     captured = capsys.readouterr()
@@ -252,7 +252,7 @@ def test_cli_without_the_key_fails_clearly_and_bad_key_files_are_usage_errors(
         start_rover, tmp_path: Path, capsys) -> None:  # noqa: F811
     rover = start_rover(speedup=SPEEDUP, signing_key=KEY)
     mission_file = tmp_path / "m.waypoints"
-    save_waypoints(mission_file, flight_plan(4))
+    save_waypoints(flight_plan(4), mission_file)
     code = main(["upload", str(mission_file), "--connect", rover.endpoints[0], "--retries", "0",
                  "-q"])
     err = capsys.readouterr().err

@@ -1,4 +1,5 @@
-"""Argument types and loaders shared by the subcommands (points, distances, output paths, maps).
+"""Argument types and loaders shared by the subcommands (points, distances, speeds, output
+paths, maps).
 
 Each type either returns a valid value or raises :class:`argparse.ArgumentTypeError` with one
 line that quotes the value, so argparse refuses bad input at parse time (exit code 2) naming
@@ -14,6 +15,9 @@ from pathlib import Path
 
 from rover_nfs.maps.local_json import MAX_LOCAL_DISTANCE_M
 from rover_nfs.maps.model import Map
+from rover_nfs.mission.speed import MAX_SPEED_M_S, MIN_SPEED_M_S, speed_range_words
+from rover_nfs.planning.clearance import DEFAULT_CLEARANCE_M
+from rover_nfs.text import short_number
 
 __all__ = [
     "DEFAULT_CLEARANCE_M",
@@ -25,14 +29,11 @@ __all__ = [
     "output_file",
     "picture_path",
     "point_xy",
+    "speed_m_s",
 ]
 
 #: The picture formats ``--plot`` writes, by file extension.
 PICTURE_SUFFIXES = (".png", ".svg", ".pdf")
-
-#: The clearance every command plans with unless told otherwise (``plan``, ``mission``, ``run``):
-#: a route that touches obstacle corners is never what a rover should drive.
-DEFAULT_CLEARANCE_M = 1.0
 
 
 def _finite_pair(text: str, expected: str) -> tuple[float, float]:
@@ -54,7 +55,8 @@ def point_xy(text: str) -> tuple[float, float]:
     x, y = _finite_pair(text, "X,Y in metres, e.g. 12.5,-3")
     if math.hypot(x, y) > MAX_LOCAL_DISTANCE_M:
         raise argparse.ArgumentTypeError(
-            f"point is more than {MAX_LOCAL_DISTANCE_M / 1000.0:g} km from the map origin "
+            f"point is more than {short_number(MAX_LOCAL_DISTANCE_M / 1000.0)} km from the map "
+            "origin "
             f"(got {text!r})"
         )
     return (x, y)
@@ -147,9 +149,23 @@ def metres(text: str) -> float:
         raise argparse.ArgumentTypeError(f"must be a finite distance >= 0 (got {text!r})")
     if value > MAX_LOCAL_DISTANCE_M:
         raise argparse.ArgumentTypeError(
-            f"must be at most {MAX_LOCAL_DISTANCE_M:g} m, the size of the largest map "
+            f"must be at most {short_number(MAX_LOCAL_DISTANCE_M)} m, the size of the largest map "
             f"(got {text!r})"
         )
+    return value
+
+
+def speed_m_s(text: str) -> float:
+    """A driving speed in m/s (``--speed``), within what ArduPilot Rover takes at all (see
+    :mod:`rover_nfs.mission.speed`): at least :data:`~rover_nfs.mission.speed.MIN_SPEED_M_S`,
+    below which it ignores a speed, and at most
+    :data:`~rover_nfs.mission.speed.MAX_SPEED_M_S`, beyond any Rover."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a speed in m/s (got {text!r})") from None
+    if not (math.isfinite(value) and MIN_SPEED_M_S <= value <= MAX_SPEED_M_S):
+        raise argparse.ArgumentTypeError(f"must be {speed_range_words()} (got {text!r})")
     return value
 
 
@@ -165,12 +181,10 @@ def picture_path(text: str) -> str:
 
 
 def load_map_argument(text: str) -> Map:
-    """A map file, or a built-in example written ``example:NAME``."""
-    from rover_nfs.examples import EXAMPLE_PREFIX, load_example
-    from rover_nfs.maps.io import load_map
+    """A map file, or a built-in example written ``example:NAME``, read as
+    ``rover_nfs.load_map`` reads it."""
+    from rover_nfs.examples import load_map
 
-    if text.startswith(EXAMPLE_PREFIX):
-        return load_example(text[len(EXAMPLE_PREFIX):])
     return load_map(text)
 
 

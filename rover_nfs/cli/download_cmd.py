@@ -18,13 +18,13 @@ from rover_nfs.cli.transfer_common import (
     file_with_suffix,
     open_link,
 )
-from rover_nfs.mission import Fence, MissionType, Plan, save_plan, save_waypoints
-from rover_nfs.mission.geojson_export import save_geojson
-from rover_nfs.mission.waypoints_file import HEADER as WAYPOINTS_HEADER
+from rover_nfs.mission import Fence, MissionType, Plan, save_mission_file
+from rover_nfs.mission.files import FENCE_SUFFIXES, WRITE_SUFFIXES
 
 DESCRIPTION = """\
-Download the mission of the vehicle on --connect into FILE: .waypoints (QGC WPL 110, home at
-line 0), .plan (QGroundControl; with --fence, the geofence too) or .geojson (route and fence).
+Download the mission of the vehicle on --connect into FILE: .waypoints or .txt (QGC WPL 110,
+home at line 0, as MAVProxy's `wp save` writes it), .plan (QGroundControl; with --fence, the
+geofence too) or .geojson (route and fence).
 """
 
 EPILOG = TRANSFER_EXIT_CODES.replace(
@@ -35,8 +35,7 @@ examples:
   rover-nfs download --connect udp:0.0.0.0:14550 -o onboard.plan --fence
 """
 
-_SUFFIXES = (".waypoints", ".plan", ".geojson")
-_format_of = file_with_suffix(*_SUFFIXES)
+_format_of = file_with_suffix(*WRITE_SUFFIXES)
 
 
 def _output(text: str) -> str:
@@ -54,11 +53,11 @@ def register(subparsers: Any) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("-o", "--output", required=True, metavar="FILE", type=_output,
-                        help="where to write it: .waypoints, .plan or .geojson, in a folder "
-                             "that exists")
+                        help="where to write it: .waypoints, .txt, .plan or .geojson, in a "
+                             "folder that exists")
     parser.add_argument("--fence", action="store_true",
                         help="download the geofence too (needs a .plan or .geojson FILE; with "
-                             "a .waypoints FILE it is a usage error)")
+                             "a .waypoints or .txt FILE it is a usage error)")
     add_link_arguments(parser)
     add_transfer_argument(parser)
     parser.set_defaults(handler=functools.partial(run, parser=parser))
@@ -66,11 +65,11 @@ def register(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
     suffix = Path(args.output).suffix.lower()
-    if args.fence and suffix == ".waypoints":
+    if args.fence and suffix not in FENCE_SUFFIXES:
         # Two options that exclude each other: a usage error, as argparse reports one, before
         # anything is downloaded.
         parser.print_usage(sys.stderr)
-        print(f"{parser.prog}: error: argument --fence: a .waypoints file holds no fence: "
+        print(f"{parser.prog}: error: argument --fence: a {suffix} file holds no fence: "
               "write a .plan or .geojson (-o FILE) to download the fence too", file=sys.stderr)
         return ExitCode.USAGE
     with open_link(args) as link, ProgressBars(enabled=not args.quiet) as bars:
@@ -78,15 +77,7 @@ def run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
         fence = Fence.from_mission(link.download(MissionType.FENCE, progress=bars,
                                                  transfer=args.transfer)) \
             if args.fence else None
-    if suffix == ".waypoints":
-        if mission.items:
-            save_waypoints(args.output, mission)
-        else:  # the format needs a home line only when there are items
-            Path(args.output).write_text(WAYPOINTS_HEADER + "\n", encoding="utf-8")
-    elif suffix == ".plan":
-        save_plan(args.output, Plan(mission, fence))
-    else:
-        save_geojson(args.output, mission, fence=fence)
+    save_mission_file(Plan(mission, fence), args.output)
     what = f"{len(mission)} mission items"
     if fence is not None:
         what += f" and a fence of {len(fence.polygons)} polygons, {len(fence.circles)} circles"

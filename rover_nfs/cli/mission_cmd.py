@@ -14,6 +14,7 @@ from rover_nfs.cli.arguments import (
     add_planning_arguments,
     load_map_argument,
     output_file,
+    speed_m_s,
 )
 from rover_nfs.cli.exit_codes import ExitCode
 from rover_nfs.cli.plan_cmd import (
@@ -24,12 +25,12 @@ from rover_nfs.cli.plan_cmd import (
     map_with_endpoints,
     usage_error,
 )
-from rover_nfs.cli.transfer_common import file_with_suffix, map_frame, positive_number
+from rover_nfs.cli.transfer_common import file_with_suffix, map_frame
 from rover_nfs.errors import NoRouteError
-from rover_nfs.mission import Plan, map_to_fence, route_to_mission, save_plan, save_waypoints
-from rover_nfs.mission.geojson_export import save_geojson
+from rover_nfs.mission import Plan, map_to_fence, route_to_mission, save_mission_file
+from rover_nfs.mission.files import FENCE_SUFFIXES, WRITE_SUFFIXES
 from rover_nfs.planning import plan
-from rover_nfs.text import format_number
+from rover_nfs.text import format_number, short_number
 
 DESCRIPTION = """\
 Plan a route from START to GOAL around the obstacles of MAP, as `rover-nfs plan` does, and write
@@ -37,9 +38,9 @@ it as an ArduPilot mission: home at seq 0 (the route's start), a DO_CHANGE_SPEED
 given, then one NAV_WAYPOINT per corner and the goal. MAP needs a geographic origin, which ties
 its local metres to latitude and longitude.
 
-Each -o FILE is written in the format its extension names: .waypoints (QGC WPL 110, for
-Mission Planner and MAVProxy), .plan (QGroundControl: mission, and with --fence the geofence)
-or .geojson (route, waypoints and fence, for a map viewer). Its folder must exist.
+Each -o FILE is written in the format its extension names: .waypoints or .txt (QGC WPL 110,
+for Mission Planner and MAVProxy), .plan (QGroundControl: mission, and with --fence the
+geofence) or .geojson (route, waypoints and fence, for a map viewer). Its folder must exist.
 """
 
 EPILOG = """\
@@ -52,11 +53,7 @@ examples:
   rover-nfs mission field.json --clearance 2 --speed 1.5 --fence -o field.plan -o field.geojson
 """
 
-_SUFFIXES = (".waypoints", ".plan", ".geojson")
-#: The output formats that hold a fence.
-_FENCE_SUFFIXES = (".plan", ".geojson")
-
-_with_suffix = file_with_suffix(*_SUFFIXES)
+_with_suffix = file_with_suffix(*WRITE_SUFFIXES)
 
 
 def _output(text: str) -> str:
@@ -85,13 +82,14 @@ def register(subparsers: Any) -> None:
     add_planning_arguments(
         parser, clearance_default_m=DEFAULT_CLEARANCE_M,
         clearance_help="metres every leg keeps from obstacles and the boundary, and the "
-                       f"fence adds around each obstacle (default: {DEFAULT_CLEARANCE_M:g})")
+                       "fence adds around each obstacle (default: "
+                       f"{short_number(DEFAULT_CLEARANCE_M)})")
     add_latlon_arguments(parser)
     parser.add_argument("-o", "--output", action="append", required=True, metavar="FILE",
                         type=_output,
-                        help="file to write (.waypoints, .plan or .geojson; its folder must "
-                             "exist); may be repeated")
-    parser.add_argument("--speed", type=positive_number, metavar="M/S",
+                        help="file to write (.waypoints, .txt, .plan or .geojson; its folder "
+                             "must exist); may be repeated")
+    parser.add_argument("--speed", type=speed_m_s, metavar="M/S",
                         help="ground speed for the mission (a DO_CHANGE_SPEED before the first "
                              "waypoint; default: the rover's WP_SPEED)")
     parser.add_argument("--alt", type=_altitude, default=0.0, metavar="M",
@@ -104,10 +102,11 @@ def register(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
     suffixes = [Path(path).suffix.lower() for path in args.output]
-    if args.fence and not any(s in _FENCE_SUFFIXES for s in suffixes):
+    if args.fence and not any(s in FENCE_SUFFIXES for s in suffixes):
         return usage_error(parser, UsageError(
-            "argument --fence: a .waypoints file holds no fence: add an output that carries "
-            f"one ({' or '.join(_FENCE_SUFFIXES)}, with -o FILE), or leave out --fence"))
+            f"argument --fence: a {' or '.join(sorted(set(suffixes)))} file holds no fence: add "
+            f"an output that carries one ({' or '.join(FENCE_SUFFIXES)}, with -o FILE), or "
+            "leave out --fence"))
     map_ = load_map_argument(args.map)
     frame = map_frame(map_, args.map)
     try:
@@ -125,19 +124,16 @@ def run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
         print(f"warning: {warning}", file=sys.stderr)
     print(f"route: {route.planner}, {len(route.points) - 2} corners, "
           f"{format_number(route.length_m)} m, clearance "
-          f"{format_number(route.clearance_m, 'g')} m")
+          f"{short_number(route.clearance_m)} m")
     for line in frame_lines(map_):
         print(line)
     for path, suffix in zip(args.output, suffixes, strict=True):
-        if suffix == ".waypoints":
-            save_waypoints(path, mission)
-            written = f"{len(mission)} mission items"
-        elif suffix == ".plan":
-            save_plan(path, Plan(mission, fence))
-            written = f"{len(mission)} mission items" + (
-                f", fence of {len(fence.polygons)} polygons" if fence is not None else "")
-        else:
-            save_geojson(path, mission, fence=fence)
+        save_mission_file(Plan(mission, fence), path)
+        if suffix == ".geojson":
             written = "route and waypoints" + (", fence" if fence is not None else "")
+        else:
+            written = f"{len(mission)} mission items" + (
+                f", fence of {len(fence.polygons)} polygons" if fence is not None and
+                suffix in FENCE_SUFFIXES else "")
         print(f"wrote {path}: {written}")
     return ExitCode.OK

@@ -31,7 +31,7 @@ from rover_nfs.maps.io import cyclic_gc_paused
 from rover_nfs.maps.local_json import MAX_LOCAL_DISTANCE_M
 from rover_nfs.maps.model import Map, Point
 from rover_nfs.planning import NfsTrace, Planner, Route, plan, prepare
-from rover_nfs.text import format_number
+from rover_nfs.text import format_number, short_number
 
 __all__ = [
     "UsageError",
@@ -120,9 +120,10 @@ def _given_point(args: argparse.Namespace, map_: Map, name: str) -> tuple[Point 
                                   [lon_deg])[0])
     if away_m > MAX_LOCAL_DISTANCE_M:
         raise UsageError(
-            f"argument --{name}-latlon: {lat_deg:g},{lon_deg:g} is {away_m / 1000.0:,.1f} km "
-            f"from the map's origin (limit {MAX_LOCAL_DISTANCE_M / 1000.0:g} km); LAT comes "
-            "first")
+            f"argument --{name}-latlon: {short_number(lat_deg, LATLON_DECIMALS)},"
+            f"{short_number(lon_deg, LATLON_DECIMALS)} is {away_m / 1000.0:,.1f} km from the "
+            f"map's origin (limit {short_number(MAX_LOCAL_DISTANCE_M / 1000.0)} km); LAT "
+            "comes first")
     x, y = LocalFrame(map_.origin).to_local(lat_deg, lon_deg)
     return (float(x), float(y)), f"--{name}-latlon"
 
@@ -246,7 +247,8 @@ def register(subparsers: Any) -> None:
     add_planning_arguments(
         parser, clearance_default_m=DEFAULT_CLEARANCE_M,
         clearance_help="metres every leg keeps from obstacles and the boundary: half the "
-                       f"rover's width plus a margin (default: {DEFAULT_CLEARANCE_M:g})")
+                       f"rover's width plus a margin (default: "
+                       f"{short_number(DEFAULT_CLEARANCE_M)})")
     add_latlon_arguments(parser)
     parser.add_argument("--json", action="store_true",
                         help="print one JSON object instead of text")
@@ -312,7 +314,7 @@ def _run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
     print(
         f"{route.planner}: {len(route.points) - 2} corners, {format_number(route.length_m)} m, "
         f"planned in {elapsed_s * 1e3:.1f} ms (map prepared in {prepare_s * 1e3:.0f} ms), "
-        f"clearance {format_number(route.clearance_m, 'g')} m{note}"
+        f"clearance {short_number(route.clearance_m)} m{note}"
     )
     for line in frame_lines(map_):
         print(line)

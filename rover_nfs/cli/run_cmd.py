@@ -17,6 +17,7 @@ from rover_nfs.cli.arguments import (
     metres,
     output_directory,
     point_xy,
+    speed_m_s,
 )
 from rover_nfs.cli.exit_codes import ExitCode, exit_code_for
 from rover_nfs.cli.transfer_common import (
@@ -86,7 +87,7 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--clearance", type=metres, default=DEFAULT_CLEARANCE_M, metavar="M",
                         help="metres the driven track keeps from every obstacle and the "
                              f"boundary (default: {DEFAULT_CLEARANCE_M:g})")
-    parser.add_argument("--speed", type=positive_number, metavar="M/S",
+    parser.add_argument("--speed", type=speed_m_s, metavar="M/S",
                         help="driving speed (a DO_CHANGE_SPEED item; default: the vehicle's "
                              "WP_SPEED)")
     parser.add_argument("--wp-radius", type=metres, metavar="M",

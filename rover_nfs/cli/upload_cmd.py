@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 from typing import Any
 
 from rover_nfs.cli.arguments import DEFAULT_CLEARANCE_M, load_map_argument, metres
@@ -19,13 +18,15 @@ from rover_nfs.cli.transfer_common import (
     open_link,
 )
 from rover_nfs.link import VehicleLink
-from rover_nfs.mission import Mission, load_plan, load_waypoints, map_to_fence
+from rover_nfs.mission import Mission, load_mission_file, map_to_fence
+from rover_nfs.mission.files import READ_SUFFIXES
 from rover_nfs.run.position import (
     VehiclePositionError,
     distance_words,
     mission_distance_m,
     read_vehicle_fix,
 )
+from rover_nfs.text import short_number
 
 #: How far from the vehicle a mission's first waypoint may lie without --force: a field is a
 #: few hundred metres across; a mission kilometres away is for another place.
@@ -34,7 +35,8 @@ DEFAULT_MAX_DISTANCE_M = 1000.0
 POSITION_WAIT_S = 3.0
 
 DESCRIPTION = """\
-Upload FILE (a .waypoints or QGroundControl .plan mission) to the vehicle on --connect, with
+Upload FILE (a QGC WPL 110 mission, .waypoints or the .txt of MAVProxy's `wp save`, or a
+QGroundControl .plan; told apart by content) to the vehicle on --connect, with
 its fence: the .plan's geofence and rally points, or --fence-map MAP (the map's boundary as an
 inclusion polygon and each obstacle, inflated by --clearance, as an exclusion polygon), which
 replaces the file's geofence. The fence goes first: if it fails, no mission is uploaded.
@@ -54,6 +56,7 @@ EPILOG = TRANSFER_EXIT_CODES + """\
 
 examples:
   rover-nfs upload mission.waypoints --connect tcp:127.0.0.1:5760
+  rover-nfs upload saved-by-mavproxy.txt --connect udp:0.0.0.0:14550
   rover-nfs upload mission.plan --connect udp:0.0.0.0:14550 --fence-map field.json --clearance 2
   rover-nfs upload mission.waypoints --connect /dev/ttyUSB0,57600 --retries 15
 """
@@ -77,18 +80,18 @@ def register(subparsers: Any) -> None:
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("file", metavar="FILE", type=file_with_suffix(".waypoints", ".plan"),
-                        help="the mission: .waypoints (QGC WPL 110) or .plan")
+    parser.add_argument("file", metavar="FILE", type=file_with_suffix(*READ_SUFFIXES),
+                        help="the mission: .waypoints or .txt (QGC WPL 110), or .plan")
     parser.add_argument("--fence-map", metavar="MAP",
                         help="upload a geofence built from MAP (a map file or example:NAME)")
     parser.add_argument("--fence", nargs="?", action=_FenceNeedsAMap, help=argparse.SUPPRESS)
     parser.add_argument("--clearance", type=metres, default=DEFAULT_CLEARANCE_M, metavar="M",
                         help="metres the fence's exclusion polygons add around each obstacle "
-                             f"(default: {DEFAULT_CLEARANCE_M:g})")
+                             f"(default: {short_number(DEFAULT_CLEARANCE_M)})")
     parser.add_argument("--max-distance", type=metres, default=DEFAULT_MAX_DISTANCE_M,
                         metavar="M",
                         help="metres the mission's first waypoint may lie from the vehicle "
-                             f"(default: {DEFAULT_MAX_DISTANCE_M:g})")
+                             f"(default: {short_number(DEFAULT_MAX_DISTANCE_M)})")
     parser.add_argument("--force", action="store_true",
                         help="upload even when the mission is further than --max-distance "
                              "from the vehicle (a warning is printed)")
@@ -102,16 +105,13 @@ def register(subparsers: Any) -> None:
 def _load(args: argparse.Namespace) -> list[tuple[str, Mission]]:
     """What to upload, in order (fence, rally points, mission); read before connecting."""
     uploads: list[tuple[str, Mission]] = []
-    if Path(args.file).suffix.lower() == ".plan":
-        plan = load_plan(args.file)
-        mission = plan.mission
-        if plan.fence is not None and (plan.fence.polygons or plan.fence.circles) and (
-                not args.fence_map):
-            uploads.append(("fence", plan.fence.to_mission()))
-        if plan.rally is not None and plan.rally.points:
-            uploads.append(("rally", plan.rally.to_mission()))
-    else:
-        mission = load_waypoints(args.file)
+    plan = load_mission_file(args.file)
+    mission = plan.mission
+    if plan.fence is not None and (plan.fence.polygons or plan.fence.circles) and (
+            not args.fence_map):
+        uploads.append(("fence", plan.fence.to_mission()))
+    if plan.rally is not None and plan.rally.points:
+        uploads.append(("rally", plan.rally.to_mission()))
     if args.fence_map:
         map_ = load_map_argument(args.fence_map)
         fence = map_to_fence(map_, clearance_m=args.clearance,
@@ -139,7 +139,7 @@ def check_distance(link: VehicleLink, mission: Mission, *, max_distance_m: float
         return
     text = (f"the mission's first waypoint (item {seq}) is {distance_words(away_m)} from the "
             f"vehicle, which stands at {fix.describe()}: more than --max-distance "
-            f"{max_distance_m:g} m")
+            f"{short_number(max_distance_m)} m")
     if not force:
         raise VehiclePositionError(f"{text}; not uploaded (a mission for another place, or the "
                                    "wrong vehicle?): --force uploads it anyway")

@@ -15,6 +15,11 @@ Formats (names for the ``format`` arguments):
 
 When reading, the content decides first (:func:`detect_format`), the extension second.
 Files are UTF-8 (a leading byte-order mark is allowed) and at most :data:`MAX_MAP_FILE_BYTES`.
+
+The mission file formats read and write through the same two functions,
+:func:`read_text_file` and :func:`write_text_file` (a missing file, a folder, a file that
+cannot be read are the same mistakes whatever the file holds), and check their arguments'
+order with :func:`check_save_order`: every ``save_*`` takes the object first, then the path.
 """
 
 from __future__ import annotations
@@ -29,13 +34,14 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
-from rover_nfs.errors import MapError
+from rover_nfs.errors import InputError, MapError
 from rover_nfs.maps.geojson import dump_geojson, parse_geojson
 from rover_nfs.maps.local_json import dump_local_json, parse_local_json
 from rover_nfs.maps.model import Map
 from rover_nfs.maps.qgc_plan import dump_qgc_plan_geofence, parse_qgc_plan
 
-__all__ = ["FORMATS", "MAX_MAP_FILE_BYTES", "detect_format", "load_map", "save_map"]
+__all__ = ["FORMATS", "MAX_MAP_FILE_BYTES", "check_save_order", "detect_format", "load_map",
+           "read_text_file", "save_map", "write_text_file"]
 
 MAX_MAP_FILE_BYTES = 20 * 1024 * 1024
 """Largest map file read (bytes): far above any real field, small enough to parse quickly."""
@@ -56,6 +62,8 @@ _DUMPERS: dict[str, Callable[[Map], dict[str, Any]]] = {
 }
 
 PathLike = str | os.PathLike[str]
+#: Makes the error a file wrapper raises: :class:`MapError`, or a mission file's own.
+ErrorType = Callable[..., InputError]
 
 
 def _accepted() -> str:
@@ -98,46 +106,88 @@ def detect_format(data: object, path: PathLike | None = None) -> str:
     return by_extension
 
 
-def _read_text(path: Path, source: str) -> str:
+def read_text_file(path: PathLike, *, what: str = "map file", error: ErrorType = MapError,
+                   max_bytes: int = MAX_MAP_FILE_BYTES) -> str:
+    """The text of file ``path`` (UTF-8, a byte-order mark allowed), or ``error`` naming the
+    file and what is wrong, in words that say ``what`` was expected: no such file, a folder,
+    no permission, more than ``max_bytes``, not UTF-8 (with the line), or empty."""
+    source = str(path)
     try:
         info = os.stat(path)
     except ValueError:  # a NUL byte in the name: no file can be called that
-        raise MapError("not a valid file name", source=source) from None
+        raise error("not a valid file name", source=source) from None
     except FileNotFoundError:
-        raise MapError("map file not found", source=source) from None
+        raise error(f"no such file: check the path of the {what}", source=source) from None
     except PermissionError:
-        raise MapError("permission denied reading the map file", source=source) from None
+        raise error(f"permission denied reading the {what}", source=source) from None
     except OSError as err:
-        raise MapError(f"cannot read the map file ({err.strerror or err})", source=source
-                       ) from None
+        raise error(f"cannot read the {what} ({err.strerror or err})", source=source) from None
     if stat.S_ISDIR(info.st_mode):
-        raise MapError("is a directory, not a map file", source=source)
+        raise error(f"is a folder, not a {what}: name the file itself", source=source)
     if not stat.S_ISREG(info.st_mode):
-        raise MapError("is not a regular file", source=source)
-    if info.st_size > MAX_MAP_FILE_BYTES:
-        raise MapError(f"map file is {info.st_size} bytes, more than the limit of "
-                       f"{MAX_MAP_FILE_BYTES} bytes", source=source)
+        raise error("is not a regular file", source=source)
+    if info.st_size > max_bytes:
+        raise error(f"{what} is {info.st_size} bytes, more than the limit of {max_bytes} bytes",
+                    source=source)
     try:
         with open(path, "rb") as file:
             # One byte over the limit tells a file that grew since the stat.
-            raw = file.read(MAX_MAP_FILE_BYTES + 1)
+            raw = file.read(max_bytes + 1)
     except PermissionError:
-        raise MapError("permission denied reading the map file", source=source) from None
+        raise error(f"permission denied reading the {what}", source=source) from None
     except OSError as err:
-        raise MapError(f"cannot read the map file ({err.strerror or err})", source=source
-                       ) from None
-    if len(raw) > MAX_MAP_FILE_BYTES:
-        raise MapError(f"map file is more than the limit of {MAX_MAP_FILE_BYTES} bytes",
-                       source=source)
+        raise error(f"cannot read the {what} ({err.strerror or err})", source=source) from None
+    if len(raw) > max_bytes:
+        raise error(f"{what} is more than the limit of {max_bytes} bytes", source=source)
     try:
         text = raw.decode("utf-8-sig")  # utf-8-sig: UTF-8, with or without a byte-order mark
     except UnicodeDecodeError as err:
         line = raw.count(b"\n", 0, err.start) + 1
-        raise MapError(f"not UTF-8 text (byte 0x{raw[err.start]:02x} at offset {err.start})",
-                       source=source, line=line) from None
+        raise error(f"not UTF-8 text (byte 0x{raw[err.start]:02x} at offset {err.start})",
+                    source=source, line=line) from None
     if not text or text.isspace():  # as ``not text.strip()``, without copying the text
-        raise MapError("map file is empty", source=source)
+        raise error(f"{what} is empty", source=source)
     return text
+
+
+def write_text_file(path: PathLike, text: str, *, what: str = "map file",
+                    error: ErrorType = MapError) -> None:
+    """Write ``text`` to ``path`` as UTF-8, replacing the file; ``error`` naming the file
+    when it cannot be written (a folder, no permission, no such folder)."""
+    source = str(path)
+    try:
+        with open(path, "w", encoding="utf-8") as file:
+            file.write(text)
+    except IsADirectoryError:
+        raise error(f"is a folder, not a {what}: name a file in it", source=source) from None
+    except FileNotFoundError:
+        raise error(f"cannot write the {what}: its folder does not exist (create it first)",
+                    source=source) from None
+    except PermissionError:
+        raise error(f"permission denied writing the {what}", source=source) from None
+    except OSError as err:
+        raise error(f"cannot write the {what} ({err.strerror or err})", source=source
+                    ) from None
+
+
+def check_save_order(function: str, value: object, expected: type, path: object) -> None:
+    """``TypeError`` unless ``function`` got its object (a ``expected``) first and a path
+    second: ``save_waypoints(mission, path)``, as ``save_map(map, path)``.
+
+    >>> check_save_order("save_map", "field.json", Map, Map())
+    Traceback (most recent call last):
+    ...
+    TypeError: save_map takes the Map first, then the path: save_map(map, path)
+    """
+    name = expected.__name__
+    call = f"{function}({name.lower()}, path)"
+    if not isinstance(value, expected):
+        if isinstance(path, expected):
+            raise TypeError(f"{function} takes the {name} first, then the path: {call}")
+        raise TypeError(f"{call}: expected a {name} first, got {type(value).__name__}")
+    if not isinstance(path, (str, os.PathLike)):
+        raise TypeError(f"{call}: expected a path (str or os.PathLike) second, got "
+                        f"{type(path).__name__}")
 
 
 def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
@@ -189,7 +239,8 @@ def _decode_json(text: str, source: str) -> Any:
 
 
 def load_map(path: PathLike, *, format: str | None = None) -> Map:
-    """Read the map in file ``path``.
+    """Read the map in file ``path`` (a file only: ``rover_nfs.load_map`` also takes the
+    built-in examples' ``example:NAME``).
 
     Parameters
     ----------
@@ -201,14 +252,15 @@ def load_map(path: PathLike, *, format: str | None = None) -> Map:
     Raises
     ------
     MapError
-        For every failure: missing or unreadable file, a file over :data:`MAX_MAP_FILE_BYTES`,
+        For every failure: no such file, a folder, an unreadable file, one over
+        :data:`MAX_MAP_FILE_BYTES`,
         an empty, non-UTF-8 or invalid JSON file (with line and column), an unknown format, or
         a bad map. ``source`` is always ``str(path)``.
     """
     source = str(path)
     if format is not None:
         _check_format(format, source)
-    text = _read_text(Path(path), source)
+    text = read_text_file(path)
     with cyclic_gc_paused():
         data = _decode_json(text, source)
         fmt = format if format is not None else detect_format(data, path)
@@ -252,7 +304,10 @@ def save_map(map: Map, path: PathLike, *, format: str | None = None) -> None:
     MapError
         For an unknown format, a map the format cannot hold (GeoJSON and .plan need
         ``map.origin``) or a file that cannot be written; ``source`` is ``str(path)``.
+    TypeError
+        For arguments in another order than ``(map, path)``.
     """
+    check_save_order("save_map", map, Map, path)
     source = str(path)
     if format is None:
         format = _format_from_extension(path)
@@ -269,13 +324,4 @@ def save_map(map: Map, path: PathLike, *, format: str | None = None) -> None:
     except ValueError as err:
         raise MapError(f"map holds a value JSON cannot represent ({err})", source=source
                        ) from None
-    try:
-        with open(path, "w", encoding="utf-8") as file:
-            file.write(text)
-    except IsADirectoryError:
-        raise MapError("is a directory, not a map file", source=source) from None
-    except PermissionError:
-        raise MapError("permission denied writing the map file", source=source) from None
-    except OSError as err:
-        raise MapError(f"cannot write the map file ({err.strerror or err})", source=source
-                       ) from None
+    write_text_file(path, text)

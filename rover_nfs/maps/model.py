@@ -27,6 +27,7 @@ from shapely.validation import explain_validity
 from rover_nfs.errors import MapError
 from rover_nfs.geodesy import GeoOrigin
 from rover_nfs.geometry.polygons import convex_turn
+from rover_nfs.text import short_number
 
 __all__ = ["MAX_EXTENT_M", "Map", "Obstacle", "Point", "make_polygon", "make_polygons_or_none"]
 
@@ -48,7 +49,7 @@ def _check_point(value: object, field_path: str) -> Point:
     if not (math.isfinite(x) and math.isfinite(y)):
         raise MapError("coordinates must be finite numbers", field=field_path, value=value)
     if max(abs(x), abs(y)) > MAX_EXTENT_M:
-        raise MapError(f"coordinates must be within {MAX_EXTENT_M:g} m of the origin",
+        raise MapError(f"coordinates must be within {short_number(MAX_EXTENT_M)} m of the origin",
                        field=field_path, value=value)
     return (x, y)
 

@@ -8,8 +8,11 @@ Layout:
 - :mod:`~rover_nfs.mission.build`: ``route_to_mission`` and ``map_to_fence`` (with ArduPilot's
   fence limits).
 - :mod:`~rover_nfs.mission.waypoints_file`, :mod:`~rover_nfs.mission.plan_file`,
-  :mod:`~rover_nfs.mission.geojson_export`: the file formats, as pure functions on text and
-  dicts plus thin load/save wrappers (the only code here that touches files).
+  :mod:`~rover_nfs.mission.geojson_export`: the file formats, as pure functions on text
+  (``loads_*``/``dumps_*``) and dicts (``parse_*``/``dump_*``) plus thin load/save wrappers
+  (the only code here that touches files; every ``save_*`` takes the object, then the path);
+  :mod:`~rover_nfs.mission.files`: any of them, read by content, written by extension.
+- :mod:`~rover_nfs.mission.speed`: the speeds a ``DO_CHANGE_SPEED`` may ask Rover for.
 - :mod:`~rover_nfs.mission.verify`: sent-versus-read-back comparison with the right tolerances.
 """
 
@@ -24,6 +27,7 @@ from rover_nfs.mission.fence import (
     Rally,
     RallyPoint,
 )
+from rover_nfs.mission.files import load_mission_file, save_mission_file
 from rover_nfs.mission.model import (
     Command,
     Frame,
@@ -34,12 +38,20 @@ from rover_nfs.mission.model import (
     e7_to_degrees,
     frames_equivalent,
 )
-from rover_nfs.mission.plan_file import Plan, dumps_plan, load_plan, loads_plan, save_plan
+from rover_nfs.mission.plan_file import (
+    Plan,
+    dump_plan,
+    dumps_plan,
+    load_plan,
+    loads_plan,
+    parse_plan,
+    save_plan,
+)
 from rover_nfs.mission.verify import Difference, first_difference, verify
 from rover_nfs.mission.waypoints_file import (
-    dump_waypoints,
+    dumps_waypoints,
     load_waypoints,
-    parse_waypoints,
+    loads_waypoints,
     save_waypoints,
 )
 
@@ -62,17 +74,21 @@ __all__ = [
     "RallyPoint",
     "VerifyError",
     "degrees_to_e7",
-    "dump_waypoints",
+    "dump_plan",
     "dumps_plan",
+    "dumps_waypoints",
     "e7_to_degrees",
     "first_difference",
     "frames_equivalent",
+    "load_mission_file",
     "load_plan",
     "load_waypoints",
     "loads_plan",
+    "loads_waypoints",
     "map_to_fence",
-    "parse_waypoints",
+    "parse_plan",
     "route_to_mission",
+    "save_mission_file",
     "save_plan",
     "save_waypoints",
     "verify",

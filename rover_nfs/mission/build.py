@@ -34,6 +34,7 @@ from rover_nfs.mission.model import (
     degrees_to_e7,
     e7_to_degrees,
 )
+from rover_nfs.mission.speed import check_speed_m_s
 from rover_nfs.planning.route import Route
 
 __all__ = [
@@ -115,10 +116,7 @@ def route_to_mission(
             lon_deg=float(lons[0]), alt_m=frame.origin.alt_m,
         ))
     if speed_m_s is not None:
-        speed = _check_number(speed_m_s, "speed_m_s")
-        if speed <= 0.0:
-            raise MissionError("must be positive", field="speed_m_s", value=speed_m_s)
-        items.append(MissionItem.change_speed(speed))
+        items.append(MissionItem.change_speed(check_speed_m_s(speed_m_s)))
     for lat, lon in zip(lats[1:], lons[1:], strict=True):
         items.append(MissionItem.waypoint(
             float(lat), float(lon), alt_m, hold_s=hold_s, acceptance_radius_m=radius_m))

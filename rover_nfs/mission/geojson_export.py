@@ -12,13 +12,14 @@ from __future__ import annotations
 
 import json
 import os
-from pathlib import Path
 from typing import Any
 
+from rover_nfs.maps.io import check_save_order, write_text_file
+from rover_nfs.mission.errors import MissionError
 from rover_nfs.mission.fence import Fence, FencePolygon, Rally
 from rover_nfs.mission.model import Command, Mission
 
-__all__ = ["dumps_geojson", "save_geojson", "to_geojson"]
+__all__ = ["dump_geojson", "dumps_geojson", "save_geojson"]
 
 _NAV_COMMANDS_WITH_POSITION = frozenset({int(Command.NAV_WAYPOINT)})
 
@@ -41,7 +42,7 @@ def _ring_ccw(polygon: FencePolygon) -> list[list[float]]:
     return [*ring, ring[0]]
 
 
-def to_geojson(
+def dump_geojson(
     mission: Mission | None = None,
     *,
     fence: Fence | None = None,
@@ -92,12 +93,19 @@ def to_geojson(
 
 def dumps_geojson(mission: Mission | None = None, *, fence: Fence | None = None,
                   rally: Rally | None = None) -> str:
-    """:func:`to_geojson` as text."""
-    return json.dumps(to_geojson(mission, fence=fence, rally=rally), indent=2,
+    """:func:`dump_geojson` as text."""
+    return json.dumps(dump_geojson(mission, fence=fence, rally=rally), indent=2,
                       allow_nan=False) + "\n"
 
 
-def save_geojson(path: str | os.PathLike[str], mission: Mission | None = None, *,
+def save_geojson(mission: Mission | None, path: str | os.PathLike[str], *,
                  fence: Fence | None = None, rally: Rally | None = None) -> None:
-    """Write :func:`to_geojson` to ``path``."""
-    Path(path).write_text(dumps_geojson(mission, fence=fence, rally=rally), encoding="utf-8")
+    """Write :func:`dump_geojson` to ``path``: the mission (or ``None``, for a fence alone)
+    first, then the path, as every ``save_*``."""
+    if mission is not None:
+        check_save_order("save_geojson", mission, Mission, path)
+    elif not isinstance(path, (str, os.PathLike)):
+        raise TypeError(f"save_geojson(mission, path): expected a path second, got "
+                        f"{type(path).__name__}")
+    write_text_file(path, dumps_geojson(mission, fence=fence, rally=rally),
+                    what="GeoJSON file", error=MissionError)

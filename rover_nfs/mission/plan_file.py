@@ -17,8 +17,9 @@ Follows QGroundControl's documented schema (file ``version`` 1, ``fileType`` ``"
 - ``rallyPoints`` (version 2): ``points`` = [[lat, lon, alt above home], ...].
 
 Complex items (surveys, corridor scans) are QGroundControl's own and are refused on reading.
-:func:`plan_to_dict` / :func:`dict_to_plan` and :func:`dumps_plan` / :func:`loads_plan` are
-pure; :func:`save_plan` / :func:`load_plan` are the file wrappers.
+:func:`dump_plan` / :func:`parse_plan` (decoded JSON) and :func:`dumps_plan` /
+:func:`loads_plan` (text) are pure, named as :mod:`json` names them; :func:`save_plan` /
+:func:`load_plan` are the file wrappers.
 """
 
 from __future__ import annotations
@@ -27,10 +28,10 @@ import json
 import math
 import os
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 from rover_nfs.errors import InputError
+from rover_nfs.maps.io import check_save_order, read_text_file, write_text_file
 from rover_nfs.mission.errors import MissionError
 from rover_nfs.mission.fence import (
     Fence,
@@ -42,7 +43,7 @@ from rover_nfs.mission.fence import (
 )
 from rover_nfs.mission.model import Command, Frame, Mission, MissionItem, MissionType
 
-__all__ = ["Plan", "dict_to_plan", "dumps_plan", "load_plan", "loads_plan", "plan_to_dict",
+__all__ = ["Plan", "dump_plan", "dumps_plan", "load_plan", "loads_plan", "parse_plan",
            "save_plan"]
 
 MAV_AUTOPILOT_ARDUPILOTMEGA = 3
@@ -56,6 +57,8 @@ _TO_ITEM_FRAME: dict[int, int] = {Frame.GLOBAL_INT: Frame.GLOBAL, Frame.GLOBAL_R
                   Frame.GLOBAL_TERRAIN_ALT}
 
 LatLonAlt = tuple[float, float, float]
+#: What the file wrappers' errors call the file.
+_WHAT = "plan file (QGroundControl .plan)"
 
 
 @dataclass(frozen=True)
@@ -89,7 +92,7 @@ def _planned_home(plan: Plan) -> list[float]:
     return [0.0, 0.0, 0.0]
 
 
-def plan_to_dict(
+def dump_plan(
     plan: Plan,
     *,
     firmware_type: int = MAV_AUTOPILOT_ARDUPILOTMEGA,
@@ -154,8 +157,8 @@ def plan_to_dict(
 
 
 def dumps_plan(plan: Plan, **options: int) -> str:
-    """The plan as ``.plan`` text (see :func:`plan_to_dict` for ``options``)."""
-    return json.dumps(plan_to_dict(plan, **options), indent=4, allow_nan=False) + "\n"
+    """The plan as ``.plan`` text (see :func:`dump_plan` for ``options``)."""
+    return json.dumps(dump_plan(plan, **options), indent=4, allow_nan=False) + "\n"
 
 
 # -- reading ----------------------------------------------------------------------------------
@@ -262,7 +265,7 @@ def _rally(obj: Any) -> Rally:
     return Rally(tuple(points))
 
 
-def dict_to_plan(data: Any, *, home_seq0: bool = True) -> Plan:
+def parse_plan(data: Any, *, home_seq0: bool = True) -> Plan:
     """A plan from decoded ``.plan`` JSON; errors name the offending key path.
 
     With ``home_seq0`` (ArduPilot) the mission gets ``plannedHomePosition`` as its seq-0 home
@@ -292,23 +295,26 @@ def dict_to_plan(data: Any, *, home_seq0: bool = True) -> Plan:
 
 
 def loads_plan(text: str, *, source: str | None = None, home_seq0: bool = True) -> Plan:
-    """A plan from ``.plan`` text (see :func:`dict_to_plan`)."""
+    """A plan from ``.plan`` text (see :func:`parse_plan`)."""
     try:
         try:
             data = json.loads(text)
         except json.JSONDecodeError as error:
             raise MissionError(f"not valid JSON: {error.msg}", line=error.lineno) from None
-        return dict_to_plan(data, home_seq0=home_seq0)
+        return parse_plan(data, home_seq0=home_seq0)
     except InputError as error:
         raise (error.with_source(source) if source else error) from None
 
 
 def load_plan(path: str | os.PathLike[str], *, home_seq0: bool = True) -> Plan:
-    """Read a ``.plan`` file."""
-    return loads_plan(Path(path).read_text(encoding="utf-8"), source=str(path),
-                      home_seq0=home_seq0)
+    """Read a ``.plan`` file; a missing file, a folder or an unreadable one is a
+    :class:`MissionError` naming it."""
+    text = read_text_file(path, what=_WHAT, error=MissionError)
+    return loads_plan(text, source=str(path), home_seq0=home_seq0)
 
 
-def save_plan(path: str | os.PathLike[str], plan: Plan) -> None:
-    """Write a ``.plan`` file."""
-    Path(path).write_text(dumps_plan(plan), encoding="utf-8")
+def save_plan(plan: Plan, path: str | os.PathLike[str]) -> None:
+    """Write ``plan`` to a ``.plan`` file: the plan first, then the path, as every
+    ``save_*``."""
+    check_save_order("save_plan", plan, Plan, path)
+    write_text_file(path, dumps_plan(plan), what=_WHAT, error=MissionError)

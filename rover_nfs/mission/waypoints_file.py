@@ -1,10 +1,13 @@
 """The QGC WPL 110 ``.waypoints`` text format (Mission Planner, MAVProxy, QGroundControl).
 
+The same text is what MAVProxy's ``wp save`` and ArduPilot's autotest missions keep in ``.txt``
+files: :data:`SUFFIXES` are both, and a file is told by its first line (:func:`is_waypoints`).
+
 A first line ``QGC WPL 110``, then one item per line, tab separated::
 
     INDEX CURRENT FRAME COMMAND PARAM1 PARAM2 PARAM3 PARAM4 X/LAT Y/LON Z/ALT AUTOCONTINUE
 
-Line 0 is home, as every ArduPilot ground station writes it: :func:`parse_waypoints` returns a
+Line 0 is home, as every ArduPilot ground station writes it: :func:`loads_waypoints` returns a
 mission with ``home_seq0`` set (pass ``home_seq0=False`` for a file meant for a vehicle that
 does not reserve seq 0). Numbers are written with Python's shortest exact representation, so
 a file read back gives the very same floats (and far more than the 1e-7° the wire keeps; the
@@ -21,7 +24,7 @@ ArduPilot gets frame 3 in ``MISSION_ITEM_INT`` from every MAVProxy user, and sto
 alike). A file written here therefore loads back to the same mission up to that twin (which
 :mod:`rover_nfs.mission.verify` treats as equal), and writing it again gives the same text.
 
-:func:`parse_waypoints` / :func:`dump_waypoints` work on text; :func:`load_waypoints` /
+:func:`loads_waypoints` / :func:`dumps_waypoints` work on text; :func:`load_waypoints` /
 :func:`save_waypoints` are the thin file wrappers.
 """
 
@@ -30,15 +33,21 @@ from __future__ import annotations
 import math
 import os
 from decimal import Decimal
-from pathlib import Path
 
 from rover_nfs.errors import InputError
+from rover_nfs.maps.io import check_save_order, read_text_file, write_text_file
 from rover_nfs.mission.errors import MissionError
 from rover_nfs.mission.model import Frame, Mission, MissionItem, MissionType
 
-__all__ = ["HEADER", "dump_waypoints", "load_waypoints", "parse_waypoints", "save_waypoints"]
+__all__ = ["HEADER", "SUFFIXES", "dumps_waypoints", "is_waypoints", "load_waypoints",
+           "loads_waypoints", "save_waypoints"]
 
 HEADER = "QGC WPL 110"
+#: The file extensions of this format: Mission Planner's and QGroundControl's ``.waypoints``,
+#: and the ``.txt`` of MAVProxy's ``wp save`` and ArduPilot's autotest missions.
+SUFFIXES = (".waypoints", ".txt")
+#: What the file wrappers' errors call the file.
+_WHAT = "mission file (QGC WPL 110)"
 #: The frame each ``_INT`` frame is written as (see the module docstring).
 _FILE_FRAME: dict[int, int] = {
     Frame.GLOBAL_INT: Frame.GLOBAL,
@@ -61,16 +70,29 @@ def _format_number(value: float) -> str:
     return text
 
 
-def dump_waypoints(mission: Mission) -> str:
+def is_waypoints(text: str) -> bool:
+    """Whether ``text`` is QGC WPL text: its first line says so (a ``.txt`` file can be
+    anything; this is what tells).
+
+    >>> is_waypoints("QGC WPL 110\\n"), is_waypoints('{"fileType": "Plan"}')
+    (True, False)
+    """
+    return text.lstrip("\ufeff").lstrip().startswith("QGC WPL")
+
+
+def dumps_waypoints(mission: Mission) -> str:
     """The mission as QGC WPL 110 text (tab separated, ``\\n`` line ends), ``_INT`` frames
     written as their float twins (6 as 3; see the module docstring).
 
     The format keeps home at line 0, so the mission must have ``home_seq0`` set (build it with
-    ``home_seq0=True`` or add one with :meth:`Mission.with_home`).
+    ``home_seq0=True`` or add one with :meth:`Mission.with_home`); an empty mission is the
+    header alone (what a vehicle with no mission downloads to).
     """
     if mission.mission_type != MissionType.MISSION:
         raise MissionError("the .waypoints format holds flight-plan missions only",
                            value=mission.mission_type.name)
+    if not mission.items:
+        return HEADER + "\n"
     if not mission.home_seq0:
         raise MissionError(
             "a .waypoints file keeps home at line 0; give the mission a home item first "
@@ -103,7 +125,7 @@ def _parse_float(text: str, name: str, line: int) -> float:
         raise MissionError("expected a number", line=line, field=name, value=text) from None
 
 
-def parse_waypoints(text: str, *, source: str | None = None, home_seq0: bool = True) -> Mission:
+def loads_waypoints(text: str, *, source: str | None = None, home_seq0: bool = True) -> Mission:
     """A mission from QGC WPL 110 text; errors name the line (1-based) and the field."""
     try:
         return _parse(text, home_seq0)
@@ -151,11 +173,14 @@ def _parse(text: str, home_seq0: bool) -> Mission:
 
 
 def load_waypoints(path: str | os.PathLike[str], *, home_seq0: bool = True) -> Mission:
-    """Read a ``.waypoints`` file (see :func:`parse_waypoints`)."""
-    text = Path(path).read_text(encoding="utf-8")
-    return parse_waypoints(text, source=str(path), home_seq0=home_seq0)
+    """Read a ``.waypoints`` or ``.txt`` QGC WPL file (see :func:`loads_waypoints`); a missing
+    file, a folder or an unreadable one is a :class:`MissionError` naming it."""
+    text = read_text_file(path, what=_WHAT, error=MissionError)
+    return loads_waypoints(text, source=str(path), home_seq0=home_seq0)
 
 
-def save_waypoints(path: str | os.PathLike[str], mission: Mission) -> None:
-    """Write a ``.waypoints`` file (see :func:`dump_waypoints`)."""
-    Path(path).write_text(dump_waypoints(mission), encoding="utf-8")
+def save_waypoints(mission: Mission, path: str | os.PathLike[str]) -> None:
+    """Write ``mission`` to a ``.waypoints`` or ``.txt`` file (see :func:`dumps_waypoints`):
+    the mission first, then the path, as every ``save_*``."""
+    check_save_order("save_waypoints", mission, Mission, path)
+    write_text_file(path, dumps_waypoints(mission), what=_WHAT, error=MissionError)

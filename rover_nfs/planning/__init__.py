@@ -1,20 +1,24 @@
 """Planning: Next First Search, the exact visibility-graph planner, and the ``Route`` result.
 
 :func:`plan` is the one entry point; :func:`prepare` inflates and indexes a map once so that
-many queries can reuse it.
+many queries can reuse it. Both plan with :data:`DEFAULT_CLEARANCE_M` unless told otherwise,
+as every ``rover-nfs`` command and ``FieldRun`` do.
 """
 
 from rover_nfs.planning.api import Planner, plan
+from rover_nfs.planning.clearance import DEFAULT_CLEARANCE_M, check_clearance_m
 from rover_nfs.planning.route import ExactTrace, NfsStep, NfsTrace, Route, path_length_m
 from rover_nfs.planning.scene import PreparedMap, prepare
 
 __all__ = [
+    "DEFAULT_CLEARANCE_M",
     "ExactTrace",
     "NfsStep",
     "NfsTrace",
     "Planner",
     "PreparedMap",
     "Route",
+    "check_clearance_m",
     "path_length_m",
     "plan",
     "prepare",

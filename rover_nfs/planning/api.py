@@ -6,9 +6,10 @@ import contextlib
 import enum
 from collections.abc import Sequence
 
-from rover_nfs.errors import MapError, NoRouteError
+from rover_nfs.errors import InputError, MapError, NoRouteError
 from rover_nfs.maps.model import Map
 from rover_nfs.maps.model import Point as XY
+from rover_nfs.planning.clearance import DEFAULT_CLEARANCE_M, check_clearance_m
 from rover_nfs.planning.exact import plan_exact
 from rover_nfs.planning.nfs import NfsFailure, plan_nfs
 from rover_nfs.planning.refine import LOOK_BACK_DESTINATIONS, plan_nfs_improved
@@ -20,6 +21,7 @@ from rover_nfs.planning.route import (
     path_length_m,
 )
 from rover_nfs.planning.scene import PreparedMap, prepare
+from rover_nfs.text import short_number
 
 __all__ = ["Planner", "plan"]
 
@@ -35,11 +37,21 @@ class Planner(enum.StrEnum):
 
     @classmethod
     def parse(cls, value: str | Planner) -> Planner:
+        """The planner named ``value``; :class:`InputError` listing the choices otherwise.
+
+        >>> Planner.parse("exact")
+        <Planner.EXACT: 'exact'>
+        >>> Planner.parse("fast")  # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        ...
+        rover_nfs.errors.InputError: planner: ... choose one of 'nfs', 'nfs-paper', 'exact' ...
+        """
         try:
             return cls(value)
         except ValueError:
             choices = ", ".join(repr(p.value) for p in cls)
-            raise ValueError(f"unknown planner {value!r}; choose one of {choices}") from None
+            raise InputError(f"unknown planner; choose one of {choices}", field="planner",
+                             value=value) from None
 
 
 def _point(value: Sequence[float] | None, name: str, fallback: XY | None) -> XY:
@@ -71,7 +83,8 @@ def plan(
     planner
         ``"nfs"`` (default), ``"nfs-paper"`` or ``"exact"``.
     clearance_m
-        Distance every leg keeps from every obstacle and from the boundary (default 0; with a
+        Distance every leg keeps from every obstacle and from the boundary (default
+        :data:`~rover_nfs.planning.DEFAULT_CLEARANCE_M`, 1 m, as ``rover-nfs plan``; with a
         prepared map, the clearance it was prepared with, which this must match if given).
     fallback
         When NFS gives up (a cycle, or both detours leave the boundary), plan with the exact
@@ -84,17 +97,20 @@ def plan(
         The start or goal is inside an obstacle or outside the boundary, or the goal is cut off.
     MapError
         No start/goal given and the map has none.
+    InputError
+        An unknown planner, or a clearance that is not a finite number >= 0 (or differs from
+        the one a prepared map was prepared with); the message lists the valid choices.
     """
     chosen = Planner.parse(planner)
     if isinstance(map_, PreparedMap):
-        if clearance_m is not None and clearance_m != map_.clearance_m:
-            raise ValueError(
-                f"the map was prepared with clearance_m={map_.clearance_m:g}; "
-                f"got clearance_m={clearance_m:g}"
-            )
+        if clearance_m is not None and check_clearance_m(clearance_m) != map_.clearance_m:
+            raise InputError(
+                f"the map was prepared with clearance_m={short_number(map_.clearance_m, 6)}: "
+                "prepare it again with this clearance, or leave clearance_m out",
+                field="clearance_m", value=clearance_m)
         prepared = map_
     else:
-        prepared = prepare(map_, 0.0 if clearance_m is None else clearance_m)
+        prepared = prepare(map_, DEFAULT_CLEARANCE_M if clearance_m is None else clearance_m)
     s = _point(start, "start", prepared.map.start)
     d = _point(goal, "goal", prepared.map.goal)
     prepared.check_endpoint("start", s)

@@ -12,6 +12,8 @@ import enum
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from rover_nfs.text import short_number
+
 __all__ = ["ChangeKind", "MapChange", "summarise"]
 
 #: How many groups a summary line names as examples.
@@ -73,8 +75,8 @@ def summarise(changes: Sequence[MapChange], clearance_m: float) -> list[str]:
         if kind is ChangeKind.MERGED:
             lines.append(
                 f"{groups} groups of obstacles touch or overlap after inflation by "
-                f"{clearance_m:g} m ({members}; {_examples(of_kind)}): each group is merged "
-                "into one (the gaps between them are too narrow to drive)")
+                f"{short_number(clearance_m)} m ({members}; {_examples(of_kind)}): each group is "
+                "merged into one (the gaps between them are too narrow to drive)")
         elif kind is ChangeKind.HULL:
             lines.append(
                 f"{groups} obstacles are not convex ({_examples(of_kind)}): NFS plans around "

@@ -89,6 +89,7 @@ from rover_nfs.planning.route import ExactTrace
 from rover_nfs.planning.scene import Scene
 from rover_nfs.planning.sectors import SectorIndex, tangent
 from rover_nfs.planning.sightlines import SightLines
+from rover_nfs.text import short_number
 
 __all__ = ["ExactResult", "SearchBudgetExceeded", "VisibilityNodes", "plan_exact"]
 
@@ -210,8 +211,9 @@ def plan_exact(
     graph = done.graph
     if not done.closed[graph.goal_id]:
         raise NoRouteError(
-            f"no route from ({start[0]:g}, {start[1]:g}) to ({goal[0]:g}, {goal[1]:g}): the goal "
-            "is cut off by obstacles or the boundary"
+            f"no route from ({short_number(start[0])}, {short_number(start[1])}) to "
+            f"({short_number(goal[0])}, {short_number(goal[1])}): the goal is cut off by "
+            "obstacles or the boundary"
         )
     return ExactResult(
         done.path_points(),

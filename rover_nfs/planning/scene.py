@@ -31,6 +31,7 @@ from shapely.geometry.base import BaseGeometry
 from shapely.strtree import STRtree
 
 from rover_nfs.errors import MapError, NoRouteError
+from rover_nfs.geodesy import LocalFrame
 from rover_nfs.geometry import (
     NODE_OFFSET_M,
     SegmentIndex,
@@ -53,6 +54,8 @@ from rover_nfs.geometry.polygons import (
 from rover_nfs.maps.model import MAX_EXTENT_M, Map
 from rover_nfs.maps.model import Point as XY
 from rover_nfs.planning.changes import ChangeKind, MapChange, summarise
+from rover_nfs.planning.clearance import DEFAULT_CLEARANCE_M, check_clearance_m
+from rover_nfs.text import format_number, short_number
 
 __all__ = ["MapChange", "PreparedMap", "Scene", "SceneObstacle", "prepare"]
 
@@ -516,15 +519,14 @@ class PreparedMap:
     non-convex ones), group by group; ``warnings`` sums them up, one line per kind.
     """
 
-    def __init__(self, map_: Map, clearance_m: float) -> None:
-        if not (math.isfinite(clearance_m) and 0.0 <= clearance_m <= MAX_EXTENT_M):
-            raise ValueError(
-                f"clearance_m must be a finite number >= 0 and at most {MAX_EXTENT_M:g} m, "
-                f"got {clearance_m!r}"
-            )
+    def __init__(self, map_: Map, clearance_m: float = DEFAULT_CLEARANCE_M, *,
+                 clearance_note: str = "") -> None:
+        self.clearance_m = check_clearance_m(clearance_m)
+        #: What the clearance is made of, said after it in messages (``clearance 1 m +
+        #: WP_RADIUS 2 m``), for a caller that adds an allowance of its own to the user's.
+        self.clearance_note = clearance_note
         _check_extent(map_)
         self.map = map_
-        self.clearance_m = float(clearance_m)
         self._inflated = inflate_all([o.polygon for o in map_.obstacles], self.clearance_m)
         self._inflated_tree = STRtree(self._inflated) if self._inflated else None
         self.boundary: Polygon | None = None
@@ -537,7 +539,7 @@ class PreparedMap:
             if shrunk.is_empty:
                 raise NoRouteError(
                     f"the boundary leaves no room: shrunk by the clearance of "
-                    f"{self.clearance_m:g} m nothing of it is left"
+                    f"{self._clearance_words()} nothing of it is left"
                 )
             self.boundary = _as_polygon(shrunk) if not isinstance(shrunk, Polygon) else shrunk
         self.changes: list[MapChange] = []
@@ -570,8 +572,8 @@ class PreparedMap:
             self.changes.append(MapChange(
                 ChangeKind.MERGED, names,
                 f"obstacles {', '.join(repr(n) for n in names)} touch or overlap after "
-                f"inflation by {self.clearance_m:g} m: merged into one (the gap between them "
-                "is too narrow to drive)"))
+                f"inflation by {short_number(self.clearance_m)} m: merged into one (the gap "
+                "between them is too narrow to drive)"))
         return clusters
 
     @cached_property
@@ -675,32 +677,62 @@ class PreparedMap:
         merged = [c for c in self._exact_clusters if len(c[0]) > 1]
         return merged, STRtree([poly for _, poly in merged]) if merged else None
 
+    def _clearance_words(self) -> str:
+        """``3 m (clearance 1 m + WP_RADIUS 2 m)``: the clearance, and what it is made of."""
+        note = f" ({self.clearance_note})" if self.clearance_note else ""
+        return f"{short_number(self.clearance_m)} m{note}"
+
+    def _where(self, name: str, point: XY) -> str:
+        """``goal (12.5, -3)``, with latitude and longitude too on a map with an origin (the
+        frame a GeoJSON or .plan map's user thinks in)."""
+        x, y = point
+        text = f"{name} ({short_number(x)}, {short_number(y)}"
+        if self.map.origin is not None:
+            lat, lon = LocalFrame(self.map.origin).to_latlon(x, y)
+            text += (f"; lat {format_number(float(lat), '.7f')}, "
+                     f"lon {format_number(float(lon), '.7f')}")
+        return text + ")"
+
+    def _too_close(self, gap_m: float, what: str) -> str:
+        """``1.2 m from obstacle 'shed', closer than the clearance 3 m (...)``."""
+        gap, clearance = short_number(gap_m), short_number(self.clearance_m)
+        # A point on the inflated edge itself is refused too (no node can be placed there).
+        relation = "at the edge of" if gap == clearance else "closer than"
+        return f"{gap} m from {what}, {relation} the clearance {self._clearance_words()}"
+
     def check_endpoint(self, name: str, point: XY) -> None:
-        """Raise :class:`NoRouteError` when ``point`` (start or goal) cannot be driven to."""
+        """Raise :class:`NoRouteError` when ``point`` (start or goal) cannot be driven to,
+        saying whether it is inside an obstacle or the boundary or only closer than the
+        clearance, and by how much."""
         x, y = point
         if not (math.isfinite(x) and math.isfinite(y)):
-            raise ValueError(f"{name} must be finite, got {point!r}")
+            raise MapError("must be a finite point", field=name, value=point)
         if max(abs(x), abs(y)) > MAX_EXTENT_M:
-            raise MapError(f"{name} is beyond {MAX_EXTENT_M:g} m from the origin", field=name,
-                           value=point)
-        where = f"{name} ({x:g}, {y:g})"
-        if self.boundary is not None and not self.boundary.covers(Point(point)):
-            margin = f" or within {self.clearance_m:g} m of it" if self.clearance_m else ""
-            raise NoRouteError(f"{where} is outside the boundary{margin}")
+            raise MapError(f"{name} is beyond {short_number(MAX_EXTENT_M)} m from the origin",
+                           field=name, value=point)
+        where = self._where(name, point)
+        here = Point(point)
+        if self.boundary is not None and not self.boundary.covers(here):
+            outline = self.map.boundary
+            assert outline is not None  # the shrunk boundary is made from it
+            edge_m = outline.exterior.distance(here)
+            if not outline.covers(here):
+                raise NoRouteError(f"{where} is outside the boundary, {short_number(edge_m)} m "
+                                   "beyond it")
+            raise NoRouteError(f"{where} is {self._too_close(edge_m, 'the boundary')}")
         if self._inflated_tree is not None:
-            for i in self._inflated_tree.query(Point(point), predicate="intersects").tolist():
+            for i in self._inflated_tree.query(here, predicate="intersects").tolist():
                 poly = self._inflated[i]
-                if poly.contains_properly(Point(point)) or poly.boundary.distance(
-                    Point(point)
-                ) < NODE_OFFSET_M:
-                    obstacle_id = self.map.obstacles[i].id
-                    margin = f" or within its clearance of {self.clearance_m:g} m" if (
-                        self.clearance_m
-                    ) else ""
-                    raise NoRouteError(
-                        f"{where} is inside obstacle {obstacle_id!r}{margin}",
-                        obstacle_id=obstacle_id,
-                    )
+                if poly.contains_properly(here) or poly.boundary.distance(here) < NODE_OFFSET_M:
+                    obstacle = self.map.obstacles[i]
+                    if obstacle.polygon.covers(here):
+                        inside_m = obstacle.polygon.exterior.distance(here)
+                        reason = (f"is inside obstacle {obstacle.id!r} "
+                                  f"({short_number(inside_m)} m from its edge)")
+                    else:
+                        reason = "is " + self._too_close(obstacle.polygon.distance(here),
+                                                         f"obstacle {obstacle.id!r}")
+                    raise NoRouteError(f"{where} {reason}", obstacle_id=obstacle.id)
         # Not inside any one obstacle, but perhaps in a pocket that merged ones close (their
         # union's holes are filled): only clusters of several can hold such a point.
         merged, tree = self._merged_tree
@@ -730,12 +762,19 @@ def _check_extent(map_: Map) -> None:
     k = int(beyond[0])
     name = f"obstacle {map_.obstacles[k].id!r}" if k < len(map_.obstacles) else "the boundary"
     raise MapError(
-        f"{name} reaches beyond {MAX_EXTENT_M:g} m from the origin: local coordinates "
+        f"{name} reaches beyond {short_number(MAX_EXTENT_M)} m from the origin: local coordinates "
         "are metres from the map's origin",
         value=shapes[k].bounds,
     )
 
 
-def prepare(map_: Map, clearance_m: float = 0.0) -> PreparedMap:
-    """Inflate, merge and index ``map_`` for planning with ``clearance_m`` (metres)."""
-    return PreparedMap(map_, clearance_m)
+def prepare(map_: Map, clearance_m: float = DEFAULT_CLEARANCE_M, *,
+            clearance_note: str = "") -> PreparedMap:
+    """Inflate, merge and index ``map_`` for planning with ``clearance_m`` (metres; by default
+    :data:`~rover_nfs.planning.clearance.DEFAULT_CLEARANCE_M`, as ``rover-nfs plan``).
+
+    ``clearance_note`` says what the clearance is made of, where messages report it (``run``
+    plans with the user's clearance plus the vehicle's ``WP_RADIUS``). A clearance that is not
+    a finite number >= 0 is an :class:`~rover_nfs.errors.InputError`.
+    """
+    return PreparedMap(map_, clearance_m, clearance_note=clearance_note)

@@ -34,8 +34,16 @@ from rover_nfs.link import TransferMethod, UploadReport, VehicleLink, connect
 from rover_nfs.link.loop import drive
 from rover_nfs.link.signing import load_signing_key
 from rover_nfs.maps.model import Map
-from rover_nfs.mission import Mission, dump_waypoints, map_to_fence, route_to_mission
-from rover_nfs.planning import Planner, PreparedMap, Route, plan, prepare
+from rover_nfs.mission import Mission, dumps_waypoints, map_to_fence, route_to_mission
+from rover_nfs.planning import (
+    DEFAULT_CLEARANCE_M,
+    Planner,
+    PreparedMap,
+    Route,
+    check_clearance_m,
+    plan,
+    prepare,
+)
 from rover_nfs.protocol.commands import RoverMode
 from rover_nfs.protocol.exchanges import ModeChange
 from rover_nfs.run.corners import CornerAllowance, corner_allowance
@@ -51,6 +59,7 @@ from rover_nfs.run.position import (
 from rover_nfs.run.progress import MissionRoute
 from rover_nfs.run.record import write_run_record
 from rover_nfs.run.sequencer import Event, RunConfig, RunSequencer
+from rover_nfs.text import short_number
 
 __all__ = ["FieldRun", "hold"]
 
@@ -75,7 +84,7 @@ class FieldRun:
         link: VehicleLink,
         map_: Map,
         *,
-        clearance_m: float = 1.0,
+        clearance_m: float = DEFAULT_CLEARANCE_M,
         planner: str | Planner = Planner.NFS,
         speed_m_s: float | None = None,
         alt_m: float = 0.0,
@@ -90,7 +99,7 @@ class FieldRun:
         self.link = link
         self.map = map_
         self.frame = LocalFrame(map_.origin)
-        self.clearance_m = clearance_m
+        self.clearance_m = check_clearance_m(clearance_m)
         self.planner = Planner.parse(planner)
         self.speed_m_s = speed_m_s
         self.alt_m = alt_m
@@ -162,6 +171,16 @@ class FieldRun:
         return self.allowance
 
     @property
+    def clearance_note(self) -> str:
+        """What the planning clearance is made of, for messages (``clearance 1 m + WP_RADIUS
+        2 m``); empty when nothing is added to the clearance."""
+        allowance = self.allowance
+        if allowance is None or not allowance.extra_m:
+            return ""
+        return (f"clearance {short_number(self.clearance_m)} m + WP_RADIUS "
+                f"{short_number(allowance.wp_radius_m)} m")
+
+    @property
     def planning_clearance_m(self) -> float:
         allowance = self.allowance.extra_m if self.allowance is not None else 0.0
         return self.clearance_m + allowance
@@ -179,7 +198,8 @@ class FieldRun:
             self.corner_allowance()
         fix = self.vehicle_fix()
         here = check_vehicle_on_map(self.map, fix, clearance_m=self.clearance_m)
-        self.prepared = prepare(self.map, self.planning_clearance_m)
+        self.prepared = prepare(self.map, self.planning_clearance_m,
+                                clearance_note=self.clearance_note)
         if start is not None:
             begin = (float(start[0]), float(start[1]))
             check_start_near_vehicle(begin, here, tolerance_m=self.run_config.start_tolerance_m)
@@ -201,14 +221,12 @@ class FieldRun:
         try:
             self.prepared.check_endpoint("the vehicle's position", here)
         except NoRouteError as error:
-            allowance = self.allowance
-            why = "" if allowance is None or not allowance.extra_m else (
-                f" = clearance {self.clearance_m:g} m + WP_RADIUS {allowance.wp_radius_m:g} m")
+            # The error says the planning clearance and what it is made of (the prepared
+            # map's clearance_note): here only why that stops the run, and the fixes.
             raise VehiclePositionError(
-                f"{error}: the route keeps {self.planning_clearance_m:g} m{why} from "
-                "every obstacle (mitred at corners), so it cannot start where the vehicle "
-                "stands; drive it clear first, or plan with a smaller clearance or WP_RADIUS"
-            ) from None
+                f"{error}: a route keeps its clearance from every obstacle (mitred at "
+                "corners), so it cannot start where the vehicle stands; drive it clear first, "
+                "or plan with a smaller clearance or WP_RADIUS") from None
 
     @property
     def acceptance_radius_m(self) -> float:
@@ -289,7 +307,7 @@ class FieldRun:
             directory,
             map_=self.map,
             route=self.route,
-            mission_text=dump_waypoints(self.mission) if (
+            mission_text=dumps_waypoints(self.mission) if (
                 self.mission is not None and self.mission.home_seq0) else None,
             track=result.track,
             summary={

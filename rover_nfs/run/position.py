@@ -7,7 +7,8 @@ raises :class:`VehiclePositionError` (``ErrorKind.VEHICLE_POSITION``; the CLI's 
 with what is wrong, by how much, and what to do:
 
 - :func:`check_vehicle_on_map`: the vehicle is far from the map (said in km), outside its
-  boundary, inside an obstacle, or closer to one than the route's planning clearance;
+  boundary, inside an obstacle, or closer to one than the route's planning clearance (each
+  message gives where it stands in degrees as well as in the map's metres);
 - :func:`check_start_near_vehicle`: a start given by hand is more than a bounded distance from
   the vehicle (planning from the wrong place drives the rover into what the route avoids);
 - :func:`mission_distance_m`: how far a mission's first waypoint is from the vehicle.
@@ -27,7 +28,7 @@ from rover_nfs.link.loop import drive
 from rover_nfs.maps.model import Map
 from rover_nfs.mission.model import Mission
 from rover_nfs.protocol.exchanges import PositionWait
-from rover_nfs.text import format_number
+from rover_nfs.text import format_number, short_number
 
 __all__ = [
     "FAR_FROM_MAP_M",
@@ -84,12 +85,13 @@ def read_vehicle_fix(link: VehicleLink, *, timeout_s: float, rate_hz: float = 5.
     if wait.result is not None:
         return VehicleFix(*wait.result)
     if not wait.heard:
-        raise LinkError(f"the vehicle on {link.url} sent nothing for {timeout_s:g} s")
+        raise LinkError(f"the vehicle on {link.url} sent nothing for {short_number(timeout_s)} s")
     fix_type, satellites = wait.fix_type, wait.satellites
     gps = "no GPS report" if fix_type is None else (
         f"GPS: {_FIX_NAMES.get(fix_type, f'fix type {fix_type}')}, {satellites or 0} satellites")
     raise VehiclePositionError(
-        f"the vehicle on {link.url} reported no position within {timeout_s:g} s ({gps}); "
+        f"the vehicle on {link.url} reported no position within {short_number(timeout_s)} s "
+        f"({gps}); "
         "it needs a GPS fix and an EKF position first")
 
 
@@ -133,7 +135,12 @@ def check_vehicle_on_map(map_: Map, fix: VehicleFix, *, clearance_m: float,
     x, y = LocalFrame(origin).to_local(fix.lat_deg, fix.lon_deg)
     here = (float(x), float(y))
     point = ShapelyPoint(here)
-    note = f" ({clearance_note})" if clearance_note else ""
+    # Where it stands, in both frames: the user reads the map in metres, the ground station
+    # (and a GeoJSON or .plan map's author) in degrees.
+    vehicle = (f"the vehicle at {describe_xy(here)} m on the map ({fix.lat_deg:.7f}, "
+               f"{fix.lon_deg:.7f})")
+    clearance = f"{short_number(clearance_m)} m" + (f" ({clearance_note})" if clearance_note
+                                                   else "")
     if map_.boundary is not None:
         if not map_.boundary.covers(point):
             raise VehiclePositionError(
@@ -143,23 +150,21 @@ def check_vehicle_on_map(map_: Map, fix: VehicleFix, *, clearance_m: float,
         edge_m = map_.boundary.exterior.distance(point)
         if edge_m < clearance_m:
             raise VehiclePositionError(
-                f"the vehicle at {describe_xy(here)} m is {_m(edge_m)} m from the map's "
-                f"boundary, closer than the route's clearance {clearance_m:g} m{note}: drive "
-                "it further in first")
+                f"{vehicle} is {_m(edge_m)} m from the map's boundary, closer than the "
+                f"route's clearance {clearance}: drive it further in first")
     for obstacle in map_.obstacles:
         polygon = obstacle.polygon
         if polygon.covers(point):
             raise VehiclePositionError(
-                f"the vehicle at {describe_xy(here)} m is inside obstacle {obstacle.id!r}, "
-                f"{_m(polygon.exterior.distance(point))} m from its edge: the map or the "
+                f"{vehicle} is inside obstacle {obstacle.id!r} "
+                f"({_m(polygon.exterior.distance(point))} m from its edge): the map or the "
                 "vehicle's position is wrong")
     for obstacle in map_.obstacles:
         gap_m = obstacle.polygon.distance(point)
         if gap_m < clearance_m:
             raise VehiclePositionError(
-                f"the vehicle at {describe_xy(here)} m is {_m(gap_m)} m from obstacle "
-                f"{obstacle.id!r}, closer than the route's clearance {clearance_m:g} m{note}: "
-                "drive it clear first")
+                f"{vehicle} is {_m(gap_m)} m from obstacle {obstacle.id!r}, closer than the "
+                f"route's clearance {clearance}: drive it clear first")
     return here
 
 
@@ -170,9 +175,9 @@ def check_start_near_vehicle(start_xy: tuple[float, float], vehicle_xy: tuple[fl
     if away_m > tolerance_m:
         raise VehiclePositionError(
             f"the start {describe_xy(start_xy)} m is {_m(away_m)} m from the vehicle, which "
-            f"stands at {describe_xy(vehicle_xy)} m (more than {tolerance_m:g} m): a route "
-            "planned from there would be driven from here; leave the start out to plan from "
-            "the vehicle")
+            f"stands at {describe_xy(vehicle_xy)} m (more than {short_number(tolerance_m)} m): "
+            "a route planned from there would be driven from here; leave the start out to "
+            "plan from the vehicle")
 
 
 def mission_distance_m(mission: Mission, fix: VehicleFix) -> tuple[float, int] | None:

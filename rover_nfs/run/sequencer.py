@@ -54,7 +54,7 @@ from typing import Any, ClassVar
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from rover_nfs.errors import ErrorKind
+from rover_nfs.errors import ErrorKind, InputError
 from rover_nfs.protocol.commands import (
     RoverMode,
     arm_command,
@@ -150,11 +150,14 @@ class RunConfig:
                      "acceptance_radius_m", "start_tolerance_m"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-        if not (math.isfinite(self.stall_speed_m_s) and self.stall_speed_m_s >= 0):
-            raise ValueError(f"stall_speed_m_s must be >= 0, got {self.stall_speed_m_s!r}")
-        if self.arm_attempts < 1:
-            raise ValueError(f"arm_attempts must be >= 1, got {self.arm_attempts!r}")
+                raise InputError("must be a finite number > 0", field=name, value=value)
+        speed = self.stall_speed_m_s
+        if not (isinstance(speed, (int, float)) and math.isfinite(speed) and speed >= 0):
+            raise InputError("must be a finite number >= 0", field="stall_speed_m_s",
+                             value=speed)
+        if not (isinstance(self.arm_attempts, int) and self.arm_attempts >= 1):
+            raise InputError("must be a whole number >= 1", field="arm_attempts",
+                             value=self.arm_attempts)
 
 
 # -- events ------------------------------------------------------------------------------------
