@@ -13,8 +13,10 @@ accepted too: seq 0 of a flight plan is the vehicle's current home, whatever was
 there; altitudes are kept in whole centimetres (rally points: whole metres; fence items: not
 at all); autocontinue always reads back 1; parameters it does not store read back 0 (params
 2–4 of a Rover waypoint, param4 of ``DO_CHANGE_SPEED``, the unused params of fence and rally
-items); an item sent in a non-global frame (a DO command) reads back with frame 0; and a
-single uploaded item (home alone) reads back as home plus a copy.
+items); an item of a command it stores no location for (``DO_CHANGE_SPEED``, whatever frame
+it was sent in: Mission Planner and ArduPilot's own autotest missions send it in frame 3)
+reads back with frame 0; and a single uploaded item (home alone) reads back as home plus a
+copy.
 """
 
 from __future__ import annotations
@@ -36,6 +38,15 @@ from rover_nfs.mission.model import (
 )
 
 __all__ = ["Difference", "differences", "first_difference", "verify"]
+
+#: The commands ArduPilot keeps a location, and so a frame, for (``AP_Mission::
+#: stored_in_location``); every other command reads back in frame 0 (``MAV_FRAME_GLOBAL``,
+#: ``mission_cmd_to_mavlink_int``'s default).
+_ARDUPILOT_LOCATION_COMMANDS = frozenset({
+    16, 17, 18, 19, 21, 22, 30, 31, 82, 84, 85, 92, 94,  # NAV_WAYPOINT ... NAV_PAYLOAD_PLACE
+    179, 188, 189, 191, 195, 201,  # DO_SET_HOME, DO_RETURN_PATH_START ... DO_SET_ROI
+    5000, 5001, 5002, 5003, 5004, 5100,  # fence return point and vertices, circles, rally
+})
 
 # Params ArduPilot does not keep for a command: they read back as 0.
 _ARDUPILOT_UNSTORED_PARAMS: dict[int, frozenset[int]] = {
@@ -95,9 +106,10 @@ def _item_differences(
         yield Difference(seq, "command", sent.command, back.command)
         return  # the other fields mean something else now
     # ArduPilot sets a read-back item's frame only for commands it stores a location for; the
-    # others (DO_CHANGE_SPEED, sent in MAV_FRAME_MISSION) read back with frame 0.
+    # others (DO_CHANGE_SPEED, sent in MAV_FRAME_MISSION or in 3) read back with frame 0.
     if not frames_equivalent(sent.frame, back.frame) and not (
-            ardupilot and not sent.is_global and back.frame == Frame.GLOBAL):
+            ardupilot and back.frame == Frame.GLOBAL and (
+                not sent.is_global or sent.command not in _ARDUPILOT_LOCATION_COMMANDS)):
         yield Difference(seq, "frame", sent.frame, back.frame)
     unstored = _ARDUPILOT_UNSTORED_PARAMS.get(sent.command, frozenset()) if ardupilot \
         else frozenset()
