@@ -116,6 +116,7 @@ _BAD_CALLS = {
     "FieldRun, NaN clearance": lambda: FieldRun(None, _CRATE, clearance_m=math.nan),  # type: ignore[arg-type]
     "RunConfig, zero timeout": lambda: RunConfig(link_timeout_s=0),
     "RunConfig, text": lambda: RunConfig(stall_speed_m_s="slow"),  # type: ignore[arg-type]
+    "plan, goal of text": lambda: rover_nfs.plan(_CRATE, goal=("30", "east")),
     "route_to_mission, 200 m/s": lambda: route_to_mission(rover_nfs.plan(_CRATE),
                                                           LocalFrame(_ORIGIN), speed_m_s=200.0),
 }
@@ -129,7 +130,7 @@ def test_bad_arguments_raise_the_packages_input_error(case: str) -> None:
     # Still a ValueError, so callers catching that keep working; and a kind to branch on.
     assert isinstance(error, ValueError) and error.kind is ErrorKind.BAD_INPUT
     assert error.field in ("planner", "clearance_m", "link_timeout_s", "stall_speed_m_s",
-                           "speed_m_s")
+                           "speed_m_s", "goal")
 
 
 def test_a_bad_planner_lists_the_valid_choices() -> None:

@@ -52,7 +52,7 @@ def visible_nodes(scene, point) -> set[int]:
 )
 def test_single_obstacle_cases(case, source, destination, n_s, n_d, expected) -> None:
     square = Map.create([SQUARE])
-    scene = prepare(square).nfs_scene
+    scene = prepare(square, 0.0).nfs_scene
     assert scene.index.blocked(source, destination), f"{case}: S must not see D"
     # The nodes each end sees, as the paper counts them (tested against the bare square).
     assert len(visible_nodes(scene, source)) == n_s
@@ -60,7 +60,7 @@ def test_single_obstacle_cases(case, source, destination, n_s, n_d, expected) ->
     chain = overcome_obstacle(scene, 0, source, destination)
     assert corners_of([source, *chain, destination]) == expected
     for planner in ("nfs-paper", "nfs", "exact"):
-        route = plan(square, source, destination, planner=planner)
+        route = plan(square, source, destination, planner=planner, clearance_m=0.0)
         assert corners_of(route.points) == expected, planner
 
 
@@ -91,7 +91,7 @@ def fig_numbers(points) -> list[int]:
 
 def test_two_obstacle_example_route_s_5_6_2_d() -> None:
     scene_map = Map.create([OBSTACLE_1, OBSTACLE_2], start=S, goal=D)
-    scene = prepare(scene_map).nfs_scene
+    scene = prepare(scene_map, 0.0).nfs_scene
     result = plan_nfs(scene, S, D)
     assert fig_numbers(result.points[1:-1]) == [5, 6, 2]
     # Figure 6-7: from S, overcoming obstacle 2 gives node 2, then obstacle 1 gives 6, then 5.
@@ -103,8 +103,8 @@ def test_two_obstacle_example_route_s_5_6_2_d() -> None:
     assert fig_numbers(second.temporary_destinations) == [2, 6]
     assert fig_numbers(result.trace.temporary_sources) == [5, 6, 2]
     # And it is the shortest route: the exact planner agrees.
-    exact = plan(scene_map, planner="exact")
+    exact = plan(scene_map, planner="exact", clearance_m=0.0)
     assert math.isclose(exact.length_m, math.fsum(
         math.dist(a, b) for a, b in zip(result.points, result.points[1:], strict=False)
     ), rel_tol=1e-9)
-    assert plan(scene_map, planner="nfs-paper").points == result.points
+    assert plan(scene_map, planner="nfs-paper", clearance_m=0.0).points == result.points

@@ -34,8 +34,7 @@ def load_example(name: str) -> Map:
     """The built-in example map ``name`` (see :data:`EXAMPLES`)."""
     if name not in EXAMPLES:
         choices = ", ".join(f"{EXAMPLE_PREFIX}{n}" for n in sorted(EXAMPLES))
-        raise MapError(f"no built-in example named {name!r}; choose one of {choices}",
-                       source=f"{EXAMPLE_PREFIX}{name}")
+        raise MapError(f"no built-in example named {name!r}; choose one of {choices}")
     text = resources.files(__name__).joinpath(EXAMPLES[name]).read_text(encoding="utf-8")
     return parse_local_json(json.loads(text), source=f"{EXAMPLE_PREFIX}{name}")
 

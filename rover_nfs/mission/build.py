@@ -36,6 +36,7 @@ from rover_nfs.mission.model import (
 )
 from rover_nfs.mission.speed import check_speed_m_s
 from rover_nfs.planning.route import Route
+from rover_nfs.text import short_number
 
 __all__ = [
     "ARDUPILOT_FENCE_ITEMS_MAX",
@@ -64,7 +65,7 @@ def _check_number(value: float, name: str, *, minimum: float = 0.0) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise MissionError("must be a finite number", field=name, value=value)
     if value < minimum:
-        raise MissionError(f"must be at least {minimum:g}", field=name, value=value)
+        raise MissionError(f"must be at least {short_number(minimum)}", field=name, value=value)
     return float(value)
 
 

@@ -58,9 +58,13 @@ def _point(value: Sequence[float] | None, name: str, fallback: XY | None) -> XY:
     chosen = value if value is not None else fallback
     if chosen is None:
         raise MapError(f"no {name} given, and the map has none", field=name)
-    if len(chosen) != 2:
-        raise MapError(f"{name} must be a point (x, y)", field=name, value=chosen)
-    return (float(chosen[0]), float(chosen[1]))
+    try:
+        if len(chosen) != 2:
+            raise ValueError
+        return (float(chosen[0]), float(chosen[1]))
+    except (TypeError, ValueError):  # not a pair, or not of numbers
+        raise MapError(f"{name} must be a point (x, y) of two numbers", field=name,
+                       value=chosen) from None
 
 
 def plan(
