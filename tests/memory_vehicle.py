@@ -17,6 +17,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from rover_nfs.protocol.identity import DEFAULT_SOURCE_COMPONENT, DEFAULT_SOURCE_SYSTEM
 from sitl.codec import Decoder, Encoder
 from sitl.faults import FaultConfig, FaultyChannel, unknown_message_reason
 from sitl.mission_server import MissionServer, MissionServerConfig, Peer
@@ -25,7 +26,7 @@ from sitl.signing import VehicleSigning
 from sitl.signing import signing_timestamp as sitl_signing_timestamp
 from sitl.vehicle import Vehicle, VehicleConfig
 
-GROUND = (255, 190)
+GROUND = (DEFAULT_SOURCE_SYSTEM, DEFAULT_SOURCE_COMPONENT)
 
 
 class TestClock:

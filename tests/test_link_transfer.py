@@ -149,9 +149,9 @@ def test_spoofed_messages_from_another_system_change_nothing(start_rover) -> Non
             def inject(progress: Any) -> None:
                 if progress.operation.value == "upload" and progress.done in (5, 20):
                     for message in (
-                        mav.MAVLink_mission_ack_message(255, 190, 0, 0),  # "ACCEPTED"
-                        mav.MAVLink_mission_ack_message(255, 190, 4, 0),  # "NO_SPACE"
-                        mav.MAVLink_mission_request_message(255, 190, 39, 0),
+                        mav.MAVLink_mission_ack_message(*link.source, 0, 0),  # "ACCEPTED"
+                        mav.MAVLink_mission_ack_message(*link.source, 4, 0),  # "NO_SPACE"
+                        mav.MAVLink_mission_request_message(*link.source, 39, 0),
                         mav.MAVLink_heartbeat_message(10, 3, 0, 0, 4, 3),
                     ):
                         spoofer.sendto(message.pack(spoof), target)

@@ -31,8 +31,9 @@ from rover_nfs.protocol import (
 )
 from rover_nfs.protocol.ftp_timing import RoundTrip
 from rover_nfs.protocol.ftp_wire import ftp_message
+from rover_nfs.protocol.identity import DEFAULT_SOURCE_COMPONENT, DEFAULT_SOURCE_SYSTEM
 
-GCS = (255, 190)
+GCS = (DEFAULT_SOURCE_SYSTEM, DEFAULT_SOURCE_COMPONENT)
 VEHICLE = (1, 1)
 MISSION_PATH = "@MISSION/mission.dat"
 

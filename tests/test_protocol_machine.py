@@ -30,8 +30,9 @@ from rover_nfs.protocol import (
     VehicleRejectedError,
 )
 from rover_nfs.protocol import errors as protocol_errors
+from rover_nfs.protocol.identity import DEFAULT_SOURCE_COMPONENT, DEFAULT_SOURCE_SYSTEM
 
-GCS = (255, 190)
+GCS = (DEFAULT_SOURCE_SYSTEM, DEFAULT_SOURCE_COMPONENT)
 CONFIG = TransferConfig()
 
 
@@ -538,7 +539,7 @@ def test_clear_refused() -> None:
 
 
 def command_ack(result: int):
-    return from_vehicle(mavlink2.MAVLink_command_ack_message(224, result, 0, 0, 255, 190))
+    return from_vehicle(mavlink2.MAVLink_command_ack_message(224, result, 0, 0, *GCS))
 
 
 def test_set_current_with_the_command() -> None:

@@ -19,8 +19,9 @@ from rover_nfs.protocol import (
     TransferConfig,
     TransferFailed,
 )
+from rover_nfs.protocol.identity import DEFAULT_SOURCE_COMPONENT, DEFAULT_SOURCE_SYSTEM
 
-GCS = (255, 190)
+GCS = (DEFAULT_SOURCE_SYSTEM, DEFAULT_SOURCE_COMPONENT)
 
 
 def from_vehicle(message):  # type: ignore[no-untyped-def]

@@ -27,12 +27,13 @@ from rover_nfs.protocol import (
     TransferConfig,
     TransferFailed,
 )
+from rover_nfs.protocol.identity import DEFAULT_SOURCE_COMPONENT, DEFAULT_SOURCE_SYSTEM
 from sitl.codec import Encoder
 from sitl.faults import FaultConfig, FaultyChannel
 from sitl.mission_server import MissionServer, MissionServerConfig, Peer
 from sitl.vehicle import Vehicle, VehicleConfig
 
-GROUND = Peer(0, 255, 190)
+GROUND = Peer(0, DEFAULT_SOURCE_SYSTEM, DEFAULT_SOURCE_COMPONENT)
 HOME = (-35.363262, 149.165237)
 Outcome = tuple[TransferComplete | TransferFailed, list[Any], float]
 

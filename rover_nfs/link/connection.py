@@ -32,24 +32,19 @@ from collections import deque
 from typing import Any
 
 from pymavlink import mavutil
-from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from rover_nfs.errors import LinkError
 from rover_nfs.link.loop import SYSTEM_CLOCK, Clock
 from rover_nfs.link.signing import ReceivedSignatures, SigningKey, new_codec, refresh_timestamp
 from rover_nfs.protocol.codec import Message
+from rover_nfs.protocol.identity import DEFAULT_SOURCE_COMPONENT, DEFAULT_SOURCE_SYSTEM
 
 __all__ = [
     "DEFAULT_SERIAL_BAUD",
-    "GCS_COMPONENT_ID",
-    "GCS_SYSTEM_ID",
     "MavConnection",
     "open_connection",
 ]
 
-#: Ground stations conventionally use system 255 and ``MAV_COMP_ID_MISSIONPLANNER``.
-GCS_SYSTEM_ID = 255
-GCS_COMPONENT_ID = mavlink2.MAV_COMP_ID_MISSIONPLANNER
 #: SiK telemetry radios' default air and serial rate.
 DEFAULT_SERIAL_BAUD = 57600
 
@@ -73,11 +68,12 @@ class _TcpLink(mavutil.mavtcp):
     may write part of a message on a non-blocking socket.
     """
 
-    def __init__(self, address: str, *, connect_timeout_s: float, clock: Clock) -> None:
+    def __init__(self, address: str, *, connect_timeout_s: float, clock: Clock,
+                 source: tuple[int, int]) -> None:
         self._connect_timeout_s = connect_timeout_s
         self._clock = clock
-        super().__init__(address, autoreconnect=False, source_system=GCS_SYSTEM_ID,
-                         source_component=GCS_COMPONENT_ID, retries=0)
+        super().__init__(address, autoreconnect=False, source_system=source[0],
+                         source_component=source[1], retries=0)
 
     def do_connect(self) -> None:
         self.port = socket.create_connection(self.destination_addr,
@@ -142,17 +138,18 @@ def _parse_host_port(url: str, rest: str) -> tuple[str, int]:
     return host, port
 
 
-def _open_raw(url: str, connect_timeout_s: float, clock: Clock) -> Any:
+def _open_raw(url: str, connect_timeout_s: float, clock: Clock, source: tuple[int, int]) -> Any:
     kind, sep, rest = url.partition(":")
     if sep and kind == "tcp":
         host, port = _parse_host_port(url, rest)
-        return _TcpLink(f"{host}:{port}", connect_timeout_s=connect_timeout_s, clock=clock)
+        return _TcpLink(f"{host}:{port}", connect_timeout_s=connect_timeout_s, clock=clock,
+                        source=source)
     if sep and kind in _UDP_KINDS:
         host, port = _parse_host_port(url, rest)
         # udp: means "listen", as in MAVProxy and ArduPilot's documentation.
         return mavutil.mavlink_connection(
             f"{'udpout' if kind == 'udpout' else 'udpin'}:{host}:{port}",
-            source_system=GCS_SYSTEM_ID, source_component=GCS_COMPONENT_ID)
+            source_system=source[0], source_component=source[1])
     if ":" in url or not url:
         raise LinkError(f"bad connection string {url!r}: expected {_FORMS}")
     device, _, baud_text = url.partition(",")
@@ -163,29 +160,34 @@ def _open_raw(url: str, connect_timeout_s: float, clock: Clock) -> Any:
                         "(e.g. /dev/ttyUSB0,57600)") from None
     if not os.path.exists(device):
         raise LinkError(f"cannot open {url}: no such serial device {device!r}")
-    return _SerialLink(device, baud=baud, autoreconnect=False, source_system=GCS_SYSTEM_ID,
-                       source_component=GCS_COMPONENT_ID)
+    return _SerialLink(device, baud=baud, autoreconnect=False, source_system=source[0],
+                       source_component=source[1])
 
 
 def open_connection(url: str, *, connect_timeout_s: float = 10.0,
                     signing_key: SigningKey | None = None,
-                    clock: Clock = SYSTEM_CLOCK) -> MavConnection:
+                    clock: Clock = SYSTEM_CLOCK,
+                    source_system: int = DEFAULT_SOURCE_SYSTEM,
+                    source_component: int = DEFAULT_SOURCE_COMPONENT) -> MavConnection:
     """Open ``url`` (see the module docstring for the forms); :class:`LinkError` if it fails.
 
     A TCP connect waits at most ``connect_timeout_s``. UDP needs no handshake, so a UDP
     connection opens even when nothing is there: finding the vehicle tells. With
     ``signing_key`` the connection signs what it sends (see :mod:`rover_nfs.link.signing`).
     ``clock`` is the clock its waits are measured on (a real link's is the system's).
+    ``source_system``/``source_component`` are the ids our messages carry (see
+    :mod:`rover_nfs.protocol.identity`).
     """
+    source = (source_system, source_component)
     try:
-        raw = _open_raw(url, connect_timeout_s, clock)
+        raw = _open_raw(url, connect_timeout_s, clock, source)
     except LinkError:
         raise
     except ImportError:
         raise LinkError(f"cannot open {url}: serial ports need the pyserial package") from None
     except (OSError, ValueError) as error:  # pyserial's SerialException is an OSError
         raise LinkError(f"cannot open {url}: {_describe_os_error(error)}") from None
-    return MavConnection(raw, url, signing_key=signing_key, clock=clock)
+    return MavConnection(raw, url, signing_key=signing_key, clock=clock, source=source)
 
 
 class MavConnection:
@@ -194,18 +196,23 @@ class MavConnection:
     ``url`` is the connection string it was opened with; messages it could not decode (bad
     CRC, partial packets) are dropped. Use :func:`open_connection` to make one.
     With ``signing_key`` it signs what it sends and drops what is signed wrongly;
-    :attr:`signatures` counts what arrived signed, unsigned and signed wrongly.
+    :attr:`signatures` counts what arrived signed, unsigned and signed wrongly. ``source`` is
+    the (system, component) our messages carry.
     """
 
     def __init__(self, raw: Any, url: str, *, signing_key: SigningKey | None = None,
-                 clock: Clock = SYSTEM_CLOCK) -> None:
+                 clock: Clock = SYSTEM_CLOCK,
+                 source: tuple[int, int] = (DEFAULT_SOURCE_SYSTEM,
+                                            DEFAULT_SOURCE_COMPONENT)) -> None:
         self.url = url
         #: The clock ``receive``'s deadlines are on: the link's one clock.
         self.clock = clock
+        #: Our (system, component): the ids every message we send carries.
+        self.source = source
         self._raw = raw
         # The codec of this connection alone: MAVLink 2, ArduPilot's dialect. Clearing
         # first_byte stops mavutil from switching the process-wide dialect on its own.
-        self._mav = new_codec(raw, GCS_SYSTEM_ID, GCS_COMPONENT_ID, signing_key)
+        self._mav = new_codec(raw, source[0], source[1], signing_key)
         self.signatures = ReceivedSignatures(self._mav, key_set=signing_key is not None)
         self._mav.robust_parsing = True
         raw.mav = self._mav
@@ -276,6 +283,20 @@ class MavConnection:
             self._read_available()
             if not self._inbox and self.clock() >= until_s:
                 return None  # checked after every read, so a flood of noise cannot hold us
+
+    def write_bytes(self, packet: bytes) -> None:
+        """Write ``packet`` as it is: a message another station packed (and perhaps signed),
+        passed on to the vehicle with its own ids and sequence number; ours are untouched."""
+        self._check_open()
+        try:
+            self._raw.write(packet)
+        except OSError as error:
+            raise self._error("sending", error) from None
+
+    def fileno(self) -> int | None:
+        """The descriptor a caller may wait on for :meth:`receive` (``None``: a serial port
+        without one, which is polled)."""
+        return self._fd
 
     def close(self) -> None:
         """Close the socket or serial port; safe to call more than once."""

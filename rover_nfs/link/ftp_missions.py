@@ -19,7 +19,6 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
-from rover_nfs.link.connection import GCS_COMPONENT_ID, GCS_SYSTEM_ID
 from rover_nfs.link.errors import FtpCloseUnconfirmedError, FtpTransferError
 from rover_nfs.link.loop import drive
 from rover_nfs.link.report import UploadReport
@@ -178,8 +177,7 @@ class FtpMissions:
              on_progress: Callable[[FtpProgress], None]) -> FtpComplete:
         link = self.link
         client = FtpClient(self.config, link.vehicle.system_id, link.vehicle.component_id,
-                           GCS_SYSTEM_ID, GCS_COMPONENT_ID,
-                           round_trip=link.ftp_round_trip(self.config, operation))
+                           *link.source, round_trip=link.ftp_round_trip(self.config, operation))
         start(client, link.clock())
         outcome: list[FtpComplete | FtpFailed] = []
 

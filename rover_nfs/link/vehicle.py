@@ -11,20 +11,16 @@ reading a mission back to confirm an upload whose final acknowledgement was lost
 from __future__ import annotations
 
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from types import TracebackType
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from rover_nfs.errors import InputError, LinkError
-from rover_nfs.link.connection import (
-    GCS_COMPONENT_ID,
-    GCS_SYSTEM_ID,
-    MavConnection,
-    open_connection,
-)
+from rover_nfs.link.connection import MavConnection, open_connection
 from rover_nfs.link.discovery import VehicleInfo, find_vehicle
 from rover_nfs.link.errors import FtpTransferError, UploadUnconfirmedError
+from rover_nfs.link.forward import ForwardingConnection, open_forwards
 from rover_nfs.link.ftp_missions import FtpMissions
 from rover_nfs.link.loop import SYSTEM_CLOCK, Clock, Heartbeat, drive
 from rover_nfs.link.report import UploadReport
@@ -49,6 +45,11 @@ from rover_nfs.protocol.exchanges import CapabilityQuery
 from rover_nfs.protocol.ftp_config import FtpConfig
 from rover_nfs.protocol.ftp_events import FtpOperation
 from rover_nfs.protocol.ftp_timing import RoundTrip
+from rover_nfs.protocol.identity import (
+    DEFAULT_SOURCE_COMPONENT,
+    DEFAULT_SOURCE_SYSTEM,
+    check_source_ids,
+)
 
 __all__ = ["DEFAULT_RETRIES", "DEFAULT_STORAGE_WAIT_S", "DEFAULT_UPLOAD_ATTEMPTS",
            "UNSIGNED_REPLIES_WARNING",
@@ -98,17 +99,22 @@ class VehicleLink:
     retry budget (``config``). A context manager: leaving the block closes the connection.
     """
 
-    def __init__(self, connection: MavConnection, vehicle: VehicleInfo, *,
-                 config: TransferConfig | None = None,
+    def __init__(self, connection: MavConnection | ForwardingConnection, vehicle: VehicleInfo,
+                 *, config: TransferConfig | None = None,
                  upload_attempts: int = DEFAULT_UPLOAD_ATTEMPTS,
                  clock: Clock = SYSTEM_CLOCK, heartbeat: Heartbeat | None = None,
                  storage_wait_s: float = DEFAULT_STORAGE_WAIT_S,
                  notice: Callable[[str], None] | None = None,
-                 ftp_config: FtpConfig | None = None) -> None:
+                 ftp_config: FtpConfig | None = None,
+                 source: tuple[int, int] | None = None) -> None:
         if upload_attempts < 1:
             raise ValueError(f"upload_attempts must be at least 1, got {upload_attempts!r}")
         self.connection = connection
         self.vehicle = vehicle
+        #: Our (system, component), given to every machine on the link so that it ignores
+        #: answers addressed to another ground station: the connection's own by default.
+        self.source: tuple[int, int] = source if source is not None else getattr(
+            connection, "source", None) or (DEFAULT_SOURCE_SYSTEM, DEFAULT_SOURCE_COMPONENT)
         self.config = config if config is not None else link_config()
         self.upload_attempts = upload_attempts
         #: How long an upload retries while the vehicle's mission storage is not ready.
@@ -189,7 +195,7 @@ class VehicleLink:
             self._capabilities_asked = True
             query = CapabilityQuery((self.vehicle.system_id, self.vehicle.component_id),
                                     now_s=self.clock(), timeout_s=CAPABILITIES_TIMEOUT_S,
-                                    retry_interval_s=1.0)
+                                    retry_interval_s=1.0, source=self.source)
             if drive(self.connection, query, clock=self.clock, heartbeat=self.heartbeat):
                 raise KeyboardInterrupt
             self._capabilities = query.result
@@ -370,7 +376,7 @@ class VehicleLink:
              sent: Counter[str] | None = None) -> TransferComplete:
         """Run one operation to its end in the link's loop."""
         transfer = MissionTransfer(self.config, self.vehicle.system_id,
-                                   self.vehicle.component_id, GCS_SYSTEM_ID, GCS_COMPONENT_ID)
+                                   self.vehicle.component_id, *self.source)
         operation = _OneOperation(transfer, sent if sent is not None else Counter())
         texts: list[str] = []
         start(transfer, self.clock())
@@ -556,7 +562,11 @@ def connect(url: str, *, target_system: int | None = None, timeout_s: float = 10
             signing_key: SigningKey | None = None,
             clock: Clock = SYSTEM_CLOCK,
             notice: Callable[[str], None] | None = None,
-            ftp_config: FtpConfig | None = None) -> VehicleLink:
+            ftp_config: FtpConfig | None = None,
+            source_system: int = DEFAULT_SOURCE_SYSTEM,
+            source_component: int = DEFAULT_SOURCE_COMPONENT,
+            forward: Sequence[str] = (),
+            forward_notice: Callable[[str], None] | None = None) -> VehicleLink:
     """Open ``url`` and find the vehicle on it by its heartbeat, within ``timeout_s``.
 
     ``url`` is a pymavlink connection string (``tcp:HOST:PORT``, ``udp:``/``udpin:HOST:PORT``,
@@ -565,20 +575,40 @@ def connect(url: str, *, target_system: int | None = None, timeout_s: float = 10
     and retries (default :func:`link_config`), ``ftp_config`` MAVFTP's; ``signing_key``
     signs what we send (MAVLink 2 signing; see :meth:`VehicleLink.signing_warning`);
     ``notice`` is told, in a sentence, what the link does on its own (see
-    :attr:`VehicleLink.notice`). Raises :class:`LinkError` naming ``url``.
+    :attr:`VehicleLink.notice`). ``source_system``/``source_component`` are our ids (see
+    :mod:`rover_nfs.protocol.identity` for the defaults and when to change them).
+    ``forward`` are URLs of other ground stations to pass the vehicle's messages on to, and
+    theirs to the vehicle (see :mod:`rover_nfs.link.forward`), opened first: one that cannot
+    be opened raises :class:`LinkError` before the vehicle's link is opened;
+    ``forward_notice`` (default ``notice``) hears when one is dropped later. Raises
+    :class:`LinkError` naming ``url``.
     """
     if target_system is not None and not 1 <= target_system <= 255:
         raise ValueError(f"target_system must be within 1..255, got {target_system!r}")
     if not timeout_s > 0:
         raise ValueError(f"timeout_s must be positive, got {timeout_s!r}")
-    connection = open_connection(url, connect_timeout_s=timeout_s, signing_key=signing_key,
-                                 clock=clock)
+    bad_ids = check_source_ids(source_system, source_component)
+    if bad_ids is not None:
+        raise InputError(bad_ids)
+    forwards = open_forwards(forward, connect_timeout_s=timeout_s)
+    try:
+        connection = open_connection(url, connect_timeout_s=timeout_s, signing_key=signing_key,
+                                     clock=clock, source_system=source_system,
+                                     source_component=source_component)
+    except BaseException:
+        for opened in forwards:
+            opened.close()
+        raise
+    link_connection: MavConnection | ForwardingConnection = connection
+    if forwards:
+        link_connection = ForwardingConnection(
+            connection, forwards, say=forward_notice if forward_notice is not None else notice)
     try:
         heartbeat = Heartbeat()
         vehicle = find_vehicle(connection, target_system=target_system, timeout_s=timeout_s,
                                clock=clock, heartbeat=heartbeat)
     except LinkError:
-        connection.close()
+        link_connection.close()
         hint = connection.signatures.failure_hint()
         if hint is None or not connection.signatures.key_set:
             raise
@@ -586,7 +616,7 @@ def connect(url: str, *, target_system: int | None = None, timeout_s: float = 10
         raise LinkError(f"no vehicle heartbeat with a valid signature on {url} within "
                         f"{timeout_s:g} s: {hint}") from None
     except BaseException:
-        connection.close()
+        link_connection.close()
         raise
-    return VehicleLink(connection, vehicle, config=config, clock=clock, heartbeat=heartbeat,
-                       notice=notice, ftp_config=ftp_config)
+    return VehicleLink(link_connection, vehicle, config=config, clock=clock,
+                       heartbeat=heartbeat, notice=notice, ftp_config=ftp_config)

@@ -29,6 +29,11 @@ from rover_nfs.protocol.commands import (
     set_message_interval_command,
     set_mode_command,
 )
+from rover_nfs.protocol.identity import (
+    DEFAULT_SOURCE_COMPONENT,
+    DEFAULT_SOURCE_SYSTEM,
+    addressed_to,
+)
 
 __all__ = ["CapabilityQuery", "ModeChange", "ParamExchange", "PositionWait"]
 
@@ -193,13 +198,16 @@ class CapabilityQuery(_Repeating):
 
     A vehicle that refuses ``MAV_CMD_REQUEST_MESSAGE`` (``COMMAND_ACK`` UNSUPPORTED or DENIED)
     is asked with the older ``MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES`` instead; one that
-    refuses both ends the query with ``error``, as silence does at ``timeout_s``.
+    refuses both ends the query with ``error``, as silence does at ``timeout_s``. ``source``
+    is our (system, component): a refusal addressed to another ground station is not ours.
     """
 
     def __init__(self, target: Target, *, now_s: float, timeout_s: float,
-                 retry_interval_s: float) -> None:
+                 retry_interval_s: float,
+                 source: Target = (DEFAULT_SOURCE_SYSTEM, DEFAULT_SOURCE_COMPONENT)) -> None:
         super().__init__(target, now_s=now_s, timeout_s=timeout_s,
                          retry_interval_s=retry_interval_s)
+        self.source = source
         self.result: int | None = None
         self._command = mavlink2.MAV_CMD_REQUEST_MESSAGE
         self.handle_timer(now_s)
@@ -212,6 +220,7 @@ class CapabilityQuery(_Repeating):
             self.result = int(message.capabilities)
             self._done = True
         elif (kind == "COMMAND_ACK" and message.command == self._command
+              and addressed_to(message, *self.source)
               and message.result in (mavlink2.MAV_RESULT_UNSUPPORTED, mavlink2.MAV_RESULT_DENIED)):
             if self._command == mavlink2.MAV_CMD_REQUEST_MESSAGE:
                 self._command = mavlink2.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES

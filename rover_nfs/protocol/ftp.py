@@ -7,7 +7,7 @@ No clock, no socket: every time comes in as ``now_s``, every message goes out th
 :class:`~rover_nfs.protocol.ftp_events.FtpComplete` or
 :class:`~rover_nfs.protocol.ftp_events.FtpFailed`. One client does one operation::
 
-    client = FtpClient(FtpConfig(), 1, 1, 255, 190)
+    client = FtpClient(FtpConfig(), 1, 1)  # vehicle 1/1; our ids by default
     client.start_write("@MISSION/mission.dat", encode_mission_file(mission), clock())
     drive(connection, client, clock=clock, on_event=...)
 
@@ -105,6 +105,11 @@ from rover_nfs.protocol.ftp_wire import (
     Opcode,
     ftp_message,
 )
+from rover_nfs.protocol.identity import (
+    DEFAULT_SOURCE_COMPONENT,
+    DEFAULT_SOURCE_SYSTEM,
+    addressed_to,
+)
 from rover_nfs.protocol.mission_file import (
     HEADER_BYTES,
     ITEM_BYTES,
@@ -118,8 +123,9 @@ __all__ = ["FtpClient"]
 BURST_MAX_PACKETS = 500
 #: Paths served by ``AP_Filesystem_Mission``: parsed and committed only when closed whole.
 MISSION_PREFIX = "@MISSION/"
-DEFAULT_OWN_SYSTEM = 255
-DEFAULT_OWN_COMPONENT = 190
+#: Our ids unless told otherwise (see :mod:`rover_nfs.protocol.identity`).
+DEFAULT_OWN_SYSTEM = DEFAULT_SOURCE_SYSTEM
+DEFAULT_OWN_COMPONENT = DEFAULT_SOURCE_COMPONENT
 _MISSION_MAGIC = MISSION_FILE_MAGIC.to_bytes(2, "little")
 
 # Each client of this process asks for a session number of its own (1..254).
@@ -736,9 +742,7 @@ class FtpClient:
             return False
         if self.target_component != 0 and message.get_srcComponent() != self.target_component:
             return False
-        if getattr(message, "target_system", 0) not in (0, self.source_system):
-            return False
-        return getattr(message, "target_component", 0) in (0, self.source_component)
+        return addressed_to(message, self.source_system, self.source_component)
 
     @staticmethod
     def _nak_words(reply: FtpPayload) -> str:

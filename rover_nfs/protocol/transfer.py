@@ -39,6 +39,11 @@ from rover_nfs.protocol.codec import Message
 from rover_nfs.protocol.config import TransferConfig
 from rover_nfs.protocol.errors import TransferStateError
 from rover_nfs.protocol.events import Event, Operation, TransferComplete, TransferFailed
+from rover_nfs.protocol.identity import (
+    DEFAULT_SOURCE_COMPONENT,
+    DEFAULT_SOURCE_SYSTEM,
+    addressed_to,
+)
 from rover_nfs.protocol.operations import (
     Clear,
     Context,
@@ -56,9 +61,9 @@ _RELEVANT = frozenset({
     "MISSION_ITEM_INT", "MISSION_ITEM", "COMMAND_ACK", "MISSION_CURRENT",
 })
 
-#: Ground stations conventionally use system id 255 and ``MAV_COMP_ID_MISSIONPLANNER``.
-DEFAULT_OWN_SYSTEM = 255
-DEFAULT_OWN_COMPONENT = 190
+#: Our ids unless told otherwise (see :mod:`rover_nfs.protocol.identity`).
+DEFAULT_OWN_SYSTEM = DEFAULT_SOURCE_SYSTEM
+DEFAULT_OWN_COMPONENT = DEFAULT_SOURCE_COMPONENT
 
 
 class TransferState(Enum):
@@ -202,10 +207,7 @@ class MissionTransfer:
             return False
         if self.target_component != 0 and message.get_srcComponent() != self.target_component:
             return False
-        # Extension fields read 0 when a MAVLink 1 sender leaves them out: 0 is "everyone".
-        if getattr(message, "target_system", 0) not in (0, self.own_system):
-            return False
-        if getattr(message, "target_component", 0) not in (0, self.own_component):
+        if not addressed_to(message, self.own_system, self.own_component):
             return False
         mission_type = getattr(message, "mission_type", None)
         return mission_type is None or mission_type == operation.mission_type

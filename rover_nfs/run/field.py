@@ -38,6 +38,7 @@ from rover_nfs.mission import Mission, dump_waypoints, map_to_fence, route_to_mi
 from rover_nfs.planning import Planner, PreparedMap, Route, plan, prepare
 from rover_nfs.protocol.commands import RoverMode
 from rover_nfs.protocol.exchanges import ModeChange
+from rover_nfs.protocol.identity import DEFAULT_SOURCE_COMPONENT, DEFAULT_SOURCE_SYSTEM
 from rover_nfs.run.corners import CornerAllowance, corner_allowance
 from rover_nfs.run.driver import RunResult, run_sequencer
 from rover_nfs.run.params import read_params, set_param
@@ -110,13 +111,22 @@ class FieldRun:
     @classmethod
     def connect(cls, url: str, map_: Map, *, target_system: int | None = None,
                 timeout_s: float = 30.0, signing_key: str | None = None,
+                source_system: int = DEFAULT_SOURCE_SYSTEM,
+                source_component: int = DEFAULT_SOURCE_COMPONENT,
+                forward: Sequence[str] = (),
+                forward_notice: Callable[[str], None] | None = None,
                 **options: Any) -> FieldRun:
         """Open ``url``, find the vehicle by its heartbeat, and make a run for ``map_``.
 
-        ``signing_key`` (a key file or a passphrase) turns on MAVLink 2 signing.
+        ``signing_key`` (a key file or a passphrase) turns on MAVLink 2 signing;
+        ``source_system``/``source_component`` are our MAVLink ids; ``forward`` ground stations
+        to share the link with (``forward_notice`` hears when one is dropped): as
+        :func:`rover_nfs.link.connect`.
         """
         key = load_signing_key(signing_key) if signing_key is not None else None
-        link = connect(url, target_system=target_system, timeout_s=timeout_s, signing_key=key)
+        link = connect(url, target_system=target_system, timeout_s=timeout_s, signing_key=key,
+                       source_system=source_system, source_component=source_component,
+                       forward=forward, forward_notice=forward_notice)
         try:
             return cls(link, map_, **options)
         except BaseException:
