@@ -15,7 +15,7 @@ from typing import Any
 from rover_nfs.cli.arguments import output_directory
 from rover_nfs.cli.exit_codes import ExitCode
 from rover_nfs.cli.run_cmd import add_run_arguments, execute, run_config
-from rover_nfs.cli.transfer_common import positive_number
+from rover_nfs.cli.transfer_common import add_source_arguments, positive_number, print_said
 from rover_nfs.errors import LinkError
 from rover_nfs.examples import EXAMPLES, load_example
 from rover_nfs.geodesy import LocalFrame
@@ -96,6 +96,7 @@ def register(subparsers: Any) -> None:
                              "(default: ./rover-nfs-demo)")
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
     add_run_arguments(parser)
+    add_source_arguments(parser)
     parser.set_defaults(handler=run)
 
 
@@ -129,7 +130,10 @@ def run(args: argparse.Namespace) -> int:
         with rover:
             print(f"simulated rover on {rover.endpoints[0]} (speed-up {args.speedup:g}: "
                   "times below are wall-clock)", flush=True)
-            link = connect(_client_url(rover.endpoints[0]), timeout_s=10.0)
+            link = connect(_client_url(rover.endpoints[0]), timeout_s=10.0,
+                           source_system=args.source_system,
+                           source_component=args.source_component,
+                           forward=args.forward or (), forward_notice=print_said)
             with FieldRun(link, map_, clearance_m=args.clearance, planner=args.planner,
                           speed_m_s=args.speed, run_config=run_config(args)) as field_run:
                 code = execute(field_run, args, record_dir=out / name, start=None, goal=None)

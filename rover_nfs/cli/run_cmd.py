@@ -26,7 +26,8 @@ from rover_nfs.cli.transfer_common import (
     open_link,
     positive_number,
 )
-from rover_nfs.errors import MapError
+from rover_nfs.errors import LinkError, MapError
+from rover_nfs.link.forward import parse_forward
 from rover_nfs.planning import Planner
 from rover_nfs.run.driver import RunResult
 from rover_nfs.run.field import FieldRun
@@ -79,8 +80,27 @@ examples:
 """
 
 
+def forward_url(text: str) -> str:
+    """``--forward``: a forward URL (see :mod:`rover_nfs.link.forward`)."""
+    try:
+        parse_forward(text)
+    except LinkError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+    return text
+
+
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     """The planning and run options that ``run`` and ``demo`` share."""
+    parser.add_argument("--forward", action="append", type=forward_url, metavar="URL",
+                        help="also share the vehicle with another ground station, as "
+                             "MAVProxy's --out (repeatable): udpout:HOST:PORT sends to one "
+                             "listening (QGroundControl and Mission Planner on UDP 14550), "
+                             "udp:HOST:PORT listens, tcpin:HOST:PORT serves, tcp:HOST:PORT "
+                             "connects. It sees the vehicle's messages and its own reach the "
+                             "vehicle: it can watch the run and take over (a mode change ends "
+                             "the run as the vehicle's own). One that cannot be opened stops "
+                             "the run before anything moves (exit 5); one that goes later is "
+                             "dropped with a warning")
     parser.add_argument("--planner", choices=[p.value for p in Planner], default="nfs",
                         help="planner (default: nfs)")
     parser.add_argument("--clearance", type=metres, default=DEFAULT_CLEARANCE_M, metavar="M",

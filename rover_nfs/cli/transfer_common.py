@@ -18,11 +18,13 @@ from rover_nfs.link.signing import SigningKey, load_signing_key
 from rover_nfs.maps.model import Map
 from rover_nfs.mission.model import MissionType
 from rover_nfs.protocol import Operation, Progress
+from rover_nfs.protocol.identity import DEFAULT_SOURCE_COMPONENT, DEFAULT_SOURCE_SYSTEM
 
 __all__ = [
     "TRANSFER_EXIT_CODES",
     "ProgressBars",
     "add_link_arguments",
+    "add_source_arguments",
     "add_transfer_argument",
     "file_with_suffix",
     "map_frame",
@@ -44,14 +46,23 @@ DEFAULT_TIMEOUT_S = 10.0
 _OPERATION_WORDS = {Operation.UPLOAD: "upload", Operation.DOWNLOAD: "read-back"}
 
 
-def _system_id(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a system id 1..255 (got {text!r})") from None
-    if not 1 <= value <= 255:
-        raise argparse.ArgumentTypeError(f"a system id is within 1..255 (got {text!r})")
-    return value
+def _mavlink_id(what: str) -> Callable[[str], int]:
+    """An argparse type: a MAVLink ``what`` id, 1..255 (0 addresses everyone)."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"expected a {what} id 1..255 (got {text!r})") from None
+        if not 1 <= value <= 255:
+            raise argparse.ArgumentTypeError(f"a {what} id is within 1..255 (got {text!r})")
+        return value
+
+    return parse
+
+
+_system_id = _mavlink_id("system")
 
 
 def _retries(text: str) -> int:
@@ -85,7 +96,7 @@ def _signing_key(text: str) -> SigningKey:
 
 def add_link_arguments(parser: argparse.ArgumentParser) -> None:
     """``--connect``, ``--target-system``, ``--timeout``, ``--retries``, ``--signing-key``,
-    ``--quiet``."""
+    ``--source-system``, ``--source-component``, ``--quiet``."""
     group = parser.add_argument_group("link")
     group.add_argument("--connect", required=True, metavar="URL",
                        help="the vehicle's link: tcp:HOST:PORT, udp:HOST:PORT (listen), "
@@ -105,7 +116,27 @@ def add_link_arguments(parser: argparse.ArgumentParser) -> None:
                             "SETUP_SIGNING key: a file of 32 raw bytes or 64 hex digits, or "
                             "a passphrase (SHA-256, as MAVProxy's 'signing setup'); warns when "
                             "the vehicle's replies are not signed")
+    add_source_arguments(group)
     group.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+
+
+def add_source_arguments(group: Any) -> None:
+    """``--source-system``, ``--source-component``: our MAVLink ids (see
+    :mod:`rover_nfs.protocol.identity`)."""
+    group.add_argument("--source-system", type=_system_id, default=DEFAULT_SOURCE_SYSTEM,
+                       metavar="N",
+                       help="our MAVLink system id (default: %(default)s). ArduPilot's GCS "
+                            "failsafe counts heartbeats only from the system in its "
+                            "SYSID_MYGCS (MAV_GCS_SYSID in newer firmware; default 255), and "
+                            "with SYSID_ENFORCE it ignores other systems: give that "
+                            "parameter's value")
+    group.add_argument("--source-component", type=_mavlink_id("component"),
+                       default=DEFAULT_SOURCE_COMPONENT, metavar="N",
+                       help="our MAVLink component id (default: %(default)s, "
+                            "MAV_COMP_ID_PATHPLANNER; QGroundControl and Mission Planner use "
+                            "190, MAVProxy 230). Each ground station on one vehicle needs a "
+                            "system and component pair of its own, or it takes the others' "
+                            "answers as its own")
 
 
 def add_transfer_argument(parser: argparse.ArgumentParser) -> None:
@@ -123,7 +154,9 @@ def open_link(args: argparse.Namespace) -> VehicleLink:
     """Connect as the link options say, and say which vehicle answered."""
     link = connect(args.connect, target_system=args.target_system, timeout_s=args.timeout,
                    config=link_config(retries=args.retries),
-                   signing_key=getattr(args, "signing_key", None), notice=print_note)
+                   signing_key=getattr(args, "signing_key", None), notice=print_note,
+                   source_system=args.source_system, source_component=args.source_component,
+                   forward=getattr(args, "forward", None) or (), forward_notice=print_said)
     print(f"vehicle: {link.vehicle.describe()} on {link.url}")
     warning = link.signing_warning()
     if warning is not None:
@@ -134,6 +167,11 @@ def open_link(args: argparse.Namespace) -> VehicleLink:
 def print_note(sentence: str) -> None:
     """What the link does on its own (waiting, falling back), as a note on stderr."""
     print(f"note: {sentence}", file=sys.stderr)
+
+
+def print_said(sentence: str) -> None:
+    """A sentence that says what it is ("warning: ...", "note: ..."), on stderr."""
+    print(sentence, file=sys.stderr, flush=True)
 
 
 def file_with_suffix(*allowed: str) -> Callable[[str], str]:

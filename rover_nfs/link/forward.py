@@ -402,27 +402,22 @@ class ForwardingConnection:
     def receive(self, until_s: float) -> Message | None:
         """The vehicle's next message by ``until_s`` (seconds of :attr:`clock`), as the
         connection's ``receive``; meanwhile the forwards' stations are served."""
-        readable: set[int] = set()
         while True:
-            self._to_vehicle(readable)
+            fds = [fd for forward in self.forwards for fd in forward.fds()]
+            self._to_vehicle(_readable(fds, 0.0))  # the stations' messages first, never waiting
             message = self.connection.receive(-math.inf)  # what has come, without waiting
             if message is not None:
                 return self._passed_on(message)
             now_s = self.clock()
             if now_s >= until_s:
                 return None
-            fds = [fd for forward in self.forwards for fd in forward.fds()]
             link_fd = self.connection.fileno()
-            if link_fd is None:
-                readable = _readable(fds, 0.0)
-                if readable:
-                    continue
+            if link_fd is None:  # the link waits by itself, a short while at a time
                 message = self.connection.receive(min(until_s, now_s + POLL_S))
                 if message is not None:
                     return self._passed_on(message)
-                readable = _readable(fds, 0.0)
-            else:
-                readable = _readable([link_fd, *fds], until_s - now_s)
+            else:  # wait for the vehicle or a station, whichever comes first
+                _readable([link_fd, *fds], until_s - now_s)
 
     def close(self) -> None:
         """Close the vehicle's connection and every forward (idempotent)."""
