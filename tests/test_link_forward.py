@@ -17,6 +17,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -38,6 +39,7 @@ from rover_nfs.link.signing import SigningKey
 from rover_nfs.protocol.commands import RoverMode, command_long, set_mode_command
 from rover_nfs.protocol.identity import DEFAULT_SOURCE_COMPONENT, DEFAULT_SOURCE_SYSTEM
 from rover_nfs.run import FieldRun
+from rover_nfs.run.driver import RunResult
 from rover_nfs.run.params import read_params
 from sitl.codec import Decoder
 from sitl.mission_server import Peer
@@ -126,18 +128,33 @@ def shared_run(forward_urls: list[str], **run_options: Any
         yield run, memory, said
 
 
-def driving(run: FieldRun) -> Callable[[Any], bool]:
-    return lambda sequencer: sequencer.driving_since_s is not None
+@dataclass
+class SharedRun:
+    """How a run with forwards ended: its result, the in-memory rover, what the forwards
+    said, and the forwards left at the end."""
+
+    result: RunResult
+    vehicle: Any
+    said: list[str]
+    forwards: list[Any]
+
+
+def run_shared(forward_urls: list[str], on_tick: Callable[[Any], None]) -> SharedRun:
+    """Plan, upload and run the paper map on the in-memory rover with ``forward_urls``,
+    ``on_tick`` called with the sequencer on every turn of the run's loop."""
+    with shared_run(forward_urls) as (run, memory, said):
+        run.plan()
+        run.upload()
+        result = run.start(on_tick=on_tick)
+        forwards = list(run.link.connection.forwards)  # type: ignore[union-attr]
+    return SharedRun(result, memory.vehicle, said, forwards)
 
 
 def test_a_forward_sees_the_vehicles_heartbeats_and_telemetry_during_a_run() -> None:
     station = Station()
     try:
-        with shared_run([station.url]) as (run, _memory, said):
-            run.plan()
-            run.upload()
-            result = run.start(on_tick=lambda _s: station.drain())
-        assert result.outcome == "complete", result.reason
+        shared = run_shared([station.url], lambda _sequencer: station.drain())
+        assert shared.result.outcome == "complete", shared.result.reason
         heard = station.drain()
         from_vehicle = [m for m in heard if m.get_srcSystem() == 1]
         assert len(from_vehicle) == len(heard)  # ours go to the vehicle only
@@ -147,7 +164,7 @@ def test_a_forward_sees_the_vehicles_heartbeats_and_telemetry_during_a_run() -> 
         assert any(m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED for m in beats)
         assert sum(m.get_type() == "GLOBAL_POSITION_INT" for m in from_vehicle) > 50
         assert any(m.get_type() == "MISSION_ITEM_REACHED" for m in from_vehicle)
-        assert said == []
+        assert shared.said == []
     finally:
         station.close()
 
@@ -164,11 +181,8 @@ def test_the_stations_request_reaches_the_vehicle_and_the_answer_comes_back() ->
             station.send(M.MAVLink_param_request_read_message(1, 1, b"WP_RADIUS", -1))
 
     try:
-        with shared_run([station.url]) as (run, _memory, _said):
-            run.plan()
-            run.upload()
-            result = run.start(on_tick=ask)
-        assert result.outcome == "complete", result.reason
+        shared = run_shared([station.url], ask)
+        assert shared.result.outcome == "complete", shared.result.reason
         values = [m for m in station.of("PARAM_VALUE") if m.param_id == "WP_RADIUS"]
         assert asked and [m.param_value for m in values] == [1.0]
     finally:
@@ -186,14 +200,11 @@ def test_the_station_takes_over_and_the_run_ends_as_the_vehicles_own_stop() -> N
             station.send(set_mode_command((1, 1), RoverMode.HOLD))
 
     try:
-        with shared_run([station.url]) as (run, memory, _said):
-            run.plan()
-            run.upload()
-            result = run.start(on_tick=take_over)
-            vehicle_mode = memory.vehicle.mode
+        shared = run_shared([station.url], take_over)
+        result = shared.result
         assert result.outcome == "failed" and result.kind is ErrorKind.VEHICLE_FAULT
         assert "left AUTO by itself: now HOLD" in str(result.reason)
-        assert vehicle_mode == RoverMode.HOLD
+        assert shared.vehicle.mode == RoverMode.HOLD
         # The vehicle acknowledged the station, addressed to it (and ours, to us).
         acks = [m for m in station.of("COMMAND_ACK") if m.command == M.MAV_CMD_DO_SET_MODE]
         assert QGC in {(m.target_system, m.target_component) for m in acks}
@@ -249,13 +260,10 @@ def test_a_forward_that_dies_mid_run_is_dropped_with_a_warning() -> None:
             accepted[0].close()  # the station goes
 
     try:
-        with shared_run([url]) as (run, _memory, said):
-            run.plan()
-            run.upload()
-            result = run.start(on_tick=kill)
-            left = run.link.connection.forwards  # type: ignore[union-attr]
-        assert result.outcome == "complete", result.reason
-        assert left == []
+        shared = run_shared([url], kill)
+        assert shared.result.outcome == "complete", shared.result.reason
+        assert shared.forwards == []
+        said = shared.said
         assert len(said) == 1 and said[0].startswith(f"warning: forward {url} dropped: ")
         assert said[0].endswith("carrying on without it")
     finally:
@@ -274,14 +282,10 @@ def test_a_udp_station_that_goes_away_is_said_once_and_sent_to_on() -> None:
             station.close()
             gone.append(True)
 
-    with shared_run([url]) as (run, _memory, said):
-        run.plan()
-        run.upload()
-        result = run.start(on_tick=close_it)
-        kept = run.link.connection.forwards  # type: ignore[union-attr]
-    assert result.outcome == "complete", result.reason
-    assert said == [f"note: forward {url}: nothing listens there (yet); still sending"]
-    assert len(kept) == 1
+    shared = run_shared([url], close_it)
+    assert shared.result.outcome == "complete", shared.result.reason
+    assert shared.said == [f"note: forward {url}: nothing listens there (yet); still sending"]
+    assert len(shared.forwards) == 1
 
 
 def test_a_served_forward_takes_stations_as_they_come_and_go() -> None:
