@@ -33,7 +33,12 @@ from rover_nfs.errors import ErrorKind, InputError, LinkError
 from rover_nfs.examples import load_example
 from rover_nfs.geodesy import LocalFrame
 from rover_nfs.link import VehicleLink, connect, find_vehicle
-from rover_nfs.link.forward import ForwardingConnection, open_forwards, parse_forward
+from rover_nfs.link.forward import (
+    BACKLOG_BYTES,
+    ForwardingConnection,
+    open_forwards,
+    parse_forward,
+)
 from rover_nfs.link.loop import Heartbeat
 from rover_nfs.link.signing import SigningKey
 from rover_nfs.protocol.commands import RoverMode, command_long, set_mode_command
@@ -307,6 +312,47 @@ def test_a_served_forward_takes_stations_as_they_come_and_go() -> None:
     connected = [s for s in said if s.startswith("note:") and s.endswith(" connected")]
     dropped = [s for s in said if "dropped: the station closed the connection" in s]
     assert len(connected) == 2 and len(dropped) == 2
+
+
+def test_a_tcp_station_that_stops_reading_is_dropped_not_waited_for() -> None:
+    server = socket.socket()
+    server.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)  # the station's, when accepted
+    server.bind(("127.0.0.1", 0))
+    server.listen()
+    try:
+        (forward,) = open_forwards([f"tcp:127.0.0.1:{server.getsockname()[1]}"])
+        station, _ = server.accept()  # it never reads
+        packet = bytes(280)  # a long MAVLink 2 packet
+        started_s = time.monotonic()
+        # The kernel's buffers take some megabytes first on loopback, then the backlog fills.
+        for _ in range((64 << 20) // len(packet)):
+            forward.deliver(packet)
+            if forward.dropped is not None:
+                break
+        assert forward.dropped is not None and forward.dropped.startswith(
+            "it stopped reading (")
+        queued_kb = int(forward.dropped.split("(")[1].split()[0])
+        assert queued_kb >= BACKLOG_BYTES // 1024
+        assert time.monotonic() - started_s < 1.0  # never blocked
+        forward.close()
+        station.close()
+    finally:
+        server.close()
+
+
+def test_the_python_api_takes_our_ids_and_forwards(start_rover: Any) -> None:  # noqa: F811
+    rover = start_rover(speedup=20.0)
+    station = Station()
+    try:
+        map_ = load_example("paper")
+        with FieldRun.connect(rover.endpoints[0], map_, timeout_s=5.0, source_system=200,
+                              forward=[station.url]) as run:
+            assert run.link.source == (200, DEFAULT_SOURCE_COMPONENT)
+            run.link.pause(1.2)
+        assert any(m.get_type() == "HEARTBEAT" and m.get_srcSystem() == 1
+                   for m in station.drain())
+    finally:
+        station.close()
 
 
 # -- opening, and the command line ------------------------------------------------------------

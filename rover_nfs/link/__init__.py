@@ -27,7 +27,9 @@ Layout:
   mission protocol (``transfer="auto"``), and ArduPilot's ``@MISSION`` files over MAVFTP, each
   upload proven by reading the vehicle's copy back;
 - :mod:`~rover_nfs.link.report`, :mod:`~rover_nfs.link.errors`: what an upload reports;
-- :mod:`~rover_nfs.link.signing`: MAVLink 2 signing keys (``connect(..., signing_key=...)``).
+- :mod:`~rover_nfs.link.signing`: MAVLink 2 signing keys (``connect(..., signing_key=...)``);
+- :mod:`~rover_nfs.link.forward`: other ground stations sharing the link
+  (``connect(..., forward=[...])``), as MAVProxy's ``--out``.
 """
 
 from rover_nfs.link.connection import MavConnection, open_connection
