@@ -42,6 +42,7 @@ from rover_nfs.link.forward import (
 from rover_nfs.link.loop import Heartbeat
 from rover_nfs.link.signing import SigningKey
 from rover_nfs.protocol.commands import RoverMode, command_long, set_mode_command
+from rover_nfs.protocol.exchanges import CapabilityQuery
 from rover_nfs.protocol.identity import DEFAULT_SOURCE_COMPONENT, DEFAULT_SOURCE_SYSTEM
 from rover_nfs.run import FieldRun
 from rover_nfs.run.driver import RunResult
@@ -52,6 +53,7 @@ from sitl.mission_server import Peer
 M = mavlink2
 #: QGroundControl's and Mission Planner's ids: the station that would clash with 255/190.
 QGC = (255, 190)
+US = (DEFAULT_SOURCE_SYSTEM, DEFAULT_SOURCE_COMPONENT)
 KEY = bytes(range(32))
 
 
@@ -353,6 +355,19 @@ def test_the_python_api_takes_our_ids_and_forwards(start_rover: Any) -> None:  #
                    for m in station.drain())
     finally:
         station.close()
+
+
+@pytest.mark.parametrize(("to", "asks_the_older_way"), [(QGC, False), (US, True)])
+def test_a_refusal_addressed_to_another_station_does_not_steer_our_query(
+        to: tuple[int, int], asks_the_older_way: bool) -> None:
+    query = CapabilityQuery((1, 1), now_s=0.0, timeout_s=3.0, retry_interval_s=1.0)
+    query.messages_to_send()  # the first MAV_CMD_REQUEST_MESSAGE
+    refusal = M.MAVLink_command_ack_message(M.MAV_CMD_REQUEST_MESSAGE,
+                                            M.MAV_RESULT_UNSUPPORTED, 0, 0, *to)
+    query.receive(M.MAVLink(None).decode(bytearray(refusal.pack(M.MAVLink(None, 1, 1)))), 0.1)
+    again = [int(m.command) for m in query.messages_to_send()]
+    assert again == ([M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES] if asks_the_older_way else [])
+    assert query.error is None
 
 
 # -- opening, and the command line ------------------------------------------------------------
