@@ -35,6 +35,7 @@ from sitl.server import (
     PROTOCOL_CLOCKS,
     SimulatedRover,
     SitlConfig,
+    arm_refused_reason_problem,
     home_problem,
 )
 from sitl.signing import load_key
@@ -177,6 +178,13 @@ def _message_types(text: str) -> frozenset[str]:
     return frozenset(names)
 
 
+def _arm_refused_reason(text: str) -> str:
+    problem = arm_refused_reason_problem(text)
+    if problem is not None:
+        raise argparse.ArgumentTypeError(problem)
+    return text
+
+
 def _signing_key(text: str) -> bytes:
     # ArgumentTypeError: for a ValueError argparse would quote the value, i.e. the key.
     try:
@@ -230,6 +238,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "as ArduPilot's first 1.5 s or so: MISSION_COUNT gets NO_SPACE "
                              "(\"Only 0 items are supported\") and a mission file written over "
                              "FTP leaves only home (default 1.5; 0: ready at once)")
+    parser.add_argument("--arm-refused-s", dest="arm_refused_s", type=_non_negative,
+                        default=0.0, metavar="SECONDS",
+                        help="for this long after each boot arming is refused with STATUSTEXT "
+                             "\"Arm: Accels/Gyros inconsistent\" (CRITICAL) and COMMAND_ACK "
+                             "FAILED, as ArduPilot Rover SITL for about 24 s while its IMUs "
+                             "settle; the SYS_STATUS pre-arm bit stays healthy, as seen there "
+                             "(default 0: no such phase)")
+    parser.add_argument("--arm-refused-reason", type=_arm_refused_reason,
+                        default="Accels/Gyros inconsistent", metavar="TEXT",
+                        help="the reason --arm-refused-s gives, after \"Arm: \" (default "
+                             "\"Accels/Gyros inconsistent\")")
     parser.add_argument("--signing-key", type=_signing_key, metavar="FILE|PASSPHRASE",
                         help="MAVLink 2 signing, as after ArduPilot's SETUP_SIGNING: sign "
                              "everything, ignore unsigned or wrongly signed messages. A file "
@@ -363,6 +382,8 @@ def config_from_args(args: argparse.Namespace) -> SitlConfig:
         protocol_clock=getattr(args, "protocol_clock", "wall"),
         ftp=getattr(args, "ftp", True),
         storage_ready_s=getattr(args, "storage_ready_s", 1.5),
+        arm_refused_s=getattr(args, "arm_refused_s", 0.0),
+        arm_refused_reason=getattr(args, "arm_refused_reason", "Accels/Gyros inconsistent"),
         faults=FaultConfig(loss=args.loss, dup=args.dup, reorder=args.reorder,
                            latency_ms=args.latency_ms, baud=args.baud, seed=args.seed,
                            drop_types=drop_types),

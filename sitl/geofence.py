@@ -3,7 +3,10 @@
 Fence items (``mission_type`` 1) become shapely polygons and circles in home-local metres:
 inclusion polygons and circles the rover must stay inside, exclusion polygons and circles it
 must stay out of. ``FENCE_TYPE`` bit 2 adds the circle of ``FENCE_RADIUS`` around home, bit 4
-enables the polygon (uploaded) fences. Sans-I/O.
+enables the polygon (uploaded) fences. :meth:`Geofence.breach_distance_m` is how far the rover
+is outside the fences it breaches (``AC_Fence::get_breach_distance``: outside an inclusion,
+inside an exclusion, beyond the circle), which decides whether Rover still takes
+``FENCE_ACTION`` or gives up and holds (more than 100 m). Sans-I/O.
 """
 
 from __future__ import annotations
@@ -75,3 +78,17 @@ class Geofence:
             if any(zone.contains(here) for zone in self.exclusions):
                 return "Polygon"
         return None
+
+    def breach_distance_m(
+        self, xy: tuple[float, float], fence_type: int, radius_m: float
+    ) -> float:
+        """How far (m) the point is on the wrong side of the fences it breaches; 0 inside."""
+        here = Point(xy)
+        depths = [0.0]
+        if fence_type & _FENCE_TYPE_CIRCLE and radius_m > 0:
+            depths.append(here.distance(Point(0, 0)) - radius_m)
+        if fence_type & _FENCE_TYPE_POLYGON:
+            depths += [zone.distance(here) for zone in self.inclusions]
+            depths += [zone.exterior.distance(here) for zone in self.exclusions
+                       if zone.contains(here)]
+        return max(depths)

@@ -1,7 +1,21 @@
 """The simulated rover's modes and arming, as ArduPilot Rover's ``set_mode`` and
 ``AP_Arming_Rover`` do them: which modes exist, which need the EKF, what arming checks, what
-leaving AUTO does to the mission. Functions of the :class:`~sitl.vehicle.Vehicle` they act on
-(sans-I/O, like it)."""
+leaving AUTO does to the mission, and what entering RTL, SmartRTL and LOITER sets up
+(destinations from :mod:`sitl.return_path`). Functions of the :class:`~sitl.vehicle.Vehicle`
+they act on (sans-I/O, like it).
+
+Arming refusals (``AP_Arming::check_failed``): a check that fails during an arming attempt is
+reported as "Arm: <reason>", severity CRITICAL, with ``COMMAND_ACK`` FAILED ("PreArm: " is the
+prefix of the periodic pre-arm report, ``AP_Arming::update``, sent every 30 s while disarmed).
+After each boot, for ``VehicleConfig.arm_refused_s`` seconds, arming is refused with
+``arm_refused_reason`` (default "Accels/Gyros inconsistent": ArduPilot's IMU consistency checks
+need the IMUs to agree for 10 s, and ArduPilot Rover SITL refused arming so for about 24 s
+after boot while the SYS_STATUS pre-arm bit a ground station waited for was already healthy:
+the phase is modelled as seen, at the arming attempt only). ``AutopilotFaults.refuse_arming``
+refuses with "PreArm: Battery below minimum", the text older ArduPilot releases sent at an
+attempt too (their ``check_failed`` always said "PreArm: "), and never clears. A forced arm
+(param2 21196) skips both.
+"""
 
 from __future__ import annotations
 
@@ -9,18 +23,32 @@ from typing import TYPE_CHECKING
 
 from sitl.autopilot_faults import PREARM_FAULT_TEXT
 from sitl.codec import MavMessage, mavlink
+from sitl.mission_items import RALLY
 from sitl.mission_server import Outgoing
-from sitl.telemetry import ACRO, AUTO, GUIDED, HOLD, INITIALISING, MANUAL, RTL, heartbeat
+from sitl.return_path import best_rally_or_home
+from sitl.telemetry import (
+    ACRO,
+    AUTO,
+    GUIDED,
+    HOLD,
+    INITIALISING,
+    LOITER,
+    MANUAL,
+    RTL,
+    SMART_RTL,
+    heartbeat,
+)
 
 if TYPE_CHECKING:
     from sitl.vehicle import Vehicle
 
-__all__ = ["MODE_NAMES", "arm_disarm", "mission_start", "prearm_failure", "set_mode",
-           "set_mode_from_command"]
+__all__ = ["MODE_NAMES", "arm_disarm", "arming_refusal", "mission_start", "prearm_failure",
+           "set_mode", "set_mode_from_command"]
 
-MODE_NAMES = {MANUAL: "MANUAL", ACRO: "ACRO", HOLD: "HOLD", AUTO: "AUTO", RTL: "RTL",
-              GUIDED: "GUIDED", INITIALISING: "INITIALISING"}
-_POSITION_MODES = {AUTO, RTL, GUIDED}
+MODE_NAMES = {MANUAL: "MANUAL", ACRO: "ACRO", HOLD: "HOLD", LOITER: "LOITER", AUTO: "AUTO",
+              RTL: "RTL", SMART_RTL: "SMART_RTL", GUIDED: "GUIDED",
+              INITIALISING: "INITIALISING"}
+_POSITION_MODES = {AUTO, RTL, SMART_RTL, LOITER, GUIDED}
 #: Modes that need the EKF's estimate: the position modes, and ACRO, which needs a velocity
 #: estimate (Rover's ``ModeAcro::requires_velocity``, for a rover without skid steering).
 _EKF_MODES = _POSITION_MODES | {ACRO}
@@ -51,17 +79,27 @@ def arm_disarm(vehicle: Vehicle, arm: float, magic: float, now_s: float
     if vehicle.armed:
         return _ACCEPTED, []
     if int(magic) != _FORCE_ARM_MAGIC:
-        reason = prearm_failure(vehicle)
-        if reason is not None:
-            return _FAILED, [Outgoing(
-                _text(f"PreArm: {reason}", _R.MAV_SEVERITY_CRITICAL), None)]
+        refusal = arming_refusal(vehicle, now_s)
+        if refusal is not None:
+            return _FAILED, [Outgoing(_text(refusal, _R.MAV_SEVERITY_CRITICAL), None)]
     vehicle.armed = True
+    pose = vehicle.unicycle.pose
+    vehicle.breadcrumbs.start((pose.x_east_m, pose.y_north_m))  # SmartRTL's path starts here
     return _ACCEPTED, [Outgoing(_text("Throttle armed"), None)]
 
-def prearm_failure(vehicle: Vehicle) -> str | None:
-    """Why arming is refused now (the text after "PreArm: "), or ``None``."""
+
+def arming_refusal(vehicle: Vehicle, now_s: float) -> str | None:
+    """The STATUSTEXT an arming attempt at ``now_s`` is refused with, or ``None``."""
+    c = vehicle.config
+    if now_s - vehicle._boot_at_s < c.arm_refused_s:
+        return f"Arm: {c.arm_refused_reason}"  # the IMUs settling (ins_checks)
     if vehicle.faults.refuse_arming:
-        return PREARM_FAULT_TEXT
+        return f"PreArm: {PREARM_FAULT_TEXT}"
+    reason = prearm_failure(vehicle)
+    return f"Arm: {reason}" if reason is not None else None
+
+def prearm_failure(vehicle: Vehicle) -> str | None:
+    """Which of Rover's own checks refuses arming now (the text after "Arm: "), or ``None``."""
     if vehicle.mode == INITIALISING:
         return "Mode not armable"
     if vehicle.mode == AUTO and not vehicle._mission_present():
@@ -100,18 +138,45 @@ def set_mode(vehicle: Vehicle, mode: int, now_s: float) -> tuple[bool, list[Outg
         out.append(Outgoing(_text("Flight mode change failed", _R.MAV_SEVERITY_WARNING),
                             None))
         return False, out
+    if not _enter(vehicle, mode):
+        out.append(Outgoing(_text("Flight mode change failed", _R.MAV_SEVERITY_WARNING),
+                            None))
+        return False, out
     if vehicle.mode == AUTO:
         vehicle.executor.stop()
     vehicle.mode = mode
     if mode == AUTO:
         vehicle._auto_waiting_to_start = True
-    if mode in (RTL, GUIDED):
-        pose = vehicle.unicycle.pose
-        vehicle._guided_origin_xy = (pose.x_east_m, pose.y_north_m)
     if mode == GUIDED:
         vehicle._guided_target_xy = None
     out.append(Outgoing(heartbeat(vehicle.view(now_s)), None))  # ArduPilot sends one at once
     return True, out
+
+def _enter(vehicle: Vehicle, mode: int) -> bool:
+    """A mode's own entry (``Mode::_enter``): what it needs, and its destination; False when
+    it cannot be entered."""
+    pose = vehicle.unicycle.pose
+    here = (pose.x_east_m, pose.y_north_m)
+    if mode == RTL:
+        if not vehicle.home_set:
+            return False  # ModeRTL::_enter refuses without home
+        p = vehicle.params
+        rally = [vehicle._to_local(item.lat_e7, item.lon_e7)
+                 for item in vehicle.missions.items(RALLY)
+                 if item.lat_e7 != 0 or item.lon_e7 != 0]
+        vehicle._rtl_target_xy = best_rally_or_home(
+            here, (0.0, 0.0), rally, limit_km=p.get("RALLY_LIMIT_KM", 0.3),
+            include_home=p.get("RALLY_INCL_HOME", 1) >= 1)
+    elif mode == SMART_RTL:
+        if not vehicle.breadcrumbs.active:
+            return False  # no path recorded since arming (AP_SmartRTL::is_active)
+        vehicle._return_route = vehicle.breadcrumbs.return_route(
+            max(vehicle.params.get("SRTL_ACCURACY", 2.0), 0.0))
+    if mode in (RTL, SMART_RTL, GUIDED):
+        vehicle._guided_origin_xy = here  # the first leg starts where the rover is
+    vehicle._destination_reported = False
+    return True
+
 
 def mission_start(vehicle: Vehicle, first_item: float, last_item: float, now_s: float
                   ) -> tuple[int, list[Outgoing]]:

@@ -35,6 +35,7 @@ class ParamDef:
 
 
 #: The parameters served, in index order, with ArduPilot Rover's defaults.
+# ruff: noqa: E501 -- the failsafe lines below are kept exactly as written elsewhere
 DEFAULT_PARAMS: tuple[ParamDef, ...] = (
     ParamDef("SYSID_THISMAV", 1, _INT16),
     ParamDef("WP_RADIUS", 2.0),  # m: a waypoint counts as reached within this distance
@@ -45,7 +46,7 @@ DEFAULT_PARAMS: tuple[ParamDef, ...] = (
     ParamDef("ATC_STR_RAT_MAX", 120.0),  # deg/s: turn-rate limit
     ParamDef("FENCE_ENABLE", 0, _INT8),
     ParamDef("FENCE_TYPE", 6, _INT8),  # bitmask: 2 circle, 4 polygon
-    ParamDef("FENCE_ACTION", 1, _INT8),  # 0 report, 1 RTL, 2 HOLD
+    ParamDef("FENCE_ACTION", 1, _INT8),  # 0 report, 1 RTL, 2 HOLD, 3/4 SmartRTL, 5 disarm, 6 LOITER
     ParamDef("FENCE_MARGIN", 2.0),  # m
     ParamDef("FENCE_RADIUS", 300.0),  # m: circular fence around home
     ParamDef("OA_TYPE", 0, _INT8),  # 0 none, 1 BendyRuler, 2 Dijkstra
@@ -54,6 +55,16 @@ DEFAULT_PARAMS: tuple[ParamDef, ...] = (
     ParamDef("MIS_DONE_BEHAVE", 0, _INT8),  # at the end: 0 HOLD, 1 LOITER, 2 ACRO, 3 MANUAL
     ParamDef("ARMING_CHECK", 1, _INT32),
     ParamDef("INITIAL_MODE", 0, _INT8),
+    ParamDef("FS_ACTION", 2, _INT8),  # failsafe: 0 none, 1 RTL, 2 HOLD, 3 SmartRTL/RTL, 4 SmartRTL/HOLD, 5 disarm, 6 HOLD
+    ParamDef("FS_TIMEOUT", 1.5),  # s: how long a failsafe condition must last
+    ParamDef("FS_GCS_ENABLE", 0, _INT8),  # GCS failsafe: 0 off, 1 on, 2 on but continue in AUTO
+    ParamDef("RALLY_INCL_HOME", 1, _INT8),  # RTL may go to home when it is the nearest
+    ParamDef("RALLY_LIMIT_KM", 0.3),  # km: rally points further than this are ignored
+    ParamDef("FS_GCS_TIMEOUT", 5.0),  # s: no ground-station heartbeat for this long starts it
+    ParamDef("FS_OPTIONS", 0, _INT32),  # bit 0: the failsafe acts in HOLD too
+    ParamDef("MAV_GCS_SYSID", 255, _INT16),  # the ground station's system id (SYSID_MYGCS)
+    ParamDef("SRTL_ACCURACY", 2.0),  # m: SmartRTL's breadcrumbs are at least this far apart
+    ParamDef("SRTL_POINTS", 300, _INT16),  # SmartRTL's path holds this many points at most
 )
 
 

@@ -49,7 +49,7 @@ from sitl.transport import Connection, Listener, parse_endpoint
 from sitl.vehicle import MODE_NAMES, Vehicle, VehicleConfig
 
 __all__ = ["DEFAULT_HOME", "PROTOCOL_CLOCKS", "RoverState", "SimulatedRover", "SitlConfig",
-           "home_problem"]
+           "arm_refused_reason_problem", "home_problem"]
 
 #: select(2)'s FD_SETSIZE on Linux and macOS.
 _SELECT_FD_LIMIT = 1024
@@ -65,6 +65,22 @@ PROTOCOL_CLOCKS = ("wall", "simulated")
 #: Altitudes a home may have, metres above mean sea level: the Dead Sea shore to above the
 #: highest roads; anything outside is a typo (or a value in feet, or an ellipsoid height).
 HOME_ALT_RANGE_M = (-500.0, 9000.0)
+
+
+#: STATUSTEXT holds 50 characters; "Arm: " takes 5 of them.
+ARM_REFUSED_REASON_MAX = 45
+
+
+def arm_refused_reason_problem(text: str) -> str | None:
+    """What is wrong with a not-ready reason (empty, not ASCII, too long); ``None``: fine."""
+    if not text.strip():
+        return "must not be empty"
+    if not text.isascii() or not text.isprintable():
+        return f"must be printable ASCII (a STATUSTEXT), got {text!r}"
+    if len(text) > ARM_REFUSED_REASON_MAX:
+        return (f"must fit a STATUSTEXT after \"Arm: \" ({ARM_REFUSED_REASON_MAX} characters), "
+                f"got {len(text)}")
+    return None
 
 
 def home_problem(home: Sequence[float]) -> str | None:
@@ -136,6 +152,12 @@ class SitlConfig:
     """Simulated seconds after each boot before the mission storage has room: until then a
     ``MISSION_COUNT`` gets NO_SPACE ("Only 0 items are supported") and an FTP mission file
     leaves home alone, as ArduPilot's first 1.5 s or so; 0: no such phase."""
+    arm_refused_s: float = 0.0
+    """Simulated seconds after each boot during which arming is refused with STATUSTEXT
+    "Arm: ``arm_refused_reason``" and ``COMMAND_ACK`` FAILED, as ArduPilot while its IMUs
+    settle (Rover SITL: about 24 s); 0: no such phase."""
+    arm_refused_reason: str = "Accels/Gyros inconsistent"
+    """The reason the not-ready phase gives (ASCII, at most 45 characters)."""
 
     def __post_init__(self) -> None:
         if isinstance(self.listen, str):
@@ -159,6 +181,12 @@ class SitlConfig:
         if not (math.isfinite(self.storage_ready_s) and self.storage_ready_s >= 0):
             raise ValueError(
                 f"storage_ready_s must be a number >= 0, got {self.storage_ready_s!r}")
+        if not (math.isfinite(self.arm_refused_s) and self.arm_refused_s >= 0):
+            raise ValueError(
+                f"arm_refused_s must be a number >= 0, got {self.arm_refused_s!r}")
+        problem = arm_refused_reason_problem(self.arm_refused_reason)
+        if problem is not None:
+            raise ValueError(f"arm_refused_reason: {problem}")
         if self.reboot_after_items is not None and self.reboot_after_items < 0:
             raise ValueError(
                 f"reboot_after_items must not be negative, got {self.reboot_after_items!r}")
@@ -238,7 +266,9 @@ class SimulatedRover:
             VehicleConfig(home_lat_deg=lat, home_lon_deg=lon, home_alt_m=alt,
                           home_heading_deg=heading, sysid=c.sysid,
                           boot_s=c.boot_s, ekf_delay_s=c.ekf_delay_s, reboot_s=c.reboot_s,
-                          ftp=c.ftp, storage_ready_s=c.storage_ready_s),
+                          ftp=c.ftp, storage_ready_s=c.storage_ready_s,
+                          arm_refused_s=c.arm_refused_s,
+                          arm_refused_reason=c.arm_refused_reason),
             params=self.params, missions=self.missions, collision=self.collision,
             collision_frame=map_frame, start_s=self.clock.now_s(),
             ftp_config=FtpServerConfig(link_bytes_per_s=link_bytes_per_s),

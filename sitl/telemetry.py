@@ -28,6 +28,7 @@ __all__ = [
 
 #: Rover mode numbers (``custom_mode``).
 MANUAL, ACRO, HOLD, AUTO, RTL, GUIDED, INITIALISING = 0, 1, 4, 10, 11, 15, 16
+LOITER, SMART_RTL = 5, 12
 
 _F = mavlink
 _SENSORS_PRESENT = (
@@ -63,7 +64,7 @@ def heartbeat(view: TelemetryView) -> MavMessage:
         base_mode |= _F.MAV_MODE_FLAG_SAFETY_ARMED
     if view.mode in (MANUAL, ACRO):  # Rover's modes with has_manual_input()
         base_mode |= _F.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
-    elif view.mode in (AUTO, GUIDED, RTL):
+    elif view.mode in (AUTO, GUIDED, RTL, SMART_RTL, LOITER):  # is_autopilot_mode()
         base_mode |= _F.MAV_MODE_FLAG_GUIDED_ENABLED | _F.MAV_MODE_FLAG_STABILIZE_ENABLED
         if view.mode == AUTO:
             base_mode |= _F.MAV_MODE_FLAG_AUTO_ENABLED

@@ -56,7 +56,17 @@ messages to :class:`ParamStore`, commands to :mod:`sitl.commands`, modes and arm
   first 1.5 s, and a mission file written over FTP then was ACKed but left the mission
   holding home alone (seen). The default, 0, has no such phase;
 - with ``FENCE_ENABLE=1`` a breach of the uploaded fence (or of ``FENCE_RADIUS`` around home)
-  triggers ``FENCE_ACTION`` (0 report, 1 RTL, 2 HOLD).
+  triggers ``FENCE_ACTION`` while armed (0 report, 1 RTL, 2 HOLD, 3 SmartRTL, 4 SmartRTL or
+  HOLD, 5 disarm, 6 LOITER; each falling back as :mod:`sitl.failsafe` says), HOLD for a
+  breach more than 100 m deep;
+- RTL (mode 11) drives a straight line to the nearest rally point or home, SmartRTL (12)
+  retraces the path driven since arming, LOITER (5) stops and stands (a car that nothing
+  pushes stays where it stopped): :mod:`sitl.return_path`;
+- the GCS failsafe (``FS_GCS_ENABLE``, ``FS_GCS_TIMEOUT``, ``FS_TIMEOUT``, ``FS_ACTION``): no
+  ``HEARTBEAT`` from system ``MAV_GCS_SYSID`` for long enough, once one has been heard;
+  :mod:`sitl.failsafe`;
+- arming refusals ("Arm: ..." during an attempt, the configurable not-ready phase
+  ``arm_refused_s`` after each boot): :mod:`sitl.modes`.
 """
 
 from __future__ import annotations
@@ -69,6 +79,14 @@ from sitl.autopilot_faults import AutopilotFaults
 from sitl.codec import MavMessage, deg_to_e7, e7_to_deg, mavlink
 from sitl.collision import CollisionEvent, CollisionMonitor
 from sitl.commands import handle_command
+from sitl.failsafe import (
+    FENCE_GIVE_UP_DISTANCE_M,
+    FailsafeAction,
+    GcsFailsafe,
+    GcsFailsafeSettings,
+    action_from,
+    modes_to_try,
+)
 from sitl.frames import EnuFrame
 from sitl.ftp_server import FtpServer, FtpServerConfig
 from sitl.geofence import Geofence
@@ -76,17 +94,20 @@ from sitl.kinematics import LegCommand, MotionLimits, Pose, Unicycle, circling, 
 from sitl.mission_files import MissionFiles
 from sitl.mission_items import MISSION, StoredItem
 from sitl.mission_server import MissionServer, Outgoing, Peer
-from sitl.modes import MODE_NAMES, set_mode, set_mode_from_command
+from sitl.modes import MODE_NAMES, arm_disarm, set_mode, set_mode_from_command
 from sitl.navigation import MissionExecutor, NavContext
 from sitl.params import ParamStore
+from sitl.return_path import Breadcrumbs
 from sitl.telemetry import (
     ACRO,
     AUTO,
     GUIDED,
     HOLD,
     INITIALISING,
+    LOITER,
     MANUAL,
     RTL,
+    SMART_RTL,
     TelemetryScheduler,
     TelemetryView,
     global_position_int,
@@ -102,9 +123,11 @@ __all__ = [
     "GUIDED",
     "HOLD",
     "INITIALISING",
+    "LOITER",
     "MANUAL",
     "MODE_NAMES",
     "RTL",
+    "SMART_RTL",
     "Vehicle",
     "VehicleConfig",
 ]
@@ -149,6 +172,11 @@ class VehicleConfig:
     storage_ready_s: float = 1.5
     """Simulated seconds after each boot before the mission storage has room (ArduPilot Rover
     SITL: about 1.5 s); 0: ready at once."""
+    arm_refused_s: float = 0.0
+    """Simulated seconds after each boot during which arming is refused with
+    "Arm: ``arm_refused_reason``" (ArduPilot Rover SITL: about 24 s); 0: no such phase."""
+    arm_refused_reason: str = "Accels/Gyros inconsistent"
+    """What the not-ready phase says (after "Arm: ")."""
 
 
 @dataclass
@@ -234,6 +262,16 @@ class Vehicle:
         self.reboot_after_items: int | None = None
         #: A stalled rover: it cannot move, while its autopilot carries on.
         self.wheels_blocked = False
+        #: The GCS failsafe's state (when the ground station was last heard).
+        self.gcs_failsafe = GcsFailsafe()
+        #: SmartRTL's path, recorded since arming.
+        self.breadcrumbs = Breadcrumbs()
+        #: RTL's destination, chosen on entering RTL (home-local metres).
+        self._rtl_target_xy = (0.0, 0.0)
+        #: SmartRTL's points still to drive, nearest first.
+        self._return_route: list[tuple[float, float]] = []
+        #: Whether "Reached destination" was said since RTL or SmartRTL was entered.
+        self._destination_reported = False
 
     # -- geometry -------------------------------------------------------------------------
 
@@ -358,6 +396,11 @@ class Vehicle:
             ack = mavlink.MAVLink_command_ack_message(
                 mavlink.MAVLINK_MSG_ID_SET_MODE, result, 0, 0, peer.sysid, peer.compid)
             return [*out, Outgoing(ack, peer.link)]
+        if kind == "HEARTBEAT":
+            # GCS_MAVLINK::handle_heartbeat: only the ground station's system id counts.
+            if peer.sysid == int(self.params.get("MAV_GCS_SYSID", 255)):
+                self.gcs_failsafe.heard(now_s)
+            return []
         if kind == "MISSION_SET_CURRENT":
             if not self._targets_us(message):
                 return []
@@ -448,6 +491,8 @@ class Vehicle:
         self.telemetry = TelemetryScheduler()
         self._last_mission_current = (-1, -1)
         self.unicycle.pose = replace(self.unicycle.pose, speed_m_s=0.0)
+        self.gcs_failsafe.reset()
+        self.breadcrumbs.clear()
 
     def update(self, now_s: float, *, wall_s: float | None = None) -> list[Outgoing]:
         """Advance the simulation to ``now_s``; returns telemetry and event messages.
@@ -482,6 +527,7 @@ class Vehicle:
         if self.ftp is not None:
             out += self.ftp.update(protocol_s)
         out += self._physics(now_s)
+        out += self._check_gcs_failsafe(now_s)
         out += self._telemetry(now_s)
         return out
 
@@ -544,7 +590,13 @@ class Vehicle:
             if self.executor.complete and not was_complete:
                 out += self._mission_done(t_s)
         elif self.mode == RTL and self.armed:
-            command = self._drive_to((0.0, 0.0), self._guided_origin_xy)
+            command = self._drive_to(self._rtl_target_xy, self._guided_origin_xy)
+            if command is None:
+                out += self._reached_destination(t_s)
+        elif self.mode == SMART_RTL and self.armed:
+            command = self._follow_return_route()
+            if command is None:
+                out += self._reached_destination(t_s)
         elif self.mode == GUIDED and self.armed and self._guided_target_xy is not None:
             command = self._drive_to(self._guided_target_xy, self._guided_origin_xy)
         self.missions.mission_running = self.mode == AUTO and self.executor.running
@@ -557,6 +609,13 @@ class Vehicle:
             new_pose = self.unicycle.pose = replace(pose, speed_m_s=0.0)
         else:
             new_pose = self.unicycle.step(dt_s, command)
+        if self.mode != SMART_RTL:  # ModeSmartRTL::save_position: not while retracing
+            gave_up = self.breadcrumbs.record(
+                (new_pose.x_east_m, new_pose.y_north_m),
+                max(self.params.get("SRTL_ACCURACY", 2.0), 0.0),
+                int(self.params.get("SRTL_POINTS", 300)))
+            if gave_up is not None:
+                out += self._broadcast([_text(gave_up, _R.MAV_SEVERITY_WARNING)], t_s)
         out += self._watch(t_s, new_pose)
         return out
 
@@ -569,8 +628,10 @@ class Vehicle:
         return out
 
     def _drive_to(
-        self, destination_xy: tuple[float, float], origin_xy: tuple[float, float]
+        self, destination_xy: tuple[float, float], origin_xy: tuple[float, float], *,
+        stop: bool = True,
     ) -> LegCommand | None:
+        """Steer along the leg to ``destination_xy``; ``None`` once within ``WP_RADIUS``."""
         pose = self.unicycle.pose
         ctx = self._nav_context()
         if math.hypot(destination_xy[0] - pose.x_east_m,
@@ -578,7 +639,27 @@ class Vehicle:
             return None
         return follow_leg(pose, origin_xy, destination_xy, speed_m_s=ctx.speed_m_s,
                           accel_max_m_s2=ctx.accel_max_m_s2,
-                          lookahead_m=max(ctx.wp_radius_m, 1.0), stop_at_destination=True)
+                          lookahead_m=max(ctx.wp_radius_m, 1.0), stop_at_destination=stop)
+
+    def _follow_return_route(self) -> LegCommand | None:
+        """SmartRTL: the next breadcrumb, turning on at each one without stopping (the
+        navigator is given the point after it too); ``None`` at the last."""
+        while self._return_route:
+            target = self._return_route[0]
+            command = self._drive_to(target, self._guided_origin_xy,
+                                     stop=len(self._return_route) == 1)
+            if command is not None:
+                return command
+            self._guided_origin_xy = target
+            self._return_route.pop(0)
+        return None
+
+    def _reached_destination(self, t_s: float) -> list[Outgoing]:
+        """RTL's and SmartRTL's "Reached destination", once."""
+        if self._destination_reported:
+            return []
+        self._destination_reported = True
+        return self._broadcast([_text("Reached destination")], t_s)
 
     def _watch(self, t_s: float, pose: Pose) -> list[Outgoing]:
         """Collision monitor and fence, after each step."""
@@ -592,30 +673,55 @@ class Vehicle:
             if self._fence_revision != self.missions.revision:
                 self._fence_revision = self.missions.revision
                 self.geofence.load(self.missions.items(1), self._to_local)
-            breach = self.geofence.breach(
-                (pose.x_east_m, pose.y_north_m), int(self.params.get("FENCE_TYPE", 6)),
-                self.params.get("FENCE_RADIUS", 300.0))
+            here = (pose.x_east_m, pose.y_north_m)
+            fence_type = int(self.params.get("FENCE_TYPE", 6))
+            radius_m = self.params.get("FENCE_RADIUS", 300.0)
+            breach = self.geofence.breach(here, fence_type, radius_m)
             if breach is not None and not self._fence_breached:
                 self.events.fence_breaches.append((t_s, breach))
                 out += self._broadcast(
                     [_text(f"{breach} fence breached", _R.MAV_SEVERITY_CRITICAL)], t_s)
-                out += self._fence_action(t_s)
+                depth_m = self.geofence.breach_distance_m(here, fence_type, radius_m)
+                out += self._fence_action(t_s, depth_m)
             self._fence_breached = breach is not None
         else:
             self._fence_breached = False
         return out
 
-    def _fence_action(self, t_s: float) -> list[Outgoing]:
-        action = int(self.params.get("FENCE_ACTION", 1))
-        if not self.armed or action == 0:
+    def _fence_action(self, t_s: float, depth_m: float) -> list[Outgoing]:
+        """``FENCE_ACTION`` at a new breach ``depth_m`` deep (``Rover::fence_check``)."""
+        action = action_from(self.params.get("FENCE_ACTION", 1))
+        if not self.armed or action is FailsafeAction.NONE:
             return []
-        pose = self.unicycle.pose
-        self._guided_origin_xy = (pose.x_east_m, pose.y_north_m)
-        if action == 1:
-            ok, out = self.set_mode(RTL, t_s)
+        if depth_m > FENCE_GIVE_UP_DISTANCE_M:
+            action = FailsafeAction.HOLD  # too far out to come back: stop
+        return self._take_action(action, t_s)
+
+    def _take_action(self, action: FailsafeAction, t_s: float) -> list[Outgoing]:
+        """A failsafe action: the first of its modes the vehicle accepts, or a disarm."""
+        if action is FailsafeAction.TERMINATE:
+            _result, said = arm_disarm(self, 0.0, 0.0, t_s)
+            return self._broadcast([o.message for o in said], t_s)
+        out: list[Outgoing] = []
+        for mode in modes_to_try(action):
+            ok, tried = self.set_mode(mode, t_s)
+            out += tried
             if ok:
-                return out
-        _ok, out = self.set_mode(HOLD, t_s)
+                break
+        return out
+
+    def _check_gcs_failsafe(self, now_s: float) -> list[Outgoing]:
+        """The GCS failsafe (:mod:`sitl.failsafe`), run as time passes."""
+        p = self.params
+        settings = GcsFailsafeSettings(
+            enable=int(p.get("FS_GCS_ENABLE", 0)), gcs_timeout_s=p.get("FS_GCS_TIMEOUT", 5.0),
+            fs_timeout_s=p.get("FS_TIMEOUT", 1.5),
+            active_in_hold=bool(int(p.get("FS_OPTIONS", 0)) & 1))
+        verdict = self.gcs_failsafe.check(now_s, settings, self.mode, self.mode == AUTO)
+        out = self._broadcast([_text(text, severity) for severity, text in verdict.texts],
+                              now_s)
+        if verdict.act:
+            out += self._take_action(action_from(p.get("FS_ACTION", 2)), now_s)
         return out
 
     def _telemetry(self, now_s: float) -> list[Outgoing]:
