@@ -76,7 +76,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 from sitl.autopilot_faults import AutopilotFaults
-from sitl.codec import MavMessage, deg_to_e7, e7_to_deg, mavlink
+from sitl.codec import MavMessage, deg_to_e7, e7_to_deg, mavlink, text_field
 from sitl.collision import CollisionEvent, CollisionMonitor
 from sitl.commands import handle_command
 from sitl.failsafe import (
@@ -386,7 +386,7 @@ class Vehicle:
         if kind in ("COMMAND_LONG", "COMMAND_INT"):
             if not self._targets_us(message):
                 return []
-            return handle_command(self, message, peer, now_s)
+            return self._noted(handle_command(self, message, peer, now_s), now_s)
         if kind == "SET_MODE":
             if getattr(message, "target_system", 0) not in (0, self.config.sysid):
                 return []
@@ -451,8 +451,6 @@ class Vehicle:
         out = []
         for m in messages:
             if m.get_type() == "STATUSTEXT":
-                from sitl.codec import text_field
-
                 self.events.statustexts.append((now_s, text_field(m.text)))
             elif m.get_type() == "MISSION_ITEM_REACHED":
                 self.events.reached.append(int(m.seq))
@@ -460,6 +458,14 @@ class Vehicle:
                 # What was last said: the telemetry reports again only what differs from it.
                 self._last_mission_current = (int(m.seq), int(m.mission_state))
             out.append(Outgoing(m, None))
+        return out
+
+    def _noted(self, out: list[Outgoing], now_s: float) -> list[Outgoing]:
+        """``out`` unchanged, its status texts noted in :attr:`events` (a command's answer
+        goes to the peer that sent it, not through :meth:`_broadcast`)."""
+        for item in out:
+            if item.message.get_type() == "STATUSTEXT":
+                self.events.statustexts.append((now_s, text_field(item.message.text)))
         return out
 
     def rebooting(self, now_s: float) -> bool:

@@ -637,7 +637,8 @@ def test_arming_refused_gives_the_prearm_reason() -> None:
     failed = ended(events)
     assert isinstance(failed, RunFailed) and failed.kind is ErrorKind.VEHICLE_REJECTED
     assert f"PreArm: {PREARM_FAULT_TEXT}" in failed.reason
-    assert len(commands(b, M.MAV_CMD_COMPONENT_ARM_DISARM)) == 3
+    # a battery below minimum does not clear by itself: no second attempt
+    assert len(commands(b, M.MAV_CMD_COMPONENT_ARM_DISARM)) == 1
     assert not b.vehicle.armed
 
 

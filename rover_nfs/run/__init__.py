@@ -5,6 +5,8 @@
   leave an old AUTO, set the first item, arm, AUTO, confirm the mission runs, follow to an end
   seen in any of the vehicle's signals, a no-progress watchdog, HOLD on a stop), fed messages
   and ``now``.
+- :mod:`~rover_nfs.run.arming_refusals`: ArduPilot's reasons for refusing to arm ("PreArm: ...",
+  "Arm: ..."), sorted into those that clear by themselves and those that need someone.
 - :mod:`~rover_nfs.run.position`: where the vehicle stands, checked (the vehicle commands and
   the small exchanges it and the run use, parameters, a mode change, waiting for a position,
   are the protocol layer's: :mod:`~rover_nfs.protocol.commands`,

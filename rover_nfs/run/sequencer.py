@@ -13,7 +13,8 @@ The phases and what moves the run from one to the next (failures aside)::
                                                                            -> SETTING_CURRENT
     LEAVING_AUTO      the heartbeat shows a mode other than AUTO           -> SETTING_CURRENT
     SETTING_CURRENT   a MISSION_CURRENT shows the mission's first item     -> ARMING
-    ARMING            the heartbeat shows the armed flag                   -> SWITCHING_TO_AUTO
+    ARMING            the heartbeat shows the armed flag (refusals that    -> SWITCHING_TO_AUTO
+                      clear by themselves are waited for, below)
     SWITCHING_TO_AUTO the heartbeat shows AUTO                             -> STARTING
     STARTING          a MISSION_CURRENT shows the mission running          -> DRIVING
     DRIVING           an end-of-mission signal (below)                     -> COMPLETE
@@ -26,6 +27,14 @@ for AUTO changes nothing, since it is AUTO already. After an interrupted run the
 resume the new mission at the old run's item. So the run leaves AUTO, sets the first item as
 the current one (``MAV_CMD_DO_SET_MISSION_CURRENT``), and enters AUTO afresh, each step
 confirmed by what the vehicle reports, never by an acknowledgement alone.
+
+Arming is asked for once per ``retry_interval_s`` until the heartbeat shows it. Every refusal
+the vehicle states ("PreArm: ..." or "Arm: ...", :mod:`rover_nfs.run.arming_refusals`) is
+read and shown (:class:`ArmingRefused`, once per new reason). A reason that clears by itself
+(a freshly booted vehicle: IMUs settling, EKF, GPS) is waited for, up to ``ready_timeout_s``
+from the start of the run; one that does not (a battery, a safety switch, a transmitter, a
+fence, a mode) fails the run at once, naming it; no reason, or an unknown one, gets
+``arm_attempts`` attempts, then the run fails with it.
 
 The end of the mission is taken from every signal the vehicle gives, since on a lossy radio
 any one of them may be lost: ``MISSION_ITEM_REACHED`` for the last waypoint; ``MISSION_CURRENT``
@@ -64,11 +73,13 @@ from rover_nfs.protocol.commands import (
     set_message_interval_command,
     set_mode_command,
 )
+from rover_nfs.run.arming_refusals import ArmingRefusal, Clears, refusal_from_text
 from rover_nfs.run.progress import MissionRoute
 from rover_nfs.run.telemetry import TelemetryTracker, VehicleState
 
 __all__ = [
     "Armed",
+    "ArmingRefused",
     "CurrentItemSet",
     "Event",
     "MissionComplete",
@@ -113,12 +124,14 @@ class Phase(enum.Enum):
 class RunConfig:
     """Timing and bounds of a run (seconds of the caller's clock, metres)."""
 
-    #: How long the vehicle may take to become ready and accept AUTO (ArduPilot's EKF uses GPS
-    #: 30-40 s after boot).
+    #: How long, from the start of the run, the vehicle may take to become ready, to arm while
+    #: it refuses for reasons that clear by themselves, and to accept AUTO (ArduPilot's EKF
+    #: uses GPS 30-40 s after boot; its IMUs may refuse arming for 25 s).
     ready_timeout_s: float = 90.0
     #: How often a command is repeated while its effect is not seen in the vehicle's reports.
     retry_interval_s: float = 1.0
-    #: Attempts at arming before giving up.
+    #: Attempts at arming while the vehicle gives no reason for refusing, or one not known to
+    #: clear by itself (a known passing reason is waited for, a lasting one fails at once).
     arm_attempts: int = 5
     #: How long leaving AUTO and setting the current item may take each.
     command_timeout_s: float = 10.0
@@ -185,6 +198,21 @@ class Armed:
 
     def __str__(self) -> str:
         return "armed"
+
+
+@dataclass(frozen=True)
+class ArmingRefused:
+    """The vehicle refused to arm and said why ("PreArm: ..." or "Arm: ...")."""
+
+    reason: str
+    will_retry: bool
+    time_s: float
+    #: Whether the reason clears by itself (the vehicle settling after boot).
+    clears: Clears = Clears.UNKNOWN
+
+    def __str__(self) -> str:
+        then = "trying again" if self.will_retry else "giving up"
+        return f"arming refused: {self.reason} ({self.clears.value}); {then}"
 
 
 @dataclass(frozen=True)
@@ -258,8 +286,8 @@ class RunFailed:
         return f"run failed: {self.reason}"
 
 
-Event = (VehicleReady | CurrentItemSet | Armed | ModeConfirmed | MissionStarted
-         | WaypointReached | MissionComplete | Stopped | RunFailed)
+Event = (VehicleReady | CurrentItemSet | ArmingRefused | Armed | ModeConfirmed
+         | MissionStarted | WaypointReached | MissionComplete | Stopped | RunFailed)
 
 
 @dataclass
@@ -270,6 +298,17 @@ class _Pending:
     attempts: int = 0
     first_sent_s: float | None = None
     deadline_s: float = math.inf
+
+
+@dataclass
+class _ArmingWait:
+    """What the arming phase has heard: the texts read so far, the latest refusal, the last
+    one shown, and the attempts made without a reason known to clear by itself."""
+
+    texts_read: int = 0
+    refusal: ArmingRefusal | None = None
+    shown: str | None = None
+    unexplained_attempts: int = 0
 
 
 @dataclass
@@ -328,6 +367,7 @@ class RunSequencer:
         self._stop_reason: str | None = None
         self._stop_kind: ErrorKind = ErrorKind.INTERRUPTED
         self._texts_seen = 0
+        self._arming = _ArmingWait()
         self._driving_texts_from = 0
         self._left_auto_s: float | None = None
 
@@ -587,6 +627,7 @@ class RunSequencer:
             self._events.append(CurrentItemSet(int(s.mission_current_seq or 0), now_s))
             self._enter(Phase.ARMING, now_s,
                         deadline_s=self._started_s + self.config.ready_timeout_s)
+            self._arming = _ArmingWait(texts_read=len(s.texts))
             self._act(now_s)
             return
         if now_s >= self._pending.deadline_s:
@@ -606,12 +647,59 @@ class RunSequencer:
                                        now_s + 10 * self.config.retry_interval_s))
             self._act(now_s)
             return
-        if self._pending.attempts >= self.config.arm_attempts and self._due(now_s):
-            reason = self._last_text("PreArm") or "no reason given"
+        c = self.config
+        wait = self._arming
+        refusal = self._read_arming_refusals(now_s)
+        if refusal is not None and refusal.clears is Clears.NEVER:
+            self._fail(f"the vehicle refused to arm: {refusal.text} (this does not clear by "
+                       "itself: it needs someone at the vehicle or its settings)",
+                       ErrorKind.VEHICLE_REJECTED, now_s)
+            return
+        settling = wait.refusal is not None and wait.refusal.clears is Clears.BY_ITSELF
+        due = now_s + 1e-9 >= self._pending.next_send_s
+        if settling and now_s >= self._pending.deadline_s:
+            assert wait.refusal is not None
+            self._fail(f"the vehicle did not arm within {c.ready_timeout_s:g} s of the start: "
+                       f"it still says {wait.refusal.text} (this usually clears by itself "
+                       "after boot; allow longer with a larger ready timeout)",
+                       ErrorKind.VEHICLE_REJECTED, now_s)
+            return
+        if not settling and wait.unexplained_attempts >= c.arm_attempts and due:
+            reason = (wait.refusal.text if wait.refusal is not None
+                      else self._last_refusal_text() or "no reason given")
             self._fail(f"the vehicle did not arm ({reason})", ErrorKind.VEHICLE_REJECTED, now_s)
             return
         if self._due(now_s):
+            if not settling:
+                wait.unexplained_attempts += 1
             self._out.append(arm_command(self.target, arm=True))
+
+    def _read_arming_refusals(self, now_s: float) -> ArmingRefusal | None:
+        """The refusals stated since the last look, each new reason shown once; returns the
+        one that ends the wait (a lasting reason) if any, else the latest."""
+        wait = self._arming
+        texts = self.state.texts
+        latest: ArmingRefusal | None = None
+        for text in texts[wait.texts_read:]:
+            refusal = refusal_from_text(text.text)
+            if refusal is None:
+                continue
+            wait.refusal = latest = refusal
+            if refusal.text != wait.shown:
+                wait.shown = refusal.text
+                self._events.append(ArmingRefused(
+                    refusal.text, self._will_retry(refusal, now_s), now_s, refusal.clears))
+            if refusal.clears is Clears.NEVER:
+                break
+        wait.texts_read = len(texts)
+        return latest
+
+    def _will_retry(self, refusal: ArmingRefusal, now_s: float) -> bool:
+        if refusal.clears is Clears.BY_ITSELF:
+            return now_s < self._pending.deadline_s
+        if refusal.clears is Clears.UNKNOWN:
+            return self._arming.unexplained_attempts < self.config.arm_attempts
+        return False
 
     def _act_switching_to_auto(self, now_s: float) -> None:
         s = self.state
@@ -852,6 +940,14 @@ class RunSequencer:
                 found = text.text
         self._texts_seen = len(texts)
         return found
+
+    def _last_refusal_text(self) -> str | None:
+        """The latest arming refusal the vehicle stated in this run, before the arming phase
+        included (a periodic "PreArm: ..." report)."""
+        for text in reversed(self.state.texts):
+            if refusal_from_text(text.text) is not None:
+                return text.text
+        return None
 
     def _last_text(self, prefix: str) -> str | None:
         for text in reversed(self.state.texts):
