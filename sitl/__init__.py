@@ -30,7 +30,12 @@ Python API::
   ``summary()``.
 - ``SitlConfig(ftp=False)`` (``--no-ftp``): a vehicle without MAVFTP;
   ``SitlConfig(storage_ready_s=1.5)`` (``--storage-ready-delay``, the default): ArduPilot's
-  first moments after each boot, when the mission storage has no room (0: ready at once).
+  first moments after each boot, when the mission storage has no room (0: ready at once);
+  ``SitlConfig(arm_refused_s=24)`` (``--arm-refused-s``): arming refused after each boot with
+  "Arm: Accels/Gyros inconsistent", as while ArduPilot's IMUs settle (0, the default: none).
+- Safety behaviours set by parameters, as ArduPilot Rover's: ``FENCE_ACTION`` 0..6, RTL to
+  the nearest rally point or home, SmartRTL, the GCS failsafe (``FS_GCS_ENABLE``,
+  ``FS_ACTION``, ``FS_TIMEOUT``, ``FS_GCS_TIMEOUT``, ``MAV_GCS_SYSID``).
 - Clocks: :class:`RealClock` (``speedup``) and :class:`ManualClock` (moves only when told)
   for the vehicle; the link, and the mission protocol's and MAVFTP's timers, stay on wall time
   (``SitlConfig.protocol_clock``).
@@ -43,6 +48,8 @@ stored and read back), :mod:`sitl.mission_server` (the mission protocol state ma
 ``@MISSION`` files it serves), :mod:`sitl.crc` (ArduPilot's CRC-32), :mod:`sitl.params`
 (parameters), :mod:`sitl.kinematics` (rover motion),
 :mod:`sitl.navigation` (running a mission in AUTO), :mod:`sitl.geofence`,
+:mod:`sitl.failsafe` (failsafe and fence actions, the GCS failsafe), :mod:`sitl.return_path`
+(RTL's destination, SmartRTL's path),
 :mod:`sitl.telemetry`, :mod:`sitl.collision`, :mod:`sitl.vehicle` (the autopilot: modes,
 arming, commands), :mod:`sitl.autopilot_faults` (ways the autopilot misbehaves, off by
 default), :mod:`sitl.faults` (the faulty link), :mod:`sitl.transport` (sockets),

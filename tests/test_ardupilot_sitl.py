@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import os
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -31,6 +32,7 @@ from rover_nfs.mission import (
     map_to_fence,
 )
 from rover_nfs.run import FieldRun, RunConfig
+from rover_nfs.run.sequencer import ArmingRefused
 from sitl.ardupilot import ARDUPILOT_BIN_ENV, ArduPilotConfig, ArduPilotSitl
 
 BINARY = os.environ.get(ARDUPILOT_BIN_ENV)
@@ -105,6 +107,24 @@ def _field_mission(n_items: int) -> Mission:
         lat, lon = frame.to_latlon(2.0 * i, 1.0 * (i % 5))
         items.append(MissionItem.waypoint(float(lat), float(lon), 0.0, hold_s=float(i % 3)))
     return Mission(tuple(items), home_seq0=True)
+
+
+@pytest.mark.timeout(600)
+def test_run_on_a_freshly_booted_ardupilot(tmp_path: Path) -> None:
+    # Right after boot ArduPilot refuses arming for a while ("Arm: Accels/Gyros inconsistent"
+    # for about 24 s at speedup 1): the run, started at once with its default bounds, waits
+    # for the vehicle instead of giving up after its arming attempts.
+    map_ = load_example("paper")
+    events: list[object] = []
+    with ArduPilotSitl(replace(_config(tmp_path), speedup=1.0)) as sitl:
+        link = connect(sitl.endpoint, timeout_s=60.0)
+        with FieldRun(link, map_, clearance_m=1.0) as run:
+            run.plan()
+            for report in run.upload():
+                assert report.verified
+            result = run.start(on_event=events.append)
+    refusals = [str(e) for e in events if isinstance(e, ArmingRefused)]
+    assert result.outcome == "complete", (result.reason, refusals)
 
 
 @pytest.mark.timeout(600)
