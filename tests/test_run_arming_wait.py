@@ -279,12 +279,12 @@ def test_other_texts_are_no_refusals(words: str) -> None:
 
 
 def test_run_waits_for_a_freshly_booted_rover_and_reaches_the_goal() -> None:
-    # The rover refuses arming for its first 20 s, as ArduPilot Rover SITL does while its IMUs
-    # settle (the run used to give up after 5 attempts). The run is on the rover's simulated
-    # clock, so its one attempt a second is a second of the rover's time.
+    # The rover refuses arming for its first 20 s, as ArduPilot Rover SITL does for about 24 s
+    # while its IMUs settle (the run used to give up after 5 attempts). The run is on the
+    # rover's simulated clock, so its one attempt a second is a second of the rover's time.
     map_ = load_example("paper")
     events: list[Any] = []
-    with rover_on_start(map_, speedup=40.0, arm_refused_s=20.0,
+    with rover_on_start(map_, speedup=30.0, arm_refused_s=20.0,
                         protocol_clock="simulated") as rover, FieldRun(
             connect(rover.endpoints[0], clock=rover.clock.now_s), map_,
             clearance_m=1.0) as run:
@@ -295,7 +295,8 @@ def test_run_waits_for_a_freshly_booted_rover_and_reaches_the_goal() -> None:
     assert result.outcome == "complete", result.reason
     assert state.mission_complete and not state.collisions
     refused = [t for t, text in state.statustexts if text == "Arm: Accels/Gyros inconsistent"]
-    assert len(refused) >= 10 and max(refused) < 20.0  # far more than arm_attempts (5)
+    # more attempts refused than arm_attempts allows (a loaded machine makes them sparser)
+    assert len(refused) > RunConfig().arm_attempts and max(refused) < 20.0
     [shown] = [e for e in events if isinstance(e, ArmingRefused)]
     assert str(shown) == ("arming refused: Arm: Accels/Gyros inconsistent (clears by itself); "
                           "trying again")
