@@ -144,7 +144,9 @@ class GcsFailsafe:
                 return GcsFailsafeVerdict(texts=((_INFO, "GCS Failsafe Cleared"),))
             return GcsFailsafeVerdict()
         if self._since_s is None:
-            self._since_s = now_s
+            # When the silence became a failsafe condition: Rover notices it at its next 10 Hz
+            # check; taken exactly, so that a check late by a jump of time decides the same.
+            self._since_s = self.last_heard_s + settings.gcs_timeout_s
         if self.triggered or now_s - self._since_s <= settings.fs_timeout_s:
             return GcsFailsafeVerdict()
         if mode == RTL or (mode == HOLD and not settings.active_in_hold):

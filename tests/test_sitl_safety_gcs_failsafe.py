@@ -5,6 +5,7 @@ continuing AUTO, not in HOLD or RTL, "GCS Failsafe Cleared" when heartbeats retu
 from __future__ import annotations
 
 import pytest
+from sitl_fixtures import start_rover  # noqa: F401 (a fixture)
 from sitl_safety_bench import Bench, bench
 
 from sitl.mission_server import Peer
@@ -144,3 +145,26 @@ def test_a_reboot_forgets_the_ground_station() -> None:
     b.heartbeat_every_s = None
     b.run_until(silence_s + 20.0)
     assert not b.said("GCS Failsafe")
+
+
+def test_over_a_socket_a_silent_ground_station_trips_it(start_rover) -> None:  # noqa: F811
+    # The runtime hands the ground station's heartbeats to the vehicle with its system id.
+    from pymavlink.dialects.v20 import ardupilotmega as mav
+    from sitl_fixtures import connect
+
+    from sitl import ManualClock
+
+    clock = ManualClock()
+    rover = start_rover(clock=clock, params={"FS_GCS_ENABLE": 1, "FS_ACTION": 2})
+    client = connect(rover)
+    clock.advance(1.0)
+    rover.wait_for(lambda s: s.mode_name == "MANUAL", timeout_s=2.0)
+    for _ in range(3):
+        client.send(mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, 8, 0, 0, 0, 3))
+        rover.wait_for(lambda s: rover.vehicle.gcs_failsafe.last_heard_s is not None,
+                       timeout_s=2.0)
+        clock.advance(1.0)
+    assert rover.state.mode_name == "MANUAL"
+    clock.advance(GCS_TIMEOUT_S + FS_TIMEOUT_S + 0.5)
+    state = rover.wait_for(lambda s: s.mode_name == "HOLD", timeout_s=2.0)
+    assert "GCS Failsafe" in [text for _t, text in state.statustexts]
