@@ -4,7 +4,7 @@ station must survive, each a named switch, all off by default.
 :class:`AutopilotFaults` is held by :class:`~sitl.vehicle.Vehicle` (``Vehicle.faults``, given
 as ``VehicleConfig.faults`` and settable at run time). Each fault is applied where the
 behaviour it bends lives: mode changes in :mod:`sitl.modes`, arming in :mod:`sitl.modes`
-(``prearm_failure``), the current item in :mod:`sitl.vehicle` (``Vehicle._set_current``, the
+(``arming_refusal``), the current item in :mod:`sitl.vehicle` (``Vehicle._set_current``, the
 one path of ``MAV_CMD_DO_SET_MISSION_CURRENT`` and ``MISSION_SET_CURRENT``), starting the
 mission and the wheels' steering in :mod:`sitl.vehicle`'s physics step (with
 :func:`sitl.kinematics.circling`). Faults of the *link* (lost message types, silence) are
@@ -40,8 +40,9 @@ class AutopilotFaults:
     ``MISSION_SET_CURRENT``) and the item stays: a ground station must not start a mission it
     could not rewind, nor wait for ever."""
     refuse_arming: bool = False
-    """Arming is refused with "PreArm: Battery below minimum": a ground station must give up
-    after its attempts and say why."""
+    """Arming is refused with "PreArm: Battery below minimum" (the prefix older ArduPilot
+    releases gave every refusal), a reason that never clears: a ground station must stop
+    trying and say why."""
     mission_stays_stopped_in_auto: bool = False
     """Entering AUTO leaves the mission stopped (``MISSION_CURRENT`` never says active, the
     rover stands still): a ground station must not wait for ever in AUTO, nor count it as
