@@ -124,10 +124,13 @@ class Bench:
 
 
 def bench(*, params: dict[str, float] | None = None, **config: Any) -> Bench:
-    """A rover at ``HOME`` facing north, booting at 0 s, its EKF ready after ``EKF_S``."""
+    """A rover at ``HOME`` facing north, booting at 0 s, its EKF ready after ``EKF_S``, its
+    position streams off (the tests read the vehicle itself)."""
     vehicle = Vehicle(VehicleConfig(home_lat_deg=HOME[0], home_lon_deg=HOME[1],
                                     home_heading_deg=0.0, boot_s=0.5, ekf_delay_s=EKF_S,
                                     storage_ready_s=0.0, **config))
     for name, value in (params or {}).items():
         vehicle.params.set(name, value)
+    for stream in ("GLOBAL_POSITION_INT", "GPS_RAW_INT"):
+        vehicle.telemetry.set_interval(stream, None)  # no one reads them here; they cost
     return Bench(vehicle)
