@@ -59,8 +59,12 @@ def trial(map_: Map, transfer: str, faults: FaultConfig) -> Trial:
     """Plan on a fresh rover, then time the run's verified upload of mission and fence."""
     with SimulatedRover(rover_config(map_, faults)) as rover:
         link = connect(rover.endpoints[0], timeout_s=30.0)
-        with FieldRun(link, map_, clearance_m=1.0, fence=True, transfer=transfer) as run:
+        # force: the paper map's RTL lines cross its obstacles with FENCE_ACTION 1, which the
+        # run refuses; the check is not the upload timed here (made before the clock starts).
+        with FieldRun(link, map_, clearance_m=1.0, fence=True, transfer=transfer,
+                      force=True) as run:
             run.plan()
+            run.check_safety()
             started = time.perf_counter()
             reports = run.upload()
             seconds = time.perf_counter() - started

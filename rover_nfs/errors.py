@@ -19,6 +19,7 @@ __all__ = [
     "MapError",
     "NoRouteError",
     "RoverNfsError",
+    "UnsafeRunError",
 ]
 
 
@@ -45,6 +46,8 @@ class ErrorKind(enum.Enum):
     NO_PROGRESS = "no progress"
     #: Stopped by the user (Ctrl-C) or the caller.
     INTERRUPTED = "interrupted"
+    #: Before arming: the vehicle's own fence or failsafe would make the run unsafe.
+    UNSAFE_VEHICLE_SETTINGS = "unsafe vehicle settings"
 
 
 class RoverNfsError(Exception):
@@ -134,3 +137,12 @@ class LinkError(RoverNfsError, ConnectionError):
     """The MAVLink link could not be opened, or the vehicle stopped answering on it."""
 
     kind = ErrorKind.LINK
+
+
+class UnsafeRunError(RoverNfsError):
+    """The vehicle's own fence or failsafe would make the run unsafe (found before arming): a
+    route its enabled fence would breach, a vehicle outside the fence being uploaded, or a
+    failsafe or fence action that would drive it in a straight line into an obstacle. The
+    message names the zone or obstacle, the point of the route, and the fixes."""
+
+    kind = ErrorKind.UNSAFE_VEHICLE_SETTINGS

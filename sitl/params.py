@@ -54,6 +54,11 @@ DEFAULT_PARAMS: tuple[ParamDef, ...] = (
     ParamDef("MIS_DONE_BEHAVE", 0, _INT8),  # at the end: 0 HOLD, 1 LOITER, 2 ACRO, 3 MANUAL
     ParamDef("ARMING_CHECK", 1, _INT32),
     ParamDef("INITIAL_MODE", 0, _INT8),
+    ParamDef("FS_ACTION", 2, _INT8),  # failsafe: 0 none, 1 RTL, 2 HOLD, 3 SmartRTL/RTL, 4 SmartRTL/HOLD, 5 disarm, 6 HOLD
+    ParamDef("FS_TIMEOUT", 1.5),  # s: how long a failsafe condition must last
+    ParamDef("FS_GCS_ENABLE", 0, _INT8),  # GCS failsafe: 0 off, 1 on, 2 on but continue in AUTO
+    ParamDef("RALLY_INCL_HOME", 1, _INT8),  # RTL may go to home when it is the nearest
+    ParamDef("RALLY_LIMIT_KM", 0.3),  # km: rally points further than this are ignored
 )
 
 

@@ -174,10 +174,12 @@ def test_demo_runs_both_maps(tmp_path: Path, capsys) -> None:
 
 def test_fence_breach_during_the_run_is_reported_with_its_own_code() -> None:
     # Planned without the corner allowance, the cut corner enters the fence around obstacle 1;
-    # the simulated rover's fence action (RTL) takes over and the run says why it ended.
+    # the simulated rover's fence action (RTL) takes over and the run says why it ended. (RTL's
+    # line home crosses an obstacle from parts of this route, which the run refuses: force.)
     map_ = load_example("paper")
     with rover_on_start(map_, wp_radius_m=2.0) as rover, FieldRun(
-            connect(rover.endpoints[0]), map_, clearance_m=CLEARANCE_M, fence=True) as run:
+            connect(rover.endpoints[0]), map_, clearance_m=CLEARANCE_M, fence=True,
+            force=True) as run:
         run.allowance = corner_allowance(0.0)
         run.plan()
         run.upload()

@@ -31,6 +31,9 @@ class ExitCode(IntEnum):
     #: away from the start or the mission), or reports no position to check
     NO_PROGRESS = 11  #: during a run: no progress along the route (stalled), or AUTO without
     #: the mission running; the vehicle is told to HOLD first
+    UNSAFE_VEHICLE_SETTINGS = 12  #: before arming: the vehicle's own fence or failsafe would
+    #: make the run unsafe (its fence breached by the route, or a straight RTL line into an
+    #: obstacle); nothing was armed
     INTERRUPTED = 130  #: stopped by Ctrl-C (the vehicle is told to HOLD first)
 
 
@@ -46,6 +49,7 @@ EXIT_CODES: Mapping[ErrorKind, ExitCode] = {
     ErrorKind.VEHICLE_POSITION: ExitCode.VEHICLE_POSITION,
     ErrorKind.NO_PROGRESS: ExitCode.NO_PROGRESS,
     ErrorKind.INTERRUPTED: ExitCode.INTERRUPTED,
+    ErrorKind.UNSAFE_VEHICLE_SETTINGS: ExitCode.UNSAFE_VEHICLE_SETTINGS,
 }
 
 

@@ -29,7 +29,7 @@ from rover_nfs.cli.transfer_common import (
 from rover_nfs.errors import MapError
 from rover_nfs.planning import Planner
 from rover_nfs.run.driver import RunResult
-from rover_nfs.run.field import FieldRun
+from rover_nfs.run.field import ACTION_CHOICES, FieldRun
 from rover_nfs.run.position import describe_xy
 from rover_nfs.run.progress import format_progress
 from rover_nfs.run.sequencer import (
@@ -61,6 +61,17 @@ progress along the route for --stall-timeout seconds while standing still (or fo
 code 11; so do Ctrl-C (130), a link silent for --link-timeout seconds (5), and an error the
 vehicle reports (8). A run record (plan, mission, driven track, picture, summary) is written
 to --record (default: runs/<date-time>).
+
+Before anything is uploaded, the vehicle's own safety state is read and printed: the fence it
+holds (FENCE_ENABLE, FENCE_TYPE, FENCE_ACTION, FENCE_RADIUS, FENCE_MARGIN), its failsafes
+(FS_ACTION, FS_GCS_ENABLE, FS_THR_ENABLE, FS_TIMEOUT), home and rally points. The run is refused
+(exit code 12, nothing armed) when the vehicle's enabled fence would stop the route (without
+--fence it stays on the vehicle), when the vehicle stands outside the map's fence (--fence),
+or when a fence or failsafe action that drives a straight line to home or the nearest rally
+point (RTL) would drive through an obstacle from some part of the route: --fence-action hold
+and --failsafe-action hold set a stopping action for the run, --force runs anyway. Every
+parameter the run sets (WP_RADIUS, FENCE_ENABLE, FENCE_ACTION, FS_ACTION) is put back at the
+end unless --keep-params, or the rover may still be moving (then they are left, and said so).
 """
 
 EPILOG = """\
@@ -71,6 +82,9 @@ exit codes:
   error it reported), 9 fence breach, 10 the vehicle is not where the run assumes (off the
   map, outside its boundary, in or near an obstacle, away from --start, no position fix),
   11 no progress (stalled, or in AUTO without running the mission; rover in HOLD),
+  12 the vehicle's own fence or failsafe would make the run unsafe (its enabled fence breached
+  by the route, the vehicle outside the map's fence, RTL's straight line through an obstacle;
+  nothing armed: see --fence, --fence-action, --failsafe-action, --force),
   130 stopped by Ctrl-C (rover in HOLD), 1 internal error
 
 examples:
@@ -105,6 +119,19 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
                         default=defaults.no_progress_timeout_s,
                         help="seconds without progress at any speed before HOLD "
                              f"(default: {defaults.no_progress_timeout_s:g})")
+    parser.add_argument("--fence-action", choices=ACTION_CHOICES, default="keep",
+                        help="hold: set FENCE_ACTION 2 (HOLD) for the run, so that a fence "
+                             "breach stops the rover instead of driving it home in a straight "
+                             "line (put back afterwards; default: keep the vehicle's)")
+    parser.add_argument("--failsafe-action", choices=ACTION_CHOICES, default="keep",
+                        help="hold: set FS_ACTION 2 (HOLD) for the run, likewise for the GCS "
+                             "and throttle failsafes (default: keep the vehicle's)")
+    parser.add_argument("--force", action="store_true",
+                        help="run even when the vehicle's fence or failsafe makes it unsafe "
+                             "(exit code 12 otherwise); the reasons are printed as warnings")
+    parser.add_argument("--keep-params", action="store_true",
+                        help="leave the parameters the run sets (WP_RADIUS, FENCE_ENABLE, "
+                             "FENCE_ACTION, FS_ACTION) as set, instead of putting them back")
 
 
 def run_config(args: argparse.Namespace) -> RunConfig:
@@ -200,7 +227,22 @@ def _point(args: argparse.Namespace, run: FieldRun, name: str) -> tuple[float, f
 
 def execute(run: FieldRun, args: argparse.Namespace, *, record_dir: Path,
             start: tuple[float, float] | None, goal: tuple[float, float] | None) -> int:
-    """Plan, upload, start, follow and record: what ``run`` and ``demo`` both do."""
+    """Plan, upload, start, follow and record: what ``run`` and ``demo`` both do; the
+    parameters the run set are put back at the end, however it ends (said on the output)."""
+    run.force, run.keep_params = args.force, args.keep_params
+    run.fence_action, run.failsafe_action = args.fence_action, args.failsafe_action
+    try:
+        return _execute(run, args, record_dir=record_dir, start=start, goal=goal)
+    finally:
+        if run.param_changes.changes:
+            report = run.restore_params()
+            for line in report.lines():
+                print(line if line.startswith("parameters put back") else f"warning: {line}",
+                      file=sys.stdout if line.startswith("parameters put back") else sys.stderr)
+
+
+def _execute(run: FieldRun, args: argparse.Namespace, *, record_dir: Path,
+             start: tuple[float, float] | None, goal: tuple[float, float] | None) -> int:
     quiet = getattr(args, "quiet", False)
     allowance = run.corner_allowance(wp_radius_m=args.wp_radius)
     route = run.plan(start=start, goal=goal)
@@ -215,10 +257,14 @@ def execute(run: FieldRun, args: argparse.Namespace, *, record_dir: Path,
           f"({len(route.points) - 2} corners), {route.length_m:.1f} m ({route.planner}), "
           f"planned with {run.planning_clearance_m:g} m = clearance {run.clearance_m:g} m "
           f"+ WP_RADIUS {allowance.wp_radius_m:g} m")
+    for line in run.run_safety.describe():
+        print(line)
     if run.already_at_goal:
         print(f"already at the goal: {run.goal_distance_m:.1f} m from it, within WP_RADIUS "
               f"{run.acceptance_radius_m:g} m; nothing to drive (not uploaded, not armed)")
         return ExitCode.OK
+    for warning in run.check_safety():
+        print(f"warning: {warning}", file=sys.stderr)
     with ProgressBars(enabled=not quiet) as bars:
         reports = run.upload(progress=bars)
     for report in reports:

@@ -18,14 +18,17 @@ from rover_nfs.cli.transfer_common import (
     map_frame,
     open_link,
 )
+from rover_nfs.errors import UnsafeRunError
 from rover_nfs.link import VehicleLink
-from rover_nfs.mission import Mission, load_plan, load_waypoints, map_to_fence
+from rover_nfs.mission import Fence, Mission, load_plan, load_waypoints, map_to_fence
 from rover_nfs.run.position import (
+    VehicleFix,
     VehiclePositionError,
     distance_words,
     mission_distance_m,
     read_vehicle_fix,
 )
+from rover_nfs.run.safety import vehicle_outside_fence
 
 #: How far from the vehicle a mission's first waypoint may lie without --force: a field is a
 #: few hundred metres across; a mission kilometres away is for another place.
@@ -41,8 +44,10 @@ replaces the file's geofence. The fence goes first: if it fails, no mission is u
 
 Before anything is sent, the mission's first waypoint is compared with where the vehicle
 reports it stands: further than --max-distance (a mission for another field, or the wrong
-vehicle) is refused unless --force is given. A vehicle that reports no position within a few
-seconds (no GPS fix yet) gets a warning, and the upload goes on.
+vehicle) is refused unless --force is given. So is a fence (--fence-map, or the .plan's) that
+the vehicle stands outside of: outside an inclusion zone or inside an exclusion zone, ArduPilot
+breaches as soon as the fence is enabled (exit code 12). A vehicle that reports no position
+within a few seconds (no GPS fix yet) gets a warning, and the upload goes on.
 
 Each upload counts as done only when the vehicle accepts it and the list read back from the
 vehicle matches what was sent, field by field (--no-verify skips the read-back; it is still
@@ -51,6 +56,7 @@ made when the vehicle's final acknowledgement is lost, and then decides).
 
 EPILOG = TRANSFER_EXIT_CODES + """\
   10 the mission's first waypoint is more than --max-distance from the vehicle (see --force)
+  12 the vehicle stands outside the fence being uploaded (see --force)
 
 examples:
   rover-nfs upload mission.waypoints --connect tcp:127.0.0.1:5760
@@ -91,7 +97,8 @@ def register(subparsers: Any) -> None:
                              f"(default: {DEFAULT_MAX_DISTANCE_M:g})")
     parser.add_argument("--force", action="store_true",
                         help="upload even when the mission is further than --max-distance "
-                             "from the vehicle (a warning is printed)")
+                             "from the vehicle, or the vehicle stands outside the fence being "
+                             "uploaded (a warning is printed)")
     parser.add_argument("--no-verify", action="store_true",
                         help="do not read the upload back (unless the final ACK is lost)")
     add_link_arguments(parser)
@@ -121,16 +128,20 @@ def _load(args: argparse.Namespace) -> list[tuple[str, Mission]]:
     return uploads
 
 
-def check_distance(link: VehicleLink, mission: Mission, *, max_distance_m: float,
+def vehicle_fix_or_warn(link: VehicleLink) -> VehicleFix | None:
+    """The vehicle's position, or ``None`` with a warning that it could not be checked."""
+    try:
+        return read_vehicle_fix(link, timeout_s=POSITION_WAIT_S)
+    except VehiclePositionError as error:
+        print(f"warning: {error}; the mission's distance from it and the fence around it were "
+              "not checked", file=sys.stderr)
+        return None
+
+
+def check_distance(fix: VehicleFix, mission: Mission, *, max_distance_m: float,
                    force: bool) -> None:
     """Refuse (with ``force``: warn about) a mission whose first waypoint is far from the
-    vehicle; warn when the vehicle reports no position to compare with."""
-    try:
-        fix = read_vehicle_fix(link, timeout_s=POSITION_WAIT_S)
-    except VehiclePositionError as error:
-        print(f"warning: {error}; the mission's distance from it was not checked",
-              file=sys.stderr)
-        return
+    vehicle."""
     found = mission_distance_m(mission, fix)
     if found is None:
         return
@@ -146,10 +157,29 @@ def check_distance(link: VehicleLink, mission: Mission, *, max_distance_m: float
     print(f"warning: {text}; uploading anyway (--force)", file=sys.stderr)
 
 
+def check_inside_fence(fix: VehicleFix, fence: Fence, *, force: bool) -> None:
+    """Refuse (with ``force``: warn about) a fence the vehicle stands outside of."""
+    problems = vehicle_outside_fence(fence, (fix.lat_deg, fix.lon_deg))
+    if not problems:
+        return
+    text = (f"{'; and '.join(problems)} of the fence being uploaded: ArduPilot breaches it as "
+            "soon as it is enabled (FENCE_ENABLE 1), and its FENCE_ACTION takes over")
+    if not force:
+        raise UnsafeRunError(f"not uploaded: {text}; drive the vehicle inside it, or --force "
+                             "uploads it anyway")
+    print(f"warning: {text}; uploading anyway (--force)", file=sys.stderr)
+
+
 def run(args: argparse.Namespace) -> int:
     uploads = _load(args)
     with open_link(args) as link, ProgressBars(enabled=not args.quiet) as bars:
-        check_distance(link, uploads[-1][1], max_distance_m=args.max_distance, force=args.force)
+        fix = vehicle_fix_or_warn(link)
+        if fix is not None:
+            check_distance(fix, uploads[-1][1], max_distance_m=args.max_distance,
+                           force=args.force)
+            for label, fence_items in uploads:
+                if label == "fence":
+                    check_inside_fence(fix, Fence.from_mission(fence_items), force=args.force)
         for label, mission in uploads:
             if label == "mission":
                 mission = link.mission_for_vehicle(mission)

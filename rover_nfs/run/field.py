@@ -17,6 +17,14 @@ route is planned with ``clearance_m`` plus the vehicle's ``WP_RADIUS``, so the t
 keeps ``clearance_m``. Planning also checks where the vehicle stands (see
 :mod:`rover_nfs.run.position`): on the map, inside its boundary, clear of every obstacle, and at
 the start given, if one is; the run checks it again before arming.
+
+Planning also reads the vehicle's own safety state (:attr:`FieldRun.safety`: its fence,
+failsafes, home and rally points, :mod:`rover_nfs.run.vehicle_safety`), and the route is
+checked against it before anything is uploaded or armed (:meth:`FieldRun.check_safety`,
+:mod:`rover_nfs.run.safety`): a route the vehicle's enabled fence would breach, or an RTL line
+through an obstacle, is refused (``UnsafeRunError``) unless ``force``. Every parameter the run
+sets is put back by :meth:`FieldRun.restore_params` (called by :meth:`FieldRun.close`), unless
+``keep_params`` or the rover may still be moving.
 """
 
 from __future__ import annotations
@@ -28,19 +36,19 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any
 
-from rover_nfs.errors import LinkError, MapError, NoRouteError
+from rover_nfs.errors import InputError, LinkError, MapError, NoRouteError
 from rover_nfs.geodesy import LocalFrame
 from rover_nfs.link import TransferMethod, UploadReport, VehicleLink, connect
 from rover_nfs.link.loop import drive
 from rover_nfs.link.signing import load_signing_key
 from rover_nfs.maps.model import Map
-from rover_nfs.mission import Mission, dump_waypoints, map_to_fence, route_to_mission
+from rover_nfs.mission import Fence, Mission, dump_waypoints, map_to_fence, route_to_mission
 from rover_nfs.planning import Planner, PreparedMap, Route, plan, prepare
 from rover_nfs.protocol.commands import RoverMode
 from rover_nfs.protocol.exchanges import ModeChange
 from rover_nfs.run.corners import CornerAllowance, corner_allowance
 from rover_nfs.run.driver import RunResult, run_sequencer
-from rover_nfs.run.params import read_params, set_param
+from rover_nfs.run.params import ParamChanges, RestoreReport, read_params
 from rover_nfs.run.position import (
     VehicleFix,
     VehiclePositionError,
@@ -50,11 +58,16 @@ from rover_nfs.run.position import (
 )
 from rover_nfs.run.progress import MissionRoute
 from rover_nfs.run.record import write_run_record
+from rover_nfs.run.safety import HOLD_ACTION, VehicleSafety, check_before_arming
 from rover_nfs.run.sequencer import Event, RunConfig, RunSequencer
+from rover_nfs.run.vehicle_safety import read_vehicle_safety
 
 __all__ = ["FieldRun", "hold"]
 
 Point = tuple[float, float]
+
+#: The choices of ``fence_action`` and ``failsafe_action``: keep the vehicle's, or HOLD.
+ACTION_CHOICES = ("keep", "hold")
 
 
 def hold(link: VehicleLink, *, timeout_s: float = 10.0) -> None:
@@ -82,6 +95,10 @@ class FieldRun:
         fence: bool = False,
         run_config: RunConfig | None = None,
         transfer: TransferMethod | str = TransferMethod.AUTO,
+        force: bool = False,
+        fence_action: str = "keep",
+        failsafe_action: str = "keep",
+        keep_params: bool = False,
     ) -> None:
         if map_.origin is None:
             raise MapError("the map has no geographic origin, so its routes cannot become a "
@@ -106,6 +123,26 @@ class FieldRun:
         self.fix: VehicleFix | None = None
         self.uploads: list[UploadReport] = []
         self.warnings: list[str] = []
+        #: Run even when the vehicle's fence or failsafe makes it unsafe (warnings instead).
+        self.force = force
+        #: ``"hold"``: FENCE_ACTION / FS_ACTION 2 (HOLD) for the run; ``"keep"``: the vehicle's.
+        self.fence_action = _action_choice(fence_action, "fence_action")
+        self.failsafe_action = _action_choice(failsafe_action, "failsafe_action")
+        #: Leave the parameters the run sets as set, instead of putting them back at the end.
+        self.keep_params = keep_params
+        #: The vehicle's own safety state as read when planning (``None``: not read yet).
+        self.safety: VehicleSafety | None = None
+        #: Every vehicle parameter read (``None``: the vehicle does not have it).
+        self.vehicle_params: dict[str, float | None] = {}
+        #: The parameters the run set, with their old values, to put back at the end.
+        self.param_changes = ParamChanges(link)
+        #: False while the rover may be moving (from the start of a run until it is seen in
+        #: HOLD, at its goal, or disarmed): parameters are only put back when it is stopped.
+        self.rover_known_stopped = True
+        #: What :meth:`restore_params` did (``None``: not yet).
+        self.restore_report: RestoreReport | None = None
+        self._map_fence: Fence | None = None
+        self._safety_checked = False
 
     @classmethod
     def connect(cls, url: str, map_: Map, *, target_system: int | None = None,
@@ -131,7 +168,29 @@ class FieldRun:
         self.close()
 
     def close(self) -> None:
-        self.link.close()
+        """Put back the parameters the run set (see :meth:`restore_params`), close the link."""
+        try:
+            if self.param_changes.changes:
+                self.restore_params()
+        finally:
+            self.link.close()
+
+    def restore_params(self) -> RestoreReport:
+        """Put back every parameter the run set, last set first, unless ``keep_params``, or
+        the rover may still be moving (a run that did not end in HOLD, at its goal or
+        disarmed: a lost link, say), when they are left as set and the report says why.
+        ``restore_report.lines()`` says what was done."""
+        if self.keep_params:
+            report = self.param_changes.keep("--keep-params")
+        elif not self.rover_known_stopped:
+            report = self.param_changes.keep(
+                "the rover may still be moving (the run did not end in HOLD or at its goal), "
+                "and changing them now could change what it does; set them back once it is "
+                "stopped")
+        else:
+            report = self.param_changes.restore()
+        self.restore_report = report
+        return report
 
     # -- steps ---------------------------------------------------------------------------------
 
@@ -153,8 +212,9 @@ class FieldRun:
         """Read ``WP_RADIUS``, ``WP_SPEED`` and ``ATC_STR_RAT_MAX`` (setting ``WP_RADIUS`` first
         when given) and work out the clearance to add at corners."""
         if wp_radius_m is not None:
-            set_param(self.link, "WP_RADIUS", wp_radius_m)
+            self.param_changes.set("WP_RADIUS", wp_radius_m)
         values = read_params(self.link, ["WP_RADIUS", "WP_SPEED", "ATC_STR_RAT_MAX"])
+        self.vehicle_params.update(values)
         speed = self.speed_m_s or values["WP_SPEED"] or None
         self.allowance = corner_allowance(values["WP_RADIUS"], speed_m_s=speed,
                                           turn_rate_deg_s=values["ATC_STR_RAT_MAX"])
@@ -191,7 +251,49 @@ class FieldRun:
         self.mission = self.link.mission_for_vehicle(route_to_mission(
             self.route, self.frame, home_seq0=True, alt_m=self.alt_m, speed_m_s=self.speed_m_s))
         self.mission_route = MissionRoute.from_mission(self.mission, self.frame, begin)
+        if self.safety is None:
+            self.read_safety()
+        self._safety_checked = False
         return self.route
+
+    # -- the vehicle's own safety state --------------------------------------------------------
+
+    def read_safety(self) -> VehicleSafety:
+        """Read the vehicle's fence, rally points, failsafe and fence parameters and home."""
+        self.safety = read_vehicle_safety(self.link, transfer=self.transfer)
+        self.vehicle_params.update(self.safety.params)
+        return self.safety
+
+    @property
+    def map_fence(self) -> Fence:
+        """The map as a geofence (boundary and obstacles grown by ``clearance_m``)."""
+        if self._map_fence is None:
+            self._map_fence = map_to_fence(self.map, clearance_m=self.clearance_m,
+                                           frame=self.frame)
+        return self._map_fence
+
+    @property
+    def run_safety(self) -> VehicleSafety:
+        """The vehicle's safety state as this run leaves it (the map's fence with ``fence``,
+        HOLD actions with ``fence_action``/``failsafe_action`` ``"hold"``)."""
+        if self.safety is None:
+            raise RuntimeError("plan() first: the vehicle's safety state is read when planning")
+        return self.safety.for_run(
+            fence=self.map_fence if self.fence else None,
+            fence_action=HOLD_ACTION if self.fence_action == "hold" else None,
+            failsafe_action=HOLD_ACTION if self.failsafe_action == "hold" else None)
+
+    def check_safety(self) -> list[str]:
+        """Check the planned route against :attr:`run_safety` (see
+        :func:`~rover_nfs.run.safety.check_before_arming`): raises ``UnsafeRunError`` (exit
+        code 12) unless ``force``; returns the warnings (also added to ``warnings``)."""
+        if self.route is None:
+            raise RuntimeError("plan() first: there is no route to check")
+        found = check_before_arming(self.run_safety, self.map, self.route.points, self.frame,
+                                    force=self.force)
+        self.warnings.extend(w for w in found if w not in self.warnings)
+        self._safety_checked = True
+        return found
 
     def _check_planning_start(self, here: Point) -> None:
         """The route is planned further from the obstacles than the vehicle must keep (the
@@ -237,13 +339,21 @@ class FieldRun:
         verified by read-back unless ``verify`` is False (by MAVFTP always)."""
         if self.mission is None:
             raise RuntimeError("plan() first: there is no mission to upload")
+        if not self._safety_checked:
+            self.check_safety()
+        assert self.safety is not None  # read by plan()
         self.uploads = [self.link.upload(self.mission, verify=verify, progress=progress,
                                          transfer=self.transfer)]
+        # The stopping actions go first, so that the fence is never enabled with the old one.
+        for name, choice in (("FENCE_ACTION", self.fence_action),
+                             ("FS_ACTION", self.failsafe_action)):
+            if choice == "hold":
+                self.param_changes.set(name, HOLD_ACTION, before=self.safety.value(name))
         if self.fence:
-            fence = map_to_fence(self.map, clearance_m=self.clearance_m, frame=self.frame)
-            self.uploads.append(self.link.upload(fence.to_mission(), verify=verify,
+            self.uploads.append(self.link.upload(self.map_fence.to_mission(), verify=verify,
                                                  progress=progress, transfer=self.transfer))
-            set_param(self.link, "FENCE_ENABLE", 1.0)
+            self.param_changes.set("FENCE_ENABLE", 1.0,
+                                   before=self.safety.value("FENCE_ENABLE"))
         return self.uploads
 
     def start(
@@ -263,6 +373,8 @@ class FieldRun:
         """
         if self.mission is None or self.mission_route is None:
             raise RuntimeError("plan() and upload() first")
+        if not self._safety_checked:
+            self.check_safety()
         if self.already_at_goal:
             return RunResult("complete", None, f"already at the goal ({self.goal_distance_m:.1f} m "
                              f"from it, within {self.acceptance_radius_m:g} m)", 0.0)
@@ -273,8 +385,13 @@ class FieldRun:
             first_item_seq=1 if self.mission.home_seq0 else 0,
             config=replace(self.run_config, acceptance_radius_m=self.acceptance_radius_m),
         )
-        return run_sequencer(self.link, sequencer, frame=self.frame, on_event=on_event,
-                             on_tick=on_tick, stop_requested=stop_requested)
+        self.rover_known_stopped = False
+        result = run_sequencer(self.link, sequencer, frame=self.frame, on_event=on_event,
+                               on_tick=on_tick, stop_requested=stop_requested)
+        # At its goal, seen in HOLD, or disarmed by its last heartbeat: it is not driving.
+        self.rover_known_stopped = (result.outcome == "complete" or result.holding
+                                    or not sequencer.state.armed)
+        return result
 
     def stop(self, *, timeout_s: float = 10.0) -> None:
         """HOLD now (outside :meth:`start`, e.g. from a script's own error handling)."""
@@ -308,3 +425,9 @@ class FieldRun:
             },
             planning_clearance_m=self.planning_clearance_m,
         )
+
+
+def _action_choice(value: str, name: str) -> str:
+    if value not in ACTION_CHOICES:
+        raise InputError(f"expected one of {', '.join(ACTION_CHOICES)}", field=name, value=value)
+    return value
