@@ -106,15 +106,18 @@ def register(subparsers: Any) -> None:
     parser.set_defaults(handler=run)
 
 
-def _load(args: argparse.Namespace) -> list[tuple[str, Mission]]:
-    """What to upload, in order (fence, rally points, mission); read before connecting."""
+def _load(args: argparse.Namespace) -> tuple[list[tuple[str, Mission]], Fence | None]:
+    """What to upload, in order (fence, rally points, mission), and the fence among them (with
+    its zones' names, for messages); read before connecting."""
     uploads: list[tuple[str, Mission]] = []
+    fence: Fence | None = None
     if Path(args.file).suffix.lower() == ".plan":
         plan = load_plan(args.file)
         mission = plan.mission
         if plan.fence is not None and (plan.fence.polygons or plan.fence.circles) and (
                 not args.fence_map):
-            uploads.append(("fence", plan.fence.to_mission()))
+            fence = plan.fence
+            uploads.append(("fence", fence.to_mission()))
         if plan.rally is not None and plan.rally.points:
             uploads.append(("rally", plan.rally.to_mission()))
     else:
@@ -125,7 +128,7 @@ def _load(args: argparse.Namespace) -> list[tuple[str, Mission]]:
                              frame=map_frame(map_, args.fence_map))
         uploads.insert(0, ("fence", fence.to_mission()))
     uploads.append(("mission", mission))
-    return uploads
+    return uploads, fence
 
 
 def vehicle_fix_or_warn(link: VehicleLink) -> VehicleFix | None:
@@ -171,15 +174,14 @@ def check_inside_fence(fix: VehicleFix, fence: Fence, *, force: bool) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    uploads = _load(args)
+    uploads, fence = _load(args)
     with open_link(args) as link, ProgressBars(enabled=not args.quiet) as bars:
         fix = vehicle_fix_or_warn(link)
         if fix is not None:
             check_distance(fix, uploads[-1][1], max_distance_m=args.max_distance,
                            force=args.force)
-            for label, fence_items in uploads:
-                if label == "fence":
-                    check_inside_fence(fix, Fence.from_mission(fence_items), force=args.force)
+            if fence is not None:
+                check_inside_fence(fix, fence, force=args.force)
         for label, mission in uploads:
             if label == "mission":
                 mission = link.mission_for_vehicle(mission)

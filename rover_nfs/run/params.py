@@ -30,14 +30,23 @@ __all__ = ["ParamChanges", "RestoreReport", "read_params", "read_params_if_prese
 
 class _UntilQuiet:
     """A :class:`ParamExchange` that also ends once the vehicle has answered something and then
-    nothing more for ``quiet_s`` (requests repeated meanwhile): the names still unanswered are
-    ones it does not have. Without any answer it waits for the exchange's own timeout."""
+    nothing more for a quiet time (requests repeated meanwhile): the names still unanswered are
+    ones it does not have. The quiet time is ``quiet_s``, or four times as long as the vehicle
+    took to give its last answer if that is longer (a slow radio). Without any answer it waits
+    for the exchange's own timeout."""
 
-    def __init__(self, exchange: ParamExchange, *, quiet_s: float) -> None:
+    def __init__(self, exchange: ParamExchange, *, quiet_s: float, now_s: float) -> None:
         self.exchange = exchange
-        self.quiet_s = quiet_s
+        self.min_quiet_s = quiet_s
+        self.started_s = now_s
         self._last_answer_s: float | None = None
         self._quiet = False
+
+    @property
+    def quiet_s(self) -> float:
+        if self._last_answer_s is None:
+            return self.min_quiet_s
+        return max(self.min_quiet_s, 4.0 * (self._last_answer_s - self.started_s))
 
     @property
     def finished(self) -> bool:
@@ -78,7 +87,8 @@ def _exchange(link: VehicleLink, names: list[str], make: Callable[[str], Message
     exchange = ParamExchange((link.vehicle.system_id, link.vehicle.component_id), names, make,
                              now_s=link.clock(), timeout_s=timeout_s,
                              retry_interval_s=retry_interval_s, accepts=accepts)
-    machine = exchange if quiet_s is None else _UntilQuiet(exchange, quiet_s=quiet_s)
+    machine = exchange if quiet_s is None else _UntilQuiet(exchange, quiet_s=quiet_s,
+                                                           now_s=link.clock())
     if drive(link.connection, machine, clock=link.clock, heartbeat=link.heartbeat):
         raise KeyboardInterrupt
     return exchange
@@ -105,14 +115,15 @@ def read_params(link: VehicleLink, names: Iterable[str], *, timeout_s: float = 5
 
 
 def read_params_if_present(link: VehicleLink, names: Iterable[str], *, timeout_s: float = 5.0,
-                           retry_interval_s: float = 0.25,
-                           quiet_s: float = 0.75) -> dict[str, float | None]:
+                           retry_interval_s: float = 0.1,
+                           quiet_s: float = 0.3) -> dict[str, float | None]:
     """The vehicle's values of ``names``, ``None`` for each it does not have.
 
     ArduPilot does not answer a request for a name it lacks, so a name still unanswered
-    ``quiet_s`` after the vehicle's last answer (asked again every ``retry_interval_s``) is
-    taken as missing. A vehicle that answers nothing within ``timeout_s`` is a
-    :class:`LinkError`: silence says nothing about its parameters.
+    ``quiet_s`` after the vehicle's last answer (or four times as long as that answer took to
+    come, if longer), asked again every ``retry_interval_s`` meanwhile, is taken as missing.
+    A vehicle that answers nothing within ``timeout_s`` is a :class:`LinkError`: silence
+    says nothing about its parameters.
     """
     wanted = list(dict.fromkeys(names))
     exchange = _exchange(link, wanted, _read_request(link), timeout_s=timeout_s,

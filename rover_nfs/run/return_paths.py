@@ -151,6 +151,44 @@ def _projected_range(a: Point, b: Point, target: Point,
     return (min(fractions), max(fractions)) if fractions else (0.0, 1.0)
 
 
+def _collinear_range(a: Point, b: Point, target: Point,
+                     obstacle: Polygon) -> tuple[float, float] | None:
+    """For a piece a→b on one line with its target, the fractions whose segment to the target
+    passes through the obstacle's interior (``None``: none). On that line a point is
+    ``a + u (b - a)``; the segment from fraction s to the target covers u between s and the
+    target's u, and enters an inside interval (u0, u1) when the two overlap."""
+    ab = (b[0] - a[0], b[1] - a[1])
+    length2 = ab[0] ** 2 + ab[1] ** 2
+    if length2 == 0.0:  # one point: its segment to the target is all there is
+        inside = LineString([a, target]).intersection(obstacle).difference(obstacle.boundary)
+        return (0.0, 1.0) if inside.length > 1e-9 else None
+
+    def u_of(p: tuple[float, ...]) -> float:
+        return ((p[0] - a[0]) * ab[0] + (p[1] - a[1]) * ab[1]) / length2
+
+    hull = LineString(sorted([a, b, target], key=u_of))
+    u_target = u_of(target)
+    ranges = []
+    for piece in _line_pieces(hull.intersection(obstacle).difference(obstacle.boundary)):
+        u0, u1 = sorted(u_of(c) for c in (piece.coords[0], piece.coords[-1]))
+        if u_target >= u1:
+            low, high = 0.0, min(u1, 1.0)
+        elif u_target <= u0:
+            low, high = max(u0, 0.0), 1.0
+        else:
+            low, high = 0.0, 1.0
+        if low < high:
+            ranges.append((low, high))
+    if not ranges:
+        return None
+    return (min(r[0] for r in ranges), max(r[1] for r in ranges))
+
+
+def _line_pieces(geometry: object) -> list[LineString]:
+    parts = getattr(geometry, "geoms", [geometry])
+    return [p for p in parts if isinstance(p, LineString) and p.length > 1e-9]
+
+
 def blocked_returns(map_: Map, route: Sequence[Point], rule: RallyRule) -> list[BlockedReturn]:
     """Every (piece of the route, obstacle) where RTL's straight line from the route to its
     target enters the obstacle, in route order; empty when every line keeps out of them."""
@@ -166,15 +204,12 @@ def blocked_returns(map_: Map, route: Sequence[Point], rule: RallyRule) -> list[
             goal = targets[target]
             sweep = Polygon([p0, p1, goal])
             degenerate = sweep.area <= _AREA_EPS_M2
-            line = LineString([p0, p1, goal]) if degenerate else None
             for obstacle in map_.obstacles:
                 if degenerate:
-                    assert line is not None
-                    inside = line.intersection(obstacle.polygon).difference(
-                        obstacle.polygon.boundary)
-                    if inside.length <= 1e-9:
+                    found_range = _collinear_range(p0, p1, goal, obstacle.polygon)
+                    if found_range is None:
                         continue
-                    s0, s1 = 0.0, 1.0  # on one line with the target: say the whole piece
+                    s0, s1 = found_range
                 else:
                     overlap = sweep.intersection(obstacle.polygon)
                     if overlap.area <= _AREA_EPS_M2:

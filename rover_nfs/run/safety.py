@@ -37,6 +37,7 @@ from rover_nfs.geodesy import GeoOrigin, LocalFrame
 from rover_nfs.maps.model import Map
 from rover_nfs.mission.fence import Fence, Rally
 from rover_nfs.run.fence_zones import Zone, first_breach, zones_of
+from rover_nfs.run.position import describe_xy
 from rover_nfs.run.return_paths import RallyRule, blocked_returns
 
 __all__ = [
@@ -78,6 +79,9 @@ ASSUMED_WHEN_UNKNOWN: Mapping[str, float] = MappingProxyType({
     "FS_ACTION": 1.0, "FS_GCS_ENABLE": 1.0, "FS_TIMEOUT": 5.0, "FS_THR_ENABLE": 1.0,
     "RALLY_INCL_HOME": 1.0, "RALLY_LIMIT_KM": 0.3,
 })
+
+#: How many blocked obstacles a refusal names (the rest are counted).
+_OBSTACLES_SHOWN = 3
 
 _FENCE_TYPE_CIRCLE = 2  # bit 1: FENCE_RADIUS around home
 _FENCE_TYPE_POLYGON = 4  # bit 2: the inclusion/exclusion polygons and circles uploaded
@@ -268,7 +272,7 @@ class VehicleSafety:
 
 def _at(frame: LocalFrame, xy: Point) -> str:
     lat, lon = frame.to_latlon(*xy)
-    return f"({xy[0]:.1f}, {xy[1]:.1f}) m ({float(lat):.7f}, {float(lon):.7f})"
+    return f"{describe_xy(xy)} m ({float(lat):.7f}, {float(lon):.7f})"
 
 
 def check_vehicle_in_zones(zones: Sequence[Zone], vehicle_xy: Point,
@@ -348,13 +352,16 @@ def _return_problems(safety: VehicleSafety, map_: Map, route: Sequence[Point],
         return []
     names = rule.names()
     shown: dict[str, str] = {}
-    for b in blocked:  # the first stretch of the route per obstacle
-        if b.obstacle_id in shown:
+    for b in blocked:  # the first stretch of the route per obstacle, the first few obstacles
+        if b.obstacle_id in shown or len(shown) == _OBSTACLES_SHOWN:
             continue
         shown[b.obstacle_id] = (
             f"from the route between {b.from_m:.1f} m and {b.to_m:.1f} m along it (first at "
             f"{_at(frame, b.first_point)}), the straight line to {names[b.target]} "
             f"{_at(frame, b.target_point)} goes through obstacle {b.obstacle_id!r}")
+    more = len({b.obstacle_id for b in blocked}) - len(shown)
+    if more:
+        shown["..."] = f"{more} more obstacle{'s' if more != 1 else ''} likewise"
     fixes = []
     if safety.fence_stops_straight:
         fixes.append("--fence-action hold (FENCE_ACTION 2 for the run)")
