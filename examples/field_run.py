@@ -40,6 +40,9 @@ CLEARANCE_M = 1.5
 SPEED_M_S: float | None = 1.5
 #: Upload the map as a geofence too (exclusion zones around the obstacles) and enable it.
 FENCE = True
+#: "hold": a fence breach stops the rover (FENCE_ACTION 2 for the run, put back at the end)
+#: instead of RTL's straight line home, which can cross an obstacle; "keep": the rover's own.
+FENCE_ACTION = "hold"
 #: MAVLink 2 signing: a key file (32 bytes, or 64 hex digits) or a passphrase; None: unsigned.
 SIGNING_KEY: str | None = None
 # -----------------------------------------------------------------------------------------
@@ -57,7 +60,7 @@ def main() -> int:
     try:
         field = load_map(args.map)
         with FieldRun.connect(args.connect, field, clearance_m=CLEARANCE_M,
-                              speed_m_s=SPEED_M_S, fence=FENCE,
+                              speed_m_s=SPEED_M_S, fence=FENCE, fence_action=FENCE_ACTION,
                               signing_key=SIGNING_KEY) as run:
             print(f"connected: {run.link.vehicle.describe()}")
             warning = run.link.signing_warning()
@@ -66,6 +69,8 @@ def main() -> int:
             route = run.plan(goal=GOAL)
             print(f"route: {route.length_m:.1f} m, {len(route.points) - 2} corners "
                   f"(planned with {run.planning_clearance_m:g} m clearance)")
+            for line in run.run_safety.describe():  # the fence, failsafes, home, rally points
+                print(line)
             for upload in run.upload():
                 print(f"upload: {upload.summary}")
             result = run.start(on_event=report)

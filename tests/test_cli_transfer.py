@@ -75,7 +75,15 @@ def test_download_fence_needs_a_file_that_holds_one(tmp_path: Path, capsys) -> N
 
 
 def test_upload_download_clear_round_trip(start_rover, tmp_path: Path, capsys) -> None:  # noqa: F811
-    rover = start_rover(speedup=20.0)
+    # On the map's start: the simulated rover's own home lies in the fence around crate-1,
+    # and upload refuses a fence the vehicle stands in.
+    from rover_nfs.geodesy import LocalFrame
+    from rover_nfs.maps.io import load_map
+
+    field = load_map(FIELD_MAP)
+    assert field.origin is not None and field.start is not None
+    lat, lon = LocalFrame(field.origin).to_latlon(*field.start)
+    rover = start_rover(speedup=20.0, home=(float(lat), float(lon), field.origin.alt_m, 0.0))
     url = rover.endpoints[0]
     mission_file = tmp_path / "m.waypoints"
     assert main(["mission", FIELD_MAP, "--clearance", "1", "-o", str(mission_file)]) == 0

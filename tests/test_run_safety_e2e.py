@@ -125,22 +125,29 @@ def test_an_old_enabled_fence_the_route_would_leave_is_refused_before_arming(
     assert "Traceback" not in err
 
 
-def test_with_fence_and_fence_action_hold_the_maps_fence_replaces_it_and_params_go_back(
-        tmp_path: Path, capsys) -> None:
+def test_with_fence_and_fence_action_hold_the_maps_fence_replaces_it_and_params_go_back() -> None:
+    # FieldRun, as `run --fence --fence-action hold` (whose record's picture alone takes
+    # seconds to draw).
     map_ = load_example("paper")
-    with rover_on_start(map_) as rover:
+    with rover_on_start(map_, speedup=50.0, ekf_delay_s=1.0) as rover:
         _put_old_fence(rover.endpoints[0], map_)
         rover.set_param("FENCE_ENABLE", 1)
-        code = main(["run", "example:paper", "--connect", rover.endpoints[0], "--fence",
-                     "--fence-action", "hold", "--record", str(tmp_path / "rec"), "--quiet"])
+        with FieldRun(connect(rover.endpoints[0]), map_, fence=True,
+                      fence_action="hold") as run:
+            run.plan()
+            run.upload()
+            during = dict(rover.state.params)
+            result = run.start()
         state = rover.state
-    out, err = capsys.readouterr()
-    assert code == ExitCode.OK, out + err
+    assert result.outcome == "complete", result
     assert state.mission_complete and not state.collisions
     assert len(state.fence_items) > 4  # the map's boundary and obstacles, not the old fence
+    assert (during["FENCE_ACTION"], during["FENCE_ENABLE"]) == (2, 1)
     assert state.params["FENCE_ACTION"] == 1 and state.params["FENCE_ENABLE"] == 1
-    assert "for this run: FENCE_ACTION 2 (Hold) for the run (--fence-action)" in out
-    assert "parameters put back: FENCE_ACTION 1" in out
+    assert "for this run: FENCE_ACTION 2 (Hold) for the run (--fence-action), put back " \
+           "afterwards" in run.run_safety.describe()
+    assert run.restore_report is not None
+    assert run.restore_report.lines() == ["parameters put back: FENCE_ACTION 1"]
 
 
 def test_an_rtl_line_through_an_obstacle_is_refused_and_wp_radius_goes_back(
@@ -159,6 +166,19 @@ def test_an_rtl_line_through_an_obstacle_is_refused_and_wp_radius_goes_back(
     assert "goes through obstacle 'obstacle-1'" in err and "--fence-action hold" in err
     assert params["WP_RADIUS"] == 1.0 and params["FENCE_ENABLE"] == 0
     assert "parameters put back: WP_RADIUS 1" in out
+
+
+def test_keep_params_leaves_what_the_run_set_and_says_so(tmp_path: Path, capsys) -> None:
+    map_ = load_example("paper")
+    with rover_on_start(map_) as rover:
+        code = main(["run", "example:paper", "--connect", rover.endpoints[0], "--fence",
+                     "--wp-radius", "1.5", "--keep-params", "--record", str(tmp_path / "rec"),
+                     "--quiet"])
+        params = rover.state.params
+    err = capsys.readouterr().err
+    assert code == ExitCode.UNSAFE_VEHICLE_SETTINGS
+    assert params["WP_RADIUS"] == 1.5
+    assert "warning: parameters left as the run set them (WP_RADIUS was 1): --keep-params" in err
 
 
 def test_a_stopped_run_puts_every_parameter_back(tmp_path: Path) -> None:

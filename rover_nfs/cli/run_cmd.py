@@ -89,7 +89,8 @@ exit codes:
 
 examples:
   rover-nfs run field.json --connect tcp:127.0.0.1:5760 --goal 120,40 --clearance 1.5
-  rover-nfs run field.json --connect /dev/ttyUSB0,57600 --goal-latlon -35.3621,149.1662 --fence
+  rover-nfs run field.json --connect /dev/ttyUSB0,57600 --goal-latlon -35.3621,149.1662 --fence \
+      --fence-action hold
 """
 
 
@@ -236,9 +237,10 @@ def execute(run: FieldRun, args: argparse.Namespace, *, record_dir: Path,
     finally:
         if run.param_changes.changes:
             report = run.restore_params()
-            for line in report.lines():
-                print(line if line.startswith("parameters put back") else f"warning: {line}",
-                      file=sys.stdout if line.startswith("parameters put back") else sys.stderr)
+            if report.restored:
+                print(report.lines()[0])
+            for line in report.lines()[1 if report.restored else 0:]:
+                print(f"warning: {line}", file=sys.stderr)
 
 
 def _execute(run: FieldRun, args: argparse.Namespace, *, record_dir: Path,
