@@ -371,3 +371,22 @@ def test_the_zone_polygons_are_the_fence_polygons_in_local_metres() -> None:
     assert zone.polygon is not None
     assert zone.polygon.symmetric_difference(Polygon([(0, 0), (50, 0), (50, 60), (0, 60)])
                                              ).area < 1e-3
+
+
+def test_the_circular_fence_around_home_is_checked_with_its_radius() -> None:
+    state = safety(FENCE_TYPE=2.0, FENCE_RADIUS=50.0, FENCE_ACTION=2.0)
+    with pytest.raises(UnsafeRunError) as raised:
+        check_before_arming(state, shed_map(), [(10.0, 10.0), (90.0, 10.0)], FRAME)
+    text = str(raised.value)
+    assert "outside the circular fence (FENCE_RADIUS 50 m around home)" in text
+    assert f"{math.sqrt(50.0 ** 2 - 10.0 ** 2) - 10.0:.1f} m along the route" in text
+    # Polygons are not enforced without FENCE_TYPE bit 2.
+    assert check_before_arming(safety(FENCE_TYPE=2.0, FENCE_ACTION=2.0, fence=OLD_FENCE),
+                               shed_map(), [(10.0, 10.0), (90.0, 10.0)], FRAME) == []
+
+
+def test_what_could_not_be_read_is_said_and_warned_about() -> None:
+    state = safety(FENCE_ACTION=2.0, notes=("the vehicle's rally could not be read (x)",))
+    assert state.describe()[-1] == "note: the vehicle's rally could not be read (x)"
+    assert check_before_arming(state, shed_map(), [(10.0, 10.0), (40.0, 10.0)], FRAME) == [
+        "the vehicle's rally could not be read (x)"]

@@ -96,7 +96,8 @@ class VehicleSafety:
     """What the vehicle would do on its own: ``params`` (each of :data:`SAFETY_PARAMS`,
     ``None`` when it does not have it), the ``fence`` and ``rally`` points it holds, ``home``
     (lat_deg, lon_deg; ``None``: not reported). ``changes`` says, in words, what the run
-    changes (empty for the state as read); ``fence_from_map``: the fence is the map's."""
+    changes (empty for the state as read); ``fence_from_map``: the fence is the map's;
+    ``notes`` what could not be read."""
 
     params: Mapping[str, float | None] = field(default_factory=dict)
     fence: Fence = field(default_factory=Fence)
@@ -104,6 +105,7 @@ class VehicleSafety:
     home: tuple[float, float] | None = None
     changes: tuple[str, ...] = ()
     fence_from_map: bool = False
+    notes: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "params", MappingProxyType(dict(self.params)))
@@ -219,6 +221,7 @@ class VehicleSafety:
             f" ({self.shown('RALLY_LIMIT_KM')}, {self.shown('RALLY_INCL_HOME')})"
             if count else ""))
         lines += [f"for this run: {change}" for change in self.changes]
+        lines += [f"note: {note}" for note in self.notes]
         return lines
 
     def to_dict(self) -> dict[str, Any]:
@@ -236,6 +239,7 @@ class VehicleSafety:
             "rally_points": [[p.lat_deg, p.lon_deg] for p in self.rally.points],
             "home": list(self.home) if self.home is not None else None,
             "changes": list(self.changes),
+            "notes": list(self.notes),
         }
 
     # -- geometry in a map's frame -------------------------------------------------------------
@@ -386,7 +390,7 @@ def check_before_arming(safety: VehicleSafety, map_: Map, route: Sequence[Point]
         return []
     zones = safety.zones(frame)
     problems: list[str] = []
-    warnings: list[str] = []
+    warnings: list[str] = list(safety.notes)
     if safety.fence_from_map:
         problems += [f"{p} of the map's fence: ArduPilot would breach it as soon as it is "
                      "enabled" for p in check_vehicle_in_zones(zones, route[0], frame)]

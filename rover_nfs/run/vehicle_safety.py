@@ -11,21 +11,25 @@ run sequencer does). The value it makes and the checks on it are
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Callable
+from typing import Any, TypeVar
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from rover_nfs.link import TransferMethod, VehicleLink
 from rover_nfs.link.loop import drive
+from rover_nfs.mission.errors import FenceError
 from rover_nfs.mission.fence import Fence, Rally
-from rover_nfs.mission.model import MissionType
+from rover_nfs.mission.model import Mission, MissionType
 from rover_nfs.protocol.commands import request_message_command
+from rover_nfs.protocol.errors import VehicleRejectedError
 from rover_nfs.run.params import read_params_if_present
 from rover_nfs.run.safety import SAFETY_PARAMS, VehicleSafety
 
 __all__ = ["HomeWait", "read_home", "read_vehicle_safety"]
 
 Message = Any
+T = TypeVar("T")
 
 
 class HomeWait:
@@ -91,7 +95,20 @@ def read_vehicle_safety(link: VehicleLink, *,
                         home_timeout_s: float = 3.0) -> VehicleSafety:
     """The vehicle's fence, rally points, safety parameters and home, as it holds them now."""
     params = read_params_if_present(link, SAFETY_PARAMS)
-    fence = Fence.from_mission(link.download(MissionType.FENCE, transfer=transfer))
-    rally = Rally.from_mission(link.download(MissionType.RALLY, transfer=transfer))
+    notes: list[str] = []
+    fence = _download(link, MissionType.FENCE, Fence.from_mission, Fence(), transfer, notes)
+    rally = _download(link, MissionType.RALLY, Rally.from_mission, Rally(), transfer, notes)
     home = read_home(link, timeout_s=home_timeout_s)
-    return VehicleSafety(params=params, fence=fence, rally=rally, home=home)
+    return VehicleSafety(params=params, fence=fence, rally=rally, home=home, notes=tuple(notes))
+
+
+def _download(link: VehicleLink, mission_type: MissionType, decode: Callable[[Mission], T],
+              empty: T, transfer: TransferMethod | str, notes: list[str]) -> T:
+    """The vehicle's list of ``mission_type`` decoded; one it refuses to give (built without
+    fences or rally points) or that does not decode is noted, and taken as empty."""
+    try:
+        return decode(link.download(mission_type, transfer=transfer))
+    except (VehicleRejectedError, FenceError) as error:
+        notes.append(f"the vehicle's {mission_type.word} could not be read ({error}): the run "
+                     "was not checked against it")
+        return empty
