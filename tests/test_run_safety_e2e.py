@@ -14,6 +14,7 @@ from shapely.geometry import box
 
 from rover_nfs.cli.exit_codes import ExitCode
 from rover_nfs.cli.main import main
+from rover_nfs.errors import InputError, LinkError
 from rover_nfs.examples import load_example
 from rover_nfs.geodesy import LocalFrame
 from rover_nfs.link import VehicleLink, connect, find_vehicle
@@ -22,7 +23,7 @@ from rover_nfs.maps.io import save_map
 from rover_nfs.maps.model import Map, Obstacle
 from rover_nfs.mission.fence import Fence, FencePolygon, Rally, RallyPoint
 from rover_nfs.run import FieldRun
-from rover_nfs.run.params import ParamChanges
+from rover_nfs.run.params import ParamChanges, RestoreReport, read_params_if_present
 from rover_nfs.run.vehicle_safety import read_vehicle_safety
 
 HOME = (-35.363262, 149.165237, 584.0)
@@ -81,6 +82,36 @@ def test_parameters_stay_as_set_while_the_rover_may_be_moving() -> None:
     assert report.kept == [("WP_RADIUS", 2.0)] and not report.restored
     assert "the rover may still be moving" in report.lines()[0]
     assert sim.params["WP_RADIUS"] == 3.0  # type: ignore[attr-defined]
+
+
+def test_a_parameter_the_vehicle_lacks_costs_a_quiet_time_not_the_timeout() -> None:
+    link, _sim = memory_link()
+    started_s = link.clock()
+    values = read_params_if_present(link, ["WP_RADIUS", "FS_THR_ENABLE"], timeout_s=5.0)
+    assert values == {"WP_RADIUS": 2.0, "FS_THR_ENABLE": None}
+    assert link.clock() - started_s < 0.5  # on the test clock: 0.3 s after the last answer
+
+
+def test_a_vehicle_that_answers_no_parameter_is_a_link_error() -> None:
+    link, _sim = memory_link()
+    with pytest.raises(LinkError, match="did not answer for parameter"):
+        read_params_if_present(link, ["NOT_A_PARAM"], timeout_s=2.0)
+
+
+def test_the_restore_report_says_what_went_back_what_could_not_and_what_was_kept() -> None:
+    report = RestoreReport(restored=[("WP_RADIUS", 2.0)],
+                           failed=[("FENCE_ACTION", 1.0, "the vehicle did not answer")])
+    assert report.lines() == ["parameters put back: WP_RADIUS 2",
+                              "could not put FENCE_ACTION back to 1: the vehicle did not answer"]
+    kept = RestoreReport(kept=[("FS_ACTION", 1.0)], reason="--keep-params")
+    assert kept.lines() == ["parameters left as the run set them (FS_ACTION was 1): "
+                            "--keep-params"]
+
+
+def test_an_unknown_action_choice_is_bad_input() -> None:
+    link, _sim = memory_link()
+    with pytest.raises(InputError, match="fence_action: expected one of keep, hold"):
+        FieldRun(link, load_example("paper"), fence_action="rtl")
 
 
 # -- over TCP, with the command line ------------------------------------------------------------

@@ -234,6 +234,7 @@ class FieldRun:
         The vehicle's position is checked first (:class:`VehiclePositionError`, exit code 10):
         it must stand on the map, inside its boundary, clear of every obstacle by the planning
         clearance, and within ``run_config.start_tolerance_m`` of ``start`` when one is given.
+        Then the vehicle's safety state is read (:attr:`safety`), for :meth:`check_safety`.
         """
         if self.allowance is None:
             self.corner_allowance()
@@ -251,8 +252,8 @@ class FieldRun:
         self.mission = self.link.mission_for_vehicle(route_to_mission(
             self.route, self.frame, home_seq0=True, alt_m=self.alt_m, speed_m_s=self.speed_m_s))
         self.mission_route = MissionRoute.from_mission(self.mission, self.frame, begin)
-        if self.safety is None:
-            self.read_safety()
+        # Read afresh for every plan: home follows a disarmed rover, and settings change.
+        self.read_safety()
         self._safety_checked = False
         return self.route
 
