@@ -13,8 +13,12 @@
   (it turns once within ``WP_RADIUS``) still keep the clearance asked for.
 - :mod:`~rover_nfs.run.progress` and :mod:`~rover_nfs.run.record`: the mission's waypoints and
   distance left, and the run record written at the end (plan, mission, driven track, picture).
-- :mod:`~rover_nfs.run.params`, :mod:`~rover_nfs.run.driver`: parameters, and the run, each
-  through the link's one loop.
+- :mod:`~rover_nfs.run.params`, :mod:`~rover_nfs.run.driver`: parameters (and putting back
+  those a run set), and the run, each through the link's one loop.
+- :mod:`~rover_nfs.run.vehicle_safety` reads the vehicle's own safety state (fence, failsafes,
+  home, rally points); :mod:`~rover_nfs.run.safety` holds it as a value and checks a route
+  against it before arming, with :mod:`~rover_nfs.run.fence_zones` (where a route first
+  breaks a fence zone) and :mod:`~rover_nfs.run.return_paths` (RTL's straight lines).
 - :mod:`~rover_nfs.run.field`: :class:`FieldRun`, the Python API for field run scripts.
 """
 
