@@ -122,6 +122,7 @@ class VehicleSafety:
         return ASSUMED_WHEN_UNKNOWN[name] if value is None else value
 
     def shown(self, name: str) -> str:
+        """``FENCE_ACTION 1``, or ``FS_THR_ENABLE unknown (taken as 1)``: for messages."""
         value = self.value(name)
         return (f"{name} {_g(value)}" if value is not None
                 else f"{name} unknown (taken as {_g(ASSUMED_WHEN_UNKNOWN[name])})")
