@@ -151,8 +151,9 @@ def test_a_fence_breach_that_only_reports_is_held_rather_than_driven_on() -> Non
     """FENCE_ACTION 0 reports a breach and lets the rover drive on in AUTO: the run holds it."""
     map_ = load_example("field")
     params = {"FENCE_TYPE": 2, "FENCE_RADIUS": 15.0, "FENCE_ACTION": 0, "FENCE_ENABLE": 1}
+    # Forced: the check before arming refuses this route (it leaves the enabled fence).
     with rover_on_start(map_, speedup=10.0, ekf_delay_s=1.0) as rover, FieldRun(
-            connect(rover.endpoints[0]), map_) as run:
+            connect(rover.endpoints[0]), map_, force=True) as run:
         for name, value in params.items():  # a fence around home that the route leaves
             set_param(run.link, name, value)
         run.plan()
