@@ -17,10 +17,11 @@ from rover_nfs.cli.exit_codes import ExitCode
 from rover_nfs.cli.run_cmd import add_run_arguments, execute, run_config
 from rover_nfs.cli.transfer_common import positive_number
 from rover_nfs.errors import LinkError
-from rover_nfs.examples import EXAMPLES, load_example
+from rover_nfs.examples import EXAMPLE_PREFIX, EXAMPLES, load_example
 from rover_nfs.geodesy import LocalFrame
 from rover_nfs.link import connect
 from rover_nfs.run.field import FieldRun
+from rover_nfs.run.record import RunRecord
 
 DESCRIPTION = """\
 Start the built-in simulated ArduPilot rover on a free local port (or on --listen), and for
@@ -28,6 +29,7 @@ each built-in map (the paper's two-obstacle scene, then a 30-obstacle field) run
 plan from where the rover stands, upload the mission, verify it, arm, AUTO, drive to the goal
 at --speedup, and write a run record with a picture of the planned route against the driven
 track. The simulated rover's collision monitor checks that it never touched an obstacle.
+Unlike run's, the demo's records are its own: a rerun replaces the previous one of each map.
 
 To watch with your own ground station, give the rover a known port, e.g. --listen
 tcp:127.0.0.1:5760, and connect to it (MAVProxy: --master tcp:127.0.0.1:5760; Mission
@@ -91,8 +93,9 @@ def register(subparsers: Any) -> None:
                         help="simulated seconds per wall second (default: 10)")
     parser.add_argument("--out", type=output_directory, default="rover-nfs-demo",
                         metavar="DIR",
-                        help="where the run records go, one folder per map; DIR is created "
-                             "if missing, but the folder it is in must exist "
+                        help="where the run records go, one folder per map (DIR/paper, "
+                             "DIR/field); a rerun replaces the demo's previous records there. "
+                             "DIR is created if missing, but the folder it is in must exist "
                              "(default: ./rover-nfs-demo)")
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
     add_run_arguments(parser)
@@ -129,10 +132,18 @@ def run(args: argparse.Namespace) -> int:
         with rover:
             print(f"simulated rover on {rover.endpoints[0]} (speed-up {args.speedup:g}: "
                   "times below are wall-clock)", flush=True)
-            link = connect(_client_url(rover.endpoints[0]), timeout_s=10.0)
+            # The demo's own folders: a rerun replaces its previous record of this map.
+            record = RunRecord.create(out / name, overwrite=True)
+            record.save_map(map_, f"{EXAMPLE_PREFIX}{name}")
+            try:
+                link = connect(_client_url(rover.endpoints[0]), timeout_s=10.0)
+            except BaseException:
+                record.abandon()
+                raise
             with FieldRun(link, map_, clearance_m=args.clearance, planner=args.planner,
                           speed_m_s=args.speed, run_config=run_config(args)) as field_run:
-                code = execute(field_run, args, record_dir=out / name, start=None, goal=None)
+                record.attach(field_run)
+                code = execute(field_run, args, record=record, start=None, goal=None)
             collisions = rover.state.collisions
         approach = None
         summary = out / name / "summary.json"
@@ -150,6 +161,7 @@ def run(args: argparse.Namespace) -> int:
             if approach < args.clearance - 1e-6:
                 code = max(code, ExitCode.VEHICLE_FAULT)
         worst = max(worst, ExitCode(code))
-    print(f"pictures and records: {out.resolve()}/<map>/route.png, summary.json, track.csv")
+    print(f"pictures and records: {out.resolve()}/<map>/route.png, summary.json, track.csv, "
+          "telemetry.tlog")
     return worst
 

@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import sys
 from collections.abc import Callable
-from datetime import datetime
-from pathlib import Path
 from typing import Any
 
 from rover_nfs.cli.arguments import (
@@ -26,12 +25,14 @@ from rover_nfs.cli.transfer_common import (
     open_link,
     positive_number,
 )
-from rover_nfs.errors import MapError
+from rover_nfs.errors import MapError, RoverNfsError
+from rover_nfs.maps.model import Map
 from rover_nfs.planning import Planner
 from rover_nfs.run.driver import RunResult
 from rover_nfs.run.field import FieldRun
 from rover_nfs.run.position import describe_xy
 from rover_nfs.run.progress import format_progress
+from rover_nfs.run.record import RunRecord
 from rover_nfs.run.sequencer import (
     Event,
     MissionComplete,
@@ -59,8 +60,11 @@ complete, position within WP_RADIUS of the goal), so one lost message does not h
 progress along the route for --stall-timeout seconds while standing still (or for
 --no-progress-timeout seconds at any speed) puts the rover in HOLD and ends the run with exit
 code 11; so do Ctrl-C (130), a link silent for --link-timeout seconds (5), and an error the
-vehicle reports (8). A run record (plan, mission, driven track, picture, summary) is written
-to --record (default: runs/<date-time>).
+vehicle reports (8). A run record is opened before the vehicle is contacted and finished
+whatever the end, in --record DIR (refused if it exists and is not empty) or in a new
+runs/<date-time> folder: the map, the plan, the mission and fence uploaded, a telemetry log
+(telemetry.tlog, as MAVProxy writes it), the driven track (CSV, streamed as it is driven;
+GPX, KML), a picture, and summary.json (how it ended, distance and time driven, ...).
 """
 
 EPILOG = """\
@@ -141,8 +145,9 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--fence", action="store_true",
                         help="also upload the map as a geofence and enable it")
     parser.add_argument("--record", metavar="DIR", type=output_directory,
-                        help="run record folder, created if missing; the folder it is in must "
-                             "exist (default: runs/<date-time>)")
+                        help="run record folder: created if missing, refused if it holds "
+                             "anything; the folder it is in must exist (default: a new "
+                             "runs/<date-time>, with -2, -3, ... if that exists)")
     add_run_arguments(parser)
     add_link_arguments(parser)
     add_transfer_argument(parser)
@@ -198,12 +203,41 @@ def _point(args: argparse.Namespace, run: FieldRun, name: str) -> tuple[float, f
     return point
 
 
-def execute(run: FieldRun, args: argparse.Namespace, *, record_dir: Path,
+def execute(run: FieldRun, args: argparse.Namespace, *, record: RunRecord,
             start: tuple[float, float] | None, goal: tuple[float, float] | None) -> int:
-    """Plan, upload, start, follow and record: what ``run`` and ``demo`` both do."""
+    """Plan, upload, start, follow and record: what ``run`` and ``demo`` both do.
+
+    ``record`` is written as the run goes and finished whatever the end: from the run's
+    result, or, when anything raised (Ctrl-C twice, a lost link, a bug), from the exception,
+    which then goes on up.
+    """
+    try:
+        result = _plan_upload_follow(run, args, record, start=start, goal=goal)
+    except BaseException as error:
+        _finish_record(run, record, error=error, exit_code=_exit_code_of(error))
+        raise
+    code = ExitCode.OK if result.outcome == "complete" else exit_code_for(result.kind)
+    _finish_record(run, record, result=result, exit_code=code)
+    if result.outcome == "complete" and not run.already_at_goal:
+        waypoints = len(run.route.points) - 1 if run.route is not None else 0
+        plural = "s" if waypoints != 1 else ""
+        line = f"done: goal reached, {waypoints} waypoint{plural} in {result.driving_s or 0:.1f} s"
+        seqs = set(run.mission_route.waypoint_seqs) if run.mission_route is not None else set()
+        reported = len(seqs.intersection(result.reached))
+        if reported < waypoints:
+            line += (f" ({reported} of them reported reached by the vehicle, the rest lost on "
+                     f"the link; the end was seen because {result.how})")
+        print(line)
+    return code
+
+
+def _plan_upload_follow(run: FieldRun, args: argparse.Namespace, record: RunRecord, *,
+                        start: tuple[float, float] | None,
+                        goal: tuple[float, float] | None) -> RunResult:
     quiet = getattr(args, "quiet", False)
     allowance = run.corner_allowance(wp_radius_m=args.wp_radius)
     route = run.plan(start=start, goal=goal)
+    record.save_plan(run)
     for warning in run.warnings:
         print(f"warning: {warning}", file=sys.stderr)
     fix = run.fix
@@ -216,29 +250,53 @@ def execute(run: FieldRun, args: argparse.Namespace, *, record_dir: Path,
           f"planned with {run.planning_clearance_m:g} m = clearance {run.clearance_m:g} m "
           f"+ WP_RADIUS {allowance.wp_radius_m:g} m")
     if run.already_at_goal:
-        print(f"already at the goal: {run.goal_distance_m:.1f} m from it, within WP_RADIUS "
-              f"{run.acceptance_radius_m:g} m; nothing to drive (not uploaded, not armed)")
-        return ExitCode.OK
+        reason = (f"already at the goal: {run.goal_distance_m:.1f} m from it, within WP_RADIUS "
+                  f"{run.acceptance_radius_m:g} m")
+        print(f"{reason}; nothing to drive (not uploaded, not armed)")
+        return RunResult("complete", None, reason, 0.0)
     with ProgressBars(enabled=not quiet) as bars:
         reports = run.upload(progress=bars)
+    record.save_uploads(run)
     for report in reports:
         print(f"upload: {report.summary}")
     display = ProgressLine(quiet=quiet, clock=run.link.clock)
+    record.begin_track()
     result: RunResult = run.start(on_event=display.event, on_tick=display.tick)
     display.clear()
-    paths = run.write_record(record_dir, result)
-    print(f"record: {record_dir} (picture {paths['picture'].name}, "
-          f"track {paths['track_csv'].name})")
-    if result.outcome == "complete":
-        plural = "s" if waypoints != 1 else ""
-        line = f"done: goal reached, {waypoints} waypoint{plural} in {result.driving_s or 0:.1f} s"
-        seqs = set(run.mission_route.waypoint_seqs) if run.mission_route is not None else set()
-        reported = len(seqs.intersection(result.reached))
-        if reported < waypoints:
-            line += (f" ({reported} of them reported reached by the vehicle, the rest lost on "
-                     f"the link; the end was seen because {result.how})")
-        print(line)
-    return ExitCode.OK if result.outcome == "complete" else exit_code_for(result.kind)
+    return result
+
+
+def _exit_code_of(error: BaseException) -> ExitCode | None:
+    """The exit code an exception out of a run ends the program with, where it is known."""
+    if isinstance(error, KeyboardInterrupt):
+        return ExitCode.INTERRUPTED
+    if isinstance(error, RoverNfsError):
+        return exit_code_for(error.kind)
+    return None
+
+
+def _finish_record(run: FieldRun, record: RunRecord, *, result: RunResult | None = None,
+                   error: BaseException | None = None, exit_code: int | None = None) -> None:
+    """Finish the record and say where it is; output that can no longer be written (a closed
+    stdout) is dropped, as the record matters more."""
+    paths = record.finish(run, result=result, error=error, exit_code=exit_code)
+    shown = [name for name in ("summary.json", "route.png", "track.csv", "track.gpx",
+                               "telemetry.tlog") if record.directory / name in paths.values()]
+    with contextlib.suppress(OSError, ValueError):
+        partial = " (partial)" if error is not None or result is None or (
+            result.outcome != "complete") else ""
+        print(f"record{partial}: {record.directory} ({', '.join(shown)}, ...)", flush=True)
+    with contextlib.suppress(OSError, ValueError):
+        for problem in record.errors:
+            print(f"warning: run record: {problem}", file=sys.stderr)
+
+
+def open_record(args: argparse.Namespace, map_: Map) -> RunRecord:
+    """The run's record, opened before the vehicle is contacted: ``--record DIR`` (refused if
+    it exists and holds anything), or a new ``runs/<date-time>`` folder."""
+    record = RunRecord.create(args.record) if args.record else RunRecord.create_new("runs")
+    record.save_map(map_, args.map)
+    return record
 
 
 def run(args: argparse.Namespace) -> int:
@@ -246,12 +304,15 @@ def run(args: argparse.Namespace) -> int:
     if map_.origin is None:
         raise MapError("the map has no geographic origin, so it cannot be driven: add "
                        "\"origin\" (lat_deg, lon_deg, alt_m)", source=args.map, field="origin")
-    record_dir = Path(args.record) if args.record else Path("runs") / datetime.now().strftime(
-        "%Y%m%d-%H%M%S")
-    link = open_link(args)
+    record = open_record(args, map_)
+    try:
+        link = open_link(args)
+    except BaseException:
+        record.abandon()  # nothing happened on any vehicle: no record of it
+        raise
     with FieldRun(link, map_, clearance_m=args.clearance, planner=args.planner,
                   speed_m_s=args.speed, fence=args.fence,
                   run_config=run_config(args), transfer=args.transfer) as field_run:
-        return execute(field_run, args, record_dir=record_dir,
+        record.attach(field_run)
+        return execute(field_run, args, record=record,
                        start=_point(args, field_run, "start"), goal=_point(args, field_run, "goal"))
-

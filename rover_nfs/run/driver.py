@@ -17,7 +17,7 @@ from rover_nfs.errors import ErrorKind
 from rover_nfs.geodesy import LocalFrame
 from rover_nfs.link import VehicleLink
 from rover_nfs.link.loop import drive
-from rover_nfs.run.record import TrackPoint
+from rover_nfs.run.record.track import TrackPoint
 from rover_nfs.run.sequencer import (
     Event,
     MissionComplete,
@@ -36,10 +36,11 @@ class RunResult:
     """How a run ended: ``outcome`` is ``"complete"``, ``"stopped"`` or ``"failed"``.
 
     ``kind`` is what kind of failure ended a run that did not complete (``None`` when it
-    completed); ``reason`` says why it stopped or failed (or why nothing was driven); ``how``
-    which of the vehicle's signals showed a complete mission; ``reached`` the items the
-    vehicle reported reached (some may have been lost on the radio); ``track`` the driven
-    positions.
+    completed); ``driving_s`` the seconds from AUTO confirmed to the end, whatever the end
+    (``None``: the run ended before AUTO); ``reason`` says why it stopped or failed (or why
+    nothing was driven); ``how`` which of the vehicle's signals showed a complete mission;
+    ``reached`` the items the vehicle reported reached (some may have been lost on the radio);
+    ``track`` the driven positions.
     """
 
     outcome: str
@@ -117,9 +118,12 @@ def run_sequencer(
     last = ended[-1] if ended else sequencer.failure
     if isinstance(last, MissionComplete):
         return RunResult("complete", None, None, last.driving_s, track, reached, how=last.how)
+    # A run that was stopped or failed after AUTO drove too: from AUTO to its end.
+    since_s = sequencer.driving_since_s
+    driving_s = None if since_s is None or last is None else max(last.time_s - since_s, 0.0)
     if isinstance(last, Stopped):
-        return RunResult("stopped", ErrorKind.INTERRUPTED, last.reason, None, track, reached,
-                         holding=True)
+        return RunResult("stopped", ErrorKind.INTERRUPTED, last.reason, driving_s, track,
+                         reached, holding=True)
     assert isinstance(last, RunFailed)  # a finished sequencer ended one of three ways
-    return RunResult("failed", last.kind, last.reason, None, track, reached,
+    return RunResult("failed", last.kind, last.reason, driving_s, track, reached,
                      holding=last.holding)

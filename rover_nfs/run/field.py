@@ -34,7 +34,7 @@ from rover_nfs.link import TransferMethod, UploadReport, VehicleLink, connect
 from rover_nfs.link.loop import drive
 from rover_nfs.link.signing import load_signing_key
 from rover_nfs.maps.model import Map
-from rover_nfs.mission import Mission, dump_waypoints, map_to_fence, route_to_mission
+from rover_nfs.mission import Fence, Mission, map_to_fence, route_to_mission
 from rover_nfs.planning import Planner, PreparedMap, Route, plan, prepare
 from rover_nfs.protocol.commands import RoverMode
 from rover_nfs.protocol.exchanges import ModeChange
@@ -49,7 +49,7 @@ from rover_nfs.run.position import (
     read_vehicle_fix,
 )
 from rover_nfs.run.progress import MissionRoute
-from rover_nfs.run.record import write_run_record
+from rover_nfs.run.record import RunRecord
 from rover_nfs.run.sequencer import Event, RunConfig, RunSequencer
 
 __all__ = ["FieldRun", "hold"]
@@ -69,6 +69,9 @@ def hold(link: VehicleLink, *, timeout_s: float = 10.0) -> None:
 
 class FieldRun:
     """One vehicle, one map: plan from the vehicle's position, upload, run, record."""
+
+    #: The run record being written (:meth:`open_record`), if any.
+    record: RunRecord | None = None
 
     def __init__(
         self,
@@ -128,6 +131,8 @@ class FieldRun:
 
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
                  tb: TracebackType | None) -> None:
+        if self.record is not None and not self.record.finished:
+            self.record.finish(self, error=exc)  # partial: the block ended without a result
         self.close()
 
     def close(self) -> None:
@@ -240,7 +245,7 @@ class FieldRun:
         self.uploads = [self.link.upload(self.mission, verify=verify, progress=progress,
                                          transfer=self.transfer)]
         if self.fence:
-            fence = map_to_fence(self.map, clearance_m=self.clearance_m, frame=self.frame)
+            fence = self.fence_to_upload()
             self.uploads.append(self.link.upload(fence.to_mission(), verify=verify,
                                                  progress=progress, transfer=self.transfer))
             set_param(self.link, "FENCE_ENABLE", 1.0)
@@ -280,31 +285,35 @@ class FieldRun:
         """HOLD now (outside :meth:`start`, e.g. from a script's own error handling)."""
         hold(self.link, timeout_s=timeout_s)
 
-    def write_record(self, directory: str | Path, result: RunResult,
-                     **summary: Any) -> dict[str, Path]:
-        """Write plan, mission, track, picture and summary of ``result`` into ``directory``."""
-        if self.route is None:
-            raise RuntimeError("nothing planned yet")
-        return write_run_record(
-            directory,
-            map_=self.map,
-            route=self.route,
-            mission_text=dump_waypoints(self.mission) if (
-                self.mission is not None and self.mission.home_seq0) else None,
-            track=result.track,
-            summary={
-                "outcome": result.outcome,
-                "failure": result.kind.value if result.kind is not None else None,
-                "reason": result.reason,
-                "driving_s": result.driving_s,
-                "reached_waypoints": result.reached,
-                "ended_by": result.how,
-                "clearance_m": self.clearance_m,
-                "wp_radius_m": None if self.allowance is None else self.allowance.wp_radius_m,
-                "vehicle": self.link.vehicle.describe(),
-                "uploads": [u.summary for u in self.uploads],
-                "warnings": self.warnings,
-                **summary,
-            },
-            planning_clearance_m=self.planning_clearance_m,
-        )
+    def fence_to_upload(self) -> Fence:
+        """The map as the geofence :meth:`upload` sends with ``fence``: the boundary, and each
+        obstacle grown by the clearance."""
+        return map_to_fence(self.map, clearance_m=self.clearance_m, frame=self.frame)
+
+    def open_record(self, directory: str | Path, *, overwrite: bool = False,
+                    map_source: str | Path | None = None) -> RunRecord:
+        """Begin a run record in ``directory`` now, before anything moves: the map (and its
+        file ``map_source``, if given) is saved, and from here on every message on the link
+        goes into ``telemetry.tlog`` and every position into ``track.csv``. An existing folder
+        that is not empty is refused (:class:`~rover_nfs.errors.InputError`) unless
+        ``overwrite``. :meth:`write_record` finishes it; so does leaving the ``with`` block,
+        whatever ended it (the record is then marked partial, with the exception)."""
+        record = RunRecord.create(directory, overwrite=overwrite)
+        record.save_map(self.map, map_source)
+        record.attach(self)
+        record.begin_track()
+        self.record = record
+        return record
+
+    def write_record(self, directory: str | Path, result: RunResult, *,
+                     overwrite: bool = False, **summary: Any) -> dict[str, Path]:
+        """Finish the run record of ``result`` in ``directory`` (the one :meth:`open_record`
+        began, or a new one: a folder that exists and is not empty is refused unless
+        ``overwrite``); returns its files by part (``summary``, ``plan``, ``mission``,
+        ``track_csv``, ``picture``, ...). ``summary``: more fields for ``summary.json``."""
+        record = self.record
+        if record is None or record.finished or (
+                record.directory.resolve() != Path(directory).resolve()):
+            record = RunRecord.create(directory, overwrite=overwrite)
+            record.save_map(self.map, None)
+        return record.finish(self, result=result, extra=summary)
