@@ -254,11 +254,16 @@ class _LinkDropsWhileDriving(MemoryConnection):
         return super().receive(until_s)
 
 
-@pytest.mark.parametrize("error", [
-    LinkError("receiving on memory:vehicle failed: the other end closed the connection"),
-    BrokenPipeError(errno.EPIPE, "Broken pipe"),
-], ids=["LinkError", "BrokenPipeError"])
-def test_a_run_that_raises_still_writes_its_record(tmp_path: Path, error: BaseException) -> None:
+@pytest.mark.parametrize(("error", "outcome", "kind", "exit_code"), [
+    (LinkError("receiving on memory:vehicle failed: the other end closed the connection"),
+     "failed", "link", ExitCode.LINK_ERROR),
+    (BrokenPipeError(errno.EPIPE, "Broken pipe"), "failed", None, None),
+    # Ctrl-C, and Ctrl-C again while the rover is being stopped: the run gives up at once.
+    (KeyboardInterrupt(), "stopped", "interrupted", ExitCode.INTERRUPTED),
+], ids=["LinkError", "BrokenPipeError", "KeyboardInterrupt"])
+def test_a_run_that_raises_still_writes_its_record(tmp_path: Path, error: BaseException,
+                                                   outcome: str, kind: str | None,
+                                                   exit_code: int | None) -> None:
     connection_type = type("Dropping", (_LinkDropsWhileDriving,), {"error": error})
     run, clock, _vehicle = _memory_run(load_map(_paper_file(tmp_path)), connection_type)
     folder = tmp_path / "rec"
@@ -267,10 +272,9 @@ def test_a_run_that_raises_still_writes_its_record(tmp_path: Path, error: BaseEx
         record.attach(run)
         execute(run, ARGS, record=record, start=None, goal=None)
     summary = _summary(folder)
-    assert summary["partial"] is True and summary["outcome"] == "failed"
-    assert str(error) in summary["error"] and type(error).__name__ in summary["error"]
-    if isinstance(error, LinkError):
-        assert summary["kind"] == "link" and summary["exit_code"] == ExitCode.LINK_ERROR
+    assert summary["partial"] is True and summary["outcome"] == outcome
+    assert summary["kind"] == kind and summary["exit_code"] == exit_code
+    assert summary["error"].startswith(type(error).__name__) and str(error) in summary["error"]
     assert summary["track_points"] > 10  # streamed while it drove
     assert summary["driven_length_m"] > 3.0
     assert (folder / "plan.json").exists() and (folder / "mission.waypoints").exists()
@@ -337,3 +341,19 @@ def test_write_record_refuses_an_existing_folder_unless_told(tmp_path: Path) -> 
             run.write_record(tmp_path / "rec", result)
         paths = run.write_record(tmp_path / "rec", result, overwrite=True)
     assert paths["summary"].exists()
+
+
+def test_a_field_run_block_that_raises_finishes_its_open_record(tmp_path: Path) -> None:
+    # The Python API: a record opened with open_record() is finished by leaving the block.
+    run, _clock, _vehicle = _memory_run(load_map(_paper_file(tmp_path)), _LinkDropsWhileDriving)
+    with pytest.raises(LinkError), run:
+        run.open_record(tmp_path / "rec", map_source=_paper_file(tmp_path))
+        run.plan()
+        run.upload()
+        run.start()
+    summary = _summary(tmp_path / "rec")
+    assert summary["partial"] is True and summary["kind"] == "link"
+    assert "the other end closed the connection" in summary["error"]
+    assert summary["map"]["sha256"] == hashlib.sha256(
+        _paper_file(tmp_path).read_bytes()).hexdigest()
+    assert summary["track_points"] > 10 and (tmp_path / "rec" / "route.png").exists()

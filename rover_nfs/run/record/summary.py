@@ -70,14 +70,15 @@ def ending(result: RunResult | None, error: BaseException | None,
     record was finished from an exception (``error`` holds its text)."""
     if error is not None:
         kind = _error_kind(error)
-        text = str(error) or type(error).__name__
+        name = type(error).__name__
+        text = str(error) or ("interrupted (Ctrl-C)" if kind is ErrorKind.INTERRUPTED else name)
         return {
             "outcome": "stopped" if kind is ErrorKind.INTERRUPTED else "failed",
             "kind": None if kind is None else kind.value,
             "reason": text if result is None else result.reason or text,
             "exit_code": exit_code,
             "partial": True,
-            "error": f"{type(error).__name__}: {text}",
+            "error": f"{name}: {error}" if str(error) else name,
         }
     if result is None:
         return {"outcome": None, "kind": None, "reason": "the run did not start",
