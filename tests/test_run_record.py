@@ -357,3 +357,31 @@ def test_a_field_run_block_that_raises_finishes_its_open_record(tmp_path: Path) 
     assert summary["map"]["sha256"] == hashlib.sha256(
         _paper_file(tmp_path).read_bytes()).hexdigest()
     assert summary["track_points"] > 10 and (tmp_path / "rec" / "route.png").exists()
+
+
+def test_a_disk_that_fills_mid_run_stops_the_files_not_the_run(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from rover_nfs.run.record.track import TrackCsv
+
+    written: list[Any] = []
+    append = TrackCsv.append
+
+    def filling(self: TrackCsv, point: Any) -> None:
+        if len(written) >= 20:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        written.append(point)
+        append(self, point)
+
+    monkeypatch.setattr(TrackCsv, "append", filling)
+    run, clock, _vehicle = _memory_run(load_map(_paper_file(tmp_path)))
+    record = _record(tmp_path / "rec", clock)
+    with run:
+        record.attach(run)
+        code = execute(run, ARGS, record=record, start=None, goal=None)
+    assert code == ExitCode.OK  # the run went on to its goal
+    summary = _summary(tmp_path / "rec")
+    assert summary["outcome"] == "complete" and summary["track_points"] > 50
+    assert summary["record_errors"] == [
+        "track_csv: stopped after 20 points: No space left on device"]
+    with (tmp_path / "rec" / "track.csv").open(newline="") as handle:
+        assert len(list(csv.DictReader(handle))) == 20  # what reached the disk stays

@@ -214,7 +214,10 @@ def execute(run: FieldRun, args: argparse.Namespace, *, record: RunRecord,
     try:
         result = _plan_upload_follow(run, args, record, start=start, goal=goal)
     except BaseException as error:
-        _finish_record(run, record, error=error, exit_code=_exit_code_of(error))
+        # The record is finished part by part, each guarded; should it fail all the same, the
+        # run's own exception is the one that goes on.
+        with contextlib.suppress(Exception):
+            _finish_record(run, record, error=error, exit_code=_exit_code_of(error))
         raise
     code = ExitCode.OK if result.outcome == "complete" else exit_code_for(result.kind)
     _finish_record(run, record, result=result, exit_code=code)

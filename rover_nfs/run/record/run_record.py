@@ -222,8 +222,13 @@ class RunRecord:
             route = run.route
             self._part("picture", lambda: _picture(run.map, route, track, driven_m,
                                                    self.directory / "route.png"))
-        summary = self._summary(run, track, driven_m, result, error, exit_code, extra or {},
-                                finished_unix_s)
+        try:
+            summary = self._summary(run, track, driven_m, result, error, exit_code,
+                                    extra or {}, finished_unix_s)
+        except Exception as failure:  # still say how the run ended
+            self.errors.append(f"summary: {_describe(failure)}")
+            summary = {**summaries.ending(result, error, exit_code),
+                       "record_errors": list(self.errors)}
         self._part("summary", lambda: self._write_text("summary.json", _json_text(summary),
                                                        atomic=True))
         return self.paths
@@ -275,7 +280,16 @@ class RunRecord:
         return self._track_csv.path
 
     def _seen(self, message: Message, direction: str) -> None:
-        """The tap on the link: the vehicle's positions, once the track has begun."""
+        """The tap on the link: the vehicle's positions, once the track has begun. It runs
+        inside the link's send and receive, so nothing it does may end the run."""
+        try:
+            self._track_position(message, direction)
+        except Exception as error:  # the track stops; the run goes on
+            self.errors.append(f"track: stopped after {len(self.track)} points: "
+                               f"{_describe(error)}")
+            self._track_from_s = None
+
+    def _track_position(self, message: Message, direction: str) -> None:
         if (self._track_from_s is None or direction != "received"
                 or message.get_type() != "GLOBAL_POSITION_INT"):
             return
@@ -295,7 +309,9 @@ class RunRecord:
             except (OSError, ValueError) as error:
                 self.errors.append(f"track_csv: stopped after {len(self.track) - 1} points: "
                                    f"{_describe(error)}")
-                self._track_csv = None
+                failed, self._track_csv = self._track_csv, None
+                with contextlib.suppress(OSError):
+                    failed.close()
 
     def _close_streams(self) -> None:
         if self._tlog is not None:

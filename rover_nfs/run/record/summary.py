@@ -81,7 +81,8 @@ def ending(result: RunResult | None, error: BaseException | None,
             "error": f"{name}: {error}" if str(error) else name,
         }
     if result is None:
-        return {"outcome": None, "kind": None, "reason": "the run did not start",
+        return {"outcome": None, "kind": None,
+                "reason": "the record was finished without the run's result",
                 "exit_code": exit_code, "partial": True, "error": None}
     return {
         "outcome": result.outcome,
