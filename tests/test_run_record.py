@@ -206,7 +206,8 @@ def test_a_complete_run_has_every_file_and_summary_field(tmp_path: Path) -> None
 
 # -- other ends ---------------------------------------------------------------------------------
 
-def test_a_stopped_run_records_its_driving_time_and_is_partial(tmp_path: Path) -> None:
+def test_a_stopped_run_records_its_driving_time_and_is_partial_and_streams_its_track(
+        tmp_path: Path) -> None:
     map_ = load_map(_paper_file(tmp_path))
     run, clock, _vehicle = _memory_run(map_)
     stop_after_s = 10.0
@@ -215,10 +216,16 @@ def test_a_stopped_run_records_its_driving_time_and_is_partial(tmp_path: Path) -
         run.plan()
         run.upload()
         driving: list[float] = []
+        on_disk_mid_run: list[tuple[int, int]] = []
 
         def watch(sequencer: Any) -> None:
             if sequencer.driving_since_s is not None and not driving:
                 driving.append(sequencer.driving_since_s)
+            if driving and clock.now_s - driving[0] > 5.0 and not on_disk_mid_run:
+                # What a killed process would leave: the track and the log so far, on disk.
+                rows = (tmp_path / "rec" / "track.csv").read_text().count("\n") - 1
+                on_disk_mid_run.append((rows, (tmp_path / "rec" / "telemetry.tlog").stat()
+                                        .st_size))
 
         result = run.start(on_tick=watch,
                            stop_requested=lambda: bool(driving)
@@ -226,6 +233,8 @@ def test_a_stopped_run_records_its_driving_time_and_is_partial(tmp_path: Path) -
         paths = run.write_record(tmp_path / "rec", result)
     assert result.outcome == "stopped"
     assert result.driving_s is not None and result.driving_s > stop_after_s
+    (rows, tlog_bytes), = on_disk_mid_run
+    assert rows > 10 and tlog_bytes > 1000
     summary = _summary(tmp_path / "rec")
     assert paths["summary"] == tmp_path / "rec" / "summary.json" and record.finished
     assert summary["partial"] is True and summary["outcome"] == "stopped"

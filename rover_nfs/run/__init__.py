@@ -12,7 +12,8 @@
 - :mod:`~rover_nfs.run.corners`: the clearance to plan with so that the corners Rover cuts
   (it turns once within ``WP_RADIUS``) still keep the clearance asked for.
 - :mod:`~rover_nfs.run.progress` and :mod:`~rover_nfs.run.record`: the mission's waypoints and
-  distance left, and the run record written at the end (plan, mission, driven track, picture).
+  distance left, and the run record, opened before anything moves and finished whatever the
+  end (map, plan, mission and fence, telemetry log, driven track, picture, summary).
 - :mod:`~rover_nfs.run.params`, :mod:`~rover_nfs.run.driver`: parameters, and the run, each
   through the link's one loop.
 - :mod:`~rover_nfs.run.field`: :class:`FieldRun`, the Python API for field run scripts.
