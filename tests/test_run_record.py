@@ -254,8 +254,21 @@ class _LinkDropsWhileDriving(MemoryConnection):
     def __init__(self, *args: Any) -> None:
         super().__init__(*args)
         self.auto_since_s: float | None = None
+        self.closed = False
+
+    def close(self) -> None:
+        self.closed = True
+
+    def send(self, message: Any) -> None:
+        self._check_open()
+        super().send(message)
+
+    def _check_open(self) -> None:
+        if self.closed:  # as MavConnection does
+            raise LinkError(f"the connection to {self.url} is closed")
 
     def receive(self, until_s: float) -> Any:
+        self._check_open()
         if self.vehicle.mode == 10 and self.auto_since_s is None:
             self.auto_since_s = self.clock.now_s
         if self.auto_since_s is not None and self.clock.now_s - self.auto_since_s > 5.0:
@@ -263,13 +276,37 @@ class _LinkDropsWhileDriving(MemoryConnection):
         return super().receive(until_s)
 
 
+def test_a_link_that_closes_mid_drive_leaves_a_partial_record(tmp_path: Path) -> None:
+    run, clock, _vehicle = _memory_run(load_map(_paper_file(tmp_path)), _LinkDropsWhileDriving)
+    folder = tmp_path / "rec"
+    record = _record(folder, clock)
+    with run:
+        record.attach(run)
+        code = execute(run, ARGS, record=record, start=None, goal=None)
+    assert code == ExitCode.LINK_ERROR
+    summary = _summary(folder)
+    assert summary["partial"] is True and summary["outcome"] == "failed"
+    assert summary["kind"] == "link" and summary["exit_code"] == ExitCode.LINK_ERROR
+    assert "the other end closed the connection" in summary["reason"]
+    assert summary["driving_s"] == pytest.approx(5.0, abs=0.5)  # AUTO to the link's end
+    _assert_track_streamed(folder, summary)
+
+
+def _assert_track_streamed(folder: Path, summary: dict[str, Any]) -> None:
+    assert summary["track_points"] > 10  # streamed while it drove
+    assert summary["driven_length_m"] > 3.0
+    assert (folder / "plan.json").exists() and (folder / "mission.waypoints").exists()
+    assert (folder / "route.png").exists() and (folder / "track.gpx").exists()
+    with (folder / "track.csv").open(newline="") as handle:
+        assert len(list(csv.DictReader(handle))) == summary["track_points"]
+
+
 @pytest.mark.parametrize(("error", "outcome", "kind", "exit_code"), [
-    (LinkError("receiving on memory:vehicle failed: the other end closed the connection"),
-     "failed", "link", ExitCode.LINK_ERROR),
+    # Any exception out of the link, as a bug or an OS error would raise it.
     (BrokenPipeError(errno.EPIPE, "Broken pipe"), "failed", None, None),
     # Ctrl-C, and Ctrl-C again while the rover is being stopped: the run gives up at once.
     (KeyboardInterrupt(), "stopped", "interrupted", ExitCode.INTERRUPTED),
-], ids=["LinkError", "BrokenPipeError", "KeyboardInterrupt"])
+], ids=["BrokenPipeError", "KeyboardInterrupt"])
 def test_a_run_that_raises_still_writes_its_record(tmp_path: Path, error: BaseException,
                                                    outcome: str, kind: str | None,
                                                    exit_code: int | None) -> None:
@@ -284,12 +321,7 @@ def test_a_run_that_raises_still_writes_its_record(tmp_path: Path, error: BaseEx
     assert summary["partial"] is True and summary["outcome"] == outcome
     assert summary["kind"] == kind and summary["exit_code"] == exit_code
     assert summary["error"].startswith(type(error).__name__) and str(error) in summary["error"]
-    assert summary["track_points"] > 10  # streamed while it drove
-    assert summary["driven_length_m"] > 3.0
-    assert (folder / "plan.json").exists() and (folder / "mission.waypoints").exists()
-    assert (folder / "route.png").exists() and (folder / "track.gpx").exists()
-    with (folder / "track.csv").open(newline="") as handle:
-        assert len(list(csv.DictReader(handle))) == summary["track_points"]
+    _assert_track_streamed(folder, summary)
 
 
 def test_a_part_that_fails_is_reported_and_the_others_are_written(
@@ -353,19 +385,35 @@ def test_write_record_refuses_an_existing_folder_unless_told(tmp_path: Path) -> 
 
 
 def test_a_field_run_block_that_raises_finishes_its_open_record(tmp_path: Path) -> None:
-    # The Python API: a record opened with open_record() is finished by leaving the block.
-    run, _clock, _vehicle = _memory_run(load_map(_paper_file(tmp_path)), _LinkDropsWhileDriving)
-    with pytest.raises(LinkError), run:
+    # The Python API: a record opened with open_record() is finished by leaving the block,
+    # after the rover has been put in HOLD, and says so.
+    run, clock, vehicle = _memory_run(load_map(_paper_file(tmp_path)))
+
+    def broken_callback(sequencer: Any) -> None:
+        since_s = sequencer.driving_since_s
+        if since_s is not None and clock.now_s - since_s > 5.0:
+            raise RuntimeError("a bug in the script's callback")
+
+    with pytest.raises(RuntimeError), run:
         run.open_record(tmp_path / "rec", map_source=_paper_file(tmp_path))
         run.plan()
         run.upload()
-        run.start()
+        run.start(on_tick=broken_callback)
+    assert vehicle.mode == 4  # HOLD
     summary = _summary(tmp_path / "rec")
-    assert summary["partial"] is True and summary["kind"] == "link"
-    assert "the other end closed the connection" in summary["error"]
+    assert summary["partial"] is True and summary["outcome"] == "failed"
+    assert summary["error"] == "RuntimeError: a bug in the script's callback"
+    assert summary["hold_on_exit"] == "the vehicle is in HOLD (confirmed by its heartbeat)"
     assert summary["map"]["sha256"] == hashlib.sha256(
         _paper_file(tmp_path).read_bytes()).hexdigest()
     assert summary["track_points"] > 10 and (tmp_path / "rec" / "route.png").exists()
+    # The HOLD on the way out is in the telemetry log too.
+    log = mavutil.mavlink_connection(str(tmp_path / "rec" / "telemetry.tlog"))
+    commands = []
+    while (message := log.recv_match(type="COMMAND_LONG")) is not None:
+        commands.append((message.command, message.param2))
+    log.close()
+    assert commands[-1] == (176, 4)  # MAV_CMD_DO_SET_MODE, HOLD
 
 
 def test_a_disk_that_fills_mid_run_stops_the_files_not_the_run(

@@ -18,6 +18,7 @@ from rover_nfs.cli.arguments import (
     point_xy,
 )
 from rover_nfs.cli.exit_codes import ExitCode, exit_code_for
+from rover_nfs.cli.output import say
 from rover_nfs.cli.transfer_common import (
     ProgressBars,
     add_link_arguments,
@@ -25,7 +26,8 @@ from rover_nfs.cli.transfer_common import (
     open_link,
     positive_number,
 )
-from rover_nfs.errors import MapError, RoverNfsError
+from rover_nfs.errors import ErrorKind, MapError, RoverNfsError
+from rover_nfs.interrupts import Interrupted, cause_of
 from rover_nfs.maps.model import Map
 from rover_nfs.planning import Planner
 from rover_nfs.run.driver import RunResult
@@ -59,12 +61,13 @@ The end is taken from every signal the vehicle gives (last waypoint reached, mis
 complete, position within WP_RADIUS of the goal), so one lost message does not hide it. No
 progress along the route for --stall-timeout seconds while standing still (or for
 --no-progress-timeout seconds at any speed) puts the rover in HOLD and ends the run with exit
-code 11; so do Ctrl-C (130), a link silent for --link-timeout seconds (5), and an error the
-vehicle reports (8). A run record is opened before the vehicle is contacted and finished
-whatever the end, in --record DIR (refused if it exists and is not empty) or in a new
-runs/<date-time> folder: the map, the plan, the mission and fence uploaded, a telemetry log
-(telemetry.tlog, as MAVProxy writes it), the driven track (CSV, streamed as it is driven;
-GPX, KML), a picture, and summary.json (how it ended, distance and time driven, ...).
+code 11; so do Ctrl-C (130), SIGTERM (143), SIGHUP (129), an output nobody reads any more
+(141), a link silent for --link-timeout seconds (5), and an error the vehicle reports (8).
+A run record is opened before the vehicle is contacted and finished whatever the end, in
+--record DIR (refused if it exists and is not empty) or in a new runs/<date-time> folder:
+the map, the plan, the mission and fence uploaded, a telemetry log (telemetry.tlog, as
+MAVProxy writes it), the driven track (CSV, streamed as it is driven; GPX, KML), a picture,
+and summary.json (how it ended, distance and time driven, ...).
 """
 
 EPILOG = """\
@@ -75,7 +78,9 @@ exit codes:
   error it reported), 9 fence breach, 10 the vehicle is not where the run assumes (off the
   map, outside its boundary, in or near an obstacle, away from --start, no position fix),
   11 no progress (stalled, or in AUTO without running the mission; rover in HOLD),
-  130 stopped by Ctrl-C (rover in HOLD), 1 internal error
+  130 stopped by Ctrl-C, 143 by SIGTERM, 129 by SIGHUP (the terminal or ssh session
+  closed), 141 because the output was closed (| head, a tee that died): each with the rover
+  in HOLD, confirmed by its heartbeat; 1 internal error
 
 examples:
   rover-nfs run field.json --connect tcp:127.0.0.1:5760 --goal 120,40 --clearance 1.5
@@ -214,12 +219,16 @@ def execute(run: FieldRun, args: argparse.Namespace, *, record: RunRecord,
     try:
         result = _plan_upload_follow(run, args, record, start=start, goal=goal)
     except BaseException as error:
-        # The record is finished part by part, each guarded; should it fail all the same, the
-        # run's own exception is the one that goes on.
-        with contextlib.suppress(Exception):
-            _finish_record(run, record, error=error, exit_code=_exit_code_of(error))
+        try:
+            run.close()  # the vehicle held first, if the run may have left it driving
+        finally:
+            # The record says how that went. It is finished part by part, each guarded;
+            # should it fail all the same, the run's own exception is the one that goes on.
+            with contextlib.suppress(Exception):
+                _finish_record(run, record, error=error, exit_code=_exit_code_of(error))
         raise
-    code = ExitCode.OK if result.outcome == "complete" else exit_code_for(result.kind)
+    code = (ExitCode.OK if result.outcome == "complete"
+            else exit_code_for(result.kind, result.stop_cause))
     _finish_record(run, record, result=result, exit_code=code)
     if result.outcome == "complete" and not run.already_at_goal:
         waypoints = len(run.route.points) - 1 if run.route is not None else 0
@@ -272,7 +281,7 @@ def _plan_upload_follow(run: FieldRun, args: argparse.Namespace, record: RunReco
 def _exit_code_of(error: BaseException) -> ExitCode | None:
     """The exit code an exception out of a run ends the program with, where it is known."""
     if isinstance(error, KeyboardInterrupt):
-        return ExitCode.INTERRUPTED
+        return exit_code_for(ErrorKind.INTERRUPTED, cause_of(error))
     if isinstance(error, RoverNfsError):
         return exit_code_for(error.kind)
     return None
@@ -285,13 +294,13 @@ def _finish_record(run: FieldRun, record: RunRecord, *, result: RunResult | None
     paths = record.finish(run, result=result, error=error, exit_code=exit_code)
     shown = [name for name in ("summary.json", "route.png", "track.csv", "track.gpx",
                                "telemetry.tlog") if record.directory / name in paths.values()]
-    with contextlib.suppress(OSError, ValueError):
+    # A closed output (Interrupted) is a stop the run has already handled, or will.
+    with contextlib.suppress(Interrupted, OSError, ValueError):
         partial = " (partial)" if error is not None or result is None or (
             result.outcome != "complete") else ""
         print(f"record{partial}: {record.directory} ({', '.join(shown)}, ...)", flush=True)
-    with contextlib.suppress(OSError, ValueError):
-        for problem in record.errors:
-            print(f"warning: run record: {problem}", file=sys.stderr)
+    for problem in record.errors:
+        say(f"warning: run record: {problem}")
 
 
 def open_record(args: argparse.Namespace, map_: Map) -> RunRecord:

@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING, Any, cast
 
 from rover_nfs.examples import EXAMPLE_PREFIX, EXAMPLES
 from rover_nfs.geodesy import LocalFrame
+from rover_nfs.interrupts import shielded
 from rover_nfs.link.tlog import TlogConnection, WallClock
 from rover_nfs.maps.io import save_map
 from rover_nfs.maps.model import Map
@@ -203,6 +204,12 @@ class RunRecord:
         if self.finished:
             return self.paths
         self.finished = True
+        # A stop signal now waits until the record is written, then goes on.
+        with shielded():
+            return self._finish(run, result, error, exit_code, extra or {})
+
+    def _finish(self, run: FieldRun, result: RunResult | None, error: BaseException | None,
+                exit_code: int | None, extra: dict[str, Any]) -> dict[str, Path]:
         finished_unix_s = self.wall_clock()
         self._close_streams()
         self.save_plan(run)
@@ -223,8 +230,8 @@ class RunRecord:
             self._part("picture", lambda: _picture(run.map, route, track, driven_m,
                                                    self.directory / "route.png"))
         try:
-            summary = self._summary(run, track, driven_m, result, error, exit_code,
-                                    extra or {}, finished_unix_s)
+            summary = self._summary(run, track, driven_m, result, error, exit_code, extra,
+                                    finished_unix_s)
         except Exception as failure:  # still say how the run ended
             self.errors.append(f"summary: {_describe(failure)}")
             summary = {**summaries.ending(result, error, exit_code),
@@ -372,6 +379,9 @@ class RunRecord:
             "reached_waypoints": [] if result is None else result.reached,
             "ended_by": None if result is None else result.how,
             "holding": None if result is None else result.holding,
+            "stop_cause": None if result is None or result.stop_cause is None
+            else result.stop_cause.value,
+            "hold_on_exit": getattr(run, "hold_on_exit", None),
             "clearance_m": run.clearance_m,
             "planning_clearance_m": run.planning_clearance_m,
             "wp_radius_m": None if allowance is None else allowance.wp_radius_m,
