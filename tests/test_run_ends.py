@@ -123,7 +123,7 @@ def test_a_link_closed_by_the_other_end_ends_the_run_with_the_links_code_and_a_r
     assert "HOLD could not be sent" in out + err
     assert "Traceback" not in err
     summary = json.loads((tmp_path / "rec" / "summary.json").read_text())
-    assert summary["outcome"] == "failed" and summary["failure"] == ErrorKind.LINK.value
+    assert summary["outcome"] == "failed" and summary["kind"] == ErrorKind.LINK.value
 
 
 def test_an_exception_out_of_a_run_holds_the_rover_when_the_field_run_is_left() -> None:
