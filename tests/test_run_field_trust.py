@@ -31,6 +31,13 @@ def run_cli(*args: str) -> int:
     return main(["run", *args, "--quiet"])
 
 
+@pytest.fixture(autouse=True)
+def _records_in_a_temporary_folder(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every run writes a record, refused ones too: those without --record go to runs/ in the
+    working folder, here a temporary one."""
+    monkeypatch.chdir(tmp_path)
+
+
 def test_two_runs_in_a_row_on_one_vehicle_both_end(tmp_path: Path, capsys) -> None:
     map_ = load_example("paper")
     with rover_on_start(map_, speedup=20.0) as rover:
