@@ -120,7 +120,7 @@ def test_a_run_that_never_connects_leaves_no_record_folder(tmp_path: Path,
     code = main(["run", "example:paper", "--connect", f"tcp:127.0.0.1:{_closed_port()}",
                  "--timeout", "1"])
     assert code == ExitCode.LINK_ERROR, capsys.readouterr().err
-    assert not any((tmp_path / "runs").iterdir())
+    assert list(tmp_path.iterdir()) == []  # not even runs/
 
 
 def test_the_demo_replaces_only_its_own_record(tmp_path: Path) -> None:

@@ -89,7 +89,8 @@ class RunRecord:
         self._track_from_s: float | None = None
         self._track_unix_s: float | None = None
         self._saved: set[str] = set()
-        self._made_folder = False
+        #: The folders this record created (taken back by :meth:`abandon`).
+        self._made_folders: list[Path] = []
 
     # -- opening -------------------------------------------------------------------------------
 
@@ -101,7 +102,7 @@ class RunRecord:
         existed = Path(directory).is_dir()
         record = cls(claim_folder(directory, overwrite=overwrite, own_files=RECORD_FILES),
                      wall_clock=wall_clock)
-        record._made_folder = not existed
+        record._made_folders = [] if existed else [record.directory]
         return record
 
     @classmethod
@@ -110,20 +111,21 @@ class RunRecord:
         """A record in a new folder ``parent/<date-time>`` (local time; ``-2``, ``-3``, … when
         that exists)."""
         stamp = datetime.fromtimestamp(wall_clock()).strftime("%Y%m%d-%H%M%S")
+        made_parent = not Path(parent).is_dir()
         record = cls(claim_new_folder(parent, stamp), wall_clock=wall_clock)
-        record._made_folder = True
+        record._made_folders = [record.directory, *([Path(parent)] if made_parent else [])]
         return record
 
     def abandon(self) -> None:
         """Take back a record of a run that never reached a vehicle (the link did not open):
-        the files written so far go, and the folder too if this record made it."""
+        the files written so far go, and the folders too that this record made."""
         self.finished = True
         for path in self.paths.values():
             with contextlib.suppress(OSError):
                 path.unlink()
-        if self._made_folder:
+        for folder in self._made_folders:
             with contextlib.suppress(OSError):
-                self.directory.rmdir()  # only if empty: nothing else is ever removed
+                folder.rmdir()  # only if empty: nothing else is ever removed
 
     # -- as the run goes -----------------------------------------------------------------------
 
