@@ -59,7 +59,7 @@ Message = Any
 #: all of these first.
 RECORD_FILES = ("summary.json", "plan.json", "map.json", "map-source.*", "mission.waypoints",
                 "mission.plan", "mission.geojson", "track.csv", "track.json", "track.gpx",
-                "track.kml", "route.png", "telemetry.tlog")
+                "track.kml", "route.png", "telemetry.tlog", ".*.partial")
 
 #: What ``GLOBAL_POSITION_INT`` says when the vehicle has no position.
 _NO_POSITION = (0, 0)
@@ -405,7 +405,9 @@ class RunRecord:
 
 
 def _json_text(data: Any) -> str:
-    return json.dumps(data, indent=1) + "\n"
+    # default=str: a value of a type JSON lacks (an enum in a safety report) is written as
+    # text rather than costing the whole summary.
+    return json.dumps(data, indent=1, default=str) + "\n"
 
 
 def _describe(error: BaseException) -> str:
