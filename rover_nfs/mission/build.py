@@ -34,7 +34,9 @@ from rover_nfs.mission.model import (
     degrees_to_e7,
     e7_to_degrees,
 )
+from rover_nfs.mission.speed import check_speed_m_s
 from rover_nfs.planning.route import Route
+from rover_nfs.text import short_number
 
 __all__ = [
     "ARDUPILOT_FENCE_ITEMS_MAX",
@@ -63,7 +65,7 @@ def _check_number(value: float, name: str, *, minimum: float = 0.0) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise MissionError("must be a finite number", field=name, value=value)
     if value < minimum:
-        raise MissionError(f"must be at least {minimum:g}", field=name, value=value)
+        raise MissionError(f"must be at least {short_number(minimum)}", field=name, value=value)
     return float(value)
 
 
@@ -115,10 +117,7 @@ def route_to_mission(
             lon_deg=float(lons[0]), alt_m=frame.origin.alt_m,
         ))
     if speed_m_s is not None:
-        speed = _check_number(speed_m_s, "speed_m_s")
-        if speed <= 0.0:
-            raise MissionError("must be positive", field="speed_m_s", value=speed_m_s)
-        items.append(MissionItem.change_speed(speed))
+        items.append(MissionItem.change_speed(check_speed_m_s(speed_m_s)))
     for lat, lon in zip(lats[1:], lons[1:], strict=True):
         items.append(MissionItem.waypoint(
             float(lat), float(lon), alt_m, hold_s=hold_s, acceptance_radius_m=radius_m))

@@ -35,7 +35,7 @@ from rover_nfs.interrupts import shielded
 from rover_nfs.link.tlog import TlogConnection, WallClock
 from rover_nfs.maps.io import save_map
 from rover_nfs.maps.model import Map
-from rover_nfs.mission import Plan, dump_waypoints, dumps_plan
+from rover_nfs.mission import Plan, dumps_plan, dumps_waypoints
 from rover_nfs.mission.geojson_export import save_geojson
 from rover_nfs.run.record import summary as summaries
 from rover_nfs.run.record.folder import claim_folder, claim_new_folder
@@ -179,7 +179,7 @@ class RunRecord:
         mission = run.mission
         if mission is not None and mission.home_seq0:
             self._part("mission", lambda: self._write_text("mission.waypoints",
-                                                           dump_waypoints(mission)))
+                                                           dumps_waypoints(mission)))
 
     def save_uploads(self, run: FieldRun) -> None:
         """What was uploaded: the mission and (with ``fence``) the fence, as QGroundControl's
@@ -193,7 +193,7 @@ class RunRecord:
             self._part("mission_plan", lambda: self._write_text(
                 "mission.plan", dumps_plan(Plan(mission, fence))))
         self._part("mission_geojson", lambda: self._write_with(
-            "mission.geojson", lambda path: save_geojson(path, mission, fence=fence)))
+            "mission.geojson", lambda path: save_geojson(mission, path, fence=fence)))
 
     # -- the end -------------------------------------------------------------------------------
 
