@@ -211,12 +211,12 @@ def test_a_speed_above_what_the_vehicle_drives_is_warned_of() -> None:
 # -- the WP_RADIUS part of a refused clearance ---------------------------------------------
 
 
-def test_a_goal_refused_for_its_wp_radius_says_so(capsys) -> None:
+def test_a_goal_refused_for_its_wp_radius_says_so(tmp_path: Path, capsys) -> None:
     # 1.5 m from obstacle-1: clear of --clearance 1, not of 1 + WP_RADIUS 2.
     map_ = load_example("paper")
     with rover_on_start(map_, wp_radius_m=2.0) as rover:
         code = main(["run", "example:paper", "--connect", rover.endpoints[0], "--goal",
-                     "13.5,0", "--quiet"])
+                     "13.5,0", "--quiet", "--record", str(tmp_path / "rec")])
         armed = rover.state.armed
     err = capsys.readouterr().err
     assert_clean(code, ExitCode.NO_ROUTE, err)
@@ -225,12 +225,13 @@ def test_a_goal_refused_for_its_wp_radius_says_so(capsys) -> None:
     assert not armed
 
 
-def test_a_start_refused_for_its_wp_radius_says_so(capsys) -> None:
+def test_a_start_refused_for_its_wp_radius_says_so(tmp_path: Path, capsys) -> None:
     map_ = load_example("paper")
     stands = Map.create(map_.obstacles, boundary=map_.boundary, origin=map_.origin,
                         start=(13.5, 0.0), goal=map_.goal)
     with rover_on_start(stands, wp_radius_m=2.0) as rover:
-        code = main(["run", "example:paper", "--connect", rover.endpoints[0], "--quiet"])
+        code = main(["run", "example:paper", "--connect", rover.endpoints[0], "--quiet",
+                     "--record", str(tmp_path / "rec")])
     err = capsys.readouterr().err
     assert_clean(code, ExitCode.VEHICLE_POSITION, err)
     assert ("is 1.5 m from obstacle 'obstacle-1', closer than the clearance 3 m (clearance 1 m "
