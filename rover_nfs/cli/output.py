@@ -85,8 +85,8 @@ def guarded_output() -> Iterator[None]:
         sys.stdout, sys.stderr = saved
 
 
-def say(text: str) -> None:
-    """Print ``text`` on stderr if anyone can still read it (for the last words of a command,
-    which must not fail on a closed stream)."""
+def say(text: str, *, on_stdout: bool = False) -> None:
+    """Print ``text`` on stderr (or stdout) if anyone can still read it: for the last words of
+    a command, which must not fail on a closed stream."""
     with contextlib.suppress(Interrupted, OSError, ValueError):
-        print(text, file=sys.stderr)
+        print(text, file=sys.stdout if on_stdout else sys.stderr)

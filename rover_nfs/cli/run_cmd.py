@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import sys
 from collections.abc import Callable
-from datetime import datetime
-from pathlib import Path
 from typing import Any
 
 from rover_nfs.cli.arguments import (
@@ -20,6 +19,7 @@ from rover_nfs.cli.arguments import (
     speed_m_s,
 )
 from rover_nfs.cli.exit_codes import ExitCode, exit_code_for
+from rover_nfs.cli.output import say
 from rover_nfs.cli.transfer_common import (
     ProgressBars,
     add_link_arguments,
@@ -27,13 +27,16 @@ from rover_nfs.cli.transfer_common import (
     open_link,
     positive_number,
 )
-from rover_nfs.errors import LinkError, MapError
+from rover_nfs.errors import ErrorKind, LinkError, MapError, RoverNfsError
+from rover_nfs.interrupts import Interrupted, cause_of, shielded
 from rover_nfs.link.forward import parse_forward
+from rover_nfs.maps.model import Map
 from rover_nfs.planning import Planner
 from rover_nfs.run.driver import RunResult
 from rover_nfs.run.field import ACTION_CHOICES, FieldRun
 from rover_nfs.run.position import describe_xy
 from rover_nfs.run.progress import format_progress
+from rover_nfs.run.record import RunRecord
 from rover_nfs.run.sequencer import (
     Event,
     MissionComplete,
@@ -62,8 +65,11 @@ progress along the route for --stall-timeout seconds while standing still (or fo
 --no-progress-timeout seconds at any speed) puts the rover in HOLD and ends the run with exit
 code 11; so do Ctrl-C (130), SIGTERM (143), SIGHUP (129), an output nobody reads any more
 (141), a link silent for --link-timeout seconds (5), and an error the vehicle reports (8).
-A run record (plan, mission, driven track, picture, summary) is written to --record
-(default: runs/<date-time>).
+A run record is opened before the vehicle is contacted and finished whatever the end, in
+--record DIR (refused if it exists and is not empty) or in a new runs/<date-time> folder:
+the map, the plan, the mission and fence uploaded, a telemetry log (telemetry.tlog, as
+MAVProxy writes it), the driven track (CSV, streamed as it is driven; GPX, KML), a picture,
+and summary.json (how it ended, distance and time driven, ...).
 
 Before anything is uploaded, the vehicle's own safety state is read and printed: the fence it
 holds (FENCE_ENABLE, FENCE_TYPE, FENCE_ACTION, FENCE_RADIUS, FENCE_MARGIN), its failsafes
@@ -193,8 +199,9 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--fence", action="store_true",
                         help="also upload the map as a geofence and enable it")
     parser.add_argument("--record", metavar="DIR", type=output_directory,
-                        help="run record folder, created if missing; the folder it is in must "
-                             "exist (default: runs/<date-time>)")
+                        help="run record folder: created if missing, refused if it holds "
+                             "anything; the folder it is in must exist (default: a new "
+                             "runs/<date-time>, with -2, -3, ... if that exists)")
     add_run_arguments(parser)
     add_link_arguments(parser)
     add_transfer_argument(parser)
@@ -250,28 +257,68 @@ def _point(args: argparse.Namespace, run: FieldRun, name: str) -> tuple[float, f
     return point
 
 
-def execute(run: FieldRun, args: argparse.Namespace, *, record_dir: Path,
+def execute(run: FieldRun, args: argparse.Namespace, *, record: RunRecord,
             start: tuple[float, float] | None, goal: tuple[float, float] | None) -> int:
-    """Plan, upload, start, follow and record: what ``run`` and ``demo`` both do; the
-    parameters the run set are put back at the end, however it ends (said on the output)."""
+    """Plan, upload, start, follow and record: what ``run`` and ``demo`` both do.
+
+    ``record`` is written as the run goes and finished whatever the end: from the run's
+    result, or, when anything raised (Ctrl-C twice, a lost link, a bug), from the exception,
+    which then goes on up. The parameters the run set are put back at the end, however it
+    ends, once the vehicle is held or at its goal (said on the output).
+    """
     run.force, run.keep_params = args.force, args.keep_params
     run.fence_action, run.failsafe_action = args.fence_action, args.failsafe_action
     try:
-        return _execute(run, args, record_dir=record_dir, start=start, goal=goal)
-    finally:
-        if run.param_changes.changes:
-            report = run.restore_params()
-            if report.restored:
-                print(report.lines()[0])
-            for line in report.lines()[1 if report.restored else 0:]:
-                print(f"warning: {line}", file=sys.stderr)
+        result = _plan_upload_follow(run, args, record, start=start, goal=goal)
+    except BaseException as error:
+        try:
+            run.close()  # the vehicle held first, if the run may have left it driving
+        finally:
+            _say_restored(run)
+            # The record says how that went. It is finished part by part, each guarded;
+            # should it fail all the same, the run's own exception is the one that goes on.
+            with contextlib.suppress(Exception):
+                _finish_record(run, record, error=error, exit_code=_exit_code_of(error))
+        raise
+    if run.param_changes.changes:
+        with shielded():
+            run.restore_params()
+        _say_restored(run)
+    code = (ExitCode.OK if result.outcome == "complete"
+            else exit_code_for(result.kind, result.stop_cause))
+    _finish_record(run, record, result=result, exit_code=code)
+    if result.outcome == "complete" and not run.already_at_goal:
+        waypoints = len(run.route.points) - 1 if run.route is not None else 0
+        plural = "s" if waypoints != 1 else ""
+        line = f"done: goal reached, {waypoints} waypoint{plural} in {result.driving_s or 0:.1f} s"
+        seqs = set(run.mission_route.waypoint_seqs) if run.mission_route is not None else set()
+        reported = len(seqs.intersection(result.reached))
+        if reported < waypoints:
+            line += (f" ({reported} of them reported reached by the vehicle, the rest lost on "
+                     f"the link; the end was seen because {result.how})")
+        print(line)
+    return code
 
 
-def _execute(run: FieldRun, args: argparse.Namespace, *, record_dir: Path,
-             start: tuple[float, float] | None, goal: tuple[float, float] | None) -> int:
+def _say_restored(run: FieldRun) -> None:
+    """What became of the parameters the run set (put back, kept, or not put back)."""
+    report = run.restore_report
+    if report is None:
+        return
+    lines = report.lines()
+    if report.restored:
+        say(lines[0], on_stdout=True)
+    for line in lines[1 if report.restored else 0:]:
+        say(f"warning: {line}")
+
+
+def _plan_upload_follow(run: FieldRun, args: argparse.Namespace, record: RunRecord, *,
+                        start: tuple[float, float] | None,
+                        goal: tuple[float, float] | None) -> RunResult:
     quiet = getattr(args, "quiet", False)
     allowance = run.corner_allowance(wp_radius_m=args.wp_radius)
     route = run.plan(start=start, goal=goal)
+    record.save_plan(run)
     for warning in run.warnings:
         print(f"warning: {warning}", file=sys.stderr)
     fix = run.fix
@@ -286,33 +333,55 @@ def _execute(run: FieldRun, args: argparse.Namespace, *, record_dir: Path,
     for line in run.run_safety.describe():
         print(line)
     if run.already_at_goal:
-        print(f"already at the goal: {run.goal_distance_m:.1f} m from it, within WP_RADIUS "
-              f"{run.acceptance_radius_m:g} m; nothing to drive (not uploaded, not armed)")
-        return ExitCode.OK
+        reason = (f"already at the goal: {run.goal_distance_m:.1f} m from it, within WP_RADIUS "
+                  f"{run.acceptance_radius_m:g} m")
+        print(f"{reason}; nothing to drive (not uploaded, not armed)")
+        return RunResult("complete", None, reason, 0.0)
     for warning in run.check_safety():
         print(f"warning: {warning}", file=sys.stderr)
     with ProgressBars(enabled=not quiet) as bars:
         reports = run.upload(progress=bars)
+    record.save_uploads(run)
     for report in reports:
         print(f"upload: {report.summary}")
     display = ProgressLine(quiet=quiet, clock=run.link.clock)
+    record.begin_track()
     result: RunResult = run.start(on_event=display.event, on_tick=display.tick)
     display.clear()
-    paths = run.write_record(record_dir, result)
-    print(f"record: {record_dir} (picture {paths['picture'].name}, "
-          f"track {paths['track_csv'].name})")
-    if result.outcome == "complete":
-        plural = "s" if waypoints != 1 else ""
-        line = f"done: goal reached, {waypoints} waypoint{plural} in {result.driving_s or 0:.1f} s"
-        seqs = set(run.mission_route.waypoint_seqs) if run.mission_route is not None else set()
-        reported = len(seqs.intersection(result.reached))
-        if reported < waypoints:
-            line += (f" ({reported} of them reported reached by the vehicle, the rest lost on "
-                     f"the link; the end was seen because {result.how})")
-        print(line)
-    if result.outcome == "complete":
-        return ExitCode.OK
-    return exit_code_for(result.kind, result.stop_cause)
+    return result
+
+
+def _exit_code_of(error: BaseException) -> ExitCode | None:
+    """The exit code an exception out of a run ends the program with, where it is known."""
+    if isinstance(error, KeyboardInterrupt):
+        return exit_code_for(ErrorKind.INTERRUPTED, cause_of(error))
+    if isinstance(error, RoverNfsError):
+        return exit_code_for(error.kind)
+    return None
+
+
+def _finish_record(run: FieldRun, record: RunRecord, *, result: RunResult | None = None,
+                   error: BaseException | None = None, exit_code: int | None = None) -> None:
+    """Finish the record and say where it is; output that can no longer be written (a closed
+    stdout) is dropped, as the record matters more."""
+    paths = record.finish(run, result=result, error=error, exit_code=exit_code)
+    shown = [name for name in ("summary.json", "route.png", "track.csv", "track.gpx",
+                               "telemetry.tlog") if record.directory / name in paths.values()]
+    # A closed output (Interrupted) is a stop the run has already handled, or will.
+    with contextlib.suppress(Interrupted, OSError, ValueError):
+        partial = " (partial)" if error is not None or result is None or (
+            result.outcome != "complete") else ""
+        print(f"record{partial}: {record.directory} ({', '.join(shown)}, ...)", flush=True)
+    for problem in record.errors:
+        say(f"warning: run record: {problem}")
+
+
+def open_record(args: argparse.Namespace, map_: Map) -> RunRecord:
+    """The run's record, opened before the vehicle is contacted: ``--record DIR`` (refused if
+    it exists and holds anything), or a new ``runs/<date-time>`` folder."""
+    record = RunRecord.create(args.record) if args.record else RunRecord.create_new("runs")
+    record.save_map(map_, args.map)
+    return record
 
 
 def run(args: argparse.Namespace) -> int:
@@ -320,12 +389,15 @@ def run(args: argparse.Namespace) -> int:
     if map_.origin is None:
         raise MapError("the map has no geographic origin, so it cannot be driven: add "
                        "\"origin\" (lat_deg, lon_deg, alt_m)", source=args.map, field="origin")
-    record_dir = Path(args.record) if args.record else Path("runs") / datetime.now().strftime(
-        "%Y%m%d-%H%M%S")
-    link = open_link(args)
+    record = open_record(args, map_)
+    try:
+        link = open_link(args)
+    except BaseException:
+        record.abandon()  # nothing happened on any vehicle: no record of it
+        raise
     with FieldRun(link, map_, clearance_m=args.clearance, planner=args.planner,
                   speed_m_s=args.speed, fence=args.fence,
                   run_config=run_config(args), transfer=args.transfer) as field_run:
-        return execute(field_run, args, record_dir=record_dir,
+        record.attach(field_run)
+        return execute(field_run, args, record=record,
                        start=_point(args, field_run, "start"), goal=_point(args, field_run, "goal"))
-

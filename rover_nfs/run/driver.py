@@ -21,7 +21,7 @@ from rover_nfs.geodesy import LocalFrame
 from rover_nfs.interrupts import StopCause, cause_of
 from rover_nfs.link import VehicleLink
 from rover_nfs.link.loop import drive
-from rover_nfs.run.record import TrackPoint
+from rover_nfs.run.record.track import TrackPoint
 from rover_nfs.run.sequencer import (
     Event,
     MissionComplete,
@@ -40,10 +40,11 @@ class RunResult:
     """How a run ended: ``outcome`` is ``"complete"``, ``"stopped"`` or ``"failed"``.
 
     ``kind`` is what kind of failure ended a run that did not complete (``None`` when it
-    completed); ``reason`` says why it stopped or failed (or why nothing was driven); ``how``
-    which of the vehicle's signals showed a complete mission; ``reached`` the items the
-    vehicle reported reached (some may have been lost on the radio); ``track`` the driven
-    positions.
+    completed); ``driving_s`` the seconds from AUTO confirmed to the end, whatever the end
+    (``None``: the run ended before AUTO); ``reason`` says why it stopped or failed (or why
+    nothing was driven); ``how`` which of the vehicle's signals showed a complete mission;
+    ``reached`` the items the vehicle reported reached (some may have been lost on the radio);
+    ``track`` the driven positions.
     """
 
     outcome: str
@@ -130,8 +131,9 @@ def run_sequencer(
         # more can be sent, HOLD included.
         reason = (f"{error}; HOLD could not be sent: the rover is left to its own failsafe "
                   f"(the run was {sequencer.phase.value})")
-        event(RunFailed(reason, ErrorKind.LINK, link.clock()))
-        return RunResult("failed", ErrorKind.LINK, reason, None, track,
+        ended_s = link.clock()
+        event(RunFailed(reason, ErrorKind.LINK, ended_s))
+        return RunResult("failed", ErrorKind.LINK, reason, _driving_s(sequencer, ended_s), track,
                          list(sequencer.state.reached_seqs))
     stop_cause = cause_of(interrupt) if interrupt is not None else None
     reached = list(sequencer.state.reached_seqs)
@@ -139,9 +141,19 @@ def run_sequencer(
     if isinstance(last, MissionComplete):
         return RunResult("complete", None, None, last.driving_s, track, reached, how=last.how,
                          stop_cause=stop_cause)
+    driving_s = _driving_s(sequencer, None if last is None else last.time_s)
     if isinstance(last, Stopped):
-        return RunResult("stopped", ErrorKind.INTERRUPTED, last.reason, None, track, reached,
-                         holding=True, stop_cause=stop_cause)
+        return RunResult("stopped", ErrorKind.INTERRUPTED, last.reason, driving_s, track,
+                         reached, holding=True, stop_cause=stop_cause)
     assert isinstance(last, RunFailed)  # a finished sequencer ended one of three ways
-    return RunResult("failed", last.kind, last.reason, None, track, reached,
+    return RunResult("failed", last.kind, last.reason, driving_s, track, reached,
                      holding=last.holding, stop_cause=stop_cause)
+
+
+def _driving_s(sequencer: RunSequencer, end_s: float | None) -> float | None:
+    """Seconds from AUTO confirmed to ``end_s``: a run that was stopped or failed after AUTO
+    drove too (``None``: it never reached AUTO)."""
+    since_s = sequencer.driving_since_s
+    if since_s is None or end_s is None:
+        return None
+    return max(end_s - since_s, 0.0)

@@ -43,7 +43,7 @@ from rover_nfs.link import TransferMethod, UploadReport, VehicleLink, connect
 from rover_nfs.link.loop import drive
 from rover_nfs.link.signing import load_signing_key
 from rover_nfs.maps.model import Map
-from rover_nfs.mission import Fence, Mission, dumps_waypoints, map_to_fence, route_to_mission
+from rover_nfs.mission import Fence, Mission, map_to_fence, route_to_mission
 from rover_nfs.planning import (
     DEFAULT_CLEARANCE_M,
     Planner,
@@ -67,7 +67,7 @@ from rover_nfs.run.position import (
     read_vehicle_fix,
 )
 from rover_nfs.run.progress import MissionRoute
-from rover_nfs.run.record import write_run_record
+from rover_nfs.run.record import RunRecord
 from rover_nfs.run.safety import HOLD_ACTION, VehicleSafety, check_before_arming
 from rover_nfs.run.sequencer import Event, RunConfig, RunSequencer
 from rover_nfs.run.vehicle_safety import read_vehicle_safety
@@ -93,6 +93,9 @@ def hold(link: VehicleLink, *, timeout_s: float = 10.0) -> None:
 
 class FieldRun:
     """One vehicle, one map: plan from the vehicle's position, upload, run, record."""
+
+    #: The run record being written (:meth:`open_record`), if any.
+    record: RunRecord | None = None
 
     def __init__(
         self,
@@ -192,7 +195,12 @@ class FieldRun:
 
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
                  tb: TracebackType | None) -> None:
-        self.close()
+        try:
+            self.close()
+        finally:
+            # After the HOLD on leaving, so that the record says how it went.
+            if self.record is not None and not self.record.finished:
+                self.record.finish(self, error=exc)  # partial: no result came out
 
     def close(self) -> None:
         """Put the vehicle in HOLD if a run may have left it driving (see
@@ -455,37 +463,37 @@ class FieldRun:
         """HOLD now (outside :meth:`start`, e.g. from a script's own error handling)."""
         hold(self.link, timeout_s=timeout_s)
 
-    def write_record(self, directory: str | Path, result: RunResult,
-                     **summary: Any) -> dict[str, Path]:
-        """Write plan, mission, track, picture and summary of ``result`` into ``directory``."""
-        if self.route is None:
-            raise RuntimeError("nothing planned yet")
-        return write_run_record(
-            directory,
-            map_=self.map,
-            route=self.route,
-            mission_text=dumps_waypoints(self.mission) if (
-                self.mission is not None and self.mission.home_seq0) else None,
-            track=result.track,
-            summary={
-                "outcome": result.outcome,
-                "failure": result.kind.value if result.kind is not None else None,
-                "reason": result.reason,
-                "driving_s": result.driving_s,
-                "reached_waypoints": result.reached,
-                "ended_by": result.how,
-                "clearance_m": self.clearance_m,
-                "wp_radius_m": None if self.allowance is None else self.allowance.wp_radius_m,
-                "vehicle": self.link.vehicle.describe(),
-                "uploads": [u.summary for u in self.uploads],
-                "warnings": self.warnings,
-                **summary,
-            },
-            planning_clearance_m=self.planning_clearance_m,
-        )
+    def open_record(self, directory: str | Path, *, overwrite: bool = False,
+                    map_source: str | Path | None = None) -> RunRecord:
+        """Begin a run record in ``directory`` now, before anything moves: the map (and its
+        file ``map_source``, if given) is saved, and from here on every message on the link
+        goes into ``telemetry.tlog`` and every position into ``track.csv``. An existing folder
+        that is not empty is refused (:class:`~rover_nfs.errors.InputError`) unless
+        ``overwrite``. :meth:`write_record` finishes it; so does leaving the ``with`` block,
+        whatever ended it (the record is then marked partial, with the exception)."""
+        record = RunRecord.create(directory, overwrite=overwrite)
+        record.save_map(self.map, map_source)
+        record.attach(self)
+        record.begin_track()
+        self.record = record
+        return record
+
+    def write_record(self, directory: str | Path, result: RunResult, *,
+                     overwrite: bool = False, **summary: Any) -> dict[str, Path]:
+        """Finish the run record of ``result`` in ``directory`` (the one :meth:`open_record`
+        began, or a new one: a folder that exists and is not empty is refused unless
+        ``overwrite``); returns its files by part (``summary``, ``plan``, ``mission``,
+        ``track_csv``, ``picture``, ...). ``summary``: more fields for ``summary.json``."""
+        record = self.record
+        if record is None or record.finished or (
+                record.directory.resolve() != Path(directory).resolve()):
+            record = RunRecord.create(directory, overwrite=overwrite)
+            record.save_map(self.map, None)
+        return record.finish(self, result=result, extra=summary)
 
 
 def _action_choice(value: str, name: str) -> str:
     if value not in ACTION_CHOICES:
         raise InputError(f"expected one of {', '.join(ACTION_CHOICES)}", field=name, value=value)
     return value
+
