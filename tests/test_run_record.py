@@ -39,7 +39,8 @@ from rover_nfs.run.record import run_record as run_record_module
 
 #: The record's wall clock: a fixed epoch plus the test clock (2027-01-15T08:00:00Z).
 EPOCH_S = 1_800_000_000.0
-ARGS = argparse.Namespace(wp_radius=None, quiet=True)
+ARGS = argparse.Namespace(wp_radius=None, quiet=True, force=False, keep_params=False,
+                          fence_action="keep", failsafe_action="keep")
 
 
 def _paper_file(tmp_path: Path) -> Path:
@@ -146,7 +147,9 @@ def test_a_complete_run_has_every_file_and_summary_field(tmp_path: Path) -> None
     started_s = clock.now_s
     with run:
         record.attach(run)
-        code = execute(run, ARGS, record=record, start=None, goal=None)
+        # FENCE_ACTION 1 would drive straight home through the paper's obstacles: HOLD instead.
+        args = argparse.Namespace(**{**vars(ARGS), "fence_action": "hold"})
+        code = execute(run, args, record=record, start=None, goal=None)
     assert code == ExitCode.OK
     assert run.route is not None
     files = {p.name for p in folder.iterdir()}
