@@ -30,6 +30,7 @@ from sitl.ardupilot import (
 )
 from sitl.faults import FaultConfig, unknown_message_reason
 from sitl.params import unknown_param_reason
+from sitl.pty_link import parse_pty
 from sitl.server import (
     DEFAULT_HOME,
     PROTOCOL_CLOCKS,
@@ -97,7 +98,8 @@ def _home(text: str) -> tuple[float, float, float, float]:
 
 def _endpoint(text: str) -> str:
     try:
-        parse_endpoint(text)
+        if parse_pty(text) is None:
+            parse_endpoint(text)
     except ValueError as error:
         raise argparse.ArgumentTypeError(str(error)) from None
     return text
@@ -189,7 +191,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the simulated rover's options to ``parser``."""
     parser.add_argument("--listen", action="append", type=_endpoint, metavar="ADDRESS",
                         help="serve on tcp:HOST:PORT, udp:/udpin:HOST:PORT or udpout:HOST:PORT;"
-                             " repeat for several clients (default tcp:127.0.0.1:5760)")
+                             " or on a serial device: pty[:BAUD[:LINK]] makes a pseudo-terminal "
+                             "(its name is printed; LINK: a symbolic link to it), paced at BAUD "
+                             "(or --baud) like a telemetry radio; repeat for several clients "
+                             "(default tcp:127.0.0.1:5760)")
     where = parser.add_mutually_exclusive_group()
     where.add_argument("--home", type=_home, default=None,
                        metavar="LAT,LON,ALT,HEADING",
@@ -375,6 +380,10 @@ def _run_ardupilot(args: argparse.Namespace, binary: Path, stop: threading.Event
               "takes its key by SETUP_SIGNING", file=sys.stderr)
         return EXIT_USAGE
     listen = (args.listen or ["tcp:127.0.0.1:5760"])[0]
+    if parse_pty(listen) is not None:
+        print("sitl: error: --ardupilot serves on a TCP port; a pty is the built-in "
+              "simulator's (use --builtin)", file=sys.stderr)
+        return EXIT_USAGE
     endpoint = parse_endpoint(listen)
     if endpoint.kind != "tcp" or endpoint.host not in ("127.0.0.1", "localhost", "0.0.0.0"):
         print(f"sitl: error: --ardupilot serves on a TCP port: use --listen tcp:127.0.0.1:PORT "
@@ -449,8 +458,16 @@ def _serve(config: SitlConfig, stop: threading.Event) -> int:
             print(f"sitl: error: cannot listen: {error}", file=sys.stderr)
             return EXIT_LINK
         signed = ", signed (MAVLink 2 signing)" if config.signing_key is not None else ""
+        devices = set(rover.serial_devices)
         for url in rover.endpoints:
-            print(f"sitl: serving MAVLink on {url}{signed}", file=sys.stderr, flush=True)
+            device, _, baud = url.partition(",")
+            if device in devices:  # as ArduPilot SITL's --serialN, say where to connect
+                paced = f", paced at {baud} baud" if baud else ""
+                print(f"sitl: serving MAVLink on the serial device {device}{paced}{signed}: "
+                      f"connect with --connect {device},{baud or 57600}", file=sys.stderr,
+                      flush=True)
+            else:
+                print(f"sitl: serving MAVLink on {url}{signed}", file=sys.stderr, flush=True)
         while not stop.wait(0.2):
             if rover.error is not None:
                 print(f"sitl: internal error: {rover.error!r}", file=sys.stderr)

@@ -137,6 +137,10 @@ class FaultyChannel(Generic[T]):
             due.append(heapq.heappop(self._queue)[2])
         return due
 
+    def backlog_s(self, now_s: float) -> float:
+        """Seconds of traffic waiting in a rate-limited link's transmit buffer at ``now_s``."""
+        return max(self._busy_until_s - now_s, 0.0)
+
     def next_due_s(self) -> float | None:
         """When the next packet is due (``None``: nothing queued)."""
         return self._queue[0][0] if self._queue else None

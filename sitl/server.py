@@ -16,6 +16,11 @@ MAVFTP's timers (the session timeout, the pacing of bursts) run on the same cloc
 
 Every message passes the fault channels, MAVFTP's as much as the rest; with a ``baud`` the
 FTP server paces its bursts as ArduPilot does on a radio without flow control.
+
+A ``pty`` listen address serves on a pseudo-terminal instead of a socket (:mod:`sitl.pty_link`):
+a serial device for the ground station, paced at its baud rate, with the ground radio's
+``RADIO_STATUS`` inserted; :meth:`SimulatedRover.unplug` and :meth:`SimulatedRover.replug`
+take the device away and bring it back, as a USB radio pulled out and plugged in again.
 """
 
 from __future__ import annotations
@@ -44,6 +49,7 @@ from sitl.ftp_server import FtpServerConfig
 from sitl.mission_items import FENCE, MISSION, RALLY, StoredItem
 from sitl.mission_server import MissionServer, MissionServerConfig, Outgoing, Peer
 from sitl.params import ParamStore, check_param_name
+from sitl.pty_link import PtyConnection, PtyPort, RadioReports, parse_pty
 from sitl.signing import KEY_BYTES, VehicleSigning
 from sitl.transport import Connection, Listener, parse_endpoint
 from sitl.vehicle import MODE_NAMES, Vehicle, VehicleConfig
@@ -92,7 +98,9 @@ class SitlConfig:
     """Everything a simulated rover is started with (the CLI options, as fields)."""
 
     listen: Sequence[str] = ("tcp:127.0.0.1:5760",)
-    """Endpoints to serve (``tcp:``, ``udp:``/``udpin:``, ``udpout:``); port 0 picks a free one."""
+    """Endpoints to serve (``tcp:``, ``udp:``/``udpin:``, ``udpout:``); port 0 picks a free one.
+    ``pty``, ``pty:BAUD`` or ``pty:BAUD:LINK``: a serial device (a pseudo-terminal, see
+    :mod:`sitl.pty_link`), its name in :attr:`SimulatedRover.serial_devices`."""
     home: tuple[float, float, float, float] = DEFAULT_HOME
     """Start and home: latitude °, longitude °, altitude m above MSL, heading °."""
     speedup: float = 1.0
@@ -144,7 +152,8 @@ class SitlConfig:
         if not self.listen:
             raise ValueError("at least one listen endpoint is needed")
         for text in self.listen:
-            parse_endpoint(text)  # fail early, with the reason
+            if parse_pty(text) is None:
+                parse_endpoint(text)  # fail early, with the reason
         problem = home_problem(self.home)
         if problem is not None:
             raise ValueError(problem)
@@ -205,10 +214,11 @@ class RoverState:
 
 @dataclass
 class _Link:
-    connection: Connection
+    connection: Connection | PtyConnection
     decoder: Decoder
     inbound: FaultyChannel[MavMessage]
     outbound: FaultyChannel[bytes]
+    radio: RadioReports | None = None  #: a serial link's ground radio
 
 
 class SimulatedRover:
@@ -248,7 +258,9 @@ class SimulatedRover:
         self.signing = VehicleSigning(c.signing_key, unix_time_s=time.time())
         self._encoder = Encoder(c.sysid, 1, mav=self.signing.codec(c.sysid, 1))
         self._lock = threading.RLock()
-        self._listeners: list[Listener] = []
+        self._listeners: list[Listener | PtyPort] = []
+        #: Work for the loop's thread (unplugging a pty), each with the event it sets when done.
+        self._loop_calls: list[tuple[Callable[[], object], threading.Event]] = []
         self._links: dict[int, _Link] = {}
         self._selector: selectors.BaseSelector | None = None
         self._thread: threading.Thread | None = None
@@ -279,7 +291,11 @@ class SimulatedRover:
             return self
         try:
             for text in self.config.listen:
-                self._listeners.append(Listener(parse_endpoint(text)))
+                pty = parse_pty(text)
+                if pty is not None and pty.baud is None:  # paced at --baud, if given
+                    pty = replace(pty, baud=self.config.faults.baud)
+                self._listeners.append(Listener(parse_endpoint(text)) if pty is None
+                                       else PtyPort(pty))
         except OSError:
             for listener in self._listeners:
                 listener.close()
@@ -290,7 +306,9 @@ class SimulatedRover:
         self._wake_r.setblocking(False)
         self._register(self._wake_r, None)
         for listener in self._listeners:
-            if listener.connection is not None:
+            if isinstance(listener, PtyPort):
+                self._add_pty_link(listener)
+            elif listener.connection is not None:
                 self._add_link(listener.connection)
             else:
                 self._register(listener.sock, listener)
@@ -324,8 +342,64 @@ class SimulatedRover:
 
     @property
     def endpoints(self) -> list[str]:
-        """The endpoints being served, with the real ports (``tcp:127.0.0.1:40123``)."""
+        """The endpoints being served, with the real ports (``tcp:127.0.0.1:40123``); a serial
+        device as a ground station's connection string (``/dev/pts/3,57600``)."""
         return [listener.url for listener in self._listeners]
+
+    @property
+    def serial_devices(self) -> list[str]:
+        """The serial devices (pseudo-terminals) served, in the order of their ``pty`` listen
+        addresses: the device a ground station opens (its symbolic link, if it has one)."""
+        return [listener.name for listener in self._listeners if isinstance(listener, PtyPort)]
+
+    def unplug(self, index: int = 0) -> None:
+        """Take serial device ``index`` away, as a USB radio pulled out: the pseudo-terminal
+        closes and its device disappears (and its symbolic link, if it has one); what the
+        vehicle sends meanwhile is lost. :meth:`replug` brings it back."""
+        pty = self._pty(index)
+
+        def pull() -> None:
+            self._drop_link(pty.connection.id)
+            pty.close()
+
+        self._in_loop(pull)
+
+    def replug(self, index: int = 0, *, link: str | None = None) -> str:
+        """Bring serial device ``index`` back: a new pseudo-terminal (the kernel may give it
+        the old name or another), its symbolic link pointed at it again, or ``link`` made
+        instead (a device back under another name). Returns its connection string."""
+        old = self._pty(index)
+
+        def plug() -> None:
+            if not old.connection.closed:
+                self._drop_link(old.connection.id)
+                old.close()
+            new = PtyPort(old.spec, link=link)
+            self._listeners[self._listeners.index(old)] = new
+            self._add_pty_link(new)
+
+        self._in_loop(plug)
+        return self._pty(index).url
+
+    def _pty(self, index: int) -> PtyPort:
+        ptys = [listener for listener in self._listeners if isinstance(listener, PtyPort)]
+        if not 0 <= index < len(ptys):
+            raise ValueError(f"no serial device {index}: the rover serves {len(ptys)}")
+        return ptys[index]
+
+    def _in_loop(self, call: Callable[[], object]) -> None:
+        """Run ``call`` in the loop's thread (its selector is not to be changed under it) and
+        wait for it; at once when the loop does not run."""
+        if self._thread is None or not self._thread.is_alive():
+            with self._lock:
+                call()
+            return
+        done = threading.Event()
+        with self._lock:
+            self._loop_calls.append((call, done))
+        self._wake()
+        if not done.wait(5.0):
+            raise TimeoutError("the simulated rover's loop did not answer")
 
     # -- API for tests and monitors -------------------------------------------------------
 
@@ -456,17 +530,23 @@ class SimulatedRover:
 
     # -- the loop -------------------------------------------------------------------------
 
-    def _add_link(self, connection: Connection) -> None:
+    def _add_link(self, connection: Connection | PtyConnection,
+                  faults: FaultConfig | None = None) -> _Link:
         assert self._selector is not None
         seed_base = connection.id * 2
-        self._links[connection.id] = _Link(
+        faults = faults if faults is not None else self.config.faults
+        link = self._links[connection.id] = _Link(
             connection, Decoder(self.signing.codec()),
-            FaultyChannel(self.config.faults, seed_base),
-            FaultyChannel(self.config.faults, seed_base + 1),
+            FaultyChannel(faults, seed_base), FaultyChannel(faults, seed_base + 1),
         )
-        self._register(connection.sock, connection)
+        self._register(connection, connection)
+        return link
 
-    def _register(self, sock: socket.socket, data: object) -> None:
+    def _add_pty_link(self, pty: PtyPort) -> None:
+        faults = pty.faults(self.config.faults)
+        self._add_link(pty.connection, faults).radio = RadioReports(faults)
+
+    def _register(self, sock: socket.socket | Connection | PtyConnection, data: object) -> None:
         """Watch ``sock`` for reading.
 
         The loop waits with select(2), whose timeout has microsecond resolution: epoll and poll
@@ -490,9 +570,9 @@ class SimulatedRover:
         if link is None or self._selector is None:
             return
         with contextlib.suppress(KeyError, ValueError, OSError):
-            self._selector.unregister(link.connection.sock)
+            self._selector.unregister(link.connection)
         link.connection.close()
-        if link.connection.datagram:
+        if isinstance(link.connection, Connection) and link.connection.datagram:
             log.warning("UDP endpoint %s closed", link.connection.spec.url())
 
     def _send(self, outgoing: list[Outgoing], wall_s: float) -> None:
@@ -525,6 +605,12 @@ class SimulatedRover:
         assert self._selector is not None
         wall_s = time.monotonic()
         with self._lock:
+            calls, self._loop_calls = self._loop_calls, []
+            for call, done in calls:
+                try:
+                    call()
+                finally:
+                    done.set()
             now_s = self.clock.now_s()
             protocol_s = self._protocol_s(wall_s)
             self._send(self.vehicle.update(now_s, wall_s=protocol_s), wall_s)
@@ -537,6 +623,10 @@ class SimulatedRover:
                                wall_s)
                 for data in link.outbound.pop_due(wall_s):
                     link.connection.send(data)
+                if link.radio is not None and link.radio.due(wall_s):
+                    # The ground radio's own report: it does not cross the air, so the
+                    # link's loss and pacing do not apply to it.
+                    link.connection.send(link.radio.report(link.inbound, wall_s))
                 if link.connection.closed:
                     self._drop_link(link_id)
             timeout_s = self._timeout_s(now_s, wall_s)

@@ -8,7 +8,8 @@
   read its replies on the same socket.
 
 Port 0 binds a free port; :attr:`Listener.address` reports the real one. All sockets are
-non-blocking and meant for a selector loop (:mod:`sitl.server`).
+non-blocking and meant for a selector loop (:mod:`sitl.server`). A serial device (``pty``)
+is :mod:`sitl.pty_link`'s.
 """
 
 from __future__ import annotations
@@ -19,11 +20,16 @@ import itertools
 import socket
 from dataclasses import dataclass
 
-__all__ = ["Connection", "EndpointSpec", "Listener", "parse_endpoint"]
+__all__ = ["Connection", "EndpointSpec", "Listener", "new_link_id", "parse_endpoint"]
 
 _KINDS = ("tcp", "udp", "udpin", "udpout")
 _MAX_PENDING_BYTES = 4 * 1024 * 1024
 _link_ids = itertools.count(1)
+
+
+def new_link_id() -> int:
+    """A link id no other link of this process has (sockets and pseudo-terminals alike)."""
+    return next(_link_ids)
 
 
 @dataclass(frozen=True, slots=True)
@@ -62,7 +68,7 @@ class Connection:
 
     def __init__(self, sock: socket.socket, spec: EndpointSpec, peer: tuple[str, int] | None,
                  *, datagram: bool) -> None:
-        self.id = next(_link_ids)
+        self.id = new_link_id()
         self.sock = sock
         self.spec = spec
         self.peer = peer

@@ -20,7 +20,8 @@ from rover_nfs.cli.exit_codes import ExitCode, exit_code_for
 from rover_nfs.errors import RoverNfsError
 
 #: Subcommand modules, in the order ``--help`` lists them.
-SUBCOMMANDS = ("demo", "plan", "run", "sitl", "mission", "upload", "download", "clear")
+SUBCOMMANDS = ("demo", "plan", "run", "sitl", "mission", "upload", "download", "clear",
+               "ports")
 
 
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:

@@ -89,8 +89,9 @@ def add_link_arguments(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group("link")
     group.add_argument("--connect", required=True, metavar="URL",
                        help="the vehicle's link: tcp:HOST:PORT, udp:HOST:PORT (listen), "
-                            "udpout:HOST:PORT (send to), or a serial device such as "
-                            "/dev/ttyUSB0,57600")
+                            "udpout:HOST:PORT (send to), a serial device such as "
+                            "/dev/ttyUSB0,57600 (a telemetry radio; 'rover-nfs ports' lists "
+                            "them), or auto[,BAUD]: the serial port a vehicle answers on")
     group.add_argument("--target-system", type=_system_id, metavar="N",
                        help="the vehicle's MAVLink system id (default: the first vehicle heard)")
     group.add_argument("--timeout", type=positive_number, default=DEFAULT_TIMEOUT_S,

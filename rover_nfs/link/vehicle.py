@@ -28,6 +28,7 @@ from rover_nfs.link.errors import FtpTransferError, UploadUnconfirmedError
 from rover_nfs.link.ftp_missions import FtpMissions
 from rover_nfs.link.loop import SYSTEM_CLOCK, Clock, Heartbeat, drive
 from rover_nfs.link.report import UploadReport
+from rover_nfs.link.serial_auto import is_auto, open_auto
 from rover_nfs.link.signing import SigningKey
 from rover_nfs.link.transfer_method import FTP_WORDS, MISSION_WORDS, TransferMethod
 from rover_nfs.mission.errors import MissionError, VerifyError
@@ -560,8 +561,9 @@ def connect(url: str, *, target_system: int | None = None, timeout_s: float = 10
     """Open ``url`` and find the vehicle on it by its heartbeat, within ``timeout_s``.
 
     ``url`` is a pymavlink connection string (``tcp:HOST:PORT``, ``udp:``/``udpin:HOST:PORT``,
-    ``udpout:HOST:PORT``, ``/dev/ttyUSB0,57600``); ``target_system`` picks a vehicle by
-    system id (default: the first vehicle heard); ``config`` sets the transfers' timeouts
+    ``udpout:HOST:PORT``, ``/dev/ttyUSB0,57600``), or ``auto`` / ``auto,BAUD`` for the serial
+    port a vehicle answers on (:mod:`rover_nfs.link.serial_auto`); ``target_system`` picks a
+    vehicle by system id (default: the first vehicle heard); ``config`` sets the transfers' timeouts
     and retries (default :func:`link_config`), ``ftp_config`` MAVFTP's; ``signing_key``
     signs what we send (MAVLink 2 signing; see :meth:`VehicleLink.signing_warning`);
     ``notice`` is told, in a sentence, what the link does on its own (see
@@ -571,8 +573,12 @@ def connect(url: str, *, target_system: int | None = None, timeout_s: float = 10
         raise ValueError(f"target_system must be within 1..255, got {target_system!r}")
     if not timeout_s > 0:
         raise ValueError(f"timeout_s must be positive, got {timeout_s!r}")
-    connection = open_connection(url, connect_timeout_s=timeout_s, signing_key=signing_key,
-                                 clock=clock)
+    if is_auto(url):  # the serial port a vehicle answers on
+        connection = open_auto(url, target_system=target_system, timeout_s=timeout_s,
+                               signing_key=signing_key, clock=clock, notice=notice)
+    else:
+        connection = open_connection(url, connect_timeout_s=timeout_s,
+                                     signing_key=signing_key, clock=clock, notice=notice)
     try:
         heartbeat = Heartbeat()
         vehicle = find_vehicle(connection, target_system=target_system, timeout_s=timeout_s,
