@@ -28,6 +28,10 @@ Python API::
   snapshot); ``wait_for(predicate, timeout_s)``; ``set_param(name, value)``;
   ``set_wheels_blocked(blocked)`` (a stalled rover); ``reboot()``, ``schedule_reboot(n)``;
   ``summary()``.
+- ``SitlConfig(listen=["pty:57600"])`` (``--listen pty:57600[:LINK]``): on a serial device, a
+  pseudo-terminal paced like a 57600-baud radio, with the ground radio's ``RADIO_STATUS``;
+  ``serial_devices`` names it (``endpoints`` gives ``/dev/pts/3,57600``), ``unplug()`` and
+  ``replug(link=...)`` take it away and bring it back.
 - ``SitlConfig(ftp=False)`` (``--no-ftp``): a vehicle without MAVFTP;
   ``SitlConfig(storage_ready_s=1.5)`` (``--storage-ready-delay``, the default): ArduPilot's
   first moments after each boot, when the mission storage has no room (0: ready at once).
@@ -46,8 +50,8 @@ stored and read back), :mod:`sitl.mission_server` (the mission protocol state ma
 :mod:`sitl.telemetry`, :mod:`sitl.collision`, :mod:`sitl.vehicle` (the autopilot: modes,
 arming, commands), :mod:`sitl.autopilot_faults` (ways the autopilot misbehaves, off by
 default), :mod:`sitl.faults` (the faulty link), :mod:`sitl.transport` (sockets),
-:mod:`sitl.server` (the runtime) and :mod:`sitl.cli` (the command line). Everything except
-transport, server and cli is sans-I/O and reads no clock.
+:mod:`sitl.pty_link` (the serial device), :mod:`sitl.server` (the runtime) and :mod:`sitl.cli` (the command line). Everything except
+transport, pty_link, server and cli is sans-I/O and reads no clock.
 """
 
 from sitl.clock import ManualClock, RealClock, SimClock
