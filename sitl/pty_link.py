@@ -26,7 +26,7 @@ from dataclasses import dataclass, replace
 
 from sitl.codec import Encoder, mavlink
 from sitl.faults import FaultConfig, FaultyChannel
-from sitl.transport import new_link_id
+from sitl.transport import drain, new_link_id
 
 __all__ = ["PtyConnection", "PtyPort", "PtySpec", "RadioReports", "parse_pty"]
 
@@ -105,15 +105,11 @@ class PtyConnection:
         self.flush()
 
     def flush(self) -> None:
-        while self._pending and not self.closed:
-            try:
-                written = os.write(self._master, self._pending)
-            except (BlockingIOError, InterruptedError):
-                break
-            except OSError:
-                written = len(self._pending)  # nothing there to take it: a radio drops it
-                self.dropped_bytes += written
-            del self._pending[:written]
+        if self.closed:
+            return
+        if not drain(self._pending, lambda data: os.write(self._master, data)):
+            self.dropped_bytes += len(self._pending)  # nothing there to take it: dropped
+            self._pending.clear()
         if len(self._pending) > _MAX_PENDING_BYTES:
             self.dropped_bytes += len(self._pending)
             self._pending.clear()  # nobody reads the device: what the radio sent is gone

@@ -5,6 +5,7 @@ radio's RADIO_STATUS with the pacing it drives."""
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import os
 import time
@@ -35,6 +36,14 @@ def pty_rover(tmp_path: Path) -> Iterator[SimulatedRover]:
         yield rover
     finally:
         rover.stop()
+
+
+@contextlib.contextmanager
+def _serial_link(rover: SimulatedRover, notes: list[str]) -> Iterator[SerialConnection]:
+    """The vehicle link to ``rover``'s pty, its notices into ``notes``."""
+    with connect(rover.endpoints[0], timeout_s=5, notice=notes.append) as link:
+        assert isinstance(link.connection, SerialConnection)
+        yield link.connection
 
 
 def _listen(connection: SerialConnection, seconds: float, until=lambda: False) -> list:
@@ -119,9 +128,7 @@ def test_no_such_device_points_at_the_port_listing() -> None:
 def test_unplugged_and_back_under_its_name_the_link_reopens_it(
         pty_rover: SimulatedRover) -> None:
     notes: list[str] = []
-    with connect(pty_rover.endpoints[0], timeout_s=5, notice=notes.append) as link:
-        connection = link.connection
-        assert isinstance(connection, SerialConnection)
+    with _serial_link(pty_rover, notes) as connection:
         pty_rover.unplug()
         assert not os.path.exists(pty_rover.serial_devices[0])  # gone, as a pulled radio
         _listen(connection, 1.0, until=lambda: connection.lost)
@@ -148,9 +155,7 @@ def test_unplugged_and_back_under_another_name_it_is_found_by_its_usb_identity(
     first = pty_rover.serial_devices[0]
     ports.ports = [ports.radio(first), ports.radio("/dev/ttyS9", serial_number="OTHER")]
     notes: list[str] = []
-    with connect(pty_rover.endpoints[0], timeout_s=5, notice=notes.append) as link:
-        connection = link.connection
-        assert isinstance(connection, SerialConnection)
+    with _serial_link(pty_rover, notes) as connection:
         pty_rover.unplug()
         ports.ports = []
         _listen(connection, 1.0, until=lambda: connection.lost)
@@ -167,9 +172,7 @@ def test_unplugged_and_back_under_another_name_it_is_found_by_its_usb_identity(
 def test_a_full_radio_buffer_slows_our_sends_as_ardupilot_slows_its_streams(
         pty_rover: SimulatedRover) -> None:
     notes: list[str] = []
-    with connect(pty_rover.endpoints[0], timeout_s=5, notice=notes.append) as link:
-        connection = link.connection
-        assert isinstance(connection, SerialConnection)
+    with _serial_link(pty_rover, notes) as connection:
         # Three seconds of traffic at once (5760 bytes/s): the radio's 2 s buffer fills.
         filler = mavlink2.MAVLink_statustext_message(6, b"x" * 50)
         for _ in range(300):
