@@ -35,11 +35,21 @@ def register(subparsers: Any) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--probe", action="store_true",
                         help="open each port and listen for a vehicle's heartbeat")
-    parser.add_argument("--baud", type=int, default=57600, metavar="N",
+    parser.add_argument("--baud", type=_baud, default=57600, metavar="N",
                         help="baud rate for --probe (default: 57600, SiK radios' rate)")
     parser.add_argument("--timeout", type=positive_number, default=3.0, metavar="S",
                         help="seconds to listen on each port with --probe (default: 3)")
     parser.set_defaults(handler=run)
+
+
+def _baud(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"expected bits per second, e.g. 57600 (got {text!r})")
+    return value
 
 
 def run(args: argparse.Namespace) -> int:

@@ -94,9 +94,9 @@ def probe_port(url: str, *, target_system: int | None = None, wait_s: float = PR
     except BaseException:
         connection.close()
         raise
-    if interrupted:
+    if interrupted:  # Ctrl-C while listening: the search is over, and so is the command
         connection.close()
-        raise KeyboardInterrupt
+        raise interrupted if isinstance(interrupted, BaseException) else KeyboardInterrupt
     if search.found is None:
         connection.close()
         return None, str(search.error)
