@@ -12,8 +12,9 @@ as it would open ``/dev/ttyUSB0`` for a USB telemetry radio. The forms:
   names): a ground station opening the link finds the device again under the same name.
 
 The simulator keeps its own descriptor of the device open, so that its side never sees a
-hang-up while no ground station has the device open (what a radio sends then is dropped once
-the terminal's buffer is full, as nobody reads it). Like a SiK radio pair, the link inserts the
+hang-up while no ground station has the device open (what the rover sends then is dropped once
+the terminal's buffer is full, as nobody reads it, and the buffer is flushed when a ground
+station opens the device). Like a SiK radio pair, the link inserts the
 ground radio's ``RADIO_STATUS`` about once a second (:class:`RadioReports`), its ``txbuf``
 the free share of the ground-to-vehicle direction's buffer.
 """
@@ -26,12 +27,10 @@ from dataclasses import dataclass, replace
 
 from sitl.codec import Encoder, mavlink
 from sitl.faults import FaultConfig, FaultyChannel
-from sitl.transport import drain, new_link_id
+from sitl.transport import new_link_id
 
 __all__ = ["PtyConnection", "PtyPort", "PtySpec", "RadioReports", "parse_pty"]
 
-#: Queued bytes for a device nobody reads beyond which the oldest are dropped.
-_MAX_PENDING_BYTES = 64 * 1024
 #: What SiK firmware sends its own messages as.
 RADIO_SYSTEM_ID, RADIO_COMPONENT_ID = 51, 68
 #: How often a SiK radio reports (its firmware: about once a second).
@@ -76,16 +75,14 @@ class PtyConnection:
         self._master = master_fd
         self._slave = slave_fd
         self.closed = False
-        self._pending = bytearray()
         #: Bytes dropped because nobody read the device.
         self.dropped_bytes = 0
 
     def fileno(self) -> int:
         return self._master
 
-    @property
-    def wants_write(self) -> bool:
-        return bool(self._pending)
+    #: Never: what the terminal does not take at once is dropped (see :meth:`send`).
+    wants_write = False
 
     def receive(self) -> bytes | None:
         """What the ground station wrote (b"" if nothing)."""
@@ -99,20 +96,21 @@ class PtyConnection:
             return b""  # EIO between a ground station's close and the next open
 
     def send(self, data: bytes) -> None:
+        """Write ``data``; what the terminal does not take is dropped. Its buffer (some 17 KB
+        on Linux) is full only when nobody reads the device, and a radio drops what it cannot
+        pass on: queued here, it would reach the next ground station to open the device as
+        seconds-old telemetry (the kernel's buffer is flushed when a port is opened, ours
+        would not be)."""
         if self.closed:
             return
-        self._pending += data
-        self.flush()
+        try:
+            written = os.write(self._master, data)
+        except OSError:  # full (EAGAIN), or nothing there to take it
+            written = 0
+        self.dropped_bytes += len(data) - written
 
     def flush(self) -> None:
-        if self.closed:
-            return
-        if not drain(self._pending, lambda data: os.write(self._master, data)):
-            self.dropped_bytes += len(self._pending)  # nothing there to take it: dropped
-            self._pending.clear()
-        if len(self._pending) > _MAX_PENDING_BYTES:
-            self.dropped_bytes += len(self._pending)
-            self._pending.clear()  # nobody reads the device: what the radio sent is gone
+        """Nothing waits to be written (see :meth:`send`)."""
 
     def close(self) -> None:
         if not self.closed:

@@ -18,28 +18,13 @@ import contextlib
 import errno
 import itertools
 import socket
-from collections.abc import Callable
 from dataclasses import dataclass
 
-__all__ = ["Connection", "EndpointSpec", "Listener", "drain", "new_link_id", "parse_endpoint"]
+__all__ = ["Connection", "EndpointSpec", "Listener", "new_link_id", "parse_endpoint"]
 
 _KINDS = ("tcp", "udp", "udpin", "udpout")
 _MAX_PENDING_BYTES = 4 * 1024 * 1024
 _link_ids = itertools.count(1)
-
-
-def drain(pending: bytearray, write: Callable[[bytearray], int]) -> bool:
-    """Write ``pending`` as far as ``write`` (a non-blocking send) takes it, deleting what went;
-    False when ``write`` failed."""
-    while pending:
-        try:
-            written = write(pending)
-        except (BlockingIOError, InterruptedError):
-            return True
-        except OSError:
-            return False
-        del pending[:written]
-    return True
 
 
 def new_link_id() -> int:
@@ -131,9 +116,15 @@ class Connection:
 
     def flush(self) -> None:
         """Write queued stream bytes as far as the socket takes them."""
-        if not self.closed and not drain(self._pending, self.sock.send):
-            self.close()
-            return
+        while self._pending and not self.closed:
+            try:
+                sent = self.sock.send(self._pending)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:
+                self.close()
+                return
+            del self._pending[:sent]
         if len(self._pending) > _MAX_PENDING_BYTES:
             self.close()  # a peer that stopped reading
 

@@ -7,7 +7,6 @@ import contextlib
 import os
 import random
 import threading
-import tty
 from collections.abc import Iterator
 
 import pytest
@@ -22,6 +21,8 @@ def noisy_pty(chunk: bytes | None = None, *, rate_bytes_s: float = 5760.0,
     """A pseudo-terminal whose other end sends ``chunk`` again and again (default: random
     bytes without a MAVLink start marker), about ``rate_bytes_s``: what a ground station reads
     from a radio set to another baud rate. Yields the device's name."""
+    import tty  # POSIX only, as pseudo-terminals are
+
     master, slave = os.openpty()
     tty.setraw(slave)
     rng = random.Random(seed)
