@@ -25,7 +25,8 @@ from rover_nfs.errors import ErrorKind, RoverNfsError
 from rover_nfs.interrupts import cause_of, stop_signals
 
 #: Subcommand modules, in the order ``--help`` lists them.
-SUBCOMMANDS = ("demo", "plan", "run", "sitl", "mission", "upload", "download", "clear")
+SUBCOMMANDS = ("demo", "plan", "run", "sitl", "mission", "upload", "download", "clear",
+               "ports")
 
 
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:
