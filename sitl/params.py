@@ -41,6 +41,8 @@ DEFAULT_PARAMS: tuple[ParamDef, ...] = (
     ParamDef("WP_SPEED", 2.0),  # m/s: AUTO speed (0: use CRUISE_SPEED)
     ParamDef("WP_OVERSHOOT", 2.0),  # m
     ParamDef("CRUISE_SPEED", 2.0),  # m/s
+    ParamDef("CRUISE_THROTTLE", 50, _INT8),  # %: the throttle that drives CRUISE_SPEED
+    ParamDef("SPEED_MAX", 0.0),  # m/s at full throttle; 0: estimated from the cruise pair
     ParamDef("ATC_ACCEL_MAX", 1.0),  # m/s²: speed change limit
     ParamDef("ATC_STR_RAT_MAX", 120.0),  # deg/s: turn-rate limit
     ParamDef("FENCE_ENABLE", 0, _INT8),

@@ -390,3 +390,15 @@ def test_what_could_not_be_read_is_said_and_warned_about() -> None:
     assert state.describe()[-1] == "note: the vehicle's rally could not be read (x)"
     assert check_before_arming(state, shed_map(), [(10.0, 10.0), (40.0, 10.0)], FRAME) == [
         "the vehicle's rally could not be read (x)"]
+
+
+# -- what the vehicle does while the link is lost -------------------------------------------------
+
+def test_the_words_for_a_lost_link_follow_the_gcs_failsafe() -> None:
+    assert "off (FS_GCS_ENABLE 0): in AUTO it drives on" in safety(
+        FS_GCS_ENABLE=0.0).while_link_lost()
+    on = safety(FS_GCS_ENABLE=1.0, FS_ACTION=2.0).while_link_lost()
+    assert "(FS_GCS_ENABLE 1)" in on and on.endswith("FS_ACTION 2 (Hold)")
+    assert "lets AUTO go on (FS_GCS_ENABLE 2)" in safety(FS_GCS_ENABLE=2.0).while_link_lost()
+    unknown = VehicleSafety(params={**PARAMS, "FS_GCS_ENABLE": None}, home=latlon(0.0, 0.0))
+    assert "unknown (no FS_GCS_ENABLE)" in unknown.while_link_lost()

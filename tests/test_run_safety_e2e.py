@@ -256,3 +256,19 @@ def test_upload_refuses_a_fence_with_the_vehicle_inside_one_of_its_exclusion_zon
     assert "not uploaded" in err and "--force uploads it anyway" in err
     assert forced == ExitCode.OK and len(uploaded.fence_items) > 0
     assert "uploading anyway (--force)" in err
+
+
+def test_a_speed_above_what_the_vehicle_drives_is_warned_of_when_planning() -> None:
+    """The check of rover_nfs.run.speed wired into a run: CRUISE_SPEED 2 m/s at
+    CRUISE_THROTTLE 50 % makes Rover's top speed 4 m/s; 6 m/s asked for is said to be more."""
+    map_ = load_example("paper")
+    assert map_.origin is not None and map_.start is not None
+    lat, lon = LocalFrame(map_.origin).to_latlon(*map_.start)
+    home = (float(lat), float(lon), map_.origin.alt_m)
+    fast = FieldRun(memory_link(home=home)[0], map_, speed_m_s=6.0)
+    fast.plan()
+    assert any("6 m/s is more than this vehicle can drive" in w for w in fast.warnings)
+    assert fast.vehicle_params["CRUISE_THROTTLE"] == 50
+    slow = FieldRun(memory_link(home=home)[0], map_, speed_m_s=3.0)
+    slow.plan()
+    assert not any("more than this vehicle can drive" in w for w in slow.warnings)

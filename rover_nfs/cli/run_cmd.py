@@ -284,6 +284,8 @@ def execute(run: FieldRun, args: argparse.Namespace, *, record: RunRecord,
         with shielded():
             run.restore_params()
         _say_restored(run)
+    if result.kind is ErrorKind.LINK and not result.holding and run.safety is not None:
+        say(f"note: {run.safety.while_link_lost()}")
     code = (ExitCode.OK if result.outcome == "complete"
             else exit_code_for(result.kind, result.stop_cause))
     _finish_record(run, record, result=result, exit_code=code)

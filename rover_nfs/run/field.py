@@ -58,7 +58,12 @@ from rover_nfs.protocol.exchanges import ModeChange
 from rover_nfs.protocol.identity import DEFAULT_SOURCE_COMPONENT, DEFAULT_SOURCE_SYSTEM
 from rover_nfs.run.corners import CornerAllowance, corner_allowance
 from rover_nfs.run.driver import RunResult, run_sequencer
-from rover_nfs.run.params import ParamChanges, RestoreReport, read_params
+from rover_nfs.run.params import (
+    ParamChanges,
+    RestoreReport,
+    read_params,
+    read_params_if_present,
+)
 from rover_nfs.run.position import (
     VehicleFix,
     VehiclePositionError,
@@ -70,6 +75,7 @@ from rover_nfs.run.progress import MissionRoute
 from rover_nfs.run.record import RunRecord
 from rover_nfs.run.safety import HOLD_ACTION, VehicleSafety, check_before_arming
 from rover_nfs.run.sequencer import Event, RunConfig, RunSequencer
+from rover_nfs.run.speed import SPEED_PARAMS, speed_warning
 from rover_nfs.run.vehicle_safety import read_vehicle_safety
 from rover_nfs.text import short_number
 
@@ -270,6 +276,13 @@ class FieldRun:
         self.allowance = corner_allowance(values["WP_RADIUS"], speed_m_s=speed,
                                           turn_rate_deg_s=values["ATC_STR_RAT_MAX"])
         self.warnings.extend(self.allowance.warnings)
+        if self.speed_m_s is not None:
+            # A speed asked for: can this vehicle drive it? (Its own WP_SPEED it can.)
+            limits = read_params_if_present(self.link, SPEED_PARAMS)
+            self.vehicle_params.update(limits)
+            too_fast = speed_warning(self.speed_m_s, limits)
+            if too_fast is not None:
+                self.warnings.append(too_fast)
         return self.allowance
 
     @property
@@ -325,6 +338,12 @@ class FieldRun:
         """Read the vehicle's fence, rally points, failsafe and fence parameters and home."""
         self.safety = read_vehicle_safety(self.link, transfer=self.transfer)
         self.vehicle_params.update(self.safety.params)
+        # A serial link that drops out says what the vehicle does meanwhile.
+        base: Any = self.link.connection
+        while hasattr(base, "connection"):  # the record's log, forwards: wrappers
+            base = base.connection
+        if hasattr(base, "failsafe_note"):
+            base.failsafe_note = self.safety.while_link_lost()
         return self.safety
 
     @property

@@ -159,6 +159,23 @@ class VehicleSafety:
     def failsafe_drives_straight(self) -> bool:
         return bool(self.failsafes_on) and int(self.assumed("FS_ACTION")) in _STRAIGHT_LINE_ACTIONS
 
+    def while_link_lost(self) -> str:
+        """What the vehicle does on its own while it hears no ground station (its GCS
+        failsafe, from ``FS_GCS_ENABLE`` and ``FS_ACTION``), in words."""
+        fs_action = int(self.assumed("FS_ACTION"))
+        action = f"{self.shown('FS_ACTION')} ({FS_ACTIONS.get(fs_action, '?')})"
+        enabled = self.value("FS_GCS_ENABLE")
+        if enabled is None:
+            return f"the vehicle's GCS failsafe is unknown (no FS_GCS_ENABLE); if on: {action}"
+        if int(enabled) == 0:
+            return ("the vehicle's GCS failsafe is off (FS_GCS_ENABLE 0): in AUTO it drives on "
+                    "with its mission")
+        if int(enabled) == 2:
+            return ("the vehicle's GCS failsafe lets AUTO go on (FS_GCS_ENABLE 2): it drives on "
+                    f"with its mission (in other modes: {action})")
+        return (f"the vehicle's GCS failsafe (FS_GCS_ENABLE 1) acts once it has heard no ground "
+                f"station for its timeout: {action}")
+
     # -- the run's changes ---------------------------------------------------------------------
 
     def for_run(self, *, fence: Fence | None = None, fence_action: float | None = None,
