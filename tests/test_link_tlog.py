@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import errno
 import io
+import os
 import shutil
 import subprocess
 import sys
@@ -76,7 +77,9 @@ def test_pymavlink_reads_the_log_back_in_order_with_its_times(tmp_path: Path) ->
 
 
 def test_mavproxy_mavlogdump_reads_the_log(tmp_path: Path) -> None:
-    script = shutil.which("mavlogdump.py")
+    # Beside this interpreter (its venv's scripts), or on PATH.
+    script = shutil.which("mavlogdump.py", path=os.pathsep.join(
+        [str(Path(sys.executable).parent), os.environ.get("PATH", "")]))
     if script is None:
         pytest.skip("MAVProxy/pymavlink's mavlogdump.py is not installed (.ci/run installs it)")
     clock = TestClock()
