@@ -5,6 +5,7 @@ an obstacle, a vehicle standing in an exclusion zone of the fence being uploaded
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pytest
@@ -197,6 +198,9 @@ def test_an_rtl_line_through_an_obstacle_is_refused_and_wp_radius_goes_back(
     assert "goes through obstacle 'obstacle-1'" in err and "--fence-action hold" in err
     assert params["WP_RADIUS"] == 1.0 and params["FENCE_ENABLE"] == 0
     assert "parameters put back: WP_RADIUS 1" in out
+    summary = json.loads((tmp_path / "rec" / "summary.json").read_text(encoding="utf-8"))
+    assert summary["parameters_put_back"] == ["parameters put back: WP_RADIUS 1"]
+    assert (summary["kind"], summary["exit_code"]) == ("unsafe vehicle settings", 12)
 
 
 def test_keep_params_leaves_what_the_run_set_and_says_so(tmp_path: Path, capsys) -> None:

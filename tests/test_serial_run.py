@@ -110,6 +110,10 @@ def test_radio_unplugged_mid_run_and_back_holds_the_rover_and_exits_5(tmp_path: 
     assert code == ExitCode.LINK_ERROR, captured.out + captured.err
     assert mode == "HOLD"  # the HOLD sent while the radio was gone got through once it was back
     assert f"note: link lost: {link_name}: it disconnected (unplugged?)" in captured.err
+    # What the vehicle does meanwhile, read from it before the run (the simulated rover's GCS
+    # failsafe is off, as ArduPilot's default).
+    assert ("meanwhile: the vehicle's GCS failsafe is off (FS_GCS_ENABLE 0)"
+            in captured.err), captured.err
     assert f"note: link back: {link_name} reopened after" in captured.err
     assert "link lost" in captured.out and "Traceback" not in captured.err
 

@@ -364,6 +364,7 @@ class RunRecord:
         if vehicle_params is None and allowance is not None:
             vehicle_params = {"WP_RADIUS": allowance.wp_radius_m}
         safety = getattr(run, "safety", None)
+        restored = getattr(run, "restore_report", None)
         tlog = self._tlog
         return {
             "started_utc": summaries.utc_iso(self.started_unix_s),
@@ -392,6 +393,7 @@ class RunRecord:
             "vehicle": run.link.vehicle.describe(),
             "vehicle_params": vehicle_params,
             "safety": None if safety is None else safety.to_dict(),
+            "parameters_put_back": None if restored is None else restored.lines(),
             "fence": run.fence,
             "uploads": [summaries.upload_entry(u) for u in run.uploads],
             "warnings": list(run.warnings),
