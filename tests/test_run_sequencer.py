@@ -685,3 +685,30 @@ def test_config_is_checked() -> None:
         RunConfig(link_timeout_s=0)
     with pytest.raises(ValueError, match="stall_timeout_s"):
         RunConfig(stall_timeout_s=float("nan"))
+
+
+def _text_while_driving(text: bytes) -> tuple[list[Any], list[float]]:
+    b = bench()
+    sent: list[float] = []
+
+    def news(now: float, seq: RunSequencer, b: Bench) -> None:
+        if seq.phase is Phase.DRIVING and not sent:
+            message = M.MAVLink_statustext_message(M.MAV_SEVERITY_CRITICAL, text)
+            seq.receive(decoded(message), now)
+            sent.append(now)
+
+    return run(setup(b, 30), b, on_tick=news), sent
+
+
+def test_news_the_vehicle_sends_at_critical_severity_is_no_fault() -> None:
+    """ArduPilot SITL said "EKF failsafe cleared" (CRITICAL, Rover/ekf_check.cpp) mid-mission
+    soon after boot, and the run stopped for it as a fault: it is the end of one."""
+    events, sent = _text_while_driving(b"EKF failsafe cleared")
+    assert sent and isinstance(ended(events), MissionComplete)
+
+
+def test_a_fault_the_vehicle_reports_at_critical_severity_still_stops_the_run() -> None:
+    events, sent = _text_while_driving(b"EKF failsafe")
+    failed = ended(events)
+    assert sent and isinstance(failed, RunFailed) and failed.kind is ErrorKind.VEHICLE_FAULT
+    assert "EKF failsafe" in failed.reason and failed.holding

@@ -950,7 +950,7 @@ class RunSequencer:
         texts = self.state.texts
         found = None
         for text in texts[self._texts_seen:]:
-            if text.is_error and found is None:
+            if text.is_fault and found is None:
                 found = text.text
         self._texts_seen = len(texts)
         return found
@@ -972,7 +972,7 @@ class RunSequencer:
     def _fence_text_while_driving(self) -> str | None:
         """The vehicle's word of a fence breach since the mission started, if any."""
         for text in self.state.texts[self._driving_texts_from:]:
-            if "fence" in text.text.lower() and text.is_error:
+            if "fence" in text.text.lower() and text.is_fault:
                 return text.text
         return None
 

@@ -18,7 +18,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from rover_nfs.protocol.commands import is_armed
 
-__all__ = ["StatusText", "TelemetryTracker", "VehicleState"]
+__all__ = ["NOT_FAULTS", "StatusText", "TelemetryTracker", "VehicleState"]
 
 Message = Any
 
@@ -35,6 +35,22 @@ class StatusText:
     def is_error(self) -> bool:
         """Severity ERROR or worse (ArduPilot reports failsafes, crashes and breaches so)."""
         return self.severity <= mavlink2.MAV_SEVERITY_ERROR
+
+    @property
+    def is_fault(self) -> bool:
+        """An error that is a fault: not one of the news ArduPilot Rover sends at CRITICAL
+        (:data:`NOT_FAULTS`; seen on ArduPilot SITL: "EKF failsafe cleared" mid-mission, which
+        is the end of a fault)."""
+        lowered = self.text.lower()
+        return self.is_error and not any(words in lowered for words in NOT_FAULTS)
+
+
+#: What ArduPilot Rover says at CRITICAL severity that reports no fault (lower case): a
+#: failsafe that cleared (``Rover/ekf_check.cpp``: "EKF failsafe cleared"), cruise learning
+#: (``Rover/cruise_learn.cpp``), a steering trim saved (``Rover/radio.cpp``), a mission changed
+#: under AUTO and restarted (``Rover/mode_auto.cpp``).
+NOT_FAULTS = ("failsafe cleared", "cruise learning started", "cruise learned", "trim saved",
+              "mission changed, restarted command")
 
 
 @dataclass
