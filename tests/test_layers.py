@@ -123,7 +123,7 @@ def test_a_broken_rule_is_caught(module: str, added: str, expected: str) -> None
 
 def test_the_package_and_the_readme_state_the_same_order() -> None:
     init = (ROOT / "rover_nfs" / "__init__.py").read_text(encoding="utf-8")
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    readme = (ROOT / "docs" / "design.md").read_text(encoding="utf-8")
     stated = ("errors", "geodesy", "geometry", "maps", "planning", "mission", "protocol",
               "link", "run", "cli")
     assert tuple(n for n in LAYERS if n in stated) == stated
