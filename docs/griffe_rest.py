@@ -31,7 +31,8 @@ _UNDERLINE = re.compile(r"^\s*-{3,}\s*$")
 
 def _role(match: re.Match[str]) -> str:
     short, target = match.groups()
-    target = target.split("<")[-1].rstrip(">").strip() if "<" in target else target
+    if "<" in target:  # `title <target>`: reST shows the title
+        return f"`{' '.join(target.split('<')[0].split())}`"
     return f"`{target.rsplit('.', 1)[-1] if short else target}`"
 
 
@@ -49,9 +50,16 @@ def markdown_of(text: str) -> str:
     lines = text.splitlines()
     out: list[str] = []
     section: str | None = None  # the numpy section the line is in, if any
+    fenced = False  # inside a fenced block already (a docstring seen twice stays as it is)
     i = 0
     while i < len(lines):
         line = lines[i]
+        if line.lstrip().startswith("```"):
+            fenced = not fenced
+        if fenced or line.lstrip().startswith("```"):
+            out.append(line)
+            i += 1
+            continue
         if _UNDERLINE.match(line) and out and out[-1].strip():
             section = out[-1].strip()
         if line.lstrip().startswith(">>>"):
@@ -80,18 +88,20 @@ def markdown_of(text: str) -> str:
                 block.pop()
             if block:
                 head = line.rstrip()[:-2].rstrip()
-                lead = _ROLE.sub(_role, head + ":") if head else ""
+                lead = head + ":" if head else ""
                 out += [lead, "", *_fence(block, "text"), ""]
                 i = j
                 continue
-        out.append(_ROLE.sub(_role, line))
+        out.append(line)
         i += 1
-    return "\n".join(out)
+    # Roles last, on the text outside fences: one may span a line break.
+    parts = re.split(r"(^\s*```.*?^\s*```[^\n]*$)", "\n".join(out), flags=re.MULTILINE | re.DOTALL)
+    return "".join(p if k % 2 else _ROLE.sub(_role, p) for k, p in enumerate(parts))
 
 
 class RestToMarkdown(griffe.Extension):
     """Rewrites every docstring the API pages load (see the module's docstring)."""
 
-    def on_object(self, *, obj: griffe.Object, **kwargs: Any) -> None:
+    def on_instance(self, *, obj: griffe.Object, **kwargs: Any) -> None:
         if obj.docstring is not None:
             obj.docstring.value = markdown_of(obj.docstring.value)

@@ -76,3 +76,22 @@ def test_the_readme_links_only_to_pages_that_exist() -> None:
     links = re.findall(r"\]\((docs/[^)#]+)", read(ROOT / "README.md"))
     assert links, "the README links to no documentation page"
     assert [link for link in links if not (ROOT / link).is_file()] == []
+
+
+def test_the_api_pages_render_doctests_literal_blocks_and_roles_as_markdown() -> None:
+    pytest.importorskip("griffe", reason="the [docs] extra is not installed")
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("griffe_rest", DOCS / "griffe_rest.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    docstring = ("The outcome of :meth:`VehicleLink.upload\n"
+                 "    <rover_nfs.link.VehicleLink.upload>`, :func:`~rover_nfs.plan`.\n\n"
+                 "Use::\n\n    :class:`kept` as it is\n\n"
+                 ">>> [1, 2]\n[1, 2]\n\nParameters\n----------\nx\n    a value\n\n>>> x\n1\n")
+    markdown = module.markdown_of(docstring)
+    assert markdown == (
+        "The outcome of `VehicleLink.upload`, `plan`.\n\nUse:\n\n```text\n:class:`kept` as it is\n"
+        "```\n\n```pycon\n>>> [1, 2]\n[1, 2]\n```\n\nParameters\n----------\nx\n    a value\n\n"
+        "Examples\n--------\n>>> x\n1")
+    assert module.markdown_of(markdown) == markdown  # a docstring loaded twice stays as it is
