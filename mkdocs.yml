@@ -3,6 +3,8 @@
 site_name: rover-nfs
 site_description: Mission planner for ArduPilot ground rovers
 strict: true
+# Page links end in .html, so that site/index.html can be opened from the disk as it is.
+use_directory_urls: false
 # Links to a missing page or heading are warnings, and so fail the strict build.
 validation:
   omitted_files: warn
