@@ -5,13 +5,19 @@ the ground side but the map model and its readers.
 The imports are read from the source (``ast``), not from ``sys.modules``, so a lazy import
 inside a function counts as much as one at the top. The same order is stated in
 ``rover_nfs/__init__.py`` and the README's layout section; a test keeps the three the same.
+
+No module imports itself through others (:func:`import_circles`). An import under ``if
+TYPE_CHECKING:`` counts too: it runs for mypy and the docs, and a module that names another's
+type for its own signatures is bound to it as much as one that calls it. A package's
+``__init__`` does not count as imported by its own modules: Python runs it before any of them,
+and it only re-exports.
 """
 
 from __future__ import annotations
 
 import ast
 import re
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
 import pytest
@@ -56,6 +62,96 @@ def imports(source: str) -> list[str]:
         elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
             names.append(node.module)
     return names
+
+
+def imported_modules(source: str, known: Iterable[str]) -> set[str]:
+    """The modules of ``known`` that ``source`` imports: ``from package import module`` names
+    the module, ``from module import name`` the module."""
+    modules = set(known)
+    found: set[str] = set()
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            found |= {alias.name for alias in node.names if alias.name in modules}
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            for alias in node.names:
+                full = f"{node.module}.{alias.name}"
+                if full in modules:
+                    found.add(full)
+                elif node.module in modules:
+                    found.add(node.module)
+    return found
+
+
+def import_graph(modules: Mapping[str, str]) -> dict[str, set[str]]:
+    """Each module of ``modules`` (name to source) → the others of them it imports."""
+    return {module: imported_modules(source, modules) - {module}
+            for module, source in modules.items()}
+
+
+def import_circles(graph: Mapping[str, Iterable[str]]) -> list[list[str]]:
+    """Every circle of imports in ``graph``, one per strongly connected group of modules, each
+    as a path that starts and ends at its smallest name (``[a, b, a]``: a imports b, b
+    imports a), sorted. Tarjan's algorithm, iterative: a deep import chain needs no recursion
+    limit."""
+    edges = {module: sorted(set(targets) & set(graph)) for module, targets in graph.items()}
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    groups: list[set[str]] = []
+    for root in sorted(edges):
+        if root in index:
+            continue
+        work = [(root, iter(edges[root]))]
+        index[root] = low[root] = len(index)
+        stack.append(root)
+        on_stack.add(root)
+        while work:
+            module, targets = work[-1]
+            target = next(targets, None)
+            if target is None:
+                work.pop()
+                if work:
+                    low[work[-1][0]] = min(low[work[-1][0]], low[module])
+                if low[module] == index[module]:
+                    group = set()
+                    while True:
+                        member = stack.pop()
+                        on_stack.discard(member)
+                        group.add(member)
+                        if member == module:
+                            break
+                    if len(group) > 1:
+                        groups.append(group)
+            elif target not in index:
+                index[target] = low[target] = len(index)
+                stack.append(target)
+                on_stack.add(target)
+                work.append((target, iter(edges[target])))
+            elif target in on_stack:
+                low[module] = min(low[module], index[target])
+    return sorted(_circle_through(group, edges) for group in groups)
+
+
+def _circle_through(group: set[str], edges: Mapping[str, Sequence[str]]) -> list[str]:
+    """A shortest path from the group's smallest module back to itself, within the group."""
+    start = min(group)
+    came_from: dict[str, str] = {}
+    frontier = [start]
+    while frontier:
+        following: list[str] = []
+        for module in frontier:
+            for target in edges[module]:
+                if target == start:
+                    path = [module]
+                    while path[-1] != start:
+                        path.append(came_from[path[-1]])
+                    return [*reversed(path), start]
+                if target in group and target not in came_from:
+                    came_from[target] = module
+                    following.append(target)
+        frontier = following
+    raise AssertionError(f"{sorted(group)} is no circle")
 
 
 def layer_of(module: str) -> int | None:
@@ -119,6 +215,43 @@ def test_a_broken_rule_is_caught(module: str, added: str, expected: str) -> None
     assert violations(tree) == []
     tree[module] += "\n" + added + "\n"
     assert violations(tree) == [expected]
+
+
+def test_no_module_imports_itself_through_others() -> None:
+    circles = import_circles(import_graph(sources()))
+    assert circles == [], "import circles: " + "; ".join(" -> ".join(c) for c in circles)
+
+
+@pytest.mark.parametrize("module, added, expected", [
+    ("rover_nfs.link.loop", "from rover_nfs.link.vehicle import VehicleLink",
+     ["rover_nfs.link.loop", "rover_nfs.link.vehicle", "rover_nfs.link.loop"]),
+    ("rover_nfs.errors", "def f():\n    import rover_nfs.cli.exit_codes\n",
+     ["rover_nfs.cli.exit_codes", "rover_nfs.errors", "rover_nfs.cli.exit_codes"]),
+    ("sitl.codec", "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n"
+     "    from sitl.vehicle import Vehicle\n",
+     ["sitl.codec", "sitl.vehicle", "sitl.codec"]),
+    ("sitl.codec", "from sitl import server",
+     ["sitl.codec", "sitl.server", "sitl.codec"]),
+])
+def test_an_import_circle_is_caught(module: str, added: str, expected: list[str]) -> None:
+    tree = sources()
+    assert import_circles(import_graph(tree)) == []
+    tree[module] += "\n" + added + "\n"
+    assert import_circles(import_graph(tree)) == [expected]
+
+
+@pytest.mark.parametrize("graph, expected", [
+    ({"a": {"b"}, "b": {"c"}, "c": set()}, []),
+    ({"a": {"b"}, "b": {"a"}}, [["a", "b", "a"]]),
+    ({"c": {"a"}, "a": {"b"}, "b": {"c"}, "d": {"a"}}, [["a", "b", "c", "a"]]),
+    ({"a": {"b", "x"}, "b": {"a"}, "x": {"y"}, "y": {"x"}, "z": {"z"}},
+     [["a", "b", "a"], ["x", "y", "x"]]),
+    ({"a": {"b", "d"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}, [["a", "d", "a"]]),
+    ({"a": {"outside"}}, []),
+])
+def test_the_circle_finder_on_small_graphs(graph: dict[str, set[str]],
+                                           expected: list[list[str]]) -> None:
+    assert import_circles(graph) == expected
 
 
 def test_the_package_and_the_readme_state_the_same_order() -> None:

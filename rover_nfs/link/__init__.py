@@ -27,11 +27,16 @@ Layout:
   heartbeat's schedule;
 - :mod:`~rover_nfs.link.discovery`: :func:`find_vehicle` and :class:`VehicleInfo`;
 - :mod:`~rover_nfs.link.vehicle`: :func:`connect` and :class:`VehicleLink` (upload, download,
-  clear, set current; the vehicle's capabilities; waiting while its storage is not ready);
+  clear, set current; the vehicle's capabilities; which transfer carries a list);
+- :mod:`~rover_nfs.link.session`: what the transfers run on (connection, clock, heartbeat,
+  ids, the link's loop for a machine); :mod:`~rover_nfs.link.storage`: waiting while the
+  vehicle's mission storage is not ready;
+- :mod:`~rover_nfs.link.mission_protocol`: lists by the mission protocol (restarts, the
+  vehicle's reasons quoted, a lost acknowledgement settled by reading back);
 - :mod:`~rover_nfs.link.transfer_method`, :mod:`~rover_nfs.link.ftp_missions`: MAVFTP or the
   mission protocol (``transfer="auto"``), and ArduPilot's ``@MISSION`` files over MAVFTP, each
   upload proven by reading the vehicle's copy back;
-- :mod:`~rover_nfs.link.report`, :mod:`~rover_nfs.link.errors`: what an upload reports;
+- :mod:`~rover_nfs.link.report`, :mod:`~rover_nfs.link.errors`: what a transfer reports;
 - :mod:`~rover_nfs.link.signing`: MAVLink 2 signing keys (``connect(..., signing_key=...)``);
 - :mod:`~rover_nfs.link.forward`: other ground stations sharing the link
   (``connect(..., forward=[...])``), as MAVProxy's ``--out``.

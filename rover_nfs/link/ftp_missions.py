@@ -11,17 +11,17 @@ compared, :func:`~rover_nfs.mission.first_difference`): also when the close's re
 never on the vehicle's word alone. A failure says what is known of the vehicle's copy.
 
 :class:`FtpMissions` runs one :class:`~rover_nfs.protocol.FtpClient` operation at a time in the
-link's one loop (:func:`~rover_nfs.link.loop.drive`).
+link's one loop (:meth:`~rover_nfs.link.session.LinkSession.run`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import TYPE_CHECKING
 
 from rover_nfs.link.errors import FtpCloseUnconfirmedError, FtpTransferError
-from rover_nfs.link.loop import drive
-from rover_nfs.link.report import UploadReport
+from rover_nfs.link.report import ProgressCallback, UploadReport
+from rover_nfs.link.session import LinkSession
+from rover_nfs.link.storage import StorageWait
 from rover_nfs.link.transfer_method import FTP_WORDS
 from rover_nfs.mission.errors import MissionError, VerifyError
 from rover_nfs.mission.model import Mission, MissionType
@@ -40,56 +40,75 @@ from rover_nfs.protocol import (
     encode_mission_file,
     mission_file_path,
 )
+from rover_nfs.protocol.ftp_timing import RoundTrip
 from rover_nfs.protocol.mission_file import HEADER_BYTES, ITEM_BYTES
 
-if TYPE_CHECKING:
-    from rover_nfs.link.vehicle import ProgressCallback, VehicleLink
-
-__all__ = ["FtpMissions"]
+__all__ = ["FtpMissions", "FtpRoundTrips"]
 
 #: The NAKs of a vehicle that has a file open (ours, if a close was lost; another station's).
 _BUSY_NAKS = (NakError.FAIL.name, NakError.INVALID_SESSION.name)
 
 
-class FtpMissions:
-    """Upload and download mission lists over MAVFTP on ``link``."""
+class FtpRoundTrips:
+    """A link's MAVFTP round-trip estimates, kept from one operation to the next: one per
+    kind of operation (a write's replies queue behind its window of writes on a slow radio, a
+    burst read's first packet comes at once, and a write timed by the read's round trips
+    would resend too early), a new one when the config changes."""
 
-    def __init__(self, link: VehicleLink, config: FtpConfig | None = None) -> None:
-        self.link = link
+    def __init__(self) -> None:
+        self._known: dict[FtpOperation, RoundTrip] = {}
+
+    def of(self, config: FtpConfig, operation: FtpOperation) -> RoundTrip:
+        """The estimate for ``operation`` under ``config``."""
+        known = self._known.get(operation)
+        if known is None or known.config != config:
+            known = self._known[operation] = RoundTrip(config)
+        return known
+
+
+class FtpMissions:
+    """Upload and download mission lists over MAVFTP on ``session``; an upload that fails is
+    made ``upload_attempts`` times in all."""
+
+    def __init__(self, session: LinkSession, config: FtpConfig | None = None, *,
+                 upload_attempts: int = 1, round_trips: FtpRoundTrips | None = None) -> None:
+        self.session = session
         self.config = config if config is not None else FtpConfig()
+        self.upload_attempts = upload_attempts
+        self.round_trips = round_trips if round_trips is not None else FtpRoundTrips()
         #: Requests sent again by the last operations (for the upload report).
         self.retries = 0
 
-    def upload(self, mission: Mission, *, progress: ProgressCallback | None = None,
+    def upload(self, mission: Mission, *, storage: StorageWait,
+               progress: ProgressCallback | None = None,
                retry_unanswered: bool = True) -> UploadReport:
         """Write ``mission`` as its ``@MISSION`` file, then read it back and compare.
 
         An attempt that fails (the vehicle rebooted and forgot our session, it stopped
         answering, the copy could not be read, the reply to the close was lost and the copy is
-        not ours) is made again from the start, up to the link's ``upload_attempts`` in all;
+        not ours) is made again from the start, up to ``upload_attempts`` in all;
         one the vehicle never answered at all only with ``retry_unanswered`` (a caller that
         would rather use the mission protocol says False). Raises :class:`FtpTransferError`
         (``vehicle_copy_may_have_changed`` False when the vehicle still holds what it held),
         :class:`~rover_nfs.mission.VerifyError` (the vehicle took the file and holds something
         else) or :class:`FtpCloseUnconfirmedError` (no reply to the close, and the copy differs).
         """
-        link = self.link
-        started_s = link.clock()
+        clock = self.session.clock
+        started_s = clock()
         self.retries = 0
-        storage = link.storage_wait()
         attempt = 0
         while True:
             attempt += 1
             try:
                 read_back, acknowledged = self._write_and_read(mission, progress)
             except FtpTransferError as error:
-                if attempt >= link.upload_attempts or not (
+                if attempt >= self.upload_attempts or not (
                         error.vehicle_answered or retry_unanswered):
                     raise
                 self._pause_if_busy(error)
                 continue
             # ArduPilot's first seconds: the file is taken, and nothing of it kept.
-            if _storage_not_ready(mission, read_back) and storage.again(
+            if _kept_only_home(mission, read_back) and storage.again(
                     "it kept only home of the file"):
                 attempt -= 1  # waiting for the storage is not a failed attempt
                 continue
@@ -98,10 +117,10 @@ class FtpMissions:
                 break
             if acknowledged:
                 raise VerifyError(difference)  # the vehicle took the file: this is its verdict
-            if attempt >= link.upload_attempts:
+            if attempt >= self.upload_attempts:
                 raise FtpCloseUnconfirmedError(difference)
             # No reply to the close, and not our copy: the close may never have arrived.
-        return UploadReport(mission.mission_type, len(mission), link.clock() - started_s,
+        return UploadReport(mission.mission_type, len(mission), clock() - started_s,
                             mission.content_hash(), acknowledged, True, self.retries,
                             restarts=attempt - 1, transfer=FTP_WORDS)
 
@@ -109,7 +128,7 @@ class FtpMissions:
         """After ``Fail`` or ``InvalidSession`` (the vehicle has a file open, e.g. ours from an
         attempt whose close was lost), wait as long as ArduPilot takes to free it."""
         if error.nak in _BUSY_NAKS:
-            self.link.pause(self._busy_wait_s)
+            self.session.pause(self._busy_wait_s)
 
     @property
     def _busy_wait_s(self) -> float:
@@ -157,7 +176,7 @@ class FtpMissions:
         except FtpTransferError as error:
             if error.nak not in _BUSY_NAKS:
                 raise
-        self.link.pause(self._busy_wait_s)
+        self.session.pause(self._busy_wait_s)
         return self._read(mission_type, progress)
 
     def _read(self, mission_type: MissionType, progress: ProgressCallback | None) -> Mission:
@@ -175,10 +194,10 @@ class FtpMissions:
 
     def _run(self, operation: FtpOperation, start: Callable[[FtpClient, float], None],
              on_progress: Callable[[FtpProgress], None]) -> FtpComplete:
-        link = self.link
-        client = FtpClient(self.config, link.vehicle.system_id, link.vehicle.component_id,
-                           *link.source, round_trip=link.ftp_round_trip(self.config, operation))
-        start(client, link.clock())
+        session = self.session
+        client = FtpClient(self.config, *session.target, *session.source,
+                           round_trip=self.round_trips.of(self.config, operation))
+        start(client, session.clock())
         outcome: list[FtpComplete | FtpFailed] = []
 
         def on_event(event: object) -> None:
@@ -188,8 +207,7 @@ class FtpMissions:
                 outcome.append(event)
 
         try:
-            drive(link.connection, client, clock=link.clock, heartbeat=link.heartbeat,
-                  on_event=on_event, raise_interrupt=True)
+            session.run(client, on_event=on_event)
         finally:
             self.retries += client.stats.retries
         assert outcome, "a finished client has reported its end"
@@ -199,7 +217,7 @@ class FtpMissions:
         return event
 
 
-def _storage_not_ready(mission: Mission, read_back: Mission) -> bool:
+def _kept_only_home(mission: Mission, read_back: Mission) -> bool:
     """A mission of waypoints read back as home alone: ArduPilot took the file while its
     storage had room for nothing (in its first seconds after boot)."""
     return (mission.mission_type is MissionType.MISSION and len(mission) > 1

@@ -1,13 +1,19 @@
-"""What an upload reports: how many items, how long, whether the vehicle confirmed it."""
+"""What a transfer reports: its progress as it goes, and for an upload how many items, how
+long, whether the vehicle confirmed it."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from rover_nfs.mission.model import MissionType
+from rover_nfs.protocol import Progress
 
-__all__ = ["UploadReport"]
+__all__ = ["ProgressCallback", "UploadReport"]
 
+ProgressCallback = Callable[[Progress], None]
+"""Called with each :class:`~rover_nfs.protocol.Progress` of an operation (upload, then the
+read-back download when verifying)."""
 
 
 @dataclass(frozen=True, slots=True)

@@ -22,12 +22,12 @@ import json
 import math
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict
 from datetime import datetime
 from importlib import resources
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, cast
+from typing import TYPE_CHECKING, Any, Protocol, cast
 
 from rover_nfs.examples import EXAMPLE_PREFIX, EXAMPLES
 from rover_nfs.geodesy import LocalFrame
@@ -35,7 +35,7 @@ from rover_nfs.interrupts import shielded
 from rover_nfs.link.tlog import TlogConnection, WallClock
 from rover_nfs.maps.io import save_map
 from rover_nfs.maps.model import Map
-from rover_nfs.mission import Plan, dumps_plan, dumps_waypoints
+from rover_nfs.mission import Mission, Plan, dumps_plan, dumps_waypoints
 from rover_nfs.mission.geojson_export import save_geojson
 from rover_nfs.run.record import summary as summaries
 from rover_nfs.run.record.folder import claim_folder, claim_new_folder
@@ -48,8 +48,41 @@ from rover_nfs.run.record.track import (
 )
 
 if TYPE_CHECKING:
+    from rover_nfs.link import UploadReport, VehicleLink
+    from rover_nfs.mission import Fence
+    from rover_nfs.planning import Route
+    from rover_nfs.run.corners import CornerAllowance
     from rover_nfs.run.driver import RunResult
-    from rover_nfs.run.field import FieldRun
+
+
+class RecordedRun(Protocol):
+    """What a record reads of its :class:`~rover_nfs.run.field.FieldRun` (a protocol, so
+    that the run, which opens its record, and the record do not import each other)."""
+
+    @property
+    def link(self) -> VehicleLink: ...
+    @property
+    def frame(self) -> LocalFrame: ...
+    @property
+    def map(self) -> Map: ...
+    @property
+    def route(self) -> Route | None: ...
+    @property
+    def mission(self) -> Mission | None: ...
+    @property
+    def uploads(self) -> Sequence[UploadReport]: ...
+    @property
+    def fence(self) -> bool: ...
+    @property
+    def map_fence(self) -> Fence: ...
+    @property
+    def allowance(self) -> CornerAllowance | None: ...
+    @property
+    def clearance_m(self) -> float: ...
+    @property
+    def planning_clearance_m(self) -> float: ...
+    @property
+    def warnings(self) -> Sequence[str]: ...
 
 __all__ = ["RECORD_FILES", "RunRecord"]
 
@@ -139,7 +172,7 @@ class RunRecord:
         self._part("map", lambda: self._write_with(
             "map.json", lambda path: save_map(map_, path, format="local-json")))
 
-    def attach(self, run: FieldRun) -> None:
+    def attach(self, run: RecordedRun) -> None:
         """Log every message on ``run``'s link from now on into ``telemetry.tlog``, and open
         ``track.csv`` for the positions :meth:`begin_track` lets in."""
         link = run.link
@@ -166,7 +199,7 @@ class RunRecord:
             self._track_from_s = self._clock()
             self._track_unix_s = self.wall_clock()
 
-    def save_plan(self, run: FieldRun) -> None:
+    def save_plan(self, run: RecordedRun) -> None:
         """``plan.json`` (the route, with the map's name and clearances) and the mission as
         ``mission.waypoints``."""
         if run.route is None or "plan" in self._saved:
@@ -181,7 +214,7 @@ class RunRecord:
             self._part("mission", lambda: self._write_text("mission.waypoints",
                                                            dumps_waypoints(mission)))
 
-    def save_uploads(self, run: FieldRun) -> None:
+    def save_uploads(self, run: RecordedRun) -> None:
         """What was uploaded: the mission and (with ``fence``) the fence, as QGroundControl's
         ``mission.plan`` and as ``mission.geojson``."""
         if not run.uploads or "uploads" in self._saved or run.mission is None:
@@ -197,7 +230,7 @@ class RunRecord:
 
     # -- the end -------------------------------------------------------------------------------
 
-    def finish(self, run: FieldRun, *, result: RunResult | None = None,
+    def finish(self, run: RecordedRun, *, result: RunResult | None = None,
                error: BaseException | None = None, exit_code: int | None = None,
                extra: dict[str, Any] | None = None) -> dict[str, Path]:
         """Write what is left and ``summary.json``; returns the files by part. Finishing twice
@@ -210,7 +243,7 @@ class RunRecord:
         with shielded():
             return self._finish(run, result, error, exit_code, extra or {})
 
-    def _finish(self, run: FieldRun, result: RunResult | None, error: BaseException | None,
+    def _finish(self, run: RecordedRun, result: RunResult | None, error: BaseException | None,
                 exit_code: int | None, extra: dict[str, Any]) -> dict[str, Path]:
         finished_unix_s = self.wall_clock()
         self._close_streams()
@@ -332,7 +365,7 @@ class RunRecord:
             self._track_csv = None
             self._part("track_csv", csv_file.close)
 
-    def _geometry(self, run: FieldRun, track: list[TrackPoint]) -> RunGeometry:
+    def _geometry(self, run: RecordedRun, track: list[TrackPoint]) -> RunGeometry:
         frame = run.frame
         route = run.route
 
@@ -350,7 +383,7 @@ class RunRecord:
             alt_m=0.0 if origin is None else origin.alt_m,
             creator=f"rover-nfs {summaries.versions()['rover_nfs']}")
 
-    def _summary(self, run: FieldRun, track: list[TrackPoint], driven_m: float,
+    def _summary(self, run: RecordedRun, track: list[TrackPoint], driven_m: float,
                  result: RunResult | None, error: BaseException | None, exit_code: int | None,
                  extra: dict[str, Any], finished_unix_s: float) -> dict[str, Any]:
         frame = run.frame
