@@ -34,7 +34,7 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass
 
-from sitl.telemetry import HOLD, LOITER, RTL, SMART_RTL
+from sitl.vocabulary import HOLD, LOITER, RTL, SMART_RTL
 
 __all__ = [
     "FENCE_GIVE_UP_DISTANCE_M",

@@ -163,7 +163,9 @@ class MissionServer:
         self._float_request_warned: dict[int, bool] = {MISSION: False, FENCE: False, RALLY: False}
         self._home = StoredItem(mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL,
                                 (0.0, 0.0, 0.0, 0.0), 0, 0, 0.0)
-        self._guided_handler = guided_handler
+        #: Takes a GUIDED destination (an item sent with current = 2); the vehicle that owns
+        #: the server sets it when the server was made without one.
+        self.guided_handler = guided_handler
         #: Set by the vehicle while a mission runs (AUTO): clearing is refused then.
         self.mission_running = False
         #: Incremented whenever stored items of any type change.
@@ -497,7 +499,7 @@ class MissionServer:
         # current=2 is a guided-mode goto, current=3 an altitude change: not part of a mission.
         result, stored = mission_item_from(item)
         if result == _ACCEPTED and stored is not None and item.current == 2:
-            accepted = self._guided_handler is not None and self._guided_handler(stored)
+            accepted = self.guided_handler is not None and self.guided_handler(stored)
             result = _ACCEPTED if accepted else _ERROR
         return [self._ack(peer, result, MISSION)]
 

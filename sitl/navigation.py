@@ -32,6 +32,7 @@ from enum import Enum, IntEnum
 from sitl.codec import MavMessage, mavlink
 from sitl.kinematics import LegCommand, Pose, follow_leg
 from sitl.mission_items import StoredItem
+from sitl.vocabulary import statustext
 
 __all__ = ["MissionExecutor", "MissionState", "NavContext"]
 
@@ -98,10 +99,6 @@ class _ActiveNav:
     stop_at_destination: bool
     started_s: float
     reached_s: float | None = None
-
-
-def _text(text: str, severity: int = mavlink.MAV_SEVERITY_INFO) -> MavMessage:
-    return mavlink.MAVLink_statustext_message(severity, text.encode("ascii")[:50])
 
 
 def is_nav_command(command: int) -> bool:
@@ -311,7 +308,7 @@ class MissionExecutor:
             if guard > 10 * len(items) + 10:  # a jump loop with no navigation in it
                 break
             item = items[index]
-            out.append(_text(f"Mission: {index} {_TYPE_NAMES.get(item.command, '?')}"))
+            out.append(statustext(f"Mission: {index} {_TYPE_NAMES.get(item.command, '?')}"))
             if is_nav_command(item.command):
                 out += self._start_nav(index, item, items, origin, now_s, ctx)
                 out.append(self.current_message(len(items)))
@@ -323,7 +320,7 @@ class MissionExecutor:
                     continue
             elif item.command == _C.MAV_CMD_DO_CHANGE_SPEED and item.params[1] > 0:
                 self.speed_override_m_s = item.params[1]
-                out.append(_text(f"speed: {item.params[1]:.1f} m/s"))
+                out.append(statustext(f"speed: {item.params[1]:.1f} m/s"))
             if item.command != _C.MAV_CMD_DO_JUMP:
                 # A "do" item done at once is reported reached, as ArduPilot's
                 # ModeAuto::verify_command_callback does (seen on Rover SITL: 1 for the
@@ -354,7 +351,7 @@ class MissionExecutor:
                 wait_s = math.inf
         elif command == _C.MAV_CMD_NAV_DELAY:
             wait_s = max(item.params[0], 0.0)
-            out.append(_text(f"Delaying {int(wait_s)} sec"))
+            out.append(statustext(f"Delaying {int(wait_s)} sec"))
         next_nav = self._next_nav_after(index, items)
         self._nav_index = index
         self._nav = _ActiveNav(
@@ -375,7 +372,7 @@ class MissionExecutor:
         self._do_index = None
         self._run_state = _RunState.COMPLETE
         return [
-            _text("Mission Complete", mavlink.MAV_SEVERITY_NOTICE),
+            statustext("Mission Complete", mavlink.MAV_SEVERITY_NOTICE),
             self.current_message(item_count),
         ]
 
@@ -395,14 +392,14 @@ class MissionExecutor:
             nav.reached_s = now_s
             if nav.command in _DRIVE_TO_COMMANDS - {_C.MAV_CMD_NAV_RETURN_TO_LAUNCH}:
                 if 0 < nav.wait_s < math.inf:
-                    out.append(_text(
+                    out.append(statustext(
                         f"Reached waypoint #{nav.index}. Loiter for {int(nav.wait_s)} seconds"
                     ))
                 else:
-                    out.append(_text(f"Reached waypoint #{nav.index}"))
+                    out.append(statustext(f"Reached waypoint #{nav.index}"))
         if nav.reached_s is not None and now_s - nav.reached_s >= nav.wait_s:
             if nav.command == _C.MAV_CMD_NAV_LOITER_TIME:
-                out.append(_text("Finished active loiter", mavlink.MAV_SEVERITY_WARNING))
+                out.append(statustext("Finished active loiter", mavlink.MAV_SEVERITY_WARNING))
             out.append(mavlink.MAVLink_mission_item_reached_message(nav.index))
             out += self._advance(nav.index + 1, items, now_s, pose, ctx)
             nav = self._nav

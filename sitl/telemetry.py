@@ -13,6 +13,7 @@ import math
 from dataclasses import dataclass
 
 from sitl.codec import MavMessage, deg_to_e7, mavlink
+from sitl.vocabulary import ACRO, AUTO, GUIDED, INITIALISING, LOITER, MANUAL, RTL, SMART_RTL
 
 __all__ = [
     "DEFAULT_RATES_HZ",
@@ -22,13 +23,10 @@ __all__ = [
     "global_position_int",
     "gps_raw_int",
     "heartbeat",
+    "heartbeat_of",
     "home_position",
     "sys_status",
 ]
-
-#: Rover mode numbers (``custom_mode``).
-MANUAL, ACRO, HOLD, AUTO, RTL, GUIDED, INITIALISING = 0, 1, 4, 10, 11, 15, 16
-LOITER, SMART_RTL = 5, 12
 
 _F = mavlink
 _SENSORS_PRESENT = (
@@ -59,23 +57,28 @@ class TelemetryView:
 
 def heartbeat(view: TelemetryView) -> MavMessage:
     """``HEARTBEAT`` as ArduPilot Rover sends it."""
+    return heartbeat_of(view.mode, view.armed)
+
+
+def heartbeat_of(mode: int, armed: bool) -> MavMessage:
+    """``HEARTBEAT`` of a rover in ``mode``, ``armed`` or not: all it says."""
     base_mode = _F.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-    if view.armed:
+    if armed:
         base_mode |= _F.MAV_MODE_FLAG_SAFETY_ARMED
-    if view.mode in (MANUAL, ACRO):  # Rover's modes with has_manual_input()
+    if mode in (MANUAL, ACRO):  # Rover's modes with has_manual_input()
         base_mode |= _F.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
-    elif view.mode in (AUTO, GUIDED, RTL, SMART_RTL, LOITER):  # is_autopilot_mode()
+    elif mode in (AUTO, GUIDED, RTL, SMART_RTL, LOITER):  # is_autopilot_mode()
         base_mode |= _F.MAV_MODE_FLAG_GUIDED_ENABLED | _F.MAV_MODE_FLAG_STABILIZE_ENABLED
-        if view.mode == AUTO:
+        if mode == AUTO:
             base_mode |= _F.MAV_MODE_FLAG_AUTO_ENABLED
-    if view.mode == INITIALISING:
+    if mode == INITIALISING:
         status = _F.MAV_STATE_CALIBRATING
-    elif view.armed:
+    elif armed:
         status = _F.MAV_STATE_ACTIVE
     else:
         status = _F.MAV_STATE_STANDBY
     return mavlink.MAVLink_heartbeat_message(
-        _F.MAV_TYPE_GROUND_ROVER, _F.MAV_AUTOPILOT_ARDUPILOTMEGA, base_mode, view.mode, status, 3
+        _F.MAV_TYPE_GROUND_ROVER, _F.MAV_AUTOPILOT_ARDUPILOTMEGA, base_mode, mode, status, 3
     )
 
 

@@ -4,8 +4,9 @@
 (:mod:`sitl.server`) feeds it every decoded message with its :class:`Peer` and the simulated
 time, calls :meth:`Vehicle.update` as time passes, and sends the :class:`Outgoing` messages
 both return. It dispatches mission-protocol messages to :class:`MissionServer`, parameter
-messages to :class:`ParamStore`, commands to :mod:`sitl.commands`, modes and arming to
-:mod:`sitl.modes`, and keeps the rest (boot, driving, fence, telemetry):
+messages to :class:`ParamStore`, commands to :mod:`sitl.commands` (with the parts they act
+on), modes and arming to its :class:`~sitl.modes.RoverModes`, and keeps the rest (boot,
+driving, fence, telemetry):
 
 - boot: custom mode 16 (initialising) for ``boot_s``, then ``INITIAL_MODE`` (MANUAL); the
   GPS has a fix at once but the EKF has a position (and home is set) only after
@@ -78,7 +79,7 @@ from dataclasses import dataclass, field, replace
 from sitl.autopilot_faults import AutopilotFaults
 from sitl.codec import MavMessage, deg_to_e7, e7_to_deg, mavlink, text_field
 from sitl.collision import CollisionEvent, CollisionMonitor
-from sitl.commands import handle_command
+from sitl.commands import CommandParts, handle_command
 from sitl.failsafe import (
     FENCE_GIVE_UP_DISTANCE_M,
     FailsafeAction,
@@ -92,22 +93,13 @@ from sitl.ftp_server import FtpServer, FtpServerConfig
 from sitl.geofence import Geofence
 from sitl.kinematics import LegCommand, MotionLimits, Pose, Unicycle, circling, follow_leg
 from sitl.mission_files import MissionFiles
-from sitl.mission_items import MISSION, StoredItem
+from sitl.mission_items import MISSION, RALLY, StoredItem
 from sitl.mission_server import MissionServer, Outgoing, Peer
-from sitl.modes import MODE_NAMES, arm_disarm, set_mode, set_mode_from_command
+from sitl.modes import ModeSituation, RoverModes
 from sitl.navigation import MissionExecutor, NavContext
 from sitl.params import ParamStore
 from sitl.return_path import Breadcrumbs
 from sitl.telemetry import (
-    ACRO,
-    AUTO,
-    GUIDED,
-    HOLD,
-    INITIALISING,
-    LOITER,
-    MANUAL,
-    RTL,
-    SMART_RTL,
     TelemetryScheduler,
     TelemetryView,
     global_position_int,
@@ -115,6 +107,19 @@ from sitl.telemetry import (
     heartbeat,
     home_position,
     sys_status,
+)
+from sitl.vocabulary import (
+    ACRO,
+    AUTO,
+    GUIDED,
+    HOLD,
+    INITIALISING,
+    LOITER,
+    MANUAL,
+    MODE_NAMES,
+    RTL,
+    SMART_RTL,
+    statustext,
 )
 
 __all__ = [
@@ -197,10 +202,6 @@ class VehicleEvents:
     fence_breaches: list[tuple[float, str]] = field(default_factory=list)
 
 
-def _text(text: str, severity: int = _R.MAV_SEVERITY_INFO) -> MavMessage:
-    return mavlink.MAVLink_statustext_message(severity, text.encode("ascii")[:50])
-
-
 class Vehicle:
     """One simulated ArduPilot Rover; see the module docstring."""
 
@@ -221,7 +222,7 @@ class Vehicle:
         self.faults = faults if faults is not None else AutopilotFaults()
         self.params = params or ParamStore()
         self.missions = missions or MissionServer()
-        self.missions._guided_handler = self._accept_guided_target
+        self.missions.guided_handler = self._accept_guided_target
         #: The MAVFTP server (``None``: a vehicle without FTP, ``VehicleConfig.ftp=False``).
         self.ftp: FtpServer | None = None
         #: The ``@MISSION`` files the MAVFTP server serves.
@@ -229,8 +230,6 @@ class Vehicle:
         if c.ftp:
             self.ftp = FtpServer(self.mission_files, ftp_config)
         self.frame = EnuFrame(c.home_lat_deg, c.home_lon_deg, c.home_alt_m)
-        self.mode = INITIALISING
-        self.armed = False
         self.ekf_ready = False
         self.home_set = False
         self.unicycle = Unicycle(Pose(0.0, 0.0, c.home_heading_deg % 360.0, 0.0), MotionLimits())
@@ -243,9 +242,6 @@ class Vehicle:
         self._fence_revision = -1
         self._fence_breached = False
         self._booted = False
-        self._auto_waiting_to_start = False
-        self._guided_target_xy: tuple[float, float] | None = None
-        self._guided_origin_xy = (0.0, 0.0)
         self._physics_s = start_s
         self._last_mission_current = (-1, -1)
         self._fix = _Fix(c.home_lat_deg, c.home_lon_deg)
@@ -266,12 +262,19 @@ class Vehicle:
         self.gcs_failsafe = GcsFailsafe()
         #: SmartRTL's path, recorded since arming.
         self.breadcrumbs = Breadcrumbs()
-        #: RTL's destination, chosen on entering RTL (home-local metres).
-        self._rtl_target_xy = (0.0, 0.0)
-        #: SmartRTL's points still to drive, nearest first.
-        self._return_route: list[tuple[float, float]] = []
-        #: Whether "Reached destination" was said since RTL or SmartRTL was entered.
-        self._destination_reported = False
+        #: The mode, arming and the mode's destination, with Rover's rules for changing them.
+        self.modes = RoverModes(params=self.params, faults=self.faults,
+                                breadcrumbs=self.breadcrumbs, arm_refused_s=c.arm_refused_s,
+                                arm_refused_reason=c.arm_refused_reason)
+
+    @property
+    def mode(self) -> int:
+        """Rover's custom mode number (:mod:`sitl.vocabulary`)."""
+        return self.modes.mode
+
+    @property
+    def armed(self) -> bool:
+        return self.modes.armed
 
     # -- geometry -------------------------------------------------------------------------
 
@@ -386,12 +389,12 @@ class Vehicle:
         if kind in ("COMMAND_LONG", "COMMAND_INT"):
             if not self._targets_us(message):
                 return []
-            return self._noted(handle_command(self, message, peer, now_s), now_s)
+            return self._noted(handle_command(self._command_parts(now_s), message, peer), now_s)
         if kind == "SET_MODE":
             if getattr(message, "target_system", 0) not in (0, self.config.sysid):
                 return []
-            result, out = set_mode_from_command(self,
-                int(message.base_mode), int(message.custom_mode), now_s)
+            result, out = self.modes.set_mode_from_command(
+                int(message.base_mode), int(message.custom_mode), self._situation(now_s))
             # ArduPilot acks the SET_MODE message with a COMMAND_ACK whose command is 11.
             ack = mavlink.MAVLink_command_ack_message(
                 mavlink.MAVLINK_MSG_ID_SET_MODE, result, 0, 0, peer.sysid, peer.compid)
@@ -428,7 +431,24 @@ class Vehicle:
 
     def set_mode(self, mode: int, now_s: float) -> tuple[bool, list[Outgoing]]:
         """Switch mode as Rover's ``set_mode`` does; returns (success, messages)."""
-        return set_mode(self, mode, now_s)
+        return self.modes.set_mode(mode, self._situation(now_s))
+
+    def _situation(self, now_s: float) -> ModeSituation:
+        """What the mode and arming rules read of the rest of the vehicle at ``now_s``."""
+        pose = self.unicycle.pose
+        rally = [self._to_local(item.lat_e7, item.lon_e7) for item in self.missions.items(RALLY)
+                 if item.lat_e7 != 0 or item.lon_e7 != 0]
+        return ModeSituation(
+            since_boot_s=now_s - self._boot_at_s, ekf_ready=self.ekf_ready,
+            home_set=self.home_set, mission_present=self._mission_present(),
+            here_xy=(pose.x_east_m, pose.y_north_m), rally_xy=rally, mission=self.executor)
+
+    def _command_parts(self, now_s: float) -> CommandParts:
+        return CommandParts(
+            modes=self.modes, situation=self._situation(now_s), view=self.view(now_s),
+            executor=self.executor, telemetry=self.telemetry,
+            mission_count=self.missions.count(MISSION), serves_ftp=self.ftp is not None,
+            set_current=lambda seq: self._set_current(seq, now_s))
 
     def _set_current(self, seq: int, now_s: float) -> tuple[bool, list[Outgoing]]:
         if self.faults.ignore_set_current:
@@ -438,12 +458,11 @@ class Vehicle:
         return ok, self._broadcast(messages, now_s)
 
     def _accept_guided_target(self, item: StoredItem) -> bool:
-        if self.mode != GUIDED or not item.has_location:
+        if not item.has_location:
             return False
         pose = self.unicycle.pose
-        self._guided_origin_xy = (pose.x_east_m, pose.y_north_m)
-        self._guided_target_xy = self._to_local(item.lat_e7, item.lon_e7)
-        return True
+        return self.modes.accept_guided_target((pose.x_east_m, pose.y_north_m),
+                                               self._to_local(item.lat_e7, item.lon_e7))
 
     # -- time -----------------------------------------------------------------------------
 
@@ -486,13 +505,10 @@ class Vehicle:
             self.ftp.reboot()
         self._down_until_s = now_s + self.config.reboot_s
         self._boot_at_s = self._down_until_s
-        self.mode = INITIALISING
-        self.armed = False
+        self.modes.reboot()
         self.ekf_ready = False
         self.home_set = False
         self._booted = False
-        self._auto_waiting_to_start = False
-        self._guided_target_xy = None
         self.executor = MissionExecutor()
         self.telemetry = TelemetryScheduler()
         self._last_mission_current = (-1, -1)
@@ -516,7 +532,7 @@ class Vehicle:
         if not self._booted and elapsed_s >= self.config.boot_s:
             self._booted = True
             initial = int(self.params.get("INITIAL_MODE", MANUAL))
-            self.mode = initial if initial in (MANUAL, HOLD) else MANUAL
+            self.modes.mode = initial if initial in (MANUAL, HOLD) else MANUAL
             out.append(Outgoing(heartbeat(self.view(now_s)), None))
         if not self.ekf_ready and elapsed_s >= self.config.ekf_delay_s:
             self.ekf_ready = True
@@ -524,7 +540,7 @@ class Vehicle:
             c = self.config
             self.missions.set_home(deg_to_e7(c.home_lat_deg), deg_to_e7(c.home_lon_deg),
                                    c.home_alt_m)
-            out += self._broadcast([_text("EKF3 IMU0 is using GPS")], now_s)
+            out += self._broadcast([statustext("EKF3 IMU0 is using GPS")], now_s)
             home = home_position(self.view(now_s))
             if home is not None:
                 out.append(Outgoing(home, None))
@@ -584,8 +600,9 @@ class Vehicle:
             ctx = self._nav_context()
             items = self._mission_items()
             was_complete = self.executor.complete
-            if self._auto_waiting_to_start and not self.faults.mission_stays_stopped_in_auto:
-                self._auto_waiting_to_start = False
+            if (self.modes.auto_waiting_to_start
+                    and not self.faults.mission_stays_stopped_in_auto):
+                self.modes.auto_waiting_to_start = False
                 was_complete = False  # a complete mission starts again on entering AUTO
                 restart = self.params.get("MIS_RESTART") >= 1
                 out += self._broadcast(
@@ -596,15 +613,15 @@ class Vehicle:
             if self.executor.complete and not was_complete:
                 out += self._mission_done(t_s)
         elif self.mode == RTL and self.armed:
-            command = self._drive_to(self._rtl_target_xy, self._guided_origin_xy)
+            command = self._drive_to(self.modes.rtl_target_xy, self.modes.guided_origin_xy)
             if command is None:
                 out += self._reached_destination(t_s)
         elif self.mode == SMART_RTL and self.armed:
             command = self._follow_return_route()
             if command is None:
                 out += self._reached_destination(t_s)
-        elif self.mode == GUIDED and self.armed and self._guided_target_xy is not None:
-            command = self._drive_to(self._guided_target_xy, self._guided_origin_xy)
+        elif self.mode == GUIDED and self.armed and self.modes.guided_target_xy is not None:
+            command = self._drive_to(self.modes.guided_target_xy, self.modes.guided_origin_xy)
         self.missions.mission_running = self.mode == AUTO and self.executor.running
         if command is None or not self.armed:
             command = LegCommand(pose.heading_deg, 0.0)
@@ -621,7 +638,7 @@ class Vehicle:
                 max(self.params.get("SRTL_ACCURACY", 2.0), 0.0),
                 int(self.params.get("SRTL_POINTS", 300)))
             if gave_up is not None:
-                out += self._broadcast([_text(gave_up, _R.MAV_SEVERITY_WARNING)], t_s)
+                out += self._broadcast([statustext(gave_up, _R.MAV_SEVERITY_WARNING)], t_s)
         out += self._watch(t_s, new_pose)
         return out
 
@@ -650,22 +667,23 @@ class Vehicle:
     def _follow_return_route(self) -> LegCommand | None:
         """SmartRTL: the next breadcrumb, turning on at each one without stopping (the
         navigator is given the point after it too); ``None`` at the last."""
-        while self._return_route:
-            target = self._return_route[0]
-            command = self._drive_to(target, self._guided_origin_xy,
-                                     stop=len(self._return_route) == 1)
+        modes = self.modes
+        while modes.return_route:
+            target = modes.return_route[0]
+            command = self._drive_to(target, modes.guided_origin_xy,
+                                     stop=len(modes.return_route) == 1)
             if command is not None:
                 return command
-            self._guided_origin_xy = target
-            self._return_route.pop(0)
+            modes.guided_origin_xy = target
+            modes.return_route.pop(0)
         return None
 
     def _reached_destination(self, t_s: float) -> list[Outgoing]:
         """RTL's and SmartRTL's "Reached destination", once."""
-        if self._destination_reported:
+        if self.modes.destination_reported:
             return []
-        self._destination_reported = True
-        return self._broadcast([_text("Reached destination")], t_s)
+        self.modes.destination_reported = True
+        return self._broadcast([statustext("Reached destination")], t_s)
 
     def _watch(self, t_s: float, pose: Pose) -> list[Outgoing]:
         """Collision monitor and fence, after each step."""
@@ -674,7 +692,8 @@ class Vehicle:
             mx, my = self._to_map_xy(pose.x_east_m, pose.y_north_m)
             for event in self.collision.update(t_s - self._start_s, mx, my):
                 self.events.collisions.append(event)
-                out += self._broadcast([_text(event.describe(), _R.MAV_SEVERITY_CRITICAL)], t_s)
+                out += self._broadcast(
+                    [statustext(event.describe(), _R.MAV_SEVERITY_CRITICAL)], t_s)
         if self.params.get("FENCE_ENABLE") >= 1:
             if self._fence_revision != self.missions.revision:
                 self._fence_revision = self.missions.revision
@@ -686,7 +705,7 @@ class Vehicle:
             if breach is not None and not self._fence_breached:
                 self.events.fence_breaches.append((t_s, breach))
                 out += self._broadcast(
-                    [_text(f"{breach} fence breached", _R.MAV_SEVERITY_CRITICAL)], t_s)
+                    [statustext(f"{breach} fence breached", _R.MAV_SEVERITY_CRITICAL)], t_s)
                 depth_m = self.geofence.breach_distance_m(here, fence_type, radius_m)
                 out += self._fence_action(t_s, depth_m)
             self._fence_breached = breach is not None
@@ -706,7 +725,7 @@ class Vehicle:
     def _take_action(self, action: FailsafeAction, t_s: float) -> list[Outgoing]:
         """A failsafe action: the first of its modes the vehicle accepts, or a disarm."""
         if action is FailsafeAction.TERMINATE:
-            _result, said = arm_disarm(self, 0.0, 0.0, t_s)
+            _result, said = self.modes.arm_disarm(0.0, 0.0, self._situation(t_s))
             return self._broadcast([o.message for o in said], t_s)
         out: list[Outgoing] = []
         for mode in modes_to_try(action):
@@ -724,7 +743,7 @@ class Vehicle:
             fs_timeout_s=p.get("FS_TIMEOUT", 1.5),
             active_in_hold=bool(int(p.get("FS_OPTIONS", 0)) & 1))
         verdict = self.gcs_failsafe.check(now_s, settings, self.mode, self.mode == AUTO)
-        out = self._broadcast([_text(text, severity) for severity, text in verdict.texts],
+        out = self._broadcast([statustext(text, severity) for severity, text in verdict.texts],
                               now_s)
         if verdict.act:
             out += self._take_action(action_from(p.get("FS_ACTION", 2)), now_s)

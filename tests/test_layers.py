@@ -16,6 +16,8 @@ and it only re-exports.
 from __future__ import annotations
 
 import ast
+import functools
+import itertools
 import re
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
@@ -35,7 +37,7 @@ PURE = ("rover_nfs.geometry", "rover_nfs.planning", "rover_nfs.protocol",
         "rover_nfs.run.sequencer", "rover_nfs.run.progress", "rover_nfs.run.telemetry",
         "sitl.mission_server",
         "sitl.navigation", "sitl.vehicle", "sitl.kinematics", "sitl.mission_items",
-        "sitl.geofence", "sitl.params")
+        "sitl.geofence", "sitl.params", "sitl.modes", "sitl.commands", "sitl.vocabulary")
 IMPURE_MODULES = ("time", "socket", "selectors", "threading", "subprocess", "multiprocessing",
                   "asyncio", "concurrent")
 
@@ -53,14 +55,25 @@ def sources(packages: Iterable[str] = ("rover_nfs", "sitl")) -> dict[str, str]:
             for package in packages for p in sorted((ROOT / package).rglob("*.py"))}
 
 
+@functools.cache
+def _import_statements(source: str) -> tuple[tuple[str | None, tuple[str, ...]], ...]:
+    """Each absolute import of ``source``: (``None``, names) for ``import names``, (module,
+    names) for ``from module import names``. Parsed once per text: the mutation tests ask
+    again for every module they leave alone."""
+    found: list[tuple[str | None, tuple[str, ...]]] = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            found.append((None, tuple(alias.name for alias in node.names)))
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            found.append((node.module, tuple(alias.name for alias in node.names)))
+    return tuple(found)
+
+
 def imports(source: str) -> list[str]:
     """Every module ``source`` imports by absolute name (relative imports are not used)."""
     names: list[str] = []
-    for node in ast.walk(ast.parse(source)):
-        if isinstance(node, ast.Import):
-            names += [alias.name for alias in node.names]
-        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-            names.append(node.module)
+    for module, imported in _import_statements(source):
+        names += imported if module is None else [module]
     return names
 
 
@@ -69,16 +82,13 @@ def imported_modules(source: str, known: Iterable[str]) -> set[str]:
     the module, ``from module import name`` the module."""
     modules = set(known)
     found: set[str] = set()
-    for node in ast.walk(ast.parse(source)):
-        if isinstance(node, ast.Import):
-            found |= {alias.name for alias in node.names if alias.name in modules}
-        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-            for alias in node.names:
-                full = f"{node.module}.{alias.name}"
-                if full in modules:
-                    found.add(full)
-                elif node.module in modules:
-                    found.add(node.module)
+    for module, names in _import_statements(source):
+        for name in names:
+            full = name if module is None else f"{module}.{name}"
+            if full in modules:
+                found.add(full)
+            elif module in modules:
+                found.add(module)
     return found
 
 
@@ -222,22 +232,27 @@ def test_no_module_imports_itself_through_others() -> None:
     assert circles == [], "import circles: " + "; ".join(" -> ".join(c) for c in circles)
 
 
-@pytest.mark.parametrize("module, added, expected", [
+@pytest.mark.parametrize("module, added, imported", [
     ("rover_nfs.link.loop", "from rover_nfs.link.vehicle import VehicleLink",
-     ["rover_nfs.link.loop", "rover_nfs.link.vehicle", "rover_nfs.link.loop"]),
+     "rover_nfs.link.vehicle"),
     ("rover_nfs.errors", "def f():\n    import rover_nfs.cli.exit_codes\n",
-     ["rover_nfs.cli.exit_codes", "rover_nfs.errors", "rover_nfs.cli.exit_codes"]),
+     "rover_nfs.cli.exit_codes"),
     ("sitl.codec", "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n"
-     "    from sitl.vehicle import Vehicle\n",
-     ["sitl.codec", "sitl.vehicle", "sitl.codec"]),
-    ("sitl.codec", "from sitl import server",
-     ["sitl.codec", "sitl.server", "sitl.codec"]),
+     "    from sitl.vehicle import Vehicle\n", "sitl.vehicle"),
+    ("sitl.vocabulary", "from sitl import modes", "sitl.modes"),
 ])
-def test_an_import_circle_is_caught(module: str, added: str, expected: list[str]) -> None:
+def test_an_import_circle_is_caught(module: str, added: str, imported: str) -> None:
     tree = sources()
     assert import_circles(import_graph(tree)) == []
     tree[module] += "\n" + added + "\n"
-    assert import_circles(import_graph(tree)) == [expected]
+    graph = import_graph(tree)
+    circles = import_circles(graph)
+    assert len(circles) == 1, circles
+    circle = circles[0]
+    steps = list(itertools.pairwise(circle))
+    # A real way round, closed, and through the import added (the tree had no circle).
+    assert circle[0] == circle[-1] and all(b in graph[a] for a, b in steps), circle
+    assert (module, imported) in steps, circle
 
 
 @pytest.mark.parametrize("graph, expected", [
