@@ -16,10 +16,11 @@ It never prints; callers (the CLI, field scripts) report. Typical use::
 
 Layout:
 
-- :mod:`~rover_nfs.link.connection`: connection strings → :class:`MavConnection` (MAVLink 2,
-  ArduPilot dialect, deadlines, errors as :class:`~rover_nfs.errors.LinkError`); a serial
-  device → :class:`~rover_nfs.link.connection.SerialConnection` (reopened when unplugged and
-  back, noise told from MAVLink, the radio's ``RADIO_STATUS``);
+- :mod:`~rover_nfs.link.connection`: connection strings → :class:`MavConnection`
+  (:mod:`~rover_nfs.link.mav_connection`: MAVLink 2, ArduPilot dialect, deadlines, errors as
+  :class:`~rover_nfs.errors.LinkError`); a serial device →
+  :class:`~rover_nfs.link.serial_link.SerialConnection` (reopened when unplugged and back,
+  noise told from MAVLink, the radio's ``RADIO_STATUS``);
 - :mod:`~rover_nfs.link.serial_ports`, :mod:`~rover_nfs.link.serial_auto`,
   :mod:`~rover_nfs.link.radio`: the serial ports and what they are, ``--connect auto``, and
   pacing our sends by the radio's transmit buffer;

@@ -37,8 +37,8 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 from rover_nfs.errors import LinkError
-from rover_nfs.link.connection import _describe_os_error
 from rover_nfs.link.loop import Clock
+from rover_nfs.link.mav_connection import describe_os_error
 
 __all__ = [
     "BACKLOG_BYTES",
@@ -167,7 +167,7 @@ class _UdpForward(Forward):
         except ConnectionRefusedError:
             self._refused()
         except OSError as error:
-            self.dropped = _describe_os_error(error)
+            self.dropped = describe_os_error(error)
 
     def collect(self, readable: set[int]) -> list[bytes]:
         if self.sock.fileno() not in readable:
@@ -182,7 +182,7 @@ class _UdpForward(Forward):
                 self._refused()
                 continue
             except OSError as error:
-                self.dropped = _describe_os_error(error)
+                self.dropped = describe_os_error(error)
                 break
             self._refused_said = False  # it is there again: a later absence is said again
             if not self.connected:
@@ -218,7 +218,7 @@ class _TcpStream:
             if len(self.pending) > BACKLOG_BYTES:
                 self.gone = f"it stopped reading ({len(self.pending) // 1024} kB queued)"
         except OSError as error:
-            self.gone = _describe_os_error(error)
+            self.gone = describe_os_error(error)
 
     def read(self) -> bytes:
         chunks = []
@@ -228,7 +228,7 @@ class _TcpStream:
             except BlockingIOError:
                 break
             except OSError as error:
-                self.gone = _describe_os_error(error)
+                self.gone = describe_os_error(error)
                 break
             if not data:
                 self.gone = "the station closed the connection"
@@ -305,7 +305,7 @@ class _TcpServerForward(Forward):
                 return
             except OSError as error:  # e.g. out of descriptors: the next one may do
                 self.notes.append(f"warning: forward {self.url}: could not accept a station: "
-                                  f"{_describe_os_error(error)}")
+                                  f"{describe_os_error(error)}")
                 return
             name = f"{address[0]}:{address[1]}"
             self.streams.append(_TcpStream(sock, name))
@@ -339,7 +339,7 @@ def open_forwards(urls: Iterable[str], *, connect_timeout_s: float = 10.0) -> li
                     opened.append(_UdpForward(spec))
             except OSError as error:
                 raise LinkError(f"cannot open forward {url}: "
-                                f"{_describe_os_error(error)}") from None
+                                f"{describe_os_error(error)}") from None
     except BaseException:
         for forward in opened:
             forward.close()

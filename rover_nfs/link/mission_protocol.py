@@ -99,7 +99,7 @@ class MissionProtocol:
         return UploadReport(mission.mission_type, len(mission), session.clock() - started_s,
                             mission.content_hash(), acknowledged, verified, retries, restarts)
 
-    def download(self, mission_type: MissionType,
+    def download(self, mission_type: MissionType, *,
                  progress: ProgressCallback | None = None) -> Mission:
         """The vehicle's list of ``mission_type``; for ArduPilot flight plans seq 0 is home."""
         home_seq0 = self.session.vehicle.is_ardupilot
@@ -122,7 +122,7 @@ class MissionProtocol:
                  progress: ProgressCallback | None) -> None:
         """Read ``mission``'s list back; raise unless it matches what was sent."""
         try:
-            read_back = self.download(mission.mission_type, progress)
+            read_back = self.download(mission.mission_type, progress=progress)
         except TransferError as error:
             if acknowledged:
                 raise

@@ -280,7 +280,7 @@ class VehicleLink:
                 if method is not TransferMethod.AUTO:
                     raise
                 self.tell(f"{error}: reading by the {MISSION_WORDS} instead")
-        downloaded = self._mission_protocol().download(mission_type, progress)
+        downloaded = self._mission_protocol().download(mission_type, progress=progress)
         self.last_transfer = MISSION_WORDS
         return downloaded
 
