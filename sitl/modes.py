@@ -1,7 +1,8 @@
 """The simulated rover's modes and arming, as ArduPilot Rover's ``set_mode`` and
-``AP_Arming_Rover`` do them: which modes exist, which need the EKF, what arming checks, what
-leaving AUTO does to the mission, and what entering RTL, SmartRTL and LOITER sets up
-(destinations from :mod:`sitl.return_path`). :class:`RoverModes` holds the mode, arming and
+``AP_Arming_Rover`` do them (the modes' numbers and names are :mod:`sitl.vocabulary`'s):
+which modes may be entered, which need the EKF, what arming checks, what leaving AUTO does to
+the mission, and what entering RTL, SmartRTL and LOITER sets up (destinations from
+:mod:`sitl.return_path`). :class:`RoverModes` holds the mode, arming and
 the mode's destination; the vehicle holds one, and hands it what the rules read of the rest of
 the vehicle (:class:`ModeSituation`) with each change. Sans-I/O, like the vehicle.
 
