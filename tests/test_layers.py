@@ -8,9 +8,9 @@ inside a function counts as much as one at the top. The same order is stated in
 
 No module imports itself through others (:func:`import_circles`). An import under ``if
 TYPE_CHECKING:`` counts too: it runs for mypy and the docs, and a module that names another's
-type for its own signatures is bound to it as much as one that calls it. A package's
-``__init__`` does not count as imported by its own modules: Python runs it before any of them,
-and it only re-exports.
+type for its own signatures is bound to it as much as one that calls it. Importing ``a.b``
+runs package ``a``'s ``__init__`` first; that implicit step is no edge (every package that
+re-exports its modules would be a circle), an explicit ``from a import name`` is.
 """
 
 from __future__ import annotations
@@ -103,7 +103,8 @@ def import_circles(graph: Mapping[str, Iterable[str]]) -> list[list[str]]:
     as a path that starts and ends at its smallest name (``[a, b, a]``: a imports b, b
     imports a), sorted. Tarjan's algorithm, iterative: a deep import chain needs no recursion
     limit."""
-    edges = {module: sorted(set(targets) & set(graph)) for module, targets in graph.items()}
+    known = set(graph)
+    edges = {module: sorted(set(targets) & known) for module, targets in graph.items()}
     index: dict[str, int] = {}
     low: dict[str, int] = {}
     stack: list[str] = []
@@ -267,6 +268,13 @@ def test_an_import_circle_is_caught(module: str, added: str, imported: str) -> N
 def test_the_circle_finder_on_small_graphs(graph: dict[str, set[str]],
                                            expected: list[list[str]]) -> None:
     assert import_circles(graph) == expected
+
+
+def test_the_circle_finder_follows_a_long_chain_without_recursion() -> None:
+    chain = {f"m{i:05}": {f"m{i + 1:05}"} for i in range(5000)}
+    chain["m05000"] = {"m00000"}
+    (circle,) = import_circles(chain)
+    assert len(circle) == 5002 and circle[0] == circle[-1] == "m00000"
 
 
 def test_the_package_and_the_readme_state_the_same_order() -> None:
