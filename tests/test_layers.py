@@ -5,13 +5,21 @@ the ground side but the map model and its readers.
 The imports are read from the source (``ast``), not from ``sys.modules``, so a lazy import
 inside a function counts as much as one at the top. The same order is stated in
 ``rover_nfs/__init__.py`` and the README's layout section; a test keeps the three the same.
+
+No module imports itself through others (:func:`import_circles`). An import under ``if
+TYPE_CHECKING:`` counts too: it runs for mypy and the docs, and a module that names another's
+type for its own signatures is bound to it as much as one that calls it. Importing ``a.b``
+runs package ``a``'s ``__init__`` first; that implicit step is no edge (every package that
+re-exports its modules would be a circle), an explicit ``from a import name`` is.
 """
 
 from __future__ import annotations
 
 import ast
+import functools
+import itertools
 import re
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
 import pytest
@@ -29,7 +37,7 @@ PURE = ("rover_nfs.geometry", "rover_nfs.planning", "rover_nfs.protocol",
         "rover_nfs.run.sequencer", "rover_nfs.run.progress", "rover_nfs.run.telemetry",
         "sitl.mission_server",
         "sitl.navigation", "sitl.vehicle", "sitl.kinematics", "sitl.mission_items",
-        "sitl.geofence", "sitl.params")
+        "sitl.geofence", "sitl.params", "sitl.modes", "sitl.commands", "sitl.vocabulary")
 IMPURE_MODULES = ("time", "socket", "selectors", "threading", "subprocess", "multiprocessing",
                   "asyncio", "concurrent")
 
@@ -47,15 +55,114 @@ def sources(packages: Iterable[str] = ("rover_nfs", "sitl")) -> dict[str, str]:
             for package in packages for p in sorted((ROOT / package).rglob("*.py"))}
 
 
+@functools.cache
+def _import_statements(source: str) -> tuple[tuple[str | None, tuple[str, ...]], ...]:
+    """Each absolute import of ``source``: (``None``, names) for ``import names``, (module,
+    names) for ``from module import names``. Parsed once per text: the mutation tests ask
+    again for every module they leave alone."""
+    found: list[tuple[str | None, tuple[str, ...]]] = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            found.append((None, tuple(alias.name for alias in node.names)))
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            found.append((node.module, tuple(alias.name for alias in node.names)))
+    return tuple(found)
+
+
 def imports(source: str) -> list[str]:
     """Every module ``source`` imports by absolute name (relative imports are not used)."""
     names: list[str] = []
-    for node in ast.walk(ast.parse(source)):
-        if isinstance(node, ast.Import):
-            names += [alias.name for alias in node.names]
-        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-            names.append(node.module)
+    for module, imported in _import_statements(source):
+        names += imported if module is None else [module]
     return names
+
+
+def imported_modules(source: str, known: Iterable[str]) -> set[str]:
+    """The modules of ``known`` that ``source`` imports: ``from package import module`` names
+    the module, ``from module import name`` the module."""
+    modules = set(known)
+    found: set[str] = set()
+    for module, names in _import_statements(source):
+        for name in names:
+            full = name if module is None else f"{module}.{name}"
+            if full in modules:
+                found.add(full)
+            elif module in modules:
+                found.add(module)
+    return found
+
+
+def import_graph(modules: Mapping[str, str]) -> dict[str, set[str]]:
+    """Each module of ``modules`` (name to source) → the others of them it imports."""
+    return {module: imported_modules(source, modules) - {module}
+            for module, source in modules.items()}
+
+
+def import_circles(graph: Mapping[str, Iterable[str]]) -> list[list[str]]:
+    """Every circle of imports in ``graph``, one per strongly connected group of modules, each
+    as a path that starts and ends at its smallest name (``[a, b, a]``: a imports b, b
+    imports a), sorted. Tarjan's algorithm, iterative: a deep import chain needs no recursion
+    limit."""
+    known = set(graph)
+    edges = {module: sorted(set(targets) & known) for module, targets in graph.items()}
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    groups: list[set[str]] = []
+    for root in sorted(edges):
+        if root in index:
+            continue
+        work = [(root, iter(edges[root]))]
+        index[root] = low[root] = len(index)
+        stack.append(root)
+        on_stack.add(root)
+        while work:
+            module, targets = work[-1]
+            target = next(targets, None)
+            if target is None:
+                work.pop()
+                if work:
+                    low[work[-1][0]] = min(low[work[-1][0]], low[module])
+                if low[module] == index[module]:
+                    group = set()
+                    while True:
+                        member = stack.pop()
+                        on_stack.discard(member)
+                        group.add(member)
+                        if member == module:
+                            break
+                    if len(group) > 1:
+                        groups.append(group)
+            elif target not in index:
+                index[target] = low[target] = len(index)
+                stack.append(target)
+                on_stack.add(target)
+                work.append((target, iter(edges[target])))
+            elif target in on_stack:
+                low[module] = min(low[module], index[target])
+    return sorted(_circle_through(group, edges) for group in groups)
+
+
+def _circle_through(group: set[str], edges: Mapping[str, Sequence[str]]) -> list[str]:
+    """A shortest path from the group's smallest module back to itself, within the group."""
+    start = min(group)
+    came_from: dict[str, str] = {}
+    frontier = [start]
+    while frontier:
+        following: list[str] = []
+        for module in frontier:
+            for target in edges[module]:
+                if target == start:
+                    path = [module]
+                    while path[-1] != start:
+                        path.append(came_from[path[-1]])
+                    return [*reversed(path), start]
+                if target in group and target not in came_from:
+                    came_from[target] = module
+                    following.append(target)
+        frontier = following
+    raise AssertionError(f"{sorted(group)} is no circle")
 
 
 def layer_of(module: str) -> int | None:
@@ -119,6 +226,55 @@ def test_a_broken_rule_is_caught(module: str, added: str, expected: str) -> None
     assert violations(tree) == []
     tree[module] += "\n" + added + "\n"
     assert violations(tree) == [expected]
+
+
+def test_no_module_imports_itself_through_others() -> None:
+    circles = import_circles(import_graph(sources()))
+    assert circles == [], "import circles: " + "; ".join(" -> ".join(c) for c in circles)
+
+
+@pytest.mark.parametrize("module, added, imported", [
+    ("rover_nfs.link.loop", "from rover_nfs.link.vehicle import VehicleLink",
+     "rover_nfs.link.vehicle"),
+    ("rover_nfs.errors", "def f():\n    import rover_nfs.cli.exit_codes\n",
+     "rover_nfs.cli.exit_codes"),
+    ("sitl.codec", "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n"
+     "    from sitl.vehicle import Vehicle\n", "sitl.vehicle"),
+    ("sitl.vocabulary", "from sitl import modes", "sitl.modes"),
+])
+def test_an_import_circle_is_caught(module: str, added: str, imported: str) -> None:
+    tree = sources()
+    assert import_circles(import_graph(tree)) == []
+    tree[module] += "\n" + added + "\n"
+    graph = import_graph(tree)
+    circles = import_circles(graph)
+    assert len(circles) == 1, circles
+    circle = circles[0]
+    steps = list(itertools.pairwise(circle))
+    # A real way round, closed, and through the import added (the tree had no circle).
+    assert circle[0] == circle[-1] and all(b in graph[a] for a, b in steps), circle
+    assert (module, imported) in steps, circle
+
+
+@pytest.mark.parametrize("graph, expected", [
+    ({"a": {"b"}, "b": {"c"}, "c": set()}, []),
+    ({"a": {"b"}, "b": {"a"}}, [["a", "b", "a"]]),
+    ({"c": {"a"}, "a": {"b"}, "b": {"c"}, "d": {"a"}}, [["a", "b", "c", "a"]]),
+    ({"a": {"b", "x"}, "b": {"a"}, "x": {"y"}, "y": {"x"}, "z": {"z"}},
+     [["a", "b", "a"], ["x", "y", "x"]]),
+    ({"a": {"b", "d"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}, [["a", "d", "a"]]),
+    ({"a": {"outside"}}, []),
+])
+def test_the_circle_finder_on_small_graphs(graph: dict[str, set[str]],
+                                           expected: list[list[str]]) -> None:
+    assert import_circles(graph) == expected
+
+
+def test_the_circle_finder_follows_a_long_chain_without_recursion() -> None:
+    chain = {f"m{i:05}": {f"m{i + 1:05}"} for i in range(5000)}
+    chain["m05000"] = {"m00000"}
+    (circle,) = import_circles(chain)
+    assert len(circle) == 5002 and circle[0] == circle[-1] == "m00000"
 
 
 def test_the_package_and_the_readme_state_the_same_order() -> None:
