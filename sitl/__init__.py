@@ -58,9 +58,9 @@ stored and read back), :mod:`sitl.mission_server` (the mission protocol state ma
 :mod:`sitl.collision`, :mod:`sitl.modes` (modes and arming), :mod:`sitl.commands`,
 :mod:`sitl.vehicle` (the autopilot, holding those parts), :mod:`sitl.autopilot_faults`
 (ways the autopilot misbehaves, off by default), :mod:`sitl.faults` (the faulty link),
-:mod:`sitl.transport` (sockets), :mod:`sitl.pty_link` (the serial device), :mod:`sitl.server` (the runtime) and
-:mod:`sitl.cli` (the command line). Everything except transport, pty_link, server and cli is
-sans-I/O and reads no clock.
+:mod:`sitl.transport` (sockets), :mod:`sitl.pty_link` (the serial device),
+:mod:`sitl.server` (the runtime) and :mod:`sitl.cli` (the command line). Everything except
+transport, pty_link, server and cli is sans-I/O and reads no clock.
 """
 
 from sitl.clock import ManualClock, RealClock, SimClock
