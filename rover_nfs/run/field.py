@@ -40,7 +40,6 @@ from rover_nfs.errors import InputError, LinkError, MapError, NoRouteError
 from rover_nfs.geodesy import LocalFrame
 from rover_nfs.interrupts import shielded, stop_signals
 from rover_nfs.link import TransferMethod, UploadReport, VehicleLink, connect
-from rover_nfs.link.loop import drive
 from rover_nfs.link.signing import load_signing_key
 from rover_nfs.maps.model import Map
 from rover_nfs.mission import Fence, Mission, map_to_fence, route_to_mission
@@ -91,8 +90,7 @@ def hold(link: VehicleLink, *, timeout_s: float = 10.0) -> None:
     """Put the vehicle in HOLD and wait until its heartbeat shows it (or raise LinkError)."""
     change = ModeChange((link.vehicle.system_id, link.vehicle.component_id), RoverMode.HOLD,
                         now_s=link.clock(), timeout_s=timeout_s, mode_name="HOLD")
-    drive(link.connection, change, clock=link.clock, heartbeat=link.heartbeat,
-          raise_interrupt=True)
+    link.run(change)
     if change.error is not None:
         raise LinkError(f"the vehicle on {link.url}: {change.error}")
 

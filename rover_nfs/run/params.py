@@ -22,7 +22,6 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from rover_nfs.errors import LinkError
 from rover_nfs.link import VehicleLink
-from rover_nfs.link.loop import drive
 from rover_nfs.protocol.exchanges import Message, ParamExchange
 
 __all__ = ["ParamChanges", "RestoreReport", "read_params", "read_params_if_present", "set_param"]
@@ -89,8 +88,7 @@ def _exchange(link: VehicleLink, names: list[str], make: Callable[[str], Message
                              retry_interval_s=retry_interval_s, accepts=accepts)
     machine = exchange if quiet_s is None else _UntilQuiet(exchange, quiet_s=quiet_s,
                                                            now_s=link.clock())
-    drive(link.connection, machine, clock=link.clock, heartbeat=link.heartbeat,
-          raise_interrupt=True)
+    link.run(machine)
     return exchange
 
 

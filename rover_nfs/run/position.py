@@ -24,7 +24,6 @@ from shapely.geometry import Point as ShapelyPoint
 from rover_nfs.errors import ErrorKind, LinkError, RoverNfsError
 from rover_nfs.geodesy import LocalFrame, distance_m
 from rover_nfs.link import VehicleLink
-from rover_nfs.link.loop import drive
 from rover_nfs.maps.model import Map
 from rover_nfs.mission.model import Mission
 from rover_nfs.protocol.exchanges import PositionWait
@@ -80,8 +79,7 @@ def read_vehicle_fix(link: VehicleLink, *, timeout_s: float, rate_hz: float = 5.
     what its GPS reports when it gives none (a silent link is a :class:`LinkError`)."""
     wait = PositionWait((link.vehicle.system_id, link.vehicle.component_id),
                         now_s=link.clock(), timeout_s=timeout_s, rate_hz=rate_hz)
-    drive(link.connection, wait, clock=link.clock, heartbeat=link.heartbeat,
-          raise_interrupt=True)
+    link.run(wait)
     if wait.result is not None:
         return VehicleFix(*wait.result)
     if not wait.heard:

@@ -17,7 +17,6 @@ from typing import Any, TypeVar
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from rover_nfs.link import TransferMethod, VehicleLink
-from rover_nfs.link.loop import drive
 from rover_nfs.mission.errors import FenceError
 from rover_nfs.mission.fence import Fence, Rally
 from rover_nfs.mission.model import Mission, MissionType
@@ -85,8 +84,7 @@ def read_home(link: VehicleLink, *, timeout_s: float = 3.0) -> tuple[float, floa
     """The vehicle's home (lat, lon), or ``None`` when it reports none within ``timeout_s``."""
     wait = HomeWait((link.vehicle.system_id, link.vehicle.component_id), now_s=link.clock(),
                     timeout_s=timeout_s)
-    drive(link.connection, wait, clock=link.clock, heartbeat=link.heartbeat,
-          raise_interrupt=True)
+    link.run(wait)
     return wait.result
 
 
