@@ -7,16 +7,24 @@ Messages cross as bytes (packed by each side, parsed by the other), as on a wire
 message (``receive(until_s)``) advances the clock to the vehicle's next deadline, lets it work,
 and so on until a message arrives or ``until_s`` is reached: simulated minutes take wall
 milliseconds.
+
+The test clock is the ground's and the link's (the wall clock of a socket run). The vehicle
+lives on it times ``speedup`` (1: the same clock), with its mission protocol's and MAVFTP's
+timers on the link's clock, as :class:`sitl.SimulatedRover` runs a sped-up vehicle
+(``protocol_clock="wall"``).
 """
 
 from __future__ import annotations
 
+import math
 from collections import Counter, deque
 from collections.abc import Callable
 from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from rover_nfs.link import VehicleLink, find_vehicle
+from rover_nfs.link.loop import Heartbeat
 from rover_nfs.protocol.identity import DEFAULT_SOURCE_COMPONENT, DEFAULT_SOURCE_SYSTEM
 from sitl.codec import Decoder, Encoder
 from sitl.faults import FaultConfig, FaultyChannel, unknown_message_reason
@@ -59,13 +67,17 @@ class _Unsigned:
 
 
 class MemoryConnection:
-    """A ground station's connection to ``vehicle``, in memory, on ``clock``."""
+    """A ground station's connection to ``vehicle``, in memory, on ``clock``; the vehicle runs
+    ``speedup`` times as fast as the clock (see the module docstring)."""
 
     url = "memory:vehicle"
 
-    def __init__(self, vehicle: Vehicle, clock: TestClock) -> None:
+    def __init__(self, vehicle: Vehicle, clock: TestClock, *, speedup: float = 1.0) -> None:
+        if not speedup > 0:
+            raise ValueError(f"speedup must be positive, got {speedup!r}")
         self.vehicle = vehicle
         self.clock = clock
+        self.speedup = float(speedup)
         self.sent: list[Any] = []
         self._ground = mavlink2.MAVLink(None, srcSystem=GROUND[0], srcComponent=GROUND[1])
         self._ground_seq = 0
@@ -79,20 +91,44 @@ class MemoryConnection:
         self.sent.append(message)
         data = message.pack(self._ground)
         self._ground.seq = (self._ground.seq + 1) % 256
-        now_s = self.clock.now_s
+        self._hand_over(data, self.clock.now_s)
+
+    def _hand_over(self, data: bytes, now_s: float) -> None:
+        """The vehicle reads ``data`` (bytes from the ground) at clock time ``now_s``."""
         for decoded in self._vehicle_in.feed(data):
-            self._deliver(self.vehicle.handle(decoded, Peer(0, *GROUND), now_s))
+            self._deliver(self.vehicle.handle(decoded, Peer(0, *GROUND), self.vehicle_s(now_s),
+                                              wall_s=now_s))
+
+    def vehicle_s(self, now_s: float) -> float:
+        """The vehicle's (simulated) time at clock time ``now_s``."""
+        return now_s if self.speedup == 1.0 else now_s * self.speedup
+
+    def _clock_s(self, vehicle_s: float) -> float:
+        """The first clock time at which the vehicle's time has reached ``vehicle_s``."""
+        if self.speedup == 1.0:
+            return vehicle_s
+        now_s = vehicle_s / self.speedup
+        while now_s * self.speedup < vehicle_s:  # rounding must not leave it short, spinning
+            now_s = math.nextafter(now_s, math.inf)
+        return now_s
+
+    def _vehicle_due_s(self) -> float:
+        """When the vehicle next has work (its physics and telemetry, its transfer timers)."""
+        protocol_s = self.vehicle.next_protocol_deadline_s()
+        due_s = self._clock_s(self.vehicle.next_deadline_s())
+        return due_s if protocol_s is None else min(due_s, protocol_s)
+
+    def _update(self, now_s: float) -> None:
+        self._deliver(self.vehicle.update(self.vehicle_s(now_s), wall_s=now_s))
 
     def prepare(self, message: Any) -> None:
         pass
 
     def receive(self, until_s: float) -> Any | None:
         while not self._inbox:
-            step_s = min(self.vehicle.next_deadline_s(),
-                         self.vehicle.next_protocol_deadline_s() or until_s, until_s)
-            step_s = max(step_s, self.clock.now_s)
+            step_s = max(min(self._vehicle_due_s(), until_s), self.clock.now_s)
             self.clock.advance_to(step_s)
-            self._deliver(self.vehicle.update(step_s))
+            self._update(step_s)
             if step_s >= until_s and not self._inbox:
                 return None
         return self._inbox.popleft()
@@ -109,15 +145,25 @@ class MemoryConnection:
 
 def memory_vehicle(*, home: tuple[float, float, float] = (-35.363262, 149.165237, 584.0),
                    ekf_delay_s: float = 3.0, params: dict[str, float] | None = None,
-                   ftp: bool = True, storage_ready_s: float = 0.0) -> Vehicle:
+                   ftp: bool = True, storage_ready_s: float = 0.0,
+                   boot_s: float = 1.0) -> Vehicle:
     """A simulated rover in memory; ``ftp=False``: one that ignores MAVFTP;
     ``storage_ready_s``: its mission storage refuses uploads for that long after boot."""
     vehicle = Vehicle(VehicleConfig(home_lat_deg=home[0], home_lon_deg=home[1],
                                     home_alt_m=home[2], ekf_delay_s=ekf_delay_s, ftp=ftp,
-                                    storage_ready_s=storage_ready_s),
+                                    storage_ready_s=storage_ready_s, boot_s=boot_s),
                       params=ParamStore(overrides=dict(params or {})),
                       missions=MissionServer(MissionServerConfig(sysid=1)))
     return vehicle
+
+
+def ground_link(connection: MemoryConnection, *, timeout_s: float = 5.0) -> VehicleLink:
+    """The ground side's link over ``connection``, on its clock, as ``rover_nfs.link.connect``
+    makes one: the vehicle found by its heartbeat within ``timeout_s``."""
+    beat = Heartbeat()
+    info = find_vehicle(connection, timeout_s=timeout_s, clock=connection.clock,  # type: ignore[arg-type]
+                        heartbeat=beat)
+    return VehicleLink(connection, info, clock=connection.clock, heartbeat=beat)  # type: ignore[arg-type]
 
 
 class LossyMemoryConnection(MemoryConnection):
@@ -126,17 +172,22 @@ class LossyMemoryConnection(MemoryConnection):
     MAVLink 2 signing on both sides (``signing_key``: 32 bytes), as a signed radio link.
 
     ``up`` is the ground-to-vehicle direction, ``down`` the other (``None``: as ``up``). The
-    channels' times are the test clock's. With signing, duplicated and overtaken packets are
+    channels' times are the test clock's. The vehicle's messages of a type in ``down``'s
+    ``drop_types`` never reach the ground, as the socket runtime drops them
+    (``dropped_by_type`` counts them). With signing, duplicated and overtaken packets are
     dropped by the receiver's replay check (their timestamp is not newer), as on a real link:
     ``ground_rejected`` counts the vehicle's packets the ground side dropped so.
     """
 
     def __init__(self, vehicle: Vehicle, clock: TestClock, *, up: FaultConfig,
                  down: FaultConfig | None = None, signing_key: bytes | None = None,
-                 unix_time_s: float = 1.8e9) -> None:
-        super().__init__(vehicle, clock)
+                 unix_time_s: float = 1.8e9, speedup: float = 1.0) -> None:
+        super().__init__(vehicle, clock, speedup=speedup)
+        down = down if down is not None else up
         self._up: FaultyChannel[bytes] = FaultyChannel(up, 1)
-        self._down: FaultyChannel[bytes] = FaultyChannel(down if down is not None else up, 2)
+        self._down: FaultyChannel[bytes] = FaultyChannel(down, 2)
+        self._drop_types = down.drop_types
+        self.dropped_by_type: Counter[str] = Counter()
         self.signing: VehicleSigning | None = None
         if signing_key is not None:
             self.signing = VehicleSigning(signing_key, unix_time_s=unix_time_s)
@@ -164,8 +215,7 @@ class LossyMemoryConnection(MemoryConnection):
 
     def _pump(self, now_s: float) -> None:
         for data in self._up.pop_due(now_s):
-            for decoded in self._vehicle_in.feed(data):
-                self._deliver(self.vehicle.handle(decoded, Peer(0, *GROUND), now_s))
+            self._hand_over(data, now_s)
         for data in self._down.pop_due(now_s):
             for message in self._ground_in.parse_buffer(data) or []:
                 if not isinstance(message, mavlink2.MAVLink_bad_data):
@@ -173,6 +223,10 @@ class LossyMemoryConnection(MemoryConnection):
 
     def _deliver(self, outgoing: list[Any]) -> None:
         for item in outgoing:
+            kind = item.message.get_type()
+            if kind in self._drop_types:
+                self.dropped_by_type[kind] += 1
+                continue
             data = self._vehicle_out.encode(item.message)
             self._down.push(data, len(data), self.clock.now_s)
 
@@ -181,13 +235,11 @@ class LossyMemoryConnection(MemoryConnection):
             self._pump(self.clock.now_s)
             if self._inbox:
                 break
-            due = [t for t in (self._up.next_due_s(), self._down.next_due_s(),
-                               self.vehicle.next_protocol_deadline_s()) if t is not None]
-            step_s = min([self.vehicle.next_deadline_s(), until_s, *due])
-            step_s = max(step_s, self.clock.now_s)
+            due = [t for t in (self._up.next_due_s(), self._down.next_due_s()) if t is not None]
+            step_s = max(min([self._vehicle_due_s(), until_s, *due]), self.clock.now_s)
             self.clock.advance_to(step_s)
             self._pump(step_s)
-            self._deliver(self.vehicle.update(step_s))
+            self._update(step_s)
             self._pump(step_s)
             if step_s >= until_s and not self._inbox:
                 return None

@@ -1,5 +1,6 @@
-"""Helpers for end-to-end run tests: a simulated rover standing on a map's start, a TCP relay
-that can cut the link, and an independent clearance check of a driven track."""
+"""Helpers for end-to-end run tests: a simulated rover standing on a map's start (on sockets, or
+in memory on a test clock), a TCP relay that can cut the link, and an independent clearance
+check of a driven track."""
 
 from __future__ import annotations
 
@@ -8,11 +9,13 @@ import socket
 import threading
 from collections.abc import Iterator, Sequence
 
+from memory_vehicle import memory_vehicle
 from shapely.geometry import LineString
 
 from rover_nfs.geodesy import LocalFrame
 from rover_nfs.maps.model import Map
 from sitl import SimulatedRover, SitlConfig
+from sitl.vehicle import Vehicle
 
 
 @contextlib.contextmanager
@@ -20,10 +23,8 @@ def rover_on_start(map_: Map, *, speedup: float = 20.0, ekf_delay_s: float = 5.0
                    wp_radius_m: float = 1.0, listen: tuple[str, ...] = ("tcp:127.0.0.1:0",),
                    **config) -> Iterator[SimulatedRover]:
     """A simulated rover standing on ``map_.start``, watching ``map_`` for collisions."""
-    assert map_.origin is not None and map_.start is not None
-    lat, lon = LocalFrame(map_.origin).to_latlon(*map_.start)
     rover = SimulatedRover(SitlConfig(
-        listen=listen, home=(float(lat), float(lon), map_.origin.alt_m, 0.0),
+        listen=listen, home=(*start_home(map_), 0.0),
         speedup=speedup, ekf_delay_s=ekf_delay_s, field_map=map_,
         params={"WP_RADIUS": wp_radius_m}, **config))
     rover.start()
@@ -31,6 +32,21 @@ def rover_on_start(map_: Map, *, speedup: float = 20.0, ekf_delay_s: float = 5.0
         yield rover
     finally:
         rover.stop()
+
+
+def start_home(map_: Map) -> tuple[float, float, float]:
+    """Latitude, longitude and altitude of ``map_.start``: where a rover on its start stands."""
+    assert map_.origin is not None and map_.start is not None
+    lat, lon = LocalFrame(map_.origin).to_latlon(*map_.start)
+    return float(lat), float(lon), map_.origin.alt_m
+
+
+def memory_rover_on_start(map_: Map, *, ekf_delay_s: float = 5.0, wp_radius_m: float = 1.0,
+                          storage_ready_s: float = 1.5) -> Vehicle:
+    """The simulated rover of :func:`rover_on_start` (its start, EKF delay, ``WP_RADIUS`` and
+    storage delay), in memory, for a :class:`memory_vehicle.MemoryConnection`."""
+    return memory_vehicle(home=start_home(map_), ekf_delay_s=ekf_delay_s,
+                          params={"WP_RADIUS": wp_radius_m}, storage_ready_s=storage_ready_s)
 
 
 def closest_approach_m(map_: Map, track_xy: Sequence[tuple[float, float]]) -> float:

@@ -22,13 +22,16 @@ from rover_nfs.run import FieldRun, RunConfig
 from rover_nfs.run.corners import corner_allowance
 
 CLEARANCE_M = 1.0
+#: The simulated rover's speed-up where what is tested is what it does, not when: its drive is
+#: the same at any speed-up (fixed simulated physics steps), only sooner over.
+FAST = 100.0
 
 
 @pytest.mark.parametrize("name", ["paper", "field"])
 def test_rover_reaches_the_goal_keeping_the_clearance_at_corners(name: str,
                                                                  tmp_path: Path) -> None:
     map_ = load_example(name)
-    with rover_on_start(map_) as rover, FieldRun(connect(rover.endpoints[0]), map_,
+    with rover_on_start(map_, speedup=FAST) as rover, FieldRun(connect(rover.endpoints[0]), map_,
                                                  clearance_m=CLEARANCE_M) as run:
         route = run.plan()
         assert run.planning_clearance_m == pytest.approx(CLEARANCE_M + 1.0)  # + WP_RADIUS
@@ -55,7 +58,7 @@ def test_without_the_corner_allowance_the_cut_corners_come_too_close() -> None:
     # The same run planned with the bare clearance: the corners the rover cuts break it. This is
     # what the allowance is for, and shows the simulated rover cuts corners as Rover does.
     map_ = load_example("paper")
-    with rover_on_start(map_, wp_radius_m=2.0) as rover, FieldRun(
+    with rover_on_start(map_, wp_radius_m=2.0, speedup=FAST) as rover, FieldRun(
             connect(rover.endpoints[0]), map_, clearance_m=CLEARANCE_M) as run:
         run.allowance = corner_allowance(0.0)
         run.plan()
@@ -68,7 +71,7 @@ def test_without_the_corner_allowance_the_cut_corners_come_too_close() -> None:
 
 def test_run_waits_for_the_ekf_before_arming_and_auto() -> None:
     map_ = load_example("paper")
-    with rover_on_start(map_, ekf_delay_s=20.0) as rover, FieldRun(
+    with rover_on_start(map_, ekf_delay_s=20.0, speedup=FAST) as rover, FieldRun(
             connect(rover.endpoints[0]), map_, clearance_m=CLEARANCE_M) as run:
         run.plan(start=map_.start)  # planning does not need the EKF; arming and AUTO do
         run.upload()
@@ -90,7 +93,7 @@ def _wait(predicate, timeout_s: float = 30.0, what: str = "") -> None:
 
 def test_ctrl_c_holds_the_rover_and_exits_130(tmp_path: Path) -> None:
     map_ = load_example("field")
-    with rover_on_start(map_, speedup=5.0) as rover:
+    with rover_on_start(map_, speedup=20.0) as rover:
         process = subprocess.Popen(
             [sys.executable, "-m", "rover_nfs.cli.main", "run", "example:field", "--connect",
              rover.endpoints[0], "--record", str(tmp_path / "rec")],
@@ -115,7 +118,7 @@ def test_ctrl_c_holds_the_rover_and_exits_130(tmp_path: Path) -> None:
 
 def test_lost_link_holds_the_rover_when_it_returns_and_exits_5() -> None:
     map_ = load_example("field")
-    with rover_on_start(map_, speedup=5.0) as rover:
+    with rover_on_start(map_, speedup=10.0) as rover:
         relay = CuttableRelay(int(rover.endpoints[0].rsplit(":", 1)[1]))
         try:
             config = RunConfig(link_timeout_s=1.5, stop_timeout_s=20.0)
@@ -127,10 +130,11 @@ def test_lost_link_holds_the_rover_when_it_returns_and_exits_5() -> None:
 
                 def outage(sequencer) -> None:
                     driving = sequencer.driving_since_s
-                    if driving is not None and not cut_at and time.monotonic() - driving > 1.0:
+                    if driving is not None and not cut_at and time.monotonic() - driving > 0.5:
                         cut_at.append(time.monotonic())
                         relay.cut.set()
-                    if cut_at and time.monotonic() - cut_at[0] > 3.0:
+                    # Longer than the link timeout: lost, HOLD repeated into the silence.
+                    if cut_at and time.monotonic() - cut_at[0] > 2.5:
                         relay.cut.clear()  # back in range: the HOLD being repeated gets through
 
                 result = run.start(on_tick=outage)
@@ -143,7 +147,7 @@ def test_lost_link_holds_the_rover_when_it_returns_and_exits_5() -> None:
 
 def test_rover_nfs_run_cli_reaches_the_goal(tmp_path: Path, capsys) -> None:
     map_ = load_example("paper")
-    with rover_on_start(map_) as rover:
+    with rover_on_start(map_, speedup=FAST) as rover:
         code = main(["run", "example:paper", "--connect", rover.endpoints[0], "--record",
                      str(tmp_path / "rec"), "--quiet"])
     out = capsys.readouterr().out
@@ -164,7 +168,7 @@ def test_run_against_nothing_is_a_link_error(capsys) -> None:
 
 
 def test_demo_runs_both_maps(tmp_path: Path, capsys) -> None:
-    code = main(["demo", "--out", str(tmp_path), "--speedup", "25", "--quiet"])
+    code = main(["demo", "--out", str(tmp_path), "--speedup", "100", "--quiet"])
     out = capsys.readouterr().out
     assert code == ExitCode.OK, out
     assert out.count("collision monitor: no contact with any obstacle") == 2
@@ -177,7 +181,7 @@ def test_fence_breach_during_the_run_is_reported_with_its_own_code() -> None:
     # the simulated rover's fence action (RTL) takes over and the run says why it ended. (RTL's
     # line home crosses an obstacle from parts of this route, which the run refuses: force.)
     map_ = load_example("paper")
-    with rover_on_start(map_, wp_radius_m=2.0) as rover, FieldRun(
+    with rover_on_start(map_, wp_radius_m=2.0, speedup=FAST) as rover, FieldRun(
             connect(rover.endpoints[0]), map_, clearance_m=CLEARANCE_M, fence=True,
             force=True) as run:
         run.allowance = corner_allowance(0.0)
@@ -197,7 +201,7 @@ def test_vehicle_switching_to_hold_by_itself_ends_the_run_with_the_fault_code() 
     from rover_nfs.protocol.commands import RoverMode, set_mode_command
 
     map_ = load_example("field")
-    with rover_on_start(map_, speedup=5.0, listen=("tcp:127.0.0.1:0", "tcp:127.0.0.1:0")) as rover:
+    with rover_on_start(map_, speedup=20.0, listen=("tcp:127.0.0.1:0", "tcp:127.0.0.1:0")) as rover:
         other = open_connection(rover.endpoints[1])
         try:
             with FieldRun(connect(rover.endpoints[0]), map_, clearance_m=CLEARANCE_M) as run:
@@ -207,7 +211,7 @@ def test_vehicle_switching_to_hold_by_itself_ends_the_run_with_the_fault_code() 
 
                 def other_gcs(sequencer) -> None:
                     driving = sequencer.driving_since_s
-                    if driving is not None and not sent and time.monotonic() - driving > 1.0:
+                    if driving is not None and not sent and time.monotonic() - driving > 0.5:
                         other.send(set_mode_command((1, 1), RoverMode.HOLD))
                         sent.append(time.monotonic())
 

@@ -13,7 +13,8 @@ import time
 from pathlib import Path
 
 import pytest
-from run_fixtures import rover_on_start
+from memory_vehicle import LossyMemoryConnection, TestClock, ground_link
+from run_fixtures import memory_rover_on_start, rover_on_start
 
 from rover_nfs.cli.exit_codes import ExitCode
 from rover_nfs.cli.main import main
@@ -25,6 +26,9 @@ from sitl import SimulatedRover, SitlConfig
 from sitl.faults import FaultConfig
 
 HOLD, AUTO = 4, 10
+#: The simulated rover's speed-up where what is tested is what it does, not when: its drive is
+#: the same at any speed-up (fixed simulated physics steps), only sooner over.
+FAST = 100.0
 
 
 def run_cli(*args: str) -> int:
@@ -40,7 +44,7 @@ def _records_in_a_temporary_folder(tmp_path: Path, monkeypatch: pytest.MonkeyPat
 
 def test_two_runs_in_a_row_on_one_vehicle_both_end(tmp_path: Path, capsys) -> None:
     map_ = load_example("paper")
-    with rover_on_start(map_, speedup=20.0) as rover:
+    with rover_on_start(map_, speedup=FAST) as rover:
         url = rover.endpoints[0]
         first = run_cli("example:paper", "--connect", url, "--record", str(tmp_path / "1"))
         out1 = capsys.readouterr().out
@@ -64,7 +68,7 @@ def test_two_runs_in_a_row_on_one_vehicle_both_end(tmp_path: Path, capsys) -> No
 
 def test_a_run_after_an_interrupted_one_starts_from_the_first_item(tmp_path: Path) -> None:
     map_ = load_example("field")
-    with rover_on_start(map_, speedup=10.0) as rover:
+    with rover_on_start(map_, speedup=FAST) as rover:
         with FieldRun(connect(rover.endpoints[0]), map_, clearance_m=1.0) as run:
             run.plan()
             run.upload()
@@ -100,22 +104,28 @@ def clear_of_obstacles_m(map_, track_point) -> float:
     return min(o.polygon.distance(Point(x, y)) for o in map_.obstacles)
 
 
-def test_lost_reached_messages_do_not_hide_the_end() -> None:
+@pytest.mark.parametrize("seed", [7, 8])
+def test_lost_reached_messages_do_not_hide_the_end(seed: int) -> None:
     # The vehicle's MISSION_ITEM_REACHED and STATUSTEXT never reach the ground, and 30% of
-    # everything else is lost, at 10x speed: the run still ends, complete.
+    # everything else is lost both ways, at 10x speed: the run still ends, complete. In memory,
+    # on the test clock (the link's time; the vehicle's runs ten times as fast), through
+    # sitl's own fault model: each seed's losses are the same on every run.
     map_ = load_example("paper")
-    faults = FaultConfig(loss=0.3, seed=7, drop_types=frozenset({"MISSION_ITEM_REACHED",
-                                                                 "STATUSTEXT"}))
-    with rover_on_start(map_, speedup=10.0, faults=faults) as rover, FieldRun(
-            connect(rover.endpoints[0], timeout_s=20.0), map_, clearance_m=1.0,
-            run_config=RunConfig(link_timeout_s=8.0)) as run:
+    faults = FaultConfig(loss=0.3, seed=seed, drop_types=frozenset({"MISSION_ITEM_REACHED",
+                                                                    "STATUSTEXT"}))
+    vehicle = memory_rover_on_start(map_)
+    connection = LossyMemoryConnection(vehicle, TestClock(), up=faults, speedup=10.0)
+    with FieldRun(ground_link(connection, timeout_s=20.0), map_, clearance_m=1.0,
+                  run_config=RunConfig(link_timeout_s=8.0)) as run:
         run.plan()
         run.upload()
-        started = time.monotonic()
+        started = connection.clock.now_s
         result = run.start()
-        took_s = time.monotonic() - started
-        complete = rover.state.mission_complete
-    assert complete
+        took_s = connection.clock.now_s - started
+    assert vehicle.executor.complete
+    route = run.mission_route
+    assert route is not None  # every waypoint's "reached" was sent, and lost:
+    assert connection.dropped_by_type["MISSION_ITEM_REACHED"] == route.waypoint_count
     assert result.outcome == "complete", result
     assert result.reached == []  # none of the vehicle's "reached" made it
     assert result.how is not None and "reached" not in result.how
@@ -124,7 +134,7 @@ def test_lost_reached_messages_do_not_hide_the_end() -> None:
 
 def test_a_stalled_rover_is_held_and_the_run_ends_with_exit_11(tmp_path: Path, capsys) -> None:
     map_ = load_example("field")
-    with rover_on_start(map_, speedup=5.0) as rover:
+    with rover_on_start(map_, speedup=20.0) as rover:
         blocked: list[float] = []
 
         def block_when_driving() -> None:
@@ -140,15 +150,15 @@ def test_a_stalled_rover_is_held_and_the_run_ends_with_exit_11(tmp_path: Path, c
         watcher = threading.Thread(target=block_when_driving, daemon=True)
         watcher.start()
         code = run_cli("example:field", "--connect", rover.endpoints[0], "--record",
-                       str(tmp_path / "rec"), "--stall-timeout", "3")
+                       str(tmp_path / "rec"), "--stall-timeout", "1")
         ended = time.monotonic()
         watcher.join(timeout=5)
         mode = rover.state.mode
     captured = capsys.readouterr()
     assert code == ExitCode.NO_PROGRESS, captured.out + captured.err
     assert mode == HOLD
-    assert "no progress for 3 s" in captured.out
-    assert blocked and ended - blocked[0] < 3.0 + 5.0  # stall bound plus HOLD and shutdown
+    assert "no progress for 1 s" in captured.out
+    assert blocked and ended - blocked[0] < 1.0 + 5.0  # stall bound plus HOLD and shutdown
 
 
 def test_start_far_from_the_rover_is_refused_before_anything_moves(capsys) -> None:
@@ -236,11 +246,11 @@ def test_goal_where_the_rover_stands_drives_nothing(capsys) -> None:
 def test_a_rover_without_a_position_is_told_apart_from_a_silent_one(capsys) -> None:
     map_ = load_example("paper")
     with rover_on_start(map_, ekf_delay_s=600.0) as rover:  # GPS fix, but no EKF position
-        code = run_cli("example:paper", "--connect", rover.endpoints[0], "--ready-timeout", "2")
+        code = run_cli("example:paper", "--connect", rover.endpoints[0], "--ready-timeout", "1")
         armed = rover.state.armed
     err = capsys.readouterr().err
     assert code == ExitCode.VEHICLE_POSITION, err
-    assert "reported no position within 2 s (GPS: 3D fix" in err and not armed
+    assert "reported no position within 1 s (GPS: 3D fix" in err and not armed
 
 
 @pytest.mark.parametrize("args, says", [

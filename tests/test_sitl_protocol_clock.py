@@ -1,7 +1,10 @@
 """The simulated rover's mission-protocol timers run on the link's (wall) clock, not on its
 sped-up simulated clock: a ground station pacing an upload in real time is not cut off by a
-rover running ten times fast. Sans-I/O with two explicit clocks, then over real sockets with
-the ground side's own link."""
+rover running ten times fast. Sans-I/O with two explicit clocks; over a real socket; and the
+ground side's own link through a lossy or slow radio against the vehicle in memory, on a test
+clock that is the link's time while the vehicle's runs ten times as fast (as the socket
+runtime runs a sped-up rover), so that the ground side's real-time timeouts play out in
+milliseconds and each seed's losses are the same on every run."""
 
 from __future__ import annotations
 
@@ -10,14 +13,15 @@ import time
 from typing import Any
 
 import pytest
+from memory_vehicle import LossyMemoryConnection, TestClock, ground_link, memory_vehicle
 from pymavlink.dialects.v20 import ardupilotmega as mav
 from sitl_fixtures import HOME_LAT_DEG, HOME_LON_DEG, connect, start_rover  # noqa: F401
 
-import rover_nfs.link
 from rover_nfs.examples import load_example
 from rover_nfs.geodesy import LocalFrame
 from rover_nfs.mission import Frame, Mission, MissionItem, MissionType, map_to_fence
 from sitl import FaultConfig, SitlConfig
+from sitl.mission_items import FENCE, MISSION
 from sitl.mission_server import Peer
 from sitl.vehicle import Vehicle, VehicleConfig
 
@@ -139,37 +143,54 @@ def small_fence_and_mission() -> tuple[Mission, Mission]:
     return fence.to_mission(), Mission(tuple(items), home_seq0=True)
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("seed", [1, 4])
+def lossy_link(faults: FaultConfig) -> tuple[LossyMemoryConnection, Any]:
+    """A booted-fast vehicle (as ``start_rover`` starts one) at speed-up 10 behind a radio with
+    ``faults``, in memory, and the ground side's link to it as ``rover_nfs.link.connect``
+    makes one."""
+    vehicle = memory_vehicle(ekf_delay_s=0.5, boot_s=0.2)
+    connection = LossyMemoryConnection(vehicle, TestClock(), up=faults, speedup=SPEEDUP)
+    return connection, ground_link(connection, timeout_s=10.0)
+
+
+# "auto": as `rover-nfs upload` runs it (MAVFTP, the mission protocol if that fails);
+# "mission": the mission protocol, with seeds whose losses had the rover cancel the fence upload
+# on simulated-time timers ("Fence upload timeout" or MAV_MISSION_OPERATION_CANCELLED).
+@pytest.mark.parametrize("transfer, seed", [("auto", 1), ("auto", 4), ("mission", 8),
+                                            ("mission", 21)])
 def test_fence_and_mission_upload_at_speedup_10_through_30_percent_loss(
-        start_rover, seed: int) -> None:  # noqa: F811
-    # The ground side as `rover-nfs upload` runs it: its default, real-time timeouts (1.5 s
-    # per operation). On simulated-time timers the rover cancelled such fence uploads after
-    # 0.8 s of wall time without an item ("Fence upload timeout", then MAV_MISSION_ERROR).
-    rover = start_rover(speedup=SPEEDUP, faults=FaultConfig(loss=0.3, seed=seed))
+        transfer: str, seed: int) -> None:
+    # The ground side's default, real-time timeouts (1.5 s per operation). On simulated-time
+    # timers the rover cancelled such fence uploads after 0.8 s of wall time without an item
+    # ("Fence upload timeout", then MAV_MISSION_ERROR).
+    connection, link = lossy_link(FaultConfig(loss=0.3, seed=seed))
     fence, mission = small_fence_and_mission()
-    with rover_nfs.link.connect(rover.endpoints[0], timeout_s=10.0) as link:
-        fence_report = link.upload(fence)
-        mission_report = link.upload(mission)
+    with link:
+        fence_report = link.upload(fence, transfer=transfer)
+        mission_report = link.upload(mission, transfer=transfer)
     assert fence_report.mission_type is MissionType.FENCE and fence_report.verified
     assert mission_report.verified and mission_report.item_count == len(mission)
     assert fence_report.retries + mission_report.retries > 0  # the link did lose packets
-    state = rover.state
-    assert [s.command for s in state.fence_items] == [i.command for i in fence.items]
-    assert [s.lat_e7 for s in state.mission_items[2:]] == [
+    vehicle = connection.vehicle
+    assert [s.command for s in vehicle.missions.items(FENCE)] == [i.command for i in fence.items]
+    assert [s.lat_e7 for s in vehicle.missions.items(MISSION)[2:]] == [
         round(i.lat_deg * 1e7) for i in mission.items[2:]]
-    assert not any("upload timeout" in text for _t, text in state.statustexts)
+    assert not any("upload timeout" in text for _t, text in vehicle.events.statustexts)
 
 
-@pytest.mark.slow
-def test_upload_over_a_radio_with_0_9_s_round_trip_at_speedup_10(start_rover) -> None:  # noqa: F811
+@pytest.mark.parametrize("transfer", ["auto", "mission"])
+def test_upload_over_a_radio_with_0_9_s_round_trip_at_speedup_10(transfer: str) -> None:
     # Every item arrives 0.9 s of wall time after its request: 9 simulated seconds at speed-up
     # 10. On simulated-time timers every such upload was cancelled after item 0 ("Mission
-    # upload timeout"); on wall-time timers it is an ordinary slow link.
-    rover = start_rover(speedup=SPEEDUP, faults=FaultConfig(latency_ms=450))
+    # upload timeout"); on wall-time timers it is an ordinary slow link. By MAVFTP (as
+    # `rover-nfs upload` chooses) and by the mission protocol.
+    connection, link = lossy_link(FaultConfig(latency_ms=450))
     _fence, mission = small_fence_and_mission()
-    with rover_nfs.link.connect(rover.endpoints[0], timeout_s=10.0) as link:
-        report = link.upload(mission)
+    with link:
+        started_s = connection.clock.now_s
+        report = link.upload(mission, transfer=transfer)
+        took_s = connection.clock.now_s - started_s
     assert report.verified and report.acknowledged
-    assert len(rover.state.mission_items) == len(mission)
-    assert not any("upload timeout" in text for _t, text in rover.state.statustexts)
+    assert took_s > 0.9 * 2  # at least two round trips (write and read back): it was that slow
+    vehicle = connection.vehicle
+    assert len(vehicle.missions.items(MISSION)) == len(mission)
+    assert not any("upload timeout" in text for _t, text in vehicle.events.statustexts)
