@@ -67,14 +67,15 @@ def test_mavproxy_loads_and_lists_a_mission(start_rover, tmp_path: Path) -> None
         process.stdin.flush()
         assert _wait(lambda: any("Saved 4 waypoints" in line for line in lines), 15.0), lines
     finally:
-        process.terminate()
+        # The end of its input is MAVProxy's clean exit: on SIGTERM alone it would go on
+        # waiting for a line of input (ten seconds here, then killed).
+        process.stdin.close()
         try:
             process.wait(timeout=10)
         except subprocess.TimeoutExpired:
             process.kill()
             process.wait(timeout=5)
         reader.join(timeout=5)
-        process.stdin.close()
         process.stdout.close()
     listed = [m.groups() for m in (_LIST_LINE.match(line.strip()) for line in lines) if m]
     assert len(listed) == 4

@@ -1,6 +1,12 @@
 """The upload benchmark runs: its tables and its client-delay experiment on tiny inputs against
 the simulated rover in a child process (nothing here is timed, and no verdict is asserted:
-over loopback "faster than the baseline" is decided by the machine's noise)."""
+over loopback "faster than the baseline" is decided by the machine's noise).
+
+The benchmark's rover runs in real time, so every connection waits up to a second for its
+first heartbeat; over loopback the child here runs ten times as fast (its heartbeats ten a
+second; the mission protocol's and MAVFTP's timers stay on wall time). On the radio and lossy
+links it keeps real time: telemetry at ten times the rate would crowd the 57600-baud model the
+byte bound is judged on, and take the lossy link's losses from the transfers."""
 
 from __future__ import annotations
 
@@ -13,12 +19,21 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
 
 import ftp_rows
 import upload
+import upload_rig
 
 
 def _no_waits(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(upload, "SETTLE_S", 0.0)
     monkeypatch.setattr(ftp_rows, "SETTLE_S", 0.0)
     monkeypatch.setattr(ftp_rows, "PEER_CHECK_AFTER_S", 0.2)
+
+
+def _fast_rover(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The benchmark's child rover at speed-up 10 (see the module docstring)."""
+    real_time = "speedup=1.0,"
+    assert real_time in upload_rig._ROVER_CHILD  # the child's configuration, as written
+    monkeypatch.setattr(upload_rig, "_ROVER_CHILD",
+                        upload_rig._ROVER_CHILD.replace(real_time, "speedup=10.0,"))
 
 
 def _table(out: str, first_header_word: str) -> list[list[str]]:
@@ -37,6 +52,7 @@ def _table(out: str, first_header_word: str) -> list[list[str]]:
 def test_the_tables_have_a_row_per_size_and_a_verdict(monkeypatch: pytest.MonkeyPatch,
                                                      capsys: pytest.CaptureFixture[str]) -> None:
     _no_waits(monkeypatch)
+    _fast_rover(monkeypatch)
     monkeypatch.setattr(sys, "argv", ["upload.py", "--links", "loopback", "--sizes", "3",
                                       "--loopback-repeats", "2", "--ftp-repeats", "1",
                                       "--peer-repeats", "1"])
@@ -83,6 +99,7 @@ def test_the_ftp_byte_bound_counts_every_chunk() -> None:
 def test_the_client_delay_experiment_prints_one_line_per_delay(
         monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
     monkeypatch.setattr(upload, "SETTLE_S", 0.0)
+    _fast_rover(monkeypatch)
     upload.client_delay_sensitivity([0, 500], n_items=4, rounds=1)
     lines = [line for line in capsys.readouterr().out.splitlines() if "ms per item" in line]
     assert len(lines) == 2
