@@ -9,6 +9,7 @@ import select
 import socket
 import threading
 from collections.abc import Callable, Iterator
+from dataclasses import replace
 from typing import Any
 
 import pytest
@@ -16,10 +17,10 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 from sitl_fixtures import HOME_LAT_DEG, HOME_LON_DEG
 
 from rover_nfs.mission import Frame, Mission, MissionItem
-from rover_nfs.protocol import TransferConfig
+from rover_nfs.protocol import FtpConfig, TransferConfig
 
 __all__ = ["UdpProxy", "closed_tcp_port", "drop_first_accepted_ack", "flight_plan",
-           "scaled_config", "udp_proxy"]
+           "scaled_config", "scaled_ftp_config", "udp_proxy"]
 
 
 def flight_plan(n_items: int) -> Mission:
@@ -41,6 +42,15 @@ def scaled_config(speedup: float, retries: int = 10) -> TransferConfig:
     ours keep their ratio to its 1 s re-request and 8 s cancel."""
     return TransferConfig(operation_timeout_s=1.5 / speedup, item_timeout_s=0.25 / speedup,
                           max_retries=retries)
+
+
+def scaled_ftp_config(speedup: float) -> FtpConfig:
+    """MAVFTP's default timeouts scaled alike, for a rover whose MAVFTP timers run on its
+    sped-up clock (``protocol_clock="simulated"``)."""
+    d = FtpConfig()
+    return replace(d, initial_timeout_s=d.initial_timeout_s / speedup,
+                   min_timeout_s=d.min_timeout_s / speedup,
+                   max_timeout_s=d.max_timeout_s / speedup)
 
 
 class UdpProxy:

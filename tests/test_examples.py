@@ -17,7 +17,7 @@ SCRIPT = Path(__file__).resolve().parent.parent / "examples" / "field_run.py"
 def test_field_run_script_drives_the_simulated_rover(tmp_path: Path) -> None:
     map_ = load_example("paper")
     save_map(map_, tmp_path / "paddock.json")
-    with rover_on_start(map_) as rover:
+    with rover_on_start(map_, speedup=100.0) as rover:  # the script's drive, soon over
         result = subprocess.run(
             [sys.executable, str(SCRIPT), "--connect", rover.endpoints[0], "--map",
              str(tmp_path / "paddock.json")],

@@ -7,7 +7,13 @@ import socket
 from typing import Any
 
 import pytest
-from link_fixtures import drop_first_accepted_ack, flight_plan, scaled_config, udp_proxy  # noqa: F401
+from link_fixtures import (  # noqa: F401
+    drop_first_accepted_ack,
+    flight_plan,
+    scaled_config,
+    scaled_ftp_config,
+    udp_proxy,
+)
 from pymavlink.dialects.v20 import ardupilotmega as mav
 from sitl_fixtures import HOME_LAT_DEG, HOME_LON_DEG, start_rover  # noqa: F401
 
@@ -111,11 +117,13 @@ def test_set_current(start_rover) -> None:  # noqa: F811
 
 
 def test_100_items_through_20_percent_loss_both_ways_upload_and_verify(start_rover) -> None:  # noqa: F811
-    # The link's timeouts are scaled to the rover's speed-up: so are the rover's own.
+    # The link's timeouts (the mission protocol's and MAVFTP's) are scaled to the rover's
+    # speed-up: so are the rover's own.
     rover = start_rover(speedup=SPEEDUP, faults=FaultConfig(loss=0.2, seed=7),
                         protocol_clock="simulated")
     mission = flight_plan(100)
-    with connect(rover.endpoints[0], timeout_s=5.0, config=scaled_config(SPEEDUP)) as link:
+    with connect(rover.endpoints[0], timeout_s=5.0, config=scaled_config(SPEEDUP),
+                 ftp_config=scaled_ftp_config(SPEEDUP)) as link:
         report = link.upload(mission)
     assert report.verified and report.retries > 0
     stored = rover.state.mission_items
