@@ -45,8 +45,8 @@ def scaled_config(speedup: float, retries: int = 10) -> TransferConfig:
 
 
 def scaled_ftp_config(speedup: float) -> FtpConfig:
-    """MAVFTP's default timeouts scaled alike, for a rover whose MAVFTP timers run on its
-    sped-up clock (``protocol_clock="simulated"``)."""
+    """MAVFTP's default timeouts divided by ``speedup``, as :func:`scaled_config` divides the
+    mission protocol's."""
     d = FtpConfig()
     return replace(d, initial_timeout_s=d.initial_timeout_s / speedup,
                    min_timeout_s=d.min_timeout_s / speedup,

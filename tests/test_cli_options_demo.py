@@ -107,7 +107,7 @@ def test_a_ground_station_on_the_listen_port_watches_the_demo(tmp_path: Path) ->
     watcher = threading.Thread(target=ground_station, daemon=True)
     watcher.start()
     try:
-        code, out, err = run_main(["demo", "--map", "paper", "--speedup", "25", "--quiet",
+        code, out, err = run_main(["demo", "--map", "paper", "--speedup", "100", "--quiet",
                                    "--out", str(tmp_path / "records"),
                                    "--listen", f"tcp:127.0.0.1:{port}"])
     finally:

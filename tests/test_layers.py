@@ -10,6 +10,7 @@ inside a function counts as much as one at the top. The same order is stated in
 from __future__ import annotations
 
 import ast
+import functools
 import re
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -49,13 +50,18 @@ def sources(packages: Iterable[str] = ("rover_nfs", "sitl")) -> dict[str, str]:
 
 def imports(source: str) -> list[str]:
     """Every module ``source`` imports by absolute name (relative imports are not used)."""
+    return list(_imports(source))
+
+
+@functools.cache  # each test parses the whole tree twice: once is enough for the suite
+def _imports(source: str) -> tuple[str, ...]:
     names: list[str] = []
     for node in ast.walk(ast.parse(source)):
         if isinstance(node, ast.Import):
             names += [alias.name for alias in node.names]
         elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
             names.append(node.module)
-    return names
+    return tuple(names)
 
 
 def layer_of(module: str) -> int | None:

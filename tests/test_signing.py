@@ -13,11 +13,12 @@ import time
 from pathlib import Path
 
 import pytest
-from link_fixtures import flight_plan, scaled_config
+from link_fixtures import flight_plan, scaled_config, scaled_ftp_config
 from pymavlink.dialects.v20 import ardupilotmega as mav
 from sitl_fixtures import connect as sitl_client
 from sitl_fixtures import start_rover  # noqa: F401
 
+import rover_nfs.link.vehicle
 from rover_nfs.cli.exit_codes import ExitCode
 from rover_nfs.cli.main import build_parser as build_cli_parser
 from rover_nfs.cli.main import main
@@ -35,6 +36,15 @@ SPEEDUP = 20.0
 KEY = bytes(range(100, 132))
 OTHER_KEY = bytes(range(1, 33))
 PASSPHRASE = "correct horse battery staple"
+
+
+@pytest.fixture
+def scaled_capabilities_wait(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The link's wait for the vehicle's capabilities (``AUTOPILOT_VERSION``, which picks
+    MAVFTP) scaled to the rover's speed-up, as ``scaled_config`` scales the transfers': a rover
+    that ignores us leaves it to run out before the mission protocol is tried."""
+    monkeypatch.setattr(rover_nfs.link.vehicle, "CAPABILITIES_TIMEOUT_S",
+                        rover_nfs.link.vehicle.CAPABILITIES_TIMEOUT_S / SPEEDUP)
 
 
 def secrets_of(key: bytes) -> list[str]:
@@ -129,7 +139,8 @@ def test_signed_ground_and_signed_rover_upload_and_verify(start_rover) -> None: 
     assert rover.signing.rejected == 0
 
 
-def test_unsigned_ground_is_ignored_by_a_signed_rover(start_rover) -> None:  # noqa: F811
+def test_unsigned_ground_is_ignored_by_a_signed_rover(
+        start_rover, scaled_capabilities_wait: None) -> None:  # noqa: F811
     rover = start_rover(speedup=SPEEDUP, signing_key=KEY)
     # Its heartbeats are heard (signed messages decode without the key), but it ignores us.
     with connect(rover.endpoints[0], timeout_s=5, config=scaled_config(SPEEDUP, retries=1)) \
@@ -249,7 +260,7 @@ def test_cli_warns_once_about_an_unsigned_rover_and_never_shows_the_key(
 
 
 def test_cli_without_the_key_fails_clearly_and_bad_key_files_are_usage_errors(
-        start_rover, tmp_path: Path, capsys) -> None:  # noqa: F811
+        start_rover, tmp_path: Path, capsys, scaled_capabilities_wait: None) -> None:  # noqa: F811
     rover = start_rover(speedup=SPEEDUP, signing_key=KEY)
     mission_file = tmp_path / "m.waypoints"
     save_waypoints(flight_plan(4), mission_file)
@@ -276,7 +287,7 @@ def test_signed_upload_survives_a_lossy_duplicating_link(start_rover) -> None:  
     rover = start_rover(speedup=SPEEDUP, signing_key=KEY,
                         faults=FaultConfig(loss=0.1, dup=0.2, seed=3))
     with connect(rover.endpoints[0], timeout_s=5, config=scaled_config(SPEEDUP),
-                 signing_key=SigningKey(KEY)) as link:
+                 ftp_config=scaled_ftp_config(SPEEDUP), signing_key=SigningKey(KEY)) as link:
         assert link.upload(flight_plan(30)).verified
         assert link.connection.signatures.bad > 0  # some duplicates were refused
         assert link.connection.signatures.failure_hint() is None  # none had another key
