@@ -31,6 +31,9 @@ from rover_nfs.run.params import set_param
 
 HOLD = 4
 AUTO = 10
+#: The simulated rover's speed-up where the run is driven in this process and what is tested is
+#: what it does, not when (its drive is the same at any speed-up, only sooner over).
+FAST = 100.0
 
 
 def _wait(predicate: Callable[[], bool], timeout_s: float, what: str) -> None:
@@ -129,7 +132,7 @@ def test_a_link_closed_by_the_other_end_ends_the_run_with_the_links_code_and_a_r
 def test_an_exception_out_of_a_run_holds_the_rover_when_the_field_run_is_left() -> None:
     """A script's own callback fails mid-drive (here: a print to a closed stdout)."""
     map_ = load_example("field")
-    with rover_on_start(map_, speedup=10.0, ekf_delay_s=1.0) as rover:
+    with rover_on_start(map_, speedup=FAST, ekf_delay_s=1.0) as rover:
 
         def failing_display(sequencer: object) -> None:
             if rover.state.mode == AUTO and rover.state.speed_m_s > 0.5:

@@ -68,7 +68,9 @@ def test_two_runs_in_a_row_on_one_vehicle_both_end(tmp_path: Path, capsys) -> No
 
 def test_a_run_after_an_interrupted_one_starts_from_the_first_item(tmp_path: Path) -> None:
     map_ = load_example("field")
-    with rover_on_start(map_, speedup=FAST) as rover:
+    # Not FAST: the stop comes from this process's loop, and the rest of the drive after the
+    # second waypoint must outlast a loaded machine's delays.
+    with rover_on_start(map_, speedup=30.0) as rover:
         with FieldRun(connect(rover.endpoints[0]), map_, clearance_m=1.0) as run:
             run.plan()
             run.upload()
