@@ -69,27 +69,31 @@ def test_plan_start_and_goal_override_the_map(capsys) -> None:
         (["plan", "example:paper", "--planner", "bfs"], ExitCode.USAGE, "invalid choice"),
     ],
 )
-def test_errors_have_their_exit_code_and_no_traceback(args, code, message) -> None:
-    result = run_cli(*args)
-    assert result.returncode == code, result.stderr
-    assert message in result.stderr
-    assert "Traceback" not in result.stderr
+def test_errors_have_their_exit_code_and_no_traceback(args, code, message, capsys) -> None:
+    # In this process (main returns, never raises); test_robust_cli runs such errors as real
+    # processes.
+    result = main(args)
+    err = capsys.readouterr().err
+    assert result == code, err
+    assert message in err
+    assert "Traceback" not in err
 
 
-def test_bad_map_file_names_file_and_field(tmp_path: Path) -> None:
+def test_bad_map_file_names_file_and_field(tmp_path: Path, capsys) -> None:
     bad = tmp_path / "bad.json"
     bad.write_text('{"frame": "local", "obstacles": [{"polygon": [[0, 0], [1, 0]]}]}')
-    result = run_cli("plan", str(bad), "--start", "0,0", "--goal", "1,1")
-    assert result.returncode == ExitCode.BAD_INPUT
-    assert "bad.json" in result.stderr and "obstacles[0].polygon" in result.stderr
-    assert "Traceback" not in result.stderr
+    code = main(["plan", str(bad), "--start", "0,0", "--goal", "1,1"])
+    err = capsys.readouterr().err
+    assert code == ExitCode.BAD_INPUT
+    assert "bad.json" in err and "obstacles[0].polygon" in err
+    assert "Traceback" not in err
 
 
-def test_help_explains_planners_and_exit_codes() -> None:
-    result = run_cli("plan", "--help")
-    assert result.returncode == 0
+def test_help_explains_planners_and_exit_codes(capsys) -> None:
+    assert main(["plan", "--help"]) == 0
+    out = capsys.readouterr().out
     for word in ("nfs-paper", "exact", "exit codes", "example:field", "--clearance"):
-        assert word in result.stdout
+        assert word in out
 
 
 def test_no_command_prints_help_and_usage_code() -> None:
@@ -257,7 +261,8 @@ def test_default_clearance_is_the_shared_default(capsys) -> None:
     route = shapely.LineString(out["points"])
     for obstacle in paper.obstacles:
         assert route.distance(obstacle.polygon) >= 1.0 - 1e-6
-    help_text = " ".join(run_cli("plan", "--help").stdout.split())
+    assert main(["plan", "--help"]) == 0
+    help_text = " ".join(capsys.readouterr().out.split())
     assert "plus a margin (default: 1)" in help_text
 
 

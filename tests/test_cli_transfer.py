@@ -223,8 +223,9 @@ def test_download_refuses_bad_output_names(name: str, message: str, tmp_path: Pa
 
 
 @pytest.mark.parametrize("command", ["mission", "upload", "download", "clear"])
-def test_help_lists_examples_and_exit_codes(command: str) -> None:
-    result = run_cli(command, "--help")
-    assert result.returncode == 0 and "Traceback" not in result.stderr
-    assert "exit codes:" in result.stdout and "examples:" in result.stdout
-    assert f"rover-nfs {command} " in result.stdout
+def test_help_lists_examples_and_exit_codes(command: str, capsys) -> None:
+    code = main([command, "--help"])
+    captured = capsys.readouterr()
+    assert code == 0 and "Traceback" not in captured.err
+    assert "exit codes:" in captured.out and "examples:" in captured.out
+    assert f"rover-nfs {command} " in captured.out

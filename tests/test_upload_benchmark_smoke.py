@@ -28,12 +28,14 @@ def _no_waits(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(ftp_rows, "PEER_CHECK_AFTER_S", 0.2)
 
 
-def _fast_rover(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The benchmark's child rover at speed-up 10 (see the module docstring)."""
+def _child_rover(monkeypatch: pytest.MonkeyPatch, speedup: float) -> None:
+    """The benchmark's child rover at ``speedup`` (see the module docstring), its mission
+    storage ready at once (ArduPilot's first 1.5 s after boot have tests of their own: here
+    every first upload would wait a second for them)."""
     real_time = "speedup=1.0,"
     assert real_time in upload_rig._ROVER_CHILD  # the child's configuration, as written
-    monkeypatch.setattr(upload_rig, "_ROVER_CHILD",
-                        upload_rig._ROVER_CHILD.replace(real_time, "speedup=10.0,"))
+    monkeypatch.setattr(upload_rig, "_ROVER_CHILD", upload_rig._ROVER_CHILD.replace(
+        real_time, f"speedup={speedup!r}, storage_ready_s=0.0,"))
 
 
 def _table(out: str, first_header_word: str) -> list[list[str]]:
@@ -52,7 +54,7 @@ def _table(out: str, first_header_word: str) -> list[list[str]]:
 def test_the_tables_have_a_row_per_size_and_a_verdict(monkeypatch: pytest.MonkeyPatch,
                                                      capsys: pytest.CaptureFixture[str]) -> None:
     _no_waits(monkeypatch)
-    _fast_rover(monkeypatch)
+    _child_rover(monkeypatch, 10.0)
     monkeypatch.setattr(sys, "argv", ["upload.py", "--links", "loopback", "--sizes", "3",
                                       "--loopback-repeats", "2", "--ftp-repeats", "1",
                                       "--peer-repeats", "1"])
@@ -71,6 +73,7 @@ def test_the_tables_have_a_row_per_size_and_a_verdict(monkeypatch: pytest.Monkey
 def test_the_radio_row_splits_the_ftp_upload_and_judges_the_byte_bound(
         monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
     _no_waits(monkeypatch)
+    _child_rover(monkeypatch, 1.0)
     monkeypatch.setattr(ftp_rows, "TARGET_BOUND_ITEMS", 3)
     row = ftp_rows.measure_verified("radio", 3, 1, 0)
     verdicts = ftp_rows.print_verified([row])
@@ -83,6 +86,7 @@ def test_the_radio_row_splits_the_ftp_upload_and_judges_the_byte_bound(
 def test_the_lossy_target_times_both_transfers(monkeypatch: pytest.MonkeyPatch,
                                                capsys: pytest.CaptureFixture[str]) -> None:
     _no_waits(monkeypatch)
+    _child_rover(monkeypatch, 1.0)
     text, _ = ftp_rows.lossy_target(1, n_items=3)
     out = capsys.readouterr().out
     assert "MAVFTP:" in out and "mission protocol:" in out
@@ -99,7 +103,7 @@ def test_the_ftp_byte_bound_counts_every_chunk() -> None:
 def test_the_client_delay_experiment_prints_one_line_per_delay(
         monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
     monkeypatch.setattr(upload, "SETTLE_S", 0.0)
-    _fast_rover(monkeypatch)
+    _child_rover(monkeypatch, 10.0)
     upload.client_delay_sensitivity([0, 500], n_items=4, rounds=1)
     lines = [line for line in capsys.readouterr().out.splitlines() if "ms per item" in line]
     assert len(lines) == 2
