@@ -157,8 +157,12 @@ def packets_sent(actions: Callable[[MavConnection], None]) -> list[bytes]:
             sent = connection.bytes_sent
         finally:
             connection.close()
-        sink.settimeout(0.5)
         packets = []
+        sink.settimeout(2.0)  # until all that was sent has arrived: waiting for nothing more
+        with contextlib.suppress(TimeoutError):
+            while sum(map(len, packets)) < sent:
+                packets.append(sink.recv(4096))
+        sink.settimeout(0.05)  # then a moment for anything beyond it
         with contextlib.suppress(TimeoutError):
             while True:
                 packets.append(sink.recv(4096))

@@ -114,6 +114,13 @@ class Station:
         self.sock.close()
 
 
+def pause_until(link: Any, heard: Callable[[], bool], timeout_s: float = 5.0) -> None:
+    """Serve ``link`` (and its forwards) until ``heard()``, for at most ``timeout_s``."""
+    deadline_s = time.monotonic() + timeout_s
+    while not heard() and time.monotonic() < deadline_s:
+        link.pause(0.05)
+
+
 @contextlib.contextmanager
 def shared_run(forward_urls: list[str], **run_options: Any
                ) -> Iterator[tuple[FieldRun, SharedMemoryConnection, list[str]]]:
@@ -350,7 +357,8 @@ def test_the_python_api_takes_our_ids_and_forwards(start_rover: Any) -> None:  #
         with FieldRun.connect(rover.endpoints[0], map_, timeout_s=5.0, source_system=200,
                               forward=[station.url]) as run:
             assert run.link.source == (200, DEFAULT_SOURCE_COMPONENT)
-            run.link.pause(1.2)
+            pause_until(run.link, lambda: any(
+                m.get_type() == "HEARTBEAT" and m.get_srcSystem() == 1 for m in station.drain()))
         assert any(m.get_type() == "HEARTBEAT" and m.get_srcSystem() == 1
                    for m in station.drain())
     finally:
@@ -455,7 +463,7 @@ def test_signed_messages_reach_the_forward_with_their_signatures(start_rover: An
     try:
         with connect(rover.endpoints[0], timeout_s=5.0, signing_key=SigningKey(KEY),
                      forward=[station.url]) as link:
-            link.pause(1.5)
+            pause_until(link, lambda: len(station.drain()) >= 50)  # a second of telemetry
         heard = station.drain()
         assert heard and all(m.get_signed() for m in heard)
         assert station.parser.signing.reject_count == 0  # every signature checked out
