@@ -120,7 +120,7 @@ def test_upload_timeout_is_reported_on_the_wire(start_rover) -> None:  # noqa: F
 
 
 def test_auto_mission_over_the_wire(start_rover) -> None:  # noqa: F811
-    rover = start_rover(speedup=20.0)
+    rover = start_rover(speedup=100.0)  # the drive is the same, only sooner over
     gcs = connect(rover)
     rover.wait_for(lambda s: s.ekf_ready, 5.0)
     assert gcs.upload(square_items()) == mav.MAV_MISSION_ACCEPTED
