@@ -28,3 +28,15 @@ def no_system_clock(monkeypatch: pytest.MonkeyPatch) -> None:
 
     monkeypatch.setattr(time, "monotonic", read)
     monkeypatch.setattr(time, "perf_counter", read)
+
+
+def pytest_xdist_make_scheduler(config: pytest.Config, log: Any) -> Any:
+    """With ``-n``, a worker that runs out of tests takes some of the other's (xdist's
+    ``worksteal``) rather than idling while the other ends its share: a few tests here take
+    seconds where most take milliseconds, and ``load`` hands them out once, in collection
+    order. Another ``--dist`` asked for is left as it is."""
+    if config.getoption("dist") != "load":
+        return None
+    from xdist.scheduler import WorkStealingScheduling
+
+    return WorkStealingScheduling(config, log)
