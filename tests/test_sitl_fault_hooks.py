@@ -45,7 +45,7 @@ def test_drop_types_option_reaches_the_config() -> None:
 
 
 def test_dropped_types_never_reach_the_ground_but_happen(start_rover) -> None:  # noqa: F811
-    rover = start_rover(speedup=20.0, faults=FaultConfig(
+    rover = start_rover(speedup=100.0, faults=FaultConfig(  # the drive, sooner over
         drop_types=frozenset({"MISSION_ITEM_REACHED", "STATUSTEXT"})))
     gcs = connect(rover)
     rover.wait_for(lambda s: s.ekf_ready, 5.0)
