@@ -25,9 +25,12 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from rover_nfs.link import VehicleLink, find_vehicle
 from rover_nfs.link.loop import Heartbeat
+from rover_nfs.maps.model import Map
 from rover_nfs.protocol.identity import DEFAULT_SOURCE_COMPONENT, DEFAULT_SOURCE_SYSTEM
 from sitl.codec import Decoder, Encoder
+from sitl.collision import CollisionMonitor
 from sitl.faults import FaultConfig, FaultyChannel, unknown_message_reason
+from sitl.frames import EnuFrame
 from sitl.mission_server import MissionServer, MissionServerConfig, Peer
 from sitl.params import ParamStore
 from sitl.signing import VehicleSigning
@@ -146,14 +149,21 @@ class MemoryConnection:
 def memory_vehicle(*, home: tuple[float, float, float] = (-35.363262, 149.165237, 584.0),
                    ekf_delay_s: float = 3.0, params: dict[str, float] | None = None,
                    ftp: bool = True, storage_ready_s: float = 0.0,
-                   boot_s: float = 1.0) -> Vehicle:
+                   boot_s: float = 1.0, field_map: Map | None = None,
+                   **config: Any) -> Vehicle:
     """A simulated rover in memory; ``ftp=False``: one that ignores MAVFTP;
-    ``storage_ready_s``: its mission storage refuses uploads for that long after boot."""
+    ``storage_ready_s``: its mission storage refuses uploads for that long after boot;
+    ``field_map``: watched for collisions, as ``SitlConfig.field_map``; ``config``: other
+    :class:`sitl.vehicle.VehicleConfig` fields (``arm_refused_s=20.0``)."""
+    origin = field_map.origin if field_map is not None else None
     vehicle = Vehicle(VehicleConfig(home_lat_deg=home[0], home_lon_deg=home[1],
                                     home_alt_m=home[2], ekf_delay_s=ekf_delay_s, ftp=ftp,
-                                    storage_ready_s=storage_ready_s, boot_s=boot_s),
+                                    storage_ready_s=storage_ready_s, boot_s=boot_s, **config),
                       params=ParamStore(overrides=dict(params or {})),
-                      missions=MissionServer(MissionServerConfig(sysid=1)))
+                      missions=MissionServer(MissionServerConfig(sysid=1)),
+                      collision=CollisionMonitor(field_map) if field_map is not None else None,
+                      collision_frame=(EnuFrame(origin.lat_deg, origin.lon_deg, origin.alt_m)
+                                       if origin is not None else None))
     return vehicle
 
 

@@ -42,11 +42,13 @@ def start_home(map_: Map) -> tuple[float, float, float]:
 
 
 def memory_rover_on_start(map_: Map, *, ekf_delay_s: float = 5.0, wp_radius_m: float = 1.0,
-                          storage_ready_s: float = 1.5) -> Vehicle:
-    """The simulated rover of :func:`rover_on_start` (its start, EKF delay, ``WP_RADIUS`` and
-    storage delay), in memory, for a :class:`memory_vehicle.MemoryConnection`."""
+                          storage_ready_s: float = 1.5, **config) -> Vehicle:
+    """The simulated rover of :func:`rover_on_start` (its start, EKF delay, ``WP_RADIUS``,
+    storage delay and collision monitor), in memory, for a
+    :class:`memory_vehicle.MemoryConnection`; ``config``: other ``VehicleConfig`` fields."""
     return memory_vehicle(home=start_home(map_), ekf_delay_s=ekf_delay_s,
-                          params={"WP_RADIUS": wp_radius_m}, storage_ready_s=storage_ready_s)
+                          params={"WP_RADIUS": wp_radius_m}, storage_ready_s=storage_ready_s,
+                          field_map=map_, **config)
 
 
 def closest_approach_m(map_: Map, track_xy: Sequence[tuple[float, float]]) -> float:

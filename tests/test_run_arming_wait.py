@@ -1,8 +1,9 @@
 """The run sequencer's arming phase on explicit time, against a scripted vehicle: refusals that
 clear by themselves are waited for (within ``ready_timeout_s`` of the start), lasting ones end
 the run at once, unknown ones get ``arm_attempts``; every new reason is shown; the table of
-ArduPilot's reasons itself; and ``rover-nfs run`` end to end against a simulated rover that
-refuses arming after boot, over a socket at a high speedup."""
+ArduPilot's reasons itself; a whole run against the simulated rover refusing arming after boot
+(in memory, on one clock); and ``rover-nfs run`` end to end against one that refuses for a
+lasting reason, over a socket at a high speedup."""
 
 from __future__ import annotations
 
@@ -12,14 +13,14 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from memory_vehicle import MemoryConnection, TestClock, ground_link
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
-from run_fixtures import rover_on_start
+from run_fixtures import memory_rover_on_start, rover_on_start
 
 from rover_nfs.cli.exit_codes import ExitCode
 from rover_nfs.cli.main import main
 from rover_nfs.errors import ErrorKind
 from rover_nfs.examples import load_example
-from rover_nfs.link import connect
 from rover_nfs.protocol.commands import RoverMode
 from rover_nfs.run import FieldRun
 from rover_nfs.run.arming_refusals import Clears, refusal_from_text
@@ -280,21 +281,22 @@ def test_other_texts_are_no_refusals(words: str) -> None:
 
 def test_run_waits_for_a_freshly_booted_rover_and_reaches_the_goal() -> None:
     # The rover refuses arming for its first 20 s, as ArduPilot Rover SITL does for about 24 s
-    # while its IMUs settle (the run used to give up after 5 attempts). The run is on the
-    # rover's simulated clock, so its one attempt a second is a second of the rover's time.
+    # while its IMUs settle (the run used to give up after 5 attempts). The run and the rover
+    # share one clock, so its one attempt a second is a second of the rover's time: in memory,
+    # on a test clock (over a socket at speed-up 30 on the rover's clock, a loaded machine's
+    # pause of a fifth of a second was a lost link: five of the rover's seconds).
     map_ = load_example("paper")
     events: list[Any] = []
-    with rover_on_start(map_, speedup=30.0, arm_refused_s=20.0,
-                        protocol_clock="simulated") as rover, FieldRun(
-            connect(rover.endpoints[0], clock=rover.clock.now_s), map_,
-            clearance_m=1.0) as run:
+    vehicle = memory_rover_on_start(map_, arm_refused_s=20.0)
+    with FieldRun(ground_link(MemoryConnection(vehicle, TestClock())), map_,
+                  clearance_m=1.0) as run:
         run.plan()
         run.upload()
         result = run.start(on_event=events.append)
-        state = rover.state
     assert result.outcome == "complete", result.reason
-    assert state.mission_complete and not state.collisions
-    refused = [t for t, text in state.statustexts if text == "Arm: Accels/Gyros inconsistent"]
+    assert vehicle.executor.complete and not vehicle.events.collisions
+    refused = [t for t, text in vehicle.events.statustexts
+               if text == "Arm: Accels/Gyros inconsistent"]
     # more attempts refused than arm_attempts allows (a loaded machine makes them sparser)
     assert len(refused) > RunConfig().arm_attempts and max(refused) < 20.0
     [shown] = [e for e in events if isinstance(e, ArmingRefused)]
