@@ -61,6 +61,9 @@ DEFAULT_PARAMS: tuple[ParamDef, ...] = (
     ParamDef("FS_ACTION", 2, _INT8),
     ParamDef("FS_TIMEOUT", 1.5),  # s: how long a failsafe condition must last
     ParamDef("FS_GCS_ENABLE", 0, _INT8),  # GCS failsafe: 0 off, 1 on, 2 on but continue in AUTO
+    # Throttle (RC) failsafe: 0 off, 1 on, 2 on but continue in AUTO. Rover's default; the
+    # simulated rover has no RC input, so it never acts.
+    ParamDef("FS_THR_ENABLE", 1, _INT8),
     ParamDef("RALLY_INCL_HOME", 1, _INT8),  # RTL may go to home when it is the nearest
     ParamDef("RALLY_LIMIT_KM", 0.5),  # km: rally points further than this are ignored (Rover)
     ParamDef("FS_GCS_TIMEOUT", 5.0),  # s: no ground-station heartbeat for this long starts it

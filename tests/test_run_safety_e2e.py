@@ -39,8 +39,9 @@ def memory_link(**vehicle: object) -> tuple[VehicleLink, object]:
     return VehicleLink(connection, info, clock=clock, heartbeat=beat), sim
 
 
-def test_the_safety_state_is_read_with_missing_parameters_unknown_and_home_reported() -> None:
-    link, _sim = memory_link(params={"FENCE_ENABLE": 1, "FS_GCS_ENABLE": 1})
+def test_the_safety_state_is_read_with_its_fence_rally_points_and_home() -> None:
+    # Home comes with the EKF's position: soon after boot here, so the read reports it.
+    link, _sim = memory_link(params={"FENCE_ENABLE": 1, "FS_GCS_ENABLE": 1}, ekf_delay_s=0.5)
     lat, lon = HOME[0] + 1e-4, HOME[1]
     fence = Fence((FencePolygon(((lat, lon), (lat, lon + 1e-4), (lat + 1e-4, lon)),
                                 inclusion=True),))
@@ -49,7 +50,7 @@ def test_the_safety_state_is_read_with_missing_parameters_unknown_and_home_repor
     state = read_vehicle_safety(link)
     assert state.value("FENCE_ENABLE") == 1 and state.value("FENCE_ACTION") == 1
     assert state.value("FS_GCS_ENABLE") == 1 and state.value("FS_ACTION") == 2
-    assert state.value("FS_THR_ENABLE") is None  # the simulated rover has no radio failsafe
+    assert state.value("FS_THR_ENABLE") == 1  # Rover's default (no RC here: it never acts)
     got = [c for vertex in state.fence.polygons[0].vertices for c in vertex]
     assert got == pytest.approx([c for vertex in fence.polygons[0].vertices for c in vertex])
     assert [(p.lat_deg, p.lon_deg) for p in state.rally.points] == [pytest.approx((lat, lon))]
@@ -88,8 +89,9 @@ def test_parameters_stay_as_set_while_the_rover_may_be_moving() -> None:
 def test_a_parameter_the_vehicle_lacks_costs_a_quiet_time_not_the_timeout() -> None:
     link, _sim = memory_link()
     started_s = link.clock()
-    values = read_params_if_present(link, ["WP_RADIUS", "FS_THR_ENABLE"], timeout_s=5.0)
-    assert values == {"WP_RADIUS": 2.0, "FS_THR_ENABLE": None}
+    # FS_EKF_ACTION is Rover's, not the simulated rover's.
+    values = read_params_if_present(link, ["WP_RADIUS", "FS_EKF_ACTION"], timeout_s=5.0)
+    assert values == {"WP_RADIUS": 2.0, "FS_EKF_ACTION": None}
     assert link.clock() - started_s < 0.5  # on the test clock: 0.3 s after the last answer
 
 
