@@ -54,7 +54,8 @@ def field_run(speedup: float, workdir: Path) -> str:
         started = time.perf_counter()
         link = connect(rover.endpoints[0], timeout_s=30.0)
         connected_s = time.perf_counter() - started
-        with FieldRun(link, map_, clearance_m=1.0, fence=True) as run:
+        # HOLD on a breach (run --fence --fence-action hold): RTL from the field crosses crates.
+        with FieldRun(link, map_, clearance_m=1.0, fence=True, fence_action="hold") as run:
             run.plan()
             upload_started = time.perf_counter()
             reports = run.upload()
