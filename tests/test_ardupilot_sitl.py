@@ -8,6 +8,9 @@ Set ``ARDUPILOT_SITL_BIN`` to an ``ardurover`` SITL binary (``./waf configure --
 ArduPilot SITL listens on every interface; to keep it on loopback, preload a shim that
 rewrites ``bind()`` to 127.0.0.1 (``LD_PRELOAD=bindlo.so``, a dozen lines of C around
 ``dlsym(RTLD_NEXT, "bind")``), or run the tests in a network namespace with loopback only.
+Run them one at a time (``python -m pytest -p no:xdist -m ardupilot``): besides the free port
+it is given for SERIAL0, every instance binds SERIAL1 and SERIAL2 on fixed ports (5762, 5763),
+so two at once collide.
 """
 
 from __future__ import annotations
