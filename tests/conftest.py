@@ -30,6 +30,7 @@ def no_system_clock(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(time, "perf_counter", read)
 
 
+@pytest.hookimpl(optionalhook=True)  # xdist's hook: unknown when it is not loaded (-p no:xdist)
 def pytest_xdist_make_scheduler(config: pytest.Config, log: Any) -> Any:
     """With ``-n``, a worker that runs out of tests takes some of the other's (xdist's
     ``worksteal``) rather than idling while the other ends its share: a few tests here take
