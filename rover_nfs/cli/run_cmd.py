@@ -298,7 +298,7 @@ def execute(run: FieldRun, args: argparse.Namespace, *, record: RunRecord,
         if reported < waypoints:
             line += (f" ({reported} of them reported reached by the vehicle, the rest lost on "
                      f"the link; the end was seen because {result.how})")
-        print(line)
+        say(line, on_stdout=True)  # the run's verdict stands, whoever still reads it
     return code
 
 
