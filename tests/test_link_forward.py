@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from memory_vehicle import DroppingMemoryConnection, TestClock, memory_vehicle
+from memory_vehicle import DroppingMemoryConnection, TestClock, ground_link, memory_vehicle
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from run_fixtures import rover_on_start
 from sitl_fixtures import start_rover  # noqa: F401 (a fixture)
@@ -32,14 +32,13 @@ from rover_nfs.cli.main import main
 from rover_nfs.errors import ErrorKind, InputError, LinkError
 from rover_nfs.examples import load_example
 from rover_nfs.geodesy import LocalFrame
-from rover_nfs.link import VehicleLink, connect, find_vehicle
+from rover_nfs.link import connect
 from rover_nfs.link.forward import (
     BACKLOG_BYTES,
     ForwardingConnection,
     open_forwards,
     parse_forward,
 )
-from rover_nfs.link.loop import Heartbeat
 from rover_nfs.link.signing import SigningKey
 from rover_nfs.protocol.commands import RoverMode, command_long, set_mode_command
 from rover_nfs.protocol.exchanges import CapabilityQuery
@@ -135,9 +134,7 @@ def shared_run(forward_urls: list[str], **run_options: Any
     memory = SharedMemoryConnection(vehicle, clock)
     said: list[str] = []
     connection = ForwardingConnection(memory, open_forwards(forward_urls), say=said.append)
-    beat = Heartbeat()
-    info = find_vehicle(connection, timeout_s=5.0, clock=clock, heartbeat=beat)  # type: ignore[arg-type]
-    link = VehicleLink(connection, info, clock=clock, heartbeat=beat)
+    link = ground_link(connection)  # type: ignore[arg-type]
     with FieldRun(link, map_, **run_options) as run:
         yield run, memory, said
 

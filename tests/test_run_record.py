@@ -21,7 +21,7 @@ from typing import Any
 import gpxpy
 import pytest
 from fastkml import kml
-from memory_vehicle import MemoryConnection, TestClock, memory_vehicle
+from memory_vehicle import MemoryConnection, TestClock, ground_link, memory_vehicle
 from pymavlink import mavutil
 
 from rover_nfs.cli.exit_codes import ExitCode
@@ -29,8 +29,6 @@ from rover_nfs.cli.main import main
 from rover_nfs.cli.run_cmd import execute
 from rover_nfs.errors import ErrorKind, InputError, LinkError
 from rover_nfs.geodesy import LocalFrame
-from rover_nfs.link import VehicleLink, find_vehicle
-from rover_nfs.link.loop import Heartbeat
 from rover_nfs.maps.io import load_map
 from rover_nfs.maps.model import Map
 from rover_nfs.run import FieldRun, RunConfig, RunResult
@@ -58,10 +56,7 @@ def _memory_run(map_: Map, connection_type: type[MemoryConnection] = MemoryConne
     clock = TestClock()
     vehicle = memory_vehicle(home=(float(lat), float(lon), map_.origin.alt_m),
                              params={"WP_RADIUS": 1.0})
-    connection = connection_type(vehicle, clock)
-    beat = Heartbeat()
-    info = find_vehicle(connection, timeout_s=5.0, clock=clock, heartbeat=beat)  # type: ignore[arg-type]
-    link = VehicleLink(connection, info, clock=clock, heartbeat=beat)  # type: ignore[arg-type]
+    link = ground_link(connection_type(vehicle, clock))
     run = FieldRun(link, map_, clearance_m=1.0, run_config=RunConfig(ready_timeout_s=60),
                    **options)
     return run, clock, vehicle

@@ -9,7 +9,7 @@ import json
 from pathlib import Path
 
 import pytest
-from memory_vehicle import MemoryConnection, TestClock, memory_vehicle
+from memory_vehicle import MemoryConnection, TestClock, ground_link, memory_vehicle
 from run_fixtures import rover_on_start
 from shapely.geometry import box
 
@@ -18,8 +18,7 @@ from rover_nfs.cli.main import main
 from rover_nfs.errors import InputError, LinkError
 from rover_nfs.examples import load_example
 from rover_nfs.geodesy import LocalFrame
-from rover_nfs.link import VehicleLink, connect, find_vehicle
-from rover_nfs.link.loop import Heartbeat
+from rover_nfs.link import VehicleLink, connect
 from rover_nfs.maps.io import save_map
 from rover_nfs.maps.model import Map, Obstacle
 from rover_nfs.mission.fence import Fence, FencePolygon, Rally, RallyPoint
@@ -33,10 +32,7 @@ HOME = (-35.363262, 149.165237, 584.0)
 def memory_link(**vehicle: object) -> tuple[VehicleLink, object]:
     clock = TestClock()
     sim = memory_vehicle(**vehicle)  # type: ignore[arg-type]
-    connection = MemoryConnection(sim, clock)
-    beat = Heartbeat()
-    info = find_vehicle(connection, timeout_s=5.0, clock=clock, heartbeat=beat)
-    return VehicleLink(connection, info, clock=clock, heartbeat=beat), sim
+    return ground_link(MemoryConnection(sim, clock)), sim
 
 
 def test_the_safety_state_is_read_with_its_fence_rally_points_and_home() -> None:

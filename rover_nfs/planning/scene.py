@@ -710,16 +710,19 @@ class PreparedMap:
         if max(abs(x), abs(y)) > MAX_EXTENT_M:
             raise MapError(f"{name} is beyond {short_number(MAX_EXTENT_M)} m from the origin",
                            field=name, value=point)
-        where = self._where(name, point)
         here = Point(point)
+
+        def where() -> str:  # only for a refusal: it converts to lat/lon
+            return self._where(name, point)
+
         if self.boundary is not None and not self.boundary.covers(here):
             outline = self.map.boundary
             assert outline is not None  # the shrunk boundary is made from it
             edge_m = outline.exterior.distance(here)
             if not outline.covers(here):
-                raise NoRouteError(f"{where} is outside the boundary, {short_number(edge_m)} m "
+                raise NoRouteError(f"{where()} is outside the boundary, {short_number(edge_m)} m "
                                    "beyond it")
-            raise NoRouteError(f"{where} is {self._too_close(edge_m, 'the boundary')}")
+            raise NoRouteError(f"{where()} is {self._too_close(edge_m, 'the boundary')}")
         if self._inflated_tree is not None:
             for i in self._inflated_tree.query(here, predicate="intersects").tolist():
                 poly = self._inflated[i]
@@ -732,7 +735,7 @@ class PreparedMap:
                     else:
                         reason = "is " + self._too_close(obstacle.polygon.distance(here),
                                                          f"obstacle {obstacle.id!r}")
-                    raise NoRouteError(f"{where} {reason}", obstacle_id=obstacle.id)
+                    raise NoRouteError(f"{where()} {reason}", obstacle_id=obstacle.id)
         # Not inside any one obstacle, but perhaps in a pocket that merged ones close (their
         # union's holes are filled): only clusters of several can hold such a point.
         merged, tree = self._merged_tree
@@ -741,7 +744,7 @@ class PreparedMap:
             if hits:
                 names = merged[min(hits)][0]
                 raise NoRouteError(
-                    f"{where} is enclosed by obstacles {'+'.join(names)} (they touch or "
+                    f"{where()} is enclosed by obstacles {'+'.join(names)} (they touch or "
                     "overlap after inflation and leave no way out)",
                     obstacle_id=names[0],
                 )
