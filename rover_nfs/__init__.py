@@ -21,9 +21,9 @@ Layout, in layers: each imports only the layers before it (``tests/test_layers.p
 The simulated rover is the separate package :mod:`sitl`.
 
 The top-level API is the command line's: :func:`load_map` takes a file or ``example:NAME``
-as ``MAP`` does, :func:`plan` and :func:`prepare` plan with :data:`DEFAULT_CLEARANCE_M` as
-``rover-nfs plan`` does, only the package's errors are raised, and every ``save_*`` takes the
-object first, then the path.
+as ``MAP`` does, :func:`plan`, :func:`plan_tour` (several goals) and :func:`prepare` plan
+with :data:`DEFAULT_CLEARANCE_M` as ``rover-nfs plan`` does, only the package's errors are
+raised, and every ``save_*`` takes the object first, then the path.
 """
 
 from rover_nfs.errors import (
@@ -38,7 +38,15 @@ from rover_nfs.examples import load_map
 from rover_nfs.geodesy import GeoOrigin, LocalFrame
 from rover_nfs.maps import save_map
 from rover_nfs.maps.model import Map, Obstacle
-from rover_nfs.planning import DEFAULT_CLEARANCE_M, Planner, PreparedMap, plan, prepare
+from rover_nfs.planning import (
+    DEFAULT_CLEARANCE_M,
+    Planner,
+    PreparedMap,
+    Tour,
+    plan,
+    plan_tour,
+    prepare,
+)
 from rover_nfs.planning.route import ExactTrace, NfsTrace, Route
 
 __version__ = "0.1.0"
@@ -60,9 +68,11 @@ __all__ = [
     "PreparedMap",
     "Route",
     "RoverNfsError",
+    "Tour",
     "__version__",
     "load_map",
     "plan",
+    "plan_tour",
     "prepare",
     "save_map",
 ]

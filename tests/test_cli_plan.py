@@ -239,8 +239,6 @@ def test_latlon_on_a_map_without_origin_names_the_file_and_the_option(tmp_path: 
     [
         (["--start", "0,0", "--start-latlon", "-35.3632,149.1652"],
          "argument --start-latlon: not allowed with argument --start"),
-        (["--goal-latlon", "-35.3632,149.1652", "--goal", "5,5"],
-         "argument --goal-latlon: not allowed with argument --goal"),
         (["--goal-latlon", "-33.9,18.4"], "from the map's origin (limit 50 km)"),
         (["--goal-latlon", "149.1652,-35.3632"], "latitude must be within -90..90"),
     ],

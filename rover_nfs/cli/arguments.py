@@ -190,15 +190,13 @@ def load_map_argument(text: str) -> Map:
 
 def add_planning_arguments(parser: argparse.ArgumentParser, *, clearance_default_m: float,
                            clearance_help: str) -> None:
-    """``MAP``, ``--start``, ``--goal``, ``--planner`` and ``--clearance``, as ``plan`` and
-    ``mission`` take them."""
+    """``MAP``, ``--start``, ``--planner`` and ``--clearance``, as ``plan`` and ``mission``
+    take them (the goals: :func:`rover_nfs.cli.goals.add_goal_arguments`)."""
     from rover_nfs.planning import Planner
 
     parser.add_argument("map", metavar="MAP", help="map file, or example:paper / example:field")
     parser.add_argument("--start", type=point_xy, metavar="X,Y",
                         help="start in metres (default: the map's start)")
-    parser.add_argument("--goal", type=point_xy, metavar="X,Y",
-                        help="goal in metres (default: the map's goal)")
     parser.add_argument("--planner", choices=[p.value for p in Planner], default="nfs",
                         help="planner to use (default: nfs)")
     parser.add_argument("--clearance", type=metres, default=clearance_default_m, metavar="M",

@@ -24,11 +24,15 @@ from rover_nfs.cli.arguments import (
     picture_path,
 )
 from rover_nfs.cli.exit_codes import ExitCode
+from rover_nfs.cli.goals import (
+    GoalUsageError,
+    add_goal_arguments,
+    goals_in_metres,
+    place_point,
+)
 from rover_nfs.errors import InputError, NoRouteError
 from rover_nfs.geodesy import LocalFrame
-from rover_nfs.maps.geojson import great_circle_m
 from rover_nfs.maps.io import cyclic_gc_paused
-from rover_nfs.maps.local_json import MAX_LOCAL_DISTANCE_M
 from rover_nfs.maps.model import Map, Point
 from rover_nfs.planning import NfsTrace, Planner, Route, plan, prepare
 from rover_nfs.text import format_number, short_number
@@ -93,39 +97,25 @@ def _json_number(value: float) -> float:
 
 
 def add_latlon_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--start-latlon`` and ``--goal-latlon``, each instead of ``--start`` / ``--goal``."""
+    """``--start-latlon``, instead of ``--start``, and the goals: ``--goal`` and
+    ``--goal-latlon``, repeatable and mixed (see :mod:`rover_nfs.cli.goals`)."""
     parser.add_argument("--start-latlon", type=latlon, metavar="LAT,LON",
                         help="start in degrees, instead of --start (needs a map with a "
                              "geographic origin)")
-    parser.add_argument("--goal-latlon", type=latlon, metavar="LAT,LON",
-                        help="goal in degrees, instead of --goal (needs a map with a "
-                             "geographic origin)")
+    add_goal_arguments(parser)
 
 
-def _given_point(args: argparse.Namespace, map_: Map, name: str) -> tuple[Point | None, str]:
-    """The start or goal the arguments give, in local metres, and which option gave it."""
-    xy, degrees = getattr(args, name), getattr(args, f"{name}_latlon")
-    if xy is not None and degrees is not None:
-        raise UsageError(f"argument --{name}-latlon: not allowed with argument --{name}")
-    if degrees is None:
-        return xy, f"--{name}"
-    if map_.origin is None:
-        raise InputError(
-            f"the map has no geographic origin, so --{name}-latlon cannot be placed in its "
-            f"local metres: give --{name} X,Y instead, or add an origin to the map",
-            source=args.map, field="origin")
-    lat_deg, lon_deg = degrees
-    # Measured on the sphere: the tangent plane folds back beyond a quarter of the globe.
-    away_m = float(great_circle_m(map_.origin.lat_deg, map_.origin.lon_deg, [lat_deg],
-                                  [lon_deg])[0])
-    if away_m > MAX_LOCAL_DISTANCE_M:
-        raise UsageError(
-            f"argument --{name}-latlon: {short_number(lat_deg, LATLON_DECIMALS)},"
-            f"{short_number(lon_deg, LATLON_DECIMALS)} is {away_m / 1000.0:,.1f} km from the "
-            f"map's origin (limit {short_number(MAX_LOCAL_DISTANCE_M / 1000.0)} km); LAT "
-            "comes first")
-    x, y = LocalFrame(map_.origin).to_local(lat_deg, lon_deg)
-    return (float(x), float(y)), f"--{name}-latlon"
+def _given_start(args: argparse.Namespace, map_: Map) -> tuple[Point | None, str]:
+    """The start the arguments give, in local metres, and which option gave it."""
+    if args.start is not None and args.start_latlon is not None:
+        raise UsageError("argument --start-latlon: not allowed with argument --start")
+    if args.start_latlon is None:
+        return args.start, "--start"
+    try:
+        return place_point("--start-latlon", args.start_latlon, map_,
+                           map_source=args.map), "--start-latlon"
+    except GoalUsageError as error:
+        raise UsageError(str(error)) from None
 
 
 def map_with_endpoints(args: argparse.Namespace, map_: Map) -> Map:
@@ -139,8 +129,16 @@ def map_with_endpoints(args: argparse.Namespace, map_: Map) -> Map:
     InputError
         For lat/lon on a map without an origin, and for an end neither given nor in the map.
     """
-    start, start_source = _given_point(args, map_, "start")
-    goal, goal_source = _given_point(args, map_, "goal")
+    start, start_source = _given_start(args, map_)
+    goal, goal_source = None, None
+    try:
+        placed = goals_in_metres(args.goals, map_, map_source=args.map)
+    except GoalUsageError as error:
+        raise UsageError(str(error)) from None
+    if len(placed) > 1:
+        raise UsageError("several goals are planned by plan_tour: see --goal's help")
+    if placed:
+        goal, goal_source = placed[0].xy, placed[0].source
     out = map_.with_endpoints(start, goal, start_source=start_source, goal_source=goal_source)
     for name, point in (("start", out.start), ("goal", out.goal)):
         if point is None:

@@ -19,6 +19,7 @@ from rover_nfs.cli.arguments import (
     speed_m_s,
 )
 from rover_nfs.cli.exit_codes import ExitCode, exit_code_for
+from rover_nfs.cli.goals import GoalUsageError, add_goal_arguments, goals_in_metres
 from rover_nfs.cli.output import say
 from rover_nfs.cli.transfer_common import (
     ProgressBars,
@@ -27,7 +28,7 @@ from rover_nfs.cli.transfer_common import (
     open_link,
     positive_number,
 )
-from rover_nfs.errors import ErrorKind, LinkError, MapError, RoverNfsError
+from rover_nfs.errors import ErrorKind, InputError, LinkError, MapError, RoverNfsError
 from rover_nfs.interrupts import Interrupted, cause_of, shielded
 from rover_nfs.link.forward import parse_forward
 from rover_nfs.maps.model import Map
@@ -182,10 +183,7 @@ def register(subparsers: Any) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("map", metavar="MAP", help="map file, or example:paper / example:field")
-    goal = parser.add_mutually_exclusive_group()
-    goal.add_argument("--goal", type=point_xy, metavar="X,Y",
-                      help="goal in the map's metres (default: the map's goal)")
-    goal.add_argument("--goal-latlon", type=latlon, metavar="LAT,LON", help="goal in degrees")
+    add_goal_arguments(parser)
     start = parser.add_mutually_exclusive_group()
     start.add_argument("--start", type=point_xy, metavar="X,Y",
                        help="start in metres (default: where the vehicle is); it must be "
@@ -247,14 +245,25 @@ class ProgressLine:
             print("\r\033[K", end="")
 
 
-def _point(args: argparse.Namespace, run: FieldRun, name: str) -> tuple[float, float] | None:
-    """``--NAME`` (metres) or ``--NAME-latlon`` (degrees, in the map's frame)."""
-    in_degrees = getattr(args, f"{name}_latlon", None)
-    if in_degrees is not None:
-        x, y = run.frame.to_local(*in_degrees)
+def _start(args: argparse.Namespace, run: FieldRun) -> tuple[float, float] | None:
+    """``--start`` (metres) or ``--start-latlon`` (degrees, in the map's frame)."""
+    if args.start_latlon is not None:
+        x, y = run.frame.to_local(*args.start_latlon)
         return (float(x), float(y))
-    point: tuple[float, float] | None = getattr(args, name, None)
+    point: tuple[float, float] | None = args.start
     return point
+
+
+def _goal(args: argparse.Namespace, run: FieldRun) -> tuple[float, float] | None:
+    """The goal ``--goal`` or ``--goal-latlon`` gives (``None``: the map's)."""
+    try:
+        placed = goals_in_metres(args.goals, run.map, map_source=args.map)
+    except GoalUsageError as error:
+        raise InputError(str(error), field="goal") from None
+    if len(placed) > 1:
+        raise InputError("several goals are driven by FieldRun.plan(goals=...)",
+                         field="--goal", value=len(placed))
+    return placed[0].xy if placed else None
 
 
 def execute(run: FieldRun, args: argparse.Namespace, *, record: RunRecord,
@@ -402,4 +411,4 @@ def run(args: argparse.Namespace) -> int:
                   run_config=run_config(args), transfer=args.transfer) as field_run:
         record.attach(field_run)
         return execute(field_run, args, record=record,
-                       start=_point(args, field_run, "start"), goal=_point(args, field_run, "goal"))
+                       start=_start(args, field_run), goal=_goal(args, field_run))

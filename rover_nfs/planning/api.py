@@ -23,7 +23,7 @@ from rover_nfs.planning.route import (
 from rover_nfs.planning.scene import PreparedMap, prepare
 from rover_nfs.text import short_number
 
-__all__ = ["Planner", "plan"]
+__all__ = ["Planner", "plan", "point_or_map"]
 
 
 class Planner(enum.StrEnum):
@@ -54,7 +54,9 @@ class Planner(enum.StrEnum):
                              value=value) from None
 
 
-def _point(value: Sequence[float] | None, name: str, fallback: XY | None) -> XY:
+def point_or_map(value: Sequence[float] | None, name: str, fallback: XY | None) -> XY:
+    """``value`` as a point ``(x, y)``, or ``fallback`` (the map's own) when it is ``None``;
+    :class:`MapError` naming ``name`` when neither is a point of two numbers."""
     chosen = value if value is not None else fallback
     if chosen is None:
         raise MapError(f"no {name} given, and the map has none", field=name)
@@ -115,8 +117,8 @@ def plan(
         prepared = map_
     else:
         prepared = prepare(map_, DEFAULT_CLEARANCE_M if clearance_m is None else clearance_m)
-    s = _point(start, "start", prepared.map.start)
-    d = _point(goal, "goal", prepared.map.goal)
+    s = point_or_map(start, "start", prepared.map.start)
+    d = point_or_map(goal, "goal", prepared.map.goal)
     prepared.check_endpoint("start", s)
     prepared.check_endpoint("goal", d)
 

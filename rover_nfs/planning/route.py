@@ -18,6 +18,7 @@ __all__ = [
     "NfsStep",
     "NfsTrace",
     "Route",
+    "TourTrace",
     "drop_redundant_points",
     "path_length_m",
 ]
@@ -148,6 +149,16 @@ class ExactTrace:
 
 
 @dataclass(frozen=True)
+class TourTrace:
+    """What the planners did for a route through several goals: each leg's own trace."""
+
+    legs: tuple[NfsTrace | ExactTrace | TourTrace, ...]
+
+    def to_json(self) -> dict[str, object]:
+        return {"kind": "tour", "legs": [trace.to_json() for trace in self.legs]}
+
+
+@dataclass(frozen=True)
 class Route:
     """A planned route in local metres (x east, y north), from start to goal.
 
@@ -156,16 +167,25 @@ class Route:
     :func:`drop_redundant_points`). ``clearance_m`` is the clearance every leg keeps from every
     original obstacle (and from the boundary). ``warnings`` says what the planner changed
     about the map (merged obstacles, hulls of non-convex ones), one line per kind;
-    ``changes`` lists each change.
+    ``changes`` lists each change. A route through several goals (a
+    :class:`~rover_nfs.planning.tour.Tour`'s) says in ``goal_indices`` which of its points
+    are the goals; a goal is never dropped as redundant, even on a straight line.
     """
 
     points: tuple[Point, ...]
     planner: str
     clearance_m: float
-    trace: NfsTrace | ExactTrace
+    trace: NfsTrace | ExactTrace | TourTrace
     warnings: tuple[str, ...] = field(default=())
     #: Each change behind ``warnings``, group by group (every merged obstacle named).
     changes: tuple[MapChange, ...] = field(default=())
+    #: The index in ``points`` of each goal, in visiting order (empty: the last point only).
+    goal_indices: tuple[int, ...] = field(default=())
+
+    @property
+    def goals_at(self) -> tuple[int, ...]:
+        """The index in ``points`` of each goal the route visits (the last point at least)."""
+        return self.goal_indices or (len(self.points) - 1,)
 
     @property
     def length_m(self) -> float:
@@ -188,4 +208,5 @@ class Route:
             "warnings": list(self.warnings),
             "map_changes": [c.to_json() for c in self.changes],
             "trace": self.trace.to_json(),
+            "goal_indices": list(self.goals_at),
         }
