@@ -16,6 +16,7 @@ with an error that names the polygon:
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 import shapely
@@ -42,9 +43,14 @@ __all__ = [
     "ARDUPILOT_FENCE_ITEMS_MAX",
     "ARDUPILOT_OA_NODES_MAX",
     "ARDUPILOT_POLYGON_POINTS_MAX",
+    "MAX_HOLD_S",
     "map_to_fence",
     "route_to_mission",
 ]
+
+#: The longest hold a Rover waypoint keeps, in seconds (``AP_Mission`` stores param1 in 16
+#: bits; ``ModeAuto::do_nav_wp`` reads it as a signed 16-bit number, so a negative one is 0).
+MAX_HOLD_S = 32767
 
 #: ArduPilot's documented maximum of points in one fence polygon.
 ARDUPILOT_POLYGON_POINTS_MAX = 70
@@ -78,6 +84,8 @@ def route_to_mission(
     speed_m_s: float | None = None,
     hold_s: float = 0.0,
     acceptance_radius_m: float | None = None,
+    goal_hold_s: float = 0.0,
+    leg_speeds_m_s: Sequence[float | None] | None = None,
 ) -> Mission:
     """One ``MAV_CMD_NAV_WAYPOINT`` per route point after the start.
 
@@ -89,6 +97,13 @@ def route_to_mission(
     frame 3, the same reference; ``.waypoints`` and ``.plan`` files store them as 3), hold
     ``hold_s`` seconds (param1) and carry ``acceptance_radius_m`` in param2 when given
     (ArduPilot Rover ignores it and uses ``WP_RADIUS``).
+
+    A route through several goals (``route.goals_at``) can stop at each: ``goal_hold_s`` is
+    the hold (param1) of each goal's waypoint, a whole number of seconds as Rover keeps it
+    (``ModeAuto::do_nav_wp``: a waypoint with a hold is always stopped at, and
+    ``verify_nav_wp`` waits that long once it is reached). ``leg_speeds_m_s`` gives one speed
+    per leg (``None``: keep the one before, and for the first leg ``speed_m_s``): a
+    ``DO_CHANGE_SPEED`` before the leg's first waypoint, where the speed changes.
 
     >>> from rover_nfs.geodesy import GeoOrigin
     >>> from rover_nfs.planning.route import ExactTrace
@@ -103,6 +118,17 @@ def route_to_mission(
                            field="route.points", value=len(points))
     alt_m = _check_number(alt_m, "alt_m", minimum=-1e6)
     hold_s = _check_number(hold_s, "hold_s")
+    goal_hold_s = _check_number(goal_hold_s, "goal_hold_s")
+    if goal_hold_s != int(goal_hold_s) or goal_hold_s > MAX_HOLD_S:
+        raise MissionError(f"must be a whole number of seconds, at most {MAX_HOLD_S} (Rover "
+                           "keeps a waypoint's hold so)", field="goal_hold_s", value=goal_hold_s)
+    goals_at = route.goals_at
+    speeds: list[float | None] = [None] * len(goals_at)
+    if leg_speeds_m_s is not None:
+        if len(leg_speeds_m_s) != len(goals_at):
+            raise MissionError(f"needs one speed (or None) per leg, {len(goals_at)}",
+                               field="leg_speeds_m_s", value=len(leg_speeds_m_s))
+        speeds = [None if v is None else check_speed_m_s(v) for v in leg_speeds_m_s]
     radius_m = 0.0 if acceptance_radius_m is None else _check_number(
         acceptance_radius_m, "acceptance_radius_m")
     xs = np.array([p[0] for p in points], dtype=float)
@@ -116,11 +142,22 @@ def route_to_mission(
             command=Command.NAV_WAYPOINT, frame=Frame.GLOBAL, lat_deg=float(lats[0]),
             lon_deg=float(lons[0]), alt_m=frame.origin.alt_m,
         ))
-    if speed_m_s is not None:
-        items.append(MissionItem.change_speed(check_speed_m_s(speed_m_s)))
-    for lat, lon in zip(lats[1:], lons[1:], strict=True):
+    current = None if speed_m_s is None else check_speed_m_s(speed_m_s)
+    if speeds[0] is not None:
+        current = speeds[0]  # the first leg's own speed replaces the mission's
+    if current is not None:
+        items.append(MissionItem.change_speed(current))
+    leg_starts = {0: 0} | {at + 1: leg for leg, at in enumerate(goals_at[:-1], start=1)}
+    goal_points = set(goals_at)
+    for i, (lat, lon) in enumerate(zip(lats[1:], lons[1:], strict=True), start=1):
+        leg = leg_starts.get(i - 1)
+        if leg is not None and speeds[leg] is not None and speeds[leg] != current:
+            current = speeds[leg]
+            assert current is not None
+            items.append(MissionItem.change_speed(current))
+        hold = goal_hold_s if i in goal_points else hold_s
         items.append(MissionItem.waypoint(
-            float(lat), float(lon), alt_m, hold_s=hold_s, acceptance_radius_m=radius_m))
+            float(lat), float(lon), alt_m, hold_s=hold, acceptance_radius_m=radius_m))
     return Mission(tuple(items), MissionType.MISSION, home_seq0=home_seq0)
 
 
