@@ -155,7 +155,7 @@ def route_to_mission(
             current = speeds[leg]
             assert current is not None
             items.append(MissionItem.change_speed(current))
-        hold = goal_hold_s if i in goal_points else hold_s
+        hold = goal_hold_s if i in goal_points and goal_hold_s > 0 else hold_s
         items.append(MissionItem.waypoint(
             float(lat), float(lon), alt_m, hold_s=hold, acceptance_radius_m=radius_m))
     return Mission(tuple(items), MissionType.MISSION, home_seq0=home_seq0)
