@@ -26,9 +26,13 @@ __all__ = [
     "GoalArgument",
     "GoalUsageError",
     "PlacedGoal",
+    "TourRequest",
     "add_goal_arguments",
+    "add_tour_arguments",
     "goals_in_metres",
+    "hold_seconds",
     "place_point",
+    "tour_request",
 ]
 
 #: Decimals of degrees printed: 1e-7°, about 1 cm, as MAVLink's integer positions.
@@ -135,3 +139,61 @@ def _ordinal(number: int) -> str:
     suffix = "th" if 10 <= number % 100 <= 20 else {1: "st", 2: "nd", 3: "rd"}.get(
         number % 10, "th")
     return f"({number}{suffix})"
+
+
+@dataclass(frozen=True)
+class TourRequest:
+    """What the goal options ask for: the goals in metres (empty: the map's own goal), the
+    visiting order, whether to come back to the start, whether to drop unreachable goals, the
+    hold at each goal, and a speed per goal as given (``None`` where none is given)."""
+
+    goals: tuple[PlacedGoal, ...]
+    order: str = "given"
+    returns: bool = False
+    skip_unreachable: bool = False
+    hold_s: int = 0
+    leg_speeds_m_s: tuple[float | None, ...] = ()
+
+    @property
+    def points(self) -> list[Point] | None:
+        """The goals for :func:`~rover_nfs.planning.plan_tour` (``None``: the map's goal)."""
+        return [goal.xy for goal in self.goals] or None
+
+
+def hold_seconds(text: str) -> int:
+    """``--hold``: whole seconds to stop at each goal (Rover keeps a waypoint's hold so)."""
+    from rover_nfs.mission.build import MAX_HOLD_S
+
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected whole seconds, e.g. 10 (got {text!r}): Rover keeps a waypoint's hold "
+            "in whole seconds") from None
+    if not 0 <= value <= MAX_HOLD_S:
+        raise argparse.ArgumentTypeError(f"must be 0..{MAX_HOLD_S} seconds (got {text!r})")
+    return value
+
+
+def add_tour_arguments(parser: argparse.ArgumentParser | Any) -> None:
+    """The options of a route through several goals, beside the goal options: ``--return``,
+    ``--skip-unreachable`` and ``--hold``."""
+    parser.add_argument("--return", dest="return_to_start", action="store_true",
+                        help="come back to the start after the last goal")
+    parser.add_argument("--skip-unreachable", action="store_true",
+                        help="drop a goal that cannot be reached (inside an obstacle, outside "
+                             "the boundary, walled in) with a warning, instead of refusing")
+    parser.add_argument("--hold", type=hold_seconds, default=0, metavar="S",
+                        help="stop at each goal for S whole seconds (the goal waypoint's "
+                             "hold, which ArduPilot Rover waits out in AUTO; default: 0)")
+
+
+def tour_request(args: argparse.Namespace, map_: Map, *,
+                 map_source: str | None) -> TourRequest:
+    """The :class:`TourRequest` of the options :func:`add_goal_arguments` and
+    :func:`add_tour_arguments` added (the errors of :func:`goals_in_metres`)."""
+    goals = tuple(goals_in_metres(args.goals, map_, map_source=map_source))
+    return TourRequest(goals=goals, returns=getattr(args, "return_to_start", False),
+                       skip_unreachable=getattr(args, "skip_unreachable", False),
+                       hold_s=getattr(args, "hold", 0),
+                       leg_speeds_m_s=tuple(None for _ in goals))
