@@ -1,8 +1,9 @@
 """Pictures of maps and routes (PNG, SVG or PDF by the file's extension), with matplotlib.
 
 The picture shows the boundary, each obstacle as given (filled) and as inflated by the
-clearance (dashed), the route, NFS's temporary destinations and sources, and optionally a
-driven track beside the planned route. matplotlib runs on its file-only backend, so no display
+clearance (dashed), the route, NFS's temporary destinations and sources (of a one-goal
+route), each goal of a route through several (numbered), and optionally a driven track beside
+the planned route. matplotlib runs on its file-only backend, so no display
 is needed.
 """
 
@@ -26,6 +27,20 @@ def _outline(ax, polygon: Polygon, **style) -> None:  # type: ignore[no-untyped-
     ax.plot(xs, ys, **style)
 
 
+def _goals(ax, route: Route, labels: Sequence[str] | None) -> None:  # type: ignore[no-untyped-def]
+    """Each goal of a route through several, a star with its label beside it."""
+    at = route.goal_indices
+    if route.points[at[-1]] == route.start:
+        at = at[:-1]  # the way back ends at the start, marked as such already
+    names = list(labels) if labels is not None else [str(n) for n in range(1, len(at) + 1)]
+    points = [route.points[i] for i in at]
+    ax.plot([p[0] for p in points], [p[1] for p in points], "*", color="tab:purple",
+            markersize=12, linestyle="none", label="goals")
+    for (x, y), name in zip(points, names, strict=False):
+        ax.annotate(name, (x, y), textcoords="offset points", xytext=(6, 6), fontsize=8,
+                    color="tab:purple")
+
+
 def plot_route(
     map_: Map,
     route: Route | None,
@@ -34,8 +49,13 @@ def plot_route(
     prepared: PreparedMap | None = None,
     driven_track: Sequence[XY] | None = None,
     title: str | None = None,
+    goal_labels: Sequence[str] | None = None,
 ) -> Path:
-    """Draw ``map_`` with ``route`` (and ``driven_track``) into the picture file ``path``."""
+    """Draw ``map_`` with ``route`` (and ``driven_track``) into the picture file ``path``.
+
+    A route through several goals (``route.goal_indices``) has each goal marked and labelled
+    with ``goal_labels`` (one per goal in visiting order; default 1, 2, 3, ...).
+    """
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -80,7 +100,10 @@ def plot_route(
                     ax.plot([p[0] for p in srcs], [p[1] for p in srcs], "o", mfc="none",
                             color="tab:blue", markersize=9, label="temporary sources")
             ax.plot(*route.start, "s", color="tab:blue", markersize=8, label="start")
-            ax.plot(*route.goal, "*", color="tab:purple", markersize=12, label="goal")
+            if route.goal_indices:
+                _goals(ax, route, goal_labels)
+            else:
+                ax.plot(*route.goal, "*", color="tab:purple", markersize=12, label="goal")
         if driven_track:
             # On top and thin, so the corners it cuts show against the planned route.
             ax.plot([p[0] for p in driven_track], [p[1] for p in driven_track], "-",

@@ -1,10 +1,12 @@
 """The goals a command is given: ``--goal X,Y`` and ``--goal-latlon LAT,LON``, each repeatable,
-mixed, kept in the order given.
+mixed, kept in the order given, then those of ``--visit FILE``.
 
 Both options append to one list (``args.goals``) of :class:`GoalArgument`, so that
 ``--goal 10,0 --goal-latlon -35.36,149.16 --goal 30,5`` is three goals in that order.
 :func:`goals_in_metres` places them in the map's local metres (degrees need the map's
-origin) and says which option gave each, for the output and for errors.
+origin) and says which option gave each, for the output and for errors. The goals of each
+``--visit`` file (read by :mod:`rover_nfs.mission.visit_file`) come after them, in file order,
+with the speed the file gives for each; :func:`tour_request` gathers all of it.
 """
 
 from __future__ import annotations
@@ -14,15 +16,19 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from rover_nfs.cli.arguments import latlon, point_xy
 from rover_nfs.errors import InputError
 from rover_nfs.geodesy import LocalFrame
 from rover_nfs.maps.geojson import great_circle_m
 from rover_nfs.maps.local_json import MAX_LOCAL_DISTANCE_M
 from rover_nfs.maps.model import Map, Point
+from rover_nfs.mission.visit_file import VisitPoint, load_visit
 from rover_nfs.text import short_number
 
 __all__ = [
+    "ORDER_CHOICES",
     "GoalArgument",
     "GoalUsageError",
     "PlacedGoal",
@@ -141,6 +147,11 @@ def _ordinal(number: int) -> str:
     return f"({number}{suffix})"
 
 
+#: The visiting orders ``--order`` offers (``shortest`` is planned by
+#: :func:`~rover_nfs.planning.plan_tour`, which names what it offers).
+ORDER_CHOICES = ("given", "shortest")
+
+
 @dataclass(frozen=True)
 class TourRequest:
     """What the goal options ask for: the goals in metres (empty: the map's own goal), the
@@ -159,6 +170,17 @@ class TourRequest:
         """The goals for :func:`~rover_nfs.planning.plan_tour` (``None``: the map's goal)."""
         return [goal.xy for goal in self.goals] or None
 
+    @property
+    def is_tour(self) -> bool:
+        """Whether the route is more than one leg: several goals, or the way back too."""
+        return len(self.goals) > 1 or self.returns
+
+    def speeds_of(self, goal_indices: Sequence[int | None]) -> list[float | None]:
+        """The speed of each leg, for legs ending at ``goal_indices`` (goals as given, in
+        visiting order; ``None`` for the way back, which keeps the speed before it)."""
+        return [None if i is None or i >= len(self.leg_speeds_m_s) else self.leg_speeds_m_s[i]
+                for i in goal_indices]
+
 
 def hold_seconds(text: str) -> int:
     """``--hold``: whole seconds to stop at each goal (Rover keeps a waypoint's hold so)."""
@@ -176,8 +198,17 @@ def hold_seconds(text: str) -> int:
 
 
 def add_tour_arguments(parser: argparse.ArgumentParser | Any) -> None:
-    """The options of a route through several goals, beside the goal options: ``--return``,
-    ``--skip-unreachable`` and ``--hold``."""
+    """The options of a route through several goals, beside the goal options: ``--visit``,
+    ``--order``, ``--return``, ``--skip-unreachable`` and ``--hold``."""
+    parser.add_argument("--visit", action="append", default=[], metavar="FILE",
+                        help="visit the goals FILE lists, after any --goal: the waypoints of a "
+                             "mission (.waypoints, .txt, .plan), the points of a GeoJSON or "
+                             "KML, or a CSV with a header lat,lon or x,y (and optionally "
+                             "speed_m_s, name); a speed the file gives is its leg's; may be "
+                             "repeated")
+    parser.add_argument("--order", choices=ORDER_CHOICES, default="given",
+                        help="visit the goals in the order given (default), or in the order "
+                             "of the shortest route")
     parser.add_argument("--return", dest="return_to_start", action="store_true",
                         help="come back to the start after the last goal")
     parser.add_argument("--skip-unreachable", action="store_true",
@@ -191,9 +222,58 @@ def add_tour_arguments(parser: argparse.ArgumentParser | Any) -> None:
 def tour_request(args: argparse.Namespace, map_: Map, *,
                  map_source: str | None) -> TourRequest:
     """The :class:`TourRequest` of the options :func:`add_goal_arguments` and
-    :func:`add_tour_arguments` added (the errors of :func:`goals_in_metres`)."""
-    goals = tuple(goals_in_metres(args.goals, map_, map_source=map_source))
-    return TourRequest(goals=goals, returns=getattr(args, "return_to_start", False),
+    :func:`add_tour_arguments` added: the goal options' goals, then each ``--visit`` file's.
+
+    Raises
+    ------
+    InputError
+        The errors of :func:`goals_in_metres`; a ``--visit`` file that cannot be read, or
+        whose points cannot be placed on the map (degrees without an origin, too far away):
+        named by file, line or feature, and value (exit code 3).
+    GoalUsageError
+        A goal option's point in degrees beyond any map.
+    """
+    goals = goals_in_metres(args.goals, map_, map_source=map_source)
+    speeds: list[float | None] = [None] * len(goals)
+    for path in getattr(args, "visit", None) or []:
+        for point, placed in _visit_goals(path, map_, map_source=map_source):
+            goals.append(placed)
+            speeds.append(point.speed_m_s)
+    return TourRequest(goals=tuple(goals), order=getattr(args, "order", "given"),
+                       returns=getattr(args, "return_to_start", False),
                        skip_unreachable=getattr(args, "skip_unreachable", False),
-                       hold_s=getattr(args, "hold", 0),
-                       leg_speeds_m_s=tuple(None for _ in goals))
+                       hold_s=getattr(args, "hold", 0), leg_speeds_m_s=tuple(speeds))
+
+
+def _visit_goals(path: str, map_: Map, *, map_source: str | None
+                 ) -> list[tuple[VisitPoint, PlacedGoal]]:
+    """The goals of one ``--visit`` file, in the map's metres, each with its file point."""
+    points = load_visit(path)
+    degrees = [i for i, p in enumerate(points) if p.in_degrees]
+    xy: list[Point] = [p.position for p in points]
+    if degrees:
+        if map_.origin is None:
+            first = points[degrees[0]]
+            raise InputError(
+                f"{first.where} is in degrees (lat/lon), and the map has no geographic origin "
+                "to place it in its local metres: give the goals as x,y, or add an origin to "
+                f"the map ({map_source or 'the map'})", source=path, line=first.line,
+                value=first.position)
+        origin = map_.origin
+        lats = np.array([points[i].position[0] for i in degrees])
+        lons = np.array([points[i].position[1] for i in degrees])
+        # Measured on the sphere: the tangent plane folds back beyond a quarter of the globe.
+        away_m = great_circle_m(origin.lat_deg, origin.lon_deg, lats, lons)
+        for i, distance_m in zip(degrees, away_m, strict=True):
+            if distance_m > MAX_LOCAL_DISTANCE_M:
+                point = points[i]
+                raise InputError(
+                    f"{point.where} is {distance_m / 1000.0:,.1f} km from the map's origin "
+                    f"(limit {short_number(MAX_LOCAL_DISTANCE_M / 1000.0)} km): is it on this "
+                    "map, and is latitude first?", source=path, line=point.line,
+                    value=point.position)
+        xs, ys = LocalFrame(origin).to_local(lats, lons)
+        for i, x, y in zip(degrees, np.atleast_1d(xs), np.atleast_1d(ys), strict=True):
+            xy[i] = (float(x), float(y))
+    return [(p, PlacedGoal(at, f"--visit {path} {p.label}"))
+            for p, at in zip(points, xy, strict=True)]

@@ -17,19 +17,31 @@ from rover_nfs.cli.arguments import (
     speed_m_s,
 )
 from rover_nfs.cli.exit_codes import ExitCode
+from rover_nfs.cli.goals import add_tour_arguments
 from rover_nfs.cli.plan_cmd import (
     UsageError,
     add_latlon_arguments,
     explain_no_route,
     frame_lines,
-    map_with_endpoints,
+    leg_lines,
+    map_and_tour,
+    plan_request,
+    tour_corners,
+    tour_goals,
     usage_error,
 )
 from rover_nfs.cli.transfer_common import file_with_suffix, map_frame
 from rover_nfs.errors import NoRouteError
-from rover_nfs.mission import Plan, map_to_fence, route_to_mission, save_mission_file
+from rover_nfs.mission import (
+    Command,
+    Mission,
+    Plan,
+    map_to_fence,
+    route_to_mission,
+    save_mission_file,
+)
 from rover_nfs.mission.files import FENCE_SUFFIXES, WRITE_SUFFIXES
-from rover_nfs.planning import plan
+from rover_nfs.planning import Route, plan, prepare
 from rover_nfs.text import format_number, short_number
 
 DESCRIPTION = """\
@@ -37,6 +49,10 @@ Plan a route from START to GOAL around the obstacles of MAP, as `rover-nfs plan`
 it as an ArduPilot mission: home at seq 0 (the route's start), a DO_CHANGE_SPEED if --speed is
 given, then one NAV_WAYPOINT per corner and the goal. MAP needs a geographic origin, which ties
 its local metres to latitude and longitude.
+
+Through several goals (--goal and --goal-latlon repeated, --visit FILE; see `rover-nfs plan`),
+the mission is one route through them all: each goal is a NAV_WAYPOINT, held --hold S seconds,
+and a leg whose speed a --visit file gives starts with a DO_CHANGE_SPEED where it changes.
 
 Each -o FILE is written in the format its extension names: .waypoints or .txt (QGC WPL 110,
 for Mission Planner and MAVProxy), .plan (QGroundControl: mission, and with --fence the
@@ -46,11 +62,14 @@ geofence) or .geojson (route, waypoints and fence, for a map viewer). Its folder
 EPILOG = """\
 exit codes:
   0 files written, 2 bad arguments (such as --fence with no .plan or .geojson output),
-  3 bad map (or no origin), 4 no route exists, 1 internal error
+  3 bad map (or no origin) or --visit file, 4 no route exists (or a goal cannot be reached),
+  1 internal error
 
 examples:
   rover-nfs mission example:field --clearance 2 -o field.waypoints
   rover-nfs mission field.json --clearance 2 --speed 1.5 --fence -o field.plan -o field.geojson
+  rover-nfs mission example:field --goal 40,20 --goal 100,45 --hold 10 --return -o stops.plan
+  rover-nfs mission field.json --visit stops.csv --skip-unreachable -o stops.waypoints
 """
 
 _with_suffix = file_with_suffix(*WRITE_SUFFIXES)
@@ -85,6 +104,7 @@ def register(subparsers: Any) -> None:
                        "fence adds around each obstacle (default: "
                        f"{short_number(DEFAULT_CLEARANCE_M)})")
     add_latlon_arguments(parser)
+    add_tour_arguments(parser)
     parser.add_argument("-o", "--output", action="append", required=True, metavar="FILE",
                         type=_output,
                         help="file to write (.waypoints, .txt, .plan or .geojson; its folder "
@@ -110,22 +130,34 @@ def run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
     map_ = load_map_argument(args.map)
     frame = map_frame(map_, args.map)
     try:
-        map_ = map_with_endpoints(args, map_)
+        map_, request = map_and_tour(args, map_)
     except UsageError as error:
         return usage_error(parser, error)
-    try:
-        route = plan(map_, planner=args.planner, clearance_m=args.clearance)
-    except NoRouteError as error:
-        raise explain_no_route(error, map_) from None
+    legs: list[str] = []
+    if request.is_tour:
+        tour = plan_request(map_, prepare(map_, args.clearance), request, planner=args.planner)
+        route = tour.route
+        speeds = request.speeds_of([leg.goal_index for leg in tour.legs])
+        goals = len(tour.order)
+        legs = leg_lines(tour, tour_goals(map_, request))
+        summary = (f"route: {route.planner}, {goals} goals, {tour_corners(tour)} corners, "
+                   f"{format_number(route.length_m)} m, clearance "
+                   f"{short_number(route.clearance_m)} m")
+    else:
+        try:
+            route = plan(map_, planner=args.planner, clearance_m=args.clearance)
+        except NoRouteError as error:
+            raise explain_no_route(error, map_) from None
+        speeds, goals = list(request.leg_speeds_m_s), 1
+        summary = _route_summary(route)
     mission = route_to_mission(route, frame, home_seq0=True, alt_m=args.alt,
-                               speed_m_s=args.speed)
+                               speed_m_s=args.speed, goal_hold_s=request.hold_s,
+                               leg_speeds_m_s=speeds or None)
     fence = map_to_fence(map_, clearance_m=args.clearance, frame=frame) if args.fence else None
     for warning in route.warnings:
         print(f"warning: {warning}", file=sys.stderr)
-    print(f"route: {route.planner}, {len(route.points) - 2} corners, "
-          f"{format_number(route.length_m)} m, clearance "
-          f"{short_number(route.clearance_m)} m")
-    for line in frame_lines(map_):
+    print(summary)
+    for line in [*frame_lines(map_), *legs]:
         print(line)
     for path, suffix in zip(args.output, suffixes, strict=True):
         save_mission_file(Plan(mission, fence), path)
@@ -135,5 +167,24 @@ def run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
             written = f"{len(mission)} mission items" + (
                 f", fence of {len(fence.polygons)} polygons" if fence is not None and
                 suffix in FENCE_SUFFIXES else "")
-        print(f"wrote {path}: {written}")
+        print(f"wrote {path}: {written}{_goals_written(mission, goals, request.hold_s)}")
     return ExitCode.OK
+
+
+def _route_summary(route: Route) -> str:
+    return (f"route: {route.planner}, {len(route.points) - 2} corners, "
+            f"{format_number(route.length_m)} m, clearance {short_number(route.clearance_m)} m")
+
+
+def _goals_written(mission: Mission, goals: int, hold_s: int) -> str:
+    """What the mission does at its goals: their number, the hold, the speed changes (nothing
+    for one goal without a hold, as before there were several)."""
+    if goals == 1 and hold_s == 0:
+        return ""
+    changes = sum(1 for item in mission.items if item.command == Command.DO_CHANGE_SPEED)
+    parts = [f"{goals} goal{'s' if goals != 1 else ''}"]
+    if hold_s:
+        parts.append(f"a {hold_s} s hold at each")
+    if changes:
+        parts.append(f"{changes} speed change{'s' if changes != 1 else ''}")
+    return f" ({', '.join(parts)})"

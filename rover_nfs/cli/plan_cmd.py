@@ -8,10 +8,13 @@ and ``--goal-latlon``, the map's origin and where it came from, and numbers prin
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import functools
 import json
+import re
 import sys
 import time
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -26,15 +29,28 @@ from rover_nfs.cli.arguments import (
 from rover_nfs.cli.exit_codes import ExitCode
 from rover_nfs.cli.goals import (
     GoalUsageError,
+    PlacedGoal,
+    TourRequest,
     add_goal_arguments,
-    goals_in_metres,
+    add_tour_arguments,
     place_point,
+    tour_request,
 )
 from rover_nfs.errors import InputError, NoRouteError
 from rover_nfs.geodesy import LocalFrame
 from rover_nfs.maps.io import cyclic_gc_paused
 from rover_nfs.maps.model import Map, Point
-from rover_nfs.planning import NfsTrace, Planner, Route, plan, prepare
+from rover_nfs.planning import (
+    NfsTrace,
+    Planner,
+    PreparedMap,
+    Route,
+    Tour,
+    UnreachableGoal,
+    plan,
+    plan_tour,
+    prepare,
+)
 from rover_nfs.text import format_number, short_number
 
 __all__ = [
@@ -42,10 +58,16 @@ __all__ = [
     "add_latlon_arguments",
     "explain_no_route",
     "frame_lines",
+    "leg_lines",
+    "map_and_tour",
     "map_with_endpoints",
+    "plan_request",
     "print_warnings",
     "register",
     "run",
+    "tour_corners",
+    "tour_goals",
+    "tour_json",
     "usage_error",
 ]
 
@@ -57,6 +79,11 @@ from the content) or a built-in example: example:paper, example:field.
 Coordinates are local metres, x east and y north of the map's origin; --start-latlon and
 --goal-latlon take degrees instead, on a map with a geographic origin. The output says where
 the origin, start and goal came from.
+
+Several goals make one route through them, leg by leg: repeat --goal and --goal-latlon (mixed,
+visited in the order given), and/or --visit FILE for the goals a file lists (a mission's
+waypoints, the points of a GeoJSON or KML, a CSV of lat,lon or x,y). The output lists each leg
+(goal k of n, its length and corners) and the total; --return comes back to the start.
 """
 
 EPILOG = """\
@@ -67,13 +94,16 @@ planners:
   exact      the true shortest route on the inflated map (visibility graph, A*)
 
 exit codes:
-  0 route found, 2 bad arguments, 3 bad map file (or lat/lon on a map without an origin),
-  4 no route exists, 1 internal error
+  0 route found, 2 bad arguments, 3 bad map or --visit file (or lat/lon on a map without an
+  origin), 4 no route exists (or a goal cannot be reached: --skip-unreachable drops it with a
+  warning), 1 internal error
 
 examples:
   rover-nfs plan example:field --clearance 2 --plot route.png
   rover-nfs plan field.json --start 0,0 --goal 120,40 --planner exact --json
   rover-nfs plan field.geojson --goal-latlon -35.3625,149.1658
+  rover-nfs plan example:field --goal 40,20 --goal 100,45 --goal 20,100 --return
+  rover-nfs plan field.plan --visit field.plan --skip-unreachable --json
 """
 
 #: Decimals of degrees printed: 1e-7°, about 1 cm, as MAVLink's integer positions.
@@ -118,34 +148,131 @@ def _given_start(args: argparse.Namespace, map_: Map) -> tuple[Point | None, str
         raise UsageError(str(error)) from None
 
 
-def map_with_endpoints(args: argparse.Namespace, map_: Map) -> Map:
-    """``map_`` with the start and goal the arguments give (``--start``/``--start-latlon``,
-    ``--goal``/``--goal-latlon``), each with its source; its own where none is given.
+def map_and_tour(args: argparse.Namespace, map_: Map) -> tuple[Map, TourRequest]:
+    """``map_`` with the start the arguments give (``--start``/``--start-latlon``) and, for one
+    goal, that goal (``--goal``/``--goal-latlon``/``--visit``), each with its source, its own
+    where none is given; and the :class:`TourRequest` of the goal options. With several goals
+    the map has no goal of its own: the request's are the goals.
 
     Raises
     ------
     UsageError
         For an option given with its other form, or a position beyond any map.
     InputError
-        For lat/lon on a map without an origin, and for an end neither given nor in the map.
+        For lat/lon on a map without an origin, a ``--visit`` file that cannot be used, and
+        for an end neither given nor in the map.
     """
     start, start_source = _given_start(args, map_)
     goal, goal_source = None, None
     try:
-        placed = goals_in_metres(args.goals, map_, map_source=args.map)
+        request = tour_request(args, map_, map_source=args.map)
     except GoalUsageError as error:
         raise UsageError(str(error)) from None
-    if len(placed) > 1:
-        raise UsageError("several goals are planned by plan_tour: see --goal's help")
-    if placed:
-        goal, goal_source = placed[0].xy, placed[0].source
+    if len(request.goals) == 1:
+        goal, goal_source = request.goals[0].xy, request.goals[0].source
     out = map_.with_endpoints(start, goal, start_source=start_source, goal_source=goal_source)
+    if len(request.goals) > 1:
+        out = dataclasses.replace(out, goal=None, goal_source=None)
     for name, point in (("start", out.start), ("goal", out.goal)):
-        if point is None:
+        if point is None and not (name == "goal" and request.goals):
             also = f" or --{name}-latlon LAT,LON" if map_.origin is not None else ""
             raise InputError(f"the map has no {name}: give one with --{name} X,Y{also}",
                              source=args.map, field=name)
-    return out
+    return out, request
+
+
+def map_with_endpoints(args: argparse.Namespace, map_: Map) -> Map:
+    """The map of :func:`map_and_tour`: ``map_`` with the start and goal the arguments give."""
+    return map_and_tour(args, map_)[0]
+
+
+def tour_goals(map_: Map, request: TourRequest) -> list[PlacedGoal]:
+    """The goals as given, with their sources: the request's, or the map's own one."""
+    if request.goals:
+        return list(request.goals)
+    assert map_.goal is not None  # map_and_tour refuses a map without one
+    return [PlacedGoal(map_.goal, map_.goal_source or "the map's goal")]
+
+
+def plan_request(map_: Map, prepared: PreparedMap, request: TourRequest, *,
+                 planner: str) -> Tour:
+    """The tour ``request`` asks for on ``prepared`` (``map_`` with its ends), its skipped
+    goals said on stderr; a goal that cannot be reached is named with its source."""
+    goals = tour_goals(map_, request)
+    try:
+        tour = plan_tour(prepared, map_.start, request.points, planner=planner,
+                         order=request.order, return_to_start=request.returns,
+                         skip_unreachable=request.skip_unreachable)
+    except NoRouteError as error:
+        raise _explain_goal(explain_no_route(error, map_), goals) from None
+    for skipped in tour.skipped:
+        print(f"warning: skipped {_goal_reason(skipped, len(goals))} "
+              f"({goals[skipped.goal_index].source})", file=sys.stderr)
+    return tour
+
+
+def _goal_name(index: int, count: int) -> str:
+    """``goal 2 of 3`` (``index`` from 0), as :func:`plan_tour` names a goal; ``goal`` alone."""
+    return f"goal {index + 1} of {count}" if count > 1 else "goal"
+
+
+def _goal_reason(skipped: UnreachableGoal, count: int) -> str:
+    name = _goal_name(skipped.goal_index, count)
+    return skipped.reason if skipped.reason.startswith(name) else f"{name}: {skipped.reason}"
+
+
+def _explain_goal(error: NoRouteError, goals: Sequence[PlacedGoal]) -> NoRouteError:
+    """``error`` saying where the goal it names came from (a --visit file's line, an option)."""
+    match = re.match(r"goal (\d+) of (\d+)\b", error.reason)
+    if match is None or int(match[2]) != len(goals) or not 1 <= int(match[1]) <= len(goals):
+        return error
+    source = goals[int(match[1]) - 1].source
+    if source.startswith("--goal"):
+        return error  # its number says which option it is
+    return NoRouteError(f"{error.reason} (goal {match[1]} is {source})",
+                        obstacle_id=error.obstacle_id)
+
+
+def _corners(route: Route) -> int:
+    return len(route.points) - 2
+
+
+def _plural(count: int, word: str) -> str:
+    return f"{count:,} {word}{'' if count == 1 else 's'}"
+
+
+def leg_lines(tour: Tour, goals: Sequence[PlacedGoal]) -> list[str]:
+    """One line per leg of ``tour``: which goal (number as given, position, source), its
+    length and corners; then the total."""
+    lines = []
+    count = len(goals)
+    for number, leg in enumerate(tour.legs, start=1):
+        head = f"leg {number}/{len(tour.legs)}: "
+        if leg.goal_index is None:
+            head += "back to the start"
+        else:
+            x, y = leg.goal
+            head += (f"{_goal_name(leg.goal_index, count)} at {short_number(x)}, "
+                     f"{short_number(y)} ({goals[leg.goal_index].source})")
+        lines.append(f"{head}, {format_number(leg.length_m)} m, "
+                     f"{_plural(_corners(leg.route), 'corner')}{_fallback_note(leg.route)}")
+    skipped = f", {len(tour.skipped)} skipped" if tour.skipped else ""
+    lines.append(f"total: {_plural(len(tour.order), 'goal')}{skipped}, "
+                 f"{_plural(len(tour.legs), 'leg')}, {format_number(tour.length_m)} m")
+    return lines
+
+
+def _fallback_note(route: Route) -> str:
+    trace = route.trace
+    if isinstance(trace, NfsTrace) and trace.fallback:
+        return (f" (NFS gave up: {trace.fallback_reason}; route from the {trace.fallback} "
+                "planner)")
+    return ""
+
+
+def tour_corners(tour: Tour) -> int:
+    """The corners of the whole tour: its legs', the goals between them not counted."""
+    return sum(_corners(leg.route) for leg in tour.legs)
 
 
 def explain_no_route(error: NoRouteError, map_: Map) -> NoRouteError:
@@ -209,18 +336,49 @@ def _end_json(map_: Map, point: Point, source: str | None) -> dict[str, Any]:
 
 
 def _route_json(map_: Map, route: Route) -> dict[str, Any]:
+    """The route as JSON, with the map's origin, the start and (for one goal) the goal."""
     out = route.to_json()
-    out["points"] = [[_json_number(x), _json_number(y)] for x, y in route.points]
+    out["points"] = _json_points(route.points)
     o = map_.origin
     out["origin"] = None if o is None else {
         "lat_deg": o.lat_deg, "lon_deg": o.lon_deg, "alt_m": _json_number(o.alt_m),
         "source": map_.origin_source}
     degrees = _latlon_of(map_, list(route.points))
     out["points_latlon"] = None if degrees is None else [list(p) for p in degrees]
-    assert map_.start is not None and map_.goal is not None
+    assert map_.start is not None
     out["start"] = _end_json(map_, route.start, map_.start_source)
-    out["goal"] = _end_json(map_, route.goal, map_.goal_source)
+    if not route.goal_indices:
+        assert map_.goal is not None
+        out["goal"] = _end_json(map_, route.goal, map_.goal_source)
     out["notes"] = list(map_.notes)
+    return out
+
+
+def _json_points(points: Sequence[Point]) -> list[list[float]]:
+    return [[_json_number(x), _json_number(y)] for x, y in points]
+
+
+def tour_json(map_: Map, tour: Tour, goals: Sequence[PlacedGoal],
+              request: TourRequest) -> dict[str, Any]:
+    """The tour as JSON: the whole route (as one goal's, without ``goal``), then ``goals`` as
+    given (number from 1, position, source, speed), ``order`` (goal numbers, in visiting
+    order), ``returns``, ``hold_s``, ``legs`` (goal number, or ``null`` for the way back; points, length)
+    and ``skipped`` (goal number, position, reason, source)."""
+    out = _route_json(map_, tour.route)
+    speeds = request.speeds_of(range(len(goals)))
+    out["goals"] = [{"goal": number, **_end_json(map_, goal.xy, goal.source),
+                     "speed_m_s": speed}
+                    for number, (goal, speed) in enumerate(zip(goals, speeds, strict=True),
+                                                           start=1)]
+    out["order"] = [i + 1 for i in tour.order]
+    out["returns"] = tour.returns
+    out["hold_s"] = request.hold_s
+    out["legs"] = [{"goal": None if leg.goal_index is None else leg.goal_index + 1,
+                    "points": _json_points(leg.route.points), "length_m": leg.length_m,
+                    "corners": _corners(leg.route)} for leg in tour.legs]
+    out["skipped"] = [{"goal": s.goal_index + 1, "point": _json_points([s.point])[0],
+                       "reason": s.reason, "source": goals[s.goal_index].source}
+                      for s in tour.skipped]
     return out
 
 
@@ -248,6 +406,7 @@ def register(subparsers: Any) -> None:
                        f"rover's width plus a margin (default: "
                        f"{short_number(DEFAULT_CLEARANCE_M)})")
     add_latlon_arguments(parser)
+    add_tour_arguments(parser)
     parser.add_argument("--json", action="store_true",
                         help="print one JSON object instead of text")
     parser.add_argument("--verbose", action="store_true",
@@ -269,7 +428,7 @@ def run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
 def _run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
     map_ = load_map_argument(args.map)
     try:
-        map_ = map_with_endpoints(args, map_)
+        map_, request = map_and_tour(args, map_)
     except UsageError as error:
         return usage_error(parser, error)
     started = time.perf_counter()
@@ -281,44 +440,88 @@ def _run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
     if args.planner == Planner.EXACT:
         _ = prepared.exact_scene
     prepare_s = time.perf_counter() - started
+    if request.is_tour:
+        return _run_tour(args, map_, prepared, request, prepare_s=prepare_s)
     started = time.perf_counter()
     try:
         route = plan(prepared, planner=args.planner)
     except NoRouteError as error:
         raise explain_no_route(error, map_) from None
     elapsed_s = time.perf_counter() - started
-    if args.plot:
-        from rover_nfs.plotting import plot_route
-
-        try:
-            plot_route(map_, route, args.plot, prepared=prepared)
-        except OSError as err:
-            raise InputError(f"cannot write the picture ({err.strerror or err})",
-                             source=args.plot) from None
+    _plot(args, map_, route, prepared)
     if args.json:
         out = _route_json(map_, route)
-        out["time_s"] = elapsed_s
-        out["prepare_time_s"] = prepare_s
-        # dumps, not dump: dump streams through the pure-Python encoder, and the trace of a
-        # route across an orchard (thousands of NFS steps) took it a tenth of a second.
-        sys.stdout.write(json.dumps(out, allow_nan=False))
-        sys.stdout.write("\n")
+        _print_json(out, elapsed_s=elapsed_s, prepare_s=prepare_s)
         return ExitCode.OK
     print_warnings(route, verbose=args.verbose)
-    trace = route.trace
-    note = ""
-    if isinstance(trace, NfsTrace) and trace.fallback:
-        note = f" (NFS gave up: {trace.fallback_reason}; route from the {trace.fallback} planner)"
     print(
-        f"{route.planner}: {len(route.points) - 2} corners, {format_number(route.length_m)} m, "
+        f"{route.planner}: {_corners(route)} corners, {format_number(route.length_m)} m, "
         f"planned in {elapsed_s * 1e3:.1f} ms (map prepared in {prepare_s * 1e3:.0f} ms), "
-        f"clearance {short_number(route.clearance_m)} m{note}"
+        f"clearance {short_number(route.clearance_m)} m{_fallback_note(route)}"
     )
     for line in frame_lines(map_):
         print(line)
-    for i, (x, y) in enumerate(route.points):
-        label = "start" if i == 0 else "goal" if i == len(route.points) - 1 else f"{i:>5}"
-        print(f"  {label:>5}  {format_number(x, '10.2f')} {format_number(y, '10.2f')}")
+    _print_points(route)
     if args.plot:
         print(f"picture: {args.plot}")
     return ExitCode.OK
+
+
+def _run_tour(args: argparse.Namespace, map_: Map, prepared: PreparedMap,
+              request: TourRequest, *, prepare_s: float) -> int:
+    """``plan`` through several goals (or there and back): each leg, and the whole route."""
+    goals = tour_goals(map_, request)
+    started = time.perf_counter()
+    tour = plan_request(map_, prepared, request, planner=args.planner)
+    elapsed_s = time.perf_counter() - started
+    route = tour.route
+    labels = [f"goal {i + 1}" for i in tour.order]
+    _plot(args, map_, route, prepared, goal_labels=labels)
+    if args.json:
+        _print_json(tour_json(map_, tour, goals, request), elapsed_s=elapsed_s,
+                    prepare_s=prepare_s)
+        return ExitCode.OK
+    print_warnings(route, verbose=args.verbose)
+    print(f"{route.planner}: {_plural(len(tour.order), 'goal')}, {tour_corners(tour)} corners, "
+          f"{format_number(tour.length_m)} m, planned in {elapsed_s * 1e3:.1f} ms (map "
+          f"prepared in {prepare_s * 1e3:.0f} ms), clearance {short_number(route.clearance_m)} m")
+    for line in frame_lines(map_):
+        print(line)
+    for line in leg_lines(tour, goals):
+        print(line)
+    _print_points(route, dict(zip(route.goal_indices, [*labels, "back"], strict=False)))
+    if args.plot:
+        print(f"picture: {args.plot}")
+    return ExitCode.OK
+
+
+def _plot(args: argparse.Namespace, map_: Map, route: Route, prepared: PreparedMap,
+          goal_labels: Sequence[str] | None = None) -> None:
+    if not args.plot:
+        return
+    from rover_nfs.plotting import plot_route
+
+    try:
+        plot_route(map_, route, args.plot, prepared=prepared, goal_labels=goal_labels)
+    except OSError as err:
+        raise InputError(f"cannot write the picture ({err.strerror or err})",
+                         source=args.plot) from None
+
+
+def _print_json(out: dict[str, Any], *, elapsed_s: float, prepare_s: float) -> None:
+    out["time_s"] = elapsed_s
+    out["prepare_time_s"] = prepare_s
+    # dumps, not dump: dump streams through the pure-Python encoder, and the trace of a
+    # route across an orchard (thousands of NFS steps) took it a tenth of a second.
+    sys.stdout.write(json.dumps(out, allow_nan=False))
+    sys.stdout.write("\n")
+
+
+def _print_points(route: Route, labels: dict[int, str] | None = None) -> None:
+    """Every point of the route, labelled ``start``, by its number, or by ``labels``."""
+    last = len(route.points) - 1
+    width = max([5, *(len(label) for label in (labels or {}).values())])
+    for i, (x, y) in enumerate(route.points):
+        label = "start" if i == 0 else (labels or {}).get(i) or (
+            "goal" if i == last else f"{i:>5}")
+        print(f"  {label:>{width}}  {format_number(x, '10.2f')} {format_number(y, '10.2f')}")

@@ -32,8 +32,10 @@ last ``SimpleItem`` whose command is a navigation command with a place
 ``NAV_LAND``, ``NAV_TAKEOFF``) in a global frame (0, 3, 5, 6, 10, 11), whose latitude and
 longitude (``params[4]``, ``params[5]``, degrees) are neither ``null`` nor both 0 (MAVLink's
 "here"). The map's ``start_source`` and ``goal_source`` say so; the waypoints before the goal
-are not route points. Complex items (surveys, corridor scans) hold no position of their own
-and are skipped; one after the goal is mentioned in the map's ``notes``.
+are not route points, and the goal's source says how to visit them all (``--visit`` the same
+file: :mod:`rover_nfs.mission.visit_file` reads every one as a goal). Complex items
+(surveys, corridor scans) hold no position of their own and are skipped; one after the goal
+is mentioned in the map's ``notes``.
 
 How fences become a map, conservatively (the route may only lose room, never gain it):
 
@@ -381,7 +383,8 @@ def _parse(data: object, circle_sides: int) -> Map:
                                         origin_note=origin_note, lat_first=True)
         item_path = goal.path.removesuffix(".params")
         goal_source = (f"{item_path}, the last of {goal.count} mission waypoints; the route "
-                       "does not visit the others" if goal.count > 1
+                       "does not visit the others (--visit with this file visits them all)"
+                       if goal.count > 1
                        else f"{item_path}, the mission's waypoint")
     return Map.create(obstacles, boundary=boundary, origin=origin, start=start, goal=goal_point,
                       origin_source=origin_source,
