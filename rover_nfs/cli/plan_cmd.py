@@ -362,8 +362,8 @@ def tour_json(map_: Map, tour: Tour, goals: Sequence[PlacedGoal],
               request: TourRequest) -> dict[str, Any]:
     """The tour as JSON: the whole route (as one goal's, without ``goal``), then ``goals`` as
     given (number from 1, position, source, speed), ``order`` (goal numbers, in visiting
-    order), ``returns``, ``hold_s``, ``legs`` (goal number, or ``null`` for the way back; points, length)
-    and ``skipped`` (goal number, position, reason, source)."""
+    order), ``returns``, ``hold_s``, ``legs`` (goal number, or ``null`` for the way back;
+    points, length) and ``skipped`` (goal number, position, reason, source)."""
     out = _route_json(map_, tour.route)
     speeds = request.speeds_of(range(len(goals)))
     out["goals"] = [{"goal": number, **_end_json(map_, goal.xy, goal.source),

@@ -174,8 +174,9 @@ def _mission_points(mission: Mission, lines: list[int] | None) -> tuple[VisitPoi
                 f"{command_name(item.command)} in frame {item.frame}: only a global frame "
                 f"({', '.join(map(str, sorted(GLOBAL_FRAMES)))}) gives a place to visit",
                 line=line, field=where, value=item.frame)
-        if item.lat_deg == 0.0 and item.lon_deg == 0.0:
-            continue  # MAVLink's "where the vehicle is": no place of its own
+        if (item.lat_deg == 0.0 and item.lon_deg == 0.0) or math.isnan(item.lat_deg) or \
+                math.isnan(item.lon_deg):
+            continue  # MAVLink's "where the vehicle is" (or a .plan's null): no place of its own
         out.append(VisitPoint((item.lat_deg, item.lon_deg), True, where, line,
                               speed_m_s=speed_m_s))
     return tuple(out)
@@ -244,50 +245,45 @@ def _property_speed(value: Any, path: str) -> float | None:
 # -- KML ----------------------------------------------------------------------------------------
 
 def _kml_points(text: str) -> tuple[VisitPoint, ...]:
-    from fastkml import kml
+    """Each Placemark with a Point, in document order, read by fastkml one by one (its reader
+    of a whole document groups Folders before Placemarks, losing their order)."""
+    from fastkml import Placemark, config
     from pygeoif.geometry import Point as KmlPoint
 
     try:
-        # Bytes, as lxml refuses text that declares its encoding (as KML files do); fastkml
-        # passes them through, though its annotation says str.
-        document = kml.KML.from_string(text.encode("utf-8"))  # type: ignore[arg-type]
+        # Bytes, as lxml refuses text that declares its encoding (as KML files do).
+        root = config.etree.fromstring(text.encode("utf-8"))
     except SyntaxError as error:  # lxml's XMLSyntaxError
         raise MissionError(f"not valid XML (KML): {error.msg}", line=error.lineno) from None
-    except (ValueError, TypeError, AttributeError) as error:
-        raise MissionError(f"not a KML document fastkml can read ({error})") from None
     out: list[VisitPoint] = []
-    for number, placemark in enumerate(_placemarks(document), start=1):
+    for number, element in enumerate(root.iter("{*}Placemark"), start=1):
         where = f"Placemark {number}"
-        geometry = getattr(placemark, "geometry", None)
+        line = element.sourceline
+        namespace = element.tag[:element.tag.index("}") + 1] if "}" in element.tag else ""
+        try:
+            placemark = Placemark.class_from_element(ns=namespace, element=element,
+                                                     strict=False)
+        except (ValueError, TypeError, AttributeError) as error:
+            raise MissionError(f"a Placemark fastkml cannot read ({error})", line=line,
+                               field=where) from None
+        geometry = placemark.geometry
         if not isinstance(geometry, KmlPoint):
             continue
-        name = placemark.name or None
         lon_deg, lat_deg = geometry.x, geometry.y
         if not -90.0 <= lat_deg <= 90.0 or not -180.0 <= lon_deg <= 180.0:
             raise MissionError("expected longitude,latitude within [-180, 180], [-90, 90] "
-                               "degrees (KML coordinates are lon,lat)", field=where,
+                               "degrees (KML coordinates are lon,lat)", line=line, field=where,
                                value=(lon_deg, lat_deg))
-        out.append(VisitPoint((lat_deg, lon_deg), True, where, name=name,
-                              speed_m_s=_kml_speed(placemark, where)))
+        out.append(VisitPoint((lat_deg, lon_deg), True, where, line, name=placemark.name or None,
+                              speed_m_s=_kml_speed(placemark, where, line)))
     return tuple(out)
 
 
-def _placemarks(container: Any) -> Iterator[Any]:
-    """Every Placemark in document order, through Documents and Folders."""
-    from fastkml import Placemark
-
-    for feature in getattr(container, "features", None) or []:
-        if isinstance(feature, Placemark):
-            yield feature
-        else:
-            yield from _placemarks(feature)
-
-
-def _kml_speed(placemark: Any, where: str) -> float | None:
+def _kml_speed(placemark: Any, where: str, line: int | None) -> float | None:
     extended = getattr(placemark, "extended_data", None)
     for element in getattr(extended, "elements", None) or []:
         if getattr(element, "name", None) == "speed_m_s":
-            return _number_text(getattr(element, "value", None), f"{where} speed_m_s", None,
+            return _number_text(getattr(element, "value", None), f"{where} speed_m_s", line,
                                 speed=True)
     return None
 
