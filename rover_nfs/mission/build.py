@@ -147,10 +147,11 @@ def route_to_mission(
         current = speeds[0]  # the first leg's own speed replaces the mission's
     if current is not None:
         items.append(MissionItem.change_speed(current))
-    leg_starts = {0: 0} | {at + 1: leg for leg, at in enumerate(goals_at[:-1], start=1)}
+    # The index in points of each leg's first waypoint: the one after the goal before it.
+    leg_starts = {1: 0} | {at + 1: leg for leg, at in enumerate(goals_at[:-1], start=1)}
     goal_points = set(goals_at)
     for i, (lat, lon) in enumerate(zip(lats[1:], lons[1:], strict=True), start=1):
-        leg = leg_starts.get(i - 1)
+        leg = leg_starts.get(i)
         if leg is not None and speeds[leg] is not None and speeds[leg] != current:
             current = speeds[leg]
             assert current is not None
