@@ -226,10 +226,10 @@ def test_visit_errors_are_clean_and_exit_3(tmp_path: Path, capsys) -> None:
     far = write_csv(tmp_path / "far.csv", [["lat", "lon"], [-35.3627, 149.166], [52.0, 5.0]])
     cases = [
         (["plan", str(no_origin), "--visit", str(degrees)],
-         f"{degrees}: line 2: line 2 is in degrees (lat/lon), and the map has no geographic "
+         f"{degrees}: line 2: a goal in degrees (lat/lon), and the map has no geographic "
          "origin"),
         (["plan", "example:field", "--visit", str(far)],
-         f"{far}: line 3: line 3 is 16,"),
+         f"{far}: line 3: the goal is 16,"),
         (["plan", "example:field", "--visit", str(tmp_path / "none.csv")],
          f"{tmp_path / 'none.csv'}: no such file"),
         (["mission", "example:field", "--visit", str(write_csv(tmp_path / "bad.csv", [

@@ -245,6 +245,12 @@ def tour_request(args: argparse.Namespace, map_: Map, *,
                        hold_s=getattr(args, "hold", 0), leg_speeds_m_s=tuple(speeds))
 
 
+def _field(point: VisitPoint) -> str | None:
+    """Where a file's point is, beside its line (``mission item 3``; nothing for a CSV row,
+    which its line names)."""
+    return None if point.where == f"line {point.line}" else point.where
+
+
 def _visit_goals(path: str, map_: Map, *, map_source: str | None
                  ) -> list[tuple[VisitPoint, PlacedGoal]]:
     """The goals of one ``--visit`` file, in the map's metres, each with its file point."""
@@ -255,10 +261,10 @@ def _visit_goals(path: str, map_: Map, *, map_source: str | None
         if map_.origin is None:
             first = points[degrees[0]]
             raise InputError(
-                f"{first.where} is in degrees (lat/lon), and the map has no geographic origin "
-                "to place it in its local metres: give the goals as x,y, or add an origin to "
-                f"the map ({map_source or 'the map'})", source=path, line=first.line,
-                value=first.position)
+                "a goal in degrees (lat/lon), and the map has no geographic origin to place "
+                "it in its local metres: give the goals as x,y, or add an origin to the map "
+                f"({map_source or 'the map'})", source=path, line=first.line,
+                field=_field(first), value=first.position)
         origin = map_.origin
         lats = np.array([points[i].position[0] for i in degrees])
         lons = np.array([points[i].position[1] for i in degrees])
@@ -268,10 +274,10 @@ def _visit_goals(path: str, map_: Map, *, map_source: str | None
             if distance_m > MAX_LOCAL_DISTANCE_M:
                 point = points[i]
                 raise InputError(
-                    f"{point.where} is {distance_m / 1000.0:,.1f} km from the map's origin "
-                    f"(limit {short_number(MAX_LOCAL_DISTANCE_M / 1000.0)} km): is it on this "
-                    "map, and is latitude first?", source=path, line=point.line,
-                    value=point.position)
+                    f"the goal is {distance_m / 1000.0:,.1f} km from the map's origin (limit "
+                    f"{short_number(MAX_LOCAL_DISTANCE_M / 1000.0)} km): is it on this map, "
+                    "and is latitude first?", source=path, line=point.line,
+                    field=_field(point), value=point.position)
         xs, ys = LocalFrame(origin).to_local(lats, lons)
         for i, x, y in zip(degrees, np.atleast_1d(xs), np.atleast_1d(ys), strict=True):
             xy[i] = (float(x), float(y))
