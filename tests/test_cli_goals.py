@@ -152,6 +152,27 @@ def test_mission_holds_at_each_goal_in_order_and_changes_speed_per_leg(
     assert [items[i - 1] for i, _ in speed_at] == [goals[0], goals[2]]
 
 
+def test_a_dropped_goals_speed_stays_with_the_goals_after_it(tmp_path: Path, capsys) -> None:
+    # The file's second goal (2 m/s) is inside a crate: dropped, its speed still holds for the
+    # third, which gives none of its own. --visit comes after --goal wherever it is written.
+    visit = write_csv(tmp_path / "stops.csv", [
+        ["x", "y", "speed_m_s"], [*b_xy(), ""], [*INSIDE_CRATE, 2], [*C, ""]])
+    out = tmp_path / "stops.waypoints"
+    assert main(["mission", "example:field", "--visit", str(visit), "--goal", "40,20",
+                 "--skip-unreachable", "-o", str(out)]) == ExitCode.OK
+    captured = capsys.readouterr()
+    assert "skipped goal 3 of 4 (100, 30; " in captured.err
+    assert f"(--visit {visit} line 3)" in captured.err
+    assert "leg 1/3: goal 1 of 4 at 40, 20 (--goal)" in captured.out
+    items = mission_items(out)[1:]
+    (change,) = [i for i, item in enumerate(items) if item.command == Command.DO_CHANGE_SPEED]
+    assert items[change].param2 == 2.0
+    before = items[change - 1]
+    assert (before.lat_deg, before.lon_deg) == pytest.approx(latlon_of(b_xy()), abs=1e-7)
+    last = items[-1]
+    assert (last.lat_deg, last.lon_deg) == pytest.approx(latlon_of(C), abs=1e-7)
+
+
 def test_mission_through_mixed_goals_and_back(tmp_path: Path, capsys) -> None:
     out = tmp_path / "tour.plan"
     assert main(["mission", "example:field", *goal_options(), "--return", "-o",
@@ -199,8 +220,8 @@ def test_a_plan_map_says_how_to_visit_all_its_waypoints_and_visit_does(
     path = str(write_plan_map(tmp_path / "field.plan"))
     assert main(["plan", path]) == ExitCode.OK
     printed = capsys.readouterr().out
-    assert ("the last of 3 mission waypoints; the route does not visit the others (--visit "
-            "with this file visits them all)") in printed
+    assert ("the last of 3 mission waypoints; the route does not visit the others; --visit "
+            "with this file visits them all") in printed
     assert main(["plan", path, "--visit", path, "--json"]) == ExitCode.OK
     out = json.loads(capsys.readouterr().out)
     assert [leg["goal"] for leg in out["legs"]] == [1, 2, 3]

@@ -379,7 +379,7 @@ def test_goal_is_the_last_item_with_a_position() -> None:
     assert m.start == (0.0, 0.0)
     assert m.goal == pytest.approx((30.0, -40.0), abs=1e-6)
     assert m.goal_source == ("mission.items[1], the last of 2 mission waypoints; the route does "
-                             "not visit the others (--visit with this file visits them all)")
+                             "not visit the others; --visit with this file visits them all")
 
 
 @pytest.mark.parametrize(

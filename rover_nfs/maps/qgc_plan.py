@@ -383,7 +383,7 @@ def _parse(data: object, circle_sides: int) -> Map:
                                         origin_note=origin_note, lat_first=True)
         item_path = goal.path.removesuffix(".params")
         goal_source = (f"{item_path}, the last of {goal.count} mission waypoints; the route "
-                       "does not visit the others (--visit with this file visits them all)"
+                       "does not visit the others; --visit with this file visits them all"
                        if goal.count > 1
                        else f"{item_path}, the mission's waypoint")
     return Map.create(obstacles, boundary=boundary, origin=origin, start=start, goal=goal_point,
