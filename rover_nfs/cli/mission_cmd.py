@@ -25,6 +25,7 @@ from rover_nfs.cli.plan_cmd import (
     map_with_endpoints,
     usage_error,
 )
+from rover_nfs.cli.through_cmd import THROUGH_HELP, check_through_options, run_through
 from rover_nfs.cli.transfer_common import file_with_suffix, map_frame
 from rover_nfs.errors import NoRouteError
 from rover_nfs.mission import Plan, map_to_fence, route_to_mission, save_mission_file
@@ -41,16 +42,23 @@ its local metres to latitude and longitude.
 Each -o FILE is written in the format its extension names: .waypoints or .txt (QGC WPL 110,
 for Mission Planner and MAVProxy), .plan (QGroundControl: mission, and with --fence the
 geofence) or .geojson (route, waypoints and fence, for a map viewer). Its folder must exist.
+
+With --through MISSION, the route is the one MISSION drives (a Mission Planner or
+QGroundControl mission): every item is kept, in order and unchanged, and NAV_WAYPOINTs are
+inserted where a leg, a DO_JUMP's leg or a loiter would come closer than --clearance to an
+obstacle; DO_JUMP targets are renumbered.
 """
 
 EPILOG = """\
 exit codes:
   0 files written, 2 bad arguments (such as --fence with no .plan or .geojson output),
-  3 bad map (or no origin), 4 no route exists, 1 internal error
+  3 bad map (or no origin) or --through mission file, 4 no route exists (or an item,
+  leg or loiter of the --through mission that cannot be kept clear), 1 internal error
 
 examples:
   rover-nfs mission example:field --clearance 2 -o field.waypoints
   rover-nfs mission field.json --clearance 2 --speed 1.5 --fence -o field.plan -o field.geojson
+  rover-nfs mission field.geojson --through survey.waypoints --clearance 2 -o survey-clear.plan
 """
 
 _with_suffix = file_with_suffix(*WRITE_SUFFIXES)
@@ -97,6 +105,7 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--fence", action="store_true",
                         help="also write the geofence (boundary and inflated obstacles) into "
                              "the .plan and .geojson files")
+    parser.add_argument("--through", metavar="MISSION", help=THROUGH_HELP)
     parser.set_defaults(handler=functools.partial(run, parser=parser))
 
 
@@ -107,8 +116,15 @@ def run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
             f"argument --fence: a {' or '.join(sorted(set(suffixes)))} file holds no fence: add "
             f"an output that carries one ({' or '.join(FENCE_SUFFIXES)}, with -o FILE), or "
             "leave out --fence"))
+    if args.through is not None:
+        try:
+            check_through_options(args)
+        except UsageError as error:
+            return usage_error(parser, error)
     map_ = load_map_argument(args.map)
     frame = map_frame(map_, args.map)
+    if args.through is not None:
+        return run_through(args, map_, frame)
     try:
         map_ = map_with_endpoints(args, map_)
     except UsageError as error:
