@@ -18,6 +18,7 @@ inserts nothing.
 from __future__ import annotations
 
 import argparse
+import itertools
 import math
 import statistics
 import sys
@@ -100,7 +101,7 @@ def _circle_centre(prepared: PreparedMap, free_near, near: tuple[float, float], 
         centre = free_near(near, 10.0, 60.0)
         ring = [(centre[0] + radius_m * math.cos(a), centre[1] + radius_m * math.sin(a))
                 for a in np.linspace(0, 2 * math.pi, 33)]
-        if all(scene.visible(p, q) for p, q in zip(ring, ring[1:], strict=False)):
+        if all(scene.visible(p, q) for p, q in itertools.pairwise(ring)):
             return centre
     raise RuntimeError("no room for a loiter circle")
 

@@ -37,9 +37,9 @@ from rover_nfs.mission import (
 )
 from rover_nfs.mission.through import (
     ThroughResult,
+    route_mission_through,
     rover_circle_radius_m,
     rover_circle_turns,
-    route_mission_through,
 )
 from rover_nfs.planning import prepare
 
@@ -203,6 +203,18 @@ def test_a_jump_to_a_do_item_drives_the_detour_after_it() -> None:
     assert_items_kept(mission, result)
     assert_clear(drive(result.mission, (0.0, 0.0)))
     assert result.mission.items[int(result.mission.items[result.new_seq[5]].param1)] == SERVO
+
+
+def test_a_detour_goes_after_the_legs_do_items_and_before_its_condition() -> None:
+    within = MissionItem(command=114, frame=2, param1=5.0)  # CONDITION_DISTANCE 5 m
+    items = (HOME, wp(0, 0), SERVO, within, SPEED, wp(50, 0))
+    result = route_mission_through(Mission(items, home_seq0=True), PREPARED, FRAME)
+    # The servo still runs as the leg starts; the condition counts to item 5 on the last
+    # stretch, and the summary says it now starts at the inserted waypoints.
+    assert [(i.after_seq, i.to_seq) for i in result.insertions] == [(2, 5)]
+    assert result.new_seq[2] == 2 and result.new_seq[3] > 3
+    assert any(w.startswith("item 3 CONDITION_DISTANCE now starts at the waypoints")
+               for w in result.warnings)
 
 
 def test_start_xy_and_a_home_off_the_map() -> None:
@@ -379,3 +391,16 @@ def test_cli_refusals(tmp_path: Path, capsys) -> None:
     err = capsys.readouterr().err
     assert "mission item 1 NAV_WAYPOINT" in err and "inside obstacle 'crate-1'" in err
     assert not Path(out).exists()
+
+
+def test_the_benchmark_runs_and_its_result_is_clear(capsys) -> None:
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
+    import through
+
+    assert through.main(["--quick"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith("machine: ")
+    assert [line.endswith("clear: routed again, nothing inserted") for line in lines[2:]] == \
+        [True, True]

@@ -12,7 +12,13 @@ from rover_nfs.cli.exit_codes import ExitCode
 from rover_nfs.cli.plan_cmd import UsageError
 from rover_nfs.geodesy import LocalFrame
 from rover_nfs.maps.model import Map
-from rover_nfs.mission import Plan, load_mission_file, map_to_fence, save_mission_file
+from rover_nfs.mission import (
+    Command,
+    Plan,
+    load_mission_file,
+    map_to_fence,
+    save_mission_file,
+)
 from rover_nfs.mission.files import FENCE_SUFFIXES
 from rover_nfs.mission.through import route_mission_through
 from rover_nfs.planning import prepare
@@ -48,7 +54,12 @@ def run_through(args: argparse.Namespace, map_: Map, frame: LocalFrame) -> int:
     result = route_mission_through(source.mission, prepared, frame, planner=args.planner)
     fence = (map_to_fence(map_, clearance_m=args.clearance, frame=frame) if args.fence
              else source.fence)
-    for warning in (*prepared.warnings, *result.warnings):
+    warnings = [*prepared.warnings, *result.warnings]
+    if source.rally is not None and source.rally.points and any(
+            item.command == Command.NAV_RETURN_TO_LAUNCH for item in source.mission.items):
+        warnings.append("the mission's rally points: an RTL drives to the nearest of them or "
+                        "home, and its leg is checked to home only")
+    for warning in warnings:
         print(f"warning: {warning}", file=sys.stderr)
     for line in result.summary_lines():
         print(line)

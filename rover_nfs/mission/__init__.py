@@ -12,6 +12,8 @@ Layout:
   (``loads_*``/``dumps_*``) and dicts (``parse_*``/``dump_*``) plus thin load/save wrappers
   (the only code here that touches files; every ``save_*`` takes the object, then the path);
   :mod:`~rover_nfs.mission.files`: any of them, read by content, written by extension.
+- :mod:`~rover_nfs.mission.through`: ``route_mission_through``, a mission the user already has
+  routed around a map's obstacles (items kept, waypoints inserted, jumps renumbered).
 - :mod:`~rover_nfs.mission.speed`: the speeds a ``DO_CHANGE_SPEED`` may ask Rover for.
 - :mod:`~rover_nfs.mission.verify`: sent-versus-read-back comparison with the right tolerances.
 """
@@ -47,6 +49,7 @@ from rover_nfs.mission.plan_file import (
     parse_plan,
     save_plan,
 )
+from rover_nfs.mission.through import Insertion, ThroughResult, route_mission_through
 from rover_nfs.mission.verify import Difference, first_difference, verify
 from rover_nfs.mission.waypoints_file import (
     dumps_waypoints,
@@ -65,6 +68,7 @@ __all__ = [
     "FencePolygon",
     "FenceReturnPoint",
     "Frame",
+    "Insertion",
     "Mission",
     "MissionError",
     "MissionItem",
@@ -72,6 +76,7 @@ __all__ = [
     "Plan",
     "Rally",
     "RallyPoint",
+    "ThroughResult",
     "VerifyError",
     "degrees_to_e7",
     "dump_plan",
@@ -87,6 +92,7 @@ __all__ = [
     "loads_waypoints",
     "map_to_fence",
     "parse_plan",
+    "route_mission_through",
     "route_to_mission",
     "save_mission_file",
     "save_plan",

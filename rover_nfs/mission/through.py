@@ -99,7 +99,8 @@ def _short_name(command: int) -> str:
     if name.startswith("MAV_CMD_"):
         return name[len("MAV_CMD_"):]
     return {_LOITER_UNLIM: "NAV_LOITER_UNLIM", _LOITER_TURNS: "NAV_LOITER_TURNS",
-            _LOITER_TIME: "NAV_LOITER_TIME", _NAV_DELAY: "NAV_DELAY",
+            _LOITER_TIME: "NAV_LOITER_TIME", _NAV_DELAY: "NAV_DELAY", 112: "CONDITION_DELAY",
+            113: "CONDITION_CHANGE_ALT", 114: "CONDITION_DISTANCE", 115: "CONDITION_YAW",
             300: "MISSION_START"}.get(command, f"command {command}")
 
 
@@ -205,10 +206,13 @@ class Insertion:
     added_m: float
 
     def describe(self) -> str:
-        """``after item 4: 2 waypoints, 13.2 m longer (leg 4 → 6)``."""
-        leg_from = "the start" if self.from_seq is None else f"{self.from_seq}"
+        """``after item 4: 2 waypoints, 13.2 m longer (leg 4 -> 6)``: item numbers of the
+        mission as given."""
+        leg_from = "start" if self.from_seq is None else f"{self.from_seq}"
         leg_to = "?" if self.to_seq is None else f"{self.to_seq}"
-        via = f" by the DO_JUMP at {self.jump_seq}" if self.jump_seq is not None else ""
+        # Before the jump, so driven when it is not taken too (see the module docstring).
+        via = (f" by the DO_JUMP at {self.jump_seq}, driven whether it jumps or not"
+               if self.jump_seq is not None else "")
         n = len(self.points)
         return (f"after item {self.after_seq}: {n} waypoint{'s' if n != 1 else ''}, "
                 f"{short_number(self.added_m, 1)} m longer (leg {leg_from} -> {leg_to}{via})")
