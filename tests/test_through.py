@@ -15,6 +15,8 @@ from pathlib import Path
 
 import pytest
 import shapely
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 from shapely.geometry import LineString, Point, box
 
 from rover_nfs.cli.exit_codes import ExitCode
@@ -42,6 +44,7 @@ from rover_nfs.mission.through import (
     rover_circle_turns,
 )
 from rover_nfs.planning import prepare
+from rover_nfs.testing import random_field
 
 MAP = Map(obstacles=[Obstacle("shed", box(20, -5, 30, 5)), Obstacle("tank", box(60, 10, 70, 30)),
                      Obstacle("hut", box(35, 30, 45, 40))],
@@ -267,6 +270,14 @@ def test_a_loiter_circle_that_does_not_fit_is_named() -> None:
         route_mission_through(Mission((HOME, disc), home_seq0=True), PREPARED, FRAME)
 
 
+def test_a_loiter_entered_from_its_centre_is_refused() -> None:
+    # Rover enters the circle where its heading points: nothing can be checked after it.
+    mission = Mission((HOME, wp(50, 20), loiter_turns(50, 20, 3, 1), wp(0, 0)), home_seq0=True)
+    with pytest.raises(NoRouteError, match="the drive to item 2 NAV_LOITER_TURNS starts at "
+                                           "its centre"):
+        route_mission_through(mission, PREPARED, FRAME)
+
+
 def test_bad_jumps_are_refused() -> None:
     with pytest.raises(MissionError, match="DO_JUMP at seq 2 targets seq 9, which is not"):
         route_mission_through(Mission((HOME, wp(0, 0), jump(9, 1)), home_seq0=True),
@@ -391,6 +402,69 @@ def test_cli_refusals(tmp_path: Path, capsys) -> None:
     err = capsys.readouterr().err
     assert "mission item 1 NAV_WAYPOINT" in err and "inside obstacle 'crate-1'" in err
     assert not Path(out).exists()
+
+
+FIELDS = [replace(random_field(12, seed=seed), origin=GeoOrigin(52.0, 5.0, 10.0))
+          for seed in range(3)]
+FIELD_MAPS = [prepare(f, CLEARANCE_M) for f in FIELDS]
+#: Points are drawn a little clear of the clearance: lat/lon round trips move them.
+ROOMY_MAPS = [prepare(f, CLEARANCE_M + 0.01) for f in FIELDS]
+
+
+@settings(derandomize=True, database=None, deadline=None, max_examples=30)
+@given(data=st.data())
+def test_random_missions_keep_their_items_and_drive_clear(data: st.DataObject) -> None:
+    k = data.draw(st.integers(0, len(FIELDS) - 1), label="map")
+    field_map, prepared, roomy = FIELDS[k], FIELD_MAPS[k], ROOMY_MAPS[k]
+    assert field_map.boundary is not None and field_map.start is not None
+    x0, y0, x1, y1 = field_map.boundary.bounds
+
+    def free_point(label: str) -> tuple[float, float]:
+        point = data.draw(st.tuples(st.floats(x0, x1), st.floats(y0, y1)), label=label)
+        try:
+            roomy.check_endpoint("point", point)
+        except NoRouteError:
+            assume(False)
+        return point
+
+    items = [MissionItem(command=16, frame=0, lat_deg=52.0, lon_deg=5.0, alt_m=10.0)]
+    start = free_point("home")
+    items[0] = replace(items[0], lat_deg=latlon(*start)[0], lon_deg=latlon(*start)[1])
+    for n in range(data.draw(st.integers(2, 7), label="waypoints")):
+        items.append(wp(*free_point(f"waypoint {n}")))
+        if data.draw(st.booleans(), label=f"do item after {n}"):
+            items.append(data.draw(st.sampled_from([SERVO, SPEED]), label=f"do {n}"))
+        if data.draw(st.integers(0, 3), label=f"loiter after {n}") == 0:
+            centre = free_point(f"loiter {n}")
+            items.append(loiter_turns(*centre, data.draw(st.sampled_from([2.0, 3.0, -3.0])),
+                                      data.draw(st.sampled_from([0.5, 1.0, 1.25]))))
+    waypoints = [seq for seq, item in enumerate(items) if seq and item.command in (16, 18)]
+    for n in range(data.draw(st.integers(0, 2), label="jumps")):
+        at = data.draw(st.integers(2, len(items)), label=f"jump {n} at")
+        if items[at - 1].command == 177:
+            continue
+        target = data.draw(st.sampled_from(waypoints), label=f"jump {n} target")
+        if target >= at:
+            target = max(1, target - 1) if items[target - 1].command != 177 else target
+        items.insert(at, jump(target if target < at else 1, data.draw(st.integers(1, 2))))
+        waypoints = [seq for seq, item in enumerate(items) if seq and item.command in (16, 18)]
+        # Targets after the inserted jump moved one on.
+        items = [replace(item, param1=item.param1 + 1) if item.command == 177 and
+                 item.param1 > at and seq != at else item for seq, item in enumerate(items)]
+    mission = Mission(tuple(items), home_seq0=True)
+    try:
+        result = route_mission_through(mission, prepared, FRAME)
+    except MissionError as error:
+        assume("jumps onto jumps" not in str(error))
+        raise
+    except NoRouteError as error:
+        # A circle drawn across an obstacle, or entered from its centre.
+        assume("NAV_LOITER_TURNS: its circle" not in str(error)
+               and "starts at its centre" not in str(error))
+        raise
+    assert_items_kept(mission, result)
+    assert_clear(drive(result.mission, start), field_map)
+    assert route_mission_through(result.mission, prepared, FRAME).insertions == ()
 
 
 def test_the_benchmark_runs_and_its_result_is_clear(capsys) -> None:

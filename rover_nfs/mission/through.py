@@ -53,6 +53,7 @@ from shapely.strtree import STRtree
 
 from rover_nfs.errors import NoRouteError, RoverNfsError
 from rover_nfs.geodesy import LocalFrame
+from rover_nfs.geometry.polygons import NODE_OFFSET_M
 from rover_nfs.maps.model import Obstacle
 from rover_nfs.maps.model import Point as XY
 from rover_nfs.mission.errors import MissionError
@@ -115,7 +116,7 @@ def rover_circle_radius_m(param3: float) -> float:
     >>> rover_circle_radius_m(7.9), rover_circle_radius_m(-300.0), rover_circle_radius_m(0.0)
     (7.0, 300.0, 0.1)
     """
-    r = abs(param3)
+    r = 0.0 if math.isnan(param3) else abs(param3)  # a NaN (QGC's null) converts to 0
     stored = float(math.trunc(r)) if r <= 255 else 10.0 * min(255, math.trunc(r * 0.1))
     return max(stored, 0.1)
 
@@ -127,6 +128,8 @@ def rover_circle_turns(param1: float) -> float:
     >>> rover_circle_turns(2.7), rover_circle_turns(0.5), rover_circle_turns(300)
     (2.0, 0.5, 255.0)
     """
+    if math.isnan(param1):
+        return 0.0
     if 0 < param1 < 1:
         return math.trunc(param1 * 256.0) / 256.0
     return float(max(0, min(255, math.trunc(param1))))
@@ -400,26 +403,28 @@ class _Router:
             if item.lat_deg == 0.0 and item.lon_deg == 0.0:
                 continue  # sanitized to where the rover is: it drives nowhere
             xy = positions[seq]
+            radius_m = 0.0 if math.isnan(item.param3) else item.param3
             if command == _LOITER_TURNS:
-                drive = _Drive(_Kind.CIRCLE, xy, rover_circle_radius_m(item.param3),
-                               rover_circle_turns(item.param1), item.param3 >= 0.0)
+                drive = _Drive(_Kind.CIRCLE, xy, rover_circle_radius_m(radius_m),
+                               rover_circle_turns(item.param1), radius_m >= 0.0)
                 self._check_circle(seq, item, drive, disc=False)
             else:
                 self.prepared.check_endpoint(_item_words(seq, item), xy)
                 drive = _Drive(_Kind.POINT, xy)
-                if command in (_LOITER_UNLIM, _LOITER_TIME) and item.param3 != 0.0:
-                    self._check_circle(seq, item, _Drive(_Kind.CIRCLE, xy, abs(item.param3)),
+                if command in (_LOITER_UNLIM, _LOITER_TIME) and radius_m != 0.0:
+                    self._check_circle(seq, item, _Drive(_Kind.CIRCLE, xy, abs(radius_m)),
                                        disc=True)
             self.drives[seq] = drive
 
     def _jump(self, seq: int, item: MissionItem) -> tuple[int, bool]:
         target = item.param1
-        if target != math.trunc(target) or not 0 <= target < len(self.items):
+        if not (math.isfinite(target) and target == math.trunc(target)
+                and 0 <= target < len(self.items)):
             raise MissionError(
                 f"DO_JUMP at seq {seq} targets seq {short_number(target)}, which is not an "
                 f"item of this mission (0 to {len(self.items) - 1})", field=f"items[{seq}]",
                 value=target)
-        repeat = math.trunc(item.param2)
+        repeat = math.trunc(item.param2) if math.isfinite(item.param2) else 0
         taken = repeat == _REPEAT_FOREVER or repeat >= 1
         if int(target) == 0 and self.mission.home_seq0:
             taken = False  # ArduPilot ends the mission at a jump to home (AP_Mission)
@@ -436,8 +441,10 @@ class _Router:
                 f"(radius {short_number(r)} m around {self._where(drive.xy)})")
         shrunk = self.prepared.boundary
         outline = self.prepared.map.boundary
+        # NODE_OFFSET_M: points on the circle are where legs start and end, and
+        # check_endpoint refuses a point on an inflated edge itself.
         if shrunk is not None and outline is not None and not (
-                shrunk.covers(centre) and shrunk.exterior.distance(centre) >= r):
+                shrunk.covers(centre) and shrunk.exterior.distance(centre) >= r + NODE_OFFSET_M):
             edge_m = outline.exterior.distance(centre)
             gap_m = edge_m - r if outline.covers(centre) else -(edge_m + r)
             raise NoRouteError(f"{what} {self._gap_words(gap_m, 'the boundary')}")
@@ -449,7 +456,7 @@ class _Router:
         for k in sorted(tree.query(shapely.box(cx - r, cy - r, cx + r, cy + r),
                                    predicate="intersects").tolist()):
             blocking = obstacles[k].blocking
-            if _ring_gap_m(blocking, drive.xy, r, disc=disc) >= 0.0:
+            if _ring_gap_m(blocking, drive.xy, r, disc=disc) >= NODE_OFFSET_M:
                 continue
             by_id = self._obstacles_by_id()
             xy = drive.xy
@@ -568,6 +575,12 @@ class _Router:
                         walk.blocked.append((from_pos, to_pos, source, arrive, jump))
                     elif jump is None:
                         walk.incoming.setdefault(to_pos, source)
+                elif source is not None and drive.kind is _Kind.CIRCLE:
+                    raise NoRouteError(
+                        f"the drive to {self._entry_words(entries, to_pos)} "
+                        f"{_short_name(_LOITER_TURNS)} starts at its centre: Rover enters "
+                        "the circle where the rover's heading points, which no plan can "
+                        "know; move the item before it off the centre")
                 elif drive.xy is not None or source is not None:
                     walk.unchecked.append(self._unchecked_words(entries, from_pos, to_pos,
                                                                 source, drive))
@@ -588,9 +601,8 @@ class _Router:
             start = "the start" if from_pos < 0 else self._entry_words(entries, from_pos)
             return (f"the drive from {start} (no known position) to {to_words} is not "
                     "checked")
-        if drive.kind is _Kind.HOME:
-            return f"the drive to {to_words} is not checked: home has no position on the map"
-        return f"the drive to {to_words} is not checked: it starts at the circle's centre"
+        assert drive.kind is _Kind.HOME
+        return f"the drive to {to_words} is not checked: home has no position on the map"
 
     def _entry_words(self, entries: list[_Entry], pos: int) -> str:
         entry = entries[pos]
