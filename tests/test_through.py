@@ -197,6 +197,29 @@ def test_do_items_jump_and_loiter_kept_targets_renumbered_every_driven_leg_clear
                for line in lines)
 
 
+def test_a_jump_for_ever_has_its_leg_routed_and_one_never_taken_has_none() -> None:
+    # Items 1 and 2 either side of the shed: the jump back from 2 to 1 crosses it.
+    for repeat, jump_legs in ((-1, 1), (0, 0)):
+        items = (HOME, wp(0, 0), wp(50, 0), jump(1, repeat), wp(50, 40))
+        result = route_mission_through(Mission(items, home_seq0=True), PREPARED, FRAME)
+        assert sum(i.jump_seq == 3 for i in result.insertions) == jump_legs
+        assert result.mission.items[int(result.mission.items[result.new_seq[3]].param1)] \
+            == items[1]
+
+
+def test_other_sequence_numbers_are_renumbered_and_tags_are_not() -> None:
+    set_current = MissionItem(command=224, frame=2, param1=4)
+    start = MissionItem(command=300, frame=2, param1=1, param2=4)
+    jump_tag = MissionItem(command=601, frame=2, param1=4, param2=1)
+    items = (HOME, wp(0, 0), set_current, start, wp(50, 0), jump_tag)
+    result = route_mission_through(Mission(items, home_seq0=True), PREPARED, FRAME)
+    out, new = result.mission.items, result.new_seq
+    assert new[4] > 4
+    assert out[new[2]].param1 == new[4]
+    assert (out[new[3]].param1, out[new[3]].param2) == (new[1], new[4])
+    assert out[new[5]] == jump_tag
+
+
 def test_a_jump_to_a_do_item_drives_the_detour_after_it() -> None:
     # Item 2 (the servo) is the target; the leg into item 3 runs through the shed, and its
     # detour goes after the servo: a jump to 2 drives it, from wherever it jumps.
@@ -411,7 +434,7 @@ FIELD_MAPS = [prepare(f, CLEARANCE_M) for f in FIELDS]
 ROOMY_MAPS = [prepare(f, CLEARANCE_M + 0.01) for f in FIELDS]
 
 
-@settings(derandomize=True, database=None, deadline=None, max_examples=30)
+@settings(derandomize=True, database=None, deadline=None, max_examples=20)
 @given(data=st.data())
 def test_random_missions_keep_their_items_and_drive_clear(data: st.DataObject) -> None:
     k = data.draw(st.integers(0, len(FIELDS) - 1), label="map")

@@ -1,7 +1,7 @@
 """A mission the user already has, routed around the map's obstacles (``mission --through``).
 
 :func:`route_mission_through` keeps every item of the mission, in order and unchanged, and
-inserts ``NAV_WAYPOINT``\\ s where a driven leg would come closer than the clearance to an
+inserts ``NAV_WAYPOINT`` items where a driven leg would come closer than the clearance to an
 obstacle (or leave the boundary). Sequence references (``DO_JUMP``'s target) are renumbered
 for the inserted items. Pure: no I/O, no clock.
 
@@ -43,7 +43,7 @@ from __future__ import annotations
 import heapq
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import Enum
 
 import numpy as np
@@ -77,7 +77,7 @@ _NAV_BEYOND_LAST = frozenset({213, 42702, 42703})
 _CONDITIONS = range(112, 160)
 #: ``AP_MISSION_JUMP_REPEAT_FOREVER``.
 _REPEAT_FOREVER = -1
-#: Commands common.xml gives sequence numbers in params (index 1-based), beside DO_JUMP:
+#: Commands common.xml gives sequence numbers in params (param1, param2), beside DO_JUMP:
 #: ``DO_SET_MISSION_CURRENT`` and ``MISSION_START`` (ArduPilot's ``AP_Mission`` refuses both
 #: as mission items; a generic vehicle may take them). ``DO_JUMP_TAG`` names tags, not seqs.
 _SEQ_PARAMS: dict[int, tuple[str, ...]] = {
@@ -295,7 +295,7 @@ def route_mission_through(
     planner: str | Planner = Planner.NFS,
     start_xy: XY | None = None,
 ) -> ThroughResult:
-    """``mission`` with ``NAV_WAYPOINT``\\ s inserted wherever a leg it drives would come
+    """``mission`` with ``NAV_WAYPOINT`` items inserted wherever a leg it drives would come
     closer than ``prepared.clearance_m`` to an obstacle or leave the boundary.
 
     Every item is kept, in order and unchanged; ``DO_JUMP`` targets (and the sequence
@@ -611,12 +611,6 @@ class _Router:
         assert entry.slot is not None
         return f"an inserted waypoint before item {entry.slot}"
 
-    def _item_before(self, entries: list[_Entry], pos: int) -> int | None:
-        for k in range(pos - 1, -1, -1):
-            if entries[k].item is not None:
-                return entries[k].item
-        return None
-
     # -- fixing a blocked transition --------------------------------------------------------
 
     def _slot_key(self, entries: list[_Entry], from_pos: int, to_pos: int,
@@ -764,17 +758,17 @@ class _Router:
         changes: dict[str, float] = {}
         for name in names:
             value = getattr(item, name)
-            if value == math.trunc(value) and 0 <= value < len(new_seq):
+            # A value that names no item (NaN, a fraction, beyond the end) is kept as it is:
+            # only DO_JUMP's is refused (see _jump), the others ArduPilot refuses itself.
+            if math.isfinite(value) and value == math.trunc(value) and 0 <= value < len(new_seq):
                 changes[name] = float(new_seq[int(value)])
-        return MissionItem(**{**{f: getattr(item, f) for f in (
-            "command", "frame", "param1", "param2", "param3", "param4", "lat_deg", "lon_deg",
-            "alt_m", "autocontinue")}, **changes})
+        return replace(item, param1=changes.get("param1", item.param1),
+                       param2=changes.get("param2", item.param2))
 
     def _insertion(self, walk: _Walk, slot: _Slot) -> Insertion:
         entries = walk.entries
         first = next(k for k, e in enumerate(entries) if e.slot == slot.key)
         source = walk.incoming.get(first)
-        from_item = self._item_before(entries, first)
         drive = self.drives[slot.end_item] if slot.jump is None else None
         if slot.jump is not None:
             landing = self._landing(entries, walk.position_of_item, slot.jump)
@@ -792,6 +786,5 @@ class _Router:
             if item is not None and item in self.drives:
                 from_seq = item
                 break
-        del from_item
         return Insertion(after_seq=slot.key - 1, from_seq=from_seq, to_seq=slot.end_item,
                          jump_seq=slot.jump, points=slot.points, added_m=max(added_m, 0.0))
