@@ -25,7 +25,6 @@ from rover_nfs.cli.plan_cmd import (
     map_with_endpoints,
     usage_error,
 )
-from rover_nfs.cli.through_cmd import THROUGH_HELP, check_through_options, run_through
 from rover_nfs.cli.transfer_common import file_with_suffix, map_frame
 from rover_nfs.errors import NoRouteError
 from rover_nfs.mission import Plan, map_to_fence, route_to_mission, save_mission_file
@@ -46,19 +45,19 @@ geofence) or .geojson (route, waypoints and fence, for a map viewer). Its folder
 With --through MISSION, the route is the one MISSION drives (a Mission Planner or
 QGroundControl mission): every item is kept, in order and unchanged, and NAV_WAYPOINTs are
 inserted where a leg, a DO_JUMP's leg or a loiter would come closer than --clearance to an
-obstacle; DO_JUMP targets are renumbered.
+obstacle; DO_JUMP targets are renumbered. An item, leg or loiter that cannot be kept clear is
+exit code 4, a mission file that cannot be read 3. For example:
+  rover-nfs mission field.geojson --through survey.waypoints --clearance 2 -o survey-clear.plan
 """
 
 EPILOG = """\
 exit codes:
   0 files written, 2 bad arguments (such as --fence with no .plan or .geojson output),
-  3 bad map (or no origin) or --through mission file, 4 no route exists (or an item,
-  leg or loiter of the --through mission that cannot be kept clear), 1 internal error
+  3 bad map (or no origin), 4 no route exists, 1 internal error
 
 examples:
   rover-nfs mission example:field --clearance 2 -o field.waypoints
   rover-nfs mission field.json --clearance 2 --speed 1.5 --fence -o field.plan -o field.geojson
-  rover-nfs mission field.geojson --through survey.waypoints --clearance 2 -o survey-clear.plan
 """
 
 _with_suffix = file_with_suffix(*WRITE_SUFFIXES)
@@ -105,7 +104,11 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--fence", action="store_true",
                         help="also write the geofence (boundary and inflated obstacles) into "
                              "the .plan and .geojson files")
-    parser.add_argument("--through", metavar="MISSION", help=THROUGH_HELP)
+    parser.add_argument("--through", metavar="MISSION",
+                        help="a mission file (.waypoints, .txt or .plan) to route around the "
+                             "map's obstacles instead of planning from START to GOAL: every "
+                             "item is kept, and waypoints are inserted where a leg comes "
+                             "closer than --clearance to an obstacle")
     parser.set_defaults(handler=functools.partial(run, parser=parser))
 
 
@@ -117,14 +120,11 @@ def run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
             f"an output that carries one ({' or '.join(FENCE_SUFFIXES)}, with -o FILE), or "
             "leave out --fence"))
     if args.through is not None:
-        try:
-            check_through_options(args)
-        except UsageError as error:
-            return usage_error(parser, error)
+        from rover_nfs.cli.through_cmd import run_through  # the whole of mission --through
+
+        return run_through(args, parser=parser)
     map_ = load_map_argument(args.map)
     frame = map_frame(map_, args.map)
-    if args.through is not None:
-        return run_through(args, map_, frame)
     try:
         map_ = map_with_endpoints(args, map_)
     except UsageError as error:

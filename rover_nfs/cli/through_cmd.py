@@ -8,10 +8,10 @@ import argparse
 import sys
 from pathlib import Path
 
+from rover_nfs.cli.arguments import load_map_argument
 from rover_nfs.cli.exit_codes import ExitCode
-from rover_nfs.cli.plan_cmd import UsageError
-from rover_nfs.geodesy import LocalFrame
-from rover_nfs.maps.model import Map
+from rover_nfs.cli.plan_cmd import UsageError, usage_error
+from rover_nfs.cli.transfer_common import map_frame
 from rover_nfs.mission import (
     Command,
     Plan,
@@ -23,32 +23,39 @@ from rover_nfs.mission.files import FENCE_SUFFIXES
 from rover_nfs.mission.through import route_mission_through
 from rover_nfs.planning import prepare
 
-__all__ = ["THROUGH_HELP", "check_through_options", "run_through"]
+__all__ = ["check_through_options", "run_through"]
 
-THROUGH_HELP = ("a mission file (.waypoints, .txt or .plan) to route around the map's "
-                "obstacles instead of planning from START to GOAL: every item is kept, and "
-                "waypoints are inserted where a leg comes closer than --clearance to an "
-                "obstacle")
-
-#: The options that plan a route of their own, or change the items: not with --through.
-_EXCLUDED = (("goals", "--goal/--goal-latlon"), ("start", "--start"),
-             ("start_latlon", "--start-latlon"), ("speed", "--speed"))
+#: The options that plan a route of their own or change the items, which --through excludes:
+#: (the argument's dest, the option, its value when not given).
+_EXCLUDED: tuple[tuple[str, str, object], ...] = (
+    ("goals", "--goal/--goal-latlon", None), ("start", "--start", None),
+    ("start_latlon", "--start-latlon", None), ("visit", "--visit", None),
+    ("order", "--order", "given"), ("return_to_start", "--return", False),
+    ("skip_unreachable", "--skip-unreachable", False), ("hold", "--hold", 0),
+    ("speed", "--speed", None), ("alt", "--alt", 0.0),
+)
 
 
 def check_through_options(args: argparse.Namespace) -> None:
-    """:class:`UsageError` for an option that ``--through`` excludes: the route's ends come
-    from the mission, and its items (speeds, altitudes) are kept as they are."""
-    for name, option in _EXCLUDED:
-        if getattr(args, name, None):
+    """:class:`UsageError` for an option that ``--through`` excludes: the route comes from
+    the mission, whose items (speeds, holds, altitudes) are kept as they are; inserted
+    waypoints take the frame and altitude of the item their leg drives to."""
+    for dest, option, unset in _EXCLUDED:
+        value = getattr(args, dest, unset)
+        if value != unset and value != [] and value is not None:
             raise UsageError(f"argument --through: not allowed with argument {option} (the "
                              "mission gives the route and keeps its own items)")
-    if getattr(args, "alt", 0.0) != 0.0:
-        raise UsageError("argument --through: not allowed with argument --alt (inserted "
-                         "waypoints take the altitude of the item their leg drives to)")
 
 
-def run_through(args: argparse.Namespace, map_: Map, frame: LocalFrame) -> int:
-    """Route ``args.through`` on ``map_``, print the summary and write every ``-o`` file."""
+def run_through(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
+    """Route ``args.through`` on ``args.map``, print the summary and write every ``-o``
+    file."""
+    try:
+        check_through_options(args)
+    except UsageError as error:
+        return usage_error(parser, error)
+    map_ = load_map_argument(args.map)
+    frame = map_frame(map_, args.map)
     source = load_mission_file(args.through)
     prepared = prepare(map_, args.clearance)
     result = route_mission_through(source.mission, prepared, frame, planner=args.planner)
