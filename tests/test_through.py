@@ -248,7 +248,9 @@ def test_start_xy_and_a_home_off_the_map() -> None:
     mission = Mission((far_home, wp(40, 0), wp(40, 20)), home_seq0=True)
     result = route_mission_through(mission, PREPARED, FRAME)
     assert result.insertions == ()
-    assert any("home (item 0)" in w and "outside the boundary" in w for w in result.warnings)
+    assert len(result.warnings) == 1
+    assert "home (item 0)" in result.warnings[0] and "outside the boundary" in \
+        result.warnings[0]
     # The vehicle west of the shed: the first leg is routed round it.
     result = route_mission_through(mission, PREPARED, FRAME, start_xy=(0.0, 0.0))
     assert [(i.after_seq, i.from_seq, i.to_seq) for i in result.insertions] == [(0, None, 1)]

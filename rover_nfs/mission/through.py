@@ -333,6 +333,7 @@ class _Router:
         self.warnings: list[str] = []
         self.scene = prepared.exact_scene
         self._visible: dict[tuple[XY, XY], bool] = {}
+        self._start_unknown_said = False
         self.home_xy = self._home()
         self.start = self._start(start_xy)
         self.drives: dict[int, _Drive] = {}
@@ -364,6 +365,7 @@ class _Router:
         if not home.is_global or (home.lat_deg == 0.0 and home.lon_deg == 0.0):
             self.warnings.append("home (item 0) has no position: the drive to the first "
                                  "item is not checked")
+            self._start_unknown_said = True
             return None
         xy = self._local(home)
         try:
@@ -371,6 +373,7 @@ class _Router:
         except RoverNfsError as error:
             self.warnings.append(f"{error}: the drive from home to the first item is not "
                                  "checked (a run checks it from where the rover is)")
+            self._start_unknown_said = True
             return None
         return xy
 
@@ -581,6 +584,8 @@ class _Router:
                         f"{_short_name(_LOITER_TURNS)} starts at its centre: Rover enters "
                         "the circle where the rover's heading points, which no plan can "
                         "know; move the item before it off the centre")
+                elif from_pos < 0 and self._start_unknown_said:
+                    pass  # the warning about home says so already
                 elif drive.xy is not None or source is not None:
                     walk.unchecked.append(self._unchecked_words(entries, from_pos, to_pos,
                                                                 source, drive))
