@@ -36,6 +36,11 @@ sequential ones. A jump leg that is blocked gets its detour inserted just before
 ``DO_JUMP`` (driven whether the jump is taken or not); the leg after an exhausted jump then
 starts from the detour's end and is routed in its turn, so that every transition stays clear.
 A jump whose target walk meets another ``DO_JUMP`` before any navigation item is refused.
+
+What is not known is said, not guessed: the first leg starts at home when home is a valid start
+on the map (or at the vehicle's position, given), else it is left unchecked with a warning, as
+is a leg to or from a home that is not on the map (RTL). A circle entered from its own centre
+is refused: Rover enters it where the rover's heading points.
 """
 
 from __future__ import annotations
@@ -63,7 +68,8 @@ from rover_nfs.planning.route import path_length_m
 from rover_nfs.planning.scene import PreparedMap
 from rover_nfs.text import short_number
 
-__all__ = ["Insertion", "ThroughResult", "route_mission_through"]
+__all__ = ["Insertion", "ThroughResult", "route_mission_through", "rover_circle_radius_m",
+           "rover_circle_turns"]
 
 # MAV_CMD numbers this module reads (Command names only those the package builds).
 _LOITER_UNLIM = 17
