@@ -259,10 +259,16 @@ def test_start_xy_and_a_home_off_the_map() -> None:
 
 def test_a_zero_position_stays_where_the_rover_is() -> None:
     here = MissionItem(command=16, frame=3, param1=5.0)  # lat/lon 0, 0: Rover's "here"
-    mission = Mission((HOME, wp(0, 0), here, wp(50, 0)), home_seq0=True)
+    also_here = MissionItem(command=19, frame=2, param1=5.0)  # in MAV_FRAME_MISSION too
+    mission = Mission((HOME, wp(0, 0), here, also_here, wp(50, 0)), home_seq0=True)
     result = route_mission_through(mission, PREPARED, FRAME)
-    assert [(i.after_seq, i.from_seq, i.to_seq) for i in result.insertions] == [(2, 1, 3)]
+    assert [(i.after_seq, i.from_seq, i.to_seq) for i in result.insertions] == [(3, 1, 4)]
     assert_items_kept(mission, result)
+    positioned_in_frame_2 = replace(also_here, lat_deg=52.0, lon_deg=5.0)
+    with pytest.raises(MissionError, match=r"items\[2\]: a NAV_LOITER_TIME in frame 2 has no "
+                                           "latitude and longitude"):
+        route_mission_through(Mission((HOME, wp(0, 0), positioned_in_frame_2), home_seq0=True),
+                              PREPARED, FRAME)
 
 
 def test_a_waypoint_in_an_obstacle_is_named_with_its_seq_and_distance() -> None:

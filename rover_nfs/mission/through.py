@@ -405,12 +405,12 @@ class _Router:
             if command not in (Command.NAV_WAYPOINT, _LOITER_UNLIM, _LOITER_TURNS,
                                _LOITER_TIME):
                 continue
+            if item.lat_deg == 0.0 and item.lon_deg == 0.0:
+                continue  # sanitized to where the rover is, in any frame: it drives nowhere
             if not item.is_global:
                 raise MissionError(f"a {_short_name(command)} in frame {item.frame} has no "
                                    "latitude and longitude to route", field=f"items[{seq}]",
                                    value=item.frame)
-            if item.lat_deg == 0.0 and item.lon_deg == 0.0:
-                continue  # sanitized to where the rover is: it drives nowhere
             xy = positions[seq]
             radius_m = 0.0 if math.isnan(item.param3) else item.param3
             if command == _LOITER_TURNS:
