@@ -427,6 +427,12 @@ def test_cli_refusals(tmp_path: Path, capsys) -> None:
     assert main(["mission", "example:field", "--through", str(tmp_path / "none.waypoints"),
                  "-o", out]) == ExitCode.BAD_INPUT
     assert "none.waypoints" in capsys.readouterr().err
+    bad_jump = tmp_path / "bad-jump.waypoints"
+    bad_jump.write_text(source.read_text().replace("\t177\t1.0\t", "\t177\t9.0\t"))
+    assert main(["mission", "example:field", "--through", str(bad_jump), "-o", out]) == \
+        ExitCode.BAD_INPUT
+    assert (f"{bad_jump}: items[2]: DO_JUMP at seq 2 targets seq 9, which is not an item"
+            in capsys.readouterr().err)
     inside = _field_mission(tmp_path, [(90.0, 67.0)])  # in crate-1
     assert main(["mission", "example:field", "--through", str(inside), "-o", out]) == \
         ExitCode.NO_ROUTE

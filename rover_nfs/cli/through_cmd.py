@@ -19,6 +19,7 @@ from rover_nfs.mission import (
     map_to_fence,
     save_mission_file,
 )
+from rover_nfs.mission.errors import MissionError
 from rover_nfs.mission.files import FENCE_SUFFIXES
 from rover_nfs.mission.through import route_mission_through
 from rover_nfs.planning import prepare
@@ -58,7 +59,10 @@ def run_through(args: argparse.Namespace, *, parser: argparse.ArgumentParser) ->
     frame = map_frame(map_, args.map)
     source = load_mission_file(args.through)
     prepared = prepare(map_, args.clearance)
-    result = route_mission_through(source.mission, prepared, frame, planner=args.planner)
+    try:
+        result = route_mission_through(source.mission, prepared, frame, planner=args.planner)
+    except MissionError as error:  # a bad jump or frame: say which file holds it
+        raise error.with_source(args.through) from None
     fence = (map_to_fence(map_, clearance_m=args.clearance, frame=frame) if args.fence
              else source.fence)
     warnings = [*prepared.warnings, *result.warnings]
