@@ -57,6 +57,13 @@ and a leg whose speed a --visit file gives starts with a DO_CHANGE_SPEED where i
 Each -o FILE is written in the format its extension names: .waypoints or .txt (QGC WPL 110,
 for Mission Planner and MAVProxy), .plan (QGroundControl: mission, and with --fence the
 geofence) or .geojson (route, waypoints and fence, for a map viewer). Its folder must exist.
+
+With --through MISSION, the route is the one MISSION drives (a Mission Planner or
+QGroundControl mission): every item is kept, in order and unchanged, and NAV_WAYPOINTs are
+inserted where a leg, a DO_JUMP's leg or a loiter would come closer than --clearance to an
+obstacle; DO_JUMP targets are renumbered. An item, leg or loiter that cannot be kept clear is
+exit code 4, a mission file that cannot be read 3. For example:
+  rover-nfs mission field.geojson --through survey.waypoints --clearance 2 -o survey-clear.plan
 """
 
 EPILOG = """\
@@ -117,6 +124,11 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--fence", action="store_true",
                         help="also write the geofence (boundary and inflated obstacles) into "
                              "the .plan and .geojson files")
+    parser.add_argument("--through", metavar="MISSION",
+                        help="a mission file (.waypoints, .txt or .plan) to route around the "
+                             "map's obstacles instead of planning from START to GOAL: every "
+                             "item is kept, and waypoints are inserted where a leg comes "
+                             "closer than --clearance to an obstacle")
     parser.set_defaults(handler=functools.partial(run, parser=parser))
 
 
@@ -127,6 +139,10 @@ def run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
             f"argument --fence: a {' or '.join(sorted(set(suffixes)))} file holds no fence: add "
             f"an output that carries one ({' or '.join(FENCE_SUFFIXES)}, with -o FILE), or "
             "leave out --fence"))
+    if args.through is not None:
+        from rover_nfs.cli.through_cmd import run_through  # the whole of mission --through
+
+        return run_through(args, parser=parser)
     map_ = load_map_argument(args.map)
     frame = map_frame(map_, args.map)
     try:

@@ -1,0 +1,84 @@
+"""``rover-nfs mission MAP --through MISSION``: a mission the user already has, routed around
+the map's obstacles (:func:`rover_nfs.mission.through.route_mission_through`), and written as
+``mission`` writes its files."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from rover_nfs.cli.arguments import load_map_argument
+from rover_nfs.cli.exit_codes import ExitCode
+from rover_nfs.cli.plan_cmd import UsageError, usage_error
+from rover_nfs.cli.transfer_common import map_frame
+from rover_nfs.mission import (
+    Command,
+    Plan,
+    load_mission_file,
+    map_to_fence,
+    save_mission_file,
+)
+from rover_nfs.mission.errors import MissionError
+from rover_nfs.mission.files import FENCE_SUFFIXES
+from rover_nfs.mission.through import route_mission_through
+from rover_nfs.planning import prepare
+
+__all__ = ["check_through_options", "run_through"]
+
+#: The options that plan a route of their own or change the items, which --through excludes:
+#: (the argument's dest, the option, its value when not given).
+_EXCLUDED: tuple[tuple[str, str, object], ...] = (
+    ("goals", "--goal/--goal-latlon", None), ("start", "--start", None),
+    ("start_latlon", "--start-latlon", None), ("visit", "--visit", None),
+    ("order", "--order", "given"), ("return_to_start", "--return", False),
+    ("skip_unreachable", "--skip-unreachable", False), ("hold", "--hold", 0),
+    ("speed", "--speed", None), ("alt", "--alt", 0.0),
+)
+
+
+def check_through_options(args: argparse.Namespace) -> None:
+    """:class:`UsageError` for an option that ``--through`` excludes: the route comes from
+    the mission, whose items (speeds, holds, altitudes) are kept as they are; inserted
+    waypoints take the frame and altitude of the item their leg drives to."""
+    for dest, option, unset in _EXCLUDED:
+        value = getattr(args, dest, unset)
+        if value != unset and value != [] and value is not None:
+            raise UsageError(f"argument --through: not allowed with argument {option} (the "
+                             "mission gives the route and keeps its own items)")
+
+
+def run_through(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
+    """Route ``args.through`` on ``args.map``, print the summary and write every ``-o``
+    file."""
+    try:
+        check_through_options(args)
+    except UsageError as error:
+        return usage_error(parser, error)
+    map_ = load_map_argument(args.map)
+    frame = map_frame(map_, args.map)
+    source = load_mission_file(args.through)
+    prepared = prepare(map_, args.clearance)
+    try:
+        result = route_mission_through(source.mission, prepared, frame, planner=args.planner)
+    except MissionError as error:  # a bad jump or frame: say which file holds it
+        raise error.with_source(args.through) from None
+    fence = (map_to_fence(map_, clearance_m=args.clearance, frame=frame) if args.fence
+             else source.fence)
+    warnings = [*prepared.warnings, *result.warnings]
+    if source.rally is not None and source.rally.points and any(
+            item.command == Command.NAV_RETURN_TO_LAUNCH for item in source.mission.items):
+        warnings.append("the mission's rally points: an RTL drives to the nearest of them or "
+                        "home, and its leg is checked to home only")
+    for warning in warnings:
+        print(f"warning: {warning}", file=sys.stderr)
+    for line in result.summary_lines():
+        print(line)
+    out = Plan(result.mission, fence, source.rally)
+    for path in args.output:
+        save_mission_file(out, path)
+        also = ""
+        if fence is not None and Path(path).suffix.lower() in FENCE_SUFFIXES:
+            also = f", fence of {len(fence.polygons)} polygons"
+        print(f"wrote {path}: {len(result.mission)} mission items{also}")
+    return ExitCode.OK
