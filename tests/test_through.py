@@ -441,6 +441,18 @@ def test_cli_refusals(tmp_path: Path, capsys) -> None:
     assert not Path(out).exists()
 
 
+@pytest.mark.parametrize("options", [["--visit", "goals.csv"], ["--order", "shortest"],
+                                     ["--return"], ["--skip-unreachable"], ["--hold", "5"]])
+def test_cli_through_excludes_the_goal_options(options: list[str], tmp_path: Path,
+                                               capsys) -> None:
+    source = _field_mission(tmp_path, [(120.0, 4.0)])
+    out = tmp_path / "out.waypoints"
+    assert main(["mission", "example:field", "--through", str(source), *options,
+                 "-o", str(out)]) == ExitCode.USAGE
+    assert f"--through: not allowed with argument {options[0]}" in capsys.readouterr().err
+    assert not out.exists()
+
+
 FIELDS = [replace(random_field(12, seed=seed), origin=GeoOrigin(52.0, 5.0, 10.0))
           for seed in range(3)]
 FIELD_MAPS = [prepare(f, CLEARANCE_M) for f in FIELDS]
