@@ -1,7 +1,10 @@
 """Several goals, one route: :func:`plan_tour` plans the legs between consecutive goals.
 
-A tour starts at ``start`` and visits ``goals`` (local metres) in the order given, or with
-in an order of :data:`ORDERS`; with ``return_to_start`` it comes back to the start. Each leg
+A tour starts at ``start`` and visits ``goals`` (local metres) in the order given, or in
+the order of the shortest total length (``order="shortest"``: over the planned lengths of
+:func:`~rover_nfs.planning.leg_lengths.leg_lengths`, solved by
+:func:`~rover_nfs.planning.order.shortest_order`); with ``return_to_start`` it comes back to
+the start. Each leg
 is planned by :func:`~rover_nfs.planning.plan` on one prepared map, so every leg keeps the
 clearance and the whole route is what the legs are, joined at the goals.
 
@@ -18,11 +21,15 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
+
 from rover_nfs.errors import InputError, NoRouteError
 from rover_nfs.maps.model import Map
 from rover_nfs.maps.model import Point as XY
 from rover_nfs.planning.api import Planner, plan, point_or_map
 from rover_nfs.planning.clearance import DEFAULT_CLEARANCE_M
+from rover_nfs.planning.leg_lengths import leg_lengths
+from rover_nfs.planning.order import shortest_order
 from rover_nfs.planning.route import Route, TourTrace
 from rover_nfs.planning.scene import PreparedMap, prepare
 from rover_nfs.text import short_number
@@ -30,7 +37,7 @@ from rover_nfs.text import short_number
 __all__ = ["ORDERS", "Leg", "Tour", "UnreachableGoal", "plan_tour"]
 
 #: The visiting orders :func:`plan_tour` offers.
-ORDERS = ("given",)
+ORDERS = ("given", "shortest")
 
 
 @dataclass(frozen=True)
@@ -139,6 +146,20 @@ def _goal_name(index: int, count: int) -> str:
     return f"goal {index + 1} of {count}" if count > 1 else "goal"
 
 
+def _shortest_visits(prepared: PreparedMap, begin: XY, points: list[XY], indices: list[int],
+                     *, returns: bool) -> list[int]:
+    """``indices`` (of the goals at ``points``) in the order of the shortest tour from
+    ``begin``. Goals no route joins to the start come first, as given: the first leg then
+    names (or skips) each one, as the order given would, before any other is planned."""
+    lengths = leg_lengths(prepared, [begin, *points])
+    joined = np.isfinite(lengths[0, 1:])
+    cut_off = [i for i, ok in zip(indices, joined.tolist(), strict=True) if not ok]
+    rows = [0, *(1 + np.flatnonzero(joined)).tolist()]
+    linked = [indices[row - 1] for row in rows[1:]]
+    visit = shortest_order(lengths[np.ix_(rows, rows)], returns=returns)
+    return cut_off + [linked[k - 1] for k in visit[1:]]
+
+
 def plan_tour(
     map_: Map | PreparedMap,
     start: Sequence[float] | None = None,
@@ -154,7 +175,10 @@ def plan_tour(
     """Plan a route from ``start`` through every goal of ``goals`` (local metres).
 
     ``start`` defaults to the map's start, ``goals`` to the map's one goal. ``order``:
-    ``"given"`` visits them as given.
+    ``"given"`` visits them as given; ``"shortest"`` in the order of the shortest total
+    length (the lengths the exact planner gives; exact up to
+    :data:`~rover_nfs.planning.order.EXACT_MAX_GOALS` goals), then plans the legs in that
+    order as ``"given"`` does.
     ``planner``, ``clearance_m`` and ``fallback`` are :func:`~rover_nfs.planning.plan`'s.
 
     Raises
@@ -196,6 +220,9 @@ def plan_tour(
         reachable.append(i)
 
     visiting = list(reachable)
+    if order == "shortest" and len(visiting) > 1:
+        visiting = _shortest_visits(prepared, begin, [targets[i] for i in visiting], visiting,
+                                    returns=return_to_start)
 
     legs: list[Leg] = []
     here = begin
