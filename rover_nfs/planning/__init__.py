@@ -1,7 +1,7 @@
 """Planning: Next First Search, the exact visibility-graph planner, and the ``Route`` result.
 
-:func:`plan` is the one entry point (:func:`plan_tour` for several goals, with
-:func:`leg_lengths` and :func:`shortest_order` behind its ``order="shortest"``); :func:`prepare`
+:func:`plan` is the one entry point (:func:`plan_tour` for several goals; its
+``order="shortest"`` comes from :mod:`.leg_lengths` and :mod:`.order`); :func:`prepare`
 inflates and indexes a map once so that many queries can reuse it. They plan with
 :data:`DEFAULT_CLEARANCE_M` unless told otherwise, as every ``rover-nfs`` command and
 ``FieldRun`` do.
@@ -9,8 +9,6 @@ inflates and indexes a map once so that many queries can reuse it. They plan wit
 
 from rover_nfs.planning.api import Planner, plan
 from rover_nfs.planning.clearance import DEFAULT_CLEARANCE_M, check_clearance_m
-from rover_nfs.planning.leg_lengths import leg_lengths
-from rover_nfs.planning.order import shortest_order
 from rover_nfs.planning.route import (
     ExactTrace,
     NfsStep,
@@ -35,10 +33,8 @@ __all__ = [
     "TourTrace",
     "UnreachableGoal",
     "check_clearance_m",
-    "leg_lengths",
     "path_length_m",
     "plan",
     "plan_tour",
     "prepare",
-    "shortest_order",
 ]
