@@ -76,3 +76,19 @@ def test_aco_finds_a_valid_grid_path_and_is_seeded() -> None:
     steps = list(zip(first.cells, first.cells[1:], strict=False))
     assert all(max(abs(a[0] - b[0]), abs(a[1] - b[1])) == 1 for a, b in steps)
     assert aco.aco_path(grid, start, goal, params, seed=3) == first
+
+
+def test_tour_order_runs_against_ortools_on_small_sets(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    pytest.importorskip("ortools")
+    import tour_order
+
+    monkeypatch.setattr(tour_order, "QUICK_SIZES", (4, 16))
+    assert tour_order.main(["--quick", "--ortools-s", "0.2"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("machine: ")
+    rows = [line.split() for line in out.splitlines() if line.split()[:1] in (["4"], ["16"])]
+    assert [row[0] for row in rows] == ["4", "16"]
+    # Both orders' legs planned: two lengths per row, ours never far behind at these sizes.
+    assert all(float(row[3]) <= float(row[5]) * 1.01 for row in rows)

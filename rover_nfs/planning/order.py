@@ -17,7 +17,7 @@ order that visits every goal once: the end free, or back at the start with ``ret
   generator with a fixed seed and every search is bounded in moves: the same lengths give
   the same order on any machine, however loaded. The result is never longer than the
   nearest-neighbour tour (each step only shortens it) nor than the order given (the two are
-  compared at the end). On 200 goals it takes a second or two.
+  compared at the end). On 200 goals it takes one to three seconds.
 
 Why not a solver package: OR-Tools (Apache-2.0) is the benchmark's peer, too heavy for the
 core install, and its good results come from a time limit (guided local search stops on the
@@ -32,6 +32,8 @@ Pure: no I/O, no clock, no randomness but the fixed seed.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import numpy.typing as npt
 
@@ -45,7 +47,7 @@ IntArray = npt.NDArray[np.int64]
 #: Up to this many goals the order is exact (Held–Karp): 2^13 · 13 partial tours, a few MB.
 EXACT_MAX_GOALS = 13
 #: Kicks of the iterated local search (module docstring).
-KICKS = 50
+KICKS = 200
 #: The seed of the kicks: fixed, so that an order never depends on the run.
 _SEED = 0
 #: A move must shorten the tour by more than this share of it: rounding never loops.
@@ -217,10 +219,18 @@ def _best_two_opt(table: FloatArray, path: IntArray) -> tuple[float, int, int]:
     change = (table[before[:, None], last[None, :]] + table[first[:, None], after[None, :]]
               - table[before, first][:, None] - table[last, after][None, :])
     count = len(first)
-    change[np.tril_indices(count)] = np.inf
+    change[_lower_triangle(count)] = np.inf
     at = int(np.argmin(change))
     i, j = divmod(at, count)
     return float(change[i, j]), i + 1, j + 1
+
+
+@functools.lru_cache(maxsize=4)
+def _lower_triangle(count: int) -> tuple[IntArray, IntArray]:
+    """The positions (i, j ≤ i) of a count × count matrix: a tour's size is the same for
+    every move of its search."""
+    rows, columns = np.tril_indices(count)
+    return rows, columns
 
 
 def _best_or_opt(table: FloatArray, path: IntArray) -> tuple[float, int, int, int, bool]:
@@ -234,20 +244,19 @@ def _best_or_opt(table: FloatArray, path: IntArray) -> tuple[float, int, int, in
     # Lengths from every node to each edge's ends, in path order (the table is symmetric):
     # each stretch then reads whole rows.
     to_left, to_right = table[:, left], table[:, right]
-    gaps = np.arange(len(left))
     for size in range(1, min(_OR_OPT_LONGEST, goals - 1) + 1):
         starts = np.arange(1, goals - size + 2)
         head, tail = path[starts], path[starts + size - 1]
         before, after = path[starts - 1], path[starts + size]
         saved = table[before, head] + table[tail, after] - table[before, after]
         # The edges next to the stretch or in it are no place to put it.
-        beside = ((gaps[None, :] >= starts[:, None] - 1)
-                  & (gaps[None, :] <= starts[:, None] + size - 1))
+        rows = np.arange(len(starts))[:, None]
+        beside = starts[:, None] - 1 + np.arange(size + 1)[None, :]
         for flip in (False, True):
             first, last = (tail, head) if flip else (head, tail)
             change = (to_left[first] + to_right[last] - gap_length[None, :]
                       - saved[:, None])
-            change[beside] = np.inf
+            change[rows, beside] = np.inf
             at = int(np.argmin(change))
             r, gap = divmod(at, change.shape[1])
             if change[r, gap] < best[0]:
