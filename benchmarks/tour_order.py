@@ -8,7 +8,8 @@ On ``example:field`` (30 obstacles, clearance 1 m), from the map's start through
 first solution by PATH_CHEAPEST_ARC, then its guided local search until a time limit,
 ``--ortools-s``, 5 s by default). Each order's legs are then planned by the exact planner,
 in that order, and the table gives their total length. Times: ours is the lengths plus the
-order; OR-Tools' is its solve alone (it runs until its limit). Then, unless ``--quick``, a big
+order; OR-Tools' is its solve alone (it runs until its limit). Then the whole
+``plan_tour(order="shortest")`` through the largest set, and, unless ``--quick``, a big
 map: an orchard of 1,558 trees with 20 goals, where the lengths come leg by leg from NFS.
 
     pip install -e '.[bench]' && python benchmarks/tour_order.py
@@ -123,6 +124,10 @@ def run(sizes: tuple[int, ...], limit_s: float) -> int:
               f"{solved - ordered:>10.2f} {theirs_m:>10.1f} {share * 100:>+15.2f}%", flush=True)
     print("every size within 1% of OR-Tools' length" if not missed
           else f"{missed} sizes more than 1% longer than OR-Tools'")
+    began = time.perf_counter()
+    tour = plan_tour(prepared, start, goals, order="shortest")
+    print(f"plan_tour(order=\"shortest\") through the {count} goals, legs by nfs: "
+          f"{time.perf_counter() - began:.2f} s, {tour.length_m:.1f} m")
     return 0
 
 

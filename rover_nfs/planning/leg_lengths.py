@@ -18,15 +18,17 @@ with the arithmetic of :class:`~rover_nfs.geometry.SegmentIndex`'s own convex te
 are not convex go to that index edge by edge, as they do in a search); on a boundary that is
 not convex, the edges are tested inside it in one GEOS call. Then Dijkstra from each point
 (:func:`scipy.sparse.csgraph.dijkstra`) gives its length to all the others at once. On
-``example:field`` (120 corners) with 200 goals that is about a second.
+``example:field`` (120 corners) with 200 goals that takes 0.05 s
+(``benchmarks/tour_order.py``).
 
 A big map (more than :data:`MAX_GRAPH_NODES` corners and points together: an orchard of
 thousands of trees has tens of thousands of corners) would make the graph's edges, about the
 square of its nodes, too many to test or to hold; and the exact planner pair by pair, though
-bounded by NFS's route, takes about 0.7 s a pair across an orchard of 1,558 trees (145 s for
-20 goals). There the lengths are NFS's routes' instead, planned pair by pair (once per pair:
-the lengths are the same both ways), 2.4 s for those 20 goals: routes that exist, within a
-fraction of a percent of the shortest (``benchmarks/planning.py``), time in proportion to the
+bounded by NFS's route, took 145 s for the 210 pairs of 20 goals across
+``orchard(40, 40, seed=0)`` (1,558 trees). There the lengths are NFS's routes' instead,
+planned pair by pair (once per pair: the lengths are the same both ways), 2–4 s for those 20
+goals (``benchmarks/tour_order.py``): routes that exist, within a fraction of a percent of the
+shortest (``benchmarks/planning.py``), time in proportion to the
 pairs and memory that of one query. A point NFS plans no leg from (in its view it lies inside
 the hull of obstacles merged around it) gets one exact leg to its nearest point, and a pair
 without a leg of its own the shortest chain of legs through the others (Floyd–Warshall,
@@ -62,8 +64,9 @@ IntArray = npt.NDArray[np.int64]
 BoolArray = npt.NDArray[np.bool_]
 
 #: Up to this many nodes (the scene's corners and the distinct points together) the lengths
-#: come from one visibility graph; beyond, pair by pair (module docstring). At this size the
-#: graph has a few hundred thousand candidate edges (a few seconds to test, tens of MB).
+#: come from one visibility graph; beyond, pair by pair (module docstring). The graph's cost
+#: grows with the square of its nodes: 4,606 (``orchard(20, 20, seed=0)`` and 20 goals) took
+#: 1.5 s and 41 MB at most; 10,267 (a 30 × 30 orchard) 11 s and 186 MB.
 MAX_GRAPH_NODES = 5_000
 
 #: Rows of the pair table worked on at once (the candidate test makes a few arrays of

@@ -4,9 +4,8 @@ A tour starts at ``start`` and visits ``goals`` (local metres) in the order give
 the order of the shortest total length (``order="shortest"``: over the planned lengths of
 :func:`~rover_nfs.planning.leg_lengths.leg_lengths`, solved by
 :func:`~rover_nfs.planning.order.shortest_order`); with ``return_to_start`` it comes back to
-the start. Each leg
-is planned by :func:`~rover_nfs.planning.plan` on one prepared map, so every leg keeps the
-clearance and the whole route is what the legs are, joined at the goals.
+the start. Each leg is planned by :func:`~rover_nfs.planning.plan` on one prepared map, so
+every leg keeps the clearance and the whole route is what the legs are, joined at the goals.
 
 A goal that cannot be reached (inside an obstacle, outside the boundary, walled in) is an
 error naming it by its number (1 for the first given) and position; with
@@ -176,7 +175,8 @@ def plan_tour(
 
     ``start`` defaults to the map's start, ``goals`` to the map's one goal. ``order``:
     ``"given"`` visits them as given; ``"shortest"`` in the order of the shortest total
-    length (the lengths the exact planner gives; exact up to
+    length (over the exact planner's lengths, or NFS's on a map too big for them, as
+    :func:`~rover_nfs.planning.leg_lengths.leg_lengths` says; every order is considered up to
     :data:`~rover_nfs.planning.order.EXACT_MAX_GOALS` goals), then plans the legs in that
     order as ``"given"`` does.
     ``planner``, ``clearance_m`` and ``fallback`` are :func:`~rover_nfs.planning.plan`'s.
