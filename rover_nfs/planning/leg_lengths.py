@@ -65,12 +65,12 @@ BoolArray = npt.NDArray[np.bool_]
 
 #: Up to this many nodes (the scene's corners and the distinct points together) the lengths
 #: come from one visibility graph; beyond, pair by pair (module docstring). The graph's cost
-#: grows with the square of its nodes: 4,606 (``orchard(20, 20, seed=0)`` and 20 goals) took
-#: 1.5 s and 41 MB at most; 10,267 (a 30 × 30 orchard) 11 s and 186 MB.
+#: grows with the square of its nodes: 4,607 (``orchard(20, 20, seed=0)``, a start and 20
+#: goals) took 1.5 s and 41 MB at most; 10,268 (a 30 × 30 orchard) 11 s and 186 MB.
 MAX_GRAPH_NODES = 5_000
 
 #: Rows of the pair table worked on at once (the candidate test makes a few arrays of
-#: rows × nodes floats: at 3,000 nodes, 64 rows are about 1.5 MB each).
+#: rows × nodes floats: at 5,000 nodes, 64 rows are 2.6 MB each).
 _BLOCK_ROWS = 64
 
 

@@ -152,7 +152,7 @@ def _local_search(lengths: FloatArray, *, returns: bool) -> tuple[int, ...]:
     kicks = np.random.default_rng(_SEED)
     goals = n - 1
     for _ in range(KICKS if goals >= 4 else 0):
-        # Three cuts among positions 1..goals + 1 (the end node stays last).
+        # Three cuts among the goals' positions 1..goals (the start and the end node stay).
         cuts = np.sort(kicks.choice(np.arange(1, goals + 1), size=3, replace=False))
         a, b, c = (int(x) for x in cuts)
         kicked = np.concatenate([best[:a], best[b:c], best[a:b], best[c:]])
