@@ -1,6 +1,7 @@
 """Planning: Next First Search, the exact visibility-graph planner, and the ``Route`` result.
 
-:func:`plan` is the one entry point (:func:`plan_tour` for several goals); :func:`prepare`
+:func:`plan` is the one entry point (:func:`plan_tour` for several goals; its
+``order="shortest"`` comes from :mod:`.leg_lengths` and :mod:`.order`); :func:`prepare`
 inflates and indexes a map once so that many queries can reuse it. They plan with
 :data:`DEFAULT_CLEARANCE_M` unless told otherwise, as every ``rover-nfs`` command and
 ``FieldRun`` do.
