@@ -268,3 +268,24 @@ def test_an_unknown_order_is_a_usage_error(capsys) -> None:
     assert main(["plan", "example:field", "--goal", "40,20", "--goal", "20,100", "--order",
                  "nearest"]) == ExitCode.USAGE
     assert "invalid choice: 'nearest'" in capsys.readouterr().err
+
+
+def test_order_shortest_visits_every_goal_once_no_longer_than_as_given(capsys) -> None:
+    goals = ["--goal", "100,100", "--goal", "10,90", "--goal", "60,60", "--goal", "100,10"]
+    given = run_json(capsys, *goals)
+    shortest = run_json(capsys, *goals, "--order", "shortest")
+    assert sorted(shortest["order"]) == [1, 2, 3, 4]
+    assert [leg["goal"] for leg in shortest["legs"]] == shortest["order"]
+    assert shortest["length_m"] <= given["length_m"]
+    # Every order of four goals from the start, by the same planner's legs: none shorter.
+    from itertools import permutations
+
+    from rover_nfs import plan
+
+    points = {0: (4.0, 4.0), 1: (100.0, 100.0), 2: (10.0, 90.0), 3: (60.0, 60.0),
+              4: (100.0, 10.0)}
+    legs = {(a, b): plan(FIELD, points[a], points[b], planner="exact").length_m
+            for a in points for b in points if a != b and b != 0}
+    best = min(sum(legs[a, b] for a, b in zip((0, *order), order, strict=False))
+               for order in permutations([1, 2, 3, 4]))
+    assert shortest["length_m"] == pytest.approx(best, rel=1e-3)
