@@ -19,7 +19,14 @@ from rover_nfs.cli.arguments import (
     speed_m_s,
 )
 from rover_nfs.cli.exit_codes import ExitCode, exit_code_for
-from rover_nfs.cli.goals import GoalUsageError, add_goal_arguments, goals_in_metres
+from rover_nfs.cli.goals import (
+    GoalUsageError,
+    PlacedGoal,
+    TourRequest,
+    add_goal_arguments,
+    add_tour_arguments,
+    tour_request,
+)
 from rover_nfs.cli.output import say
 from rover_nfs.cli.transfer_common import (
     ProgressBars,
@@ -38,8 +45,10 @@ from rover_nfs.run.field import ACTION_CHOICES, FieldRun
 from rover_nfs.run.position import describe_xy
 from rover_nfs.run.progress import format_progress
 from rover_nfs.run.record import RunRecord
+from rover_nfs.run.record.resume import RemainingGoals, read_remaining
 from rover_nfs.run.sequencer import (
     Event,
+    GoalReached,
     MissionComplete,
     RunConfig,
     RunFailed,
@@ -55,6 +64,16 @@ mission (and with --fence the map as a geofence), verify it by read-back, wait u
 vehicle is ready, set the mission's first item as current (a finished or interrupted run
 leaves the vehicle at another), arm, switch to AUTO, confirm from the vehicle's reports that
 it drives the new mission, and follow it to the goal with a progress line.
+
+Several goals (--goal and --goal-latlon, repeated and mixed, in the order given) are one
+mission: the legs between them are planned from where the rover stands, with --return back to
+the start and --hold S seconds at each goal (--skip-unreachable drops a goal that cannot be
+reached, with a warning). The progress line shows the goal being driven to (goal 2/3); each
+goal reached is printed (time and position) and kept in the record, and a hold at a goal is no
+stall. A run that did not reach every goal says which it reached; --resume RECORD continues
+with the goals that run did not reach, in its order, with its hold, return and speeds, from
+where the rover stands now (refused, exit code 3, when RECORD is no run record, its map is not
+this one, or every goal was reached).
 
 The route is planned with --clearance plus the vehicle's WP_RADIUS: Rover turns for the next
 waypoint once within WP_RADIUS of a corner and so cuts it by up to that much; the track it
@@ -101,6 +120,9 @@ exit codes:
 
 examples:
   rover-nfs run field.json --connect tcp:127.0.0.1:5760 --goal 120,40 --clearance 1.5
+  rover-nfs run field.json --connect tcp:127.0.0.1:5760 --goal 40,10 --goal 120,40 \
+      --goal 60,80 --hold 10 --return
+  rover-nfs run field.json --connect tcp:127.0.0.1:5760 --resume runs/20261222-101500
   rover-nfs run field.json --connect /dev/ttyUSB0,57600 --goal-latlon -35.3621,149.1662 --fence \
       --fence-action hold
 """
@@ -184,6 +206,11 @@ def register(subparsers: Any) -> None:
     )
     parser.add_argument("map", metavar="MAP", help="map file, or example:paper / example:field")
     add_goal_arguments(parser)
+    add_tour_arguments(parser)
+    parser.add_argument("--resume", metavar="RECORD",
+                        help="continue the run recorded in RECORD (its record folder) with the "
+                             "goals it did not reach, in its order, with its --hold, --return "
+                             "and speeds, from where the rover is now (no goal options then)")
     start = parser.add_mutually_exclusive_group()
     start.add_argument("--start", type=point_xy, metavar="X,Y",
                        help="start in metres (default: where the vehicle is); it must be "
@@ -209,31 +236,64 @@ def register(subparsers: Any) -> None:
 class ProgressLine:
     """The progress display: one line, redrawn in place on a terminal, every 5 s otherwise."""
 
-    def __init__(self, *, quiet: bool, clock: Callable[[], float]) -> None:
+    def __init__(self, *, quiet: bool, clock: Callable[[], float],
+                 goal_number: Callable[[int], int] = lambda visit: visit) -> None:
         self.quiet = quiet
         self.clock = clock  # the link's: the one the run's times are in
+        #: The goal's number as the user knows it, by its place in the visiting order.
+        self.goal_number = goal_number
         self.tty = sys.stdout.isatty()
         self._last_print_s = -math.inf
+        self.driving_since_s: float | None = None
 
     def event(self, event: Event) -> None:
         if self.quiet and not isinstance(event, (MissionComplete, Stopped, RunFailed)):
             return  # quiet: no progress, but the verdict
+        if isinstance(event, GoalReached) and event.goals == 1:
+            return  # the end says it
         self.clear()
-        print(str(event), flush=True)
+        print(self.describe(event), flush=True)
+
+    def describe(self, event: Event) -> str:
+        """The event in words; a goal with when (into the drive) and where it was reached."""
+        if not isinstance(event, GoalReached):
+            return str(event)
+        when = ""
+        if self.driving_since_s is not None:
+            minutes, seconds = divmod(int(max(event.time_s - self.driving_since_s, 0.0)), 60)
+            when = f" at {minutes:02d}:{seconds:02d}"
+        where = ""
+        if event.position_xy is not None and event.distance_m is not None:
+            where = (f", rover at {describe_xy(event.position_xy)} m, {event.distance_m:.1f} m "
+                     "from it")
+        number = self.goal_number(event.number)
+        visit = f" ({event.number}/{event.goals})" if number != event.number else ""
+        hold = f"; holding {event.hold_s:g} s" if event.hold_s > 0 else ""
+        return (f"goal {number}/{event.goals}{visit} reached{when}{where} ({event.how}){hold}"
+                if not visit else
+                f"goal {number} reached, {event.number}/{event.goals} of this run{when}{where} "
+                f"({event.how}){hold}")
 
     def tick(self, sequencer: RunSequencer) -> None:
+        self.driving_since_s = sequencer.driving_since_s
         if self.quiet or sequencer.driving_since_s is None or sequencer.finished:
             return
         now_s = self.clock()
         if now_s - self._last_print_s < (0.2 if self.tty else 5.0):
             return
         self._last_print_s = now_s
+        phase = sequencer.phase.value
+        hold = sequencer.goals.hold if sequencer.goals is not None else None
+        if hold is not None:
+            phase = f"holding {hold[1]:g} s at goal {self.goal_number(hold[0])}"
+        goal = sequencer.goal_number
         line = format_progress(waypoint=sequencer.waypoint_number,
                                waypoints=sequencer.waypoint_count,
                                left_m=sequencer.distance_left_m,
                                speed_m_s=sequencer.state.speed_m_s,
                                elapsed_s=now_s - sequencer.driving_since_s,
-                               phase=sequencer.phase.value)
+                               phase=phase, goals=sequencer.goal_count,
+                               goal=goal if goal is not None else sequencer.goal_count)
         if self.tty:
             print("\r" + line, end="", flush=True)
         else:
@@ -254,21 +314,49 @@ def _start(args: argparse.Namespace, run: FieldRun) -> tuple[float, float] | Non
     return point
 
 
-def _goal(args: argparse.Namespace, run: FieldRun) -> tuple[float, float] | None:
-    """The goal ``--goal`` or ``--goal-latlon`` gives (``None``: the map's)."""
+def _tour(args: argparse.Namespace, map_: Map) -> TourRequest:
+    """The goals (``--goal``, ``--goal-latlon``, none: the map's) and how to visit them."""
     try:
-        placed = goals_in_metres(args.goals, run.map, map_source=args.map)
+        return tour_request(args, map_, map_source=args.map)
     except GoalUsageError as error:
         raise InputError(str(error), field="goal") from None
-    if len(placed) > 1:
-        raise InputError("several goals are driven by FieldRun.plan(goals=...)",
-                         field="--goal", value=len(placed))
-    return placed[0].xy if placed else None
+
+
+def _resumed_tour(args: argparse.Namespace, remaining: RemainingGoals) -> TourRequest:
+    """The goals a record's run left, as the goal options would give them (refused alongside
+    goal or tour options: the record says what they were)."""
+    given = [name for name, asked in (
+        ("--goal/--goal-latlon", bool(args.goals)), ("--return", args.return_to_start),
+        ("--hold", args.hold != 0), ("--skip-unreachable", args.skip_unreachable),
+        ("--visit", getattr(args, "visit", None) is not None),
+        ("--order", getattr(args, "order", "given") not in (None, "given"))) if asked]
+    if given:
+        raise InputError(f"--resume continues the goals, order, hold and way back of the run "
+                         f"it resumes: drop {', '.join(given)}", field="--resume",
+                         value=args.resume)
+    goals = tuple(PlacedGoal(goal.xy, f"goal {goal.number}") for goal in remaining.goals)
+    return TourRequest(goals=goals, returns=remaining.returns,
+                       skip_unreachable=remaining.skip_unreachable, hold_s=remaining.hold_s,
+                       leg_speeds_m_s=tuple(goal.speed_m_s for goal in remaining.goals))
+
+
+def _check_same_map(record: RunRecord, remaining: RemainingGoals, map_source: str) -> None:
+    if remaining.map_sha256 is not None and remaining.map_sha256 == record.map_sha256:
+        return
+    raise InputError(
+        f"the run in {remaining.record} drove another map (SHA-256 "
+        f"{remaining.map_sha256 or 'not recorded'}; {map_source} is "
+        f"{record.map_sha256 or 'not known'}): its goals belong to that map",
+        source=str(remaining.record / "summary.json"), field="map.sha256")
 
 
 def execute(run: FieldRun, args: argparse.Namespace, *, record: RunRecord,
-            start: tuple[float, float] | None, goal: tuple[float, float] | None) -> int:
+            start: tuple[float, float] | None, goal: tuple[float, float] | None = None,
+            tour: TourRequest | None = None, summary: dict[str, Any] | None = None) -> int:
     """Plan, upload, start, follow and record: what ``run`` and ``demo`` both do.
+
+    ``tour``: the goals and how to visit them (default: ``goal``, or the map's goal);
+    ``summary``: more fields for ``summary.json``.
 
     ``record`` is written as the run goes and finished whatever the end: from the run's
     result, or, when anything raised (Ctrl-C twice, a lost link, a bug), from the exception,
@@ -278,7 +366,7 @@ def execute(run: FieldRun, args: argparse.Namespace, *, record: RunRecord,
     run.force, run.keep_params = args.force, args.keep_params
     run.fence_action, run.failsafe_action = args.fence_action, args.failsafe_action
     try:
-        result = _plan_upload_follow(run, args, record, start=start, goal=goal)
+        result = _plan_upload_follow(run, args, record, start=start, goal=goal, tour=tour)
     except BaseException as error:
         try:
             run.close()  # the vehicle held first, if the run may have left it driving
@@ -287,7 +375,8 @@ def execute(run: FieldRun, args: argparse.Namespace, *, record: RunRecord,
             # The record says how that went. It is finished part by part, each guarded;
             # should it fail all the same, the run's own exception is the one that goes on.
             with contextlib.suppress(Exception):
-                _finish_record(run, record, error=error, exit_code=_exit_code_of(error))
+                _finish_record(run, record, error=error, exit_code=_exit_code_of(error),
+                               extra=summary)
         raise
     if run.param_changes.changes:
         with shielded():
@@ -297,11 +386,15 @@ def execute(run: FieldRun, args: argparse.Namespace, *, record: RunRecord,
         say(f"note: {run.safety.while_link_lost()}")
     code = (ExitCode.OK if result.outcome == "complete"
             else exit_code_for(result.kind, result.stop_cause))
-    _finish_record(run, record, result=result, exit_code=code)
+    _finish_record(run, record, result=result, exit_code=code, extra=summary)
+    if result.goal_count > 1 and result.outcome != "complete":
+        say(_goals_said(run, result), on_stdout=True)
     if result.outcome == "complete" and not run.already_at_goal:
         waypoints = len(run.route.points) - 1 if run.route is not None else 0
         plural = "s" if waypoints != 1 else ""
-        line = f"done: goal reached, {waypoints} waypoint{plural} in {result.driving_s or 0:.1f} s"
+        goals = f"{result.goal_count} goals" if result.goal_count > 1 else "goal"
+        line = (f"done: {goals} reached, {waypoints} waypoint{plural} in "
+                f"{result.driving_s or 0:.1f} s")
         seqs = set(run.mission_route.waypoint_seqs) if run.mission_route is not None else set()
         reported = len(seqs.intersection(result.reached))
         if reported < waypoints:
@@ -309,6 +402,19 @@ def execute(run: FieldRun, args: argparse.Namespace, *, record: RunRecord,
                      f"the link; the end was seen because {result.how})")
         say(line, on_stdout=True)  # the run's verdict stands, whoever still reads it
     return code
+
+
+def _goals_said(run: FieldRun, result: RunResult) -> str:
+    """Which goals a run that did not complete reached, and which not, by their numbers."""
+    count = result.goal_count
+    reached = [run.goal_number(event.number) for event in result.goals]
+    missed = [run.goal_number(visit) for visit in range(len(result.goals) + 1, count + 1)]
+    said = ", ".join(map(str, reached)) if reached else "none"
+    line = f"goals reached: {said} of {count}"
+    if missed:
+        line += f"; not reached: {', '.join(map(str, missed))}"
+        line += f" (continue with --resume {run.record.directory})" if run.record else ""
+    return line
 
 
 def _say_restored(run: FieldRun) -> None:
@@ -324,11 +430,17 @@ def _say_restored(run: FieldRun) -> None:
 
 
 def _plan_upload_follow(run: FieldRun, args: argparse.Namespace, record: RunRecord, *,
-                        start: tuple[float, float] | None,
-                        goal: tuple[float, float] | None) -> RunResult:
+                        start: tuple[float, float] | None, goal: tuple[float, float] | None,
+                        tour: TourRequest | None) -> RunResult:
     quiet = getattr(args, "quiet", False)
     allowance = run.corner_allowance(wp_radius_m=args.wp_radius)
-    route = run.plan(start=start, goal=goal)
+    if tour is None:
+        route = run.plan(start=start, goal=goal)
+    else:
+        speeds = tour.leg_speeds_m_s if any(v is not None for v in tour.leg_speeds_m_s) else None
+        route = run.plan(start=start, goals=tour.points, return_to_start=tour.returns,
+                         skip_unreachable=tour.skip_unreachable, order=tour.order,
+                         hold_s=tour.hold_s, leg_speeds_m_s=speeds)
     record.save_plan(run)
     for warning in run.warnings:
         print(f"warning: {warning}", file=sys.stderr)
@@ -337,15 +449,27 @@ def _plan_upload_follow(run: FieldRun, args: argparse.Namespace, record: RunReco
         print(f"vehicle at {fix.describe()}, "
               f"{describe_xy(route.points[0])} m on the map")
     waypoints = len(route.points) - 1
-    print(f"route: {waypoints} waypoint{'s' if waypoints != 1 else ''} "
-          f"({len(route.points) - 2} corners), {route.length_m:.1f} m ({route.planner}), "
-          f"planned with {run.planning_clearance_m:g} m = clearance {run.clearance_m:g} m "
-          f"+ WP_RADIUS {allowance.wp_radius_m:g} m")
+    planned = (f"planned with {run.planning_clearance_m:g} m = clearance {run.clearance_m:g} m "
+               f"+ WP_RADIUS {allowance.wp_radius_m:g} m")
+    legs = run.tour.legs if run.tour is not None else ()
+    if len(legs) > 1:
+        goals = len(run.tour.order) if run.tour is not None else 1
+        hold = f", holding {run.hold_s} s at each goal" if run.hold_s else ""
+        print(f"route: {goals} goal{'s' if goals != 1 else ''}, {waypoints} waypoints, "
+              f"{route.length_m:.1f} m ({route.planner}){hold}, {planned}")
+        for line in _leg_lines(run):
+            print(line)
+    else:
+        print(f"route: {waypoints} waypoint{'s' if waypoints != 1 else ''} "
+              f"({len(route.points) - 2} corners), {route.length_m:.1f} m ({route.planner}), "
+              f"{planned}")
     for line in run.run_safety.describe():
         print(line)
     if run.already_at_goal:
-        reason = (f"already at the goal: {run.goal_distance_m:.1f} m from it, within WP_RADIUS "
-                  f"{run.acceptance_radius_m:g} m")
+        several = len(legs) > 1
+        reason = (f"already at {'every' if several else 'the'} goal: "
+                  f"{run.goal_distance_m:.1f} m from {'the farthest' if several else 'it'}, "
+                  f"within WP_RADIUS {run.acceptance_radius_m:g} m")
         print(f"{reason}; nothing to drive (not uploaded, not armed)")
         return RunResult("complete", None, reason, 0.0)
     for warning in run.check_safety():
@@ -355,11 +479,28 @@ def _plan_upload_follow(run: FieldRun, args: argparse.Namespace, record: RunReco
     record.save_uploads(run)
     for report in reports:
         print(f"upload: {report.summary}")
-    display = ProgressLine(quiet=quiet, clock=run.link.clock)
+    display = ProgressLine(quiet=quiet, clock=run.link.clock, goal_number=run.goal_number)
     record.begin_track()
     result: RunResult = run.start(on_event=display.event, on_tick=display.tick)
     display.clear()
     return result
+
+
+def _leg_lines(run: FieldRun) -> list[str]:
+    """One line per leg: ``  leg 2: goal 3 at (120, 40), 4 waypoints, 141.2 m``."""
+    assert run.tour is not None
+    lines = []
+    visit = 0
+    for number, leg in enumerate(run.tour.legs, start=1):
+        points = len(leg.route.points) - 1
+        if leg.goal_index is None:
+            to = "back to the start"
+        else:
+            visit += 1
+            to = f"goal {run.goal_number(visit)} at {describe_xy(leg.goal)}"
+        lines.append(f"  leg {number}: {to}, {points} waypoint{'s' if points != 1 else ''}, "
+                     f"{leg.length_m:.1f} m")
+    return lines
 
 
 def _exit_code_of(error: BaseException) -> ExitCode | None:
@@ -372,10 +513,11 @@ def _exit_code_of(error: BaseException) -> ExitCode | None:
 
 
 def _finish_record(run: FieldRun, record: RunRecord, *, result: RunResult | None = None,
-                   error: BaseException | None = None, exit_code: int | None = None) -> None:
+                   error: BaseException | None = None, exit_code: int | None = None,
+                   extra: dict[str, Any] | None = None) -> None:
     """Finish the record and say where it is; output that can no longer be written (a closed
     stdout) is dropped, as the record matters more."""
-    paths = record.finish(run, result=result, error=error, exit_code=exit_code)
+    paths = record.finish(run, result=result, error=error, exit_code=exit_code, extra=extra)
     shown = [name for name in ("summary.json", "route.png", "track.csv", "track.gpx",
                                "telemetry.tlog") if record.directory / name in paths.values()]
     # A closed output (Interrupted) is a stop the run has already handled, or will.
@@ -400,15 +542,25 @@ def run(args: argparse.Namespace) -> int:
     if map_.origin is None:
         raise MapError("the map has no geographic origin, so it cannot be driven: add "
                        "\"origin\" (lat_deg, lon_deg, alt_m)", source=args.map, field="origin")
+    remaining = read_remaining(args.resume) if args.resume else None
+    tour = _resumed_tour(args, remaining) if remaining is not None else _tour(args, map_)
     record = open_record(args, map_)
     try:
+        if remaining is not None:
+            _check_same_map(record, remaining, args.map)
         link = open_link(args)
     except BaseException:
         record.abandon()  # nothing happened on any vehicle: no record of it
         raise
+    extra = {} if remaining is None else {"resumes": str(remaining.record)}
     with FieldRun(link, map_, clearance_m=args.clearance, planner=args.planner,
                   speed_m_s=args.speed, fence=args.fence,
                   run_config=run_config(args), transfer=args.transfer) as field_run:
         record.attach(field_run)
-        return execute(field_run, args, record=record,
-                       start=_start(args, field_run), goal=_goal(args, field_run))
+        if remaining is not None:
+            field_run.goal_numbers = tuple(goal.number for goal in remaining.goals)
+            reached = ", ".join(map(str, remaining.reached)) or "none"
+            left = ", ".join(str(goal.number) for goal in remaining.goals)
+            print(f"resuming {remaining.record}: goals left {left} (reached there: {reached})")
+        return execute(field_run, args, record=record, start=_start(args, field_run),
+                       tour=tour, summary=extra)

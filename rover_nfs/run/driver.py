@@ -21,6 +21,7 @@ from rover_nfs.geodesy import LocalFrame
 from rover_nfs.interrupts import StopCause, cause_of
 from rover_nfs.link import VehicleLink
 from rover_nfs.link.loop import drive
+from rover_nfs.run.goals import GoalReached
 from rover_nfs.run.record.track import TrackPoint
 from rover_nfs.run.sequencer import (
     Event,
@@ -44,7 +45,8 @@ class RunResult:
     (``None``: the run ended before AUTO); ``reason`` says why it stopped or failed (or why
     nothing was driven); ``how`` which of the vehicle's signals showed a complete mission;
     ``reached`` the items the vehicle reported reached (some may have been lost on the radio);
-    ``track`` the driven positions.
+    ``track`` the driven positions; ``goals`` the goals reached, in visiting order, of
+    ``goal_count``.
     """
 
     outcome: str
@@ -57,6 +59,10 @@ class RunResult:
     how: str | None = None
     #: What asked the run to stop (Ctrl-C, SIGTERM, SIGHUP, a closed output), if anything did.
     stop_cause: StopCause | None = None
+    goals: list[GoalReached] = field(default_factory=list)
+    goal_count: int = 1
+    #: When the run began driving (AUTO confirmed), on the link's clock (``None``: never).
+    driving_since_s: float | None = None
 
     def __repr__(self) -> str:
         parts = [f"outcome={self.outcome!r}"]
@@ -69,6 +75,8 @@ class RunResult:
         if self.driving_s is not None:
             parts.append(f"driving_s={self.driving_s:.1f}")
         parts += [f"reached={self.reached}", f"track=<{len(self.track)} points>"]
+        if self.goal_count > 1:
+            parts.append(f"goals={len(self.goals)}/{self.goal_count}")
         if self.holding:
             parts.append("holding=True")
         if self.stop_cause is not None:
@@ -78,7 +86,8 @@ class RunResult:
     def __str__(self) -> str:
         if self.outcome == "complete":
             took = f" in {self.driving_s:.1f} s" if self.driving_s else ""
-            return f"complete: goal reached{took} ({self.how or self.reason})"
+            goals = f"{self.goal_count} goals" if self.goal_count > 1 else "goal"
+            return f"complete: {goals} reached{took} ({self.how or self.reason})"
         kind = f" ({self.kind.value})" if self.kind is not None else ""
         return f"{self.outcome}{kind}: {self.reason}"
 
@@ -134,20 +143,27 @@ def run_sequencer(
         ended_s = link.clock()
         event(RunFailed(reason, ErrorKind.LINK, ended_s))
         return RunResult("failed", ErrorKind.LINK, reason, _driving_s(sequencer, ended_s), track,
-                         list(sequencer.state.reached_seqs))
+                         list(sequencer.state.reached_seqs), **_goals_of(sequencer))
     stop_cause = cause_of(interrupt) if interrupt is not None else None
     reached = list(sequencer.state.reached_seqs)
+    goals = _goals_of(sequencer)
     last = ended[-1] if ended else sequencer.failure
     if isinstance(last, MissionComplete):
         return RunResult("complete", None, None, last.driving_s, track, reached, how=last.how,
-                         stop_cause=stop_cause)
+                         stop_cause=stop_cause, **goals)
     driving_s = _driving_s(sequencer, None if last is None else last.time_s)
     if isinstance(last, Stopped):
         return RunResult("stopped", ErrorKind.INTERRUPTED, last.reason, driving_s, track,
-                         reached, holding=True, stop_cause=stop_cause)
+                         reached, holding=True, stop_cause=stop_cause, **goals)
     assert isinstance(last, RunFailed)  # a finished sequencer ended one of three ways
     return RunResult("failed", last.kind, last.reason, driving_s, track, reached,
-                     holding=last.holding, stop_cause=stop_cause)
+                     holding=last.holding, stop_cause=stop_cause, **goals)
+
+
+def _goals_of(sequencer: RunSequencer) -> dict[str, Any]:
+    """The goals part of a :class:`RunResult`."""
+    return {"goals": sequencer.goals_reached, "goal_count": sequencer.goal_count,
+            "driving_since_s": sequencer.driving_since_s}
 
 
 def _driving_s(sequencer: RunSequencer, end_s: float | None) -> float | None:

@@ -12,6 +12,11 @@
         result = run.start(on_event=print)         # arm, AUTO, follow; Ctrl-C holds the rover
         run.write_record("run-001", result)
 
+Several goals are one mission: ``run.plan(goals=[(40, 10), (120, 40)], hold_s=5,
+return_to_start=True)`` plans the tour (:func:`~rover_nfs.planning.plan_tour`, in
+:attr:`FieldRun.tour`); the run reports each goal reached (``GoalReached`` events,
+``RunResult.goals``) and waits out the hold at each without counting it as a stall.
+
 Planning accounts for the corners ArduPilot Rover cuts (see :mod:`rover_nfs.run.corners`): the
 route is planned with ``clearance_m`` plus the vehicle's ``WP_RADIUS``, so the track it drives
 keeps ``clearance_m``. Planning also checks where the vehicle stands (see
@@ -49,9 +54,9 @@ from rover_nfs.planning import (
     PreparedMap,
     Route,
     check_clearance_m,
-    plan,
     prepare,
 )
+from rover_nfs.planning.tour import Tour, plan_tour
 from rover_nfs.protocol.commands import RoverMode
 from rover_nfs.protocol.exchanges import ModeChange
 from rover_nfs.protocol.identity import DEFAULT_SOURCE_COMPONENT, DEFAULT_SOURCE_SYSTEM
@@ -136,6 +141,16 @@ class FieldRun:
         self.allowance: CornerAllowance | None = None
         self.prepared: PreparedMap | None = None
         self.route: Route | None = None
+        #: The goals and legs planned (one leg for one goal; the way back with a return).
+        self.tour: Tour | None = None
+        #: Each goal's number as the user knows it, by its index in the goals as given
+        #: (default 1, 2, ...: a run that resumes another keeps that run's numbers).
+        self.goal_numbers: tuple[int, ...] | None = None
+        #: The hold at each goal, in whole seconds (the goal waypoints' param1).
+        self.hold_s = 0
+        #: The speed of the leg to each goal, by goal as given (``None``: not given).
+        self.leg_speeds_m_s: tuple[float | None, ...] | None = None
+        self.skip_unreachable = False
         self.mission: Mission | None = None
         self.mission_route: MissionRoute | None = None
         self.fix: VehicleFix | None = None
@@ -299,15 +314,32 @@ class FieldRun:
         return self.clearance_m + allowance
 
     def plan(self, *, start: Sequence[float] | None = None,
-             goal: Sequence[float] | None = None) -> Route:
+             goal: Sequence[float] | None = None,
+             goals: Sequence[Sequence[float]] | None = None,
+             return_to_start: bool = False, skip_unreachable: bool = False,
+             order: str = "given", hold_s: int = 0,
+             leg_speeds_m_s: Sequence[float | None] | None = None) -> Route:
         """Plan from ``start`` (default: the vehicle's position) to ``goal`` (default: the
-        map's), with the corner allowance (read from the vehicle unless already known).
+        map's), or through ``goals`` in ``order`` (:func:`~rover_nfs.planning.plan_tour`: with
+        ``return_to_start`` back to the start; ``skip_unreachable`` drops, with a warning, a
+        goal that cannot be reached), with the corner allowance (read from the vehicle unless
+        already known). ``hold_s``: whole seconds the rover stops at each goal;
+        ``leg_speeds_m_s``: a speed (or ``None``: the one before) for the leg to each goal,
+        by goal as given. Returns the whole route (:attr:`route`; the legs are in
+        :attr:`tour`).
 
         The vehicle's position is checked first (:class:`VehiclePositionError`, exit code 10):
         it must stand on the map, inside its boundary, clear of every obstacle by the planning
         clearance, and within ``run_config.start_tolerance_m`` of ``start`` when one is given.
         Then the vehicle's safety state is read (:attr:`safety`), for :meth:`check_safety`.
         """
+        if goal is not None and goals is not None:
+            raise InputError("give goal or goals, not both", field="goal")
+        targets = [goal] if goal is not None else goals
+        if targets is not None and leg_speeds_m_s is not None and (
+                len(leg_speeds_m_s) != len(targets)):
+            raise InputError(f"needs one speed (or None) per goal, {len(targets)}",
+                             field="leg_speeds_m_s", value=len(leg_speeds_m_s))
         if self.allowance is None:
             self.corner_allowance()
         fix = self.vehicle_fix()
@@ -320,11 +352,25 @@ class FieldRun:
         else:
             begin = here
             self._check_planning_start(here)
-        self.route = plan(self.prepared, begin, goal, planner=self.planner)
+        tour = plan_tour(self.prepared, begin, targets, planner=self.planner, order=order,
+                         return_to_start=return_to_start, skip_unreachable=skip_unreachable)
+        self.tour = tour
+        self.hold_s = hold_s
+        self.skip_unreachable = skip_unreachable
+        self.leg_speeds_m_s = None if leg_speeds_m_s is None else tuple(leg_speeds_m_s)
+        # One goal: the route as plan() makes it; several: the legs joined (goal_indices).
+        self.route = tour.legs[0].route if len(tour.legs) == 1 else tour.route
         self.warnings.extend(self.route.warnings)
+        self.warnings.extend(skip.describe(len(tour.goals)) for skip in tour.skipped)
+        speeds = None
+        if leg_speeds_m_s is not None:
+            speeds = [leg_speeds_m_s[i] for i in tour.order] + ([None] if tour.returns else [])
         self.mission = self.link.mission_for_vehicle(route_to_mission(
-            self.route, self.frame, home_seq0=True, alt_m=self.alt_m, speed_m_s=self.speed_m_s))
-        self.mission_route = MissionRoute.from_mission(self.mission, self.frame, begin)
+            self.route, self.frame, home_seq0=True, alt_m=self.alt_m, speed_m_s=self.speed_m_s,
+            goal_hold_s=hold_s, leg_speeds_m_s=speeds))
+        self.mission_route = MissionRoute.from_mission(
+            self.mission, self.frame, begin, goals_at=self.route.goals_at,
+            goal_count=len(tour.order))
         # Read afresh for every plan: home follows a disarmed rover, and settings change.
         self.read_safety()
         self._safety_checked = False
@@ -399,17 +445,28 @@ class FieldRun:
 
     @property
     def goal_distance_m(self) -> float | None:
-        """Metres from the route's start to its goal in a straight line (``None``: no plan)."""
+        """Metres from the route's start to its farthest goal in a straight line (``None``: no
+        plan): with one goal, to that goal."""
         if self.route is None:
             return None
-        return math.dist(self.route.points[0], self.route.points[-1])
+        start = self.route.points[0]
+        return max(math.dist(start, self.route.points[at]) for at in self.route.goals_at)
 
     @property
     def already_at_goal(self) -> bool:
-        """The goal is within the acceptance radius of the start: there is nothing to drive
-        (Rover would count the one waypoint reached where it stands)."""
+        """Every goal is within the acceptance radius of the start: there is nothing to drive
+        (Rover would count each waypoint reached where it stands)."""
         away = self.goal_distance_m
         return away is not None and away <= self.acceptance_radius_m
+
+    def goal_number(self, visit: int) -> int:
+        """The number, as the user knows it, of the goal visited ``visit``-th (1 for the
+        first): its place in the goals as given, or :attr:`goal_numbers`'."""
+        if self.tour is None or not 1 <= visit <= len(self.tour.order):
+            return visit
+        index = self.tour.order[visit - 1]
+        numbers = self.goal_numbers
+        return numbers[index] if numbers is not None and index < len(numbers) else index + 1
 
     def upload(self, *, verify: bool = True,
                progress: Callable[[Any], None] | None = None) -> list[UploadReport]:

@@ -1,14 +1,18 @@
-"""Where the rover is along its mission: waypoint numbers, distance left, the progress line.
+"""Where the rover is along its mission: waypoint numbers, goals, distance left, the progress
+line.
 
 :class:`MissionRoute` is the mission's waypoints in the map's metres, each with its mission
-sequence number, so that what the vehicle reports (its position, the ``MISSION_CURRENT`` item)
-becomes "waypoint 3 of 6, 84.2 m left". Pure: it converts with the map's
-:class:`~rover_nfs.geodesy.LocalFrame` and reads no clock.
+sequence number, and which of them are goals (a route through several goals: each goal's
+waypoint and the hold there), so that what the vehicle reports (its position, the
+``MISSION_CURRENT`` item) becomes "goal 2 of 3, waypoint 5 of 11, 84.2 m left". Pure: it
+converts with the map's :class:`~rover_nfs.geodesy.LocalFrame` and reads no clock.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from rover_nfs.geodesy import LocalFrame
@@ -24,13 +28,18 @@ class MissionRoute:
     """The waypoints a mission drives, in local metres, by mission sequence number.
 
     ``start_xy`` is where the route begins (the planned start); ``waypoints_xy[i]`` is the
-    waypoint with sequence number ``waypoint_seqs[i]``; the last one is the goal.
+    waypoint with sequence number ``waypoint_seqs[i]``; the last one is the mission's end.
+    ``goal_waypoints`` are the indices (in ``waypoints_xy``) of the goals, in visiting order
+    (default: the last waypoint alone), each held ``goal_holds_s`` seconds; a route that comes
+    back to its start ends after its last goal.
     """
 
     frame: LocalFrame
     start_xy: XY
     waypoints_xy: tuple[XY, ...]
     waypoint_seqs: tuple[int, ...]
+    goal_waypoints: tuple[int, ...] = ()
+    goal_holds_s: tuple[float, ...] = ()
     #: Metres from each waypoint to the goal along the route (0 for the last).
     _after_m: tuple[float, ...] = field(init=False, repr=False, compare=False)
 
@@ -43,12 +52,31 @@ class MissionRoute:
                         strict=True):
             after.append(after[-1] + math.dist(a, b))
         object.__setattr__(self, "_after_m", tuple(reversed(after)))
+        last = len(self.waypoints_xy) - 1
+        if not self.goal_waypoints:
+            object.__setattr__(self, "goal_waypoints", (last,))
+        if not self.goal_holds_s:
+            object.__setattr__(self, "goal_holds_s", (0.0,) * len(self.goal_waypoints))
+        goals = self.goal_waypoints
+        if (len(self.goal_holds_s) != len(goals) or any(not 0 <= g <= last for g in goals)
+                or any(a >= b for a, b in itertools.pairwise(goals))):
+            raise ValueError("goal_waypoints must be increasing waypoint indices, each with "
+                             "one hold")
 
     @classmethod
-    def from_mission(cls, mission: Mission, frame: LocalFrame, start_xy: XY) -> MissionRoute:
-        """The ``NAV_WAYPOINT`` items of ``mission`` (home, at seq 0, is not a waypoint)."""
+    def from_mission(cls, mission: Mission, frame: LocalFrame, start_xy: XY, *,
+                     goals_at: Sequence[int] = (), goal_count: int | None = None
+                     ) -> MissionRoute:
+        """The ``NAV_WAYPOINT`` items of ``mission`` (home, at seq 0, is not a waypoint).
+
+        ``goals_at`` are the route's goal indices (:attr:`~rover_nfs.planning.Route.goals_at`:
+        in the route's points, whose first is the start, so waypoint ``i`` is point ``i + 1``);
+        only the first ``goal_count`` of them are goals (the rest: the way back to the start).
+        Each goal's hold is its waypoint's (param1).
+        """
         seqs: list[int] = []
         points: list[XY] = []
+        holds: list[float] = []
         first = 1 if mission.home_seq0 else 0
         for seq, item in enumerate(mission.items):
             if seq < first or item.command != Command.NAV_WAYPOINT:
@@ -56,13 +84,37 @@ class MissionRoute:
             x, y = frame.to_local(item.lat_deg, item.lon_deg)
             seqs.append(seq)
             points.append((float(x), float(y)))
-        return cls(frame, (float(start_xy[0]), float(start_xy[1])), tuple(points), tuple(seqs))
+            holds.append(float(item.param1))
+        goals = tuple(at - 1 for at in goals_at)[:goal_count]
+        return cls(frame, (float(start_xy[0]), float(start_xy[1])), tuple(points), tuple(seqs),
+                   goals, tuple(holds[g] for g in goals))
 
     # -- the mission's numbering --------------------------------------------------------------
 
     @property
     def goal_xy(self) -> XY:
+        """The mission's end: its last waypoint (the last goal, or the start come back to)."""
         return self.waypoints_xy[-1]
+
+    @property
+    def goal_count(self) -> int:
+        return len(self.goal_waypoints)
+
+    @property
+    def goal_seqs(self) -> tuple[int, ...]:
+        """The mission sequence number of each goal's waypoint, in visiting order."""
+        return tuple(self.waypoint_seqs[g] for g in self.goal_waypoints)
+
+    def goal_xy_of(self, index: int) -> XY:
+        """Where goal ``index`` (0 for the first visited) is."""
+        return self.waypoints_xy[self.goal_waypoints[index]]
+
+    def goal_of_seq(self, seq: int) -> int | None:
+        """The index (0 for the first visited) of the goal whose waypoint is ``seq``, if any."""
+        try:
+            return self.goal_seqs.index(seq)
+        except ValueError:
+            return None
 
     @property
     def first_seq(self) -> int:
@@ -108,24 +160,35 @@ class MissionRoute:
     def distance_to_goal_m(self, position_xy: XY) -> float:
         return math.dist(position_xy, self.goal_xy)
 
-    def distance_left_m(self, position_xy: XY, current_seq: int | None = None) -> float:
+    def distance_left_m(self, position_xy: XY, current_seq: int | None = None, *,
+                        goals_reached: int = 0) -> float:
         """Metres still to drive: to a waypoint at or after the current one, then along the
-        route to the goal, whichever such waypoint makes it least.
+        route to the end, whichever such waypoint makes it least; with ``goals_reached``
+        goals behind, no waypoint past the next goal counts (a route through several goals
+        may pass near a later part of itself, or come back to its start).
 
         Taking the least over the waypoints ahead keeps the figure honest while the vehicle's
         ``MISSION_CURRENT`` lags behind its turn for the next waypoint (Rover turns once within
-        ``WP_RADIUS``), and it never rises when the current item advances (triangle
-        inequality), so a fall in it is progress.
+        ``WP_RADIUS``), and it never rises when the current item advances or a goal is reached
+        (triangle inequality; a wider window), so a fall in it is progress.
         """
         number = self.waypoint_number(current_seq) or 1
+        last = len(self.waypoints_xy) - 1
+        if goals_reached < self.goal_count:
+            last = self.goal_waypoints[goals_reached]
+        first = min(number - 1, last)
         return min(math.dist(position_xy, self.waypoints_xy[i]) + self._after_m[i]
-                   for i in range(number - 1, len(self.waypoints_xy)))
+                   for i in range(first, last + 1))
 
 
 def format_progress(*, waypoint: int | None, waypoints: int, left_m: float | None,
-                    speed_m_s: float | None, elapsed_s: float, phase: str) -> str:
-    """One line: ``wp 3/9  left 84.2 m  1.9 m/s  00:41  driving``."""
+                    speed_m_s: float | None, elapsed_s: float, phase: str,
+                    goal: int | None = None, goals: int = 1) -> str:
+    """One line: ``wp 3/9  left 84.2 m  1.9 m/s  00:41  driving``; with several goals
+    ``goal 2/3  wp 5/11  left ...`` (``goal``: the one being driven to)."""
     wp = f"wp {waypoint}/{waypoints}" if waypoint is not None else f"wp -/{waypoints}"
+    if goals > 1:
+        wp = (f"goal {goal}/{goals}  " if goal is not None else f"goal -/{goals}  ") + wp
     left = f"left {format_number(left_m, '6.1f')} m" if left_m is not None else "left      - m"
     speed = f"{format_number(speed_m_s, '4.1f')} m/s" if speed_m_s is not None else "   - m/s"
     minutes, seconds = divmod(int(max(elapsed_s, 0.0)), 60)

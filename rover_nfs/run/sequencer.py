@@ -42,16 +42,24 @@ with mission_state COMPLETE; the position within the acceptance radius (``WP_RAD
 goal while the last waypoint is the current item, or while stopped there; and a mode change at
 the goal (Rover's ``MIS_DONE_BEHAVE`` may switch to MANUAL or ACRO at the end).
 
+A route through several goals (:mod:`rover_nfs.run.goals`) has an event per goal reached
+(:class:`GoalReached`), at the first of the vehicle's signals for it; the end is still the
+mission's last waypoint, and the position alone ends the run only once every goal before it
+is reached (a route back to its start stands at its end when it begins).
+
 While driving, a watchdog measures progress as the fall in the distance left along the route:
 none for ``stall_timeout_s`` while the speed is below ``stall_speed_m_s``, or none for
 ``no_progress_timeout_s`` at any speed, and the run puts the vehicle in HOLD and fails with
-its own kind of failure. The vehicle leaving AUTO or disarming on its own, or a status text of
-severity ERROR or worse, ends the run as a vehicle fault (on an error text the run asks for
-HOLD first); a fence breach is a kind of its own, and the vehicle's own FENCE_ACTION is left
-to act, unless the vehicle is still in AUTO a retry interval later (FENCE_ACTION 0 only
-reports): then the run puts it in HOLD; no heartbeat for ``link_timeout_s`` is a lost link:
-HOLD is sent in case the link recovers, and the run fails. :meth:`RunSequencer.stop` (Ctrl-C,
-a script's stop) asks for HOLD until the heartbeat shows it.
+its own kind of failure. A hold at a goal is no stall: while the rover waits it out (bounded
+by the hold plus ``hold_margin_s``) the watchdog stands still, and counts from its end.
+
+The vehicle leaving AUTO or disarming on its own, or a status text of severity ERROR or worse,
+ends the run as a vehicle fault (on an error text the run asks for HOLD first); a fence breach
+is a kind of its own, and the vehicle's own FENCE_ACTION is left to act, unless the vehicle is
+still in AUTO a retry interval later (FENCE_ACTION 0 only reports): then the run puts it in
+HOLD; no heartbeat for ``link_timeout_s`` is a lost link: HOLD is sent in case the link
+recovers, and the run fails. :meth:`RunSequencer.stop` (Ctrl-C, a script's stop) asks for HOLD
+until the heartbeat shows it.
 """
 
 from __future__ import annotations
@@ -75,6 +83,7 @@ from rover_nfs.protocol.commands import (
     set_mode_command,
 )
 from rover_nfs.run.arming_refusals import ArmingRefusal, Clears, refusal_from_text
+from rover_nfs.run.goals import GoalReached, GoalTracker
 from rover_nfs.run.progress import MissionRoute
 from rover_nfs.run.telemetry import TelemetryTracker, VehicleState
 
@@ -83,6 +92,7 @@ __all__ = [
     "ArmingRefused",
     "CurrentItemSet",
     "Event",
+    "GoalReached",
     "MissionComplete",
     "MissionStarted",
     "ModeConfirmed",
@@ -156,12 +166,15 @@ class RunConfig:
     acceptance_radius_m: float = 2.0
     #: How far the vehicle may stand from the route's start when the run begins.
     start_tolerance_m: float = 5.0
+    #: How much longer than its hold a rover may stay at a goal before the watchdog runs
+    #: again (the vehicle's word of the hold's end may come late, or be lost).
+    hold_margin_s: float = 5.0
 
     def __post_init__(self) -> None:
         for name in ("ready_timeout_s", "retry_interval_s", "command_timeout_s",
                      "link_timeout_s", "stop_timeout_s", "position_rate_hz", "start_timeout_s",
                      "stall_timeout_s", "no_progress_timeout_s", "progress_min_m",
-                     "acceptance_radius_m", "start_tolerance_m"):
+                     "acceptance_radius_m", "start_tolerance_m", "hold_margin_s"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise InputError("must be a finite number > 0", field=name, value=value)
@@ -291,7 +304,8 @@ class RunFailed:
 
 
 Event = (VehicleReady | CurrentItemSet | ArmingRefused | Armed | ModeConfirmed
-         | MissionStarted | WaypointReached | MissionComplete | Stopped | RunFailed)
+         | MissionStarted | WaypointReached | GoalReached | MissionComplete | Stopped
+         | RunFailed)
 
 
 @dataclass
@@ -375,6 +389,11 @@ class RunSequencer:
         self._driving_texts_from = 0
         self._left_auto_s: float | None = None
         self._breach_s: float | None = None  # when a fence breach was first seen in AUTO
+        #: The goals reached so far, and the hold at one (``None``: no route to follow).
+        self.goals = None if route is None else GoalTracker(
+            route, acceptance_radius_m=self.config.acceptance_radius_m,
+            margin_s=self.config.hold_margin_s)
+        self._goal_texts_from = 0
 
     def __repr__(self) -> str:
         return (f"<RunSequencer {self.phase.name} vehicle {self.target[0]}/{self.target[1]} "
@@ -409,6 +428,20 @@ class RunSequencer:
     @property
     def waypoint_count(self) -> int:
         return self.route.waypoint_count if self.route is not None else self.last_seq
+
+    @property
+    def goals_reached(self) -> list[GoalReached]:
+        """The goals reached so far, in visiting order (empty without a route)."""
+        return [] if self.goals is None else list(self.goals.reached)
+
+    @property
+    def goal_number(self) -> int | None:
+        """The goal being driven to (1 for the first; ``None``: all reached, or no route)."""
+        return None if self.goals is None else self.goals.next_number
+
+    @property
+    def goal_count(self) -> int:
+        return 1 if self.goals is None else self.goals.count
 
     def start(self, now_s: float) -> None:
         """Begin: ask for position and mission streams and home, and wait until ready."""
@@ -450,6 +483,8 @@ class RunSequencer:
             self._on_position(now_s)
         elif kind == "MISSION_CURRENT":
             self._on_mission_current(now_s)
+        elif kind == "STATUSTEXT":
+            self._on_goal_texts(now_s)
         self._act(now_s)
 
     def handle_timer(self, now_s: float) -> None:
@@ -489,6 +524,20 @@ class RunSequencer:
         number = self.route.number_of_waypoint(seq) if self.route is not None else None
         self._events.append(WaypointReached(seq, now_s, number, self.waypoint_count
                                             if number is not None else None))
+        if self.goals is not None and self._auto_s is not None:
+            self.goals.on_item_reached(seq, now_s)
+            self._events += self.goals.events()
+
+    def _on_goal_texts(self, now_s: float) -> None:
+        """The vehicle's "Reached waypoint #N" words, once it drives this run's mission."""
+        texts = self.state.texts
+        if self.goals is None or self._auto_s is None:
+            self._goal_texts_from = len(texts)
+            return
+        for text in texts[max(self._goal_texts_from, self._driving_texts_from):]:
+            self.goals.on_text(text.text, text.time_s)
+        self._goal_texts_from = len(texts)
+        self._events += self.goals.events()
 
     def _on_position(self, now_s: float) -> None:
         if self.route is None or self.phase not in (Phase.STARTING, Phase.DRIVING):
@@ -497,7 +546,11 @@ class RunSequencer:
         assert s.lat_deg is not None and s.lon_deg is not None
         here = self.route.to_local(s.lat_deg, s.lon_deg)
         current = s.mission_current_seq if self._running_seen else None
-        left_m = self.route.distance_left_m(here, current)
+        goals = self.goals
+        assert goals is not None  # there is a route
+        goals.on_position(here, s.lat_deg, s.lon_deg, now_s)
+        self._events += goals.events()
+        left_m = self.route.distance_left_m(here, current, goals_reached=goals.reached_count)
         p = self._progress
         p.left_m = left_m
         if left_m < p.best_left_m - self.config.progress_min_m:
@@ -523,6 +576,9 @@ class RunSequencer:
         in_mission = seq is not None and self.first_item_seq <= seq <= self.last_seq
         if state == _STATE_ACTIVE or (state == _STATE_UNKNOWN and in_mission):
             self._running_seen = True
+        if self._running_seen and in_mission and seq is not None and self.goals is not None:
+            self.goals.on_current(seq, now_s)
+            self._events += self.goals.events()
 
     # -- the machine --------------------------------------------------------------------------
 
@@ -537,6 +593,9 @@ class RunSequencer:
         self._events.append(self.failure)
 
     def _complete(self, how: str, now_s: float) -> None:
+        if self.goals is not None:
+            self.goals.on_mission_end(now_s, how)
+            self._events += self.goals.events()
         self.phase = Phase.COMPLETE
         started = self._driving_since_s if self._driving_since_s is not None else now_s
         self._events.append(MissionComplete(now_s, now_s - started, how))
@@ -809,6 +868,10 @@ class RunSequencer:
         away = self._distance_to_goal_m()
         if away is None or away > self.config.acceptance_radius_m:
             return None
+        if self.goals is not None and not self.goals.only_end_left():
+            return None  # at the end's place, with goals still to visit (it comes back here)
+        if self.goals is not None and self.goals.holding_at_end(now_s):
+            return None  # the last goal's hold: the mission ends when it does
         # The position alone decides only after the vehicle's own reports have had a retry
         # interval to arrive: they are the vehicle's verdict, ours is the fallback.
         p = self._progress
@@ -874,7 +937,10 @@ class RunSequencer:
                 return (f"no waypoint reached for {c.no_progress_timeout_s:g} s "
                         f"({self._mission_current_text()})")
             return None
-        since_s = now_s - p.best_s
+        goals = self.goals
+        if goals is not None and goals.holding(now_s):
+            return None  # waiting out a goal's hold is not a stall
+        since_s = now_s - max(p.best_s, goals.released_s if goals is not None else p.best_s)
         if s.position_time_s is None or now_s - s.position_time_s >= c.stall_timeout_s:
             if since_s >= c.stall_timeout_s:
                 return f"no position from the vehicle for {c.stall_timeout_s:g} s"
@@ -892,7 +958,15 @@ class RunSequencer:
     def _watchdog_deadlines(self) -> list[float]:
         c = self.config
         p = self._progress
-        out = [p.best_s + c.stall_timeout_s, p.best_s + c.no_progress_timeout_s]
+        base_s = p.best_s
+        if self.goals is not None:
+            base_s = max(base_s, self.goals.released_s)
+            hold_until_s = self.goals.hold_deadline_s
+            if hold_until_s is not None:
+                base_s = max(base_s, hold_until_s)
+        out = [base_s + c.stall_timeout_s, base_s + c.no_progress_timeout_s]
+        if self.goals is not None and self.goals.hold_deadline_s is not None:
+            out.append(self.goals.hold_deadline_s)  # the end may be the hold's end
         for since_s in (p.at_goal_since_s, p.stopped_at_goal_since_s):
             if since_s is not None:
                 out.append(since_s + c.retry_interval_s)

@@ -4,8 +4,9 @@ end (:class:`RunRecord`).
 The files:
 
 - ``summary.json``: how the run ended (outcome, kind, reason, exit code, ``partial``), the map
-  (path, SHA-256, name), start and goals (local metres and WGS84), the UTC start time,
-  distance and time driven, per-goal arrival times, waypoints reached, the vehicle's
+  (path, SHA-256, name), start and goals (local metres and WGS84), the UTC start time, distance
+  and time driven, each goal (reached or not, when, where the rover was), the tour asked for
+  (for ``run --resume``, :mod:`~rover_nfs.run.record.resume`), waypoints reached, the vehicle's
   parameters and safety state as read, the uploads, warnings, clearances, closest approach,
   versions, and ``record_errors`` (parts that could not be written);
 - ``map-source.<ext>`` and ``map.json``: the map file as read, and the map as parsed;

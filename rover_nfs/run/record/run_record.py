@@ -160,6 +160,12 @@ class RunRecord:
             with contextlib.suppress(OSError):
                 folder.rmdir()  # only if empty: nothing else is ever removed
 
+    @property
+    def map_sha256(self) -> str | None:
+        """The SHA-256 of the map file saved (``None``: no file, or not saved yet)."""
+        sha = self._map_entry.get("sha256")
+        return sha if isinstance(sha, str) else None
+
     # -- as the run goes -----------------------------------------------------------------------
 
     def save_map(self, map_: Map, source: str | Path | None) -> None:
@@ -365,6 +371,13 @@ class RunRecord:
             self._track_csv = None
             self._part("track_csv", csv_file.close)
 
+    def _unix_s(self, clock_s: float) -> float | None:
+        """A time of the link's clock in Unix seconds, by the track's start (``None``: the
+        track never began)."""
+        if self._track_from_s is None or self._track_unix_s is None:
+            return None
+        return self._track_unix_s + (clock_s - self._track_from_s)
+
     def _geometry(self, run: RecordedRun, track: list[TrackPoint]) -> RunGeometry:
         frame = run.frame
         route = run.route
@@ -389,8 +402,7 @@ class RunRecord:
         frame = run.frame
         route = run.route
         start = route.points[0] if route is not None else None
-        goal = route.points[-1] if route is not None else run.map.goal
-        complete = result is not None and result.outcome == "complete" and error is None
+        goals = summaries.goal_entries(run, result, self._unix_s)
         approach = closest_approach_m(run.map, track)
         allowance = run.allowance
         vehicle_params = getattr(run, "vehicle_params", None)
@@ -404,9 +416,10 @@ class RunRecord:
             "finished_utc": summaries.utc_iso(finished_unix_s),
             "map": self._map_entry or {"path": None, "sha256": None, "name": run.map.name},
             "start": summaries.place(frame, start),
-            "goals": [{"goal": summaries.place(frame, goal),
-                       "reached_s": result.driving_s if complete and result is not None
-                       else None}],
+            "goals": goals,
+            "goals_reached": [g["number"] for g in goals if g["reached"]],
+            "goals_not_reached": [g["number"] for g in goals if not g["reached"]],
+            "tour": summaries.tour_entry(run),
             **summaries.ending(result, error, exit_code),
             "driving_s": None if result is None else result.driving_s,
             "driven_length_m": driven_m,

@@ -6,7 +6,7 @@ writes their result.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from datetime import UTC, datetime
 from importlib import metadata
 from typing import TYPE_CHECKING, Any
@@ -18,7 +18,8 @@ from rover_nfs.link.report import UploadReport
 if TYPE_CHECKING:  # the driver imports the record's TrackPoint
     from rover_nfs.run.driver import RunResult
 
-__all__ = ["ending", "place", "upload_entry", "utc_iso", "versions"]
+__all__ = ["ending", "goal_entries", "place", "tour_entry", "upload_entry", "utc_iso",
+           "versions"]
 
 
 def utc_iso(unix_time_s: float) -> str:
@@ -91,4 +92,68 @@ def ending(result: RunResult | None, error: BaseException | None,
         "exit_code": exit_code,
         "partial": result.outcome != "complete",
         "error": None,
+    }
+
+
+def goal_entries(run: Any, result: RunResult | None,
+                 to_unix_s: Callable[[float], float | None]) -> list[dict[str, Any]]:
+    """One entry per goal of the run's tour, in visiting order, then those skipped: its
+    ``number`` (as the user knows it), ``visit`` (1 for the first visited), the point
+    (``goal``), its ``hold_s``, whether it was ``reached`` and, if so, when (``reached_utc``;
+    ``reached_s`` into the drive), how it was seen, and where the rover was (``position``,
+    ``distance_m`` from the goal). ``to_unix_s`` turns a time of the link's clock into Unix
+    seconds (``None``: not known). Without a tour (nothing planned): the map's goal."""
+    frame: LocalFrame = run.frame
+    tour = getattr(run, "tour", None)
+    if tour is None:
+        goal = run.map.goal
+        return [{"number": 1, "visit": None, "goal": place(frame, goal), "hold_s": 0,
+                 "reached": False, "reached_utc": None, "reached_s": None, "how": None,
+                 "position": None, "distance_m": None}] if goal is not None else []
+    reached = {event.number: event for event in (result.goals if result is not None else [])}
+    since_s = None if result is None else result.driving_since_s
+    hold_s = getattr(run, "hold_s", 0)
+    entries: list[dict[str, Any]] = []
+    for visit, index in enumerate(tour.order, start=1):
+        event = reached.get(visit)
+        unix_s = None if event is None else to_unix_s(event.time_s)
+        entries.append({
+            "number": run.goal_number(visit), "visit": visit,
+            "goal": place(frame, tour.goals[index]), "hold_s": hold_s,
+            "reached": event is not None,
+            "reached_utc": None if unix_s is None else utc_iso(unix_s),
+            "reached_s": None if event is None or since_s is None
+            else max(event.time_s - since_s, 0.0),
+            "how": None if event is None else event.how,
+            "position": None if event is None else place(frame, event.position_xy),
+            "distance_m": None if event is None else event.distance_m,
+        })
+    numbers = getattr(run, "goal_numbers", None)
+    for skip in tour.skipped:
+        number = numbers[skip.goal_index] if numbers else skip.goal_index + 1
+        entries.append({"number": number, "visit": None, "goal": place(frame, skip.point),
+                        "hold_s": hold_s, "reached": False, "reached_utc": None,
+                        "reached_s": None, "how": None, "position": None, "distance_m": None,
+                        "skipped": skip.reason})
+    return entries
+
+
+def tour_entry(run: Any) -> dict[str, Any] | None:
+    """What a run through goals was asked to do, for ``run --resume``: the goals as given (in
+    metres, with their numbers), the visiting order (by number), the way back, the hold, a
+    speed per goal and whether unreachable goals are skipped (``None``: nothing planned)."""
+    tour = getattr(run, "tour", None)
+    if tour is None:
+        return None
+    numbers = getattr(run, "goal_numbers", None) or tuple(range(1, len(tour.goals) + 1))
+    speeds = getattr(run, "leg_speeds_m_s", None)
+    return {
+        "goals": [{"number": numbers[i], "x_m": float(xy[0]), "y_m": float(xy[1]),
+                   "speed_m_s": None if speeds is None else speeds[i]}
+                  for i, xy in enumerate(tour.goals)],
+        "visit_order": [numbers[i] for i in tour.order],
+        "skipped": [numbers[s.goal_index] for s in tour.skipped],
+        "returns": tour.returns,
+        "hold_s": getattr(run, "hold_s", 0),
+        "skip_unreachable": bool(getattr(run, "skip_unreachable", False)),
     }
