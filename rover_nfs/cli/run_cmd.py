@@ -267,12 +267,11 @@ class ProgressLine:
             where = (f", rover at {describe_xy(event.position_xy)} m, {event.distance_m:.1f} m "
                      "from it")
         number = self.goal_number(event.number)
-        visit = f" ({event.number}/{event.goals})" if number != event.number else ""
+        # A run that resumes another keeps that run's numbers: then say both.
+        head = (f"goal {number}/{event.goals}" if number == event.number
+                else f"goal {number} ({event.number}/{event.goals} of this run)")
         hold = f"; holding {event.hold_s:g} s" if event.hold_s > 0 else ""
-        return (f"goal {number}/{event.goals}{visit} reached{when}{where} ({event.how}){hold}"
-                if not visit else
-                f"goal {number} reached, {event.number}/{event.goals} of this run{when}{where} "
-                f"({event.how}){hold}")
+        return f"{head} reached{when}{where} ({event.how}){hold}"
 
     def tick(self, sequencer: RunSequencer) -> None:
         self.driving_since_s = sequencer.driving_since_s
@@ -323,8 +322,16 @@ def _tour(args: argparse.Namespace, map_: Map) -> TourRequest:
 
 
 def _resumed_tour(args: argparse.Namespace, remaining: RemainingGoals) -> TourRequest:
-    """The goals a record's run left, as the goal options would give them (refused alongside
-    goal or tour options: the record says what they were)."""
+    """The goals a record's run left, as the goal options would give them."""
+    goals = tuple(PlacedGoal(goal.xy, f"goal {goal.number}") for goal in remaining.goals)
+    return TourRequest(goals=goals, returns=remaining.returns,
+                       skip_unreachable=remaining.skip_unreachable, hold_s=remaining.hold_s,
+                       leg_speeds_m_s=tuple(goal.speed_m_s for goal in remaining.goals))
+
+
+def _check_resume_alone(args: argparse.Namespace) -> None:
+    """``--resume`` is refused alongside goal or tour options: the record says what they
+    were."""
     given = [name for name, asked in (
         ("--goal/--goal-latlon", bool(args.goals)), ("--return", args.return_to_start),
         ("--hold", args.hold != 0), ("--skip-unreachable", args.skip_unreachable),
@@ -334,10 +341,6 @@ def _resumed_tour(args: argparse.Namespace, remaining: RemainingGoals) -> TourRe
         raise InputError(f"--resume continues the goals, order, hold and way back of the run "
                          f"it resumes: drop {', '.join(given)}", field="--resume",
                          value=args.resume)
-    goals = tuple(PlacedGoal(goal.xy, f"goal {goal.number}") for goal in remaining.goals)
-    return TourRequest(goals=goals, returns=remaining.returns,
-                       skip_unreachable=remaining.skip_unreachable, hold_s=remaining.hold_s,
-                       leg_speeds_m_s=tuple(goal.speed_m_s for goal in remaining.goals))
 
 
 def _check_same_map(record: RunRecord, remaining: RemainingGoals, map_source: str) -> None:
@@ -388,7 +391,7 @@ def execute(run: FieldRun, args: argparse.Namespace, *, record: RunRecord,
             else exit_code_for(result.kind, result.stop_cause))
     _finish_record(run, record, result=result, exit_code=code, extra=summary)
     if result.goal_count > 1 and result.outcome != "complete":
-        say(_goals_said(run, result), on_stdout=True)
+        say(_goals_said(run, result, record), on_stdout=True)
     if result.outcome == "complete" and not run.already_at_goal:
         waypoints = len(run.route.points) - 1 if run.route is not None else 0
         plural = "s" if waypoints != 1 else ""
@@ -404,7 +407,7 @@ def execute(run: FieldRun, args: argparse.Namespace, *, record: RunRecord,
     return code
 
 
-def _goals_said(run: FieldRun, result: RunResult) -> str:
+def _goals_said(run: FieldRun, result: RunResult, record: RunRecord) -> str:
     """Which goals a run that did not complete reached, and which not, by their numbers."""
     count = result.goal_count
     reached = [run.goal_number(event.number) for event in result.goals]
@@ -413,7 +416,7 @@ def _goals_said(run: FieldRun, result: RunResult) -> str:
     line = f"goals reached: {said} of {count}"
     if missed:
         line += f"; not reached: {', '.join(map(str, missed))}"
-        line += f" (continue with --resume {run.record.directory})" if run.record else ""
+        line += f" (continue with --resume {record.directory})"
     return line
 
 
@@ -542,6 +545,8 @@ def run(args: argparse.Namespace) -> int:
     if map_.origin is None:
         raise MapError("the map has no geographic origin, so it cannot be driven: add "
                        "\"origin\" (lat_deg, lon_deg, alt_m)", source=args.map, field="origin")
+    if args.resume:
+        _check_resume_alone(args)
     remaining = read_remaining(args.resume) if args.resume else None
     tour = _resumed_tour(args, remaining) if remaining is not None else _tour(args, map_)
     record = open_record(args, map_)

@@ -68,6 +68,8 @@ def read_remaining(folder: str | Path) -> RemainingGoals:
                          source=str(path), field="tour")
     try:
         return _remaining(directory, path, summary, tour)
+    except InputError:
+        raise
     except (KeyError, TypeError, ValueError) as error:
         raise InputError(f"a run record's tour cannot be read: {error!r}", source=str(path),
                          field="tour") from None
