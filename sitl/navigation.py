@@ -16,10 +16,27 @@ current item (``MIS_RESTART=0``) and starts a complete one from item 1; setting 
 item while not running moves it to the first navigation item from there and leaves the
 mission stopped.
 
-``DO_JUMP`` repeats (``-1``: for ever), ``DO_CHANGE_SPEED`` changes the speed; delays and
-loiters wait; other "do" commands are acknowledged and skipped. Sans-I/O: the vehicle calls
-:meth:`MissionExecutor.update` each physics step with the time and pose, and sends the
-messages returned.
+The items a route through several goals and a user's own missions use, as Rover runs them
+(``Rover/mode_auto.cpp``, ``AP_Mission.cpp``):
+
+- ``NAV_WAYPOINT`` with a hold (param1, whole seconds: ``AP_Mission`` keeps it in 16 bits and
+  ``ModeAuto::do_nav_wp`` reads it as a signed number, so a negative one is none): the rover
+  stops at it, says "Reached waypoint #N. Loiter for S seconds" on arriving, and reports the
+  item reached once S seconds have passed;
+- ``NAV_LOITER_TIME`` likewise (always stopped at, even with no time), then "Finished active
+  loiter"; ``NAV_LOITER_UNLIM`` is stopped at for ever (its hold in the text is param3, the
+  radius, as Rover's p1 holds it);
+- ``NAV_DELAY`` stops the rover ("Delaying S sec") for more than param1 seconds (a relative
+  delay; the absolute time of day in params 2-4 is not modelled: no wait);
+- ``DO_JUMP`` jumps to param1 param2 times (``-1``: for ever), saying "Mission: N Jump k/n"
+  each time; once its repeats are used up its count starts again (so an inner loop runs in
+  full on each turn of an outer one), and a target that is no item (0, or past the end) ends
+  the mission;
+- ``DO_CHANGE_SPEED`` sets the speed (from ``AR_WPNAV_SPEED_MIN``, 0.05 m/s, up; a lower one
+  is ignored) until AUTO is entered again; other "do" commands are acknowledged and skipped.
+
+Sans-I/O: the vehicle calls :meth:`MissionExecutor.update` each physics step with the time and
+pose, and sends the messages returned.
 """
 
 from __future__ import annotations
@@ -38,6 +55,14 @@ __all__ = ["MissionExecutor", "MissionState", "NavContext"]
 
 _C = mavlink
 _NAV_LAST = 95  # MAV_CMD_NAV_LAST: ids up to it are navigation commands
+#: ``AR_WPNav::set_speed_max`` refuses a slower speed (``AR_WPNAV_SPEED_MIN``).
+_SPEED_MIN_M_S = 0.05
+#: A rover this slow at a destination it stops at has arrived (AR_WPNav's braking target is
+#: there; Rover SITL reports it at about 0.25 m/s).
+_STOPPED_M_S = 0.3
+_LOITERS = {_C.MAV_CMD_NAV_LOITER_TIME, _C.MAV_CMD_NAV_LOITER_UNLIM}
+#: Where a ``DO_JUMP`` with a target that is no item sends the mission: to its end.
+_END_OF_MISSION = -1
 
 _TYPE_NAMES = {
     _C.MAV_CMD_NAV_WAYPOINT: "WP",
@@ -99,6 +124,17 @@ class _ActiveNav:
     stop_at_destination: bool
     started_s: float
     reached_s: float | None = None
+    #: The hold the vehicle states on arriving ("Loiter for S seconds"; 0: none stated).
+    stated_hold_s: int = 0
+
+
+def _whole_hold_s(param: float) -> int:
+    """A hold as Rover keeps it: whole seconds in 16 bits (``AP_Mission``'s p1), read as a
+    signed number (``ModeAuto::do_nav_wp``), so a negative one, or one past 32767 s, is none."""
+    if not math.isfinite(param) or param <= 0:
+        return 0
+    stored = int(param) & 0xFFFF
+    return 0 if stored > 0x7FFF else stored
 
 
 def is_nav_command(command: int) -> bool:
@@ -269,7 +305,9 @@ class MissionExecutor:
             if is_nav_command(item.command):
                 return index, do_index
             if item.command == _C.MAV_CMD_DO_JUMP:
-                target = self._take_jump(index, item)
+                target, _said = self._take_jump(index, item, len(items))
+                if target == _END_OF_MISSION:
+                    break
                 if target is not None:
                     index = target
                     continue
@@ -278,15 +316,23 @@ class MissionExecutor:
             index += 1
         return None, do_index
 
-    def _take_jump(self, index: int, item: StoredItem) -> int | None:
-        """Where ``DO_JUMP`` item ``index`` sends the mission (counting the jump), or ``None``
-        once its repeats are used up (``-1``: it jumps for ever)."""
+    def _take_jump(self, index: int, item: StoredItem,
+                   item_count: int) -> tuple[int | None, MavMessage | None]:
+        """Where ``DO_JUMP`` item ``index`` sends the mission (counting the jump, and what the
+        vehicle says of it), or ``None`` once its repeats are used up (``-1`` repeats: it
+        jumps for ever); :data:`_END_OF_MISSION` for a target that is no item
+        (``AP_Mission::get_next_cmd``)."""
         target, repeats = int(item.params[0]), int(item.params[1])
+        if target <= 0 or target >= item_count:
+            return _END_OF_MISSION, None
         done = self._jump_counts.get(index, 0)
         if repeats >= 0 and done >= repeats:
-            return None
+            # Used up: its count starts again, so that an outer loop runs it in full again.
+            self._jump_counts[index] = 0
+            return None, None
         self._jump_counts[index] = done + 1
-        return target
+        of = "unlimited" if repeats < 0 else str(repeats)
+        return target, statustext(f"Mission: {index} Jump {done + 1}/{of}")
 
     def _next_nav_after(self, index: int, items: Sequence[StoredItem]) -> int | None:
         for i in range(index + 1, len(items)):
@@ -308,24 +354,29 @@ class MissionExecutor:
             if guard > 10 * len(items) + 10:  # a jump loop with no navigation in it
                 break
             item = items[index]
+            if item.command == _C.MAV_CMD_DO_JUMP:
+                # A jump is no command the vehicle starts (AP_Mission::get_next_cmd follows
+                # it): no "Mission: N Jump" of its own, no item reached.
+                target, said = self._take_jump(index, item, len(items))
+                if said is not None:
+                    out.append(said)
+                if target == _END_OF_MISSION:
+                    break
+                index = target if target is not None else index + 1
+                continue
             out.append(statustext(f"Mission: {index} {_TYPE_NAMES.get(item.command, '?')}"))
             if is_nav_command(item.command):
                 out += self._start_nav(index, item, items, origin, now_s, ctx)
                 out.append(self.current_message(len(items)))
                 return out
-            if item.command == _C.MAV_CMD_DO_JUMP:
-                target = self._take_jump(index, item)
-                if target is not None:
-                    index = target
-                    continue
-            elif item.command == _C.MAV_CMD_DO_CHANGE_SPEED and item.params[1] > 0:
+            if (item.command == _C.MAV_CMD_DO_CHANGE_SPEED
+                    and item.params[1] >= _SPEED_MIN_M_S):
                 self.speed_override_m_s = item.params[1]
                 out.append(statustext(f"speed: {item.params[1]:.1f} m/s"))
-            if item.command != _C.MAV_CMD_DO_JUMP:
-                # A "do" item done at once is reported reached, as ArduPilot's
-                # ModeAuto::verify_command_callback does (seen on Rover SITL: 1 for the
-                # DO_CHANGE_SPEED at seq 1).
-                out.append(mavlink.MAVLink_mission_item_reached_message(index))
+            # A "do" item done at once is reported reached, as ArduPilot's
+            # ModeAuto::verify_command_callback does (seen on Rover SITL: 1 for the
+            # DO_CHANGE_SPEED at seq 1).
+            out.append(mavlink.MAVLink_mission_item_reached_message(index))
             index += 1
         out += self._finish(len(items))
         return out
@@ -338,6 +389,7 @@ class MissionExecutor:
         out: list[MavMessage] = []
         destination: tuple[float, float] | None = None
         wait_s = 0.0
+        stated_hold_s = 0
         if command == _C.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             destination = ctx.home_xy
         elif command in _DRIVE_TO_COMMANDS:
@@ -346,19 +398,25 @@ class MissionExecutor:
             else:
                 destination = ctx.to_local(item.lat_e7, item.lon_e7)
             if command in (_C.MAV_CMD_NAV_WAYPOINT, _C.MAV_CMD_NAV_LOITER_TIME):
-                wait_s = item.params[0]
+                stated_hold_s = _whole_hold_s(item.params[0])
+                wait_s = float(stated_hold_s)
             elif command == _C.MAV_CMD_NAV_LOITER_UNLIM:
+                # Rover keeps the radius (param3) in p1, and states it as the loiter time.
+                stated_hold_s = _whole_hold_s(abs(item.params[2]))
                 wait_s = math.inf
         elif command == _C.MAV_CMD_NAV_DELAY:
-            wait_s = max(item.params[0], 0.0)
+            # Milliseconds, as ModeAuto::do_nav_delay keeps them; waited "more than".
+            wait_s = int(max(item.params[0], 0.0) * 1000.0) / 1000.0
             out.append(statustext(f"Delaying {int(wait_s)} sec"))
         next_nav = self._next_nav_after(index, items)
         self._nav_index = index
+        # ModeAuto::do_nav_wp: a waypoint with a hold, and every loiter, is stopped at.
+        always_stop = command in (_C.MAV_CMD_NAV_LOITER_TIME, _C.MAV_CMD_NAV_LOITER_UNLIM,
+                                  _C.MAV_CMD_NAV_RETURN_TO_LAUNCH)
         self._nav = _ActiveNav(
             index, command, destination, origin, wait_s,
-            stop_at_destination=wait_s > 0 or next_nav is None
-            or command == _C.MAV_CMD_NAV_RETURN_TO_LAUNCH,
-            started_s=now_s,
+            stop_at_destination=wait_s > 0 or next_nav is None or always_stop,
+            started_s=now_s, stated_hold_s=stated_hold_s,
         )
         if destination is None:
             self._nav.reached_s = now_s
@@ -386,18 +444,20 @@ class MissionExecutor:
         if nav.index >= len(items):  # the mission was shortened under us
             return None, self._finish(len(items))
         out: list[MavMessage] = []
-        here = (pose.x_east_m, pose.y_north_m)
         if (nav.reached_s is None and nav.destination_xy is not None
-                and self._reached(nav, here, ctx.wp_radius_m)):
+                and self._reached(nav, pose, ctx.wp_radius_m)):
             nav.reached_s = now_s
             if nav.command in _DRIVE_TO_COMMANDS - {_C.MAV_CMD_NAV_RETURN_TO_LAUNCH}:
-                if 0 < nav.wait_s < math.inf:
+                if nav.stated_hold_s > 0:
                     out.append(statustext(
-                        f"Reached waypoint #{nav.index}. Loiter for {int(nav.wait_s)} seconds"
+                        f"Reached waypoint #{nav.index}. Loiter for {nav.stated_hold_s} seconds"
                     ))
                 else:
                     out.append(statustext(f"Reached waypoint #{nav.index}"))
-        if nav.reached_s is not None and now_s - nav.reached_s >= nav.wait_s:
+        # ModeAuto::verify_nav_delay waits more than the delay; verify_nav_wp at least the hold.
+        waited = (now_s - nav.reached_s > nav.wait_s if nav.command == _C.MAV_CMD_NAV_DELAY
+                  else now_s - nav.reached_s >= nav.wait_s) if nav.reached_s is not None else False
+        if waited:
             if nav.command == _C.MAV_CMD_NAV_LOITER_TIME:
                 out.append(statustext("Finished active loiter", mavlink.MAV_SEVERITY_WARNING))
             out.append(mavlink.MAVLink_mission_item_reached_message(nav.index))
@@ -416,9 +476,19 @@ class MissionExecutor:
         return command, out
 
     @staticmethod
-    def _reached(nav: _ActiveNav, here: tuple[float, float], wp_radius_m: float) -> bool:
+    def _reached(nav: _ActiveNav, pose: Pose, wp_radius_m: float) -> bool:
+        """Within ``WP_RADIUS`` of the destination, or past it along the leg; a waypoint with a
+        hold, and a loiter, only once the rover has (nearly) stopped there: ``AR_WPNav`` counts
+        a destination it stops at reached when its braking target has arrived (seen on Rover
+        SITL: "Reached waypoint #2. Loiter for 3 seconds" at 0.1 m and 0.25 m/s, seconds after
+        entering a 3 m ``WP_RADIUS``). The mission's last plain waypoint, which Rover stops at
+        too, keeps the simpler test: reached on entering ``WP_RADIUS``, the rover braking."""
         assert nav.destination_xy is not None
+        stands = nav.stated_hold_s > 0 or nav.command in _LOITERS
+        if stands and pose.speed_m_s > _STOPPED_M_S:
+            return False
         dest = nav.destination_xy
+        here = (pose.x_east_m, pose.y_north_m)
         if math.hypot(dest[0] - here[0], dest[1] - here[1]) <= wp_radius_m:
             return True
         # Also reached once past the destination along the leg (AR_WPNav's overshoot test).
