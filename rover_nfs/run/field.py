@@ -153,6 +153,9 @@ class FieldRun:
         self.skip_unreachable = False
         self.mission: Mission | None = None
         self.mission_route: MissionRoute | None = None
+        #: The sequencer of the latest :meth:`start` (its goals reached so far, even when the
+        #: run ended by an exception and has no result).
+        self.sequencer: RunSequencer | None = None
         self.fix: VehicleFix | None = None
         self.uploads: list[UploadReport] = []
         self.warnings: list[str] = []
@@ -520,6 +523,7 @@ class FieldRun:
             first_item_seq=1 if self.mission.home_seq0 else 0,
             config=replace(self.run_config, acceptance_radius_m=self.acceptance_radius_m),
         )
+        self.sequencer = sequencer
         # From the first command on, the vehicle may move: until the run has come to its
         # verdict, leaving this object holds it.
         self.may_be_driving = True

@@ -110,8 +110,15 @@ def goal_entries(run: Any, result: RunResult | None,
         return [{"number": 1, "visit": None, "goal": place(frame, goal), "hold_s": 0,
                  "reached": False, "reached_utc": None, "reached_s": None, "how": None,
                  "position": None, "distance_m": None}] if goal is not None else []
-    reached = {event.number: event for event in (result.goals if result is not None else [])}
-    since_s = None if result is None else result.driving_since_s
+    # Without a result (the run ended by an exception), what its sequencer had seen.
+    sequencer = getattr(run, "sequencer", None)
+    if result is not None:
+        events, since_s = result.goals, result.driving_since_s
+    elif sequencer is not None:
+        events, since_s = sequencer.goals_reached, sequencer.driving_since_s
+    else:
+        events, since_s = [], None
+    reached = {event.number: event for event in events}
     hold_s = getattr(run, "hold_s", 0)
     entries: list[dict[str, Any]] = []
     for visit, index in enumerate(tour.order, start=1):
