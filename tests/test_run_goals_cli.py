@@ -198,3 +198,14 @@ def test_field_run_plans_a_tour_with_a_speed_per_leg_and_the_way_back() -> None:
         assert run.mission_route.goal_count == 3 and not run.already_at_goal
         one = run.plan(goal=GOALS[1])  # one goal: the route as before, no goal indices
         assert one.goal_indices == () and run.mission_route.goal_count == 1
+
+
+def test_goals_all_within_reach_of_the_rover_need_no_driving(
+        rover: Interrupting, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    code = run(tmp_path / "rec", "--goal", "0.4,0", "--goal", "0,0.5")
+    out = capsys.readouterr().out
+    assert code == ExitCode.OK, out
+    assert "already at every goal: 0.5 m from the farthest, within WP_RADIUS 1 m" in out
+    assert not rover.vehicle.armed
+    s = summary(tmp_path / "rec")
+    assert s["goals_reached"] == [1, 2] and all(g["reached_s"] == 0.0 for g in s["goals"])

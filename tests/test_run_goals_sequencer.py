@@ -99,6 +99,29 @@ def test_a_later_goals_report_settles_the_ones_before_it() -> None:
     assert goals[0].how == "passed on the way to goal 2"
 
 
+def test_the_current_item_past_a_goal_settles_it_when_all_else_is_lost() -> None:
+    # Goal 1's texts, its item's report and the positions near it are lost: the vehicle's
+    # MISSION_CURRENT going on to item 3 says it was passed.
+    b = bench()
+    seq = tour(b, NORTH[:4], (1, 3))
+    start_y = b.here_xy()[1]
+
+    def lose(message: Any) -> bool:
+        kind = message.get_type()
+        if kind in ("STATUSTEXT", "MISSION_ITEM_REACHED"):
+            return True
+        if kind == "GLOBAL_POSITION_INT":
+            y = b.frame.to_local(message.lat / 1e7, message.lon / 1e7)[1] - start_y
+            return 2 * LEG_M - 5.0 < y < 2 * LEG_M + 5.0
+        return False
+
+    b.link.lose = lose
+    events = run(seq, b)
+    first, second = goal_events(events)
+    assert first.how == "the vehicle went on to item 3"
+    assert first.time_s < second.time_s - LEG_M / 2.0  # seen on the way, not at the end
+
+
 def test_a_hold_longer_than_the_stall_timeout_is_no_stall() -> None:
     b = bench()
     seq = tour(b, NORTH[:4], (1, 3), hold_s=20.0, stall_timeout_s=5.0,

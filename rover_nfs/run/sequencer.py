@@ -568,15 +568,17 @@ class RunSequencer:
 
     def _on_mission_current(self, now_s: float) -> None:
         s = self.state
-        if (self._auto_s is None or self._running_seen or s.mission_current_time_s is None
+        if (self._auto_s is None or s.mission_current_time_s is None
                 or s.mission_current_time_s < self._auto_s):
             return  # only reports made since the heartbeat showed AUTO tell the mission runs
         seq = s.mission_current_seq
         state = s.mission_state or _STATE_UNKNOWN
         in_mission = seq is not None and self.first_item_seq <= seq <= self.last_seq
-        if state == _STATE_ACTIVE or (state == _STATE_UNKNOWN and in_mission):
+        if not self._running_seen and (
+                state == _STATE_ACTIVE or (state == _STATE_UNKNOWN and in_mission)):
             self._running_seen = True
         if self._running_seen and in_mission and seq is not None and self.goals is not None:
+            # This run's mission goes on at ``seq``: the goals before it are behind.
             self.goals.on_current(seq, now_s)
             self._events += self.goals.events()
 

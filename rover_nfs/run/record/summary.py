@@ -119,22 +119,26 @@ def goal_entries(run: Any, result: RunResult | None,
     else:
         events, since_s = [], None
     reached = {event.number: event for event in events}
+    # Complete without driving: every goal was within reach of where the rover stood.
+    there = result is not None and result.outcome == "complete" and result.driving_s == 0.0
     hold_s = getattr(run, "hold_s", 0)
     entries: list[dict[str, Any]] = []
     for visit, index in enumerate(tour.order, start=1):
-        event = reached.get(visit)
-        unix_s = None if event is None else to_unix_s(event.time_s)
-        entries.append({
+        entry: dict[str, Any] = {
             "number": run.goal_number(visit), "visit": visit,
-            "goal": place(frame, tour.goals[index]), "hold_s": hold_s,
-            "reached": event is not None,
-            "reached_utc": None if unix_s is None else utc_iso(unix_s),
-            "reached_s": None if event is None or since_s is None
-            else max(event.time_s - since_s, 0.0),
-            "how": None if event is None else event.how,
-            "position": None if event is None else place(frame, event.position_xy),
-            "distance_m": None if event is None else event.distance_m,
-        })
+            "goal": place(frame, tour.goals[index]), "hold_s": hold_s, "reached": there,
+            "reached_utc": None, "reached_s": 0.0 if there else None,
+            "how": result.reason if there and result is not None else None,
+            "position": None, "distance_m": None}
+        event = reached.get(visit)
+        if event is not None:
+            unix_s = to_unix_s(event.time_s)
+            entry |= {
+                "reached": True, "reached_utc": None if unix_s is None else utc_iso(unix_s),
+                "reached_s": None if since_s is None else max(event.time_s - since_s, 0.0),
+                "how": event.how, "position": place(frame, event.position_xy),
+                "distance_m": event.distance_m}
+        entries.append(entry)
     numbers = getattr(run, "goal_numbers", None)
     for skip in tour.skipped:
         number = numbers[skip.goal_index] if numbers else skip.goal_index + 1
