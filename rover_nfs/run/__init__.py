@@ -13,6 +13,8 @@
   :mod:`~rover_nfs.protocol.exchanges`).
 - :mod:`~rover_nfs.run.corners`: the clearance to plan with so that the corners Rover cuts
   (it turns once within ``WP_RADIUS``) still keep the clearance asked for.
+- :mod:`~rover_nfs.run.goals`: the goals of a run through several, each reached at the first
+  of the vehicle's signals for it, and the hold at each (no stall).
 - :mod:`~rover_nfs.run.progress` and :mod:`~rover_nfs.run.record`: the mission's waypoints and
   distance left, and the run record, opened before anything moves and finished whatever the
   end (map, plan, mission and fence, telemetry log, driven track, picture, summary).
