@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import math
 import os
+from datetime import datetime
 from pathlib import Path
 
 import pytest
@@ -85,7 +86,11 @@ def test_three_goals_with_a_hold_on_ardupilot_sitl(tmp_path: Path,
     for seq in waypoint_seqs:
         held_s = (reached[seq] - said[seq]) * config.speedup
         assert HOLD_S - 0.5 <= held_s <= HOLD_S + 2.0, (seq, held_s)
-    # The run's own goal events came no later than the vehicle's word of each arrival.
+    # The run's own goal events came no later than the vehicle's word of each arrival (the
+    # first of its signals: here the position within WP_RADIUS, before Rover has stopped).
+    for seq, entry in zip(waypoint_seqs, goals, strict=True):
+        seen_s = datetime.fromisoformat(entry["reached_utc"]).timestamp()
+        assert seen_s <= said[seq] + 0.1, (seq, entry["how"])
     assert summary["outcome"] == "complete" and "goal 3/3 reached" in out
     assert os.path.exists(record / "route.png")
 
