@@ -17,6 +17,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+import gpxpy
 import pytest
 from memory_vehicle import MemoryConnection, TestClock, ground_link
 from run_fixtures import memory_rover_on_start
@@ -95,6 +96,8 @@ def test_a_three_goal_run_passes_every_goal_in_order(rover: Interrupting, tmp_pa
     # One mission: the goals are its waypoints, in order.
     assert s["tour"]["visit_order"] == [1, 2, 3] and s["tour"]["returns"] is False
     assert len(s["uploads"]) == 1
+    gpx = gpxpy.parse((tmp_path / "rec" / "track.gpx").read_text(encoding="utf-8"))
+    assert [w.name for w in gpx.waypoints] == ["start", "goal 1", "goal 2", "goal 3"]
 
 
 def test_the_hold_at_each_goal_is_waited_out_without_a_stall(

@@ -1,9 +1,9 @@
 """The run on a map of the world: ``track.gpx`` and ``track.kml``.
 
-Both hold the driven track (with its times), the planned route, and the start and goal, in
-WGS84: GPX (gpxpy writes it) for GPS tools and loggers, KML (fastkml writes it) for Google
-Earth and QGroundControl. Each writer takes the points already converted to latitude and
-longitude, so neither needs the map's frame.
+Both hold the driven track (with its times), the planned route, and the start and goal (each
+goal, "goal 1", "goal 2", ..., of a route through several), in WGS84: GPX (gpxpy writes it) for
+GPS tools and loggers, KML (fastkml writes it) for Google Earth and QGroundControl. Each writer
+takes the points already converted to latitude and longitude, so neither needs the map's frame.
 """
 
 from __future__ import annotations
@@ -33,6 +33,13 @@ class RunGeometry:
     started_unix_s: float
     alt_m: float = 0.0
     creator: str = "rover-nfs"
+    #: The goals of a route through several, named (instead of the one ``goal``).
+    goals: Sequence[tuple[str, LatLon]] = ()
+
+    def marks(self) -> list[tuple[str, LatLon]]:
+        """The named points: the start, then the goal or each goal."""
+        goals = list(self.goals) or ([("goal", self.goal)] if self.goal is not None else [])
+        return ([("start", self.start)] if self.start is not None else []) + goals
 
 
 def write_gpx(path: Path, run: RunGeometry) -> Path:
@@ -44,10 +51,9 @@ def write_gpx(path: Path, run: RunGeometry) -> Path:
     gpx.creator = run.creator
     gpx.name = run.name
     t0 = datetime.fromtimestamp(run.started_unix_s, UTC)
-    for label, point in (("start", run.start), ("goal", run.goal)):
-        if point is not None:
-            gpx.waypoints.append(gpxpy.gpx.GPXWaypoint(point[0], point[1], elevation=run.alt_m,
-                                                       name=label))
+    for label, point in run.marks():
+        gpx.waypoints.append(gpxpy.gpx.GPXWaypoint(point[0], point[1], elevation=run.alt_m,
+                                                   name=label))
     if run.route:
         route = gpxpy.gpx.GPXRoute(name="planned route")
         route.points.extend(gpxpy.gpx.GPXRoutePoint(lat, lon, elevation=run.alt_m)
@@ -88,9 +94,8 @@ def write_kml(path: Path, run: RunGeometry) -> Path:
                              _TRACK_COLOUR))
     if len(run.route) >= 2:
         features.append(line("planned route", run.route, _ROUTE_COLOUR))
-    for label, point in (("start", run.start), ("goal", run.goal)):
-        if point is not None:
-            features.append(Placemark(name=label, geometry=geo.Point(point[1], point[0])))
+    for label, point in run.marks():
+        features.append(Placemark(name=label, geometry=geo.Point(point[1], point[0])))
     document = kml.KML(features=[Document(name=run.name, features=features)])
     path.write_text(document.to_string(prettyprint=True) + "\n", encoding="utf-8")
     return path

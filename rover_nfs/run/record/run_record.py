@@ -390,11 +390,17 @@ class RunRecord:
         start = points[0] if points else None
         goal = points[-1] if points else (None if run.map.goal is None else latlon(run.map.goal))
         origin = run.map.origin
+        tour = getattr(run, "tour", None)
+        goals: list[tuple[str, tuple[float, float]]] = []
+        if tour is not None and len(tour.legs) > 1:
+            number = getattr(run, "goal_number", lambda visit: visit)
+            goals = [(f"goal {number(visit)}", latlon(tour.goals[index]))
+                     for visit, index in enumerate(tour.order, start=1)]
         return RunGeometry(
             name=run.map.name or "run", track=track, route=points, start=start, goal=goal,
             started_unix_s=self._track_unix_s or self.started_unix_s,
             alt_m=0.0 if origin is None else origin.alt_m,
-            creator=f"rover-nfs {summaries.versions()['rover_nfs']}")
+            creator=f"rover-nfs {summaries.versions()['rover_nfs']}", goals=goals)
 
     def _summary(self, run: RecordedRun, track: list[TrackPoint], driven_m: float,
                  result: RunResult | None, error: BaseException | None, exit_code: int | None,
