@@ -125,7 +125,7 @@ def test_ctrl_c_mid_tour_says_which_goals_were_reached_and_resume_drives_the_res
 
     rover.when = on_second_leg_clear_of_obstacles
     first = tmp_path / "first"
-    code = run(first, *GOAL_ARGS, "--hold", "2")
+    code = run(first, *GOAL_ARGS, "--hold", "2", "--return")
     out = capsys.readouterr().out
     assert code == ExitCode.INTERRUPTED, out
     assert "stopped: interrupted (Ctrl-C)" in out
@@ -141,14 +141,18 @@ def test_ctrl_c_mid_tour_says_which_goals_were_reached_and_resume_drives_the_res
     assert code == ExitCode.OK, out
     assert f"resuming {first}: goals left 2, 3 (reached there: 1)" in out
     assert "route: 2 goals, " in out and "  leg 1: goal 2 at (100.0" in out
+    assert "  leg 3: back to the start, " in out
     said = [line.split(" reached")[0] for line in out.splitlines() if " reached at " in line]
     assert said == ["goal 2 (1/2 of this run)", "goal 3 (2/2 of this run)"]
     s = summary(second)
     assert s["resumes"] == str(first) and s["outcome"] == "complete"
     assert s["goals_reached"] == [2, 3] and [g["number"] for g in s["goals"]] == [2, 3]
     assert [g["visit"] for g in s["goals"]] == [1, 2]
-    # The hold of the run resumed is kept.
+    # The hold of the run resumed is kept, and its way back: to where that run started.
     assert s["tour"]["hold_s"] == 2 and [g["hold_s"] for g in s["goals"]] == [2, 2]
+    assert s["tour"]["returns"] is True and s["tour"]["return_to"] == [0.0, 0.0]
+    end = rover.vehicle.unicycle.pose
+    assert math.hypot(end.x_east_m, end.y_north_m) <= WP_RADIUS_M + 0.5
     for goal, entry in zip(GOALS[1:], s["goals"], strict=True):
         assert (entry["goal"]["x_m"], entry["goal"]["y_m"]) == goal
 

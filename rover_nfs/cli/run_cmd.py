@@ -68,12 +68,12 @@ it drives the new mission, and follow it to the goal with a progress line.
 Several goals (--goal and --goal-latlon, repeated and mixed, in the order given) are one
 mission: the legs between them are planned from where the rover stands, with --return back to
 the start and --hold S seconds at each goal (--skip-unreachable drops a goal that cannot be
-reached, with a warning). The progress line shows the goal being driven to (goal 2/3); each
-goal reached is printed (time and position) and kept in the record, and a hold at a goal is no
-stall. A run that did not reach every goal says which it reached; --resume RECORD continues
-with the goals that run did not reach, in its order, with its hold, return and speeds, from
-where the rover stands now (refused, exit code 3, when RECORD is no run record, its map is not
-this one, or every goal was reached).
+reached, with a warning). The progress line shows the goal being driven to (goal 2/3); each goal
+reached is printed (time and position) and kept in the record, and a hold at a goal is no stall.
+A run that did not reach every goal says which it reached; --resume RECORD continues with the
+goals that run did not reach, in its order, with its hold, return (to where that run started)
+and speeds, from where the rover stands now (refused, exit code 3, when RECORD is no run record,
+its map is not this one, or every goal was reached).
 
 The route is planned with --clearance plus the vehicle's WP_RADIUS: Rover turns for the next
 waypoint once within WP_RADIUS of a corner and so cuts it by up to that much; the track it
@@ -355,11 +355,13 @@ def _check_same_map(record: RunRecord, remaining: RemainingGoals, map_source: st
 
 def execute(run: FieldRun, args: argparse.Namespace, *, record: RunRecord,
             start: tuple[float, float] | None, goal: tuple[float, float] | None = None,
-            tour: TourRequest | None = None, summary: dict[str, Any] | None = None) -> int:
+            tour: TourRequest | None = None, summary: dict[str, Any] | None = None,
+            return_to: tuple[float, float] | None = None) -> int:
     """Plan, upload, start, follow and record: what ``run`` and ``demo`` both do.
 
-    ``tour``: the goals and how to visit them (default: ``goal``, or the map's goal);
-    ``summary``: more fields for ``summary.json``.
+    ``tour``: the goals and how to visit them (default: ``goal``, or the map's goal), and
+    ``return_to`` where its way back ends (default: the start); ``summary``: more fields
+    for ``summary.json``.
 
     ``record`` is written as the run goes and finished whatever the end: from the run's
     result, or, when anything raised (Ctrl-C twice, a lost link, a bug), from the exception,
@@ -369,7 +371,8 @@ def execute(run: FieldRun, args: argparse.Namespace, *, record: RunRecord,
     run.force, run.keep_params = args.force, args.keep_params
     run.fence_action, run.failsafe_action = args.fence_action, args.failsafe_action
     try:
-        result = _plan_upload_follow(run, args, record, start=start, goal=goal, tour=tour)
+        result = _plan_upload_follow(run, args, record, start=start, goal=goal, tour=tour,
+                                     return_to=return_to)
     except BaseException as error:
         try:
             run.close()  # the vehicle held first, if the run may have left it driving
@@ -434,7 +437,8 @@ def _say_restored(run: FieldRun) -> None:
 
 def _plan_upload_follow(run: FieldRun, args: argparse.Namespace, record: RunRecord, *,
                         start: tuple[float, float] | None, goal: tuple[float, float] | None,
-                        tour: TourRequest | None) -> RunResult:
+                        tour: TourRequest | None,
+                        return_to: tuple[float, float] | None) -> RunResult:
     quiet = getattr(args, "quiet", False)
     allowance = run.corner_allowance(wp_radius_m=args.wp_radius)
     if tour is None:
@@ -443,7 +447,7 @@ def _plan_upload_follow(run: FieldRun, args: argparse.Namespace, record: RunReco
         speeds = tour.leg_speeds_m_s if any(v is not None for v in tour.leg_speeds_m_s) else None
         route = run.plan(start=start, goals=tour.points, return_to_start=tour.returns,
                          skip_unreachable=tour.skip_unreachable, order=tour.order,
-                         hold_s=tour.hold_s, leg_speeds_m_s=speeds)
+                         hold_s=tour.hold_s, leg_speeds_m_s=speeds, return_to=return_to)
     record.save_plan(run)
     for warning in run.warnings:
         print(f"warning: {warning}", file=sys.stderr)
@@ -568,4 +572,5 @@ def run(args: argparse.Namespace) -> int:
             left = ", ".join(str(goal.number) for goal in remaining.goals)
             print(f"resuming {remaining.record}: goals left {left} (reached there: {reached})")
         return execute(field_run, args, record=record, start=_start(args, field_run),
-                       tour=tour, summary=extra)
+                       tour=tour, summary=extra,
+                       return_to=None if remaining is None else remaining.return_to)

@@ -54,9 +54,10 @@ from rover_nfs.planning import (
     PreparedMap,
     Route,
     check_clearance_m,
+    plan,
     prepare,
 )
-from rover_nfs.planning.tour import Tour, plan_tour
+from rover_nfs.planning.tour import Leg, Tour, plan_tour
 from rover_nfs.protocol.commands import RoverMode
 from rover_nfs.protocol.exchanges import ModeChange
 from rover_nfs.protocol.identity import DEFAULT_SOURCE_COMPONENT, DEFAULT_SOURCE_SYSTEM
@@ -321,15 +322,17 @@ class FieldRun:
              goals: Sequence[Sequence[float]] | None = None,
              return_to_start: bool = False, skip_unreachable: bool = False,
              order: str = "given", hold_s: int = 0,
-             leg_speeds_m_s: Sequence[float | None] | None = None) -> Route:
+             leg_speeds_m_s: Sequence[float | None] | None = None,
+             return_to: Sequence[float] | None = None) -> Route:
         """Plan from ``start`` (default: the vehicle's position) to ``goal`` (default: the
         map's), or through ``goals`` in ``order`` (:func:`~rover_nfs.planning.plan_tour`: with
         ``return_to_start`` back to the start; ``skip_unreachable`` drops, with a warning, a
         goal that cannot be reached), with the corner allowance (read from the vehicle unless
         already known). ``hold_s``: whole seconds the rover stops at each goal;
         ``leg_speeds_m_s``: a speed (or ``None``: the one before) for the leg to each goal,
-        by goal as given. Returns the whole route (:attr:`route`; the legs are in
-        :attr:`tour`).
+        by goal as given; ``return_to``: with ``return_to_start``, where the way back ends
+        instead (the start of the run a resumed one continues). Returns the whole route
+        (:attr:`route`; the legs are in :attr:`tour`).
 
         The vehicle's position is checked first (:class:`VehiclePositionError`, exit code 10):
         it must stand on the map, inside its boundary, clear of every obstacle by the planning
@@ -355,8 +358,13 @@ class FieldRun:
         else:
             begin = here
             self._check_planning_start(here)
+        back_to = None if return_to is None or not return_to_start else (
+            float(return_to[0]), float(return_to[1]))
         tour = plan_tour(self.prepared, begin, targets, planner=self.planner, order=order,
-                         return_to_start=return_to_start, skip_unreachable=skip_unreachable)
+                         return_to_start=return_to_start and back_to is None,
+                         skip_unreachable=skip_unreachable)
+        if back_to is not None:
+            tour = self._way_back(tour, back_to)
         self.tour = tour
         self.hold_s = hold_s
         self.skip_unreachable = skip_unreachable
@@ -378,6 +386,17 @@ class FieldRun:
         self.read_safety()
         self._safety_checked = False
         return self.route
+
+    def _way_back(self, tour: Tour, back_to: Point) -> Tour:
+        """``tour`` with a last leg from its last goal to ``back_to``."""
+        assert self.prepared is not None
+        try:
+            back = plan(self.prepared, tour.legs[-1].goal, back_to, planner=self.planner)
+        except NoRouteError as error:
+            raise NoRouteError(f"the way back to ({short_number(back_to[0])}, "
+                               f"{short_number(back_to[1])}) cannot be planned: {error.reason}",
+                               obstacle_id=error.obstacle_id) from None
+        return replace(tour, legs=(*tour.legs, Leg(None, back)), returns=True)
 
     # -- the vehicle's own safety state --------------------------------------------------------
 

@@ -3,10 +3,10 @@
 :func:`read_remaining` reads a run record's ``summary.json``: the goals it was to visit (its
 ``tour``), which of them were reached (``goals``), and the SHA-256 of its map. What is left are
 the goals not reached, in the order the run was to visit them, then those it skipped as
-unreachable, each with its number as that run gave it, and the run's hold, way back and
-speeds. A folder that is no run record, a record without a tour (an older one), and a record
-whose goals were all reached are refused (:class:`~rover_nfs.errors.InputError`, exit code 3),
-naming the file and field.
+unreachable, each with its number as that run gave it, and the run's hold, way back (to that
+run's start) and speeds. A folder that is no run record, a record without a tour (an older one),
+and a record whose goals were all reached are refused (:class:`~rover_nfs.errors.InputError`,
+exit code 3), naming the file and field.
 """
 
 from __future__ import annotations
@@ -39,6 +39,8 @@ class RemainingGoals:
     goals: tuple[RemainingGoal, ...]
     reached: tuple[int, ...]
     returns: bool
+    #: Where that run's way back ended (its start): the way back of the rest ends there too.
+    return_to: tuple[float, float] | None
     hold_s: int
     skip_unreachable: bool
     #: The SHA-256 of the map file that run drove (``None``: the record does not say).
@@ -92,8 +94,11 @@ def _remaining(directory: Path, path: Path, summary: dict[str, Any],
         speed = goal.get("speed_m_s")
         remaining.append(RemainingGoal(int(number), xy, None if speed is None else float(speed)))
     sha = summary["map"].get("sha256") if isinstance(summary["map"], dict) else None
+    back = tour.get("return_to")
+    return_to = None if back is None else (float(back[0]), float(back[1]))
     return RemainingGoals(directory, tuple(remaining), reached, bool(tour["returns"]),
-                          int(tour.get("hold_s", 0)), bool(tour.get("skip_unreachable", False)),
+                          return_to, int(tour.get("hold_s", 0)),
+                          bool(tour.get("skip_unreachable", False)),
                           sha if isinstance(sha, str) else None)
 
 

@@ -151,8 +151,9 @@ def goal_entries(run: Any, result: RunResult | None,
 
 def tour_entry(run: Any) -> dict[str, Any] | None:
     """What a run through goals was asked to do, for ``run --resume``: the goals as given (in
-    metres, with their numbers), the visiting order (by number), the way back, the hold, a
-    speed per goal and whether unreachable goals are skipped (``None``: nothing planned)."""
+    metres, with their numbers), the visiting order (by number), the way back and where it
+    ends, the hold, a speed per goal and whether unreachable goals are skipped (``None``:
+    nothing planned)."""
     tour = getattr(run, "tour", None)
     if tour is None:
         return None
@@ -165,6 +166,8 @@ def tour_entry(run: Any) -> dict[str, Any] | None:
         "visit_order": [numbers[i] for i in tour.order],
         "skipped": [numbers[s.goal_index] for s in tour.skipped],
         "returns": tour.returns,
+        # Where the way back ends: the start (of the first run, for one that resumes it).
+        "return_to": None if not tour.returns else [float(v) for v in tour.legs[-1].goal],
         "hold_s": getattr(run, "hold_s", 0),
         "skip_unreachable": bool(getattr(run, "skip_unreachable", False)),
     }
