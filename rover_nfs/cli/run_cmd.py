@@ -335,7 +335,7 @@ def _check_resume_alone(args: argparse.Namespace) -> None:
     given = [name for name, asked in (
         ("--goal/--goal-latlon", bool(args.goals)), ("--return", args.return_to_start),
         ("--hold", args.hold != 0), ("--skip-unreachable", args.skip_unreachable),
-        ("--visit", getattr(args, "visit", None) is not None),
+        ("--visit", bool(getattr(args, "visit", None))),
         ("--order", getattr(args, "order", "given") not in (None, "given"))) if asked]
     if given:
         raise InputError(f"--resume continues the goals, order, hold and way back of the run "
