@@ -72,7 +72,8 @@ class MissionRoute:
         ``goals_at`` are the route's goal indices (:attr:`~rover_nfs.planning.Route.goals_at`:
         in the route's points, whose first is the start, so waypoint ``i`` is point ``i + 1``);
         only the first ``goal_count`` of them are goals (the rest: the way back to the start).
-        Each goal's hold is its waypoint's (param1).
+        Without them the last waypoint is the goal. Each goal's hold is its waypoint's
+        (param1).
         """
         seqs: list[int] = []
         points: list[XY] = []
@@ -85,7 +86,9 @@ class MissionRoute:
             seqs.append(seq)
             points.append((float(x), float(y)))
             holds.append(float(item.param1))
-        goals = tuple(at - 1 for at in goals_at)[:goal_count]
+        # Without goals given, the last waypoint is the one goal.
+        goals = tuple(at - 1 for at in goals_at)[:goal_count] or (
+            (len(points) - 1,) if points else ())
         return cls(frame, (float(start_xy[0]), float(start_xy[1])), tuple(points), tuple(seqs),
                    goals, tuple(holds[g] for g in goals))
 
