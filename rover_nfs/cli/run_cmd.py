@@ -459,17 +459,18 @@ def _plan_upload_follow(run: FieldRun, args: argparse.Namespace, record: RunReco
     planned = (f"planned with {run.planning_clearance_m:g} m = clearance {run.clearance_m:g} m "
                f"+ WP_RADIUS {allowance.wp_radius_m:g} m")
     legs = run.tour.legs if run.tour is not None else ()
+    goals = len(run.tour.order) if run.tour is not None else 1
+    hold = (f", holding {run.hold_s} s at {'each' if goals > 1 else 'the'} goal"
+            if run.hold_s else "")
     if len(legs) > 1:
-        goals = len(run.tour.order) if run.tour is not None else 1
-        hold = f", holding {run.hold_s} s at each goal" if run.hold_s else ""
         print(f"route: {goals} goal{'s' if goals != 1 else ''}, {waypoints} waypoints, "
               f"{route.length_m:.1f} m ({route.planner}){hold}, {planned}")
         for line in _leg_lines(run):
             print(line)
     else:
         print(f"route: {waypoints} waypoint{'s' if waypoints != 1 else ''} "
-              f"({len(route.points) - 2} corners), {route.length_m:.1f} m ({route.planner}), "
-              f"{planned}")
+              f"({len(route.points) - 2} corners), {route.length_m:.1f} m ({route.planner})"
+              f"{hold}, {planned}")
     for line in run.run_safety.describe():
         print(line)
     if run.already_at_goal:
