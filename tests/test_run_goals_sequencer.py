@@ -72,26 +72,34 @@ def test_each_goal_is_reported_once_in_order_at_its_first_signal() -> None:
     assert seq.goals_reached == goals and seq.goal_number is None
 
 
-def test_a_later_goals_report_settles_the_ones_before_it() -> None:
-    # Goal 1's position is never seen near it (positions lost around it), its texts and
-    # reports are lost: the vehicle's word for goal 2 settles goal 1 as passed.
-    b = bench()
-    seq = tour(b, NORTH[:4], (1, 3))
+def lose_around_goal_1(b: Bench, also: Any) -> None:
+    """The positions within 5 m of goal 1 (20 m north) are lost, and what ``also(message)``
+    says."""
     start_y = b.here_xy()[1]
 
     def lose(message: Any) -> bool:
-        kind = message.get_type()
-        if kind == "STATUSTEXT":
-            return True
-        if kind in ("MISSION_ITEM_REACHED", "MISSION_CURRENT"):
-            # Goal 1's item (2), the next (3), and the current item 4 (past 3) are lost.
-            return 2 <= message.seq <= 3 or (kind == "MISSION_CURRENT" and message.seq == 4)
-        if kind == "GLOBAL_POSITION_INT":
+        if message.get_type() == "GLOBAL_POSITION_INT":
             y = b.frame.to_local(message.lat / 1e7, message.lon / 1e7)[1] - start_y
             return 2 * LEG_M - 5.0 < y < 2 * LEG_M + 5.0
-        return False
+        return bool(also(message))
 
     b.link.lose = lose
+
+
+def test_a_later_goals_report_settles_the_ones_before_it() -> None:
+    # Goal 1's position is never seen near it, its texts and reports are lost: the vehicle's
+    # word for goal 2 settles goal 1 as passed.
+    b = bench()
+    seq = tour(b, NORTH[:4], (1, 3))
+
+    def reports(message: Any) -> bool:
+        kind = message.get_type()
+        # Goal 1's item (2), the next (3), and the current item 4 (past 3) are lost.
+        return kind == "STATUSTEXT" or (
+            kind in ("MISSION_ITEM_REACHED", "MISSION_CURRENT") and (
+                2 <= message.seq <= 3 or (kind == "MISSION_CURRENT" and message.seq == 4)))
+
+    lose_around_goal_1(b, reports)
     events = run(seq, b)
     goals = goal_events(events)
     assert [g.number for g in goals] == [1, 2]
@@ -104,18 +112,7 @@ def test_the_current_item_past_a_goal_settles_it_when_all_else_is_lost() -> None
     # MISSION_CURRENT going on to item 3 says it was passed.
     b = bench()
     seq = tour(b, NORTH[:4], (1, 3))
-    start_y = b.here_xy()[1]
-
-    def lose(message: Any) -> bool:
-        kind = message.get_type()
-        if kind in ("STATUSTEXT", "MISSION_ITEM_REACHED"):
-            return True
-        if kind == "GLOBAL_POSITION_INT":
-            y = b.frame.to_local(message.lat / 1e7, message.lon / 1e7)[1] - start_y
-            return 2 * LEG_M - 5.0 < y < 2 * LEG_M + 5.0
-        return False
-
-    b.link.lose = lose
+    lose_around_goal_1(b, lambda m: m.get_type() in ("STATUSTEXT", "MISSION_ITEM_REACHED"))
     events = run(seq, b)
     first, second = goal_events(events)
     assert first.how == "the vehicle went on to item 3"
