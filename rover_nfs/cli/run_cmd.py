@@ -105,8 +105,9 @@ end unless --keep-params, or the rover may still be moving (then they are left, 
 
 EPILOG = """\
 exit codes:
-  0 goal reached (or already there), 2 bad arguments, 3 bad map, 4 no route,
-  5 link lost or vehicle silent, 6 vehicle refused (upload, current item, arming, AUTO),
+  0 every goal reached (or already there), 2 bad arguments, 3 bad map (or a --resume
+  RECORD that cannot be resumed), 4 no route, 5 link lost or vehicle silent, 6 vehicle
+  refused (upload, current item, arming, AUTO),
   7 read-back differs, 8 vehicle fault during the run (left AUTO or disarmed by itself, an
   error it reported), 9 fence breach, 10 the vehicle is not where the run assumes (off the
   map, outside its boundary, in or near an obstacle, away from --start, no position fix),
