@@ -143,7 +143,7 @@ def test_ctrl_c_mid_tour_says_which_goals_were_reached_and_resume_drives_the_res
     assert "route: 2 goals, " in out and "  leg 1: goal 2 at (100.0" in out
     assert "  leg 3: back to the start, " in out
     said = [line.split(" reached")[0] for line in out.splitlines() if " reached at " in line]
-    assert said == ["goal 2 (1/2 of this run)", "goal 3 (2/2 of this run)"]
+    assert said == ["goal 2 (visit 1/2)", "goal 3 (visit 2/2)"]
     s = summary(second)
     assert s["resumes"] == str(first) and s["outcome"] == "complete"
     assert s["goals_reached"] == [2, 3] and [g["number"] for g in s["goals"]] == [2, 3]

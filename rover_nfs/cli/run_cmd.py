@@ -268,9 +268,10 @@ class ProgressLine:
             where = (f", rover at {describe_xy(event.position_xy)} m, {event.distance_m:.1f} m "
                      "from it")
         number = self.goal_number(event.number)
-        # A run that resumes another keeps that run's numbers: then say both.
+        # Goals visited in another order than given (--order, a run that resumes another and
+        # keeps its numbers): the goal's own number, then its place in this run's order.
         head = (f"goal {number}/{event.goals}" if number == event.number
-                else f"goal {number} ({event.number}/{event.goals} of this run)")
+                else f"goal {number} (visit {event.number}/{event.goals})")
         hold = f"; holding {event.hold_s:g} s" if event.hold_s > 0 else ""
         return f"{head} reached{when}{where} ({event.how}){hold}"
 

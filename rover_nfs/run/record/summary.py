@@ -167,7 +167,7 @@ def tour_entry(run: Any) -> dict[str, Any] | None:
         "skipped": [numbers[s.goal_index] for s in tour.skipped],
         "returns": tour.returns,
         # Where the way back ends: the start (of the first run, for one that resumes it).
-        "return_to": None if not tour.returns else [float(v) for v in tour.legs[-1].goal],
+        "return_to": None if not tour.returns else [float(v) + 0.0 for v in tour.legs[-1].goal],
         "hold_s": getattr(run, "hold_s", 0),
         "skip_unreachable": bool(getattr(run, "skip_unreachable", False)),
     }
