@@ -175,12 +175,12 @@ def test_a_dropped_goals_speed_stays_with_the_goals_after_it(tmp_path: Path, cap
 
 def test_mission_through_mixed_goals_and_back(tmp_path: Path, capsys) -> None:
     out = tmp_path / "tour.plan"
-    assert main(["mission", "example:field", *goal_options(), "--return", "-o",
-                 str(out)]) == ExitCode.OK
+    assert main(["mission", "example:field", *goal_options(), "--return", "--hold", "4",
+                 "-o", str(out)]) == ExitCode.OK
     printed = capsys.readouterr().out
     assert printed.startswith("route: nfs, 3 goals, ")
     assert "leg 4/4: back to the start, " in printed
-    assert "mission items (3 goals)" in printed
+    assert "mission items (3 goals, a 4 s hold at each)" in printed
     waypoints = [i for i in mission_items(out)[1:] if i.command == Command.NAV_WAYPOINT]
     positions = [(w.lat_deg, w.lon_deg) for w in waypoints]
 
@@ -192,6 +192,9 @@ def test_mission_through_mixed_goals_and_back(tmp_path: Path, capsys) -> None:
     assert at == sorted(at) and at[-1] < len(waypoints) - 1  # in order, then the way back
     assert (waypoints[-1].lat_deg, waypoints[-1].lon_deg) == pytest.approx(
         latlon_of((4.0, 4.0)), abs=1e-7)
+    # The goals hold; the start the way back ends at is no goal, and no other waypoint holds.
+    assert [i for i, w in enumerate(waypoints) if w.param1] == at
+    assert {waypoints[i].param1 for i in at} == {4.0}
 
 
 def test_mission_one_goal_with_a_hold(tmp_path: Path, capsys) -> None:

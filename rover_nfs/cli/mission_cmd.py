@@ -150,11 +150,13 @@ def run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
     except UsageError as error:
         return usage_error(parser, error)
     legs: list[str] = []
+    holds: int | list[int] = request.hold_s
     if request.is_tour:
         tour = plan_request(map_, prepare(map_, args.clearance), request, planner=args.planner)
         route = tour.route
         speeds = request.speeds_of([leg.goal_index for leg in tour.legs])
         goals = len(tour.order)
+        holds = [request.hold_s if leg.goal_index is not None else 0 for leg in tour.legs]
         legs = leg_lines(tour, tour_goals(map_, request))
         summary = (f"route: {route.planner}, {goals} goals, {tour_corners(tour)} corners, "
                    f"{format_number(route.length_m)} m, clearance "
@@ -167,7 +169,7 @@ def run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
         speeds, goals = list(request.leg_speeds_m_s), 1
         summary = _route_summary(route)
     mission = route_to_mission(route, frame, home_seq0=True, alt_m=args.alt,
-                               speed_m_s=args.speed, goal_hold_s=request.hold_s,
+                               speed_m_s=args.speed, goal_hold_s=holds,
                                leg_speeds_m_s=speeds or None)
     fence = map_to_fence(map_, clearance_m=args.clearance, frame=frame) if args.fence else None
     for warning in route.warnings:

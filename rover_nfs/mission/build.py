@@ -84,7 +84,7 @@ def route_to_mission(
     speed_m_s: float | None = None,
     hold_s: float = 0.0,
     acceptance_radius_m: float | None = None,
-    goal_hold_s: float = 0.0,
+    goal_hold_s: float | Sequence[float] = 0.0,
     leg_speeds_m_s: Sequence[float | None] | None = None,
 ) -> Mission:
     """One ``MAV_CMD_NAV_WAYPOINT`` per route point after the start.
@@ -118,11 +118,19 @@ def route_to_mission(
                            field="route.points", value=len(points))
     alt_m = _check_number(alt_m, "alt_m", minimum=-1e6)
     hold_s = _check_number(hold_s, "hold_s")
-    goal_hold_s = _check_number(goal_hold_s, "goal_hold_s")
-    if goal_hold_s != int(goal_hold_s) or goal_hold_s > MAX_HOLD_S:
-        raise MissionError(f"must be a whole number of seconds, at most {MAX_HOLD_S} (Rover "
-                           "keeps a waypoint's hold so)", field="goal_hold_s", value=goal_hold_s)
     goals_at = route.goals_at
+    holds = ([goal_hold_s] * len(goals_at) if isinstance(goal_hold_s, (int, float))
+             else list(goal_hold_s))
+    if len(holds) != len(goals_at):
+        raise MissionError(f"needs one hold per leg, {len(goals_at)}", field="goal_hold_s",
+                           value=len(holds))
+    for hold in holds:
+        _check_number(hold, "goal_hold_s")
+        if hold != int(hold) or hold > MAX_HOLD_S:
+            raise MissionError(f"must be a whole number of seconds, at most {MAX_HOLD_S} "
+                               "(Rover keeps a waypoint's hold so)", field="goal_hold_s",
+                               value=hold)
+    goal_holds = dict(zip(goals_at, holds, strict=True))
     speeds: list[float | None] = [None] * len(goals_at)
     if leg_speeds_m_s is not None:
         if len(leg_speeds_m_s) != len(goals_at):
@@ -149,14 +157,13 @@ def route_to_mission(
         items.append(MissionItem.change_speed(current))
     # The index in points of each leg's first waypoint: the one after the goal before it.
     leg_starts = {1: 0} | {at + 1: leg for leg, at in enumerate(goals_at[:-1], start=1)}
-    goal_points = set(goals_at)
     for i, (lat, lon) in enumerate(zip(lats[1:], lons[1:], strict=True), start=1):
         leg = leg_starts.get(i)
         if leg is not None and speeds[leg] is not None and speeds[leg] != current:
             current = speeds[leg]
             assert current is not None
             items.append(MissionItem.change_speed(current))
-        hold = goal_hold_s if i in goal_points and goal_hold_s > 0 else hold_s
+        hold = goal_holds.get(i) or hold_s
         items.append(MissionItem.waypoint(
             float(lat), float(lon), alt_m, hold_s=hold, acceptance_radius_m=radius_m))
     return Mission(tuple(items), MissionType.MISSION, home_seq0=home_seq0)

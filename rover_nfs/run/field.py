@@ -378,7 +378,8 @@ class FieldRun:
             speeds = [leg_speeds_m_s[i] for i in tour.order] + ([None] if tour.returns else [])
         self.mission = self.link.mission_for_vehicle(route_to_mission(
             self.route, self.frame, home_seq0=True, alt_m=self.alt_m, speed_m_s=self.speed_m_s,
-            goal_hold_s=hold_s, leg_speeds_m_s=speeds))
+            goal_hold_s=[hold_s if leg.goal_index is not None else 0 for leg in tour.legs],
+            leg_speeds_m_s=speeds))
         self.mission_route = MissionRoute.from_mission(
             self.mission, self.frame, begin, goals_at=self.route.goals_at,
             goal_count=len(tour.order))
