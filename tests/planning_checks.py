@@ -42,12 +42,16 @@ def brute_force_length_m(scene, start, goal) -> float:
     ]
     nodes = [tuple(start), *nodes, tuple(goal)]
     blocking = [o.blocking for o in scene.obstacles]
+    # Only the shapes whose boxes a line meets can block it: the tree picks them (GEOS), the
+    # test on each is the same.
+    tree = shapely.STRtree(blocking)
 
     def free(a, b) -> bool:
         line = LineString([a, b])
         if scene.boundary is not None and not scene.boundary.covers(line):
             return False
-        return not any(shapely.relate_pattern(poly, line, "T********") for poly in blocking)
+        return not any(shapely.relate_pattern(blocking[i], line, "T********")
+                       for i in tree.query(line).tolist())
 
     n = len(nodes)
     dist = [math.inf] * n
