@@ -16,6 +16,7 @@ from planning_checks import brute_force_length_m
 from shapely.geometry import Polygon, box
 
 from rover_nfs import Map, NoRouteError, prepare
+from rover_nfs.geometry.index import passes_through_all
 from rover_nfs.planning import exact
 from rover_nfs.planning.exact import SearchBudgetExceeded, VisibilityNodes, plan_exact
 from rover_nfs.planning.route import path_length_m
@@ -180,7 +181,7 @@ def test_vectorised_clipping_is_the_index_test_exactly() -> None:
         planes = exact._half_planes(index, obstacle)
         assert planes is not None
         offsets = np.asarray(ends) - np.asarray(p)
-        got = exact._passes_through_all(planes, p, offsets[:, 0], offsets[:, 1])
+        got = passes_through_all(*planes, p[0], p[1], offsets[:, 0], offsets[:, 1])
         expected = [index.passes_through(obstacle, p, q) for q in ends]
         assert got.tolist() == expected
         checked += len(ends)

@@ -28,7 +28,7 @@ from shapely.geometry import LineString, Point, Polygon
 
 from rover_nfs.geometry.polygons import ring_edge_vectors, rings_of
 
-__all__ = ["Crossing", "SegmentIndex", "last_exit"]
+__all__ = ["Crossing", "SegmentIndex", "last_exit", "passes_through_all"]
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -90,6 +90,32 @@ def _clip_convex(planes: Sequence[tuple[float, float, float]], px: float, py: fl
     if length_m == 0.0 or (t_exit - t_enter) * length_m > INTERIOR_TOLERANCE_M:
         return t_enter, t_exit
     return None
+
+
+def passes_through_all(nx: FloatArray, ny: FloatArray, c: FloatArray, px: FloatArray | float,
+                       py: FloatArray | float, dx: FloatArray, dy: FloatArray
+                       ) -> npt.NDArray[np.bool_]:
+    """:func:`_clip_convex` for many segments at once, with the same answers: which segments
+    P + t·d (``px``, ``py`` one point or one per segment; ``dx``, ``dy`` a row of offsets) run
+    through the interior of the convex polygon with half-plane columns ``nx``, ``ny``, ``c``
+    (n·x < c, shaped ``(planes, 1)``).
+
+    It is the same Cyrus–Beck clipping, operation for operation (IEEE float64 arithmetic
+    gives the same in numpy elementwise as in Python): the loop there leaves early only when
+    its answer can no longer change, so the span clipped is the largest entry and the
+    smallest exit over all the planes.
+    """
+    num = c - (nx * px + ny * py)
+    den = nx * dx + ny * dy
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = num / den
+    t_exit = np.where(den > 0.0, t, 1.0).min(axis=0)
+    t_enter = np.where(den < 0.0, t, 0.0).max(axis=0)
+    outside = ((den == 0.0) & (num <= 0.0)).any(axis=0)
+    length_m = np.sqrt(dx * dx + dy * dy)
+    hit: npt.NDArray[np.bool_] = (t_enter < t_exit) & ~outside & (
+        (length_m == 0.0) | ((t_exit - t_enter) * length_m > INTERIOR_TOLERANCE_M))
+    return hit
 
 
 class SegmentIndex:

@@ -82,7 +82,7 @@ import numpy.typing as npt
 
 from rover_nfs.errors import NoRouteError
 from rover_nfs.geometry import SegmentIndex
-from rover_nfs.geometry.index import INTERIOR_TOLERANCE_M
+from rover_nfs.geometry.index import passes_through_all
 from rover_nfs.maps.model import Point as XY
 from rover_nfs.planning.occlusion import Occluders
 from rover_nfs.planning.route import ExactTrace
@@ -625,7 +625,8 @@ class _AStar:
 
     def _mark_blocked(self, edges: _Edges, first: int, obstacle: int, a: XY) -> bool:
         """Mark the edges from ``first`` on that pass through ``obstacle`` as blocked, by
-        :func:`_passes_through_all`; ``False`` (nothing marked) when it is not convex."""
+        :func:`~rover_nfs.geometry.index.passes_through_all`; ``False`` (nothing marked) when
+        it is not convex."""
         if obstacle in self._planes:
             planes = self._planes[obstacle]
         else:
@@ -642,7 +643,8 @@ class _AStar:
         # The offsets as candidates() made them (the same subtraction).
         targets = edges.v[rest]
         graph = self.graph
-        hit = _passes_through_all(planes, a, graph.x_m[targets] - a[0], graph.y_m[targets] - a[1])
+        hit = passes_through_all(*planes, a[0], a[1], graph.x_m[targets] - a[0],
+                                 graph.y_m[targets] - a[1])
         blocked = edges.blocked
         for j in rest[hit].tolist():
             blocked[j] = 1
@@ -667,30 +669,6 @@ def _half_planes(index: SegmentIndex, obstacle: int) -> Planes | None:
     if rows is None:
         return None
     return rows[:, 0:1].copy(), rows[:, 1:2].copy(), rows[:, 2:3].copy()
-
-
-def _passes_through_all(planes: Planes, p: XY, dx: FloatArray, dy: FloatArray
-                        ) -> npt.NDArray[np.bool_]:
-    """:meth:`SegmentIndex.passes_through` of the convex obstacle with ``planes`` for the
-    segments from ``p`` by each offset (``dx``, ``dy``), all at once, with the same result.
-
-    It is the same Cyrus–Beck clipping, operation for operation (IEEE float64 arithmetic
-    gives the same in numpy elementwise as in Python): the loop there leaves early only when
-    its answer can no longer change, so the span clipped is the largest entry and the
-    smallest exit over all the planes.
-    """
-    nx, ny, c = planes
-    px, py = p
-    num = c - (nx * px + ny * py)
-    den = nx * dx + ny * dy
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = num / den
-    t_exit = np.where(den > 0.0, t, 1.0).min(axis=0)
-    t_enter = np.where(den < 0.0, t, 0.0).max(axis=0)
-    outside = ((den == 0.0) & (num <= 0.0)).any(axis=0)
-    length_m = np.sqrt(dx * dx + dy * dy)
-    return (t_enter < t_exit) & ~outside & (
-        (length_m == 0.0) | ((t_exit - t_enter) * length_m > INTERIOR_TOLERANCE_M))
 
 
 def _skipped_pops(successors: dict[int, _Edges], closing: list[Key | None],

@@ -50,7 +50,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra, shortest_path
 
 from rover_nfs.errors import NoRouteError
-from rover_nfs.geometry.index import INTERIOR_TOLERANCE_M
+from rover_nfs.geometry.index import passes_through_all
 from rover_nfs.maps.model import Point as XY
 from rover_nfs.planning.api import Planner, plan
 from rover_nfs.planning.exact import VisibilityNodes
@@ -157,7 +157,6 @@ def _free_edges(scene: Scene, a: FloatArray, b: FloatArray) -> BoolArray:
     low = np.minimum(a, b)
     high = np.maximum(a, b)
     d = b - a
-    length_m = np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])  # as the index's test
     if index.polygons:
         boxes = shapely.bounds(np.asarray(index.polygons, dtype=object))
         for part, (x0, y0, x1, y1) in enumerate(boxes.tolist()):
@@ -171,7 +170,8 @@ def _free_edges(scene: Scene, a: FloatArray, b: FloatArray) -> BoolArray:
                 hit = np.fromiter((index.passes_through(part, a[k], b[k]) for k in near.tolist()),
                                   dtype=bool, count=len(near))
             else:
-                hit = _clip_convex_all(planes, a[near], d[near], length_m[near])
+                hit = passes_through_all(planes[:, 0:1], planes[:, 1:2], planes[:, 2:3],
+                                         a[near, 0], a[near, 1], d[near, 0], d[near, 1])
             free[near[hit]] = False
     if not scene.boundary_is_convex:
         # Every node is inside the boundary: inside a convex one, so is every edge.
@@ -180,26 +180,6 @@ def _free_edges(scene: Scene, a: FloatArray, b: FloatArray) -> BoolArray:
         lines = shapely.linestrings(np.stack([a[inside], b[inside]], axis=1))
         free[inside[~shapely.covers(scene.boundary, lines)]] = False
     return free
-
-
-def _clip_convex_all(planes: FloatArray, p: FloatArray, d: FloatArray, length_m: FloatArray
-                     ) -> BoolArray:
-    """Which segments from ``p[k]`` by ``d[k]`` pass through the interior of the convex part
-    with half-plane rows ``planes`` (n·x < c): the Cyrus–Beck clipping of
-    :class:`~rover_nfs.geometry.SegmentIndex` (operation for operation, so with its answers),
-    for all of them at once. Its loop stops early only once the answer cannot change, so the
-    span is the largest entry and the smallest exit over all the planes."""
-    nx, ny, c = planes[:, 0:1], planes[:, 1:2], planes[:, 2:3]
-    num = c - (nx * p[:, 0] + ny * p[:, 1])
-    den = nx * d[:, 0] + ny * d[:, 1]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = num / den
-    t_exit = np.where(den > 0.0, t, 1.0).min(axis=0)
-    t_enter = np.where(den < 0.0, t, 0.0).max(axis=0)
-    outside = ((den == 0.0) & (num <= 0.0)).any(axis=0)
-    hit: BoolArray = (t_enter < t_exit) & ~outside & (
-        (length_m == 0.0) | ((t_exit - t_enter) * length_m > INTERIOR_TOLERANCE_M))
-    return hit
 
 
 def _pairwise_lengths(prepared: PreparedMap, points: FloatArray) -> FloatArray:
