@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import functools
 import math
 import sys
 from collections.abc import Callable
@@ -28,6 +29,14 @@ from rover_nfs.cli.goals import (
     tour_request,
 )
 from rover_nfs.cli.output import say
+from rover_nfs.cli.plan_cmd import UsageError, usage_error
+from rover_nfs.cli.through_cmd import (
+    RUN_EXCLUDED,
+    check_through_options,
+    mission_file_named,
+    read_through,
+    through_warnings,
+)
 from rover_nfs.cli.transfer_common import (
     ProgressBars,
     add_link_arguments,
@@ -39,6 +48,7 @@ from rover_nfs.errors import ErrorKind, InputError, LinkError, MapError, RoverNf
 from rover_nfs.interrupts import Interrupted, cause_of, shielded
 from rover_nfs.link.forward import parse_forward
 from rover_nfs.maps.model import Map
+from rover_nfs.mission import Plan
 from rover_nfs.planning import Planner
 from rover_nfs.run.driver import RunResult
 from rover_nfs.run.field import ACTION_CHOICES, FieldRun
@@ -74,6 +84,19 @@ A run that did not reach every goal says which it reached; --resume RECORD conti
 goals that run did not reach, in its order, with its hold, return (to where that run started)
 and speeds, from where the rover stands now (refused, exit code 3, when RECORD is no run record,
 its map is not this one, or every goal was reached).
+
+With --through MISSION (a .waypoints, .txt or .plan mission, from Mission Planner or
+QGroundControl), the rover runs that mission instead: every item kept, in order, with
+NAV_WAYPOINTs inserted where a leg, a DO_JUMP's leg or a loiter would come too close to an
+obstacle, routed from where the rover stands (as `mission --through` does; the summary of what
+was inserted where is printed before the upload). Its goals are the mission's own items that
+drive to a position (each reported once, at its first visit; the inserted waypoints are none).
+A DO_JUMP loop makes the distance left unknown (the progress line says so) and the end is the
+vehicle's word once the last lap is under way; a mission that jumps for ever never ends by
+itself (a warning says so before arming: stop it with Ctrl-C). Holds, NAV_LOITER_TIME and
+NAV_DELAY are waited out without counting as a stall. The goal and tour options, --speed and
+--resume are refused with it (exit code 2); an item in an obstacle is exit code 4, before
+anything is uploaded.
 
 The route is planned with --clearance plus the vehicle's WP_RADIUS: Rover turns for the next
 waypoint once within WP_RADIUS of a corner and so cuts it by up to that much; the track it
@@ -124,6 +147,8 @@ examples:
   rover-nfs run field.json --connect tcp:127.0.0.1:5760 --goal 40,10 --goal 120,40 \
       --goal 60,80 --hold 10 --return
   rover-nfs run field.json --connect tcp:127.0.0.1:5760 --resume runs/20261222-101500
+  rover-nfs run field.json --connect tcp:127.0.0.1:5760 --through patrol.waypoints \
+      --clearance 1.5
   rover-nfs run field.json --connect /dev/ttyUSB0,57600 --goal-latlon -35.3621,149.1662 --fence \
       --fence-action hold
 """
@@ -208,6 +233,11 @@ def register(subparsers: Any) -> None:
     parser.add_argument("map", metavar="MAP", help="map file, or example:paper / example:field")
     add_goal_arguments(parser)
     add_tour_arguments(parser)
+    parser.add_argument("--through", metavar="MISSION",
+                        help="run this mission (.waypoints, .txt or .plan) instead of planning "
+                             "to goals: every item kept, waypoints inserted where a leg comes "
+                             "closer than the planning clearance to an obstacle (no goal or "
+                             "tour option, --speed or --resume with it)")
     parser.add_argument("--resume", metavar="RECORD",
                         help="continue the run recorded in RECORD (its record folder) with the "
                              "goals it did not reach, in its order, with its --hold, --return "
@@ -231,7 +261,7 @@ def register(subparsers: Any) -> None:
     add_run_arguments(parser)
     add_link_arguments(parser)
     add_transfer_argument(parser)
-    parser.set_defaults(handler=run)
+    parser.set_defaults(handler=functools.partial(run, parser=parser))
 
 
 class ProgressLine:
@@ -285,16 +315,23 @@ class ProgressLine:
         self._last_print_s = now_s
         phase = sequencer.phase.value
         hold = sequencer.goals.hold if sequencer.goals is not None else None
+        held = sequencer.goals.held_item if sequencer.goals is not None else None
         if hold is not None:
             phase = f"holding {hold[1]:g} s at goal {self.goal_number(hold[0])}"
+        elif held is not None:
+            phase = (f"holding {held[1]:g} s at item {held[0]}" if math.isfinite(held[1])
+                     else f"holding at item {held[0]} (until stopped)")
         goal = sequencer.goal_number
+        route = sequencer.route
         line = format_progress(waypoint=sequencer.waypoint_number,
                                waypoints=sequencer.waypoint_count,
                                left_m=sequencer.distance_left_m,
                                speed_m_s=sequencer.state.speed_m_s,
                                elapsed_s=now_s - sequencer.driving_since_s,
                                phase=phase, goals=sequencer.goal_count,
-                               goal=goal if goal is not None else sequencer.goal_count)
+                               goal=goal if goal is not None else sequencer.goal_count,
+                               left_unknown="DO_JUMP loop" if route is not None and route.loops
+                               else None)
         if self.tty:
             print("\r" + line, end="", flush=True)
         else:
@@ -358,12 +395,13 @@ def _check_same_map(record: RunRecord, remaining: RemainingGoals, map_source: st
 def execute(run: FieldRun, args: argparse.Namespace, *, record: RunRecord,
             start: tuple[float, float] | None, goal: tuple[float, float] | None = None,
             tour: TourRequest | None = None, summary: dict[str, Any] | None = None,
-            return_to: tuple[float, float] | None = None) -> int:
+            return_to: tuple[float, float] | None = None,
+            through: Plan | None = None) -> int:
     """Plan, upload, start, follow and record: what ``run`` and ``demo`` both do.
 
     ``tour``: the goals and how to visit them (default: ``goal``, or the map's goal), and
-    ``return_to`` where its way back ends (default: the start); ``summary``: more fields
-    for ``summary.json``.
+    ``return_to`` where its way back ends (default: the start); ``through``: the user's
+    mission to run instead (``--through``); ``summary``: more fields for ``summary.json``.
 
     ``record`` is written as the run goes and finished whatever the end: from the run's
     result, or, when anything raised (Ctrl-C twice, a lost link, a bug), from the exception,
@@ -374,7 +412,7 @@ def execute(run: FieldRun, args: argparse.Namespace, *, record: RunRecord,
     run.fence_action, run.failsafe_action = args.fence_action, args.failsafe_action
     try:
         result = _plan_upload_follow(run, args, record, start=start, goal=goal, tour=tour,
-                                     return_to=return_to)
+                                     return_to=return_to, through=through)
     except BaseException as error:
         try:
             run.close()  # the vehicle held first, if the run may have left it driving
@@ -399,6 +437,8 @@ def execute(run: FieldRun, args: argparse.Namespace, *, record: RunRecord,
         say(_goals_said(run, result, record), on_stdout=True)
     if result.outcome == "complete" and not run.already_at_goal:
         waypoints = len(run.route.points) - 1 if run.route is not None else 0
+        if run.through is not None and run.mission_route is not None:
+            waypoints = run.mission_route.waypoint_count  # the route's points draw arcs too
         plural = "s" if waypoints != 1 else ""
         goals = f"{result.goal_count} goals" if result.goal_count > 1 else "goal"
         line = (f"done: {goals} reached, {waypoints} waypoint{plural} in "
@@ -421,7 +461,8 @@ def _goals_said(run: FieldRun, result: RunResult, record: RunRecord) -> str:
     line = f"goals reached: {said} of {count}"
     if missed:
         line += f"; not reached: {', '.join(map(str, missed))}"
-        line += f" (continue with --resume {record.directory})"
+        if run.through is None:  # a mission of one's own is run again as it is
+            line += f" (continue with --resume {record.directory})"
     return line
 
 
@@ -440,10 +481,17 @@ def _say_restored(run: FieldRun) -> None:
 def _plan_upload_follow(run: FieldRun, args: argparse.Namespace, record: RunRecord, *,
                         start: tuple[float, float] | None, goal: tuple[float, float] | None,
                         tour: TourRequest | None,
-                        return_to: tuple[float, float] | None) -> RunResult:
+                        return_to: tuple[float, float] | None,
+                        through: Plan | None = None) -> RunResult:
     quiet = getattr(args, "quiet", False)
     allowance = run.corner_allowance(wp_radius_m=args.wp_radius)
-    if tour is None:
+    if through is not None:
+        with mission_file_named(args.through):
+            run.plan_through(through.mission, start=start)
+        run.warnings.extend(through_warnings(through))
+        route = run.route
+        assert route is not None
+    elif tour is None:
         route = run.plan(start=start, goal=goal)
     else:
         speeds = tour.leg_speeds_m_s if any(v is not None for v in tour.leg_speeds_m_s) else None
@@ -464,7 +512,10 @@ def _plan_upload_follow(run: FieldRun, args: argparse.Namespace, record: RunReco
     goals = len(run.tour.order) if run.tour is not None else 1
     hold = (f", holding {run.hold_s} s at {'each' if goals > 1 else 'the'} goal"
             if run.hold_s else "")
-    if len(legs) > 1:
+    if run.through is not None:
+        for line in _through_lines(run):
+            print(line)
+    elif len(legs) > 1:
         print(f"route: {goals} goal{'s' if goals != 1 else ''}, {waypoints} waypoints, "
               f"{route.length_m:.1f} m ({route.planner}){hold}, {planned}")
         for line in _leg_lines(run):
@@ -494,6 +545,19 @@ def _plan_upload_follow(run: FieldRun, args: argparse.Namespace, record: RunReco
     result: RunResult = run.start(on_event=display.event, on_tick=display.tick)
     display.clear()
     return result
+
+
+def _through_lines(run: FieldRun) -> list[str]:
+    """What ``--through`` made: the mission, its goals and what it drives, then the summary of
+    what was inserted where."""
+    result, route, goals = run.through, run.route, run.mission_route
+    assert result is not None and route is not None and goals is not None
+    loops = (", its DO_JUMP loops driven once each" if goals.loops else "")
+    planned = (f"planned with {run.planning_clearance_m:g} m = clearance {run.clearance_m:g} m "
+               f"+ WP_RADIUS {run.acceptance_radius_m:g} m")
+    return [f"route: {len(result.new_seq)} mission items, {goals.goal_count} goal"
+            f"{'s' if goals.goal_count != 1 else ''}, {route.length_m:.1f} m driven"
+            f"{loops} ({result.planner}), {planned}", *result.summary_lines()]
 
 
 def _leg_lines(run: FieldRun) -> list[str]:
@@ -547,15 +611,24 @@ def open_record(args: argparse.Namespace, map_: Map) -> RunRecord:
     return record
 
 
-def run(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
+    through = None
+    if args.through is not None:
+        try:
+            check_through_options(args, RUN_EXCLUDED)
+        except UsageError as error:
+            return usage_error(parser, error)
     map_ = load_map_argument(args.map)
     if map_.origin is None:
         raise MapError("the map has no geographic origin, so it cannot be driven: add "
                        "\"origin\" (lat_deg, lon_deg, alt_m)", source=args.map, field="origin")
+    if args.through is not None:
+        through = read_through(args.through)
     if args.resume:
         _check_resume_alone(args)
     remaining = read_remaining(args.resume) if args.resume else None
-    tour = _resumed_tour(args, remaining) if remaining is not None else _tour(args, map_)
+    tour = (None if through is not None else _resumed_tour(args, remaining)
+            if remaining is not None else _tour(args, map_))
     record = open_record(args, map_)
     try:
         if remaining is not None:
@@ -564,7 +637,7 @@ def run(args: argparse.Namespace) -> int:
     except BaseException:
         record.abandon()  # nothing happened on any vehicle: no record of it
         raise
-    extra = {} if remaining is None else {"resumes": str(remaining.record)}
+    extra: dict[str, Any] = {} if remaining is None else {"resumes": str(remaining.record)}
     with FieldRun(link, map_, clearance_m=args.clearance, planner=args.planner,
                   speed_m_s=args.speed, fence=args.fence,
                   run_config=run_config(args), transfer=args.transfer) as field_run:
@@ -575,5 +648,5 @@ def run(args: argparse.Namespace) -> int:
             left = ", ".join(str(goal.number) for goal in remaining.goals)
             print(f"resuming {remaining.record}: goals left {left} (reached there: {reached})")
         return execute(field_run, args, record=record, start=_start(args, field_run),
-                       tour=tour, summary=extra,
+                       tour=tour, summary=extra, through=through,
                        return_to=None if remaining is None else remaining.return_to)

@@ -37,6 +37,11 @@ sequential ones. A jump leg that is blocked gets its detour inserted just before
 starts from the detour's end and is routed in its turn, so that every transition stays clear.
 A jump whose target walk meets another ``DO_JUMP`` before any navigation item is refused.
 
+What is driven: :attr:`ThroughResult.driven_path` is every transition of the routed mission as
+one polyline in driving order (each ``DO_JUMP`` taken once, then passed: a loop is driven once
+again, the way on after it too), the way onto and around each loiter circle included, for the
+checks a run makes against the vehicle's fence and RTL lines.
+
 What is not known is said, not guessed: the first leg starts at home when home is a valid start
 on the map (or at the vehicle's position, given), else it is left unchecked with a warning, as
 is a leg to or from a home that is not on the map (RTL). A circle entered from its own centre
@@ -241,6 +246,12 @@ class ThroughResult:
     clearance_m: float
     #: Transitions not checked, and item semantics the insertions change.
     warnings: tuple[str, ...] = ()
+    #: What the rover drives, start first (see the module docstring), in local metres; it
+    #: ends early where a position is not known (a home off the map).
+    driven_path: tuple[XY, ...] = ()
+    #: The new seq of each item of the input the rover drives to a position of its own
+    #: (waypoints, loiters: not RTL, not a 0, 0 "here"), in mission order.
+    positioned_seqs: tuple[int, ...] = ()
 
     @property
     def added_m(self) -> float:
@@ -291,6 +302,37 @@ class _Walk:
     blocked: list[tuple[int, int, XY, XY, int | None]] = field(default_factory=list)
     incoming: dict[int, XY] = field(default_factory=dict)
     unchecked: list[str] = field(default_factory=list)
+    #: Every transition by where it starts (output position, rounded point): where it goes
+    #: (output position, the DO_JUMP that makes it, the points driven, where it leaves).
+    driven: dict[tuple[int, XY | None], list[tuple[int, int | None, tuple[XY, ...] | None,
+                                                    XY | None]]] = field(default_factory=dict)
+
+
+def _state_key(pos: int, point: XY | None) -> tuple[int, XY | None]:
+    """A place in the walk: an output position and where the rover is there (rounded, so
+    that the same place reached two ways is one)."""
+    return (pos, None if point is None else (round(point[0], 3), round(point[1], 3)))
+
+
+#: Arcs around a loiter circle are drawn with a point at least every this many radians.
+_ARC_STEP_RAD = math.pi / 18
+
+
+def _arc(drive: _Drive, entry: XY, leave: XY | None) -> tuple[XY, ...]:
+    """The points of the turns of a circle from ``entry`` (one full turn stands for any more:
+    they drive the same circle), ending at ``leave``."""
+    assert drive.xy is not None
+    cx, cy = drive.xy
+    sweep = 2.0 * math.pi * drive.turns
+    if sweep > 2.0 * math.pi:
+        sweep = 2.0 * math.pi + math.fmod(sweep, 2.0 * math.pi)
+    steps = max(1, math.ceil(sweep / _ARC_STEP_RAD))
+    start = math.atan2(entry[1] - cy, entry[0] - cx)
+    sign = -1.0 if drive.clockwise else 1.0
+    points = [(cx + drive.radius_m * math.cos(start + sign * sweep * k / steps),
+               cy + drive.radius_m * math.sin(start + sign * sweep * k / steps))
+              for k in range(1, steps)]
+    return (*points, leave if leave is not None else entry)
 
 
 def route_mission_through(
@@ -597,8 +639,14 @@ class _Router:
                                                                 source, drive))
                 leave = drive.exit(arrive if arrive is not None else
                                    (drive.xy if drive.kind is _Kind.POINT else None))
-                key = (to_pos, None if leave is None else (round(leave[0], 3),
-                                                           round(leave[1], 3)))
+                driven: tuple[XY, ...] | None = None
+                if source is not None and arrive is not None:
+                    driven = (source, arrive)
+                    if drive.kind is _Kind.CIRCLE and drive.turns > 0:
+                        driven = (*driven, *_arc(drive, arrive, leave))
+                walk.driven.setdefault(_state_key(from_pos, source), []).append(
+                    (to_pos, jump, driven, leave))
+                key = _state_key(to_pos, leave)
                 if key not in seen:
                     seen.add(key)
                     order += 1
@@ -759,8 +807,36 @@ class _Router:
                 warnings.append(
                     f"item {slot.key} {_short_name(condition.command)} now starts at the "
                     f"waypoints inserted before it, not at the item before them")
+        positioned = tuple(new_seq[i] for i, d in sorted(self.drives.items())
+                           if d.kind is not _Kind.HOME and d.xy is not None)
         return ThroughResult(mission, tuple(insertions), new_seq, self.planner.value,
-                             self.prepared.clearance_m, tuple(warnings))
+                             self.prepared.clearance_m, tuple(warnings),
+                             self._driven_path(walk), positioned)
+
+    def _driven_path(self, walk: _Walk) -> tuple[XY, ...]:
+        """The walk's transitions in driving order (see the module docstring): each DO_JUMP
+        is taken the first time it is met and passed after, which ends (every jump taken
+        at most once, and the mission goes forward between them)."""
+        if self.start is None:
+            return ()
+        path: list[XY] = [self.start]
+        state = _state_key(-1, self.start)
+        taken: set[int] = set()
+        for _ in range((len(self.jumps) + 1) * (len(walk.entries) + 1)):
+            ways = walk.driven.get(state, [])
+            way = next((w for w in ways if w[1] is not None and w[1] not in taken), None)
+            if way is None:
+                way = next((w for w in ways if w[1] is None), None)
+            if way is None:
+                break  # the mission ends
+            to_pos, jump, points, leave = way
+            if points is None:
+                break  # a position not known (said in the warnings): the path ends here
+            if jump is not None:
+                taken.add(jump)
+            path.extend(p for p in points[1:] if math.dist(p, path[-1]) > _SAME_POINT_M)
+            state = _state_key(to_pos, leave)
+        return tuple(path)
 
     def _renumbered(self, item: MissionItem, new_seq: Sequence[int]) -> MissionItem:
         names = _SEQ_PARAMS.get(item.command)

@@ -17,6 +17,13 @@ return_to_start=True)`` plans the tour (:func:`~rover_nfs.planning.plan_tour`, i
 :attr:`FieldRun.tour`); the run reports each goal reached (``GoalReached`` events,
 ``RunResult.goals``) and waits out the hold at each without counting it as a stall.
 
+A mission the user already has is run as it is, routed around the map's obstacles from where
+the rover stands: ``run.plan_through(mission)`` (:func:`~rover_nfs.mission.through.
+route_mission_through`, in :attr:`FieldRun.through`). Its goals are the mission's own items
+that drive to a position (``GoalReached`` for each, at its first visit); the waypoints inserted
+are none; the vehicle's fence and RTL lines are checked along everything the mission drives
+(its ``DO_JUMP`` legs and loiter circles too).
+
 Planning accounts for the corners ArduPilot Rover cuts (see :mod:`rover_nfs.run.corners`): the
 route is planned with ``clearance_m`` plus the vehicle's ``WP_RADIUS``, so the track it drives
 keeps ``clearance_m``. Planning also checks where the vehicle stands (see
@@ -47,7 +54,8 @@ from rover_nfs.interrupts import shielded, stop_signals
 from rover_nfs.link import TransferMethod, UploadReport, VehicleLink, connect
 from rover_nfs.link.signing import load_signing_key
 from rover_nfs.maps.model import Map
-from rover_nfs.mission import Fence, Mission, map_to_fence, route_to_mission
+from rover_nfs.mission import Command, Fence, Mission, map_to_fence, route_to_mission
+from rover_nfs.mission.through import ThroughResult, route_mission_through
 from rover_nfs.planning import (
     DEFAULT_CLEARANCE_M,
     Planner,
@@ -57,6 +65,7 @@ from rover_nfs.planning import (
     plan,
     prepare,
 )
+from rover_nfs.planning.route import TourTrace
 from rover_nfs.planning.tour import Leg, Tour, plan_tour
 from rover_nfs.protocol.commands import RoverMode
 from rover_nfs.protocol.exchanges import ModeChange
@@ -154,6 +163,10 @@ class FieldRun:
         self.skip_unreachable = False
         self.mission: Mission | None = None
         self.mission_route: MissionRoute | None = None
+        #: The user's mission routed by :meth:`plan_through` (``None``: planned from goals).
+        self.through: ThroughResult | None = None
+        #: The mission :meth:`plan_through` was given, as given.
+        self.through_source: Mission | None = None
         #: The sequencer of the latest :meth:`start` (its goals reached so far, even when the
         #: run ended by an exception and has no result).
         self.sequencer: RunSequencer | None = None
@@ -366,6 +379,7 @@ class FieldRun:
         if back_to is not None:
             tour = self._way_back(tour, back_to)
         self.tour = tour
+        self.through = self.through_source = None
         self.hold_s = hold_s
         self.skip_unreachable = skip_unreachable
         self.leg_speeds_m_s = None if leg_speeds_m_s is None else tuple(leg_speeds_m_s)
@@ -387,6 +401,59 @@ class FieldRun:
         self.read_safety()
         self._safety_checked = False
         return self.route
+
+    def plan_through(self, mission: Mission, *,
+                     start: Sequence[float] | None = None) -> ThroughResult:
+        """Run ``mission`` (the user's own) routed around the map's obstacles from where the
+        vehicle stands (or ``start``, checked as :meth:`plan` checks it), with the planning
+        clearance (``clearance_m`` plus the corner allowance): every item kept, waypoints
+        inserted where a leg would come too close (see :func:`~rover_nfs.mission.through.
+        route_mission_through`, whose errors it raises: a mission item in an obstacle is a
+        ``NoRouteError``). :attr:`route` is then what the mission drives, as one line (each
+        ``DO_JUMP`` taken once), for the safety checks, the record and its picture.
+
+        A mission that jumps for ever (or loiters for ever) never completes by itself: a
+        warning says so; the run is the user's to stop (Ctrl-C, HOLD confirmed).
+        """
+        if self.allowance is None:
+            self.corner_allowance()
+        fix = self.vehicle_fix()
+        here = check_vehicle_on_map(self.map, fix, clearance_m=self.clearance_m)
+        self.prepared = prepare(self.map, self.planning_clearance_m,
+                                clearance_note=self.clearance_note)
+        if start is not None:
+            begin = (float(start[0]), float(start[1]))
+            check_start_near_vehicle(begin, here, tolerance_m=self.run_config.start_tolerance_m)
+        else:
+            begin = here
+            self._check_planning_start(here)
+        result = route_mission_through(mission, self.prepared, self.frame,
+                                       planner=self.planner, start_xy=begin)
+        vehicle_mission = self.link.mission_for_vehicle(result.mission)
+        if vehicle_mission is not result.mission and any(
+                item.command == Command.DO_JUMP for item in result.mission.items):
+            raise InputError("the vehicle numbers its mission from seq 0 without home, which "
+                             "would move every DO_JUMP's target: --through runs a mission "
+                             "with jumps on ArduPilot only", field="mission")
+        self.tour, self.goal_numbers, self.hold_s = None, None, 0
+        self.leg_speeds_m_s, self.skip_unreachable = None, False
+        self.through, self.through_source = result, mission
+        path = result.driven_path if len(result.driven_path) > 1 else (begin, begin)
+        self.route = Route(path, result.planner, self.prepared.clearance_m, TourTrace(()),
+                           warnings=tuple(self.prepared.warnings))
+        self.warnings.extend(self.prepared.warnings)
+        self.warnings.extend(result.warnings)
+        self.mission = vehicle_mission
+        self.mission_route = MissionRoute.from_through(result, vehicle_mission, self.frame,
+                                                       begin)
+        if self.mission_route.for_ever:
+            self.warnings.append(
+                "the mission never ends by itself (a DO_JUMP repeated for ever, or a "
+                "NAV_LOITER_UNLIM): the run goes on until you stop it with Ctrl-C, which puts "
+                "the rover in HOLD (confirmed by its heartbeat)")
+        self.read_safety()
+        self._safety_checked = False
+        return result
 
     def _way_back(self, tour: Tour, back_to: Point) -> Tour:
         """``tour`` with a last leg from its last goal to ``back_to``."""
@@ -473,12 +540,17 @@ class FieldRun:
         if self.route is None:
             return None
         start = self.route.points[0]
+        if self.through is not None and self.mission_route is not None:
+            goals = self.mission_route
+            return max(math.dist(start, goals.goal_xy_of(k)) for k in range(goals.goal_count))
         return max(math.dist(start, self.route.points[at]) for at in self.route.goals_at)
 
     @property
     def already_at_goal(self) -> bool:
         """Every goal is within the acceptance radius of the start: there is nothing to drive
         (Rover would count each waypoint reached where it stands)."""
+        if self.through is not None:
+            return False  # the user's mission runs as given: its items and holds too
         away = self.goal_distance_m
         return away is not None and away <= self.acceptance_radius_m
 

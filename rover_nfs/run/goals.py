@@ -16,6 +16,15 @@ until the vehicle reports the item done, moves on to a later item, or the hold p
 (:meth:`GoalTracker.holding`); after it they count from its end (:attr:`released_s`), so a
 rover that does not move on after its hold is a stall again.
 
+The same holds any item the vehicle waits at (:attr:`~rover_nfs.run.progress.MissionRoute.
+holds_by_seq`: a user's mission run ``--through`` has loiters, delays and waypoints with a
+hold that are no goal, and a ``DO_JUMP`` loop comes back to its goals): a hold begins on the
+vehicle's "Reached waypoint #N. Loiter for S seconds" for its item, on ``MISSION_CURRENT``
+moving to a ``NAV_DELAY`` (it waits where it is), or on the position within the acceptance
+radius of the current item, and ends when that item is reported done or ``MISSION_CURRENT``
+moves on (a hold for ever, ``NAV_LOITER_UNLIM``, has no bound). A goal visited again (a loop)
+is reported once, at its first visit.
+
 Pure: fed the vehicle's reports and the time; no I/O, no clock.
 """
 
@@ -61,12 +70,13 @@ class GoalReached:
 
 @dataclass
 class _Hold:
-    """The hold under way at one goal."""
+    """The hold under way at one item (a goal's, or another the vehicle waits at)."""
 
-    goal: int
+    goal: int | None  # the goal (0 for the first), if the item is one
     since_s: float
     hold_s: float
     until_s: float  # the bound: the hold plus the margin
+    seq: int = -1
 
 
 class GoalTracker:
@@ -84,6 +94,10 @@ class GoalTracker:
         self._hold: _Hold | None = None
         self._here: tuple[XY, float, float] | None = None  # local, lat, lon
         self._events: list[GoalReached] = []
+        self._holds_by_seq = route.holds_by_seq
+        #: The item ``MISSION_CURRENT`` last showed, and whether its hold was seen begun.
+        self._current: int | None = None
+        self._current_held = False
 
     # -- what the run asks -----------------------------------------------------------------------
 
@@ -102,8 +116,15 @@ class GoalTracker:
 
     @property
     def hold(self) -> tuple[int, float] | None:
-        """The goal (1 for the first) being held at, and its hold (s), if any."""
-        return None if self._hold is None else (self._hold.goal + 1, self._hold.hold_s)
+        """The goal (1 for the first) being held at, and its hold (s), if any (see
+        :attr:`held_item` for a hold at an item that is no goal)."""
+        hold = self._hold
+        return None if hold is None or hold.goal is None else (hold.goal + 1, hold.hold_s)
+
+    @property
+    def held_item(self) -> tuple[int, float] | None:
+        """The item (seq) being held at and its hold (s; ``inf``: for ever), goal or not."""
+        return None if self._hold is None else (self._hold.seq, self._hold.hold_s)
 
     def holding(self, now_s: float) -> bool:
         """True while the rover waits out a goal's hold (bounded); ends it past its bound."""
@@ -115,9 +136,8 @@ class GoalTracker:
     def holding_at_end(self, now_s: float) -> bool:
         """True while the rover waits out the hold of the goal that ends the mission: its end
         is the hold's end (the vehicle reports the item done then)."""
-        end = len(self.route.waypoints_xy) - 1
         return self.holding(now_s) and self._hold is not None and (
-            self.route.goal_waypoints[self._hold.goal] == end)
+            self._hold.seq == self.route.last_seq)
 
     @property
     def hold_deadline_s(self) -> float | None:
@@ -142,18 +162,25 @@ class GoalTracker:
         match = _REACHED_TEXT.match(text)
         if match is None:
             return
-        goal = self.route.goal_of_seq(int(match.group(1)))
-        if goal is None:
+        seq = int(match.group(1))
+        goal = self.route.goal_of_seq(seq)
+        if goal is not None:
+            self._reach_up_to(goal, now_s, f"the vehicle said \"{text}\"")
+        if match.group(2) is None or seq not in self._holds_by_seq:
             return
-        self._reach_up_to(goal, now_s, f"the vehicle said \"{text}\"")
+        # The vehicle's hold timer starts now (at this visit of the item): the bound follows.
         hold = self._hold
-        if match.group(2) is not None and hold is not None and hold.goal == goal:
-            # The vehicle's hold timer starts now: the bound follows it.
+        if hold is None or hold.seq != seq:
+            self._begin_hold(seq, now_s)
+        else:
             hold.since_s = now_s
             hold.until_s = now_s + hold.hold_s + self.margin_s
+        self._current_held = seq == self._current
 
     def on_item_reached(self, seq: int, now_s: float) -> None:
         """``MISSION_ITEM_REACHED``: a goal's item is done (its hold, if any, is over)."""
+        if self._hold is not None and self._hold.seq == seq:
+            self._release(now_s)  # the item is done: its hold is over
         goal = self.route.goal_of_seq(seq)
         if goal is not None:
             self._reach_up_to(goal, now_s, "the vehicle reported its waypoint reached")
@@ -163,12 +190,28 @@ class GoalTracker:
         self._passed(seq, now_s, f"the vehicle reported item {seq}, after it, reached")
 
     def on_current(self, seq: int, now_s: float) -> None:
-        """``MISSION_CURRENT`` (of this run's mission, running): items before ``seq`` are done."""
+        """``MISSION_CURRENT`` (of this run's mission, running): items before ``seq`` are done
+        (in the lap it drives), a hold at another item is over, and a ``NAV_DELAY`` begins."""
+        if seq != self._current:
+            self._current, self._current_held = seq, False
+            if self._hold is not None and self._hold.seq != seq:
+                self._release(now_s)
+            if seq in self._holds_by_seq and self.route.xy_of_seq(seq) is None:
+                self._begin_hold(seq, now_s)  # a NAV_DELAY: it waits where it is
+                self._current_held = True
         self._passed(seq - 1, now_s, f"the vehicle went on to item {seq}")
 
     def on_position(self, here_xy: XY, lat_deg: float, lon_deg: float, now_s: float) -> None:
         """A position of this run's driving: the next goal is reached within the radius."""
         self._here = (here_xy, lat_deg, lon_deg)
+        current = self._current
+        if current is not None and not self._current_held and current in self._holds_by_seq:
+            # At the item it waits at (its words of the hold lost, or a later visit of it).
+            at = self.route.xy_of_seq(current)
+            if at is not None and math.dist(here_xy, at) <= self.acceptance_radius_m:
+                self._current_held = True
+                if self._hold is None or self._hold.seq != current:
+                    self._begin_hold(current, now_s)
         goal = self.reached_count
         if goal >= self.count:
             return
@@ -210,13 +253,19 @@ class GoalTracker:
                             hold_s)
         self.reached.append(event)
         self._events.append(event)
-        if self._hold is not None:  # an earlier goal's hold is over: the rover went on
-            self._release(now_s)
-        if hold_s > 0:
-            self._hold = _Hold(goal, now_s, hold_s, now_s + hold_s + self.margin_s)
+        if self._hold is not None and self._hold.seq != route.goal_seqs[goal]:
+            self._release(now_s)  # an earlier item's hold is over: the rover went on
+        if hold_s > 0 and self._hold is None:
+            self._begin_hold(route.goal_seqs[goal], now_s)
+
+    def _begin_hold(self, seq: int, now_s: float) -> None:
+        hold_s = self._holds_by_seq.get(seq, 0.0)
+        self._hold = _Hold(self.route.goal_of_seq(seq), now_s, hold_s,
+                           now_s + hold_s + self.margin_s, seq)
 
     def _end_hold_of(self, goal: int, now_s: float) -> None:
-        if self._hold is not None and self._hold.goal <= goal:
+        hold = self._hold
+        if hold is not None and hold.goal is not None and hold.goal <= goal:
             self._release(now_s)
 
     def _release(self, at_s: float) -> None:

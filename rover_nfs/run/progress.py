@@ -6,6 +6,16 @@ sequence number, and which of them are goals (a route through several goals: eac
 waypoint and the hold there), so that what the vehicle reports (its position, the
 ``MISSION_CURRENT`` item) becomes "goal 2 of 3, waypoint 5 of 11, 84.2 m left". Pure: it
 converts with the map's :class:`~rover_nfs.geodesy.LocalFrame` and reads no clock.
+
+A user's own mission routed around the obstacles (``run --through``,
+:meth:`MissionRoute.from_through`) drives more than waypoints: its waypoints are every item
+driven to a position of its own (inserted ones too, loiters by their centre), its goals the
+user's such items, and every item the vehicle waits at has its hold (a waypoint's or
+``NAV_LOITER_TIME``'s param1, ``NAV_DELAY``'s, ``NAV_LOITER_UNLIM`` for ever). A ``DO_JUMP``
+that is taken makes the distance left unknown (:attr:`MissionRoute.loops`: which lap the rover
+drives is the vehicle's count), and one that goes back over the last waypoint
+(:attr:`MissionRoute.end_jumps`) means the last waypoint is passed before the end: the end is
+then the vehicle's word (or the last waypoint after the last of those jumps was taken).
 """
 
 from __future__ import annotations
@@ -14,13 +24,24 @@ import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from rover_nfs.geodesy import LocalFrame
 from rover_nfs.maps.model import Point as XY
 from rover_nfs.mission.model import Command, Mission
 from rover_nfs.text import format_number
 
+if TYPE_CHECKING:
+    from rover_nfs.mission.through import ThroughResult
+
 __all__ = ["MissionRoute", "format_progress"]
+
+# MAV_CMD numbers a user's mission may drive (Command names those the package builds).
+_LOITER_UNLIM = 17
+_LOITER_TURNS = 18
+_LOITER_TIME = 19
+_NAV_DELAY = 93
+_POSITIONED = frozenset({Command.NAV_WAYPOINT, _LOITER_UNLIM, _LOITER_TURNS, _LOITER_TIME})
 
 
 @dataclass(frozen=True)
@@ -40,6 +61,18 @@ class MissionRoute:
     waypoint_seqs: tuple[int, ...]
     goal_waypoints: tuple[int, ...] = ()
     goal_holds_s: tuple[float, ...] = ()
+    #: (seq, seconds) of every item the vehicle waits at (``inf``: for ever); default: the
+    #: goals' holds.
+    item_holds_s: tuple[tuple[int, float], ...] = ()
+    #: A ``DO_JUMP`` is taken: the distance left is not known.
+    loops: bool = False
+    #: The ``DO_JUMP`` items (seq, repeats) that go back over the last waypoint.
+    end_jumps: tuple[tuple[int, int], ...] = ()
+    #: The mission never ends by itself (a jump for ever, a ``NAV_LOITER_UNLIM``), or does not
+    #: end at its last waypoint (an RTL, a circle after it): only the vehicle's word ends it.
+    end_by_vehicle_only: bool = False
+    #: A mission that jumps for ever, or loiters for ever: the run is the user's to stop.
+    for_ever: bool = False
     #: Metres from each waypoint to the goal along the route (0 for the last).
     _after_m: tuple[float, ...] = field(init=False, repr=False, compare=False)
 
@@ -91,6 +124,68 @@ class MissionRoute:
             (len(points) - 1,) if points else ())
         return cls(frame, (float(start_xy[0]), float(start_xy[1])), tuple(points), tuple(seqs),
                    goals, tuple(holds[g] for g in goals))
+
+    @classmethod
+    def from_through(cls, result: ThroughResult, mission: Mission, frame: LocalFrame,
+                     start_xy: XY) -> MissionRoute:
+        """The route of ``mission``: ``result.mission`` as the vehicle holds it (the same
+        items, home at seq 0 or not) routed by :func:`~rover_nfs.mission.through.
+        route_mission_through`; its goals are the items ``result.positioned_seqs`` names."""
+        shift = 0 if mission.home_seq0 == result.mission.home_seq0 else -1
+        goal_seqs = {seq + shift for seq in result.positioned_seqs}
+        seqs: list[int] = []
+        points: list[XY] = []
+        holds: list[tuple[int, float]] = []
+        jumps: list[tuple[int, int, int]] = []  # seq, target, repeats
+        first = 1 if mission.home_seq0 else 0
+        for seq, item in enumerate(mission.items):
+            if seq < first:
+                continue
+            command = item.command
+            if command == Command.DO_JUMP:
+                repeats = int(item.param2) if math.isfinite(item.param2) else 0
+                jumps.append((seq, int(item.param1), repeats))
+            elif command == _NAV_DELAY:
+                holds.append((seq, max(float(item.param1), 0.0)))
+            elif command == _LOITER_UNLIM:
+                holds.append((seq, math.inf))
+            elif command in (Command.NAV_WAYPOINT, _LOITER_TIME) and item.param1 >= 1:
+                holds.append((seq, float(int(item.param1))))  # whole seconds, as Rover
+            if command in _POSITIONED and (item.lat_deg, item.lon_deg) != (0.0, 0.0):
+                x, y = frame.to_local(item.lat_deg, item.lon_deg)
+                seqs.append(seq)
+                points.append((float(x), float(y)))
+        if not points:
+            raise ValueError("the mission drives to no position")
+        hold_of = dict(holds)
+        goals = tuple(i for i, seq in enumerate(seqs) if seq in goal_seqs) or (len(seqs) - 1,)
+        last = seqs[-1]
+        # ArduPilot ends the mission at a jump to home (seq 0) or past the end: not taken.
+        taken = [(seq, target, n) for seq, target, n in jumps
+                 if 1 <= target < len(mission.items) and (n == -1 or n >= 1)]
+        end_jumps = tuple((seq, n) for seq, target, n in taken if target <= last < seq)
+        for_ever = any(n == -1 for _s, _t, n in taken) or math.inf in hold_of.values()
+        nav_after = any(item.command == Command.NAV_RETURN_TO_LAUNCH
+                        for item in mission.items[last + 1:])
+        return cls(frame, (float(start_xy[0]), float(start_xy[1])), tuple(points), tuple(seqs),
+                   goals, tuple(hold_of.get(seqs[g], 0.0) for g in goals),
+                   item_holds_s=tuple(holds), loops=bool(taken), end_jumps=end_jumps,
+                   end_by_vehicle_only=(for_ever or nav_after
+                                        or mission.items[last].command == _LOITER_TURNS),
+                   for_ever=for_ever)
+
+    @property
+    def holds_by_seq(self) -> dict[int, float]:
+        """The seconds the vehicle waits at each item that has a hold (``inf``: for ever)."""
+        if self.item_holds_s:
+            return dict(self.item_holds_s)
+        return {self.waypoint_seqs[g]: h for g, h in zip(self.goal_waypoints,
+                                                        self.goal_holds_s, strict=True) if h > 0}
+
+    def xy_of_seq(self, seq: int | None) -> XY | None:
+        """Where the waypoint with sequence number ``seq`` is (``None``: no such waypoint)."""
+        number = None if seq is None else self.number_of_waypoint(seq)
+        return None if number is None else self.waypoints_xy[number - 1]
 
     # -- the mission's numbering --------------------------------------------------------------
 
@@ -186,13 +281,17 @@ class MissionRoute:
 
 def format_progress(*, waypoint: int | None, waypoints: int, left_m: float | None,
                     speed_m_s: float | None, elapsed_s: float, phase: str,
-                    goal: int | None = None, goals: int = 1) -> str:
+                    goal: int | None = None, goals: int = 1,
+                    left_unknown: str | None = None) -> str:
     """One line: ``wp 3/9  left 84.2 m  1.9 m/s  00:41  driving``; with several goals
-    ``goal 2/3  wp 5/11  left ...`` (``goal``: the one being driven to)."""
+    ``goal 2/3  wp 5/11  left ...`` (``goal``: the one being driven to); ``left_unknown``
+    says why no distance left is shown (``left ? (DO_JUMP loop)``)."""
     wp = f"wp {waypoint}/{waypoints}" if waypoint is not None else f"wp -/{waypoints}"
     if goals > 1:
         wp = (f"goal {goal}/{goals}  " if goal is not None else f"goal -/{goals}  ") + wp
     left = f"left {format_number(left_m, '6.1f')} m" if left_m is not None else "left      - m"
+    if left_m is None and left_unknown is not None:
+        left = f"left ? ({left_unknown})"
     speed = f"{format_number(speed_m_s, '4.1f')} m/s" if speed_m_s is not None else "   - m/s"
     minutes, seconds = divmod(int(max(elapsed_s, 0.0)), 60)
     return f"{wp}  {left}  {speed}  {minutes:02d}:{seconds:02d}  {phase}"

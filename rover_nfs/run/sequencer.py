@@ -42,6 +42,14 @@ with mission_state COMPLETE; the position within the acceptance radius (``WP_RAD
 goal while the last waypoint is the current item, or while stopped there; and a mode change at
 the goal (Rover's ``MIS_DONE_BEHAVE`` may switch to MANUAL or ACRO at the end).
 
+A user's mission (``run --through``) may loop back over its last waypoint (a ``DO_JUMP``
+after it): its last waypoint reached, or the rover there, ends the run only after the vehicle
+has said it took the last jump of each such loop ("Mission: N Jump k/k", ``AP_Mission``); one
+that never ends by itself (a jump for ever, a ``NAV_LOITER_UNLIM``) or ends elsewhere (an RTL)
+ends on the vehicle's word alone: ``MISSION_CURRENT`` COMPLETE or its "Mission Complete". With
+a loop the distance left is not known: the watchdog measures progress to the current item
+instead, and a new current item is progress.
+
 A route through several goals (:mod:`rover_nfs.run.goals`) has an event per goal reached
 (:class:`GoalReached`), at the first of the vehicle's signals for it; the end is still the
 mission's last waypoint, and the position alone ends the run only once every goal before it
@@ -66,6 +74,7 @@ from __future__ import annotations
 
 import enum
 import math
+import re
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, ClassVar
@@ -114,6 +123,10 @@ _STATE_ACTIVE = 3
 _STATE_COMPLETE = 5
 _STATE_NAMES = {0: "unknown", 1: "no mission", 2: "not started", 3: "active", 4: "paused",
                 5: "complete"}
+#: ``AP_Mission::increment_jump_times_run``'s words (the count is -1 for ever).
+_JUMP_TEXT = re.compile(r"^Mission: (\d+) Jump (\d+)/(-?\d+|unlimited)")
+#: ``AP_Mission::complete``'s words, as Rover says them.
+_COMPLETE_TEXT = "Mission Complete"
 
 
 class Phase(enum.Enum):
@@ -338,6 +351,8 @@ class _Progress:
     left_m: float | None = None
     at_goal_since_s: float | None = None
     stopped_at_goal_since_s: float | None = None
+    #: With a loop: the item progress is measured to (a new one is progress).
+    target_seq: int | None = None
 
 
 class RunSequencer:
@@ -394,6 +409,13 @@ class RunSequencer:
             route, acceptance_radius_m=self.config.acceptance_radius_m,
             margin_s=self.config.hold_margin_s)
         self._goal_texts_from = 0
+        #: The jumps that loop back over the last waypoint: the times each has been taken.
+        self._end_jump_runs = {} if route is None else {seq: 0 for seq, _n in route.end_jumps}
+        #: When the last of those loops was taken for the last time (-inf: none to wait for).
+        self._laps_done_s: float | None = (
+            -math.inf if route is None or not route.end_jumps else None)
+        self._last_reached_s: float | None = None  # the latest report of the last waypoint
+        self._complete_text_s: float | None = None
 
     def __repr__(self) -> str:
         return (f"<RunSequencer {self.phase.name} vehicle {self.target[0]}/{self.target[1]} "
@@ -518,7 +540,11 @@ class RunSequencer:
 
     def _on_reached(self, seq: int, now_s: float) -> None:
         # Only reports of the new mission count: the first item must have been set since.
-        if self._reset_s is None or seq in self._reached:
+        if self._reset_s is None:
+            return
+        if seq == self.last_seq:
+            self._last_reached_s = now_s  # each lap's
+        if seq in self._reached:
             return
         self._reached[seq] = now_s
         number = self.route.number_of_waypoint(seq) if self.route is not None else None
@@ -536,8 +562,24 @@ class RunSequencer:
             return
         for text in texts[max(self._goal_texts_from, self._driving_texts_from):]:
             self.goals.on_text(text.text, text.time_s)
+            self._on_mission_text(text.text, text.time_s)
         self._goal_texts_from = len(texts)
         self._events += self.goals.events()
+
+    def _on_mission_text(self, text: str, now_s: float) -> None:
+        """The vehicle's words of its mission's course: a jump taken, the mission complete."""
+        if text.startswith(_COMPLETE_TEXT):
+            self._complete_text_s = now_s
+            return
+        match = _JUMP_TEXT.match(text)
+        if match is None or self.route is None or self._laps_done_s is not None:
+            return
+        seq = int(match.group(1))
+        if seq in self._end_jump_runs:
+            self._end_jump_runs[seq] = int(match.group(2))
+            repeats = dict(self.route.end_jumps)
+            if all(runs >= repeats[jump] >= 0 for jump, runs in self._end_jump_runs.items()):
+                self._laps_done_s = now_s
 
     def _on_position(self, now_s: float) -> None:
         if self.route is None or self.phase not in (Phase.STARTING, Phase.DRIVING):
@@ -550,11 +592,17 @@ class RunSequencer:
         assert goals is not None  # there is a route
         goals.on_position(here, s.lat_deg, s.lon_deg, now_s)
         self._events += goals.events()
-        left_m = self.route.distance_left_m(here, current, goals_reached=goals.reached_count)
         p = self._progress
-        p.left_m = left_m
-        if left_m < p.best_left_m - self.config.progress_min_m:
-            p.best_left_m, p.best_s = left_m, now_s
+        if self.route.loops:
+            # Which lap is the vehicle's count: the distance to the current item instead.
+            p.left_m = None
+            target = self.route.xy_of_seq(current)
+            measure_m = None if target is None else math.dist(here, target)
+        else:
+            p.left_m = measure_m = self.route.distance_left_m(
+                here, current, goals_reached=goals.reached_count)
+        if measure_m is not None and measure_m < p.best_left_m - self.config.progress_min_m:
+            p.best_left_m, p.best_s = measure_m, now_s
         at_goal = self.route.distance_to_goal_m(here) <= self.config.acceptance_radius_m
         slow = (s.speed_m_s or 0.0) < max(self.config.stall_speed_m_s, 1e-9)
         if not at_goal:
@@ -581,6 +629,11 @@ class RunSequencer:
             # This run's mission goes on at ``seq``: the goals before it are behind.
             self.goals.on_current(seq, now_s)
             self._events += self.goals.events()
+        p = self._progress
+        if (self.route is not None and self.route.loops and self._running_seen
+                and seq is not None and seq != p.target_seq):
+            # A loop: a new current item is progress, and is what progress is measured to.
+            p.target_seq, p.best_left_m, p.best_s = seq, math.inf, now_s
 
     # -- the machine --------------------------------------------------------------------------
 
@@ -860,15 +913,24 @@ class RunSequencer:
     def _end_signal(self, now_s: float) -> str | None:
         """Which report shows the mission ended, if any does (each one may be lost alone)."""
         s = self.state
-        if self.last_seq in self._reached:
+        # After the last lap over the last waypoint began (at once without such a loop).
+        laps_done_s = self._laps_done_s
+        if self.route is not None and self.route.end_by_vehicle_only:
+            laps_done_s = None
+        if laps_done_s is not None and self._last_reached_s is not None and (
+                self._last_reached_s >= laps_done_s):
             return "the vehicle reported the last waypoint reached"
         reported_after_auto = (self._auto_s is not None and s.mission_current_time_s is not None
                                and s.mission_current_time_s >= self._auto_s)
         if reported_after_auto and s.mission_state == _STATE_COMPLETE and (
                 self._running_seen or self._at_goal()):
             return "the vehicle reported the mission complete"
+        # Its words too where its own reports are the only end known (a loop, an RTL).
+        if self._complete_text_s is not None and self._running_seen and (
+                self.route is not None and (self.route.loops or self.route.end_by_vehicle_only)):
+            return f"the vehicle said \"{_COMPLETE_TEXT}\""
         away = self._distance_to_goal_m()
-        if away is None or away > self.config.acceptance_radius_m:
+        if away is None or away > self.config.acceptance_radius_m or laps_done_s is None:
             return None
         if self.goals is not None and not self.goals.only_end_left():
             return None  # at the end's place, with goals still to visit (it comes back here)
@@ -879,10 +941,12 @@ class RunSequencer:
         p = self._progress
         settle_s = self.config.retry_interval_s
         if (self._running_seen and s.mission_current_seq == self.last_seq
-                and p.at_goal_since_s is not None and now_s - p.at_goal_since_s >= settle_s):
+                and p.at_goal_since_s is not None and p.at_goal_since_s >= laps_done_s
+                and now_s - p.at_goal_since_s >= settle_s):
             return (f"on the last leg, {away:.1f} m from the goal: within the acceptance "
                     f"radius {self.config.acceptance_radius_m:g} m")
-        if p.stopped_at_goal_since_s is not None and now_s - p.stopped_at_goal_since_s >= settle_s:
+        if p.stopped_at_goal_since_s is not None and p.stopped_at_goal_since_s >= laps_done_s and (
+                now_s - p.stopped_at_goal_since_s >= settle_s):
             return f"stopped {away:.1f} m from the goal"
         if self._left_auto_s is not None and s.custom_mode != RoverMode.AUTO:
             return f"the vehicle switched to {mode_name(s.custom_mode or 0)} at the goal"

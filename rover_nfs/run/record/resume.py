@@ -63,6 +63,10 @@ def read_remaining(folder: str | Path) -> RemainingGoals:
                          source=str(path)) from None
     if not isinstance(summary, dict) or "outcome" not in summary or "map" not in summary:
         raise InputError("not a run record's summary (no outcome, no map)", source=str(path))
+    if summary.get("through"):
+        raise InputError("that run ran a mission of its own (--through): run the mission "
+                         "again, there are no goals to resume", source=str(path),
+                         field="through")
     tour = summary.get("tour")
     if not isinstance(tour, dict):
         raise InputError("this record does not say which goals its run was to visit (a "

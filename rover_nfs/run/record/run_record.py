@@ -92,7 +92,8 @@ Message = Any
 #: all of these first.
 RECORD_FILES = ("summary.json", "plan.json", "map.json", "map-source.*", "mission.waypoints",
                 "mission.plan", "mission.geojson", "track.csv", "track.json", "track.gpx",
-                "track.kml", "route.png", "telemetry.tlog", ".*.partial")
+                "track.kml", "route.png", "telemetry.tlog", "through-source.waypoints",
+                "through-summary.txt", ".*.partial")
 
 #: What ``GLOBAL_POSITION_INT`` says when the vehicle has no position.
 _NO_POSITION = (0, 0)
@@ -219,6 +220,13 @@ class RunRecord:
         if mission is not None and mission.home_seq0:
             self._part("mission", lambda: self._write_text("mission.waypoints",
                                                            dumps_waypoints(mission)))
+        through, source = getattr(run, "through", None), getattr(run, "through_source", None)
+        if through is not None and source is not None:
+            # The user's mission as given beside the routed one, and what was inserted where.
+            self._part("through_source", lambda: self._write_text(
+                "through-source.waypoints", dumps_waypoints(source)))
+            self._part("through_summary", lambda: self._write_text(
+                "through-summary.txt", "\n".join(through.summary_lines()) + "\n"))
 
     def save_uploads(self, run: RecordedRun) -> None:
         """What was uploaded: the mission and (with ``fence``) the fence, as QGroundControl's
@@ -426,6 +434,7 @@ class RunRecord:
             "goals_reached": [g["number"] for g in goals if g["reached"]],
             "goals_not_reached": [g["number"] for g in goals if not g["reached"]],
             "tour": summaries.tour_entry(run),
+            "through": summaries.through_entry(run),
             **summaries.ending(result, error, exit_code),
             "driving_s": None if result is None else result.driving_s,
             "driven_length_m": driven_m,

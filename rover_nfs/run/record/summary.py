@@ -18,8 +18,8 @@ from rover_nfs.link.report import UploadReport
 if TYPE_CHECKING:  # the driver imports the record's TrackPoint
     from rover_nfs.run.driver import RunResult
 
-__all__ = ["ending", "goal_entries", "place", "tour_entry", "upload_entry", "utc_iso",
-           "versions"]
+__all__ = ["ending", "goal_entries", "place", "through_entry", "tour_entry", "upload_entry",
+           "utc_iso", "versions"]
 
 
 def utc_iso(unix_time_s: float) -> str:
@@ -105,19 +105,14 @@ def goal_entries(run: Any, result: RunResult | None,
     seconds (``None``: not known). Without a tour (nothing planned): the map's goal."""
     frame: LocalFrame = run.frame
     tour = getattr(run, "tour", None)
+    if getattr(run, "through", None) is not None:
+        return _through_goal_entries(run, result, to_unix_s)
     if tour is None:
         goal = run.map.goal
         return [{"number": 1, "visit": None, "goal": place(frame, goal), "hold_s": 0,
                  "reached": False, "reached_utc": None, "reached_s": None, "how": None,
                  "position": None, "distance_m": None}] if goal is not None else []
-    # Without a result (the run ended by an exception), what its sequencer had seen.
-    sequencer = getattr(run, "sequencer", None)
-    if result is not None:
-        events, since_s = result.goals, result.driving_since_s
-    elif sequencer is not None:
-        events, since_s = sequencer.goals_reached, sequencer.driving_since_s
-    else:
-        events, since_s = [], None
+    events, since_s = _reached_events(run, result)
     reached = {event.number: event for event in events}
     # Complete without driving: every goal was within reach of where the rover stood.
     there = result is not None and result.outcome == "complete" and result.driving_s == 0.0
@@ -132,12 +127,7 @@ def goal_entries(run: Any, result: RunResult | None,
             "position": None, "distance_m": None}
         event = reached.get(visit)
         if event is not None:
-            unix_s = to_unix_s(event.time_s)
-            entry |= {
-                "reached": True, "reached_utc": None if unix_s is None else utc_iso(unix_s),
-                "reached_s": None if since_s is None else max(event.time_s - since_s, 0.0),
-                "how": event.how, "position": place(frame, event.position_xy),
-                "distance_m": event.distance_m}
+            entry |= _reached_fields(event, since_s, frame, to_unix_s)
         entries.append(entry)
     numbers = getattr(run, "goal_numbers", None)
     for skip in tour.skipped:
@@ -147,6 +137,67 @@ def goal_entries(run: Any, result: RunResult | None,
                         "reached_s": None, "how": None, "position": None, "distance_m": None,
                         "skipped": skip.reason})
     return entries
+
+
+def _reached_events(run: Any, result: RunResult | None) -> tuple[list[Any], float | None]:
+    """The goals reached and when driving began: the result's, or without one (the run
+    ended by an exception) what its sequencer had seen."""
+    sequencer = getattr(run, "sequencer", None)
+    if result is not None:
+        return result.goals, result.driving_since_s
+    if sequencer is not None:
+        return sequencer.goals_reached, sequencer.driving_since_s
+    return [], None
+
+
+def _reached_fields(event: Any, since_s: float | None, frame: LocalFrame,
+                    to_unix_s: Callable[[float], float | None]) -> dict[str, Any]:
+    unix_s = to_unix_s(event.time_s)
+    return {"reached": True, "reached_utc": None if unix_s is None else utc_iso(unix_s),
+            "reached_s": None if since_s is None else max(event.time_s - since_s, 0.0),
+            "how": event.how, "position": place(frame, event.position_xy),
+            "distance_m": event.distance_m}
+
+
+def _through_goal_entries(run: Any, result: RunResult | None,
+                          to_unix_s: Callable[[float], float | None]) -> list[dict[str, Any]]:
+    """The goals of a ``--through`` run: the mission's items that drive to a position, by
+    their number among them, with their item (``seq``, in the mission uploaded) and hold;
+    a goal visited again (a loop) counts as reached at its first visit."""
+    frame: LocalFrame = run.frame
+    route = run.mission_route
+    events, since_s = _reached_events(run, result)
+    reached = {event.number: event for event in events}
+    entries = []
+    for k in range(route.goal_count):
+        entry: dict[str, Any] = {
+            "number": k + 1, "visit": k + 1, "seq": route.goal_seqs[k],
+            "goal": place(frame, route.goal_xy_of(k)), "hold_s": route.goal_holds_s[k],
+            "reached": False, "reached_utc": None, "reached_s": None, "how": None,
+            "position": None, "distance_m": None}
+        event = reached.get(k + 1)
+        if event is not None:
+            entry |= _reached_fields(event, since_s, frame, to_unix_s)
+        entries.append(entry)
+    return entries
+
+
+def through_entry(run: Any) -> dict[str, Any] | None:
+    """What a ``--through`` run ran (``None``: a run planned to goals): the mission's items,
+    those inserted, where, and the warnings of the routing."""
+    through = getattr(run, "through", None)
+    if through is None:
+        return None
+    route = run.mission_route
+    return {
+        "items": len(through.new_seq), "items_uploaded": len(through.mission),
+        "inserted": sum(len(i.points) for i in through.insertions),
+        "added_m": through.added_m, "new_seq": list(through.new_seq),
+        "summary": through.summary_lines(), "warnings": list(through.warnings),
+        "loops": None if route is None else route.loops,
+        "ends_by_itself": None if route is None else not route.for_ever,
+        "files": ["through-source.waypoints", "mission.waypoints", "through-summary.txt"],
+    }
 
 
 def tour_entry(run: Any) -> dict[str, Any] | None:

@@ -1,0 +1,262 @@
+"""``rover-nfs run MAP --through MISSION``: the user's own mission, routed around the obstacles
+from where the rover stands, run on the simulated rover in memory on a test clock.
+
+The map is the paper's (two obstacles between x 15 and 82.5 m); the rover stands on its start
+(0, 0). The patrol below drives through both obstacles as written: its legs get waypoints
+inserted, and its DO_JUMP sends it round the patrol twice more before it goes on.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import pytest
+from memory_vehicle import MemoryConnection, TestClock, ground_link
+from run_fixtures import closest_approach_m, memory_rover_on_start
+
+from rover_nfs.cli import run_cmd
+from rover_nfs.cli.exit_codes import ExitCode
+from rover_nfs.cli.main import main
+from rover_nfs.examples import load_example
+from rover_nfs.geodesy import LocalFrame
+from rover_nfs.mission import Mission, MissionItem, dumps_waypoints, loads_waypoints
+from rover_nfs.mission.through import route_mission_through
+from rover_nfs.planning import prepare
+from rover_nfs.run import FieldRun, RunConfig
+from rover_nfs.run import field as field_module
+from rover_nfs.run.goals import GoalTracker
+from rover_nfs.run.progress import MissionRoute
+from rover_nfs.run.sequencer import RunSequencer
+from sitl.mission_items import MISSION
+from sitl.vehicle import Vehicle
+from sitl.vocabulary import HOLD
+
+MAP = load_example("paper")
+assert MAP.origin is not None
+FRAME = LocalFrame(MAP.origin)
+WP_RADIUS_M = 1.0
+CLEARANCE_M = 1.0
+LOITER_S = 4
+
+
+def latlon(x: float, y: float) -> tuple[float, float]:
+    lat, lon = FRAME.to_latlon(x, y)
+    return float(lat), float(lon)
+
+
+def wp(x: float, y: float) -> MissionItem:
+    return MissionItem.waypoint(*latlon(x, y), 0.0)
+
+
+def loiter_time(x: float, y: float, seconds: float) -> MissionItem:
+    lat, lon = latlon(x, y)
+    return MissionItem(command=19, frame=3, param1=seconds, lat_deg=lat, lon_deg=lon)
+
+
+def jump(target: int, repeat: int) -> MissionItem:
+    return MissionItem(command=177, frame=2, param1=target, param2=repeat)
+
+
+HOME = MissionItem(command=16, frame=0, lat_deg=MAP.origin.lat_deg, lon_deg=MAP.origin.lon_deg,
+                   alt_m=MAP.origin.alt_m)
+SERVO = MissionItem(command=183, frame=2, param1=9, param2=1500)
+
+
+def patrol(repeat: int) -> Mission:
+    """Speed, a waypoint past obstacle 1, a servo, one past obstacle 2, a loiter above the
+    gap, the jump back to seq 2, and a last waypoint."""
+    return Mission((HOME, MissionItem.change_speed(2.0), wp(45, -22), SERVO, wp(100, 0),
+                    loiter_time(45, 22, LOITER_S), jump(2, repeat), wp(0, 20)), home_seq0=True)
+
+
+class Interrupting(MemoryConnection):
+    """A memory link on which Ctrl-C comes once ``when(vehicle)`` holds."""
+
+    def __init__(self, vehicle: Vehicle, clock: TestClock) -> None:
+        super().__init__(vehicle, clock)
+        self.when: Any = None
+
+    def receive(self, until_s: float) -> Any | None:
+        if self.when is not None and self.when(self.vehicle):
+            self.when = None
+            raise KeyboardInterrupt
+        return super().receive(until_s)
+
+
+@pytest.fixture
+def rover(monkeypatch: pytest.MonkeyPatch) -> Interrupting:
+    vehicle = memory_rover_on_start(MAP, wp_radius_m=WP_RADIUS_M)
+    connection = Interrupting(vehicle, TestClock())
+    monkeypatch.setattr(run_cmd, "open_link",
+                        lambda args: ground_link(connection, timeout_s=20.0))
+    return connection
+
+
+def run(record: Path, *args: str) -> int:
+    return main(["run", "example:paper", "--connect", "memory:vehicle", "--record",
+                 str(record), "--clearance", f"{CLEARANCE_M:g}", *args])
+
+
+def summary(record: Path) -> dict[str, Any]:
+    return json.loads((record / "summary.json").read_text(encoding="utf-8"))
+
+
+def write(path: Path, mission: Mission) -> Path:
+    path.write_text(dumps_waypoints(mission), encoding="utf-8")
+    return path
+
+
+def test_a_patrol_with_do_items_a_jump_and_a_loiter_runs_clear_to_its_end(
+        rover: Interrupting, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    mission = write(tmp_path / "patrol.waypoints", patrol(2))
+    code = run(tmp_path / "rec", "--through", str(mission), "--stall-timeout", "3")
+    out = capsys.readouterr().out
+    assert code == ExitCode.OK, out
+    # The routed mission's summary, before the upload.
+    lines = out.splitlines()
+    head = next(k for k, line in enumerate(lines) if line.startswith("through: 8 items kept"))
+    assert head < next(k for k, line in enumerate(lines) if line.startswith("upload: "))
+    assert "route: 8 mission items, 4 goals" in out and "DO_JUMP loops driven once" in out
+    # Each goal reported once (at its first visit), in order; the loop went round 3 times.
+    said = [line.split(" reached")[0] for line in lines if " reached at " in line]
+    assert said == ["goal 1/4", "goal 2/4", "goal 3/4", "goal 4/4"]
+    vehicle = rover.vehicle
+    texts = [text for _t, text in vehicle.events.statustexts]
+    assert sum(text.startswith("Mission: ") and " Jump " in text for text in texts) == 2
+    assert texts.count("Finished active loiter") == 3
+    assert "done: 4 goals reached" in out
+    # The end was the last item, after the last lap, not the loop's passes by earlier.
+    s = summary(tmp_path / "rec")
+    routed = loads_waypoints((tmp_path / "rec" / "mission.waypoints").read_text())
+    last_seq = len(routed.items) - 1
+    assert s["outcome"] == "complete" and s["reached_waypoints"][-1] == last_seq
+    end = vehicle.unicycle.pose
+    assert math.dist((end.x_east_m, end.y_north_m), (0.0, 20.0)) <= WP_RADIUS_M + 0.5
+    # Touched nothing, kept the clearance (cut corners included).
+    assert vehicle.events.collisions == []
+    track = [(p["x_m"], p["y_m"]) for p in json.loads(
+        (tmp_path / "rec" / "track.json").read_text())]
+    assert closest_approach_m(MAP, track) >= CLEARANCE_M - 0.05
+    # The record: the user's mission as given, the routed one, the summary.
+    source = loads_waypoints((tmp_path / "rec" / "through-source.waypoints").read_text())
+    given = loads_waypoints(mission.read_text(encoding="utf-8"))
+    assert source.content_hash() == given.content_hash()
+    assert len(routed.items) > len(source.items)
+    assert s["through"]["items"] == 8 and s["through"]["inserted"] == len(routed.items) - 8
+    assert s["through"]["loops"] is True and s["through"]["ends_by_itself"] is True
+    assert (tmp_path / "rec" / "through-summary.txt").read_text().startswith(
+        "through: 8 items kept")
+    assert [g["seq"] for g in s["goals"]] == [routed.items.index(item) for item in
+                                               (given.items[k] for k in (2, 4, 5, 7))]
+    assert all(g["reached"] for g in s["goals"]) and s["goals"][2]["hold_s"] == LOITER_S
+
+
+def test_a_jump_for_ever_is_warned_of_and_runs_until_stopped(
+        rover: Interrupting, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    def third_lap(vehicle: Vehicle) -> bool:
+        return sum(" Jump " in text for _t, text in vehicle.events.statustexts) >= 2
+
+    rover.when = third_lap
+    mission = write(tmp_path / "forever.waypoints", patrol(-1))
+    code = run(tmp_path / "rec", "--through", str(mission))
+    captured = capsys.readouterr()
+    assert code == ExitCode.INTERRUPTED, captured.out
+    warning = "the mission never ends by itself"
+    assert warning in captured.err
+    assert "stopped: interrupted (Ctrl-C)" in captured.out
+    assert rover.vehicle.mode == HOLD
+    s = summary(tmp_path / "rec")
+    assert s["through"]["ends_by_itself"] is False and s["outcome"] == "stopped"
+    assert s["goals_reached"] == [1, 2, 3]  # round the loop, never past it
+
+
+def test_an_item_in_an_obstacle_is_refused_before_anything_is_uploaded(
+        rover: Interrupting, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    items = list(patrol(2).items)
+    items[4] = wp(70, 0)  # inside obstacle 2
+    mission = write(tmp_path / "bad.waypoints", Mission(tuple(items), home_seq0=True))
+    code = run(tmp_path / "rec", "--through", str(mission))
+    err = capsys.readouterr().err
+    assert code == ExitCode.NO_ROUTE, err
+    assert "mission item 4 NAV_WAYPOINT" in err and "obstacle-2" in err
+    assert "Traceback" not in err
+    assert rover.vehicle.missions.count(MISSION) == 0 and not rover.vehicle.armed
+
+
+@pytest.mark.parametrize("options", [["--goal", "10,10"], ["--hold", "3"], ["--return"],
+                                     ["--order", "shortest"], ["--speed", "2"],
+                                     ["--resume", "runs/x"]])
+def test_through_refuses_the_goal_options_and_resume(
+        options: list[str], rover: Interrupting, tmp_path: Path,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    mission = write(tmp_path / "patrol.waypoints", patrol(2))
+    code = run(tmp_path / "rec", "--through", str(mission), *options)
+    err = capsys.readouterr().err
+    assert code == ExitCode.USAGE, err
+    assert f"argument --through: not allowed with argument {options[0]}" in err.replace(
+        "--goal/--goal-latlon", "--goal")
+    assert not (tmp_path / "rec").exists()
+
+
+def test_field_run_checks_safety_along_every_driven_transition(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    checked: list[tuple[tuple[float, float], ...]] = []
+
+    def check(safety: Any, map_: Any, route: Any, frame: Any, *, force: bool) -> list[str]:
+        checked.append(tuple(route))
+        return []
+
+    monkeypatch.setattr(field_module, "check_before_arming", check)
+    map_ = MAP
+    vehicle = memory_rover_on_start(map_, wp_radius_m=WP_RADIUS_M)
+    link = ground_link(MemoryConnection(vehicle, TestClock()), timeout_s=20.0)
+    with FieldRun(link, map_, clearance_m=CLEARANCE_M,
+                  run_config=RunConfig(ready_timeout_s=60)) as field_run:
+        result = field_run.plan_through(patrol(2))
+        assert field_run.route is not None and field_run.mission_route is not None
+        # The safety check's line is what the mission drives: the jump's leg back to seq 2
+        # (from the loiter at (45, 22) down to (45, -22)) is in it, and the way on after.
+        path = field_run.route.points
+        assert path == result.driven_path and path[0] == (0.0, 0.0)
+        legs = list(itertools.pairwise(path))
+        assert any(math.isclose(a[0], 45, abs_tol=0.01) and math.isclose(b[0], 45, abs_tol=0.01)
+                   and a[1] > 20 and b[1] < -20 for a, b in legs)
+        assert math.dist(path[-1], (0.0, 20.0)) < 0.01
+        # Planned with the corner allowance: the clearance plus WP_RADIUS.
+        assert result.clearance_m == CLEARANCE_M + WP_RADIUS_M
+        route = field_run.mission_route
+        # The loop comes before the last waypoint: the end is known by it as ever.
+        assert route.loops and route.end_jumps == () and not route.for_ever
+        assert route.goal_count == 4 and route.goal_seqs == tuple(
+            result.new_seq[k] for k in (2, 4, 5, 7))
+        field_run.check_safety()
+        assert checked == [result.driven_path]
+
+
+def test_a_loop_over_the_last_waypoint_does_not_end_the_run_before_its_last_lap() -> None:
+    """A patrol whose last waypoint is passed every lap (the jump is the last item): neither
+    its reports nor the position there end the run until the vehicle's last jump was said."""
+    items = (HOME, wp(10, -20), wp(10, 20), jump(1, 2))
+    mission = Mission(items, home_seq0=True)
+    result = route_mission_through(mission, prepare(MAP, 1.0), FRAME, start_xy=(0.0, 0.0))
+    route = MissionRoute.from_through(result, result.mission, FRAME, (0.0, 0.0))
+    assert route.end_jumps == ((3, 2),) and route.loops
+    sequencer = RunSequencer(target_system=1, route=route)
+    tracker = sequencer.goals
+    assert isinstance(tracker, GoalTracker)
+    # Straight into the sequencer's end test (the phases before are tested elsewhere).
+    sequencer._running_seen = True
+    sequencer._reset_s = sequencer._auto_s = 0.0
+    sequencer._on_reached(2, 10.0)  # the last waypoint, lap 1
+    assert sequencer._end_signal(10.0) is None
+    sequencer._on_mission_text("Mission: 3 Jump 1/2", 11.0)
+    sequencer._on_reached(2, 20.0)
+    assert sequencer._end_signal(20.0) is None
+    sequencer._on_mission_text("Mission: 3 Jump 2/2", 21.0)
+    assert sequencer._end_signal(21.0) is None  # the last lap is under way
+    sequencer._on_reached(2, 30.0)
+    assert sequencer._end_signal(30.0) == "the vehicle reported the last waypoint reached"
