@@ -8,7 +8,6 @@ inserted, and its DO_JUMP sends it round the patrol twice more before it goes on
 
 from __future__ import annotations
 
-import itertools
 import json
 import math
 from pathlib import Path
@@ -17,6 +16,7 @@ from typing import Any
 import pytest
 from memory_vehicle import MemoryConnection, TestClock, ground_link
 from run_fixtures import closest_approach_m, memory_rover_on_start
+from shapely.geometry import Point as shapely_point
 
 from rover_nfs.cli import run_cmd
 from rover_nfs.cli.exit_codes import ExitCode
@@ -67,10 +67,11 @@ SERVO = MissionItem(command=183, frame=2, param1=9, param2=1500)
 
 
 def patrol(repeat: int) -> Mission:
-    """Speed, a waypoint past obstacle 1, a servo, one past obstacle 2, a loiter above the
-    gap, the jump back to seq 2, and a last waypoint."""
-    return Mission((HOME, MissionItem.change_speed(2.0), wp(45, -22), SERVO, wp(100, 0),
-                    loiter_time(45, 22, LOITER_S), jump(2, repeat), wp(0, 20)), home_seq0=True)
+    """Speed, a waypoint in the gap past obstacle 1, a servo, one below obstacle 2, a loiter
+    past it, the jump back to seq 2 (its leg through obstacle 2), and a last waypoint above
+    the gap."""
+    return Mission((HOME, MissionItem.change_speed(2.0), wp(46, -14), SERVO, wp(88, -15),
+                    loiter_time(92, 20, LOITER_S), jump(2, repeat), wp(46, 22)), home_seq0=True)
 
 
 class Interrupting(MemoryConnection):
@@ -120,7 +121,8 @@ def test_a_patrol_with_do_items_a_jump_and_a_loiter_runs_clear_to_its_end(
     lines = out.splitlines()
     head = next(k for k, line in enumerate(lines) if line.startswith("through: 8 items kept"))
     assert head < next(k for k, line in enumerate(lines) if line.startswith("upload: "))
-    assert "route: 8 mission items, 4 goals" in out and "DO_JUMP loops driven once" in out
+    assert "route: 8 mission items, 4 goals, " in out
+    assert " m driven with each DO_JUMP taken once" in out
     # Each goal reported once (at its first visit), in order; the loop went round 3 times.
     said = [line.split(" reached")[0] for line in lines if " reached at " in line]
     assert said == ["goal 1/4", "goal 2/4", "goal 3/4", "goal 4/4"]
@@ -135,7 +137,7 @@ def test_a_patrol_with_do_items_a_jump_and_a_loiter_runs_clear_to_its_end(
     last_seq = len(routed.items) - 1
     assert s["outcome"] == "complete" and s["reached_waypoints"][-1] == last_seq
     end = vehicle.unicycle.pose
-    assert math.dist((end.x_east_m, end.y_north_m), (0.0, 20.0)) <= WP_RADIUS_M + 0.5
+    assert math.dist((end.x_east_m, end.y_north_m), (46.0, 22.0)) <= WP_RADIUS_M + 0.5
     # Touched nothing, kept the clearance (cut corners included).
     assert vehicle.events.collisions == []
     track = [(p["x_m"], p["y_m"]) for p in json.loads(
@@ -219,13 +221,17 @@ def test_field_run_checks_safety_along_every_driven_transition(
         result = field_run.plan_through(patrol(2))
         assert field_run.route is not None and field_run.mission_route is not None
         # The safety check's line is what the mission drives: the jump's leg back to seq 2
-        # (from the loiter at (45, 22) down to (45, -22)) is in it, and the way on after.
+        # (from the loiter at (92, 20), round obstacle 2, to (46, -14)) is in it, then the
+        # way on from the loiter to the last waypoint.
         path = field_run.route.points
         assert path == result.driven_path and path[0] == (0.0, 0.0)
-        legs = list(itertools.pairwise(path))
-        assert any(math.isclose(a[0], 45, abs_tol=0.01) and math.isclose(b[0], 45, abs_tol=0.01)
-                   and a[1] > 20 and b[1] < -20 for a, b in legs)
-        assert math.dist(path[-1], (0.0, 20.0)) < 0.01
+        at_loiter = [k for k, p in enumerate(path) if math.dist(p, (92, 20)) < 0.01]
+        assert len(at_loiter) == 2
+        back = path[at_loiter[0]:]
+        assert math.dist(back[next(k for k, p in enumerate(back) if p[1] < -13)], (46, -14)) < 0.01
+        assert path[at_loiter[1] + 1:] and math.dist(path[-1], (46.0, 22.0)) < 0.01
+        jump_legs = [i for i in result.insertions if i.jump_seq == 6]
+        assert [(i.from_seq, i.to_seq) for i in jump_legs] == [(5, 2)]
         # Planned with the corner allowance: the clearance plus WP_RADIUS.
         assert result.clearance_m == CLEARANCE_M + WP_RADIUS_M
         route = field_run.mission_route
@@ -260,3 +266,29 @@ def test_a_loop_over_the_last_waypoint_does_not_end_the_run_before_its_last_lap(
     assert sequencer._end_signal(21.0) is None  # the last lap is under way
     sequencer._on_reached(2, 30.0)
     assert sequencer._end_signal(30.0) == "the vehicle reported the last waypoint reached"
+
+
+def test_the_driven_path_holds_every_segment_the_mission_drives_circles_included() -> None:
+    """Against an independent run of the routed mission (test_through's ``drive``: jump
+    counters, circles entered along the line through their centre): each segment it drives
+    lies on the path, and the path's arcs keep to their circle."""
+    from shapely.geometry import LineString
+    from test_through import FRAME as THROUGH_FRAME
+    from test_through import HOME as THROUGH_HOME
+    from test_through import MAP as THROUGH_MAP
+    from test_through import PREPARED, drive, loiter_turns
+    from test_through import jump as through_jump
+    from test_through import wp as through_wp
+
+    items = (THROUGH_HOME, through_wp(0, 0), SERVO, through_wp(50, 0), through_wp(65, 50),
+             through_jump(3, 2), through_wp(100, 0), loiter_turns(25, 0, 12, 2.5),
+             through_wp(0, 20), through_jump(1, 1), through_wp(40, 50))
+    result = route_mission_through(Mission(items, home_seq0=True), PREPARED, THROUGH_FRAME,
+                                   start_xy=(0.0, 0.0))
+    path = LineString(result.driven_path).buffer(0.01)
+    segments = drive(result.mission, (0.0, 0.0), THROUGH_FRAME)
+    assert segments and all(LineString([p, q]).difference(path).length == 0.0
+                            for p, q in segments if p != q)
+    on_circle = [p for p in result.driven_path if abs(math.dist(p, (25.0, 0.0)) - 12.0) < 1e-6]
+    assert len(on_circle) >= 36  # a full turn drawn at least every 10 degrees
+    assert all(THROUGH_MAP.boundary.covers(shapely_point(p)) for p in result.driven_path)

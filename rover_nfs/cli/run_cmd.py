@@ -552,7 +552,7 @@ def _through_lines(run: FieldRun) -> list[str]:
     what was inserted where."""
     result, route, goals = run.through, run.route, run.mission_route
     assert result is not None and route is not None and goals is not None
-    loops = (", its DO_JUMP loops driven once each" if goals.loops else "")
+    loops = " with each DO_JUMP taken once (its repeats on top)" if goals.loops else ""
     planned = (f"planned with {run.planning_clearance_m:g} m = clearance {run.clearance_m:g} m "
                f"+ WP_RADIUS {run.acceptance_radius_m:g} m")
     return [f"route: {len(result.new_seq)} mission items, {goals.goal_count} goal"
