@@ -66,12 +66,20 @@ HOME = MissionItem(command=16, frame=0, lat_deg=MAP.origin.lat_deg, lon_deg=MAP.
 SERVO = MissionItem(command=183, frame=2, param1=9, param2=1500)
 
 
+def delay(seconds: float) -> MissionItem:
+    return MissionItem(command=93, frame=2, param1=seconds, param2=-1, param3=-1, param4=-1)
+
+
 def patrol(repeat: int) -> Mission:
-    """Speed, a waypoint in the gap past obstacle 1, a servo, one below obstacle 2, a loiter
-    past it, the jump back to seq 2 (its leg through obstacle 2), and a last waypoint above
-    the gap."""
-    return Mission((HOME, MissionItem.change_speed(2.0), wp(46, -14), SERVO, wp(88, -15),
-                    loiter_time(92, 20, LOITER_S), jump(2, repeat), wp(46, 22)), home_seq0=True)
+    """Speed, a waypoint in the gap past obstacle 1, a servo and a delay there, one below
+    obstacle 2, a loiter past it, the jump back to seq 2 (its leg through obstacle 2), and a
+    last waypoint above the gap."""
+    return Mission((HOME, MissionItem.change_speed(2.0), wp(46, -14), SERVO, delay(LOITER_S),
+                    wp(88, -15), loiter_time(92, 20, LOITER_S), jump(2, repeat), wp(46, 22)),
+                   home_seq0=True)
+
+
+GOAL_ITEMS = (2, 5, 6, 8)
 
 
 class Interrupting(MemoryConnection):
@@ -119,9 +127,9 @@ def test_a_patrol_with_do_items_a_jump_and_a_loiter_runs_clear_to_its_end(
     assert code == ExitCode.OK, out
     # The routed mission's summary, before the upload.
     lines = out.splitlines()
-    head = next(k for k, line in enumerate(lines) if line.startswith("through: 8 items kept"))
+    head = next(k for k, line in enumerate(lines) if line.startswith("through: 9 items kept"))
     assert head < next(k for k, line in enumerate(lines) if line.startswith("upload: "))
-    assert "route: 8 mission items, 4 goals, " in out
+    assert "route: 9 mission items, 4 goals, " in out
     assert " m driven with each DO_JUMP taken once" in out
     # Each goal reported once (at its first visit), in order; the loop went round 3 times.
     said = [line.split(" reached")[0] for line in lines if " reached at " in line]
@@ -129,7 +137,9 @@ def test_a_patrol_with_do_items_a_jump_and_a_loiter_runs_clear_to_its_end(
     vehicle = rover.vehicle
     texts = [text for _t, text in vehicle.events.statustexts]
     assert sum(text.startswith("Mission: ") and " Jump " in text for text in texts) == 2
+    # The loiter and the delay waited out on each lap, with a stall timeout below them.
     assert texts.count("Finished active loiter") == 3
+    assert texts.count(f"Delaying {LOITER_S} sec") == 3
     assert "done: 4 goals reached" in out
     # The end was the last item, after the last lap, not the loop's passes by earlier.
     s = summary(tmp_path / "rec")
@@ -148,13 +158,16 @@ def test_a_patrol_with_do_items_a_jump_and_a_loiter_runs_clear_to_its_end(
     given = loads_waypoints(mission.read_text(encoding="utf-8"))
     assert source.content_hash() == given.content_hash()
     assert len(routed.items) > len(source.items)
-    assert s["through"]["items"] == 8 and s["through"]["inserted"] == len(routed.items) - 8
+    assert s["through"]["items"] == 9 and s["through"]["inserted"] == len(routed.items) - 9
     assert s["through"]["loops"] is True and s["through"]["ends_by_itself"] is True
     assert (tmp_path / "rec" / "through-summary.txt").read_text().startswith(
-        "through: 8 items kept")
+        "through: 9 items kept")
     assert [g["seq"] for g in s["goals"]] == [routed.items.index(item) for item in
-                                               (given.items[k] for k in (2, 4, 5, 7))]
+                                               (given.items[k] for k in GOAL_ITEMS)]
     assert all(g["reached"] for g in s["goals"]) and s["goals"][2]["hold_s"] == LOITER_S
+    # Such a run is not resumed: its mission is run again.
+    assert run(tmp_path / "again", "--resume", str(tmp_path / "rec")) == ExitCode.BAD_INPUT
+    assert "ran a mission of its own (--through)" in capsys.readouterr().err
 
 
 def test_a_jump_for_ever_is_warned_of_and_runs_until_stopped(
@@ -230,15 +243,15 @@ def test_field_run_checks_safety_along_every_driven_transition(
         back = path[at_loiter[0]:]
         assert math.dist(back[next(k for k, p in enumerate(back) if p[1] < -13)], (46, -14)) < 0.01
         assert path[at_loiter[1] + 1:] and math.dist(path[-1], (46.0, 22.0)) < 0.01
-        jump_legs = [i for i in result.insertions if i.jump_seq == 6]
-        assert [(i.from_seq, i.to_seq) for i in jump_legs] == [(5, 2)]
+        jump_legs = [i for i in result.insertions if i.jump_seq == 7]
+        assert [(i.from_seq, i.to_seq) for i in jump_legs] == [(6, 2)]
         # Planned with the corner allowance: the clearance plus WP_RADIUS.
         assert result.clearance_m == CLEARANCE_M + WP_RADIUS_M
         route = field_run.mission_route
         # The loop comes before the last waypoint: the end is known by it as ever.
         assert route.loops and route.end_jumps == () and not route.for_ever
         assert route.goal_count == 4 and route.goal_seqs == tuple(
-            result.new_seq[k] for k in (2, 4, 5, 7))
+            result.new_seq[k] for k in GOAL_ITEMS)
         field_run.check_safety()
         assert checked == [result.driven_path]
 
@@ -292,3 +305,30 @@ def test_the_driven_path_holds_every_segment_the_mission_drives_circles_included
     on_circle = [p for p in result.driven_path if abs(math.dist(p, (25.0, 0.0)) - 12.0) < 1e-6]
     assert len(on_circle) >= 36  # a full turn drawn at least every 10 degrees
     assert all(THROUGH_MAP.boundary.covers(shapely_point(p)) for p in result.driven_path)
+
+
+def test_holds_are_waited_out_on_every_lap_and_a_delay_where_the_rover_stands() -> None:
+    """The tracker's holds beyond a goal's first visit: a NAV_DELAY from the moment it is the
+    current item, a loiter on a later lap by the vehicle's words or, those lost, by the
+    position at it while it is the current item; each over when the item moves on."""
+    result = route_mission_through(patrol(2), prepare(MAP, 1.0), FRAME, start_xy=(0.0, 0.0))
+    route = MissionRoute.from_through(result, result.mission, FRAME, (0.0, 0.0))
+    seq = result.new_seq
+    assert route.holds_by_seq == {seq[4]: LOITER_S, seq[6]: LOITER_S}
+    tracker = GoalTracker(route, acceptance_radius_m=1.0, margin_s=2.0)
+    tracker.on_current(seq[4], 10.0)  # the delay: it waits where it is
+    assert tracker.holding(13.0) and tracker.held_item == (seq[4], LOITER_S)
+    tracker.on_current(seq[5], 14.5)
+    assert not tracker.holding(14.5) and tracker.released_s == 14.5
+    tracker.on_text(f"Reached waypoint #{seq[6]}. Loiter for {LOITER_S} seconds", 30.0)
+    assert tracker.holding(35.9) and tracker.hold == (3, LOITER_S)  # goal 3: the loiter
+    assert not tracker.holding(36.0)  # 30 + 4 + 2
+    # The next lap: back to seq 2, on to the loiter, its words lost, the rover there.
+    for current, now_s in ((seq[2], 40.0), (seq[5], 60.0), (seq[6], 70.0)):
+        tracker.on_current(current, now_s)
+    assert not tracker.holding(75.0)
+    tracker.on_position((92.3, 19.8), 0.0, 0.0, 80.0)
+    assert tracker.holding(85.0) and tracker.held_item == (seq[6], LOITER_S)
+    tracker.on_item_reached(seq[6], 84.5)
+    assert not tracker.holding(84.5)
+    assert [event.number for event in tracker.events()][:3] == [1, 2, 3]

@@ -302,8 +302,7 @@ class ProgressLine:
         # keeps its numbers): the goal's own number, then its place in this run's order.
         head = (f"goal {number}/{event.goals}" if number == event.number
                 else f"goal {number} (visit {event.number}/{event.goals})")
-        hold = f"; holding {event.hold_s:g} s" if event.hold_s > 0 else ""
-        return f"{head} reached{when}{where} ({event.how}){hold}"
+        return f"{head} reached{when}{where} ({event.how}){event.hold_words}"
 
     def tick(self, sequencer: RunSequencer) -> None:
         self.driving_since_s = sequencer.driving_since_s

@@ -64,8 +64,16 @@ class GoalReached:
 
     def __str__(self) -> str:
         away = f", {self.distance_m:.1f} m from it" if self.distance_m is not None else ""
-        hold = f"; holding {self.hold_s:g} s" if self.hold_s > 0 else ""
-        return f"goal {self.number}/{self.goals} reached (item {self.seq}{away}: {self.how}){hold}"
+        return (f"goal {self.number}/{self.goals} reached (item {self.seq}{away}: {self.how})"
+                f"{self.hold_words}")
+
+    @property
+    def hold_words(self) -> str:
+        """``; holding 5 s`` (``; holding until stopped`` for ever; empty: no hold)."""
+        if self.hold_s <= 0:
+            return ""
+        return f"; holding {self.hold_s:g} s" if math.isfinite(self.hold_s) else (
+            "; holding until stopped")
 
 
 @dataclass
@@ -192,6 +200,7 @@ class GoalTracker:
     def on_current(self, seq: int, now_s: float) -> None:
         """``MISSION_CURRENT`` (of this run's mission, running): items before ``seq`` are done
         (in the lap it drives), a hold at another item is over, and a ``NAV_DELAY`` begins."""
+        self._passed(seq - 1, now_s, f"the vehicle went on to item {seq}")
         if seq != self._current:
             self._current, self._current_held = seq, False
             if self._hold is not None and self._hold.seq != seq:
@@ -199,7 +208,6 @@ class GoalTracker:
             if seq in self._holds_by_seq and self.route.xy_of_seq(seq) is None:
                 self._begin_hold(seq, now_s)  # a NAV_DELAY: it waits where it is
                 self._current_held = True
-        self._passed(seq - 1, now_s, f"the vehicle went on to item {seq}")
 
     def on_position(self, here_xy: XY, lat_deg: float, lon_deg: float, now_s: float) -> None:
         """A position of this run's driving: the next goal is reached within the radius."""

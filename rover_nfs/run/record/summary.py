@@ -6,6 +6,7 @@ writes their result.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from datetime import UTC, datetime
 from importlib import metadata
@@ -170,9 +171,12 @@ def _through_goal_entries(run: Any, result: RunResult | None,
     reached = {event.number: event for event in events}
     entries = []
     for k in range(route.goal_count):
+        hold_s = route.goal_holds_s[k]
         entry: dict[str, Any] = {
             "number": k + 1, "visit": k + 1, "seq": route.goal_seqs[k],
-            "goal": place(frame, route.goal_xy_of(k)), "hold_s": route.goal_holds_s[k],
+            # JSON has no infinity: a hold for ever (NAV_LOITER_UNLIM) is said in words.
+            "goal": place(frame, route.goal_xy_of(k)),
+            "hold_s": hold_s if math.isfinite(hold_s) else "until stopped",
             "reached": False, "reached_utc": None, "reached_s": None, "how": None,
             "position": None, "distance_m": None}
         event = reached.get(k + 1)
