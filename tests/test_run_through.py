@@ -17,8 +17,9 @@ import pytest
 from memory_vehicle import MemoryConnection, TestClock, ground_link
 from run_fixtures import closest_approach_m, memory_rover_on_start
 from shapely.geometry import Point as shapely_point
+from test_run_goals_cli import Interrupting, summary
+from test_run_goals_cli import rover as rover  # the fixture: the simulated rover on the start
 
-from rover_nfs.cli import run_cmd
 from rover_nfs.cli.exit_codes import ExitCode
 from rover_nfs.cli.main import main
 from rover_nfs.examples import load_example
@@ -82,36 +83,9 @@ def patrol(repeat: int) -> Mission:
 GOAL_ITEMS = (2, 5, 6, 8)
 
 
-class Interrupting(MemoryConnection):
-    """A memory link on which Ctrl-C comes once ``when(vehicle)`` holds."""
-
-    def __init__(self, vehicle: Vehicle, clock: TestClock) -> None:
-        super().__init__(vehicle, clock)
-        self.when: Any = None
-
-    def receive(self, until_s: float) -> Any | None:
-        if self.when is not None and self.when(self.vehicle):
-            self.when = None
-            raise KeyboardInterrupt
-        return super().receive(until_s)
-
-
-@pytest.fixture
-def rover(monkeypatch: pytest.MonkeyPatch) -> Interrupting:
-    vehicle = memory_rover_on_start(MAP, wp_radius_m=WP_RADIUS_M)
-    connection = Interrupting(vehicle, TestClock())
-    monkeypatch.setattr(run_cmd, "open_link",
-                        lambda args: ground_link(connection, timeout_s=20.0))
-    return connection
-
-
 def run(record: Path, *args: str) -> int:
     return main(["run", "example:paper", "--connect", "memory:vehicle", "--record",
                  str(record), "--clearance", f"{CLEARANCE_M:g}", *args])
-
-
-def summary(record: Path) -> dict[str, Any]:
-    return json.loads((record / "summary.json").read_text(encoding="utf-8"))
 
 
 def write(path: Path, mission: Mission) -> Path:

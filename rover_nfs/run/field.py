@@ -359,21 +359,10 @@ class FieldRun:
                 len(leg_speeds_m_s) != len(targets)):
             raise InputError(f"needs one speed (or None) per goal, {len(targets)}",
                              field="leg_speeds_m_s", value=len(leg_speeds_m_s))
-        if self.allowance is None:
-            self.corner_allowance()
-        fix = self.vehicle_fix()
-        here = check_vehicle_on_map(self.map, fix, clearance_m=self.clearance_m)
-        self.prepared = prepare(self.map, self.planning_clearance_m,
-                                clearance_note=self.clearance_note)
-        if start is not None:
-            begin = (float(start[0]), float(start[1]))
-            check_start_near_vehicle(begin, here, tolerance_m=self.run_config.start_tolerance_m)
-        else:
-            begin = here
-            self._check_planning_start(here)
+        begin, prepared = self._planning_start(start)
         back_to = None if return_to is None or not return_to_start else (
             float(return_to[0]), float(return_to[1]))
-        tour = plan_tour(self.prepared, begin, targets, planner=self.planner, order=order,
+        tour = plan_tour(prepared, begin, targets, planner=self.planner, order=order,
                          return_to_start=return_to_start and back_to is None,
                          skip_unreachable=skip_unreachable)
         if back_to is not None:
@@ -415,19 +404,8 @@ class FieldRun:
         A mission that jumps for ever (or loiters for ever) never completes by itself: a
         warning says so; the run is the user's to stop (Ctrl-C, HOLD confirmed).
         """
-        if self.allowance is None:
-            self.corner_allowance()
-        fix = self.vehicle_fix()
-        here = check_vehicle_on_map(self.map, fix, clearance_m=self.clearance_m)
-        self.prepared = prepare(self.map, self.planning_clearance_m,
-                                clearance_note=self.clearance_note)
-        if start is not None:
-            begin = (float(start[0]), float(start[1]))
-            check_start_near_vehicle(begin, here, tolerance_m=self.run_config.start_tolerance_m)
-        else:
-            begin = here
-            self._check_planning_start(here)
-        result = route_mission_through(mission, self.prepared, self.frame,
+        begin, prepared = self._planning_start(start)
+        result = route_mission_through(mission, prepared, self.frame,
                                        planner=self.planner, start_xy=begin)
         vehicle_mission = self.link.mission_for_vehicle(result.mission)
         if vehicle_mission is not result.mission and any(
@@ -439,9 +417,9 @@ class FieldRun:
         self.leg_speeds_m_s, self.skip_unreachable = None, False
         self.through, self.through_source = result, mission
         path = result.driven_path if len(result.driven_path) > 1 else (begin, begin)
-        self.route = Route(path, result.planner, self.prepared.clearance_m, TourTrace(()),
-                           warnings=tuple(self.prepared.warnings))
-        self.warnings.extend(self.prepared.warnings)
+        self.route = Route(path, result.planner, prepared.clearance_m, TourTrace(()),
+                           warnings=tuple(prepared.warnings))
+        self.warnings.extend(prepared.warnings)
         self.warnings.extend(result.warnings)
         self.mission = vehicle_mission
         self.mission_route = MissionRoute.from_through(result, vehicle_mission, self.frame,
@@ -454,6 +432,22 @@ class FieldRun:
         self.read_safety()
         self._safety_checked = False
         return result
+
+    def _planning_start(self, start: Sequence[float] | None) -> tuple[Point, PreparedMap]:
+        """Where the plan starts, checked (see :meth:`plan`), and the map prepared for the
+        planning clearance (the corner allowance read from the vehicle unless known)."""
+        if self.allowance is None:
+            self.corner_allowance()
+        fix = self.vehicle_fix()
+        here = check_vehicle_on_map(self.map, fix, clearance_m=self.clearance_m)
+        self.prepared = prepared = prepare(self.map, self.planning_clearance_m,
+                                           clearance_note=self.clearance_note)
+        if start is None:
+            self._check_planning_start(here)
+            return here, prepared
+        begin = (float(start[0]), float(start[1]))
+        check_start_near_vehicle(begin, here, tolerance_m=self.run_config.start_tolerance_m)
+        return begin, prepared
 
     def _way_back(self, tour: Tour, back_to: Point) -> Tour:
         """``tour`` with a last leg from its last goal to ``back_to``."""
