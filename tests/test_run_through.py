@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -306,3 +307,27 @@ def test_holds_are_waited_out_on_every_lap_and_a_delay_where_the_rover_stands() 
     tracker.on_item_reached(seq[6], 84.5)
     assert not tracker.holding(84.5)
     assert [event.number for event in tracker.events()][:3] == [1, 2, 3]
+
+
+def test_the_mission_is_routed_with_the_vehicles_home() -> None:
+    """An RTL item drives to the vehicle's home (ArduPilot keeps its own, whatever seq 0
+    says): the mission's seq 0 drawn elsewhere is replaced, and a warning says so."""
+    items = list(patrol(2).items)
+    items[0] = replace(HOME, **dict(zip(("lat_deg", "lon_deg"), latlon(100.0, 20.0),
+                                        strict=True)))
+    items.append(MissionItem(command=20, frame=2))  # RTL: from (46, 22) home, through nothing
+    vehicle = memory_rover_on_start(MAP, wp_radius_m=WP_RADIUS_M)
+    link = ground_link(MemoryConnection(vehicle, TestClock()), timeout_s=20.0)
+    with FieldRun(link, MAP, clearance_m=CLEARANCE_M,
+                  run_config=RunConfig(ready_timeout_s=60)) as field_run:
+        result = field_run.plan_through(Mission(tuple(items), home_seq0=True))
+        assert any("the mission's home (seq 0) is 102.0 m from the vehicle's" in w
+                   for w in field_run.warnings)
+        home = result.mission.items[0]
+        assert math.dist(FRAME.to_local(home.lat_deg, home.lon_deg), (0.0, 0.0)) < 0.01
+        # The RTL leg ends at the vehicle's home, the start: the last point driven.
+        assert math.dist(result.driven_path[-1], (0.0, 0.0)) < 0.01
+        assert field_run.mission_route is not None
+        assert field_run.mission_route.end_by_vehicle_only  # it ends at home, no waypoint
+        assert field_run.through_source is not None
+        assert field_run.through_source.items[0] == items[0]  # the record keeps it as given

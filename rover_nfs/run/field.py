@@ -405,7 +405,10 @@ class FieldRun:
         warning says so; the run is the user's to stop (Ctrl-C, HOLD confirmed).
         """
         begin, prepared = self._planning_start(start)
-        result = route_mission_through(mission, prepared, self.frame,
+        # Read first: an RTL item drives to the vehicle's home, not to the file's seq 0.
+        self.read_safety()
+        routed = self._with_vehicle_home(mission)
+        result = route_mission_through(routed, prepared, self.frame,
                                        planner=self.planner, start_xy=begin)
         vehicle_mission = self.link.mission_for_vehicle(result.mission)
         if vehicle_mission is not result.mission and any(
@@ -429,9 +432,29 @@ class FieldRun:
                 "the mission never ends by itself (a DO_JUMP repeated for ever, or a "
                 "NAV_LOITER_UNLIM): the run goes on until you stop it with Ctrl-C, which puts "
                 "the rover in HOLD (confirmed by its heartbeat)")
-        self.read_safety()
         self._safety_checked = False
         return result
+
+    def _with_vehicle_home(self, mission: Mission) -> Mission:
+        """``mission`` with its home (seq 0) where the vehicle reports its home: ArduPilot
+        keeps its own home whatever seq 0 says, and an RTL item drives there. Said in a
+        warning when the two are more than a metre apart."""
+        assert self.safety is not None
+        home = self.safety.home
+        if not mission.home_seq0 or home is None or not mission.items:
+            return mission
+        item = mission.items[0]
+        if item.is_global and (item.lat_deg, item.lon_deg) != (0.0, 0.0):
+            away_m = math.dist(self.frame.to_local(item.lat_deg, item.lon_deg),
+                               self.frame.to_local(*home))
+            if away_m <= 1.0:
+                return mission
+            self.warnings.append(
+                f"the mission's home (seq 0) is {away_m:.1f} m from the vehicle's: the "
+                "vehicle keeps its own, so the mission is routed (and an RTL item checked) "
+                "with the vehicle's")
+        moved = replace(item, lat_deg=home[0], lon_deg=home[1])
+        return replace(mission, items=(moved, *mission.items[1:]))
 
     def _planning_start(self, start: Sequence[float] | None) -> tuple[Point, PreparedMap]:
         """Where the plan starts, checked (see :meth:`plan`), and the map prepared for the
