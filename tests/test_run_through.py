@@ -331,3 +331,23 @@ def test_the_mission_is_routed_with_the_vehicles_home() -> None:
         assert field_run.mission_route.end_by_vehicle_only  # it ends at home, no waypoint
         assert field_run.through_source is not None
         assert field_run.through_source.items[0] == items[0]  # the record keeps it as given
+
+
+def test_a_mission_that_ends_with_rtl_ends_on_the_vehicles_word_at_home(
+        rover: Interrupting, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Out past obstacle 1 and back by RTL, whose straight line home runs through it: the leg
+    gets its waypoints before the RTL, the run measures progress to home (no stall on the way
+    back) and ends when the vehicle says the mission is complete, at home."""
+    mission = Mission((HOME, wp(46, -14), MissionItem(command=20, frame=2)), home_seq0=True)
+    code = run(tmp_path / "rec", "--through", str(write(tmp_path / "rtl.waypoints", mission)),
+               "--stall-timeout", "3", "--no-progress-timeout", "10")
+    out = capsys.readouterr().out
+    assert code == ExitCode.OK, out
+    assert "after item 1: 2 waypoints" in out and "(leg 1 -> 2)" in out  # before the RTL
+    assert "left ? (ends off the waypoints)" in out
+    s = summary(tmp_path / "rec")
+    assert s["ended_by"] in ("the vehicle reported the mission complete",
+                             'the vehicle said "Mission Complete"')
+    end = rover.vehicle.unicycle.pose
+    assert math.hypot(end.x_east_m, end.y_north_m) <= WP_RADIUS_M + 0.5
+    assert rover.vehicle.events.collisions == []

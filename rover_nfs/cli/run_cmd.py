@@ -329,8 +329,7 @@ class ProgressLine:
                                elapsed_s=now_s - sequencer.driving_since_s,
                                phase=phase, goals=sequencer.goal_count,
                                goal=goal if goal is not None else sequencer.goal_count,
-                               left_unknown="DO_JUMP loop" if route is not None and route.loops
-                               else None)
+                               left_unknown=None if route is None else route.left_unknown)
         if self.tty:
             print("\r" + line, end="", flush=True)
         else:

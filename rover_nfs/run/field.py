@@ -631,6 +631,7 @@ class FieldRun:
             route=self.mission_route,
             first_item_seq=1 if self.mission.home_seq0 else 0,
             config=replace(self.run_config, acceptance_radius_m=self.acceptance_radius_m),
+            last_item_seq=len(self.mission.items) - 1,
         )
         self.sequencer = sequencer
         # From the first command on, the vehicle may move: until the run has come to its

@@ -73,6 +73,11 @@ class MissionRoute:
     end_by_vehicle_only: bool = False
     #: A mission that jumps for ever, or loiters for ever: the run is the user's to stop.
     for_ever: bool = False
+    #: The ``NAV_LOITER_TURNS`` items: circling them is driving, though it gains no distance.
+    circle_seqs: tuple[int, ...] = ()
+    #: (seq, where it drives to) of the items that drive to no position of their own (RTL:
+    #: home).
+    item_targets_xy: tuple[tuple[int, XY], ...] = ()
     #: Metres from each waypoint to the goal along the route (0 for the last).
     _after_m: tuple[float, ...] = field(init=False, repr=False, compare=False)
 
@@ -137,11 +142,19 @@ class MissionRoute:
         points: list[XY] = []
         holds: list[tuple[int, float]] = []
         jumps: list[tuple[int, int, int]] = []  # seq, target, repeats
+        circles: list[int] = []
+        targets: list[tuple[int, XY]] = []
         first = 1 if mission.home_seq0 else 0
+        home = mission.items[0] if mission.home_seq0 and mission.items else None
         for seq, item in enumerate(mission.items):
             if seq < first:
                 continue
             command = item.command
+            if command == _LOITER_TURNS:
+                circles.append(seq)
+            if command == Command.NAV_RETURN_TO_LAUNCH and home is not None and home.is_global:
+                hx, hy = frame.to_local(home.lat_deg, home.lon_deg)
+                targets.append((seq, (float(hx), float(hy))))
             if command == Command.DO_JUMP:
                 repeats = int(item.param2) if math.isfinite(item.param2) else 0
                 jumps.append((seq, int(item.param1), repeats))
@@ -172,7 +185,26 @@ class MissionRoute:
                    item_holds_s=tuple(holds), loops=bool(taken), end_jumps=end_jumps,
                    end_by_vehicle_only=(for_ever or nav_after
                                         or mission.items[last].command == _LOITER_TURNS),
-                   for_ever=for_ever)
+                   for_ever=for_ever, circle_seqs=tuple(circles),
+                   item_targets_xy=tuple(targets))
+
+    @property
+    def left_unknown(self) -> str | None:
+        """Why the distance left is not known (``None``: it is): a loop whose lap is the
+        vehicle's count, or an end that is no waypoint (an RTL, a circle)."""
+        if self.loops:
+            return "DO_JUMP loop"
+        if self.end_by_vehicle_only:
+            return "ends off the waypoints"
+        return None
+
+    def target_of_seq(self, seq: int | None) -> XY | None:
+        """Where item ``seq`` drives to: its waypoint, or home for an RTL (``None``: not
+        known, or it drives nowhere)."""
+        found = self.xy_of_seq(seq)
+        if found is None and seq is not None:
+            found = dict(self.item_targets_xy).get(seq)
+        return found
 
     @property
     def holds_by_seq(self) -> dict[int, float]:

@@ -356,7 +356,8 @@ class _Progress:
 
 
 class RunSequencer:
-    """Runs an uploaded mission whose last waypoint has sequence number ``last_seq``.
+    """Runs an uploaded mission whose last waypoint has sequence number ``last_seq`` (and
+    whose last item is ``last_item_seq``, the same by default).
 
     ``route`` (the mission's waypoints, :class:`MissionRoute`) gives the goal, the distance
     left and the route's start; without it the run can only take the vehicle's word for its
@@ -372,6 +373,7 @@ class RunSequencer:
         route: MissionRoute | None = None,
         first_item_seq: int = 1,
         config: RunConfig | None = None,
+        last_item_seq: int | None = None,
     ) -> None:
         if last_seq is None:
             if route is None:
@@ -382,6 +384,9 @@ class RunSequencer:
         self.telemetry = TelemetryTracker(target_system, target_component)
         self.route = route
         self.last_seq = last_seq
+        #: The mission's last item (default: its last waypoint): a user's mission may go on
+        #: past it (an RTL, a DO_JUMP back).
+        self.last_item_seq = last_seq if last_item_seq is None else max(last_item_seq, last_seq)
         self.first_item_seq = first_item_seq
         self.first_waypoint_seq = route.first_seq if route is not None else first_item_seq
         self.phase = Phase.IDLE
@@ -419,7 +424,7 @@ class RunSequencer:
 
     def __repr__(self) -> str:
         return (f"<RunSequencer {self.phase.name} vehicle {self.target[0]}/{self.target[1]} "
-                f"items {self.first_item_seq}..{self.last_seq}>")
+                f"items {self.first_item_seq}..{self.last_item_seq}>")
 
     # -- the caller's interface ---------------------------------------------------------------
 
@@ -593,11 +598,16 @@ class RunSequencer:
         goals.on_position(here, s.lat_deg, s.lon_deg, now_s)
         self._events += goals.events()
         p = self._progress
-        if self.route.loops:
-            # Which lap is the vehicle's count: the distance to the current item instead.
+        if self.route.left_unknown is not None:
+            # Which lap is the vehicle's count, or the end is no waypoint: the distance to
+            # the current item instead, and circling a NAV_LOITER_TURNS (no nearer to
+            # anything) counts while the rover moves.
             p.left_m = None
-            target = self.route.xy_of_seq(current)
+            target = self.route.target_of_seq(current)
             measure_m = None if target is None else math.dist(here, target)
+            if current in self.route.circle_seqs and (
+                    (s.speed_m_s or 0.0) >= self.config.stall_speed_m_s):
+                p.best_s = now_s
         else:
             p.left_m = measure_m = self.route.distance_left_m(
                 here, current, goals_reached=goals.reached_count)
@@ -621,7 +631,7 @@ class RunSequencer:
             return  # only reports made since the heartbeat showed AUTO tell the mission runs
         seq = s.mission_current_seq
         state = s.mission_state or _STATE_UNKNOWN
-        in_mission = seq is not None and self.first_item_seq <= seq <= self.last_seq
+        in_mission = seq is not None and self.first_item_seq <= seq <= self.last_item_seq
         if not self._running_seen and (
                 state == _STATE_ACTIVE or (state == _STATE_UNKNOWN and in_mission)):
             self._running_seen = True
@@ -630,9 +640,9 @@ class RunSequencer:
             self.goals.on_current(seq, now_s)
             self._events += self.goals.events()
         p = self._progress
-        if (self.route is not None and self.route.loops and self._running_seen
+        if (self.route is not None and self.route.left_unknown is not None and self._running_seen
                 and seq is not None and seq != p.target_seq):
-            # A loop: a new current item is progress, and is what progress is measured to.
+            # A new current item is progress, and is what progress is measured to.
             p.target_seq, p.best_left_m, p.best_s = seq, math.inf, now_s
 
     # -- the machine --------------------------------------------------------------------------
@@ -737,9 +747,9 @@ class RunSequencer:
         if (sent_s is not None and s.mission_current_time_s is not None
                 and s.mission_current_time_s >= sent_s and self._shows_first_item()):
             total = self._reported_total()
-            if total is not None and total != self.last_seq:
+            if total is not None and total != self.last_item_seq:
                 self._fail(f"the vehicle's mission has {total + 1} items, the one uploaded "
-                           f"{self.last_seq + 1}: it changed since the upload",
+                           f"{self.last_item_seq + 1}: it changed since the upload",
                            ErrorKind.VERIFY_FAILED, now_s)
                 return
             self._reset_s = now_s
@@ -927,7 +937,7 @@ class RunSequencer:
             return "the vehicle reported the mission complete"
         # Its words too where its own reports are the only end known (a loop, an RTL).
         if self._complete_text_s is not None and self._running_seen and (
-                self.route is not None and (self.route.loops or self.route.end_by_vehicle_only)):
+                self.route is not None and self.route.left_unknown is not None):
             return f"the vehicle said \"{_COMPLETE_TEXT}\""
         away = self._distance_to_goal_m()
         if away is None or away > self.config.acceptance_radius_m or laps_done_s is None:
