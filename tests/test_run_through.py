@@ -250,8 +250,8 @@ def test_a_loop_over_the_last_waypoint_does_not_end_the_run_before_its_last_lap(
     sequencer._on_mission_text("Mission: 3 Jump 1/2", 11.0)
     sequencer._on_reached(2, 20.0)
     assert sequencer._end_signal(20.0) is None
-    sequencer._on_mission_text("Mission: 3 Jump 2/2", 21.0)
-    assert sequencer._end_signal(21.0) is None  # the last lap is under way
+    sequencer._on_mission_text("Mission: 3 Jump 2/2", 20.0)  # in the same step, after it
+    assert sequencer._end_signal(20.0) is None  # the last lap is under way
     sequencer._on_reached(2, 30.0)
     assert sequencer._end_signal(30.0) == "the vehicle reported the last waypoint reached"
 
@@ -351,3 +351,25 @@ def test_a_mission_that_ends_with_rtl_ends_on_the_vehicles_word_at_home(
     end = rover.vehicle.unicycle.pose
     assert math.hypot(end.x_east_m, end.y_north_m) <= WP_RADIUS_M + 0.5
     assert rover.vehicle.events.collisions == []
+
+
+def test_a_loop_that_ends_the_mission_runs_every_lap_before_the_end(
+        rover: Interrupting, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A patrol whose last item is its DO_JUMP back: the rover passes the last waypoint on
+    every lap, and only the last pass ends the run."""
+    mission = Mission((HOME, wp(46, -14), wp(46, 22), jump(1, 2)), home_seq0=True)
+    code = run(tmp_path / "rec", "--through", str(write(tmp_path / "loop.waypoints", mission)))
+    out = capsys.readouterr().out
+    assert code == ExitCode.OK, out
+    vehicle = rover.vehicle
+    texts = [(t, text) for t, text in vehicle.events.statustexts]
+    jumps = [t for t, text in texts if " Jump " in text]
+    assert len(jumps) == 2
+    # The vehicle's own end came after the last jump; the run's with it, not before.
+    assert vehicle.executor.complete
+    complete_s = next(t for t, text in texts if text == "Mission Complete")
+    assert complete_s > jumps[-1]
+    s = summary(tmp_path / "rec")
+    assert s["outcome"] == "complete" and s["driving_s"] > 3 * 36.0 / 2.5
+    end = vehicle.unicycle.pose
+    assert math.dist((end.x_east_m, end.y_north_m), (46.0, 22.0)) <= WP_RADIUS_M + 0.5

@@ -585,6 +585,9 @@ class RunSequencer:
             repeats = dict(self.route.end_jumps)
             if all(runs >= repeats[jump] >= 0 for jump, runs in self._end_jump_runs.items()):
                 self._laps_done_s = now_s
+                # The vehicle reports the last waypoint reached before it says the jump
+                # (maybe at the same time): that report is of the lap before.
+                self._last_reached_s = None
 
     def _on_position(self, now_s: float) -> None:
         if self.route is None or self.phase not in (Phase.STARTING, Phase.DRIVING):
