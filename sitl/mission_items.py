@@ -158,8 +158,9 @@ _C = mavlink
 #: The commands this simulated Rover stores; anything else is MAV_MISSION_UNSUPPORTED.
 _COMMANDS: dict[int, _CommandStorage] = {
     _C.MAV_CMD_NAV_WAYPOINT: _CommandStorage(True, u16_params=(0,)),
-    _C.MAV_CMD_NAV_LOITER_UNLIM: _CommandStorage(True, float_params=(2,)),
-    _C.MAV_CMD_NAV_LOITER_TIME: _CommandStorage(True, u16_params=(0,)),
+    # The loiters pack their params in their own way: _loiter_params.
+    _C.MAV_CMD_NAV_LOITER_UNLIM: _CommandStorage(True),
+    _C.MAV_CMD_NAV_LOITER_TIME: _CommandStorage(True),
     _C.MAV_CMD_NAV_RETURN_TO_LAUNCH: _CommandStorage(False),
     _C.MAV_CMD_NAV_LAND: _CommandStorage(True, u16_params=(0,)),
     _C.MAV_CMD_NAV_TAKEOFF: _CommandStorage(True, u16_params=(0,)),
@@ -201,6 +202,19 @@ def _check_location(item: ItemIn) -> int:
     return _ACCEPTED
 
 
+def _loiter_params(command: int, sent: tuple[float, float, float, float]) -> list[float]:
+    """What AP_Mission keeps of a loiter's params, as it reads them back
+    (``mavlink_int_to_mission_cmd`` packs them, ``mission_cmd_to_mavlink_int`` unpacks): a
+    LOITER_TIME keeps its seconds (16 bits), only the sign of param3 (its direction: -1 or 1)
+    and whether param4 is positive (0 or 1); a LOITER_UNLIM keeps param3's size as 16 bits
+    and its sign."""
+    p1, _, p3, p4 = (float32(v) for v in sent)
+    if command == _C.MAV_CMD_NAV_LOITER_TIME:
+        return [_u16(p1), 0.0, -1.0 if p3 < 0 else 1.0, 1.0 if p4 > 0 else 0.0]
+    radius = _u16(abs(p3)) if math.isfinite(p3) else 0.0
+    return [0.0, 0.0, -radius if p3 < 0 else radius, 0.0]
+
+
 def mission_item_from(item: ItemIn) -> tuple[int, StoredItem | None]:
     """(MAV_MISSION_RESULT, stored item) for a ``mission_type`` 0 item."""
     storage = _COMMANDS.get(item.command)
@@ -213,6 +227,8 @@ def mission_item_from(item: ItemIn) -> tuple[int, StoredItem | None]:
         params[i] = _u16(item.params[i])
     for i in storage.i16_params:
         params[i] = _i16(item.params[i])
+    if item.command in (_C.MAV_CMD_NAV_LOITER_TIME, _C.MAV_CMD_NAV_LOITER_UNLIM):
+        params = _loiter_params(item.command, item.params)
     if not storage.has_location:
         return _ACCEPTED, StoredItem(
             item.command, mavlink.MAV_FRAME_GLOBAL, tuple(params), 0, 0, 0.0,  # type: ignore[arg-type]

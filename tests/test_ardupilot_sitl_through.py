@@ -14,7 +14,6 @@ after the loop, and the driven track keeps the clearance.
 from __future__ import annotations
 
 import json
-from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -25,7 +24,7 @@ from test_run_through import GOAL_ITEMS, MAP, patrol, write
 
 from rover_nfs.cli.exit_codes import ExitCode
 from rover_nfs.cli.main import main
-from rover_nfs.mission import Mission, loads_waypoints
+from rover_nfs.mission import Command, Mission, loads_waypoints
 
 pytestmark = [
     pytest.mark.ardupilot,
@@ -56,10 +55,10 @@ def test_a_through_run_with_a_jump_on_ardupilot_sitl(tmp_path: Path,
 
     config = _config(tmp_path)
     record = tmp_path / "record"
+    # Its NAV_LOITER_TIME has param3 0, which ArduPilot reads back as its direction, 1
+    # (AP_Mission::mission_cmd_to_mavlink_int): the read-back check must take that.
     items = list(patrol(1).items)
-    # ArduPilot reads a NAV_LOITER_TIME's param3 back as its direction, +1 or -1, whatever
-    # was sent (AP_Mission::mission_cmd_to_mavlink_int): send what it keeps.
-    items[6] = replace(items[6], param3=1.0)
+    assert items[6].command == Command.NAV_LOITER_TIME and items[6].param3 == 0.0
     mission = write(tmp_path / "patrol.waypoints", Mission(tuple(items), home_seq0=True))
     with ArduPilotSitl(config) as sitl:
         code = main(["run", "example:paper", "--connect", sitl.endpoint, "--timeout", "60",

@@ -9,6 +9,7 @@ import pytest
 
 from rover_nfs.errors import ErrorKind
 from rover_nfs.mission import (
+    Command,
     Fence,
     FencePolygon,
     Frame,
@@ -134,3 +135,45 @@ def test_ardupilot_do_command_read_back_with_frame_0_verifies() -> None:
     assert first_difference(sent, back, ardupilot=False).field == "frame"
     moved = Mission((HOME, back.items[1], replace(back.items[2], frame=Frame.GLOBAL)))
     assert first_difference(sent, moved).field == "frame"
+
+
+def _loiter(command: int, p1: float, p3: float, p4: float) -> MissionItem:
+    return MissionItem(command=command, frame=Frame.GLOBAL_RELATIVE_ALT_INT, param1=p1,
+                       param3=p3, param4=p4, lat_deg=52.0, lon_deg=5.0, alt_m=0.0)
+
+
+# (command, sent p1, p3, p4) -> what AP_Mission::mission_cmd_to_mavlink_int gives back.
+LOITERS = [
+    ((Command.NAV_LOITER_TIME, 10.0, 0.0, 0.0), (10.0, 1.0, 0.0)),    # 0 reads back as 1
+    ((Command.NAV_LOITER_TIME, 10.0, -3.0, 2.0), (10.0, -1.0, 1.0)),  # direction, bool
+    ((Command.NAV_LOITER_UNLIM, 0.0, 12.7, 0.0), (0.0, 12.0, 0.0)),   # 16-bit radius
+    ((Command.NAV_LOITER_TURNS, 2.5, 300.0, 0.0), (2.0, 300.0, 0.0)),  # tens of metres
+    ((Command.NAV_LOITER_TURNS, 0.5, -20.5, 1.0), (0.5, -20.0, 1.0)),  # 256ths of a turn
+]
+
+
+@pytest.mark.parametrize(("sent", "back"), LOITERS)
+def test_loiters_read_back_as_ardupilot_packs_them(sent: tuple[int, float, float, float],
+                                                   back: tuple[float, float, float]) -> None:
+    sent_item = _loiter(*sent)
+    back_item = _loiter(sent[0], *back)
+    assert first_difference(Mission((sent_item,)), Mission((back_item,))) is None
+    # Only as ArduPilot packs them: a generic vehicle must hand back what it was sent, and
+    # ArduPilot a value it could not have made from it.
+    assert first_difference(Mission((sent_item,)), Mission((back_item,)),
+                            ardupilot=False) is not None
+    wrong = replace(back_item, param3=back_item.param3 + 1.0)
+    assert first_difference(Mission((sent_item,)), Mission((wrong,))) is not None
+
+
+def test_the_simulated_rover_keeps_a_loiter_time_as_ardupilot_does() -> None:
+    from sitl.mission_items import ItemIn, mission_item_from
+
+    for command, p3, p4, kept in ((19, 0.0, 0.0, (10.0, 0.0, 1.0, 0.0)),
+                                  (19, -2.0, 3.0, (10.0, 0.0, -1.0, 1.0)),
+                                  (17, -7.9, 0.0, (0.0, 0.0, -7.0, 0.0))):
+        item = ItemIn(seq=1, frame=3, command=command, current=0, params=(10.0, 5.0, p3, p4),
+                      x=520000000, y=50000000, z=0.0, mission_type=0)
+        result, stored = mission_item_from(item)
+        assert result == 0 and stored is not None
+        assert stored.params == kept

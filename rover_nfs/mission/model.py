@@ -90,6 +90,9 @@ class Command(IntEnum):
     """The ``MAV_CMD`` values this package builds; items may carry any other command number."""
 
     NAV_WAYPOINT = 16
+    NAV_LOITER_UNLIM = 17
+    NAV_LOITER_TURNS = 18
+    NAV_LOITER_TIME = 19
     NAV_RETURN_TO_LAUNCH = 20
     DO_JUMP = 177
     DO_CHANGE_SPEED = 178

@@ -13,10 +13,11 @@ accepted too: seq 0 of a flight plan is the vehicle's current home, whatever was
 there; altitudes are kept in whole centimetres (rally points: whole metres; fence items: not
 at all); autocontinue always reads back 1; parameters it does not store read back 0 (params
 2–4 of a Rover waypoint, param4 of ``DO_CHANGE_SPEED``, the unused params of fence and rally
-items); an item of a command it stores no location for (``DO_CHANGE_SPEED``, whatever frame
-it was sent in: Mission Planner and ArduPilot's own autotest missions send it in frame 3)
-reads back with frame 0; and a single uploaded item (home alone) reads back as home plus a
-copy.
+items); the loiters' params read back as ArduPilot packs them (a ``NAV_LOITER_TIME``'s
+param3 as its direction, -1 or 1); an item of a command it stores no location for
+(``DO_CHANGE_SPEED``, whatever frame it was sent in: Mission Planner and ArduPilot's own
+autotest missions send it in frame 3) reads back with frame 0; and a single uploaded item
+(home alone) reads back as home plus a copy.
 """
 
 from __future__ import annotations
@@ -59,6 +60,41 @@ _ARDUPILOT_UNSTORED_PARAMS: dict[int, frozenset[int]] = {
     Command.NAV_FENCE_CIRCLE_EXCLUSION: frozenset({2, 3, 4}),
     Command.NAV_RALLY_POINT: frozenset({1, 2, 3, 4}),
 }
+
+
+def _u16(value: float) -> float:
+    """A float as ArduPilot keeps it in an unsigned 16-bit field (truncated, clamped)."""
+    return float(min(max(math.trunc(value), 0), 0xFFFF)) if math.isfinite(value) else 0.0
+
+
+def _ardupilot_loiter_params(item: MissionItem) -> tuple[float, float, float, float] | None:
+    """The params ArduPilot reads back for a loiter, which it packs into its own fields
+    (``AP_Mission::mavlink_int_to_mission_cmd``, unpacked by ``mission_cmd_to_mavlink_int``);
+    ``None`` for any other command.
+
+    - ``NAV_LOITER_TIME``: the seconds (16 bits), param3 only as a direction (-1 or 1),
+      param4 as 0 or 1;
+    - ``NAV_LOITER_UNLIM``: param3's size (16 bits) with its sign;
+    - ``NAV_LOITER_TURNS``: the turns in a byte (below 1: in 256ths), the radius in a byte
+      (above 255 m: in tens of metres) with its sign, param4 as 0 or 1.
+    """
+    p1, p3, p4 = float32(item.param1), float32(item.param3), float32(item.param4)
+    if item.command == Command.NAV_LOITER_TIME:
+        return (_u16(p1), 0.0, -1.0 if p3 < 0 else 1.0, 1.0 if p4 > 0 else 0.0)
+    if item.command == Command.NAV_LOITER_UNLIM:
+        radius = _u16(abs(p3))
+        return (0.0, 0.0, -radius if p3 < 0 else radius, 0.0)
+    if item.command == Command.NAV_LOITER_TURNS:
+        fraction = 0 < p1 < 1
+        turns = min(255.0, _u16(p1 * 256.0 if fraction else p1))
+        size = abs(p3) if math.isfinite(p3) else 0.0
+        radius = min(255.0, math.trunc(size * 0.1)) * 10.0 if size > 255 else float(
+            math.trunc(size))
+        return (turns / 256.0 if fraction else turns, 0.0, -radius if p3 < 0 else radius,
+                1.0 if p4 > 0 else 0.0)
+    return None
+
+
 # ArduPilot stores mission altitudes as int32 centimetres (truncated) and rally altitudes as
 # int16 metres; a float32 of the altitude adds its own rounding on top.
 _ARDUPILOT_ALT_STEP_M = {MissionType.MISSION: 0.01, MissionType.RALLY: 1.0}
@@ -113,9 +149,11 @@ def _item_differences(
         yield Difference(seq, "frame", sent.frame, back.frame)
     unstored = _ARDUPILOT_UNSTORED_PARAMS.get(sent.command, frozenset()) if ardupilot \
         else frozenset()
+    packed = _ardupilot_loiter_params(sent) if ardupilot else None
     for n in (1, 2, 3, 4):
         a, b = getattr(sent, f"param{n}"), getattr(back, f"param{n}")
-        if _same_param(a, b) or (n in unstored and b == 0.0):
+        if _same_param(a, b) or (n in unstored and b == 0.0) or (
+                packed is not None and _same_param(packed[n - 1], b)):
             continue
         yield Difference(seq, f"param{n}", a, b)
     if sent.is_global:
