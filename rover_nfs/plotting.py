@@ -71,19 +71,20 @@ def plot_route(
             from rover_nfs.planning.scene import prepare
 
             prepared = prepare(map_, clearance_m)
-        for i, obstacle in enumerate(map_.obstacles):
-            xs, ys = obstacle.polygon.exterior.xy
-            ax.fill(xs, ys, color="0.55", alpha=0.8, label="obstacle" if i == 0 else None)
-        if prepared is not None and prepared.clearance_m > 0.0:
-            for i, inflated in enumerate(prepared.exact_scene.obstacles):
-                _outline(
-                    ax,
-                    inflated.blocking,
-                    color="tab:red",
-                    linestyle="--",
-                    linewidth=0.8,
-                    label=f"inflated by {prepared.clearance_m:g} m" if i == 0 else None,
-                )
+        # One collection each for the obstacles and their inflated outlines: an artist per
+        # obstacle cost most of the drawing on a field of many.
+        from matplotlib.collections import LineCollection, PolyCollection
+
+        if map_.obstacles:
+            ax.add_collection(PolyCollection(
+                [list(o.polygon.exterior.coords) for o in map_.obstacles], facecolors="0.55",
+                edgecolors="0.55", alpha=0.8, label="obstacle"))
+        if prepared is not None and prepared.clearance_m > 0.0 and prepared.exact_scene.obstacles:
+            ax.add_collection(LineCollection(
+                [list(o.blocking.exterior.coords) for o in prepared.exact_scene.obstacles],
+                colors="tab:red", linestyles="--", linewidths=0.8,
+                label=f"inflated by {prepared.clearance_m:g} m"))
+            ax.autoscale_view()
         if route is not None:
             xs = [p[0] for p in route.points]
             ys = [p[1] for p in route.points]
@@ -115,7 +116,10 @@ def plot_route(
         ax.set_title(title or (map_.name or "rover-nfs route"))
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0.0)
         path.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path, bbox_inches="tight")
+        # A fixed layout with room on the right for the legend: "tight" bounds would draw the
+        # whole figure twice (once to measure it), which doubled the time of a picture.
+        fig.subplots_adjust(left=0.07, right=0.77, bottom=0.07, top=0.95)
+        fig.savefig(path)
     finally:
         plt.close(fig)
     return path
