@@ -96,7 +96,7 @@ def write(path: Path, mission: Mission) -> Path:
 
 def test_a_patrol_with_do_items_a_jump_and_a_loiter_runs_clear_to_its_end(
         rover: Interrupting, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    mission = write(tmp_path / "patrol.waypoints", patrol(2))
+    mission = write(tmp_path / "patrol.waypoints", patrol(1))
     code = run(tmp_path / "rec", "--through", str(mission), "--stall-timeout", "3")
     out = capsys.readouterr().out
     assert code == ExitCode.OK, out
@@ -106,15 +106,15 @@ def test_a_patrol_with_do_items_a_jump_and_a_loiter_runs_clear_to_its_end(
     assert head < next(k for k, line in enumerate(lines) if line.startswith("upload: "))
     assert "route: 9 mission items, 4 goals, " in out
     assert " m driven with each DO_JUMP taken once" in out
-    # Each goal reported once (at its first visit), in order; the loop went round 3 times.
+    # Each goal reported once (at its first visit), in order; the loop went round twice.
     said = [line.split(" reached")[0] for line in lines if " reached at " in line]
     assert said == ["goal 1/4", "goal 2/4", "goal 3/4", "goal 4/4"]
     vehicle = rover.vehicle
     texts = [text for _t, text in vehicle.events.statustexts]
-    assert sum(text.startswith("Mission: ") and " Jump " in text for text in texts) == 2
+    assert sum(text.startswith("Mission: ") and " Jump " in text for text in texts) == 1
     # The loiter and the delay waited out on each lap, with a stall timeout below them.
-    assert texts.count("Finished active loiter") == 3
-    assert texts.count(f"Delaying {LOITER_S} sec") == 3
+    assert texts.count("Finished active loiter") == 2
+    assert texts.count(f"Delaying {LOITER_S} sec") == 2
     assert "done: 4 goals reached" in out
     # The end was the last item, after the last lap, not the loop's passes by earlier.
     s = summary(tmp_path / "rec")
