@@ -41,3 +41,20 @@ def pytest_xdist_make_scheduler(config: pytest.Config, log: Any) -> Any:
     from xdist.scheduler import WorkStealingScheduling
 
     return WorkStealingScheduling(config, log)
+
+
+#: Modules whose tests take seconds each, most of it waiting on a simulated rover in wall time
+#: or a serial line's baud rate: run first, so that no worker is left with one of them at the
+#: end while the others have nothing to do (the measured durations of a suite run).
+SLOW_MODULES = ("test_serial_run", "test_run_e2e", "test_run_ends", "test_examples",
+                "test_upload_benchmark_smoke", "test_run_field_trust", "test_link_forward",
+                "test_run_through", "test_serial_link", "test_run_safety_e2e")
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """The tests of :data:`SLOW_MODULES` first, each module's in its own order."""
+    def rank(item: pytest.Item) -> int:
+        name = item.module.__name__ if item.module is not None else ""
+        return SLOW_MODULES.index(name) if name in SLOW_MODULES else len(SLOW_MODULES)
+
+    items.sort(key=rank)  # stable: the rest keep their order
