@@ -95,7 +95,8 @@ def follow_leg(
 
     Aims at the point ``lookahead_m`` beyond the rover's projection on the line (never beyond
     the destination), slows with the cosine of the heading error so it turns before it runs
-    on, and, when it must stop at the destination, keeps to the speed it can brake from.
+    on, and, when it must stop at the destination, keeps to the speed it can brake from (and
+    near it may stop to turn).
     """
     ox, oy = origin_xy
     dx, dy = destination_xy[0] - ox, destination_xy[1] - oy
@@ -113,7 +114,11 @@ def follow_leg(
         return LegCommand(pose.heading_deg, 0.0)
     heading = bearing_deg(here, aim)
     error_rad = math.radians(_wrap_180(heading - pose.heading_deg))
-    speed = speed_m_s * max(math.cos(error_rad), 0.1)
+    # Under way it keeps a tenth of its speed whatever the heading error, so it never stalls
+    # on a line; in the last lookahead before a stop it may slow to nothing and turn on the
+    # spot, or a rover that arrives off the line at speed circles its destination for ever.
+    floor = 0.0 if stop_at_destination and remaining_m < lookahead_m else 0.1
+    speed = speed_m_s * max(math.cos(error_rad), floor)
     if stop_at_destination:
         speed = min(speed, math.sqrt(2.0 * accel_max_m_s2 * remaining_m))
     return LegCommand(heading, speed)

@@ -216,3 +216,16 @@ def test_goals_all_within_reach_of_the_rover_need_no_driving(
     assert not rover.vehicle.armed
     s = summary(tmp_path / "rec")
     assert s["goals_reached"] == [1, 2] and all(g["reached_s"] == 0.0 for g in s["goals"])
+
+
+def test_a_hold_at_speed_is_stood_and_waited_out(rover: Interrupting, tmp_path: Path,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    # At 3 m/s the rover arrives at a goal off its line: it must come to stand there and wait
+    # out the hold, not circle the goal at its slowest speed until the run gives up.
+    code = run(tmp_path / "rec", *GOAL_ARGS, "--speed", "3", "--hold", "2",
+               "--stall-timeout", "5")
+    out = capsys.readouterr().out
+    assert code == ExitCode.OK, out
+    assert "done: 3 goals reached" in out
+    texts = [text for _t, text in rover.vehicle.events.statustexts]
+    assert sum(text.endswith(". Loiter for 2 seconds") for text in texts) == 3
