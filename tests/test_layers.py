@@ -35,7 +35,7 @@ PACKAGE_AFTER = "planning"
 #: Modules that must stay pure: no clock, no sockets, no threads, no processes.
 PURE = ("rover_nfs.geometry", "rover_nfs.planning", "rover_nfs.protocol",
         "rover_nfs.run.sequencer", "rover_nfs.run.progress", "rover_nfs.run.telemetry",
-        "sitl.mission_server",
+        "rover_nfs.run.goals", "rover_nfs.mission.through", "sitl.mission_server",
         "sitl.navigation", "sitl.vehicle", "sitl.kinematics", "sitl.mission_items",
         "sitl.geofence", "sitl.params", "sitl.modes", "sitl.commands", "sitl.vocabulary")
 IMPURE_MODULES = ("time", "socket", "selectors", "threading", "subprocess", "multiprocessing",
