@@ -277,11 +277,12 @@ def test_feature_without_geometry() -> None:
     assert err.field == "features[0].geometry"
 
 
-def test_missing_role() -> None:
-    err = bad(collection(origin_feature(), feature(None, "Polygon", [SQUARE])))
-    assert err.field == "features[1].properties.role"
-    assert "'obstacle'" in err.reason and "'boundary'" in err.reason
-    assert not err.has_value
+def test_a_polygon_without_role_is_read_by_the_role_rule() -> None:
+    # The one polygon contains all (no) others: the boundary, and the notes say so.
+    m = parse_geojson(collection(origin_feature(), feature(None, "Polygon", [SQUARE])))
+    assert m.boundary is not None and m.obstacles == ()
+    assert m.notes == ("1 of 2 features without a role: features[1] (the polygon containing "
+                       "all others) is the boundary",)
 
 
 def test_unknown_role() -> None:

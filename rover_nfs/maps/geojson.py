@@ -1,24 +1,46 @@
 """The GeoJSON map format (RFC 7946), and the geographic helpers the .plan reader shares.
 
-A GeoJSON map is a ``FeatureCollection``; each feature says what it is in ``properties.role``:
+A GeoJSON map is a ``FeatureCollection``; each feature may say what it is in
+``properties.role``:
 
 ==============  =======================  =====================================================
 role            geometry                 meaning
 ==============  =======================  =====================================================
-``obstacle``    Polygon or MultiPolygon  a static obstacle; optional ``properties.id`` (or
-                                         the feature's ``id``); a MultiPolygon gives one
-                                         obstacle per part, ids ``<id>-1``, ``<id>-2``, ...
-``boundary``    Polygon                  the field boundary (at most one)
+``obstacle``    Polygon or MultiPolygon  a static obstacle; its id is ``properties.id``, else
+                                         its name (below), else the feature's ``id``; a
+                                         MultiPolygon gives one obstacle per part, ids
+                                         ``<id>-1``, ``<id>-2``, ...
+``boundary``    Polygon                  the field boundary (at most one); each hole in it (a
+                                         pond in the field) is an obstacle,
+                                         ``<name> hole 1``, ``<name> hole 2``, ...
 ``start``       Point                    the route start (at most one)
 ``goal``        Point                    the route goal (at most one)
 ``origin``      Point                    the geographic point of local (0, 0); its optional
                                          altitude becomes the origin's ``alt_m``
 ==============  =======================  =====================================================
 
-``role`` is required: a feature without one is an error, not an obstacle by default. Positions
-are ``[lon, lat]`` or ``[lon, lat, alt]`` (RFC 7946 order, degrees); the altitude of vertices
-is ignored. Rings may be closed or not; polygons with holes are rejected. Unnamed obstacles get
-``obstacle-N``, N counting obstacle features from 1.
+A feature's name is the first non-empty string of its ``name``, ``Name``, ``NAME`` and
+``title`` properties (geojson.io, QGIS and most GIS tools write one of them).
+
+Files without roles (as geojson.io and QGIS write them) are read by one rule, which applies
+to every feature without a ``role`` (an explicit ``role`` always wins, so a file may mix both):
+
+* of the polygons, the one that contains every other polygon of the file is the boundary
+  (a Polygon, or a MultiPolygon of one part), unless the file has a ``boundary`` already;
+* every other polygon is an obstacle; when no polygon contains all the others, all are
+  obstacles and the map has no boundary;
+* a Point named ``start`` or ``home`` is the start, one named ``goal`` the goal (any case);
+  other points are not read.
+
+What the rule decided is in the map's ``notes`` (``rover-nfs plan`` prints them), and so are
+obstacle names that more than one obstacle had: the second ``Tree`` is ``Tree (2)``, the
+third ``Tree (3)``, in file order. Duplicate explicit ids remain an error.
+
+Positions are ``[lon, lat]`` or ``[lon, lat, alt]`` (RFC 7946 order, degrees) in WGS 84; a
+``crs`` member (which QGIS writes) must name WGS 84. The altitude of vertices is ignored. Rings
+may be closed or not; obstacles with holes are rejected. Unnamed obstacles get ``obstacle-N``,
+N counting obstacle features from 1. Errors name the feature by index and name, and positions
+in latitude/longitude.
 
 The local frame's origin is, in order of preference: the ``origin`` argument of
 :func:`parse_geojson`, the ``origin`` feature, or the centre of the bounding box of the
@@ -39,10 +61,12 @@ No I/O here: :func:`parse_geojson` takes decoded JSON, :func:`dump_geojson` retu
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+import shapely
 from shapely.geometry import MultiPoint, Polygon
 
 from rover_nfs.errors import MapError
@@ -57,6 +81,7 @@ from rover_nfs.maps.local_json import (
     polygon_points,
 )
 from rover_nfs.maps.model import Map, Obstacle, Point, make_polygon
+from rover_nfs.text import format_number, short_number
 
 __all__ = ["GEOJSON_AXES_FIX", "MAX_DISTANCE_FROM_ORIGIN_M", "dump_geojson", "parse_geojson"]
 
@@ -75,6 +100,15 @@ _SPHERE_SLACK = 1.01
 
 _POLYGON_ROLES = ("obstacle", "boundary")
 _POINT_ROLES = ("start", "goal", "origin")
+#: The properties a feature's name is taken from, in order (see the module docstring).
+_NAME_KEYS = ("name", "Name", "NAME", "title")
+#: Point names the role rule reads (lower case), and the role each gives.
+_POINT_NAMES = {"start": "start", "home": "start", "goal": "goal"}
+#: ``crs`` names that mean WGS 84 longitude/latitude (RFC 7946 dropped the member; GDAL and
+#: QGIS still write it).
+_WGS84_CRS_NAMES = ("urn:ogc:def:crs:OGC:1.3:CRS84", "urn:ogc:def:crs:OGC::CRS84",
+                    "urn:ogc:def:crs:EPSG::4326", "EPSG:4326", "CRS84")
+_LATLON_DECIMALS = 7  # 1e-7 degrees is about a centimetre
 LatLon = tuple[float, float]
 
 
@@ -209,13 +243,19 @@ def to_local_points(
                            f"km from it, so it looks written in the wrong order: "
                            f"{axes_fix(lat_first)}")
             raise MapError(
-                f"point is {distance_m / 1000.0:.1f} km from the map origin (limit "
-                f"{MAX_DISTANCE_FROM_ORIGIN_M / 1000.0:g} km"
+                f"point ({latlon_text(lat, lon)}) is {distance_m / 1000.0:.1f} km from the "
+                f"map origin (limit {short_number(MAX_DISTANCE_FROM_ORIGIN_M / 1000.0)} km"
                 + (f"; {origin_note}" if origin_note else "")
                 + f"); {fix}",
                 field=path,
             )
     return points
+
+
+def latlon_text(lat_deg: float, lon_deg: float) -> str:
+    """``lat -35.3632000, lon 149.1652000``: a position as errors show it, never an exponent."""
+    return (f"lat {format_number(lat_deg, f'.{_LATLON_DECIMALS}f')}, "
+            f"lon {format_number(lon_deg, f'.{_LATLON_DECIMALS}f')}")
 
 
 def from_local_points(frame: LocalFrame, points: Sequence[Point]) -> list[LatLon]:
@@ -264,25 +304,40 @@ def _found(data: dict[str, Any], key: str) -> dict[str, Any]:
     return {"value": data[key]} if key in data else {}
 
 
-def _parse_ring_list(value: object, path: str, what: str, label: str) -> _Ring:
-    """The single exterior ring of a Polygon's ``coordinates`` (holes are an error)."""
+def _parse_rings(value: object, path: str, label: str) -> list[_Ring]:
+    """Every ring of a Polygon's ``coordinates``: the exterior, then the holes."""
     rings = check_list(value, path)
     if not rings:
         raise MapError("a Polygon needs at least one ring", field=path)
+    parsed = []
+    for r, raw_ring in enumerate(rings):
+        ring_path = join_path(path, r)
+        positions, paths = [], []
+        for i, raw in enumerate(check_list(raw_ring, ring_path)):
+            point_path = join_path(ring_path, i)
+            lat_deg, lon_deg, _alt_m = check_position(raw, point_path, lat_first=False,
+                                                      label=label)
+            positions.append((lat_deg, lon_deg))
+            paths.append(point_path)
+        parsed.append(_Ring(ring_path, positions, paths))
+    return parsed
+
+
+def _no_holes(value: object, path: str, what: str) -> None:
+    """Refuse a polygon of ``what`` (an obstacle) with holes: only the boundary may have them."""
+    rings = value if isinstance(value, list) else []
     if len(rings) > 1:
         raise MapError(
             f"{what} polygons with holes are not supported ({len(rings) - 1} hole(s)); "
             "split the shape into simple polygons",
             field=path,
         )
-    ring_path = join_path(path, 0)
-    positions, paths = [], []
-    for i, raw in enumerate(check_list(rings[0], ring_path)):
-        point_path = join_path(ring_path, i)
-        lat_deg, lon_deg, _alt_m = check_position(raw, point_path, lat_first=False, label=label)
-        positions.append((lat_deg, lon_deg))
-        paths.append(point_path)
-    return _Ring(ring_path, positions, paths)
+
+
+def _parse_ring_list(value: object, path: str, what: str, label: str) -> _Ring:
+    """The single exterior ring of a Polygon's ``coordinates`` (holes are an error)."""
+    _no_holes(value, path, what)
+    return _parse_rings(value, path, label)[0]
 
 
 def _placed(label: str, ring: _Ring, raw_coordinates: Any) -> _Placed | None:
@@ -311,7 +366,7 @@ def parse_geojson(
     -------
     Map
         In local metres around the chosen origin, which the map carries as ``origin``, with
-        ``origin_source`` saying how it was chosen.
+        ``origin_source`` saying how it was chosen and ``notes`` what the role rule decided.
 
     >>> m = parse_geojson({"type": "FeatureCollection", "features": [
     ...     {"type": "Feature", "properties": {"role": "origin"},
@@ -325,6 +380,17 @@ def parse_geojson(
         return _parse(data, origin)
     except MapError as err:
         raise err.with_source(source) if source else err from None
+
+
+def _feature_name(properties: dict[str, Any]) -> str | None:
+    """The first non-empty string (or number) among the name properties, stripped."""
+    for key in _NAME_KEYS:
+        value = properties.get(key)
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            value = short_number(value, 6)
+        if isinstance(value, str) and value.strip():
+            return value.strip()
+    return None
 
 
 class _Feature:
@@ -343,6 +409,7 @@ class _Feature:
         raw_properties = self.feature.get("properties")
         self.properties = {} if raw_properties is None else check_object(
             raw_properties, self.properties_path, allow_unknown=True)
+        self.name = _feature_name(self.properties)
         self.geometry_path = join_path(self.path, "geometry")
         geometry = check_object(self.feature["geometry"], self.geometry_path,
                                 required=("type", "coordinates"), allow_unknown=True)
@@ -351,6 +418,31 @@ class _Feature:
         self.coordinates = geometry["coordinates"]
         self.role_path = join_path(self.properties_path, "role")
         self.role = self.properties.get("role")
+        # Set by the role rule: the role was not in the file, and the rings it read (one list
+        # of rings per polygon part), so that the readers need not read them again.
+        self.by_rule = False
+        self.parts: list[list[_Ring]] | None = None
+
+    def describe(self) -> str:
+        """``'Pond' (features[3])``, or ``features[3]`` for a feature without a name."""
+        return f"{self.name!r} ({self.path})" if self.name else self.path
+
+    def title(self) -> str:
+        """``'Pond'``, or ``features[3]`` for a feature without a name: for notes."""
+        return repr(self.name) if self.name else self.path
+
+    def polygon_parts(self, label: str | None = None) -> list[list[_Ring]]:
+        """The rings of each part of this Polygon or MultiPolygon, read once; ``label`` names
+        the feature in errors (default: ``the polygon 'Pond' (features[3])``)."""
+        if self.parts is None:
+            label = label or f"the polygon {self.describe()}"
+            if self.geometry_type == "Polygon":
+                self.parts = [_parse_rings(self.coordinates, self.coordinates_path, label)]
+            else:
+                raw_parts = check_list(self.coordinates, self.coordinates_path)
+                self.parts = [_parse_rings(raw, join_path(self.coordinates_path, i), label)
+                              for i, raw in enumerate(raw_parts)]
+        return self.parts
 
 
 class _Collected:
@@ -358,35 +450,149 @@ class _Collected:
 
     def __init__(self) -> None:
         self.boundary: _Ring | None = None
-        self.obstacles: list[tuple[str, str, _Ring]] = []  # (id, feature path, ring)
+        # (id, feature path, ring, whether the id is a name that may be made unique)
+        self.obstacles: list[tuple[str, str, _Ring, bool]] = []
         # role -> (feature path, (lat_deg, lon_deg, alt_m))
         self.points: dict[str, tuple[str, tuple[float, float, float]]] = {}
         self.placed: list[_Placed] = []  # one per feature, in file order
         self.obstacle_features = 0
+        self.notes: list[str] = []
 
     def place(self, first: _Placed | None) -> None:
         self.placed.extend([first] if first else [])
 
 
 def _parse(data: object, origin: GeoOrigin | None) -> Map:
-    top, features = _feature_list(data)
+    top, raw_features = _feature_list(data)
+    features = [_Feature(index, raw) for index, raw in enumerate(raw_features)]
     collected = _Collected()
-    for index, raw_feature in enumerate(features):
-        _read_feature(collected, _Feature(index, raw_feature))
-    _check_axes_agree(collected.placed, origin)
-    return _build_map(top, collected, origin)
+    try:
+        collected.notes.extend(_apply_role_rule(features))
+        for feature in features:
+            if feature.role is None and feature.geometry_type == "Point" and feature.by_rule:
+                continue  # a point the rule does not read (the notes say so)
+            _read_feature(collected, feature)
+        _check_axes_agree(collected.placed, origin)
+        return _build_map(top, collected, origin)
+    except MapError as err:
+        raise _naming(err, features) from None
+
+
+_FEATURE_FIELD = re.compile(r"^features\[(\d+)\]")
+
+
+def _naming(err: MapError, features: list[_Feature]) -> MapError:
+    """``err`` with the name of the feature its field is in added to its reason (the field
+    gives the feature's index)."""
+    found = _FEATURE_FIELD.match(err.field or "")
+    name = features[int(found[1])].name if found else None
+    if not name or repr(name) in err.reason:
+        return err
+    return MapError(f"{err.reason} (the feature {name!r})", field=err.field, line=err.line,
+                    **({"value": err.value} if err.has_value else {}))
 
 
 def _feature_list(data: object) -> tuple[dict[str, Any], list[Any]]:
-    """The top-level object and its (non-empty) ``features``."""
+    """The top-level object and its (non-empty) ``features``; a ``crs`` must be WGS 84."""
     top = check_object(data, "", required=("type", "features"), allow_unknown=True)
     if top["type"] != "FeatureCollection":
         raise MapError("a GeoJSON map must be a FeatureCollection", field="type",
                        value=top["type"])
+    crs = top.get("crs")
+    if crs is not None:
+        crs_name = crs.get("properties", {}).get("name") if isinstance(crs, dict) else None
+        if not isinstance(crs_name, str) or crs_name.strip() not in _WGS84_CRS_NAMES:
+            raise MapError("positions must be WGS 84 longitude/latitude (RFC 7946); export the "
+                           "layer as EPSG:4326", field="crs.properties.name",
+                           value=crs_name if crs_name is not None else crs)
     features = check_list(top["features"], "features")
     if not features:
         raise MapError("the FeatureCollection has no features", field="features")
     return top, features
+
+
+def _apply_role_rule(features: list[_Feature]) -> list[str]:
+    """Give the features without a role theirs by the rule of the module docstring.
+
+    Returns the notes that say what was decided (none when every feature has a role).
+    """
+    without = [f for f in features if f.role is None]
+    if not without:
+        return []
+    decided: list[str] = []
+    ignored: list[str] = []
+    for feature in without:
+        if feature.geometry_type != "Point":
+            continue
+        feature.by_rule = True
+        role = _POINT_NAMES.get((feature.name or "").lower())
+        if role is None:
+            ignored.append(feature.title())
+        else:
+            feature.role = role
+            decided.append(f"the point {feature.title()} is the {role}")
+    polygons = [f for f in without if f.geometry_type in ("Polygon", "MultiPolygon")]
+    for feature in polygons:
+        feature.role, feature.by_rule = "obstacle", True
+    boundary_text = ""
+    has_boundary = any(f.role == "boundary" for f in features)
+    if polygons and not has_boundary:
+        boundary = _containing_all(features, polygons)
+        if boundary is None:
+            boundary_text = "no polygon contains all the others, so the map has no boundary"
+        else:
+            boundary.role = "boundary"
+            polygons.remove(boundary)
+            boundary_text = (f"{boundary.title()} (the polygon containing all others) is "
+                             "the boundary")
+    if polygons:
+        count = len(polygons)
+        decided.insert(0, f"{count} polygon{'s are' if count != 1 else ' is'} obstacles"
+                       if count != 1 else "1 polygon is an obstacle")
+    if boundary_text:
+        decided.insert(0, boundary_text)
+    if ignored:
+        decided.append(f"point{'s' if len(ignored) > 1 else ''} {', '.join(ignored)} not "
+                       "read (named neither start, goal nor home)")
+    what = ("no roles in the file" if len(without) == len(features) else
+            f"{len(without)} of {len(features)} features without a role")
+    return [f"{what}: {', '.join(decided)}"]
+
+
+def _containing_all(features: list[_Feature], candidates: list[_Feature]) -> _Feature | None:
+    """The candidate (a Polygon, or a MultiPolygon of one part) whose exterior covers every
+    other polygon part of the file, or ``None``.
+
+    Tested in degrees (longitudes taken around the first position, so that a field on the
+    antimeridian stays whole): at field scale straight edges in degrees and in local metres
+    differ by far less than any gap between a boundary and its obstacles.
+    """
+    owners: list[_Feature] = []
+    shells: list[list[LatLon]] = []
+    for feature in features:
+        if feature.geometry_type in ("Polygon", "MultiPolygon") and feature.role in _POLYGON_ROLES:
+            for rings in feature.polygon_parts():
+                if len(set(rings[0].positions)) >= 3:  # fewer: an error when it is built
+                    owners.append(feature)
+                    shells.append(rings[0].positions)
+    if not shells:
+        return None
+    lon_ref = shells[0][0][1]
+    polygons = np.array([shapely.Polygon([((lon - lon_ref + 180.0) % 360.0 - 180.0, lat)
+                                          for lat, lon in shell]) for shell in shells])
+    invalid = ~shapely.is_valid(polygons)
+    if invalid.any():  # a self-intersection is reported in the frame; here only the cover counts
+        polygons[invalid] = shapely.make_valid(polygons[invalid])
+    single = {id(f) for f in candidates if len(f.polygon_parts()) == 1}
+    areas = shapely.area(polygons)
+    order = [i for i in np.argsort(-areas, kind="stable") if id(owners[i]) in single]
+    if not order:
+        return None
+    best = int(order[0])
+    others = np.array([i for i in range(len(polygons)) if i != best], dtype=np.int64)
+    if len(others) and not shapely.covers(polygons[best], polygons[others]).all():
+        return None
+    return owners[best]
 
 
 def _read_feature(collected: _Collected, feature: _Feature) -> None:
@@ -411,40 +617,55 @@ def _read_feature(collected: _Collected, feature: _Feature) -> None:
 
 
 def _read_boundary(collected: _Collected, feature: _Feature) -> None:
-    """The boundary: one Polygon, at most one per file."""
-    if feature.geometry_type != "Polygon":
+    """The boundary: one Polygon, at most one per file; each of its holes is an obstacle."""
+    if feature.geometry_type != "Polygon" and not feature.by_rule:
         raise MapError("the boundary must be a single Polygon",
                        field=join_path(feature.geometry_path, "type"),
                        value=feature.geometry_type)
     if collected.boundary is not None:
         raise MapError(f"more than one boundary (also {collected.boundary.path})",
                        field=feature.role_path, value=feature.role)
-    collected.boundary = _parse_ring_list(feature.coordinates, feature.coordinates_path,
-                                          "boundary", "the boundary")
-    collected.place(_placed("the boundary", collected.boundary, feature.coordinates))
+    exterior, *holes = feature.polygon_parts("the boundary")[0]
+    collected.boundary = exterior
+    raw = feature.coordinates if feature.geometry_type == "Polygon" else feature.coordinates[0]
+    collected.place(_placed("the boundary", exterior, raw))
+    name = feature.name or "boundary"
+    for k, hole in enumerate(holes, start=1):
+        collected.obstacles.append((f"{name} hole {k}", feature.path, hole, True))
+    if holes:
+        collected.notes.append(
+            f"the boundary {feature.title()} has {len(holes)} hole"
+            f"{'s' if len(holes) > 1 else ''}, read as the obstacle"
+            f"{'s' if len(holes) > 1 else ''} "
+            + ", ".join(repr(f"{name} hole {k}") for k in range(1, len(holes) + 1)))
 
 
-def _obstacle_id(collected: _Collected, feature: _Feature) -> str:
-    """The obstacle's id: ``properties.id``, else the feature's ``id``, else ``obstacle-N``."""
+def _obstacle_id(collected: _Collected, feature: _Feature) -> tuple[str, bool]:
+    """The obstacle's id: ``properties.id``, else its name, else the feature's ``id``, else
+    ``obstacle-N``; and whether it is a name (which duplicates may share)."""
+    if "id" not in feature.properties and feature.name is not None:
+        return feature.name, True
     raw_id = feature.properties.get("id", feature.feature.get("id"))
     if raw_id is None:
-        return f"obstacle-{collected.obstacle_features}"
+        return f"obstacle-{collected.obstacle_features}", False
     if isinstance(raw_id, (int, float)) and not isinstance(raw_id, bool):
-        return str(raw_id)  # RFC 7946 allows numeric feature ids
+        return str(raw_id), False  # RFC 7946 allows numeric feature ids
     id_path = (join_path(feature.properties_path, "id") if "id" in feature.properties
                else join_path(feature.path, "id"))
-    return check_string(raw_id, id_path)
+    return check_string(raw_id, id_path), False
 
 
 def _read_obstacle(collected: _Collected, feature: _Feature) -> None:
     """An obstacle: a Polygon, or a MultiPolygon giving one obstacle per part."""
     collected.obstacle_features += 1
-    base_id = _obstacle_id(collected, feature)
+    base_id, is_name = _obstacle_id(collected, feature)
     label = f"the obstacle {base_id!r}"
     coordinates, coordinates_path = feature.coordinates, feature.coordinates_path
     if feature.geometry_type == "Polygon":
-        ring = _parse_ring_list(coordinates, coordinates_path, "obstacle", label)
-        collected.obstacles.append((base_id, feature.path, ring))
+        _no_holes(coordinates, coordinates_path, "obstacle")
+        ring = (feature.parts[0][0] if feature.parts is not None else
+                _parse_ring_list(coordinates, coordinates_path, "obstacle", label))
+        collected.obstacles.append((base_id, feature.path, ring, is_name))
         collected.place(_placed(label, ring, coordinates))
         return
     parts = check_list(coordinates, coordinates_path)
@@ -452,9 +673,11 @@ def _read_obstacle(collected: _Collected, feature: _Feature) -> None:
         raise MapError("a MultiPolygon needs at least one polygon", field=coordinates_path)
     first = None
     for part, part_coordinates in enumerate(parts):
-        ring = _parse_ring_list(part_coordinates, join_path(coordinates_path, part),
-                                "obstacle", label)
-        collected.obstacles.append((f"{base_id}-{part + 1}", feature.path, ring))
+        part_path = join_path(coordinates_path, part)
+        _no_holes(part_coordinates, part_path, "obstacle")
+        ring = (feature.parts[part][0] if feature.parts is not None else
+                _parse_ring_list(part_coordinates, part_path, "obstacle", label))
+        collected.obstacles.append((f"{base_id}-{part + 1}", feature.path, ring, is_name))
         first = first or _placed(label, ring, part_coordinates)
     collected.place(first)
 
@@ -470,13 +693,46 @@ def _read_point(collected: _Collected, feature: _Feature) -> None:
     assert isinstance(role, str)
     if role in collected.points:
         raise MapError(f"more than one {role} point (also {collected.points[role][0]})",
-                       field=feature.role_path, value=role)
+                       field=feature.role_path if not feature.by_rule else feature.path,
+                       value=role if not feature.by_rule else feature.name)
     label = f"the {role} point"
     position = check_position(feature.coordinates, feature.coordinates_path, lat_first=False,
                               label=label)
     collected.points[role] = (feature.path, position)
     collected.placed.append(_Placed(label, feature.coordinates_path, position[:2],
                                     feature.coordinates))
+
+
+def _unique_ids(obstacles: list[tuple[str, str, _Ring, bool]]) -> tuple[list[str], list[str]]:
+    """The obstacles' ids with names shared by several made unique (``Tree``, ``Tree (2)``,
+    ... in file order), and the notes that say so. Duplicate explicit ids are an error."""
+    seen: dict[str, str] = {}
+    for obstacle_id, feature_path, _ring, is_name in obstacles:
+        if is_name:
+            continue
+        if obstacle_id in seen:
+            raise MapError(f"duplicate obstacle id (also {seen[obstacle_id]})",
+                           field=feature_path, value=obstacle_id)
+        seen[obstacle_id] = feature_path
+    taken = set(seen)
+    ids: list[str] = []
+    renamed: dict[str, int] = {}  # name -> how many obstacles have it
+    last: dict[str, int] = {}  # name -> the last k of ``name (k)`` given (an orchard of "tree"s)
+    for obstacle_id, _path, _ring, is_name in obstacles:
+        new_id = obstacle_id
+        if is_name and new_id in taken:
+            k = last.get(obstacle_id, 1)
+            while new_id in taken:
+                k += 1
+                new_id = f"{obstacle_id} ({k})"
+            last[obstacle_id] = k
+            renamed[obstacle_id] = renamed.get(obstacle_id, 1) + 1
+        taken.add(new_id)
+        ids.append(new_id)
+    notes = [f"{count} obstacles are named {name!r}: read as {name!r}, {name + ' (2)'!r}"
+             + (f", ... {f'{name} ({count})'!r}" if count > 2 else "")
+             for name, count in renamed.items()]
+    return ids, notes
 
 
 def _build_map(top: dict[str, Any], collected: _Collected, origin: GeoOrigin | None) -> Map:
@@ -490,19 +746,17 @@ def _build_map(top: dict[str, Any], collected: _Collected, origin: GeoOrigin | N
     frame = LocalFrame(origin)
 
     def local_polygon(ring: _Ring) -> Polygon:
-        check_not_collinear(ring.positions, ring.path)
-        local = to_local_points(frame, ring.positions, ring.paths, origin_note=origin_note,
-                                lat_first=False)
-        return make_polygon(local, ring.path)
+        try:
+            check_not_collinear(ring.positions, ring.path)
+            local = to_local_points(frame, ring.positions, ring.paths, origin_note=origin_note,
+                                    lat_first=False)
+            return make_polygon(local, ring.path)
+        except MapError as err:
+            raise _in_degrees(err, frame) from None
 
-    seen: dict[str, str] = {}
-    built: list[Obstacle] = []
-    for obstacle_id, feature_path, ring in collected.obstacles:
-        if obstacle_id in seen:
-            raise MapError(f"duplicate obstacle id (also {seen[obstacle_id]})",
-                           field=feature_path, value=obstacle_id)
-        seen[obstacle_id] = feature_path
-        built.append(Obstacle(obstacle_id, local_polygon(ring)))
+    ids, notes = _unique_ids(collected.obstacles)
+    built = [Obstacle(obstacle_id, local_polygon(ring))
+             for obstacle_id, (_, _, ring, _) in zip(ids, collected.obstacles, strict=True)]
 
     def local_point(role: str) -> Point | None:
         if role not in points:
@@ -525,7 +779,26 @@ def _build_map(top: dict[str, Any], collected: _Collected, origin: GeoOrigin | N
         origin_source=origin_source,
         start_source=point_source("start"),
         goal_source=point_source("goal"),
+        notes=[*collected.notes, *notes],
     )
+
+
+_GEOS_AT = re.compile(r"^(?P<what>[^\[]*)\[(?P<x>\S+) (?P<y>\S+)\]$")
+
+
+def _in_degrees(err: MapError, frame: LocalFrame) -> MapError:
+    """``err`` with a position GEOS gave in local metres (``polygon is not simple
+    (Self-intersection[12.5 -3e-05])``) said in latitude/longitude instead."""
+    prefix = "polygon is not simple ("
+    if not err.reason.startswith(prefix):
+        return err
+    found = _GEOS_AT.match(err.reason[len(prefix):-1])
+    if found is None:
+        return err
+    lat_deg, lon_deg = frame.to_latlon(float(found["x"]), float(found["y"]))
+    where = latlon_text(float(lat_deg), float(lon_deg))
+    return MapError(f"polygon is not simple: {found['what'].strip().lower()} at {where}",
+                    field=err.field)
 
 
 def _check_axes_agree(placed: list[_Placed], origin: GeoOrigin | None) -> None:
@@ -595,7 +868,7 @@ def _check_axes_agree(placed: list[_Placed], origin: GeoOrigin | None) -> None:
 
 def _choose_origin(
     boundary: _Ring | None,
-    obstacles: list[tuple[str, str, _Ring]],
+    obstacles: list[tuple[str, str, _Ring, bool]],
     points: dict[str, tuple[str, tuple[float, float, float]]],
 ) -> tuple[GeoOrigin, str]:
     """The origin of a file that gives none by the caller, and how it was chosen."""
@@ -605,7 +878,7 @@ def _choose_origin(
     if boundary is not None:
         positions, what = boundary.positions, "the boundary's"
     elif obstacles:
-        positions = [p for _, _, ring in obstacles for p in ring.positions]
+        positions = [p for _, _, ring, _ in obstacles for p in ring.positions]
         what = "the obstacles'"
     else:
         positions = [(lat, lon) for _, (lat, lon, _alt) in points.values()]
