@@ -546,9 +546,8 @@ def _apply_role_rule(features: list[_Feature]) -> list[str]:
             boundary_text = (f"{boundary.title()} (the polygon containing all others) is "
                              "the boundary")
     if polygons:
-        count = len(polygons)
-        decided.insert(0, f"{count} polygon{'s are' if count != 1 else ' is'} obstacles"
-                       if count != 1 else "1 polygon is an obstacle")
+        decided.insert(0, "1 polygon is an obstacle" if len(polygons) == 1 else
+                       f"{len(polygons)} polygons are obstacles")
     if boundary_text:
         decided.insert(0, boundary_text)
     if ignored:
