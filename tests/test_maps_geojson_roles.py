@@ -250,3 +250,19 @@ def test_plan_prints_what_the_rule_decided(tmp_path: Path, capsys: Capsys) -> No
     # The route the rule's map gives goes around the pond and stays in the paddock.
     m = load_map(path)
     assert m.boundary is not None and m.boundary.contains(shapely.Point(m.start))
+
+
+def test_a_lone_polygon_beside_the_start_and_goal_is_an_obstacle() -> None:
+    # One polygon contains every other polygon (there are none), but not the start and goal:
+    # a shed drawn between them, not a boundary around them.
+    data = geojson_io(({"name": "shed"}, "Polygon", [box(-5, -5, 5, 5)]),
+                      ({"name": "start"}, "Point", position(-30, 0)),
+                      ({"name": "goal"}, "Point", position(30, 0)))
+    map_ = parse_geojson(data)
+    assert map_.boundary is None and [o.id for o in map_.obstacles] == ["shed"]
+    assert "no polygon contains all the others" in " ".join(map_.notes)
+    # With the start and goal inside it, the same polygon is the boundary.
+    inside = geojson_io(({"name": "paddock"}, "Polygon", [box(-50, -50, 50, 50)]),
+                        ({"name": "start"}, "Point", position(-30, 0)),
+                        ({"name": "goal"}, "Point", position(30, 0)))
+    assert parse_geojson(inside).boundary is not None

@@ -25,8 +25,9 @@ A feature's name is the first non-empty string of its ``name``, ``Name``, ``NAME
 Files without roles (as geojson.io and QGIS write them) are read by one rule, which applies
 to every feature without a ``role`` (an explicit ``role`` always wins, so a file may mix both):
 
-* of the polygons, the one that contains every other polygon of the file is the boundary
-  (a Polygon, or a MultiPolygon of one part), unless the file has a ``boundary`` already;
+* of the polygons, the one that contains every other polygon of the file (and the start and
+  goal points) is the boundary (a Polygon, or a MultiPolygon of one part), unless the file
+  has a ``boundary`` already;
 * every other polygon is an obstacle; when no polygon contains all the others, all are
   obstacles and the map has no boundary;
 * a Point named ``start`` or ``home`` is the start, one named ``goal`` the goal (any case);
@@ -560,7 +561,8 @@ def _apply_role_rule(features: list[_Feature]) -> list[str]:
 
 def _containing_all(features: list[_Feature], candidates: list[_Feature]) -> _Feature | None:
     """The candidate (a Polygon, or a MultiPolygon of one part) whose exterior covers every
-    other polygon part of the file, or ``None``.
+    other polygon part of the file and the start and goal points, or ``None`` (a lone obstacle
+    drawn with the start and goal beside it is no boundary).
 
     Tested in degrees (longitudes taken around the first position, so that a field on the
     antimeridian stays whole): at field scale straight edges in degrees and in local metres
@@ -591,7 +593,24 @@ def _containing_all(features: list[_Feature], candidates: list[_Feature]) -> _Fe
     others = np.array([i for i in range(len(polygons)) if i != best], dtype=np.int64)
     if len(others) and not shapely.covers(polygons[best], polygons[others]).all():
         return None
+    ends = [_lon_lat(f.coordinates, lon_ref) for f in features
+            if f.geometry_type == "Point" and f.role in ("start", "goal")]
+    placed = [p for p in ends if p is not None]
+    if placed and not shapely.covers(polygons[best], shapely.points(placed)).all():
+        return None
     return owners[best]
+
+
+def _lon_lat(coordinates: object, lon_ref: float) -> tuple[float, float] | None:
+    """A Point's position as :func:`_containing_all` tests it, or ``None`` when it is not a
+    position (the reader reports that, with its place)."""
+    try:
+        lon, lat = float(coordinates[0]), float(coordinates[1])  # type: ignore[index]
+    except (TypeError, ValueError, IndexError, KeyError):
+        return None
+    if not (math.isfinite(lon) and math.isfinite(lat)):
+        return None
+    return ((lon - lon_ref + 180.0) % 360.0 - 180.0, lat)
 
 
 def _read_feature(collected: _Collected, feature: _Feature) -> None:
