@@ -33,10 +33,12 @@ QGroundControl readers use them too, so that every format reports errors alike.
 from __future__ import annotations
 
 import difflib
+import itertools
 import math
 from collections.abc import Collection
 from typing import Any
 
+import numpy as np
 from shapely.geometry import MultiPoint, Polygon
 
 from rover_nfs.errors import MapError
@@ -279,24 +281,89 @@ def _parse_obstacle(value: object, index: int) -> Obstacle:
     return Obstacle(obstacle_id, polygon)
 
 
+def _plain_rectangle_corners(rects: list[Any]) -> list[list[list[float]]] | None:
+    """The corners of every rectangle as :func:`rectangle_corners` gives them, computed for
+    all at once, or ``None`` when any of them is not plainly good (then
+    :func:`_parse_rectangle` on each names what is wrong).
+
+    Plainly good: an object with ``center`` and ``size`` pairs of ints and floats (no
+    booleans) and an optional ``heading_deg`` number, all finite, the centre within
+    :data:`MAX_LOCAL_DISTANCE_M` of (0, 0), each side > 0 m and at most twice that. Those are
+    :func:`_parse_rectangle`'s checks; the corners are its arithmetic, term by term in the
+    same order, so they are its corners bit for bit.
+    """
+    if not set(map(type, rects)) <= {dict} or not all(
+            map(set(_RECTANGLE_KEYS).issuperset, rects)):
+        return None
+    centers = [rect.get("center") for rect in rects]
+    sizes = [rect.get("size") for rect in rects]
+    headings = [rect.get("heading_deg") for rect in rects]
+    pairs = centers + sizes
+    if not set(map(type, pairs)) <= {list} or set(map(len, pairs)) != {2}:
+        return None
+    headings = [0.0 if h is None else h for h in headings] if None in headings else headings
+    values = [*itertools.chain.from_iterable(pairs), *headings]
+    # type(), not isinstance(): bool is an int subclass, and ``true`` is no coordinate.
+    if not set(map(type, values)) <= {int, float}:
+        return None
+    try:
+        numbers = np.array(values, dtype=np.float64)
+    except OverflowError:  # an integer too large for a float
+        return None
+    if not np.isfinite(numbers).all():
+        return None
+    n = len(rects)
+    center_xy = numbers[:2 * n].reshape(-1, 2)
+    size_m = numbers[2 * n:4 * n].reshape(-1, 2)
+    # check_point's limit, with a margin for np.hypot and math.hypot rounding apart: a centre
+    # that close to the limit goes the one-by-one way, which decides it as it always did.
+    if np.hypot(center_xy[:, 0], center_xy[:, 1]).max() > MAX_LOCAL_DISTANCE_M * (1 - 1e-12):
+        return None
+    if size_m.min() <= 0.0 or size_m.max() > 2.0 * MAX_LOCAL_DISTANCE_M:
+        return None
+    # The sines and cosines from math, as rectangle_corners takes them: numpy's may differ
+    # from them in the last bit.
+    heading_rad = list(map(math.radians, headings))
+    sin_h = np.array(list(map(math.sin, heading_rad)))
+    cos_h = np.array(list(map(math.cos, heading_rad)))
+    along, right = (sin_h, cos_h), (cos_h, -sin_h)
+    half_l, half_w = size_m[:, 0] / 2.0, size_m[:, 1] / 2.0
+    corners = np.empty((n, 4, 2))
+    for k, (sl, sw) in enumerate(((-1, 1), (1, 1), (1, -1), (-1, -1))):
+        for axis in (0, 1):
+            corners[:, k, axis] = (center_xy[:, axis] + sl * half_l * along[axis]
+                                   + sw * half_w * right[axis])
+    out: list[list[list[float]]] = corners.tolist()
+    return out
+
+
 def _parse_obstacles(raw: list[Any]) -> list[Obstacle]:
-    """Every obstacle; when all are plain polygons (``{"id": ..., "polygon": [...]}``), their
-    points are checked together (:func:`make_polygons_or_none`), else one by one."""
-    plain_keys = {"id", "polygon"}
+    """Every obstacle; when all are plainly good polygons (``{"id": ..., "polygon": [...]}``)
+    and rectangles, their points are checked together (:func:`_plain_rectangle_corners`,
+    :func:`make_polygons_or_none`), else one by one."""
     # Each test runs over all obstacles in one builtin (map, set, all) rather than a Python
     # expression per obstacle: a map of 10,000 trees spent more time on them than on
     # building its polygons.
-    if set(map(type, raw)) <= {dict} and all(map(plain_keys.issuperset, raw)):
+    if set(map(type, raw)) <= {dict} and all(map(set(_OBSTACLE_KEYS).issuperset, raw)):
         point_lists = [obs.get("polygon") for obs in raw]
-        ids = [obs.get("id") for obs in raw]
-        named = [i for i in ids if i is not None] if None in ids else ids
-        if (None not in point_lists and set(map(type, named)) <= {str}
-                and all(map(str.strip, named))):
-            polygons = make_polygons_or_none(point_lists, max_distance_m=MAX_LOCAL_DISTANCE_M)
-            if polygons is not None:
-                if named is not ids:
-                    ids = [f"obstacle-{k + 1}" if i is None else i for k, i in enumerate(ids)]
-                return list(map(Obstacle, ids, polygons))
+        rects = [obs.get("rectangle") for obs in raw]
+        rect_at = [] if rects.count(None) == len(rects) else [
+            k for k, rect in enumerate(rects) if rect is not None]
+        corners = _plain_rectangle_corners([rects[k] for k in rect_at]) if rect_at else []
+        if corners is not None and all(point_lists[k] is None for k in rect_at):
+            for k, rect_corners in zip(rect_at, corners, strict=True):
+                point_lists[k] = rect_corners
+            ids = [obs.get("id") for obs in raw]
+            named = [i for i in ids if i is not None] if None in ids else ids
+            if (None not in point_lists and set(map(type, named)) <= {str}
+                    and all(map(str.strip, named))):
+                polygons = make_polygons_or_none(point_lists,
+                                                 max_distance_m=MAX_LOCAL_DISTANCE_M)
+                if polygons is not None:
+                    if named is not ids:
+                        ids = [f"obstacle-{k + 1}" if i is None else i
+                               for k, i in enumerate(ids)]
+                    return list(map(Obstacle, ids, polygons))
     # Something is not plain: the checks one by one say what, and where.
     return [_parse_obstacle(obs, i) for i, obs in enumerate(raw)]
 
