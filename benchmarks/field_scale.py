@@ -15,7 +15,10 @@ length is compared with exact's.
 Orchards (``rover_nfs.testing.orchard``): rows 6 m apart, trees 4 m apart (12-gons of
 0.4–1.1 m radius, 3% missing), two sheds; start in the south-west headland, goal in the middle
 of the top alley. Random fields (``random_field``): spaced rotated rectangles, the map's own
-start and goal. Clearance 1 m.
+start and goal. Clearance 1 m. Mixed-shape orchards: the 100×100 orchard (``--quick``: the
+30×30) with 3% and with half of its trees written as ``rectangle``s (a tree's centre, sides
+of its diameter and 0.7 of it, a random heading), the rest as polygons; their floor reads
+the same obstacles written as polygons (``floor.py`` reads polygons only).
 
 ``--peer`` adds extremitypathfinder at 400 random obstacles (``pip install -e '.[bench]'``,
 best in a venv of its own): its preparation plus query against this project's one-shot nfs
@@ -31,6 +34,7 @@ otherwise compile it again in every run).
 
     python benchmarks/field_scale.py                  # the full table and the plot
     python benchmarks/field_scale.py --quick          # small cases only
+    python benchmarks/field_scale.py --only 100x100   # the 100×100 orchards only
     python benchmarks/field_scale.py --peer --plot benchmarks/field_scale.png
 """
 
@@ -39,6 +43,7 @@ from __future__ import annotations
 import argparse
 import compileall
 import json
+import math
 import statistics
 import subprocess
 import sys
@@ -49,6 +54,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+import numpy as np
 from checks import route_problem
 from machine import describe
 
@@ -79,9 +85,11 @@ DEFAULT_PLOT = Path(__file__).resolve().parent / "field_scale.png"
 @dataclass
 class Case:
     name: str
-    kind: str  # "orchard" or "random"
+    kind: str  # "orchard", "mixed" (an orchard with rectangles) or "random"
     make: object  # () -> Map
     obstacles_wanted: int = 0
+    #: The share of the trees written as rectangles (0: every obstacle a polygon).
+    rectangles: float = 0.0
     obstacles: int = 0
     load_s: float = 0.0
     prepare_nfs_s: float = 0.0
@@ -144,12 +152,35 @@ def check_route(case: Case, map_: Map, planner: str, points: list[list[float]]) 
         case.problems.append(f"{planner}: {problem}")
 
 
+def write_rectangles(path: Path, share: float, polygons_path: Path) -> None:
+    """Rewrite the local JSON map at ``path`` with ``share`` of its trees (``tree-*``, chosen
+    at random, seeded) as rectangles: the tree's centre, sides of its diameter and 0.7 of it,
+    a random heading. The same map, every obstacle a polygon, goes to ``polygons_path``."""
+    data = json.loads(path.read_text(encoding="utf-8"))
+    trees = [o for o in data["obstacles"] if o["id"].startswith("tree-")]
+    rng = np.random.default_rng(0)
+    for k in rng.choice(len(trees), size=math.ceil(share * len(trees)), replace=False):
+        tree = trees[k]
+        xs, ys = zip(*tree.pop("polygon"), strict=True)
+        diameter_m = max(xs) - min(xs)
+        tree["rectangle"] = {"center": [(max(xs) + min(xs)) / 2.0, (max(ys) + min(ys)) / 2.0],
+                             "size": [diameter_m, 0.7 * diameter_m],
+                             "heading_deg": float(rng.uniform(0.0, 180.0))}
+    path.write_text(json.dumps(data), encoding="utf-8")
+    save_map(load_map(path), polygons_path)
+
+
 def measure(case: Case, folder: Path, with_exact: bool) -> None:
     map_ = case.make()  # type: ignore[operator]
     case.obstacles = len(map_.obstacles)
     case.with_exact = with_exact
     path = str(folder / f"{case.name}.json")
     save_map(map_, path)
+    floor_path = path
+    if case.rectangles:
+        floor_path = str(folder / f"{case.name}-polygons.json")
+        write_rectangles(Path(path), case.rectangles, Path(floor_path))
+        map_ = load_map(path)  # the trees the file holds, rectangles among them
     # In this process, step by step: the median of REPEATS runs of each, every run from the
     # file (the first run also pays for anything made once per process).
     steps: list[tuple[float, float, float]] = []
@@ -166,7 +197,7 @@ def measure(case: Case, folder: Path, with_exact: bool) -> None:
         statistics.median(column) for column in zip(*steps, strict=True))
     # New processes, nfs and the floor taking turns.
     for _ in range(REPEATS):
-        wall_s, peak_mb, _out = run_child(floor_args(path))
+        wall_s, peak_mb, _out = run_child(floor_args(floor_path))
         case.floor_s.append(wall_s)
         case.floor_mb = max(case.floor_mb, peak_mb)
         wall_s, peak_mb, out = run_child(plan_args(path, "nfs"))
@@ -185,7 +216,7 @@ def measure(case: Case, folder: Path, with_exact: bool) -> None:
         if not out:
             return  # stopped at the limit: no step-by-step timing either
         exact_runs.append((wall_s, peak_mb))
-        wall_s, peak_mb, _out = run_child(floor_args(path))
+        wall_s, peak_mb, _out = run_child(floor_args(floor_path))
         case.floor_s.append(wall_s)
         case.floor_mb = max(case.floor_mb, peak_mb)
     case.exact_s = statistics.median(wall for wall, _ in exact_runs)
@@ -204,6 +235,10 @@ def measure(case: Case, folder: Path, with_exact: bool) -> None:
 def cases(quick: bool) -> list[Case]:
     out = [Case(f"orchard-{k}x{k}", "orchard", lambda k=k: orchard(k, k, seed=0), k * k)
            for k in ((10, 30) if quick else (30, 70, 100))]
+    mixed = 30 if quick else 100
+    out += [Case(f"orchard-{mixed}x{mixed} {share:.0%} rectangles", "mixed",
+                 lambda: orchard(mixed, mixed, seed=0), mixed * mixed, rectangles=share)
+            for share in (0.03, 0.5)]
     sizes = (100, 400) if quick else (100, 400, 1000, 3000, 10000)
     out += [Case(f"random-{n}", "random", lambda n=n: random_field(n, seed=0), n)
             for n in sizes]
@@ -288,8 +323,21 @@ def targets(rows: list[Case]) -> list[str]:
             verdict = "met" if error < NFS_TOLERANCE else "NOT met"
             out.append(f"{c.name}: nfs {error * 100:.3f}% longer than exact (target < "
                        f"{NFS_TOLERANCE * 100:g}%): {verdict}")
+    out += mixed_targets(rows)
     problems = [f"{c.name} {p}" for c in rows for p in c.problems]
     out.append("every route valid" if not problems else "INVALID: " + "; ".join(problems))
+    return out
+
+
+def mixed_targets(rows: list[Case]) -> list[str]:
+    """The one-shot nfs of each mixed-shape orchard against the target over its floor."""
+    out = []
+    for c in rows:
+        if c.kind == "mixed":
+            ratio = statistics.median(c.nfs_s) / statistics.median(c.floor_s)
+            out.append(f"{c.name}: one-shot nfs {ratio:.2f}× the floor (target "
+                       f"{TARGET_NFS_OVER_FLOOR}×): "
+                       f"{'met' if ratio <= TARGET_NFS_OVER_FLOOR else 'NOT met'}")
     return out
 
 
@@ -329,6 +377,8 @@ def main() -> int:
     parser.add_argument("--no-exact", action="store_true", help="skip the exact planner")
     parser.add_argument("--peer", action="store_true",
                         help="add extremitypathfinder at 400 random obstacles")
+    parser.add_argument("--only", nargs="+", metavar="NAME",
+                        help="only the cases whose name contains one of these")
     parser.add_argument("--plot", type=Path, default=DEFAULT_PLOT, metavar="FILE",
                         help=f"the picture (default {DEFAULT_PLOT.name} beside this script)")
     args = parser.parse_args()
@@ -337,7 +387,8 @@ def main() -> int:
     print(describe())
     print(f"clearance {CLEARANCE_M:g} m; one-shot times are medians of {REPEATS} new "
           f"processes (exact: of {EXACT_REPEATS}, the floor: of {REPEATS} + {EXACT_REPEATS})")
-    rows = cases(args.quick)
+    rows = [c for c in cases(args.quick)
+            if not args.only or any(part in c.name for part in args.only)]
     with tempfile.TemporaryDirectory() as folder:
         for case in rows:
             # exact on every orchard, and on random fields up to EXACT_MAX_RANDOM obstacles
@@ -348,7 +399,9 @@ def main() -> int:
     print()
     print("\n".join(table(rows)))
     print()
-    lines = targets(rows) if not args.no_exact else []
+    # targets() reads the largest orchard's exact run; --no-exact and --only may leave none.
+    with_orchard = not args.no_exact and any(c.kind == "orchard" for c in rows)
+    lines = targets(rows) if with_orchard else mixed_targets(rows)
     if args.peer:
         lines += peer(rows)
     print("\n".join(lines))
