@@ -18,7 +18,8 @@ of the top alley. Random fields (``random_field``): spaced rotated rectangles, t
 start and goal. Clearance 1 m. Mixed-shape orchards: the 100×100 orchard (``--quick``: the
 30×30) with 3% and with half of its trees written as ``rectangle``s (a tree's centre, sides
 of its diameter and 0.7 of it, a random heading), the rest as polygons; their floor reads
-the same obstacles written as polygons (``floor.py`` reads polygons only).
+the same obstacles written as polygons (``floor.py`` reads polygons only), and the one-shot
+nfs of that polygon file is timed beside theirs.
 
 ``--peer`` adds extremitypathfinder at 400 random obstacles (``pip install -e '.[bench]'``,
 best in a venv of its own): its preparation plus query against this project's one-shot nfs
@@ -98,6 +99,8 @@ class Case:
     query_exact_s: float = float("nan")
     floor_s: list[float] = field(default_factory=list)
     nfs_s: list[float] = field(default_factory=list)
+    #: One-shot nfs of a mixed-shape orchard's obstacles all written as polygons.
+    polygons_nfs_s: list[float] = field(default_factory=list)
     exact_s: float = float("nan")
     floor_mb: float = 0.0
     nfs_mb: float = 0.0
@@ -203,6 +206,8 @@ def measure(case: Case, folder: Path, with_exact: bool) -> None:
         wall_s, peak_mb, out = run_child(plan_args(path, "nfs"))
         case.nfs_s.append(wall_s)
         case.nfs_mb = max(case.nfs_mb, peak_mb)
+        if case.rectangles:
+            case.polygons_nfs_s.append(run_child(plan_args(floor_path, "nfs"))[0])
     nfs = json.loads(out)
     case.nfs_m = nfs["length_m"]
     check_route(case, map_, "nfs", nfs["points"])
@@ -334,10 +339,13 @@ def mixed_targets(rows: list[Case]) -> list[str]:
     out = []
     for c in rows:
         if c.kind == "mixed":
-            ratio = statistics.median(c.nfs_s) / statistics.median(c.floor_s)
+            nfs_s = statistics.median(c.nfs_s)
+            ratio = nfs_s / statistics.median(c.floor_s)
             out.append(f"{c.name}: one-shot nfs {ratio:.2f}× the floor (target "
                        f"{TARGET_NFS_OVER_FLOOR}×): "
-                       f"{'met' if ratio <= TARGET_NFS_OVER_FLOOR else 'NOT met'}")
+                       f"{'met' if ratio <= TARGET_NFS_OVER_FLOOR else 'NOT met'}; "
+                       f"{nfs_s:.2f} s against {statistics.median(c.polygons_nfs_s):.2f} s "
+                       "with every obstacle written as a polygon")
     return out
 
 
