@@ -1,6 +1,6 @@
 """What a one-shot command loads: only its own subcommand's module (the parser is built for the
-command named), so that ``rover-nfs plan`` starts without the link, pymavlink or the simulated
-rover; ``--help`` and a misspelt command still know every subcommand."""
+command named), so that ``rover-nfs plan`` starts without the link, pymavlink, the simulated
+rover or scipy (only the order of several goals needs it); ``--help`` and a misspelt command still know every subcommand."""
 
 from __future__ import annotations
 
@@ -16,7 +16,8 @@ from rover_nfs.cli.main import main
 with contextlib.redirect_stdout(io.StringIO()):
     code = main(["plan", "example:paper", "--json"])
 heavy = sorted(m for m in sys.modules
-               if m.startswith(("rover_nfs.link", "rover_nfs.run", "sitl", "pymavlink")))
+               if m.startswith(("rover_nfs.link", "rover_nfs.run", "sitl", "pymavlink",
+                                "scipy")))
 print(code, heavy)
 """
 

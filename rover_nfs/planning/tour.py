@@ -27,8 +27,6 @@ from rover_nfs.maps.model import Map
 from rover_nfs.maps.model import Point as XY
 from rover_nfs.planning.api import Planner, plan, point_or_map
 from rover_nfs.planning.clearance import DEFAULT_CLEARANCE_M
-from rover_nfs.planning.leg_lengths import leg_lengths
-from rover_nfs.planning.order import shortest_order
 from rover_nfs.planning.route import Route, TourTrace
 from rover_nfs.planning.scene import PreparedMap, prepare
 from rover_nfs.text import short_number
@@ -150,6 +148,11 @@ def _shortest_visits(prepared: PreparedMap, begin: XY, points: list[XY], indices
     """``indices`` (of the goals at ``points``) in the order of the shortest tour from
     ``begin``. Goals no route joins to the start come first, as given: the first leg then
     names (or skips) each one, as the order given would, before any other is planned."""
+    # Imported here: the lengths need scipy, which a one-shot plan to one goal should not
+    # pay for (a quarter of a second, 30 MB).
+    from rover_nfs.planning.leg_lengths import leg_lengths
+    from rover_nfs.planning.order import shortest_order
+
     lengths = leg_lengths(prepared, [begin, *points])
     joined = np.isfinite(lengths[0, 1:])
     cut_off = [i for i, ok in zip(indices, joined.tolist(), strict=True) if not ok]
