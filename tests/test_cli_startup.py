@@ -1,6 +1,7 @@
 """What a one-shot command loads: only its own subcommand's module (the parser is built for the
 command named), so that ``rover-nfs plan`` starts without the link, pymavlink, the simulated
-rover or scipy (only the order of several goals needs it); ``--help`` and a misspelt command still know every subcommand."""
+rover or scipy (only the order of several goals needs it); ``--help`` and a misspelt command
+still know every subcommand."""
 
 from __future__ import annotations
 
