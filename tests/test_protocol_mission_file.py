@@ -14,6 +14,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from rover_nfs.mission import Mission, MissionItem, MissionType
 from rover_nfs.mission.errors import MissionError
+from rover_nfs.mission.model import LOCATION_COMMANDS, Frame
 from rover_nfs.protocol import (
     MissionFileError,
     decode_mission_file,
@@ -62,14 +63,18 @@ def test_fence_and_rally_files_carry_their_type_in_every_item() -> None:
 
 
 finite = st.floats(allow_nan=False, allow_infinity=False, width=32)
-items = st.builds(
+# Frame 2 is no coordinate frame: a command with a position is refused in it (MissionItem).
+commands_and_frames = st.tuples(st.integers(2, 0xFFFF),
+                                st.sampled_from([0, 2, 3, 5, 6, 10, 11])).filter(
+    lambda cf: cf[1] != Frame.MISSION or cf[0] not in LOCATION_COMMANDS)
+items = commands_and_frames.flatmap(lambda cf: st.builds(
     MissionItem,
-    command=st.integers(2, 0xFFFF),
-    frame=st.sampled_from([0, 2, 3, 5, 6, 10, 11]),
+    command=st.just(cf[0]),
+    frame=st.just(cf[1]),
     param1=finite, param2=finite, param3=finite, param4=st.one_of(finite, st.just(float("nan"))),
     lat_deg=st.floats(-90, 90), lon_deg=st.floats(-180, 180), alt_m=finite,
     autocontinue=st.booleans(),
-)
+))
 
 
 @settings(max_examples=200, deadline=None)

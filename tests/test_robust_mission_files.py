@@ -137,3 +137,18 @@ def test_upload_cli_with_mutated_files_exits_cleanly(tmp_path, capsys) -> None:
         err = capsys.readouterr().err
         assert code in (3, 5), (seed, err)
         assert "Traceback" not in err and "internal error" not in err
+
+
+def test_a_position_in_frame_2_is_refused_naming_the_line(tmp_path, capsys) -> None:
+    # ArduPilot reads a waypoint's x/y as a position whatever the frame; frame 2 carries raw
+    # integers, so -35.3621 would travel as -35: a point near 0°N 0°E, accepted, verified.
+    from rover_nfs.cli.exit_codes import ExitCode
+    from rover_nfs.cli.main import main
+
+    path = tmp_path / "frame2.waypoints"
+    path.write_text("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t-35.36\t149.16\t584\t1\n"
+                    "1\t0\t2\t16\t0\t0\t0\t0\t-35.3621\t149.1652\t10\t1\n", encoding="utf-8")
+    assert main(["upload", str(path), "--connect", "tcp:127.0.0.1:1"]) == ExitCode.BAD_INPUT
+    err = capsys.readouterr().err
+    assert f"{path}: line 3: frame: MAV_CMD_NAV_WAYPOINT has a position (lat -35.3621, lon " \
+           "149.1652) in frame 2 (MAV_FRAME_MISSION)" in err

@@ -264,11 +264,10 @@ def test_a_zero_position_stays_where_the_rover_is() -> None:
     result = route_mission_through(mission, PREPARED, FRAME)
     assert [(i.after_seq, i.from_seq, i.to_seq) for i in result.insertions] == [(3, 1, 4)]
     assert_items_kept(mission, result)
-    positioned_in_frame_2 = replace(also_here, lat_deg=52.0, lon_deg=5.0)
-    with pytest.raises(MissionError, match=r"items\[2\]: a NAV_LOITER_TIME in frame 2 has no "
-                                           "latitude and longitude"):
-        route_mission_through(Mission((HOME, wp(0, 0), positioned_in_frame_2), home_seq0=True),
-                              PREPARED, FRAME)
+    # A position in frame 2 is refused as the item is made: frame 2 carries raw integers.
+    with pytest.raises(MissionError, match=r"LOITER_TIME has a position \(lat 52, lon 5\) in "
+                                           r"frame 2 \(MAV_FRAME_MISSION\)"):
+        replace(also_here, lat_deg=52.0, lon_deg=5.0)
 
 
 def test_a_waypoint_in_an_obstacle_is_named_with_its_seq_and_distance() -> None:

@@ -28,9 +28,11 @@ from enum import IntEnum
 from typing import NamedTuple
 
 from rover_nfs.mission.errors import MissionError
+from rover_nfs.text import short_number
 
 __all__ = [
     "GLOBAL_FRAMES",
+    "LOCATION_COMMANDS",
     "Command",
     "Frame",
     "Mission",
@@ -75,6 +77,14 @@ class Frame(IntEnum):
 
 #: Frames whose x/y are latitude/longitude, sent as degrees × 10⁷.
 GLOBAL_FRAMES = frozenset({0, 3, 5, 6, 10, 11})
+
+#: The commands ArduPilot keeps a location for (``AP_Mission::stored_in_location``): their x/y
+#: are a position whatever the frame says.
+LOCATION_COMMANDS = frozenset({
+    16, 17, 18, 19, 21, 22, 30, 31, 82, 84, 85, 92, 94,  # NAV_WAYPOINT ... NAV_PAYLOAD_PLACE
+    179, 188, 189, 191, 195, 201,  # DO_SET_HOME, DO_RETURN_PATH_START ... DO_SET_ROI
+    5000, 5001, 5002, 5003, 5004, 5100,  # fence return point and vertices, circles, rally
+})
 
 # A frame and its _INT twin mean the same altitude reference; vehicles read back either
 # (ArduPilot returns 3 for an uploaded 6).
@@ -220,6 +230,17 @@ class MissionItem:
                 if math.isnan(value) or not _INT32_MIN <= round(value) <= _INT32_MAX:
                     raise MissionError("param5/param6 of a non-global frame must fit an int32",
                                        field=name, value=value)
+            if (self.frame == Frame.MISSION and self.command in LOCATION_COMMANDS
+                    and (self.lat_deg, self.lon_deg) != (0.0, 0.0)):
+                # ArduPilot reads this command's x/y as a position in any frame, and frame 2
+                # as absolute altitude (AP_Mission::mavlink_int_to_mission_cmd); here frame 2
+                # means raw integers, so 52.1 would travel as 52, a point near 0°N 0°E.
+                raise MissionError(
+                    f"{command_name(self.command)} has a position (lat "
+                    f"{short_number(self.lat_deg, 7)}, lon {short_number(self.lon_deg, 7)}) in "
+                    "frame 2 (MAV_FRAME_MISSION), which is no coordinate "
+                    "frame: write it in frame 3 (relative altitude) or 0 (absolute)",
+                    field="frame", value=self.frame)
         object.__setattr__(self, "autocontinue", bool(self.autocontinue))
 
     # -- constructors for the commands this package builds --------------------------------

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 from rover_nfs.mission.errors import VerifyError
 from rover_nfs.mission.model import (
+    LOCATION_COMMANDS,
     Command,
     Frame,
     Mission,
@@ -39,15 +40,6 @@ from rover_nfs.mission.model import (
 )
 
 __all__ = ["Difference", "differences", "first_difference", "verify"]
-
-#: The commands ArduPilot keeps a location, and so a frame, for (``AP_Mission::
-#: stored_in_location``); every other command reads back in frame 0 (``MAV_FRAME_GLOBAL``,
-#: ``mission_cmd_to_mavlink_int``'s default).
-_ARDUPILOT_LOCATION_COMMANDS = frozenset({
-    16, 17, 18, 19, 21, 22, 30, 31, 82, 84, 85, 92, 94,  # NAV_WAYPOINT ... NAV_PAYLOAD_PLACE
-    179, 188, 189, 191, 195, 201,  # DO_SET_HOME, DO_RETURN_PATH_START ... DO_SET_ROI
-    5000, 5001, 5002, 5003, 5004, 5100,  # fence return point and vertices, circles, rally
-})
 
 # Params ArduPilot does not keep for a command: they read back as 0.
 _ARDUPILOT_UNSTORED_PARAMS: dict[int, frozenset[int]] = {
@@ -145,7 +137,7 @@ def _item_differences(
     # others (DO_CHANGE_SPEED, sent in MAV_FRAME_MISSION or in 3) read back with frame 0.
     if not frames_equivalent(sent.frame, back.frame) and not (
             ardupilot and back.frame == Frame.GLOBAL and (
-                not sent.is_global or sent.command not in _ARDUPILOT_LOCATION_COMMANDS)):
+                not sent.is_global or sent.command not in LOCATION_COMMANDS)):
         yield Difference(seq, "frame", sent.frame, back.frame)
     unstored = _ARDUPILOT_UNSTORED_PARAMS.get(sent.command, frozenset()) if ardupilot \
         else frozenset()
