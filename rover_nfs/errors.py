@@ -127,9 +127,13 @@ class NoRouteError(RoverNfsError):
 
     kind = ErrorKind.NO_ROUTE
 
-    def __init__(self, reason: str, *, obstacle_id: str | None = None) -> None:
+    def __init__(self, reason: str, *, obstacle_id: str | None = None,
+                 goal_index: int | None = None) -> None:
         self.reason = reason
         self.obstacle_id = obstacle_id
+        #: Of a route through several goals: the goal that cannot be reached (0: the first
+        #: given), for a caller that knows where each came from.
+        self.goal_index = goal_index
         super().__init__(reason)
 
 

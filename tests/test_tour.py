@@ -112,3 +112,14 @@ def test_bad_requests_are_input_errors(field: Map) -> None:
 def test_without_goals_the_maps_goal_is_the_one(field: Map) -> None:
     tour = plan_tour(field)
     assert tour.points == plan(field).points and tour.order == (0,)
+
+
+def test_the_way_back_may_end_elsewhere(field: Map) -> None:
+    # A resumed tour comes back to where the first one started, not where it resumes.
+    tour = plan_tour(field, (60.0, 60.0), [GOALS[2]], return_to_start=True,
+                     return_to=(4.0, 4.0))
+    assert [leg.goal_index for leg in tour.legs] == [0, None]
+    assert tour.points[0] == (60.0, 60.0) and tour.points[-1] == (4.0, 4.0)
+    assert tour.per_leg(["to goal"], "back") == ["to goal", "back"]
+    # Without return_to_start there is no way back, wherever return_to is.
+    assert len(plan_tour(field, (60.0, 60.0), [GOALS[2]], return_to=(4.0, 4.0)).legs) == 1

@@ -53,10 +53,6 @@ class GoalArgument:
     option: str
     value: tuple[float, float]
 
-    @property
-    def in_degrees(self) -> bool:
-        return self.option.endswith("-latlon")
-
 
 @dataclass(frozen=True)
 class PlacedGoal:
@@ -81,18 +77,16 @@ class _AppendGoal(argparse.Action):
         setattr(namespace, self.dest, goals)
 
 
-def add_goal_arguments(parser: argparse.ArgumentParser | Any, *, latlon_option: bool = True,
-                       goal_help: str = "a goal in the map's metres (default: the map's "
-                                        "goal); repeat for several goals, visited in the "
-                                        "order given") -> None:
-    """``--goal X,Y`` (and ``--goal-latlon LAT,LON``), repeatable, into ``args.goals``."""
+def add_goal_arguments(parser: argparse.ArgumentParser | Any) -> None:
+    """``--goal X,Y`` and ``--goal-latlon LAT,LON``, repeatable, into ``args.goals``."""
     parser.add_argument("--goal", type=point_xy, metavar="X,Y", dest="goals",
-                        action=_AppendGoal, default=[], help=goal_help)
-    if latlon_option:
-        parser.add_argument("--goal-latlon", type=latlon, metavar="LAT,LON", dest="goals",
-                            action=_AppendGoal, default=[],
-                            help="a goal in degrees (needs a map with a geographic origin); "
-                                 "may be repeated and mixed with --goal, in order")
+                        action=_AppendGoal, default=[],
+                        help="a goal in the map's metres (default: the map's goal); repeat "
+                             "for several goals, visited in the order given")
+    parser.add_argument("--goal-latlon", type=latlon, metavar="LAT,LON", dest="goals",
+                        action=_AppendGoal, default=[],
+                        help="a goal in degrees (needs a map with a geographic origin); may "
+                             "be repeated and mixed with --goal, in order")
 
 
 def goals_in_metres(goals: Sequence[GoalArgument], map_: Map, *,

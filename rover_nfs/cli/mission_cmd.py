@@ -154,9 +154,9 @@ def run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
     if request.is_tour:
         tour = plan_request(map_, prepare(map_, args.clearance), request, planner=args.planner)
         route = tour.route
-        speeds = request.speeds_of([leg.goal_index for leg in tour.legs])
+        speeds = tour.per_leg(request.speeds_of(range(len(tour.goals))), None)
         goals = len(tour.order)
-        holds = [request.hold_s if leg.goal_index is not None else 0 for leg in tour.legs]
+        holds = tour.per_leg([request.hold_s] * len(tour.goals), 0)
         legs = leg_lines(tour, tour_goals(map_, request))
         summary = (f"route: {route.planner}, {goals} goals, {tour_corners(tour)} corners, "
                    f"{format_number(route.length_m)} m, clearance "

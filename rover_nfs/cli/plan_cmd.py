@@ -11,7 +11,6 @@ import argparse
 import dataclasses
 import functools
 import json
-import re
 import sys
 import time
 from collections.abc import Sequence
@@ -51,6 +50,7 @@ from rover_nfs.planning import (
     plan_tour,
     prepare,
 )
+from rover_nfs.planning.tour import goal_name
 from rover_nfs.text import format_number, short_number
 
 __all__ = [
@@ -211,26 +211,21 @@ def plan_request(map_: Map, prepared: PreparedMap, request: TourRequest, *,
     return tour
 
 
-def _goal_name(index: int, count: int) -> str:
-    """``goal 2 of 3`` (``index`` from 0), as :func:`plan_tour` names a goal; ``goal`` alone."""
-    return f"goal {index + 1} of {count}" if count > 1 else "goal"
-
-
 def _goal_reason(skipped: UnreachableGoal, count: int) -> str:
-    name = _goal_name(skipped.goal_index, count)
+    name = goal_name(skipped.goal_index, count)
     return skipped.reason if skipped.reason.startswith(name) else f"{name}: {skipped.reason}"
 
 
 def _explain_goal(error: NoRouteError, goals: Sequence[PlacedGoal]) -> NoRouteError:
     """``error`` saying where the goal it names came from (a --visit file's line, an option)."""
-    match = re.match(r"goal (\d+) of (\d+)\b", error.reason)
-    if match is None or int(match[2]) != len(goals) or not 1 <= int(match[1]) <= len(goals):
+    index = error.goal_index
+    if index is None or not 0 <= index < len(goals):
         return error
-    source = goals[int(match[1]) - 1].source
+    source = goals[index].source
     if source.startswith("--goal"):
         return error  # its number says which option it is
-    return NoRouteError(f"{error.reason} (goal {match[1]} is {source})",
-                        obstacle_id=error.obstacle_id)
+    return NoRouteError(f"{error.reason} (goal {index + 1} is {source})",
+                        obstacle_id=error.obstacle_id, goal_index=index)
 
 
 def _corners(route: Route) -> int:
@@ -252,7 +247,7 @@ def leg_lines(tour: Tour, goals: Sequence[PlacedGoal]) -> list[str]:
             head += "back to the start"
         else:
             x, y = leg.goal
-            head += (f"{_goal_name(leg.goal_index, count)} at {short_number(x)}, "
+            head += (f"{goal_name(leg.goal_index, count)} at {short_number(x)}, "
                      f"{short_number(y)} ({goals[leg.goal_index].source})")
         lines.append(f"{head}, {format_number(leg.length_m)} m, "
                      f"{_plural(_corners(leg.route), 'corner')}{_fallback_note(leg.route)}")
@@ -283,7 +278,8 @@ def explain_no_route(error: NoRouteError, map_: Map) -> NoRouteError:
         if source and not source.startswith("--") and name in error.reason]
     if not said:
         return error
-    return NoRouteError(f"{error.reason} ({'; '.join(said)})", obstacle_id=error.obstacle_id)
+    return NoRouteError(f"{error.reason} ({'; '.join(said)})", obstacle_id=error.obstacle_id,
+                        goal_index=error.goal_index)
 
 
 def _latlon_of(map_: Map, points: list[Point]) -> list[tuple[float, float]] | None:

@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 
@@ -31,7 +32,9 @@ from rover_nfs.planning.route import Route, TourTrace
 from rover_nfs.planning.scene import PreparedMap, prepare
 from rover_nfs.text import short_number
 
-__all__ = ["ORDERS", "Leg", "Tour", "UnreachableGoal", "plan_tour"]
+__all__ = ["ORDERS", "Leg", "Tour", "UnreachableGoal", "goal_name", "plan_tour"]
+
+T = TypeVar("T")
 
 #: The visiting orders :func:`plan_tour` offers.
 ORDERS = ("given", "shortest")
@@ -109,6 +112,12 @@ class Tour:
             out.append(at)
         return tuple(out)
 
+    def per_leg(self, by_goal: Sequence[T], back: T) -> list[T]:
+        """One value for each leg: ``by_goal[i]`` for the leg to goal ``i`` (as given),
+        ``back`` for the way back (a leg's speed or hold, from those of the goals)."""
+        return [back if leg.goal_index is None else by_goal[leg.goal_index]
+                for leg in self.legs]
+
     @property
     def warnings(self) -> tuple[str, ...]:
         seen: dict[str, None] = {}
@@ -139,7 +148,8 @@ class Tour:
         }
 
 
-def _goal_name(index: int, count: int) -> str:
+def goal_name(index: int, count: int) -> str:
+    """``goal 2 of 3`` (``index`` from 0), as errors and warnings name a goal; ``goal`` alone."""
     return f"goal {index + 1} of {count}" if count > 1 else "goal"
 
 
@@ -171,6 +181,7 @@ def plan_tour(
     clearance_m: float | None = None,
     order: str = "given",
     return_to_start: bool = False,
+    return_to: Sequence[float] | None = None,
     skip_unreachable: bool = False,
     fallback: bool = True,
 ) -> Tour:
@@ -182,7 +193,9 @@ def plan_tour(
     :func:`~rover_nfs.planning.leg_lengths.leg_lengths` says; every order is considered up to
     :data:`~rover_nfs.planning.order.EXACT_MAX_GOALS` goals), then plans the legs in that
     order as ``"given"`` does.
-    ``planner``, ``clearance_m`` and ``fallback`` are :func:`~rover_nfs.planning.plan`'s.
+    With ``return_to_start`` the last leg comes back to the start, or to ``return_to`` when it
+    is given (the start of an earlier tour this one resumes; the order then leaves the end
+    free). ``planner``, ``clearance_m`` and ``fallback`` are :func:`~rover_nfs.planning.plan`'s.
 
     Raises
     ------
@@ -214,18 +227,21 @@ def plan_tour(
     reachable: list[int] = []
     for i, point in enumerate(targets):
         try:
-            prepared.check_endpoint(_goal_name(i, count), point)
+            prepared.check_endpoint(goal_name(i, count), point)
         except NoRouteError as error:
             if not skip_unreachable:
-                raise
+                raise NoRouteError(error.reason, obstacle_id=error.obstacle_id,
+                                   goal_index=i) from None
             skipped.append(UnreachableGoal(i, point, error.reason))
             continue
         reachable.append(i)
 
+    back_to = None if not return_to_start else begin if return_to is None else point_or_map(
+        return_to, "return_to", None)
     visiting = list(reachable)
     if order == "shortest" and len(visiting) > 1:
         visiting = _shortest_visits(prepared, begin, [targets[i] for i in visiting], visiting,
-                                    returns=return_to_start)
+                                    returns=back_to == begin)
 
     legs: list[Leg] = []
     here = begin
@@ -236,9 +252,9 @@ def plan_tour(
         except NoRouteError as error:
             if not skip_unreachable:
                 raise NoRouteError(
-                    f"{_goal_name(i, count)} at ({short_number(targets[i][0])}, "
+                    f"{goal_name(i, count)} at ({short_number(targets[i][0])}, "
                     f"{short_number(targets[i][1])}) cannot be reached: {error.reason}",
-                    obstacle_id=error.obstacle_id) from None
+                    obstacle_id=error.obstacle_id, goal_index=i) from None
             skipped.append(UnreachableGoal(i, targets[i], f"cannot be reached: {error.reason}"))
             continue
         legs.append(Leg(i, route))
@@ -246,12 +262,14 @@ def plan_tour(
     if not legs:
         raise NoRouteError("no goal can be reached: " + "; ".join(
             s.describe(count) for s in skipped))
-    if return_to_start:
+    if back_to is not None:
         try:
-            back = plan(prepared, here, begin, planner=chosen, clearance_m=clearance_m,
+            back = plan(prepared, here, back_to, planner=chosen, clearance_m=clearance_m,
                         fallback=fallback)
         except NoRouteError as error:
-            raise NoRouteError(f"the way back to the start cannot be planned: {error.reason}",
+            where = "the start" if back_to == begin else (
+                f"({short_number(back_to[0])}, {short_number(back_to[1])})")
+            raise NoRouteError(f"the way back to {where} cannot be planned: {error.reason}",
                                obstacle_id=error.obstacle_id) from None
         legs.append(Leg(None, back))
     skipped.sort(key=lambda s: s.goal_index)

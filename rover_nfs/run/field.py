@@ -62,11 +62,10 @@ from rover_nfs.planning import (
     PreparedMap,
     Route,
     check_clearance_m,
-    plan,
     prepare,
 )
 from rover_nfs.planning.route import TourTrace
-from rover_nfs.planning.tour import Leg, Tour, plan_tour
+from rover_nfs.planning.tour import Tour, plan_tour
 from rover_nfs.protocol.commands import RoverMode
 from rover_nfs.protocol.exchanges import ModeChange
 from rover_nfs.protocol.identity import DEFAULT_SOURCE_COMPONENT, DEFAULT_SOURCE_SYSTEM
@@ -360,13 +359,9 @@ class FieldRun:
             raise InputError(f"needs one speed (or None) per goal, {len(targets)}",
                              field="leg_speeds_m_s", value=len(leg_speeds_m_s))
         begin, prepared = self._planning_start(start)
-        back_to = None if return_to is None or not return_to_start else (
-            float(return_to[0]), float(return_to[1]))
         tour = plan_tour(prepared, begin, targets, planner=self.planner, order=order,
-                         return_to_start=return_to_start and back_to is None,
+                         return_to_start=return_to_start, return_to=return_to,
                          skip_unreachable=skip_unreachable)
-        if back_to is not None:
-            tour = self._way_back(tour, back_to)
         self.tour = tour
         self.through = self.through_source = None
         self.hold_s = hold_s
@@ -376,13 +371,10 @@ class FieldRun:
         self.route = tour.legs[0].route if len(tour.legs) == 1 else tour.route
         self.warnings.extend(self.route.warnings)
         self.warnings.extend(skip.describe(len(tour.goals)) for skip in tour.skipped)
-        speeds = None
-        if leg_speeds_m_s is not None:
-            speeds = [leg_speeds_m_s[i] for i in tour.order] + ([None] if tour.returns else [])
+        speeds = None if leg_speeds_m_s is None else tour.per_leg(leg_speeds_m_s, None)
         self.mission = self.link.mission_for_vehicle(route_to_mission(
             self.route, self.frame, home_seq0=True, alt_m=self.alt_m, speed_m_s=self.speed_m_s,
-            goal_hold_s=[hold_s if leg.goal_index is not None else 0 for leg in tour.legs],
-            leg_speeds_m_s=speeds))
+            goal_hold_s=tour.per_leg([hold_s] * len(tour.goals), 0), leg_speeds_m_s=speeds))
         self.mission_route = MissionRoute.from_mission(
             self.mission, self.frame, begin, goals_at=self.route.goals_at,
             goal_count=len(tour.order))
@@ -471,17 +463,6 @@ class FieldRun:
         begin = (float(start[0]), float(start[1]))
         check_start_near_vehicle(begin, here, tolerance_m=self.run_config.start_tolerance_m)
         return begin, prepared
-
-    def _way_back(self, tour: Tour, back_to: Point) -> Tour:
-        """``tour`` with a last leg from its last goal to ``back_to``."""
-        assert self.prepared is not None
-        try:
-            back = plan(self.prepared, tour.legs[-1].goal, back_to, planner=self.planner)
-        except NoRouteError as error:
-            raise NoRouteError(f"the way back to ({short_number(back_to[0])}, "
-                               f"{short_number(back_to[1])}) cannot be planned: {error.reason}",
-                               obstacle_id=error.obstacle_id) from None
-        return replace(tour, legs=(*tour.legs, Leg(None, back)), returns=True)
 
     # -- the vehicle's own safety state --------------------------------------------------------
 
