@@ -372,8 +372,7 @@ def _check_resume_alone(args: argparse.Namespace) -> None:
     given = [name for name, asked in (
         ("--goal/--goal-latlon", bool(args.goals)), ("--return", args.return_to_start),
         ("--hold", args.hold != 0), ("--skip-unreachable", args.skip_unreachable),
-        ("--visit", bool(getattr(args, "visit", None))),
-        ("--order", getattr(args, "order", "given") not in (None, "given"))) if asked]
+        ("--visit", bool(args.visit)), ("--order", args.order != "given")) if asked]
     if given:
         raise InputError(f"--resume continues the goals, order, hold and way back of the run "
                          f"it resumes: drop {', '.join(given)}", field="--resume",
@@ -482,7 +481,7 @@ def _plan_upload_follow(run: FieldRun, args: argparse.Namespace, record: RunReco
                         return_to: tuple[float, float] | None,
                         through: Plan | None = None) -> RunResult:
     quiet = getattr(args, "quiet", False)
-    allowance = run.corner_allowance(wp_radius_m=args.wp_radius)
+    run.corner_allowance(wp_radius_m=args.wp_radius)
     if through is not None:
         with mission_file_named(args.through):
             run.plan_through(through.mission, start=start)
@@ -504,8 +503,7 @@ def _plan_upload_follow(run: FieldRun, args: argparse.Namespace, record: RunReco
         print(f"vehicle at {fix.describe()}, "
               f"{describe_xy(route.points[0])} m on the map")
     waypoints = len(route.points) - 1
-    planned = (f"planned with {run.planning_clearance_m:g} m = clearance {run.clearance_m:g} m "
-               f"+ WP_RADIUS {allowance.wp_radius_m:g} m")
+    planned = _planned_with(run)
     legs = run.tour.legs if run.tour is not None else ()
     goals = len(run.tour.order) if run.tour is not None else 1
     hold = (f", holding {run.hold_s} s at {'each' if goals > 1 else 'the'} goal"
@@ -545,14 +543,20 @@ def _plan_upload_follow(run: FieldRun, args: argparse.Namespace, record: RunReco
     return result
 
 
+def _planned_with(run: FieldRun) -> str:
+    """``planned with 3 m = clearance 1 m + WP_RADIUS 2 m``: the planning clearance."""
+    assert run.allowance is not None  # read before planning
+    return (f"planned with {run.planning_clearance_m:g} m = clearance {run.clearance_m:g} m "
+            f"+ WP_RADIUS {run.allowance.wp_radius_m:g} m")
+
+
 def _through_lines(run: FieldRun) -> list[str]:
     """What ``--through`` made: the mission, its goals and what it drives, then the summary of
     what was inserted where."""
     result, route, goals = run.through, run.route, run.mission_route
     assert result is not None and route is not None and goals is not None
     loops = " with each DO_JUMP taken once (its repeats on top)" if goals.loops else ""
-    planned = (f"planned with {run.planning_clearance_m:g} m = clearance {run.clearance_m:g} m "
-               f"+ WP_RADIUS {run.acceptance_radius_m:g} m")
+    planned = _planned_with(run)
     return [f"route: {len(result.new_seq)} mission items, {goals.goal_count} goal"
             f"{'s' if goals.goal_count != 1 else ''}, {route.length_m:.1f} m driven"
             f"{loops} ({result.planner}), {planned}", *result.summary_lines()]
