@@ -48,7 +48,8 @@ def pytest_xdist_make_scheduler(config: pytest.Config, log: Any) -> Any:
 #: end while the others have nothing to do (the measured durations of a suite run).
 SLOW_MODULES = ("test_serial_run", "test_run_e2e", "test_run_ends", "test_examples",
                 "test_upload_benchmark_smoke", "test_run_field_trust", "test_link_forward",
-                "test_run_through", "test_serial_link", "test_run_safety_e2e")
+                "test_run_through", "test_serial_link", "test_run_safety_e2e",
+                "test_cli_options_demo")
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:

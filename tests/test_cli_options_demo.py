@@ -107,7 +107,9 @@ def test_a_ground_station_on_the_listen_port_watches_the_demo(tmp_path: Path) ->
     watcher = threading.Thread(target=ground_station, daemon=True)
     watcher.start()
     try:
-        code, out, err = run_main(["demo", "--map", "paper", "--speedup", "100", "--quiet",
+        # At 30x the demo lasts a few seconds: a watcher starved by a busy machine still
+        # connects while it drives (at 100x it could end before the watcher had its turn).
+        code, out, err = run_main(["demo", "--map", "paper", "--speedup", "30", "--quiet",
                                    "--out", str(tmp_path / "records"),
                                    "--listen", f"tcp:127.0.0.1:{port}"])
     finally:
