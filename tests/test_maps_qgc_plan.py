@@ -484,3 +484,24 @@ def test_home_written_lon_lat_is_said_to_look_swapped() -> None:
     err = bad(plan([BOX], home=[HOME.lon_deg, HOME.lat_deg, 0.0]))
     assert err.field == "mission.plannedHomePosition[0]"
     assert "of the planned home looks written [lon, lat]" in err.reason
+
+
+def test_circles_are_kept_as_circles_and_written_back_as_circles() -> None:
+    m = parse_qgc_plan(plan(circles=[circle_zone(True, (0.0, 0.0), 90.0),
+                                     circle_zone(False, (30.0, -20.0), 12.5)]))
+    assert m.boundary_circle is not None
+    assert m.boundary_circle.center == pytest.approx((0.0, 0.0), abs=1e-6)
+    assert m.boundary_circle.radius_m == 90.0
+    (pole,) = m.obstacles
+    assert pole.circle is not None and pole.circle.radius_m == 12.5
+    assert pole.circle.center == pytest.approx((30.0, -20.0), abs=1e-6)
+    written = dump_qgc_plan_geofence(m)["geoFence"]
+    assert written["polygons"] == []
+    assert [(c["inclusion"], c["circle"]["radius"]) for c in written["circles"]] == [
+        (True, 90.0), (False, 12.5)]
+    again = parse_qgc_plan(dump_qgc_plan_geofence(m))
+    assert again.boundary_circle is not None and again.boundary_circle.radius_m == 90.0
+    assert again.boundary_circle.center == pytest.approx(m.boundary_circle.center, abs=1e-6)
+    assert again.obstacles[0].circle is not None
+    assert again.obstacles[0].circle.center == pytest.approx(pole.circle.center, abs=1e-6)
+    assert again.obstacles[0].polygon.equals_exact(pole.polygon, 1e-6)

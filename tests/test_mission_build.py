@@ -174,3 +174,23 @@ def test_rally_round_trip() -> None:
     assert mission.mission_type == MissionType.RALLY
     assert [i.command for i in mission.items] == [Command.NAV_RALLY_POINT] * 2
     assert Rally.from_mission(mission) == rally
+
+
+def test_circles_of_the_map_are_fence_circles_an_obstacle_one_grown_by_the_clearance() -> None:
+    from rover_nfs.maps.model import Circle, Obstacle
+    field = Map.create([Obstacle.of_circle("pole", Circle((20.0, 5.0), 3.0))],
+                       boundary_circle=Circle((0.0, 0.0), 80.0))
+    fence = map_to_fence(field, clearance_m=1.5, frame=FRAME)
+    assert fence.polygons == ()
+    inclusion, pole = fence.circles
+    assert inclusion.inclusion and inclusion.radius_m == 80.0
+    assert not pole.inclusion and pole.name == "pole"
+    assert pole.radius_m == pytest.approx(3.0 + 1.5, abs=0.03) and pole.radius_m > 4.5
+    x, y = FRAME.to_local(*pole.center)
+    assert math.dist((float(x), float(y)), (20.0, 5.0)) < 0.01
+    # The circumscribed polygon grown as a polygon's fence is (the clearance and the 2 cm
+    # rounding margin) holds the fence circle: the circle is no wider than a polygon fence.
+    grown = field.obstacles[0].polygon.buffer(1.52 + 1e-6, join_style="mitre")
+    assert grown.contains(Polygon(np.column_stack([
+        20.0 + pole.radius_m * np.cos(np.linspace(0, 2 * math.pi, 90)),
+        5.0 + pole.radius_m * np.sin(np.linspace(0, 2 * math.pi, 90))])))

@@ -29,7 +29,8 @@ from rover_nfs.geodesy import GeoOrigin
 from rover_nfs.geometry.polygons import convex_turn
 from rover_nfs.text import short_number
 
-__all__ = ["MAX_EXTENT_M", "Map", "Obstacle", "Point", "make_polygon", "make_polygons_or_none"]
+__all__ = ["CIRCLE_POLYGON_SIDES", "MAX_EXTENT_M", "Circle", "Map", "Obstacle", "Point",
+           "circle_polygon", "make_polygon", "make_polygons_or_none"]
 
 Point = tuple[float, float]
 
@@ -144,12 +145,98 @@ def make_polygons_or_none(point_lists: Sequence[object], *,
     return list(polygons)
 
 
+CIRCLE_POLYGON_SIDES = 16
+"""Sides of the regular polygon that stands for a circle: the circumscribed 16-gon is at most
+2 % wider than its circle, and 16 vertices keep the visibility graph small."""
+
+
+def circle_polygon(
+    center: Point, radius_m: float, *, sides: int = CIRCLE_POLYGON_SIDES, circumscribe: bool
+) -> list[Point]:
+    """A regular polygon (counter-clockwise) standing for a circle in local metres.
+
+    Parameters
+    ----------
+    center
+        The circle's centre ``(x_east_m, y_north_m)``.
+    radius_m
+        The circle's radius.
+    sides
+        Number of sides, at least 3.
+    circumscribe
+        True: the polygon contains the circle (its edges are tangent to it; vertices at
+        ``radius_m / cos(pi / sides)``), for zones to keep out of. False: the polygon is
+        inscribed (vertices on the circle), for zones to stay inside.
+
+    >>> square = circle_polygon((0.0, 0.0), 1.0, sides=4, circumscribe=True)
+    >>> [tuple(round(c, 9) for c in p) for p in square]
+    [(1.0, -1.0), (1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0)]
+    """
+    if sides < 3:
+        raise ValueError(f"a circle polygon needs at least 3 sides, got {sides}")
+    step_rad = 2.0 * math.pi / sides
+    vertex_radius_m = radius_m / math.cos(step_rad / 2.0) if circumscribe else radius_m
+    cx, cy = center
+    # Vertices half a step off the x axis, so that a square comes out axis-aligned.
+    return [
+        (cx + vertex_radius_m * math.cos((k - 0.5) * step_rad),
+         cy + vertex_radius_m * math.sin((k - 0.5) * step_rad))
+        for k in range(sides)
+    ]
+
+
+@dataclass(frozen=True)
+class Circle:
+    """A circle in local metres: a fence's circle zone kept as what it is.
+
+    A map keeps a circle beside the polygon that stands for it (see :class:`Obstacle` and
+    :attr:`Map.boundary_circle`), so that a fence written from the map has a circle item and
+    a check can measure to the true circle.
+    """
+
+    center: Point
+    radius_m: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "center", _check_point(self.center, "circle.center"))
+        radius = self.radius_m
+        if (not isinstance(radius, (int, float)) or isinstance(radius, bool)
+                or not math.isfinite(radius) or not 0.0 < radius <= MAX_EXTENT_M):
+            raise MapError("a circle's radius must be a number of metres > 0",
+                           field="circle.radius_m", value=radius)
+        object.__setattr__(self, "radius_m", float(radius))
+
+    def polygon(self, *, circumscribe: bool, sides: int = CIRCLE_POLYGON_SIDES) -> Polygon:
+        """The regular polygon around (``circumscribe``) or inside the circle, valid and
+        counter-clockwise (:func:`circle_polygon`)."""
+        return Polygon(circle_polygon(self.center, self.radius_m, sides=sides,
+                                      circumscribe=circumscribe))
+
+
 @dataclass(frozen=True)
 class Obstacle:
-    """One static obstacle: a simple polygon in local metres, with a user-facing id."""
+    """One static obstacle: a simple polygon in local metres, with a user-facing id.
+
+    An obstacle that is a circle (a fence's exclusion circle) has ``circle`` set, and its
+    ``polygon`` is a polygon around the circle (circumscribed: every point of the circle is in
+    it), which is what the planners avoid, so a route kept clear of the polygon is as clear of
+    the true circle. :meth:`of_circle` builds one.
+    """
 
     id: str
     polygon: Polygon
+    circle: Circle | None = None
+
+    @classmethod
+    def of_circle(cls, obstacle_id: str, circle: Circle, *,
+                  sides: int = CIRCLE_POLYGON_SIDES) -> Obstacle:
+        """An obstacle that is ``circle``, planned around as its circumscribed ``sides``-gon.
+
+        >>> o = Obstacle.of_circle("pole", Circle((0.0, 0.0), 1.0), sides=4)
+        >>> round(o.polygon.area, 9), o.circle.radius_m
+        (4.0, 1.0)
+        """
+        return cls(obstacle_id, circle.polygon(circumscribe=True, sides=sides), circle)
 
     @property
     def is_convex(self) -> bool:
@@ -162,7 +249,9 @@ class Obstacle:
 class Map:
     """A field: optional boundary, obstacles, optional start/goal and geographic origin.
 
-    ``boundary`` is the polygon the rover must stay inside (``None``: unbounded).
+    ``boundary`` is the polygon the rover must stay inside (``None``: unbounded). When the
+    boundary is a circle (a fence's inclusion circle), ``boundary_circle`` is that circle and
+    ``boundary`` a polygon inscribed in it (all of it inside the circle).
     ``origin`` ties local (0, 0) to WGS84; maps read from geographic formats always have one.
     Obstacle ids are unique; :meth:`create` checks that and the geometry.
 
@@ -176,6 +265,7 @@ class Map:
     start: Point | None = None
     goal: Point | None = None
     origin: GeoOrigin | None = None
+    boundary_circle: Circle | None = None
     name: str | None = field(default=None, compare=False)
     origin_source: str | None = field(default=None, compare=False)
     start_source: str | None = field(default=None, compare=False)
@@ -191,6 +281,7 @@ class Map:
         start: Point | None = None,
         goal: Point | None = None,
         origin: GeoOrigin | None = None,
+        boundary_circle: Circle | None = None,
         name: str | None = None,
         origin_source: str | None = None,
         start_source: str | None = None,
@@ -225,6 +316,13 @@ class Map:
             seen[obs.id] = i
         if boundary is not None and not isinstance(boundary, Polygon):
             boundary = make_polygon(list(boundary), "boundary")
+        if boundary_circle is not None:
+            if boundary is None:
+                boundary = boundary_circle.polygon(circumscribe=False)
+            elif not boundary_circle.polygon(circumscribe=True, sides=64).buffer(
+                    1e-6).contains(boundary):
+                raise MapError("the boundary polygon must lie inside its circle",
+                               field="boundary")
         checked_start = _check_point(start, "start") if start is not None else None
         checked_goal = _check_point(goal, "goal") if goal is not None else None
         return cls(
@@ -233,6 +331,7 @@ class Map:
             start=checked_start,
             goal=checked_goal,
             origin=origin,
+            boundary_circle=boundary_circle,
             name=name,
             origin_source=origin_source if origin is not None else None,
             start_source=start_source if checked_start is not None else None,

@@ -40,11 +40,13 @@ is mentioned in the map's ``notes``.
 How fences become a map, conservatively (the route may only lose room, never gain it):
 
 * an exclusion polygon becomes an obstacle ``exclusion-polygon-N``;
-* an exclusion circle becomes an obstacle ``exclusion-circle-N``: a regular polygon
-  *circumscribing* the circle (its edges touch the circle from outside), so all of the
-  circle is kept out;
-* the inclusion zone (polygon, or circle turned into an *inscribed* regular polygon, which
-  lies inside the circle) becomes the boundary. More than one inclusion zone is an error:
+* an exclusion circle becomes an obstacle ``exclusion-circle-N`` that keeps the circle
+  (:attr:`Obstacle.circle <rover_nfs.maps.model.Obstacle.circle>`) and is planned around as
+  a regular polygon *circumscribing* it (its edges touch the circle from outside), so all of
+  the circle is kept out;
+* the inclusion zone (polygon, or circle kept as the map's ``boundary_circle`` and planned
+  within as an *inscribed* regular polygon, which lies inside the circle) becomes the
+  boundary. More than one inclusion zone is an error:
   ArduPilot keeps the vehicle inside all of them, and a map has one boundary; merge them.
 
 N counts exclusion polygons (or circles) from 1 in file order. Circles get
@@ -63,7 +65,6 @@ No I/O here; :mod:`rover_nfs.maps.io` reads and writes the files.
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 from shapely.geometry import Polygon
@@ -89,7 +90,15 @@ from rover_nfs.maps.local_json import (
     json_type_name,
     polygon_points,
 )
-from rover_nfs.maps.model import Map, Obstacle, Point, make_polygon
+from rover_nfs.maps.model import (
+    CIRCLE_POLYGON_SIDES,
+    Circle,
+    Map,
+    Obstacle,
+    Point,
+    circle_polygon,
+    make_polygon,
+)
 
 __all__ = [
     "CIRCLE_POLYGON_SIDES",
@@ -98,10 +107,6 @@ __all__ = [
     "dump_qgc_plan_geofence",
     "parse_qgc_plan",
 ]
-
-CIRCLE_POLYGON_SIDES = 16
-"""Sides of the regular polygon that stands for a fence circle: the circumscribed 16-gon is at
-most 2 % wider than its circle, and 16 vertices keep the visibility graph small."""
 
 #: MAV_CMD navigation commands whose ``params[4]`` and ``params[5]`` are a latitude and a
 #: longitude: the mission items that can be a route's goal.
@@ -124,41 +129,6 @@ _GLOBAL_FRAMES = frozenset({0, 3, 5, 6, 10, 11})
 # ArduPilot (MAV_AUTOPILOT_ARDUPILOTMEGA) ground rover (MAV_TYPE_GROUND_ROVER).
 _MAV_AUTOPILOT_ARDUPILOTMEGA = 3
 _MAV_TYPE_GROUND_ROVER = 10
-
-
-def circle_polygon(
-    center: Point, radius_m: float, *, sides: int = CIRCLE_POLYGON_SIDES, circumscribe: bool
-) -> list[Point]:
-    """A regular polygon (counter-clockwise) standing for a circle in local metres.
-
-    Parameters
-    ----------
-    center
-        The circle's centre ``(x_east_m, y_north_m)``.
-    radius_m
-        The circle's radius.
-    sides
-        Number of sides, at least 3.
-    circumscribe
-        True: the polygon contains the circle (its edges are tangent to it; vertices at
-        ``radius_m / cos(pi / sides)``), for zones to keep out of. False: the polygon is
-        inscribed (vertices on the circle), for zones to stay inside.
-
-    >>> square = circle_polygon((0.0, 0.0), 1.0, sides=4, circumscribe=True)
-    >>> [tuple(round(c, 9) for c in p) for p in square]
-    [(1.0, -1.0), (1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0)]
-    """
-    if sides < 3:
-        raise ValueError(f"a circle polygon needs at least 3 sides, got {sides}")
-    step_rad = 2.0 * math.pi / sides
-    vertex_radius_m = radius_m / math.cos(step_rad / 2.0) if circumscribe else radius_m
-    cx, cy = center
-    # Vertices half a step off the x axis, so that a square comes out axis-aligned.
-    return [
-        (cx + vertex_radius_m * math.cos((k - 0.5) * step_rad),
-         cy + vertex_radius_m * math.sin((k - 0.5) * step_rad))
-        for k in range(sides)
-    ]
 
 
 class _Zone:
@@ -354,25 +324,31 @@ def _parse(data: object, circle_sides: int) -> Map:
             field=inclusions[1].path)
 
     boundary: Polygon | None = None
+    boundary_circle: Circle | None = None
     obstacles: list[Obstacle] = []
     counts = {"polygon": 0, "circle": 0}
     for zone in zones:
         points = to_local_points(frame, zone.positions, zone.paths, origin_note=origin_note,
                                  lat_first=True)
         if zone.radius_m is not None:
-            kind = "circle"
-            # Keep out of all of an exclusion circle; stay within an inclusion circle.
-            points = circle_polygon(points[0], zone.radius_m, sides=circle_sides,
-                                    circumscribe=not zone.inclusion)
-        else:
-            kind = "polygon"
-            check_not_collinear(zone.positions, zone.path)
+            circle = Circle(points[0], zone.radius_m)
+            if zone.inclusion:
+                # Stay within the inscribed polygon: all of it lies inside the circle.
+                boundary_circle = circle
+                boundary = circle.polygon(circumscribe=False, sides=circle_sides)
+            else:
+                # Keep out of the circumscribed polygon: all of the circle lies inside it.
+                counts["circle"] += 1
+                obstacles.append(Obstacle.of_circle(f"exclusion-circle-{counts['circle']}",
+                                                    circle, sides=circle_sides))
+            continue
+        check_not_collinear(zone.positions, zone.path)
         polygon = make_polygon(points, zone.path)
         if zone.inclusion:
             boundary = polygon
         else:
-            counts[kind] += 1
-            obstacles.append(Obstacle(f"exclusion-{kind}-{counts[kind]}", polygon))
+            counts["polygon"] += 1
+            obstacles.append(Obstacle(f"exclusion-polygon-{counts['polygon']}", polygon))
 
     # Home is the origin when there is one, so the start is local (0, 0) exactly.
     start = (0.0, 0.0) if home is not None else None
@@ -386,8 +362,8 @@ def _parse(data: object, circle_sides: int) -> Map:
                        "does not visit the others; --visit with this file visits them all"
                        if goal.count > 1
                        else f"{item_path}, the mission's waypoint")
-    return Map.create(obstacles, boundary=boundary, origin=origin, start=start, goal=goal_point,
-                      origin_source=origin_source,
+    return Map.create(obstacles, boundary=boundary, boundary_circle=boundary_circle,
+                      origin=origin, start=start, goal=goal_point, origin_source=origin_source,
                       start_source="mission.plannedHomePosition" if start is not None else None,
                       goal_source=goal_source, notes=notes)
 
@@ -404,11 +380,18 @@ def _fence_polygon(frame: LocalFrame, polygon: Polygon, path: str, inclusion: bo
     }
 
 
+def _fence_circle(frame: LocalFrame, circle: Circle, inclusion: bool) -> dict[str, Any]:
+    ((lat_deg, lon_deg),) = from_local_points(frame, [circle.center])
+    return {"circle": {"center": [lat_deg, lon_deg], "radius": circle.radius_m},
+            "inclusion": inclusion, "version": 1}
+
+
 def dump_qgc_plan_geofence(map: Map) -> dict[str, Any]:
     """``map`` as a whole JSON-ready ``.plan``: an empty mission plus the map as a geofence.
 
-    The boundary becomes the inclusion polygon and each obstacle an exclusion polygon; the
-    planned home position is the map origin. Start, goal and obstacle ids are not written.
+    The boundary becomes the inclusion polygon and each obstacle an exclusion polygon (a
+    circle, boundary or obstacle, a circle zone); the planned home position is the map
+    origin. Start, goal and obstacle ids are not written.
 
     Raises
     ------
@@ -419,17 +402,22 @@ def dump_qgc_plan_geofence(map: Map) -> dict[str, Any]:
         raise MapError("a map without an origin cannot be written as a .plan "
                        "(set origin to the geographic point of local (0, 0))", field="origin")
     frame = LocalFrame(map.origin)
-    polygons = []
-    if map.boundary is not None:
+    polygons: list[dict[str, Any]] = []
+    circles: list[dict[str, Any]] = []
+    if map.boundary_circle is not None:
+        circles.append(_fence_circle(frame, map.boundary_circle, inclusion=True))
+    elif map.boundary is not None:
         polygons.append(_fence_polygon(frame, map.boundary, "boundary", inclusion=True))
-    polygons.extend(
-        _fence_polygon(frame, obs.polygon, f"obstacles[{i}]", inclusion=False)
-        for i, obs in enumerate(map.obstacles)
-    )
+    for i, obs in enumerate(map.obstacles):
+        if obs.circle is not None:
+            circles.append(_fence_circle(frame, obs.circle, inclusion=False))
+        else:
+            polygons.append(_fence_polygon(frame, obs.polygon, f"obstacles[{i}]",
+                                           inclusion=False))
     o = map.origin
     return {
         "fileType": "Plan",
-        "geoFence": {"circles": [], "polygons": polygons, "version": 2},
+        "geoFence": {"circles": circles, "polygons": polygons, "version": 2},
         "groundStation": "QGroundControl",
         "mission": {
             "firmwareType": _MAV_AUTOPILOT_ARDUPILOTMEGA,

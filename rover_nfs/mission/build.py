@@ -23,9 +23,9 @@ import shapely
 from shapely.geometry import Polygon
 
 from rover_nfs.geodesy import LocalFrame
-from rover_nfs.maps.model import Map
+from rover_nfs.maps.model import Circle, Map
 from rover_nfs.mission.errors import FenceError, MissionError
-from rover_nfs.mission.fence import Fence, FencePolygon
+from rover_nfs.mission.fence import Fence, FenceCircle, FencePolygon
 from rover_nfs.mission.model import (
     Command,
     Frame,
@@ -187,6 +187,16 @@ def _back_to_local(vertices: tuple[tuple[float, float], ...], frame: LocalFrame)
     return Polygon(np.column_stack([xs, ys]))
 
 
+def _fence_circle(circle: Circle, frame: LocalFrame, *, inclusion: bool, name: str
+                  ) -> FenceCircle:
+    """``circle`` as a fence circle, its centre on the 1e-7° grid (the radius travels as a
+    float: ArduPilot stores it so)."""
+    lat, lon = frame.to_latlon(*circle.center)
+    return FenceCircle((e7_to_degrees(degrees_to_e7(float(lat))),
+                        e7_to_degrees(degrees_to_e7(float(lon)))),
+                       circle.radius_m, inclusion=inclusion, name=name)
+
+
 def map_to_fence(
     map: Map,
     *,
@@ -196,6 +206,9 @@ def map_to_fence(
     max_total_nodes: int = ARDUPILOT_OA_NODES_MAX,
 ) -> Fence:
     """The map's boundary as an inclusion polygon, each obstacle inflated as an exclusion polygon.
+
+    A circle stays a circle (boundary: an inclusion circle as it is; obstacle: an exclusion
+    circle, its radius grown by ``clearance_m``).
 
     An obstacle's fence is its convex hull grown by ``clearance_m`` with mitred corners
     (``mitre_limit=2``: a corner sharper than 60° is cut, adding one vertex), so it contains
@@ -208,10 +221,21 @@ def map_to_fence(
     """
     clearance = _check_number(clearance_m, "clearance_m")
     polygons: list[tuple[str, FencePolygon]] = []
-    if map.boundary is not None:
+    circles: list[FenceCircle] = []
+    if map.boundary_circle is not None:
+        circles.append(_fence_circle(map.boundary_circle, frame, inclusion=True,
+                                     name="boundary"))
+    elif map.boundary is not None:
         vertices = _to_fence_vertices(map.boundary, frame)
         polygons.append(("boundary", FencePolygon(vertices, inclusion=True, name="boundary")))
     for i, obstacle in enumerate(map.obstacles):
+        if obstacle.circle is not None:
+            # The true circle grown by the clearance: the planning polygon (the circumscribed
+            # polygon grown by the clearance) contains it, so a planned route never breaches.
+            grown = Circle(obstacle.circle.center,
+                           obstacle.circle.radius_m + clearance + _ROUNDING_MARGIN_M)
+            circles.append(_fence_circle(grown, frame, inclusion=False, name=obstacle.id))
+            continue
         inflated = obstacle.polygon.convex_hull.buffer(
             clearance + _ROUNDING_MARGIN_M, join_style="mitre", mitre_limit=2.0)
         vertices = _to_fence_vertices(inflated, frame)
@@ -229,7 +253,7 @@ def map_to_fence(
                 f"{max_points_per_polygon} per polygon (simplify the outline or use fewer, "
                 "larger obstacles)",
                 field=field_path, value=len(polygon.vertices))
-    fence = Fence(tuple(p for _, p in polygons))
+    fence = Fence(tuple(p for _, p in polygons), tuple(circles))
     nodes = fence.vertex_count + _OA_NODES_PER_EXCLUSION_CIRCLE * sum(
         1 for c in fence.circles if not c.inclusion)
     if nodes > max_total_nodes:
