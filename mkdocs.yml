@@ -45,6 +45,7 @@ nav:
       - run: commands/run.md
       - sitl: commands/sitl.md
       - ports: commands/ports.md
+      - map: commands/map.md
   - API reference:
       - rover_nfs: reference/index.md
       - rover_nfs.run: reference/run.md

@@ -26,7 +26,7 @@ from rover_nfs.interrupts import cause_of, stop_signals
 
 #: Subcommand modules, in the order ``--help`` lists them.
 SUBCOMMANDS = ("demo", "plan", "run", "sitl", "mission", "upload", "download", "clear",
-               "ports")
+               "ports", "map")
 
 
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:

@@ -40,8 +40,8 @@ from rover_nfs.maps.local_json import dump_local_json, parse_local_json
 from rover_nfs.maps.model import Map
 from rover_nfs.maps.qgc_plan import dump_qgc_plan_geofence, parse_qgc_plan
 
-__all__ = ["FORMATS", "MAX_MAP_FILE_BYTES", "check_save_order", "detect_format", "load_map",
-           "read_text_file", "save_map", "write_text_file"]
+__all__ = ["FORMATS", "MAX_MAP_FILE_BYTES", "check_save_order", "detect_format", "format_of_file",
+           "load_map", "read_text_file", "save_map", "write_text_file"]
 
 MAX_MAP_FILE_BYTES = 20 * 1024 * 1024
 """Largest map file read (bytes): far above any real field, small enough to parse quickly."""
@@ -268,6 +268,14 @@ def load_map(path: PathLike, *, format: str | None = None) -> Map:
             return _PARSERS[fmt](data, source=source)
         except MapError as err:
             raise err.with_source(source) from None
+
+
+def format_of_file(path: PathLike) -> str:
+    """The format :func:`load_map` reads file ``path`` as (for a file it can read; a file
+    it cannot read raises the same :class:`MapError` as :func:`load_map`)."""
+    source = str(path)
+    data = _decode_json(read_text_file(path), source)
+    return detect_format(data, path)
 
 
 @contextlib.contextmanager
