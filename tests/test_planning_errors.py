@@ -71,17 +71,19 @@ def test_nfs_takes_the_other_side_when_the_short_one_leaves_the_boundary() -> No
             assert route.trace.fallback is None
 
 
-def test_nfs_falls_back_to_exact_and_says_so() -> None:
-    # A U-shaped field: the straight leg leaves the boundary without any obstacle in the way,
-    # which NFS cannot resolve; the exact planner goes around the inner corner.
+def test_nfs_plans_in_a_u_shaped_field_with_its_pocket_as_an_obstacle() -> None:
+    # A U-shaped field: the straight leg leaves the boundary without any obstacle in the way.
+    # NFS plans within the hull, around the bay between the arms, to the exact route.
     u_field = Polygon([(0, 0), (30, 0), (30, 30), (20, 30), (20, 10), (10, 10), (10, 30), (0, 30)])
     field = Map.create([], boundary=u_field)
-    route = plan(field, (5, 25), (25, 25), planner="nfs")
-    assert route.trace.fallback == "exact"
-    assert "leaves the boundary" in (route.trace.fallback_reason or "")
-    assert_route_valid(field, route.points, 0.0)
-    exact = plan(field, (5, 25), (25, 25), planner="exact")
-    assert route.points == exact.points
+    for planner in ("nfs", "nfs-paper"):
+        route = plan(field, (5, 25), (25, 25), planner=planner)
+        assert route.trace.fallback is None
+        assert_route_valid(field, route.points, 1.0)
+        exact = plan(field, (5, 25), (25, 25), planner="exact")
+        assert route.length_m == pytest.approx(exact.length_m, abs=1e-5)
+        assert [c.kind.value for c in route.changes] == ["boundary-pockets"]
+        assert "NFS plans within its convex hull, with its 1 pocket" in route.warnings[0]
 
 
 def test_missing_start_is_a_map_error() -> None:

@@ -156,3 +156,52 @@ def test_nfs_met_limit_changes_what_is_collected_never_the_route(n_obstacles: in
                 assert limited.trace.steps == full.trace.steps
                 assert bool(limited.met_obstacles) == bool(full.met_obstacles)
                 assert limited.met_obstacles <= full.met_obstacles
+
+
+def notched_field(seed: int, n_obstacles: int) -> Map | None:
+    """A random field with three rectangular bays cut into its boundary from the sides (the
+    obstacles in or near them dropped), or ``None`` when the cuts split it."""
+    field = random_field(n_obstacles, seed=seed)
+    assert field.boundary is not None
+    x0, y0, x1, y1 = field.boundary.bounds
+    rng = np.random.default_rng(seed)
+    cut = field.boundary
+    for _ in range(3):
+        side = int(rng.integers(0, 4))
+        half_w = (x1 - x0) * float(rng.uniform(0.05, 0.125))
+        depth = (y1 - y0) * float(rng.uniform(0.2, 0.5))
+        c = float(rng.uniform(x0 + 2 * half_w, x1 - 2 * half_w))
+        cut = cut.difference([box(c - half_w, y0 - 1, c + half_w, y0 + depth),
+                              box(c - half_w, y1 - depth, c + half_w, y1 + 1),
+                              box(x0 - 1, c - half_w, x0 + depth, c + half_w),
+                              box(x1 - depth, c - half_w, x1 + 1, c + half_w)][side])
+    if not isinstance(cut, Polygon):
+        return None
+    inner = cut.buffer(-2.0)
+    return Map.create([o for o in field.obstacles if inner.contains(o.polygon)], boundary=cut)
+
+
+def test_nfs_plans_in_non_convex_fields_and_mostly_finds_the_exact_route() -> None:
+    """Bays in the boundary are pockets NFS goes around: it no longer gives up on them."""
+    routes = fallbacks = equal = 0
+    for seed in range(30):
+        field = notched_field(seed, 40)
+        if field is None:
+            continue
+        prepared = prepare(field, 1.0)
+        for start, goal in random_endpoints(field, 2, seed=seed, clearance_m=1.0):
+            try:
+                exact = plan(prepared, start, goal, planner="exact")
+            except NoRouteError:
+                continue
+            for planner in ("nfs", "nfs-paper"):
+                route = plan(prepared, start, goal, planner=planner)
+                assert_route_valid(field, route.points, 1.0)
+                assert route.length_m >= exact.length_m - CORNER_SLACK_M
+            routes += 1
+            fallbacks += route.trace.fallback is not None
+            equal += route.length_m <= exact.length_m * (1 + 1e-9)
+    # Before pockets, NFS gave up on most of these (24 of 38 in a run of 40 seeds).
+    assert routes >= 20
+    assert fallbacks <= 0.1 * routes
+    assert equal >= 0.8 * routes

@@ -26,6 +26,7 @@ class ChangeKind(enum.StrEnum):
     MERGED = "merged"  #: obstacles that touch or overlap after inflation, merged into one
     HULL = "hull"  #: a non-convex obstacle that NFS sees as its convex hull
     HULLS_MERGED = "hulls-merged"  #: convex hulls that overlap, one obstacle for NFS
+    POCKETS = "boundary-pockets"  #: a non-convex boundary that NFS sees as its hull and pockets
 
 
 @dataclass(frozen=True)
@@ -77,6 +78,8 @@ def summarise(changes: Sequence[MapChange], clearance_m: float) -> list[str]:
                 f"{groups} groups of obstacles touch or overlap after inflation by "
                 f"{short_number(clearance_m)} m ({members}; {_examples(of_kind)}): each group is "
                 "merged into one (the gaps between them are too narrow to drive)")
+        elif kind is ChangeKind.POCKETS:  # one boundary: never more than one change
+            lines.extend(c.message for c in of_kind)
         elif kind is ChangeKind.HULL:
             lines.append(
                 f"{groups} obstacles are not convex ({_examples(of_kind)}): NFS plans around "

@@ -604,9 +604,15 @@ class PreparedMap:
         hulls merged, can touch another.
         """
         clusters = self._exact_clusters
+        boundary, pockets = self._nfs_boundary
+        if pockets:
+            clusters = clusters + pockets
         if not clusters:
-            return Scene.build([], self.boundary)
-        xy, offsets = self._cluster_rings
+            return Scene.build([], boundary)
+        if pockets:
+            xy, offsets = rings_of([poly for _, poly in clusters], counter_clockwise=True)
+        else:
+            xy, offsets = self._cluster_rings
         n = len(clusters)
         counts = np.diff(offsets)
         single = np.fromiter((len(names) == 1 for names, _ in clusters), dtype=bool, count=n)
@@ -669,7 +675,39 @@ class PreparedMap:
             may_touch = np.asarray(grown, dtype=np.int64)
             rows[may_touch] = first_new + np.arange(len(grown))
             items = merged
-        return Scene.build(items, self.boundary, rings=take_rings(ring_xy, ring_offsets, rows))
+        return Scene.build(items, boundary, rings=take_rings(ring_xy, ring_offsets, rows))
+
+    @cached_property
+    def _nfs_boundary(self) -> tuple[Polygon | None,
+                                     list[tuple[tuple[str, ...], Polygon]]]:
+        """The boundary NFS plans within, and the obstacles that stand for the rest of it.
+
+        NFS goes around obstacles; a non-convex boundary has no obstacle to go around where a
+        straight leg leaves it (the search could only give up). So NFS plans within the
+        boundary's convex hull, with each pocket (a part of the hull outside the boundary:
+        the bays between its arms) as an obstacle: the same free space, in the terms NFS
+        works in. A pocket that is not convex is seen as its hull, as any obstacle is.
+        """
+        boundary = self.boundary
+        if boundary is None:
+            return None, []
+        hull = boundary.convex_hull
+        if hull.area - boundary.area <= 1e-12 * max(hull.area, 1.0):
+            return boundary, []
+        parts = shapely.get_parts(shapely.make_valid(hull.difference(boundary)))
+        pockets = [shapely.orient_polygons(part) for part in parts
+                   if isinstance(part, Polygon) and part.area > 1e-9 * hull.area]
+        if not pockets:
+            return boundary, []
+        items: list[tuple[tuple[str, ...], Polygon]] = [
+            ((f"boundary pocket {k}",), pocket) for k, pocket in enumerate(pockets, 1)]
+        self.changes.append(MapChange(
+            ChangeKind.POCKETS, tuple(names[0] for names, _ in items),
+            f"the boundary is not convex: NFS plans within its convex hull, with its "
+            f"{len(items)} pocket{'s' if len(items) != 1 else ''} (the bays outside the "
+            "boundary) as obstacles"))
+        hull_polygon = shapely.orient_polygons(Polygon(hull.exterior))
+        return hull_polygon, items
 
     @cached_property
     def _merged_tree(self) -> tuple[list[tuple[tuple[str, ...], Polygon]], STRtree | None]:
