@@ -19,7 +19,11 @@ start and goal. Clearance 1 m. Mixed-shape orchards: the 100×100 orchard (``--q
 30×30) with 3% and with half of its trees written as ``rectangle``s (a tree's centre, sides
 of its diameter and 0.7 of it, a random heading), the rest as polygons; their floor reads
 the same obstacles written as polygons (``floor.py`` reads polygons only), and the one-shot
-nfs of that polygon file is timed beside theirs.
+nfs of that polygon file is timed beside theirs. Formats: the same orchard written in each
+geographic map format (GeoJSON, a QGroundControl ``.plan`` geofence; placed at
+``FORMAT_ORIGIN``), planned one-shot from that file against the floor reading that file
+(``floor.py`` reads each format: decoding it and putting degrees into metres are work any
+reader of it must do).
 
 ``--peer`` adds extremitypathfinder at 400 random obstacles (``pip install -e '.[bench]'``,
 best in a venv of its own): its preparation plus query against this project's one-shot nfs
@@ -43,6 +47,7 @@ from __future__ import annotations
 
 import argparse
 import compileall
+import dataclasses
 import json
 import math
 import statistics
@@ -61,8 +66,9 @@ from machine import describe
 
 import rover_nfs
 from rover_nfs import plan, prepare
+from rover_nfs.geodesy import GeoOrigin
 from rover_nfs.maps.io import load_map, save_map
-from rover_nfs.maps.model import Map
+from rover_nfs.maps.model import Map, Point
 from rover_nfs.testing import orchard, random_field
 
 CLEARANCE_M = 1.0
@@ -86,11 +92,13 @@ DEFAULT_PLOT = Path(__file__).resolve().parent / "field_scale.png"
 @dataclass
 class Case:
     name: str
-    kind: str  # "orchard", "mixed" (an orchard with rectangles) or "random"
+    kind: str  # "orchard", "mixed" (an orchard with rectangles), "format" or "random"
     make: object  # () -> Map
     obstacles_wanted: int = 0
     #: The share of the trees written as rectangles (0: every obstacle a polygon).
     rectangles: float = 0.0
+    #: The map format the case is written in (``None``: local JSON), for kind "format".
+    fmt: str | None = None
     obstacles: int = 0
     load_s: float = 0.0
     prepare_nfs_s: float = 0.0
@@ -141,9 +149,19 @@ def run_child(args: list[str], limit_s: float | None = None) -> tuple[float, flo
     return wall_s, peak_kib / 1024.0, done.stdout
 
 
-def plan_args(path: str, planner: str) -> list[str]:
+def plan_args(path: str, planner: str, ends: tuple[Point, Point] | None = None) -> list[str]:
+    """``rover-nfs plan PATH --json`` (with ``--start`` and ``--goal`` when given: a .plan
+    geofence holds no goal)."""
+    given = [] if ends is None else [f"--start={ends[0][0]!r},{ends[0][1]!r}",
+                                     f"--goal={ends[1][0]!r},{ends[1][1]!r}"]
     return [sys.executable, "-m", "rover_nfs.cli.main", "plan", path, "--json",
-            "--clearance", str(CLEARANCE_M), "--planner", planner]
+            "--clearance", str(CLEARANCE_M), "--planner", planner, *given]
+
+
+#: Where a map in local metres is put on the Earth to be written in a geographic format.
+FORMAT_ORIGIN = GeoOrigin(-35.363261, 149.165230, 584.0)
+#: The file extension each map format is written with.
+FORMAT_EXTENSIONS = {"geojson": ".geojson", "qgc-plan": ".plan"}
 
 
 def check_route(case: Case, map_: Map, planner: str, points: list[list[float]]) -> None:
@@ -180,6 +198,14 @@ def measure(case: Case, folder: Path, with_exact: bool) -> None:
     path = str(folder / f"{case.name}.json")
     save_map(map_, path)
     floor_path = path
+    ends: tuple[Point, Point] | None = None
+    if case.fmt is not None:
+        # The same map in the case's format; the floor reads it as local JSON.
+        assert map_.start is not None and map_.goal is not None
+        ends = (map_.start, map_.goal)
+        path = str(folder / f"{case.name}{FORMAT_EXTENSIONS[case.fmt]}")
+        save_map(dataclasses.replace(map_, origin=FORMAT_ORIGIN), path, format=case.fmt)
+        floor_path = path  # the floor reads the same file (floor.py knows each format)
     if case.rectangles:
         floor_path = str(folder / f"{case.name}-polygons.json")
         write_rectangles(Path(path), case.rectangles, Path(floor_path))
@@ -194,7 +220,7 @@ def measure(case: Case, folder: Path, with_exact: bool) -> None:
         prepared = prepare(loaded, CLEARANCE_M)
         _ = prepared.nfs_scene
         t2 = time.perf_counter()
-        plan(prepared, planner="nfs")
+        plan(prepared, *(ends or ()), planner="nfs")
         steps.append((t1 - t0, t2 - t1, time.perf_counter() - t2))
     case.load_s, case.prepare_nfs_s, case.query_nfs_s = (
         statistics.median(column) for column in zip(*steps, strict=True))
@@ -203,7 +229,7 @@ def measure(case: Case, folder: Path, with_exact: bool) -> None:
         wall_s, peak_mb, _out = run_child(floor_args(floor_path))
         case.floor_s.append(wall_s)
         case.floor_mb = max(case.floor_mb, peak_mb)
-        wall_s, peak_mb, out = run_child(plan_args(path, "nfs"))
+        wall_s, peak_mb, out = run_child(plan_args(path, "nfs", ends))
         case.nfs_s.append(wall_s)
         case.nfs_mb = max(case.nfs_mb, peak_mb)
         if case.rectangles:
@@ -217,7 +243,7 @@ def measure(case: Case, folder: Path, with_exact: bool) -> None:
     # median then spans the exact runs too): one run alone moved by 1.4× with the machine.
     exact_runs: list[tuple[float, float]] = []
     for _ in range(EXACT_REPEATS):
-        wall_s, peak_mb, out = run_child(plan_args(path, "exact"), EXACT_LIMIT_S)
+        wall_s, peak_mb, out = run_child(plan_args(path, "exact", ends), EXACT_LIMIT_S)
         if not out:
             return  # stopped at the limit: no step-by-step timing either
         exact_runs.append((wall_s, peak_mb))
@@ -233,7 +259,7 @@ def measure(case: Case, folder: Path, with_exact: bool) -> None:
     _ = prepared.exact_scene
     case.prepare_exact_s = time.perf_counter() - t0
     t0 = time.perf_counter()
-    plan(prepared, planner="exact")
+    plan(prepared, *(ends or ()), planner="exact")
     case.query_exact_s = time.perf_counter() - t0
 
 
@@ -244,6 +270,9 @@ def cases(quick: bool) -> list[Case]:
     out += [Case(f"orchard-{mixed}x{mixed} {share:.0%} rectangles", "mixed",
                  lambda: orchard(mixed, mixed, seed=0), mixed * mixed, rectangles=share)
             for share in (0.03, 0.5)]
+    out += [Case(f"orchard-{mixed}x{mixed} as {fmt}", "format",
+                 lambda: orchard(mixed, mixed, seed=0), mixed * mixed, fmt=fmt)
+            for fmt in FORMAT_EXTENSIONS]
     sizes = (100, 400) if quick else (100, 400, 1000, 3000, 10000)
     out += [Case(f"random-{n}", "random", lambda n=n: random_field(n, seed=0), n)
             for n in sizes]
@@ -338,6 +367,11 @@ def mixed_targets(rows: list[Case]) -> list[str]:
     """The one-shot nfs of each mixed-shape orchard against the target over its floor."""
     out = []
     for c in rows:
+        if c.kind == "format":
+            ratio = statistics.median(c.nfs_s) / statistics.median(c.floor_s)
+            out.append(f"{c.name}: one-shot nfs {ratio:.2f}× the floor reading the same "
+                       f"file (target {TARGET_NFS_OVER_FLOOR}×): "
+                       f"{'met' if ratio <= TARGET_NFS_OVER_FLOOR else 'NOT met'}")
         if c.kind == "mixed":
             nfs_s = statistics.median(c.nfs_s)
             ratio = nfs_s / statistics.median(c.floor_s)

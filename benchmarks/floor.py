@@ -1,12 +1,17 @@
 """The floor of a one-shot plan: what any planner must at least do with a map file.
 
-Reads a local JSON map, builds every obstacle with shapely, inflates them by the clearance
-and merges the touching ones (index pairs, then a union per group), and prints how many
-groups and merged groups it found. It imports only what that needs (json, numpy, shapely):
+Reads a map file, builds every obstacle with shapely, inflates them by the clearance and
+merges the touching ones (index pairs, then a union per group), and prints how many groups
+and merged groups it found. It imports only what that needs (json, numpy, shapely):
 ``benchmarks/field_scale.py`` runs it as a new process beside each one-shot ``rover-nfs plan``
 and divides by its wall time.
 
-    python benchmarks/floor.py MAP.json [CLEARANCE_M]
+The file's extension says how its obstacles are read: ``.json`` a local JSON map's
+``polygon`` lists (metres); ``.geojson`` the outer rings of its Polygon features, ``.plan``
+the polygons of its ``geoFence`` (degrees, put into metres around the first position, on the
+sphere: any reader must do at least that much with them).
+
+    python benchmarks/floor.py MAP.json|MAP.geojson|MAP.plan [CLEARANCE_M]
 """
 
 import json
@@ -15,16 +20,44 @@ import sys
 import numpy as np
 import shapely
 
+EARTH_RADIUS_M = 6_371_008.8
+
+
+def metres(lon_lat: np.ndarray) -> np.ndarray:
+    """Longitude/latitude (n, 2) in metres east/north of the first position, on the sphere."""
+    lon0, lat0 = lon_lat[0]
+    scale = np.pi / 180.0 * EARTH_RADIUS_M
+    return np.column_stack([(lon_lat[:, 0] - lon0) * scale * np.cos(np.radians(lat0)),
+                            (lon_lat[:, 1] - lat0) * scale])
+
+
+def read_rings(path: str) -> tuple[np.ndarray, np.ndarray]:
+    """Every obstacle's ring of the map file at ``path``: all points (n, 2) in metres, and
+    the number of points of each ring."""
+    with open(path, encoding="utf-8") as file:
+        data = json.load(file)
+    if path.endswith(".geojson"):
+        rings = [f["geometry"]["coordinates"][0] for f in data["features"]
+                 if f["geometry"]["type"] == "Polygon"
+                 and f["properties"].get("role") != "boundary"]
+        to_metres = True
+    elif path.endswith(".plan"):
+        rings = [[[lon, lat] for lat, lon in p["polygon"]]
+                 for p in data["geoFence"]["polygons"] if not p["inclusion"]]
+        to_metres = True
+    else:
+        rings = [o["polygon"] for o in data["obstacles"]]
+        to_metres = False
+    counts = np.fromiter(map(len, rings), dtype=np.int64, count=len(rings))
+    coords = np.array([p for ring in rings for p in ring], dtype=np.float64)
+    return (metres(coords) if to_metres else coords), counts
+
 
 def floor(path: str, clearance_m: float) -> tuple[int, int]:
     """Read, build, inflate and merge; the number of groups and of merged ones."""
-    with open(path, encoding="utf-8") as file:
-        data = json.load(file)
-    rings = [o["polygon"] for o in data["obstacles"]]
-    counts = np.fromiter(map(len, rings), dtype=np.int64, count=len(rings))
-    coords = np.array([p for ring in rings for p in ring], dtype=np.float64)
+    coords, counts = read_rings(path)
     polygons = shapely.polygons(shapely.linearrings(
-        coords, indices=np.repeat(np.arange(len(rings)), counts)))
+        coords, indices=np.repeat(np.arange(len(counts)), counts)))
     grown = shapely.buffer(polygons, clearance_m, join_style="mitre", mitre_limit=2.0)
     left, right = shapely.STRtree(grown).query(grown, predicate="dwithin", distance=4e-6)
     parent = list(range(len(grown)))

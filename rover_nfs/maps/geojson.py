@@ -61,6 +61,7 @@ No I/O here: :func:`parse_geojson` takes decoded JSON, :func:`dump_geojson` retu
 
 from __future__ import annotations
 
+import itertools
 import math
 import re
 from collections.abc import Sequence
@@ -81,10 +82,11 @@ from rover_nfs.maps.local_json import (
     join_path,
     polygon_points,
 )
-from rover_nfs.maps.model import Map, Obstacle, Point, make_polygon
+from rover_nfs.maps.model import Map, Obstacle, Point, make_polygon, polygons_of_rings_or_none
 from rover_nfs.text import format_number, short_number
 
-__all__ = ["GEOJSON_AXES_FIX", "MAX_DISTANCE_FROM_ORIGIN_M", "dump_geojson", "parse_geojson"]
+__all__ = ["GEOJSON_AXES_FIX", "MAX_DISTANCE_FROM_ORIGIN_M", "dump_geojson",
+           "local_polygons_or_none", "parse_geojson"]
 
 MAX_DISTANCE_FROM_ORIGIN_M = MAX_LOCAL_DISTANCE_M
 """How far (m) a map point may lie from the origin: the tangent-plane frame is exact to the
@@ -176,7 +178,7 @@ def great_circle_m(lat_deg: float, lon_deg: float, lats_deg: Sequence[float] | n
     return np.asarray(2.0 * _EARTH_RADIUS_M * np.arcsin(np.sqrt(np.clip(h, 0.0, 1.0))))
 
 
-def bounding_box_centre(positions: Sequence[LatLon]) -> LatLon:
+def bounding_box_centre(positions: Sequence[LatLon] | np.ndarray) -> LatLon:
     """The centre ``(lat_deg, lon_deg)`` of the bounding box of ``positions``.
 
     A box that is narrower across the antimeridian than across Greenwich is taken that way, so
@@ -185,13 +187,13 @@ def bounding_box_centre(positions: Sequence[LatLon]) -> LatLon:
     >>> bounding_box_centre([(10.0, 179.0), (12.0, -179.0)])
     (11.0, 180.0)
     """
-    lats = [lat for lat, _ in positions]
-    lons = [lon for _, lon in positions]
-    lat_centre = (min(lats) + max(lats)) / 2.0
-    lon_centre = (min(lons) + max(lons)) / 2.0
-    wrapped = [lon % 360.0 for lon in lons]  # the same points, longitudes in [0, 360)
-    if max(wrapped) - min(wrapped) < max(lons) - min(lons):
-        lon_centre = (min(wrapped) + max(wrapped)) / 2.0
+    latlon = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
+    lats, lons = latlon[:, 0], latlon[:, 1]
+    lat_centre = float(lats.min() + lats.max()) / 2.0
+    lon_centre = float(lons.min() + lons.max()) / 2.0
+    wrapped = lons % 360.0  # the same points, longitudes in [0, 360)
+    if wrapped.max() - wrapped.min() < lons.max() - lons.min():
+        lon_centre = float(wrapped.min() + wrapped.max()) / 2.0
         if lon_centre > 180.0:
             lon_centre -= 360.0
     return lat_centre, lon_centre
@@ -272,23 +274,153 @@ def from_local_points(frame: LocalFrame, points: Sequence[Point]) -> list[LatLon
 
 
 class _Ring:
-    """One polygon ring read from the file: geographic positions plus their field paths."""
+    """One polygon ring read from the file: geographic positions plus their field paths.
 
-    def __init__(self, path: str, positions: list[LatLon], paths: list[str]) -> None:
+    A ring whose positions are plainly typed (lists of numbers) keeps them as written
+    (``raw``) until they are needed: :func:`_fill_latlon` checks and converts the positions of
+    many rings at once, and the lists of positions and of field paths are made only when asked
+    for (by an error, or a slow check). A file of 10,000 obstacles has over 100,000 positions,
+    and a Python call for each cost seconds.
+    """
+
+    def __init__(self, path: str, positions: list[LatLon] | None = None,
+                 paths: list[str] | None = None, *, raw: list[list[Any]] | None = None,
+                 label: str | None = None) -> None:
         self.path = path
-        self.positions = positions
-        self.paths = paths
+        self.label = label
+        self._raw = raw
+        self._positions = positions
+        self._paths = paths
+        self._latlon: np.ndarray | None = None
+
+    def __len__(self) -> int:
+        return len(self._raw) if self._raw is not None else len(self.positions)
+
+    @property
+    def positions(self) -> list[LatLon]:
+        """``(lat_deg, lon_deg)`` of each point, in file order, each checked (an error names
+        the point)."""
+        if self._positions is None:
+            assert self._raw is not None
+            self._positions = [
+                check_position(raw, join_path(self.path, i), lat_first=False,
+                               label=self.label)[:2]
+                for i, raw in enumerate(self._raw)]
+        return self._positions
+
+    @property
+    def paths(self) -> list[str]:
+        """The field path of each point (``features[3].geometry.coordinates[0][5]``)."""
+        if self._paths is None:
+            self._paths = [join_path(self.path, i) for i in range(len(self))]
+        return self._paths
+
+    @property
+    def latlon(self) -> np.ndarray:
+        """The positions as an (n, 2) array of latitude, longitude."""
+        if self._latlon is None:
+            _fill_latlon([self])
+        assert self._latlon is not None
+        return self._latlon
+
+    def first(self) -> tuple[str, LatLon]:
+        """The first point's field path and position (checked)."""
+        if self._latlon is not None:
+            lat_deg, lon_deg = self._latlon[0].tolist()
+            return join_path(self.path, 0), (lat_deg, lon_deg)
+        if self._positions is None and self._raw is not None:
+            lat_deg, lon_deg, _alt_m = check_position(
+                self._raw[0], join_path(self.path, 0), lat_first=False, label=self.label)
+            return join_path(self.path, 0), (lat_deg, lon_deg)
+        return self.paths[0], self.positions[0]
+
+
+def _clearly_areal(latlon: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """For each ring (``counts`` points each, in turn, in ``latlon``), whether its points in
+    degrees plainly span an area: its shoelace area is far from zero for its size. False
+    means "not plainly" (collinear points, fewer than three distinct ones, a bow-tie whose
+    lobes cancel): the caller then checks that ring exactly. Longitudes are taken around the
+    ring's first, so that a ring on the antimeridian stays whole."""
+    starts = np.concatenate(([0], np.cumsum(counts)[:-1]))
+    first_lon = np.repeat(latlon[starts, 1], counts)
+    x = (latlon[:, 1] - first_lon + 180.0) % 360.0 - 180.0
+    y = latlon[:, 0]
+    following = np.arange(1, len(x) + 1)
+    following[np.cumsum(counts) - 1] = starts  # each ring's last point goes on to its first
+    twice_area = np.add.reduceat(x * y[following] - x[following] * y, starts)
+    width = np.maximum.reduceat(x, starts) - np.minimum.reduceat(x, starts)
+    height = np.maximum.reduceat(y, starts) - np.minimum.reduceat(y, starts)
+    return np.asarray(np.abs(twice_area) > 1e-9 * width * height) & (width * height > 0.0)
+
+
+def _fill_latlon(rings: Sequence[_Ring]) -> None:
+    """Give every ring of ``rings`` its :attr:`_Ring.latlon`, converting the positions of all
+    of them in one go when all are plainly good (finite, the latitude within [-90, 90] and
+    the longitude within [-180, 180] degrees: :func:`check_position`'s checks); else ring by
+    ring, so that the first bad position in file order is the error, named."""
+    todo = [ring for ring in rings if ring._latlon is None]
+    plain = [ring for ring in todo if ring._raw is not None and ring._positions is None]
+    if plain:
+        points: list[Any] = list(itertools.chain.from_iterable(ring._raw for ring in plain
+                                                               if ring._raw is not None))
+        lon_lat: np.ndarray | None = None
+        try:
+            if set(map(len, points)) == {2}:
+                lon_lat = np.array(list(itertools.chain.from_iterable(points)),
+                                   dtype=np.float64).reshape(-1, 2)
+            else:  # altitudes, checked to be finite, then dropped
+                lon_lat = np.array([p[:2] for p in points], dtype=np.float64)
+                altitudes = np.array([p[2] for p in points if len(p) == 3], dtype=np.float64)
+                if not np.isfinite(altitudes).all():
+                    lon_lat = None
+        except OverflowError:  # an integer too large for a float
+            lon_lat = None
+        if lon_lat is not None and np.isfinite(lon_lat).all() and (
+                np.abs(lon_lat[:, 1]) <= 90.0).all() and (np.abs(lon_lat[:, 0]) <= 180.0).all():
+            latlon = lon_lat[:, ::-1]
+            at = 0
+            for ring in plain:
+                n = len(ring)
+                ring._latlon = latlon[at:at + n]
+                at += n
+    for ring in todo:
+        if ring._latlon is None:
+            ring._latlon = np.array(ring.positions, dtype=np.float64).reshape(-1, 2)
+
+
+def _plain(raw_ring: object) -> bool:
+    """True when ``raw_ring`` is a list of lists of two or three ints and floats (no
+    booleans): positions :func:`_fill_latlon` may convert all at once."""
+    if type(raw_ring) is not list or not raw_ring or not set(map(type, raw_ring)) <= {list}:
+        return False
+    if not set(map(len, raw_ring)) <= {2, 3}:
+        return False
+    # type(), not isinstance(): bool is an int subclass, and ``true`` is no coordinate.
+    return set(map(type, itertools.chain.from_iterable(raw_ring))) <= {int, float}
 
 
 class _Placed:
     """Where one feature lies, for the check that its axes agree with the others': its first
     position (an actual point of the map) as read, and as written in the file."""
 
-    def __init__(self, label: str, path: str, position: LatLon, written: object) -> None:
+    def __init__(self, label: str, path: str, position: LatLon | None, written: object,
+                 ring: _Ring | None = None) -> None:
         self.label = label
-        self.path = path
-        self.position = position
+        self._path = path
+        self._position = position
         self.written = written
+        self._ring = ring  # the position is its first, read when first needed
+
+    @property
+    def path(self) -> str:
+        return self._path if self._ring is None else self._ring.first()[0]
+
+    @property
+    def position(self) -> LatLon:
+        if self._position is None:
+            assert self._ring is not None
+            self._position = self._ring.first()[1]
+        return self._position
 
     @property
     def swapped(self) -> LatLon | None:
@@ -308,6 +440,8 @@ def _found(data: dict[str, Any], key: str) -> dict[str, Any]:
 def _parse_rings(value: object, path: str, label: str) -> list[_Ring]:
     """Every ring of a Polygon's ``coordinates``: the exterior, then the holes."""
     rings = check_list(value, path)
+    if rings and all(map(_plain, rings)):
+        return [_Ring(join_path(path, r), raw=raw, label=label) for r, raw in enumerate(rings)]
     if not rings:
         raise MapError("a Polygon needs at least one ring", field=path)
     parsed = []
@@ -344,9 +478,9 @@ def _parse_ring_list(value: object, path: str, what: str, label: str) -> _Ring:
 def _placed(label: str, ring: _Ring, raw_coordinates: Any) -> _Placed | None:
     """The first position of ``ring``, with how it was written (``raw_coordinates`` is the
     Polygon's ``coordinates``, already checked)."""
-    if not ring.positions:
+    if not len(ring):
         return None
-    return _Placed(label, ring.paths[0], ring.positions[0], raw_coordinates[0][0])
+    return _Placed(label, "", None, raw_coordinates[0][0], ring)
 
 
 def parse_geojson(
@@ -406,23 +540,41 @@ class _Feature:
         if self.feature["type"] != "Feature":
             raise MapError("expected a Feature", field=join_path(self.path, "type"),
                            value=self.feature["type"])
-        self.properties_path = join_path(self.path, "properties")
         raw_properties = self.feature.get("properties")
-        self.properties = {} if raw_properties is None else check_object(
-            raw_properties, self.properties_path, allow_unknown=True)
+        # check_object only for what is not plainly right: it is there to name the mistake.
+        self.properties = raw_properties if type(raw_properties) is dict else (
+            {} if raw_properties is None else check_object(
+                raw_properties, self.properties_path, allow_unknown=True))
         self.name = _feature_name(self.properties)
-        self.geometry_path = join_path(self.path, "geometry")
-        geometry = check_object(self.feature["geometry"], self.geometry_path,
-                                required=("type", "coordinates"), allow_unknown=True)
+        geometry = self.feature["geometry"]
+        if type(geometry) is not dict or "type" not in geometry or "coordinates" not in geometry:
+            geometry = check_object(geometry, self.geometry_path,
+                                    required=("type", "coordinates"), allow_unknown=True)
         self.geometry_type = geometry["type"]
-        self.coordinates_path = join_path(self.geometry_path, "coordinates")
         self.coordinates = geometry["coordinates"]
-        self.role_path = join_path(self.properties_path, "role")
         self.role = self.properties.get("role")
         # Set by the role rule: the role was not in the file, and the rings it read (one list
         # of rings per polygon part), so that the readers need not read them again.
         self.by_rule = False
         self.parts: list[list[_Ring]] | None = None
+
+    # The field paths errors name: made when one is raised (a file of 10,000 obstacles
+    # would otherwise make 40,000 strings for nothing).
+    @property
+    def properties_path(self) -> str:
+        return f"{self.path}.properties"
+
+    @property
+    def geometry_path(self) -> str:
+        return f"{self.path}.geometry"
+
+    @property
+    def coordinates_path(self) -> str:
+        return f"{self.path}.geometry.coordinates"
+
+    @property
+    def role_path(self) -> str:
+        return f"{self.path}.properties.role"
 
     def describe(self) -> str:
         """``'Pond' (features[3])``, or ``features[3]`` for a feature without a name."""
@@ -456,11 +608,16 @@ class _Collected:
         # role -> (feature path, (lat_deg, lon_deg, alt_m))
         self.points: dict[str, tuple[str, tuple[float, float, float]]] = {}
         self.placed: list[_Placed] = []  # one per feature, in file order
+        self.read_rings: list[_Ring] = []  # every polygon ring, in file order
         self.obstacle_features = 0
         self.notes: list[str] = []
 
     def place(self, first: _Placed | None) -> None:
         self.placed.extend([first] if first else [])
+
+    def rings(self) -> list[_Ring]:
+        """Every ring read so far, in file order."""
+        return self.read_rings
 
 
 def _parse(data: object, origin: GeoOrigin | None) -> Map:
@@ -473,6 +630,8 @@ def _parse(data: object, origin: GeoOrigin | None) -> Map:
             if feature.role is None and feature.geometry_type == "Point" and feature.by_rule:
                 continue  # a point the rule does not read (the notes say so)
             _read_feature(collected, feature)
+        # Every position at once (the checks below read them ring by ring).
+        _fill_latlon(collected.rings())
         _check_axes_agree(collected.placed, origin)
         return _build_map(top, collected, origin)
     except MapError as err:
@@ -569,18 +728,32 @@ def _containing_all(features: list[_Feature], candidates: list[_Feature]) -> _Fe
     differ by far less than any gap between a boundary and its obstacles.
     """
     owners: list[_Feature] = []
-    shells: list[list[LatLon]] = []
+    shell_rings: list[_Ring] = []
     for feature in features:
         if feature.geometry_type in ("Polygon", "MultiPolygon") and feature.role in _POLYGON_ROLES:
             for rings in feature.polygon_parts():
-                if len(set(rings[0].positions)) >= 3:  # fewer: an error when it is built
-                    owners.append(feature)
-                    shells.append(rings[0].positions)
+                owners.append(feature)
+                shell_rings.append(rings[0])
+    _fill_latlon(shell_rings)
+    shells = [ring.latlon for ring in shell_rings]
     if not shells:
         return None
-    lon_ref = shells[0][0][1]
-    polygons = np.array([shapely.Polygon([((lon - lon_ref + 180.0) % 360.0 - 180.0, lat)
-                                          for lat, lon in shell]) for shell in shells])
+    latlon = np.concatenate(shells)
+    counts = np.array([len(shell) for shell in shells])
+    ring_of = np.repeat(np.arange(len(shells)), counts)
+    # Fewer than three distinct points make no polygon: an error when it is built.
+    areal = _clearly_areal(latlon, counts)
+    keep = np.flatnonzero(areal | np.array(
+        [not ok and len(set(shell_rings[k].positions)) >= 3 for k, ok in enumerate(areal)]))
+    if not len(keep):
+        return None
+    owners = [owners[k] for k in keep]
+    taken = np.isin(ring_of, keep)
+    lon_ref = float(shells[int(keep[0])][0, 1])
+    lon_lat = np.column_stack([(latlon[taken, 1] - lon_ref + 180.0) % 360.0 - 180.0,
+                               latlon[taken, 0]])
+    _, ring_index = np.unique(ring_of[taken], return_inverse=True)
+    polygons = shapely.polygons(shapely.linearrings(lon_lat, indices=ring_index))
     invalid = ~shapely.is_valid(polygons)
     if invalid.any():  # a self-intersection is reported in the frame; here only the cover counts
         polygons[invalid] = shapely.make_valid(polygons[invalid])
@@ -645,6 +818,7 @@ def _read_boundary(collected: _Collected, feature: _Feature) -> None:
                        field=feature.role_path, value=feature.role)
     exterior, *holes = feature.polygon_parts("the boundary")[0]
     collected.boundary = exterior
+    collected.read_rings.extend([exterior, *holes])
     raw = feature.coordinates if feature.geometry_type == "Polygon" else feature.coordinates[0]
     collected.place(_placed("the boundary", exterior, raw))
     name = feature.name or "boundary"
@@ -664,6 +838,8 @@ def _obstacle_id(collected: _Collected, feature: _Feature) -> tuple[str, bool]:
     if "id" not in feature.properties and feature.name is not None:
         return feature.name, True
     raw_id = feature.properties.get("id", feature.feature.get("id"))
+    if type(raw_id) is str and raw_id.strip():
+        return raw_id, False  # plainly good: what check_string returns
     if raw_id is None:
         return f"obstacle-{collected.obstacle_features}", False
     if isinstance(raw_id, (int, float)) and not isinstance(raw_id, bool):
@@ -680,10 +856,13 @@ def _read_obstacle(collected: _Collected, feature: _Feature) -> None:
     label = f"the obstacle {base_id!r}"
     coordinates, coordinates_path = feature.coordinates, feature.coordinates_path
     if feature.geometry_type == "Polygon":
-        _no_holes(coordinates, coordinates_path, "obstacle")
-        ring = (feature.parts[0][0] if feature.parts is not None else
-                _parse_ring_list(coordinates, coordinates_path, "obstacle", label))
+        if feature.parts is not None:
+            _no_holes(coordinates, coordinates_path, "obstacle")
+            ring = feature.parts[0][0]
+        else:
+            ring = _parse_ring_list(coordinates, coordinates_path, "obstacle", label)
         collected.obstacles.append((base_id, feature.path, ring, is_name))
+        collected.read_rings.append(ring)
         collected.place(_placed(label, ring, coordinates))
         return
     parts = check_list(coordinates, coordinates_path)
@@ -696,6 +875,7 @@ def _read_obstacle(collected: _Collected, feature: _Feature) -> None:
         ring = (feature.parts[part][0] if feature.parts is not None else
                 _parse_ring_list(part_coordinates, part_path, "obstacle", label))
         collected.obstacles.append((f"{base_id}-{part + 1}", feature.path, ring, is_name))
+        collected.read_rings.append(ring)
         first = first or _placed(label, ring, part_coordinates)
     collected.place(first)
 
@@ -709,6 +889,8 @@ def _read_point(collected: _Collected, feature: _Feature) -> None:
             f"{', '.join(repr(r) for r in _POINT_ROLES[:-1])} or {_POINT_ROLES[-1]!r}",
             field=feature.role_path, **_found(feature.properties, "role"))
     assert isinstance(role, str)
+    # The rings read so far first, so that the first bad position in file order is the error.
+    _fill_latlon(collected.rings())
     if role in collected.points:
         raise MapError(f"more than one {role} point (also {collected.points[role][0]})",
                        field=feature.role_path if not feature.by_rule else feature.path,
@@ -773,8 +955,12 @@ def _build_map(top: dict[str, Any], collected: _Collected, origin: GeoOrigin | N
             raise _in_degrees(err, frame) from None
 
     ids, notes = _unique_ids(collected.obstacles)
-    built = [Obstacle(obstacle_id, local_polygon(ring))
-             for obstacle_id, (_, _, ring, _) in zip(ids, collected.obstacles, strict=True)]
+    rings = [ring for _, _, ring, _ in collected.obstacles]
+    polygons = _local_polygons_or_none(frame, rings)
+    if polygons is None:  # one by one, to name what is wrong
+        polygons = [local_polygon(ring) for ring in rings]
+    built = [Obstacle(obstacle_id, polygon)
+             for obstacle_id, polygon in zip(ids, polygons, strict=True)]
 
     def local_point(role: str) -> Point | None:
         if role not in points:
@@ -799,6 +985,40 @@ def _build_map(top: dict[str, Any], collected: _Collected, origin: GeoOrigin | N
         goal_source=point_source("goal"),
         notes=[*collected.notes, *notes],
     )
+
+
+def _local_polygons_or_none(frame: LocalFrame, rings: list[_Ring]) -> list[Polygon] | None:
+    """:func:`local_polygons_or_none` of the rings read from the file."""
+    if not rings:
+        return []
+    _fill_latlon(rings)
+    return local_polygons_or_none(frame, np.concatenate([ring.latlon for ring in rings]),
+                                  np.array([len(ring) for ring in rings], dtype=np.int64))
+
+
+def local_polygons_or_none(frame: LocalFrame, latlon: np.ndarray, counts: np.ndarray
+                           ) -> list[Polygon] | None:
+    """Rings of latitude/longitude (all points (n, 2) in turn in ``latlon``, ``counts`` of
+    each ring) as polygons in ``frame``'s local metres, all at once, when all are plainly
+    good (as ``check_not_collinear``, ``to_local_points`` and ``make_polygon`` ring by ring
+    would find them); else ``None``, and the caller makes them one by one to name what is
+    wrong. One projection and a few GEOS calls for a whole file: ring by ring, an orchard of
+    10,000 trees took seconds."""
+    if not len(counts):
+        return []
+    if counts.min() < 3:
+        return None
+    # Collinear in degrees: a sliver once projected (see check_not_collinear).
+    if not _clearly_areal(latlon, counts).all():
+        return None
+    xs, ys = frame.to_local(latlon[:, 0], latlon[:, 1])
+    o = frame.origin
+    # Past where the plane holds (a quarter of the globe) distances are the sphere's.
+    if (great_circle_m(o.lat_deg, o.lon_deg, latlon[:, 0], latlon[:, 1])
+            > _SPHERE_SLACK * MAX_DISTANCE_FROM_ORIGIN_M).any():
+        return None
+    return polygons_of_rings_or_none(np.column_stack([xs, ys]), counts,
+                                     max_distance_m=MAX_DISTANCE_FROM_ORIGIN_M)
 
 
 _GEOS_AT = re.compile(r"^(?P<what>[^\[]*)\[(?P<x>\S+) (?P<y>\S+)\]$")
@@ -893,15 +1113,17 @@ def _choose_origin(
     if "origin" in points:
         path, (lat_deg, lon_deg, alt_m) = points["origin"]
         return GeoOrigin(lat_deg, lon_deg, alt_m), f"the origin point, {path}"
+    positions: np.ndarray
     if boundary is not None:
-        positions, what = boundary.positions, "the boundary's"
+        positions, what = boundary.latlon, "the boundary's"
     elif obstacles:
-        positions = [p for _, _, ring, _ in obstacles for p in ring.positions]
+        positions = np.concatenate([ring.latlon for _, _, ring, _ in obstacles])
         what = "the obstacles'"
     else:
-        positions = [(lat, lon) for _, (lat, lon, _alt) in points.values()]
+        positions = np.array([(lat, lon) for _, (lat, lon, _alt) in points.values()],
+                             dtype=np.float64).reshape(-1, 2)
         what = "the start and goal points'"
-    if not positions:
+    if not len(positions):
         raise MapError("no positions to place the map origin at", field="features")
     lat_deg, lon_deg = bounding_box_centre(positions)
     return GeoOrigin(lat_deg, lon_deg, 0.0), f"the centre of {what} bounding box, at altitude 0"

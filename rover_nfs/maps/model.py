@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 import shapely
 from shapely.geometry import Polygon
 from shapely.validation import explain_validity
@@ -30,7 +31,7 @@ from rover_nfs.geometry.polygons import convex_turn
 from rover_nfs.text import short_number
 
 __all__ = ["CIRCLE_POLYGON_SIDES", "MAX_EXTENT_M", "Circle", "Map", "Obstacle", "Point",
-           "circle_polygon", "make_polygon", "make_polygons_or_none"]
+           "circle_polygon", "make_polygon", "make_polygons_or_none", "polygons_of_rings_or_none"]
 
 Point = tuple[float, float]
 
@@ -114,11 +115,23 @@ def make_polygons_or_none(point_lists: Sequence[object], *,
         coords = np.array(values, dtype=np.float64).reshape(-1, 2)
     except OverflowError:  # an integer too large for a float
         return None
-    if not np.isfinite(coords).all() or np.hypot(coords[:, 0], coords[:, 1]).max() > (
-            max_distance_m) or np.abs(coords).max() > MAX_EXTENT_M:
-        return None
     counts = np.fromiter(map(len, point_lists), dtype=np.int64,  # type: ignore[arg-type]
                          count=len(point_lists))
+    return polygons_of_rings_or_none(coords, counts, max_distance_m=max_distance_m)
+
+
+def polygons_of_rings_or_none(coords: npt.NDArray[np.float64], counts: npt.NDArray[np.int64],
+                              *, max_distance_m: float = MAX_EXTENT_M) -> list[Polygon] | None:
+    """:func:`make_polygons_or_none` for rings already in one array: ``coords`` (n, 2) holds
+    every ring's points in turn, ``counts`` how many each ring has (a closing point equal to
+    the first may be among them). The geographic readers, which project every point of a file
+    in one call, give their rings so."""
+    if not len(counts):
+        return []
+    if counts.min() < 1 or not np.isfinite(coords).all() or np.hypot(
+            coords[:, 0], coords[:, 1]).max() > max_distance_m or (
+            np.abs(coords).max() > MAX_EXTENT_M):
+        return None
     ends = np.cumsum(counts)
     starts = ends - counts
     closed = (counts >= 2) & (coords[starts] == coords[np.maximum(ends - 1, 0)]).all(axis=1)
