@@ -68,6 +68,8 @@ class Station:
         self.last_fix: Fix | None = None
         self.armed = False
         self.mode = -1
+        #: When a list: every new fix is appended, with whether the vehicle is armed in AUTO.
+        self.recording: list[tuple[Fix, bool]] | None = None
 
     def close(self) -> None:
         self.conn.close()
@@ -80,8 +82,12 @@ class Station:
             self.armed = bool(msg.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED)
             self.mode = msg.custom_mode
         elif kind == "GLOBAL_POSITION_INT":
-            self.last_fix = Fix(msg.time_boot_ms / 1000.0, msg.lat * 1e-7, msg.lon * 1e-7,
-                                math.hypot(msg.vx, msg.vy) / 100.0)
+            fix = Fix(msg.time_boot_ms / 1000.0, msg.lat * 1e-7, msg.lon * 1e-7,
+                      math.hypot(msg.vx, msg.vy) / 100.0)
+            if self.recording is not None and (self.last_fix is None
+                                               or fix.time_s > self.last_fix.time_s):
+                self.recording.append((fix, self.armed and self.mode == ROVER_AUTO))
+            self.last_fix = fix
 
     def recv(self, types: list[str] | None, timeout_s: float) -> Any | None:
         deadline = time.monotonic() + timeout_s
@@ -131,9 +137,13 @@ class Station:
                     return
         raise RuntimeError(f"{name} was not set to {value:g}")
 
-    def stream_positions(self, rate_hz: float = 20.0) -> None:
+    def stream_positions(self, rate_hz: float = 20.0, heartbeat_hz: float = 10.0) -> None:
+        """Positions at ``rate_hz`` and heartbeats (armed, mode) at ``heartbeat_hz`` on this
+        connection, of vehicle time."""
         self.command(MAV.MAV_CMD_SET_MESSAGE_INTERVAL, MAV.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
                      1e6 / rate_hz)
+        self.command(MAV.MAV_CMD_SET_MESSAGE_INTERVAL, MAV.MAVLINK_MSG_ID_HEARTBEAT,
+                     1e6 / heartbeat_hz)
 
     def wait_fix(self, timeout_s: float = 120.0) -> Fix:
         deadline = time.monotonic() + timeout_s
