@@ -40,14 +40,22 @@ What ArduPilot does (the sources this follows; paths in the ArduPilot tree):
   (``AR_PivotTurn``), and the next leg starts from rest.
 - ``libraries/APM_Control/AR_PosControl.cpp`` ``AR_PosControl::update``: the vehicle follows the
   target with the target's velocity and acceleration fed forward plus ``PSC_POS_P`` (0.2) on
-  the position error; ``AR_WPNav`` slows the S-curve's clock when the vehicle falls behind.
+  the position error; its desired speed is not let fall below ``min(|target velocity|,
+  sqrt(0.5·lateral limit·TURN_RADIUS))`` (1.63 m/s with the defaults) unless stopping, so in a
+  sharp corner it keeps speed while its heading catches up and drives wider than the target.
+  ``AR_WPNav::advance_wp_target_along_track`` slows the S-curve's clock when the vehicle falls
+  behind (``_track_scalar_dt``).
 
 What is modelled: the target's track and timing, exactly as above (the legs' S-curves, the
 moment each blend starts, holds, pivot turns as a stop and a turn in place, the stop at the
 last waypoint), taken as the track the rover drives. What is not: the vehicle's lag behind the
-target and its steering limits (the SITL benchmark ``benchmarks/corner_model.py`` measures the
-difference), the S-curve clock slowing when the vehicle lags, ``DO_CHANGE_SPEED``, object
-avoidance, reversing, the speed nudge, and the time to accelerate a pivot turn.
+target and its steering limits, the S-curve clock slowing when the vehicle lags, the vehicle's
+initial turn from its heading onto the first leg, ``DO_CHANGE_SPEED``, object avoidance,
+reversing, the speed nudge, and the time to accelerate a pivot turn. Measured on ArduPilot
+SITL (``benchmarks/corner_model.py``, rover.parm: WP_SPEED 5, WP_RADIUS 3): times within 1%,
+cuts within 0.2 m up to 90°; at 135° the vehicle cuts less than the target (1.9 m against
+3.0 m at 5 m/s) and swings up to 0.95 m outside the next leg, which this model does not
+predict.
 
 Pure: no I/O, no clock.
 """
