@@ -12,6 +12,7 @@ from rover_nfs.planning.corner_model import (
     LOOP_DT_S,
     SNAP_M_S4,
     DrivingParams,
+    corner_blend,
     corner_cut,
     predict_route,
 )
@@ -127,3 +128,22 @@ def test_bad_input_is_named() -> None:
         predict_route([(0.0, 0.0), (math.inf, 0.0)])
     assert predict_route([(1.0, 2.0)]).time_s == 0.0
     assert predict_route([(0.0, 0.0), (0.0, 0.0), (10.0, 0.0)]).corners == ()
+
+
+@pytest.mark.parametrize("speed", [2.0, 5.0])
+def test_the_closed_form_blend_is_the_blend_driven_along_the_route(speed: float) -> None:
+    params = DrivingParams(wp_speed_m_s=speed, wp_radius_m=3.0)
+    for turn in (20.0, 60.0, -90.0, 135.0):
+        blend = corner_blend(turn, params)
+        driven = corner_cut(turn, params)
+        # The route's next leg starts one loop step on: at most WP_SPEED·dt deeper.
+        assert blend.cut_m <= driven.cut_m <= blend.cut_m + speed * LOOP_DT_S
+        assert blend.speed_m_s == pytest.approx(driven.speed_m_s, abs=0.05)
+        assert blend.start_m == pytest.approx(driven.blend_start_m, abs=speed * LOOP_DT_S)
+        # The curve leaves the first leg and joins the second start_m from the corner.
+        h = math.radians(turn)
+        assert blend.curve[0] == pytest.approx((-blend.start_m, 0.0), abs=1e-9)
+        assert blend.curve[-1] == pytest.approx(
+            (blend.start_m * math.cos(h), blend.start_m * math.sin(h)), abs=1e-9)
+        assert min(math.hypot(*p) for p in blend.curve) == pytest.approx(blend.cut_m, abs=0.01)
+    assert corner_blend(90.0, DrivingParams(skid_steering=True)).cut_m == 0.0  # a pivot

@@ -71,10 +71,12 @@ from typing import ClassVar
 from rover_nfs.planning.scurve import SCurveLeg
 
 __all__ = [
+    "CornerBlend",
     "CornerPrediction",
     "DrivingParams",
     "RoutePrediction",
     "TrackSample",
+    "corner_blend",
     "corner_cut",
     "predict_route",
 ]
@@ -349,3 +351,59 @@ def corner_cut(turn_deg: float, params: DrivingParams | None = None, *,
     h = math.radians(turn_deg)
     route = [(-leg_m, 0.0), (0.0, 0.0), (leg_m * math.cos(h), leg_m * math.sin(h))]
     return predict_route(route, params).corners[0]
+
+
+@dataclass(frozen=True)
+class CornerBlend:
+    """The curve through one corner between legs long enough to reach ``WP_SPEED`` (closed
+    form, no stepping along the route): the next leg starts ``overlap_s`` before this one
+    ends, and for ``σ`` in ``[0, overlap_s]`` the track is ``C − d(overlap_s − σ)·u₁ + d(σ)·u₂``
+    (C the corner, u₁ and u₂ the legs' directions, d the distance a leg covers from rest in a
+    time: a decelerating leg's remaining distance mirrors it)."""
+
+    turn_deg: float
+    overlap_s: float  # τ
+    cut_m: float  # 2·d(τ/2)·sin(θ/2): the curve's closest distance to the corner
+    speed_m_s: float  # 2·v(τ/2)·cos(θ/2), there
+    start_m: float  # d(τ): the curve leaves the leg this far before the corner, and joins
+    #: the next leg as far after it
+    curve: tuple[tuple[float, float], ...]  # the curve, the corner at (0, 0), u₁ = +x
+
+
+def corner_blend(turn_deg: float, params: DrivingParams | None = None,
+                 *, step_s: float = LOOP_DT_S) -> CornerBlend:
+    """The blend :func:`predict_route` drives through a corner of ``turn_deg`` between long
+    legs, found as ``SCurve::advance_target_along_track`` finds it: the first loop step, as
+    the remaining time τ falls from the next leg's acceleration time, at which the curve's
+    mid-point is within ``MAX(WP_RADIUS, TURN_RADIUS)``, slower than ``WP_SPEED`` and
+    accelerating less than the lateral limit. A pivot turn gives τ = 0 (a stop at the
+    corner)."""
+    params = params or DrivingParams()
+    speed = params.speed_m_s
+    # A leg long enough for a full acceleration and deceleration: its profile from rest.
+    leg = params.leg(4.0 * speed * (speed / params.accel_m_s2
+                                    + params.accel_m_s2 / params.jerk_m_s3 + 1.0))
+    t_accel = leg.time_accel_end_s
+    h = math.radians(turn_deg)
+    u1, u2 = (1.0, 0.0), (math.cos(h), math.sin(h))
+    half = abs(math.sin(h / 2.0))
+    tau = 0.0
+    if not params.pivots(turn_deg):
+        tau = t_accel
+        while tau > 0.0:
+            a, v, d = leg.state_at(tau / 2.0)
+            if (2.0 * d * half < params.corner_radius_m and 2.0 * v * math.cos(h / 2.0) < speed
+                    and 2.0 * a * half < params.lat_accel_m_s2):
+                break
+            tau -= step_s
+        tau = max(tau, 0.0)
+    _, v_mid, d_mid = leg.state_at(tau / 2.0)
+    samples = max(2, math.ceil(tau / step_s) + 1)
+    curve = []
+    for k in range(samples):
+        sigma = tau * k / (samples - 1)
+        back, ahead = leg.state_at(tau - sigma)[2], leg.state_at(sigma)[2]
+        curve.append((-back * u1[0] + ahead * u2[0], -back * u1[1] + ahead * u2[1]))
+    return CornerBlend(turn_deg=turn_deg, overlap_s=tau, cut_m=2.0 * d_mid * half,
+                       speed_m_s=2.0 * v_mid * abs(math.cos(h / 2.0)),
+                       start_m=leg.state_at(tau)[2], curve=tuple(curve))
