@@ -29,6 +29,9 @@ It reproduces ArduPilot's ``MissionItemProtocol`` (see ``shared/docs/MAVLINK.md`
 - while an upload runs, a second ground station's ``MISSION_COUNT``, and every download or
   partial write, gets ``DENIED``; the uploader itself may restart with a new count;
 - a count above capacity gets ``NO_SPACE`` and STATUSTEXT "Only 655 items are supported";
+  a fence's capacity is its storage's bytes over 8 (``AC_PolyFence_loader::max_items()``: 84
+  items in 672 bytes), and a fence received whole that needs more bytes than the storage
+  holds gets ``ERROR`` and STATUSTEXT "Fence exceeds storage size" (``write_fence``);
   before the storage is ready (:attr:`MissionServer.storage_ready`, the vehicle's boot
   phase) the capacity is 0: "Only 0 items are supported";
 - :meth:`MissionServer.store_file_items` stores the items of a ``@MISSION`` file written
@@ -70,6 +73,7 @@ __all__ = [
     "Outgoing",
     "Peer",
     "StoredItem",
+    "fence_space_required",
 ]
 
 _ACCEPTED = mavlink.MAV_MISSION_ACCEPTED
@@ -81,6 +85,8 @@ _DENIED = mavlink.MAV_MISSION_DENIED
 _CANCELLED = mavlink.MAV_MISSION_OPERATION_CANCELLED
 
 _WARNING = mavlink.MAV_SEVERITY_WARNING
+#: ``AC_PolyFence_loader::max_items()`` is the storage's size over ``sizeof(Vector2l)``.
+_BYTES_PER_FENCE_ITEM = 8
 _INFO = mavlink.MAV_SEVERITY_INFO
 
 
@@ -111,8 +117,11 @@ class MissionServerConfig:
     """Our component id (``MAV_COMP_ID_AUTOPILOT1``); target component 0 (all) is accepted too."""
     mission_capacity_items: int = 655
     """Most mission items (home included) the vehicle stores; past it, NO_SPACE."""
-    fence_capacity_items: int = 200
-    """Most fence items."""
+    fence_storage_bytes: int = 672
+    """Bytes of fence storage (ArduPilot's ``StorageFence`` area on SITL and Pixhawk-class
+    boards); the vehicle sets :attr:`MissionServer.fence_storage_bytes` from ``BRD_SD_FENCE``.
+    At most a count of an eighth of it (84 items) is taken, and a fence that needs more bytes
+    is refused once received (see :func:`fence_space_required`)."""
     rally_capacity_items: int = 20
     """Most rally points."""
     request_int: bool = False
@@ -176,6 +185,9 @@ class MissionServer:
         #: mission file written over MAVFTP keeps only home (:meth:`store_file_items`).
         #: The vehicle sets it (``VehicleConfig.storage_ready_s``).
         self.storage_ready = True
+        #: The fence storage's size in bytes (ArduPilot: 672, or ``BRD_SD_FENCE`` kB on the
+        #: SD card, taken at boot); the vehicle sets it.
+        self.fence_storage_bytes = self.config.fence_storage_bytes
 
     # -- state the vehicle reads and sets -------------------------------------------------
 
@@ -280,7 +292,8 @@ class MissionServer:
             if result != _ACCEPTED or converted is None:
                 return False
             staged.append(converted)
-        if len(staged) > self._capacity(FENCE) or not _fence_is_valid(staged):
+        if (len(staged) > self._capacity(FENCE) or not _fence_is_valid(staged)
+                or fence_space_required(staged) > self.fence_storage_bytes):
             return False
         self._items[FENCE] = [s for s in staged if s is not None]
         self._changed()
@@ -383,7 +396,7 @@ class MissionServer:
             return 0
         return {
             MISSION: self.config.mission_capacity_items,
-            FENCE: self.config.fence_capacity_items,
+            FENCE: self.fence_storage_bytes // _BYTES_PER_FENCE_ITEM,
             RALLY: self.config.rally_capacity_items,
         }[mission_type]
 
@@ -544,6 +557,9 @@ class MissionServer:
             staged = upload.staged
             if any(s is None for s in staged) or not _fence_is_valid(staged):
                 return [self._ack(peer, _ERROR, FENCE)]
+            if fence_space_required(staged) > self.fence_storage_bytes:
+                return [self._ack(peer, _ERROR, FENCE),
+                        Outgoing(_statustext(_WARNING, "Fence exceeds storage size"), None)]
             self._items[FENCE] = [s for s in staged if s is not None]
             self._changed()
         elif mission_type == MISSION:
@@ -661,3 +677,26 @@ def _fence_is_valid(items: list[StoredItem | None]) -> bool:
         else:
             i += 1
     return True
+
+
+def fence_space_required(items: Sequence[StoredItem | None]) -> int:
+    """``AC_PolyFence_loader::fence_storage_space_required()`` of a valid staged fence: a
+    4-byte header, per polygon 1 byte of type, 1 of count and 8 per vertex, per circle 13, for
+    the return point 9. (ArduPilot then writes a 1-byte end marker its check does not count: a
+    fence of exactly the storage's size passes, and ArduPilot SITL stops answering; not
+    modelled.)"""
+    total = 4
+    i = 0
+    while i < len(items):
+        item = items[i]
+        assert item is not None
+        if item.command in (mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+                            mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION):
+            n = int(item.params[0])
+            total += 2 + 8 * n
+            i += n
+            continue
+        total += 13 if item.command in (mavlink.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION,
+                                        mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION) else 9
+        i += 1
+    return total

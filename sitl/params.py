@@ -50,6 +50,7 @@ DEFAULT_PARAMS: tuple[ParamDef, ...] = (
     ParamDef("FENCE_ACTION", 1, _INT8),  # 0 report, 1 RTL, 2 HOLD, 3/4 SmartRTL, 5 disarm, 6 LOITER
     ParamDef("FENCE_MARGIN", 2.0),  # m
     ParamDef("FENCE_RADIUS", 300.0),  # m: circular fence around home
+    ParamDef("BRD_SD_FENCE", 0, _INT16),  # kB of SD card for the fence (0: 672 B); at boot
     ParamDef("OA_TYPE", 0, _INT8),  # 0 none, 1 BendyRuler, 2 Dijkstra
     ParamDef("OA_MARGIN_MAX", 5.0),  # m
     ParamDef("MIS_RESTART", 0, _INT8),  # 0 resume, 1 restart when entering AUTO

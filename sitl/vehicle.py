@@ -249,6 +249,7 @@ class Vehicle:
         self._start_s = start_s
         #: When the current boot began (``_start_s`` stays the start of the whole run).
         self._boot_at_s = start_s
+        self._size_fence_storage()
         #: While rebooting: until when the vehicle is silent (``None``: it is running).
         self._down_until_s: float | None = None
         #: How many times the vehicle has rebooted.
@@ -501,6 +502,7 @@ class Vehicle:
         """
         self.reboots += 1
         self.missions.reboot()
+        self._size_fence_storage()
         if self.ftp is not None:
             self.ftp.reboot()
         self._down_until_s = now_s + self.config.reboot_s
@@ -568,6 +570,14 @@ class Vehicle:
                      self.ftp.next_deadline_s() if self.ftp is not None else None]
         due = [d for d in deadlines if d is not None]
         return min(due) if due else None
+
+    def _size_fence_storage(self) -> None:
+        """``BRD_SD_FENCE`` kB on the SD card, read at boot as ArduPilot does
+        (``AC_PolyFence_loader::init``; at most 65535 bytes, ``StorageAccess::attach_file``),
+        else the board's storage."""
+        sd_kb = int(self.params.get("BRD_SD_FENCE", 0))
+        self.missions.fence_storage_bytes = (min(sd_kb * 1024, 0xFFFF) if sd_kb > 0
+                                             else self.missions.config.fence_storage_bytes)
 
     def _update_storage(self, now_s: float) -> None:
         """The mission storage has room once ``storage_ready_s`` of this boot have passed."""

@@ -98,7 +98,8 @@ def test_fence_without_a_file_that_holds_one_is_a_usage_error(tmp_path: Path, ca
             ) in err
     assert not path.exists()
     # With one file that holds it, --fence is fine beside a .waypoints.
-    assert main(["mission", "example:field", "--fence", "-o", str(path),
+    # (30 crates need more than ArduPilot's 672 bytes of fence: the SD card's 2 kB.)
+    assert main(["mission", "example:field", "--fence", "--sd-fence", "2", "-o", str(path),
                  "-o", str(tmp_path / "m.geojson")]) == ExitCode.OK
 
 
@@ -120,7 +121,8 @@ def test_output_extension_is_still_checked(tmp_path: Path, capsys) -> None:
 def test_a_plan_written_by_mission_reads_back_with_the_routes_ends(tmp_path: Path,
                                                                    capsys) -> None:
     written = tmp_path / "m.plan"
-    assert main(["mission", "example:field", "--fence", "-o", str(written)]) == ExitCode.OK
+    assert main(["mission", "example:field", "--fence", "--sd-fence", "2",
+                 "-o", str(written)]) == ExitCode.OK
     capsys.readouterr()
     assert main(["plan", str(written), "--json"]) == ExitCode.OK
     out = json.loads(capsys.readouterr().out)

@@ -24,6 +24,7 @@ from rover_nfs.geodesy import LocalFrame
 from rover_nfs.link import UploadReport, connect
 from rover_nfs.mission import (
     Fence,
+    FenceCapacity,
     MissionType,
     first_difference,
     map_to_fence,
@@ -91,10 +92,12 @@ def test_700_items_upload_once_the_capacity_is_raised(start_rover) -> None:  # n
 
 
 def test_fence_upload_verifies_and_clears(start_rover) -> None:  # noqa: F811
-    rover = start_rover(speedup=SPEEDUP)
+    # 30 crates need 1059 bytes of fence: more than ArduPilot's 672, so on the SD card.
+    rover = start_rover(speedup=SPEEDUP, params={"BRD_SD_FENCE": 2})
     field = load_example("field")
     assert field.origin is not None
-    fence = map_to_fence(field, clearance_m=2.0, frame=LocalFrame(field.origin))
+    fence = map_to_fence(field, clearance_m=2.0, frame=LocalFrame(field.origin),
+                         capacity=FenceCapacity.from_params({"BRD_SD_FENCE": 2}))
     with connect(rover.endpoints[0], timeout_s=5.0) as link:
         link.upload(flight_plan(5))
         report = link.upload(fence.to_mission())

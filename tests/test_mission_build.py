@@ -25,6 +25,7 @@ from rover_nfs.mission import (
     map_to_fence,
     route_to_mission,
 )
+from rover_nfs.mission.fence_capacity import FenceCapacity
 from rover_nfs.planning.route import ExactTrace, Route
 
 FRAME = LocalFrame(GeoOrigin(52.0, 5.0, 12.5))
@@ -130,11 +131,13 @@ def test_too_many_points_in_one_polygon_names_it() -> None:
 
 
 def test_too_many_nodes_in_total() -> None:
+    # Storage for all of them (BRD_SD_FENCE), so that none is simplified into a circle.
+    roomy = FenceCapacity.from_params({"BRD_SD_FENCE": 4})
     with pytest.raises(FenceError, match="nodes") as info:
-        map_to_fence(circle_map(60, count=5), clearance_m=1.0, frame=FRAME)
+        map_to_fence(circle_map(60, count=5), clearance_m=1.0, frame=FRAME, capacity=roomy)
     assert "254" in str(info.value) and "obstacle-" in str(info.value)
-    assert len(map_to_fence(circle_map(60, count=4), clearance_m=1.0, frame=FRAME)
-               .polygons) == 4
+    assert len(map_to_fence(circle_map(60, count=4), clearance_m=1.0, frame=FRAME,
+                            capacity=roomy).polygons) == 4
 
 
 def test_negative_clearance_is_refused() -> None:

@@ -404,7 +404,8 @@ def test_cli_routes_a_mission_through_the_field(tmp_path: Path, capsys) -> None:
     source = _field_mission(tmp_path, [(120.0, 4.0), (120.0, 120.0), (4.0, 120.0)])
     out = tmp_path / "clear.waypoints"
     code = main(["mission", "example:field", "--through", str(source), "--clearance", "2",
-                 "-o", str(out), "-o", str(tmp_path / "clear.plan"), "--fence"])
+                 "-o", str(out), "-o", str(tmp_path / "clear.plan"), "--fence",
+                 "--sd-fence", "2"])  # 30 crates need more than ArduPilot's 672 bytes
     printed = capsys.readouterr().out.splitlines()
     assert code == ExitCode.OK
     assert printed[0].startswith("through: 5 items kept, ")

@@ -155,6 +155,22 @@ def metres(text: str) -> float:
     return value
 
 
+#: ``BRD_SD_FENCE``'s range (``AP_BoardConfig``: 0 to 64 kB).
+SD_FENCE_MAX_KB = 64
+
+
+def sd_fence_kb(text: str) -> int:
+    """``--sd-fence``: the vehicle's ``BRD_SD_FENCE``, a whole number of kB from 0 to 64."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number of kB (got {text!r})") from None
+    if not 0 <= value <= SD_FENCE_MAX_KB:
+        raise argparse.ArgumentTypeError(
+            f"must be from 0 to {SD_FENCE_MAX_KB} kB, BRD_SD_FENCE's range (got {text!r})")
+    return value
+
+
 def speed_m_s(text: str) -> float:
     """A driving speed in m/s (``--speed``), within what ArduPilot Rover takes at all (see
     :mod:`rover_nfs.mission.speed`): at least :data:`~rover_nfs.mission.speed.MIN_SPEED_M_S`,

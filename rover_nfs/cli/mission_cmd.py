@@ -14,6 +14,7 @@ from rover_nfs.cli.arguments import (
     add_planning_arguments,
     load_map_argument,
     output_file,
+    sd_fence_kb,
     speed_m_s,
 )
 from rover_nfs.cli.exit_codes import ExitCode
@@ -32,14 +33,19 @@ from rover_nfs.cli.plan_cmd import (
 )
 from rover_nfs.cli.transfer_common import file_with_suffix, map_frame
 from rover_nfs.errors import NoRouteError
+from rover_nfs.geodesy import LocalFrame
+from rover_nfs.maps.model import Map
 from rover_nfs.mission import (
     Command,
+    Fence,
+    FenceCapacity,
     Mission,
     Plan,
-    map_to_fence,
+    fit_map_fence,
     route_to_mission,
     save_mission_file,
 )
+from rover_nfs.mission.fence_capacity import SD_FENCE_PARAM
 from rover_nfs.mission.files import FENCE_SUFFIXES, WRITE_SUFFIXES
 from rover_nfs.planning import Route, plan, prepare
 from rover_nfs.text import format_number, short_number
@@ -124,6 +130,10 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--fence", action="store_true",
                         help="also write the geofence (boundary and inflated obstacles) into "
                              "the .plan and .geojson files")
+    parser.add_argument("--sd-fence", type=sd_fence_kb, default=0, metavar="KB",
+                        help="the vehicle's BRD_SD_FENCE: fit the fence into that many kB of "
+                             "SD card instead of ArduPilot's 672 bytes (84 items); a fence "
+                             "that does not fit is simplified within the clearance")
     parser.add_argument("--through", metavar="MISSION",
                         help="a mission file (.waypoints, .txt or .plan) to route around the "
                              "map's obstacles instead of planning from START to GOAL: every "
@@ -171,7 +181,7 @@ def run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
     mission = route_to_mission(route, frame, home_seq0=True, alt_m=args.alt,
                                speed_m_s=args.speed, goal_hold_s=holds,
                                leg_speeds_m_s=speeds or None)
-    fence = map_to_fence(map_, clearance_m=args.clearance, frame=frame) if args.fence else None
+    fence = map_fence(args, map_, frame)
     for warning in route.warnings:
         print(f"warning: {warning}", file=sys.stderr)
     print(summary)
@@ -183,10 +193,23 @@ def run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
             written = "route and waypoints" + (", fence" if fence is not None else "")
         else:
             written = f"{len(mission)} mission items" + (
-                f", fence of {len(fence.polygons)} polygons" if fence is not None and
+                f", fence of {fence.zones_text}" if fence is not None and
                 suffix in FENCE_SUFFIXES else "")
         print(f"wrote {path}: {written}{_goals_written(mission, goals, request.hold_s)}")
     return ExitCode.OK
+
+
+def map_fence(args: argparse.Namespace, map_: Map, frame: LocalFrame) -> Fence | None:
+    """With ``--fence``, the map's fence fitted to ``--sd-fence`` (or ArduPilot's storage),
+    printing what was simplified to make it fit."""
+    if not args.fence:
+        return None
+    fitted = fit_map_fence(map_, clearance_m=args.clearance, frame=frame,
+                           capacity=FenceCapacity.from_params({SD_FENCE_PARAM: args.sd_fence}),
+                           without_fence="leave out --fence")
+    for line in fitted.notes:
+        print(line)
+    return fitted.fence
 
 
 def _route_summary(route: Route) -> str:

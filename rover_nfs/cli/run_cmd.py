@@ -522,6 +522,8 @@ def _plan_upload_follow(run: FieldRun, args: argparse.Namespace, record: RunReco
               f"{hold}, {planned}")
     for line in run.run_safety.describe():
         print(line)
+    for line in run.fence_notes:  # made by run_safety, with the map's fence
+        print(line)
     if run.already_at_goal:
         several = len(legs) > 1
         reason = (f"already at {'every' if several else 'the'} goal: "

@@ -13,13 +13,13 @@ from pathlib import Path
 
 from rover_nfs.cli.arguments import load_map_argument
 from rover_nfs.cli.exit_codes import ExitCode
+from rover_nfs.cli.mission_cmd import map_fence
 from rover_nfs.cli.plan_cmd import UsageError, usage_error
 from rover_nfs.cli.transfer_common import map_frame
 from rover_nfs.mission import (
     Command,
     Plan,
     load_mission_file,
-    map_to_fence,
     save_mission_file,
 )
 from rover_nfs.mission.errors import MissionError
@@ -98,8 +98,7 @@ def run_through(args: argparse.Namespace, *, parser: argparse.ArgumentParser) ->
     prepared = prepare(map_, args.clearance)
     with mission_file_named(args.through):
         result = route_mission_through(source.mission, prepared, frame, planner=args.planner)
-    fence = (map_to_fence(map_, clearance_m=args.clearance, frame=frame) if args.fence
-             else source.fence)
+    fence = map_fence(args, map_, frame) if args.fence else source.fence
     warnings = [*prepared.warnings, *result.warnings, *through_warnings(source)]
     for warning in warnings:
         print(f"warning: {warning}", file=sys.stderr)
@@ -110,6 +109,6 @@ def run_through(args: argparse.Namespace, *, parser: argparse.ArgumentParser) ->
         save_mission_file(out, path)
         also = ""
         if fence is not None and Path(path).suffix.lower() in FENCE_SUFFIXES:
-            also = f", fence of {len(fence.polygons)} polygons"
+            also = f", fence of {fence.zones_text}"
         print(f"wrote {path}: {len(result.mission)} mission items{also}")
     return ExitCode.OK

@@ -17,10 +17,21 @@ from rover_nfs.cli.transfer_common import (
     map_frame,
     open_link,
 )
-from rover_nfs.errors import UnsafeRunError
+from rover_nfs.errors import LinkError, UnsafeRunError
+from rover_nfs.geodesy import LocalFrame
 from rover_nfs.link import VehicleLink
-from rover_nfs.mission import Fence, Mission, load_mission_file, map_to_fence
+from rover_nfs.maps.model import Map
+from rover_nfs.mission import (
+    Fence,
+    FenceCapacity,
+    FenceError,
+    Mission,
+    fit_map_fence,
+    load_mission_file,
+)
+from rover_nfs.mission.fence_capacity import SD_FENCE_PARAM, fence_storage_bytes
 from rover_nfs.mission.files import READ_SUFFIXES
+from rover_nfs.run.params import read_params_if_present
 from rover_nfs.run.position import (
     VehicleFix,
     VehiclePositionError,
@@ -43,6 +54,9 @@ QGroundControl .plan; told apart by content) to the vehicle on --connect, with
 its fence: the .plan's geofence and rally points, or --fence-map MAP (the map's boundary as an
 inclusion polygon and each obstacle, inflated by --clearance, as an exclusion polygon), which
 replaces the file's geofence. The fence goes first: if it fails, no mission is uploaded.
+The fence must fit the vehicle's fence storage (its BRD_SD_FENCE, else ArduPilot's 672 bytes,
+84 items): a --fence-map fence that does not is simplified within --clearance (what changed is
+printed), a file's own fence is refused before anything is sent (exit code 3).
 
 Before anything is sent, the mission's first waypoint is compared with where the vehicle
 reports it stands: further than --max-distance (a mission for another field, or the wrong
@@ -109,9 +123,11 @@ def register(subparsers: Any) -> None:
     parser.set_defaults(handler=run)
 
 
-def _load(args: argparse.Namespace) -> tuple[list[tuple[str, Mission]], Fence | None]:
-    """What to upload, in order (fence, rally points, mission), and the fence among them (with
-    its zones' names, for messages); read before connecting."""
+def _load(args: argparse.Namespace) -> tuple[list[tuple[str, Mission]], Fence | None,
+                                            tuple[Map, LocalFrame] | None]:
+    """What to upload, in order (fence, rally points, mission), the fence among them (with
+    its zones' names, for messages), and the --fence-map's map and frame, whose fence is made
+    once the vehicle says how much it holds; read before connecting."""
     uploads: list[tuple[str, Mission]] = []
     fence: Fence | None = None
     plan = load_mission_file(args.file)
@@ -122,13 +138,51 @@ def _load(args: argparse.Namespace) -> tuple[list[tuple[str, Mission]], Fence | 
         uploads.append(("fence", fence.to_mission()))
     if plan.rally is not None and plan.rally.points:
         uploads.append(("rally", plan.rally.to_mission()))
+    fence_map: tuple[Map, LocalFrame] | None = None
     if args.fence_map:
         map_ = load_map_argument(args.fence_map)
-        fence = map_to_fence(map_, clearance_m=args.clearance,
-                             frame=map_frame(map_, args.fence_map))
-        uploads.insert(0, ("fence", fence.to_mission()))
+        fence_map = (map_, map_frame(map_, args.fence_map))
     uploads.append(("mission", mission))
-    return uploads, fence
+    return uploads, fence, fence_map
+
+
+def vehicle_fence_capacity(link: VehicleLink) -> FenceCapacity:
+    """How much fence the vehicle holds (its ``BRD_SD_FENCE``); one that does not say (or
+    lacks the parameter) is taken to hold ArduPilot's 672 bytes."""
+    try:
+        # FENCE_ENABLE beside it: ArduPilot stays silent about a parameter it lacks, and a
+        # reply to one of the two tells the other is missing.
+        params = read_params_if_present(link, [SD_FENCE_PARAM, "FENCE_ENABLE"],
+                                        timeout_s=POSITION_WAIT_S)
+    except LinkError:
+        params = {}
+    return FenceCapacity.from_params(params)
+
+
+def fit_fence(link: VehicleLink, uploads: list[tuple[str, Mission]], fence: Fence | None,
+              fence_map: tuple[Map, LocalFrame] | None, *, clearance_m: float) -> Fence | None:
+    """The fence to upload, fitted to what the vehicle holds: the --fence-map's, simplified
+    to fit (what was, printed) and put first in ``uploads``; a file's own fence checked (it
+    has no map to be simplified within)."""
+    if fence is None and fence_map is None:
+        return None
+    capacity = vehicle_fence_capacity(link)
+    if fence_map is not None:
+        map_, frame = fence_map
+        fitted = fit_map_fence(map_, clearance_m=clearance_m, frame=frame, capacity=capacity,
+                               without_fence="leave out --fence-map")
+        for line in fitted.notes:
+            print(line)
+        uploads.insert(0, ("fence", fitted.fence.to_mission()))
+        return fitted.fence
+    assert fence is not None
+    if not capacity.fits(fence):
+        raise FenceError(
+            f"the file's geofence does not fit the vehicle: it {capacity.needs(fence)}, and the "
+            f"vehicle holds {capacity.describe()}; simplify it, set {SD_FENCE_PARAM} (kB of the "
+            "SD card for the fence, then reboot), or give --fence-map MAP (simplified to fit)",
+            field="geoFence", value=fence_storage_bytes(fence))
+    return fence
 
 
 def vehicle_fix_or_warn(link: VehicleLink) -> VehicleFix | None:
@@ -174,8 +228,9 @@ def check_inside_fence(fix: VehicleFix, fence: Fence, *, force: bool) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    uploads, fence = _load(args)
+    uploads, fence, fence_map = _load(args)
     with open_link(args) as link, ProgressBars(enabled=not args.quiet) as bars:
+        fence = fit_fence(link, uploads, fence, fence_map, clearance_m=args.clearance)
         fix = vehicle_fix_or_warn(link)
         if fix is not None:
             check_distance(fix, uploads[-1][1], max_distance_m=args.max_distance,

@@ -40,6 +40,10 @@ __all__ = ["MissionProtocol"]
 _TEXTS_KEPT = 3
 #: How long to wait for the vehicle's reason after it refused (radios add ~0.1 s).
 _TEXT_GRACE_S = 0.3
+#: What ArduPilot says when it refuses a fence it has received whole
+#: (``AC_PolyFence_loader::write_fence``); its ``MISSION_ACK`` is then a plain ``ERROR``, the
+#: answer an item gets after an upload has ended too.
+_FENCE_REFUSALS = ("Fence exceeds storage size", "Fence validation failed")
 
 
 class MissionProtocol:
@@ -68,6 +72,9 @@ class MissionProtocol:
             try:
                 self._run(lambda t, now_s: t.start_upload(mission, now_s), progress, sent)
             except TransferTimeoutError as error:
+                refused = _fence_refused(mission, error)
+                if refused is not None:
+                    raise refused from None
                 if error.maybe_completed:
                     acknowledged = False  # every item went out; only a read-back can tell
                 elif (error.result is MissionResult.OPERATION_CANCELLED
@@ -222,6 +229,22 @@ class _OneOperation:
     def cancel(self, now_s: float) -> None:
         # The vehicle is told (an upload or download it is serving stops at once).
         self.transfer.cancel(now_s)
+
+
+def _fence_refused(mission: Mission, error: TransferError) -> VehicleRejectedError | None:
+    """The vehicle's refusal of a fence it received whole, when it said so; ``None`` when it
+    did not (the ``ERROR`` may then be a late answer, and a read-back tells)."""
+    said = [t for t in error.vehicle_texts if t.startswith(_FENCE_REFUSALS)]
+    if mission.mission_type is not MissionType.FENCE or not said:
+        return None
+    why = (": it needs more bytes than the vehicle's fence storage holds (BRD_SD_FENCE gives "
+           "it more on an SD card)" if said[0].startswith(_FENCE_REFUSALS[0]) else "")
+    rejected = VehicleRejectedError(
+        f"vehicle rejected the fence of {len(mission)} items once received (the vehicle "
+        f"said: {said[0]}){why}", result=MissionResult.ERROR, operation="upload",
+        mission_type=int(mission.mission_type))
+    rejected.vehicle_texts = error.vehicle_texts
+    return rejected
 
 
 def _storage_refused(error: TransferError) -> bool:

@@ -6,7 +6,10 @@ Layout:
 - :mod:`~rover_nfs.mission.fence`: ``Fence`` (polygons, circles, return point) and ``Rally``,
   and their encoding as mission items.
 - :mod:`~rover_nfs.mission.build`: ``route_to_mission`` and ``map_to_fence`` (with ArduPilot's
-  fence limits).
+  fence limits); :mod:`~rover_nfs.mission.fence_capacity`: what a fence needs of ArduPilot's
+  fence storage and what a vehicle holds (``FenceCapacity``);
+  :mod:`~rover_nfs.mission.fence_fit`: a map's fence simplified within the clearance's slack
+  until it fits (``fit_map_fence``).
 - :mod:`~rover_nfs.mission.waypoints_file`, :mod:`~rover_nfs.mission.plan_file`,
   :mod:`~rover_nfs.mission.geojson_export`: the file formats, as pure functions on text
   (``loads_*``/``dumps_*``) and dicts (``parse_*``/``dump_*``) plus thin load/save wrappers
@@ -18,7 +21,7 @@ Layout:
 - :mod:`~rover_nfs.mission.verify`: sent-versus-read-back comparison with the right tolerances.
 """
 
-from rover_nfs.mission.build import map_to_fence, route_to_mission
+from rover_nfs.mission.build import fit_map_fence, map_to_fence, route_to_mission
 from rover_nfs.mission.errors import FenceError, MissionError, VerifyError
 from rover_nfs.mission.fence import (
     Fence,
@@ -29,6 +32,8 @@ from rover_nfs.mission.fence import (
     Rally,
     RallyPoint,
 )
+from rover_nfs.mission.fence_capacity import FenceCapacity
+from rover_nfs.mission.fence_fit import FittedFence
 from rover_nfs.mission.files import load_mission_file, save_mission_file
 from rover_nfs.mission.model import (
     Command,
@@ -62,11 +67,13 @@ __all__ = [
     "Command",
     "Difference",
     "Fence",
+    "FenceCapacity",
     "FenceCircle",
     "FenceError",
     "FenceItem",
     "FencePolygon",
     "FenceReturnPoint",
+    "FittedFence",
     "Frame",
     "Insertion",
     "Mission",
@@ -84,6 +91,7 @@ __all__ = [
     "dumps_waypoints",
     "e7_to_degrees",
     "first_difference",
+    "fit_map_fence",
     "frames_equivalent",
     "load_mission_file",
     "load_plan",

@@ -5,9 +5,10 @@ and map to WGS84. The fence is checked against ArduPilot's limits here, so that 
 would be refused (or silently ignored by Rover's obstacle avoidance) fails before any upload,
 with an error that names the polygon:
 
-- ``AC_PolyFence_loader`` stores a polygon's vertex count in a byte and at most 255 fence items
-  (fewer on boards with little storage: 84 on a Pixhawk's classic layout); ArduPilot's
-  documentation gives 70 points per polygon;
+- ``AC_PolyFence_loader`` stores the fence in a storage area of its own: 672 bytes, 84 items on
+  SITL and Pixhawk-class boards (:mod:`rover_nfs.mission.fence_capacity`); a fence that does
+  not fit is simplified within the clearance's slack (:mod:`rover_nfs.mission.fence_fit`).
+  ArduPilot's documentation gives 70 points per polygon;
 - Rover's Dijkstra path planner (``OA_TYPE=2``) indexes its nodes with a byte and refuses more
   than 254: every inclusion and exclusion polygon vertex is a node, and every exclusion circle
   adds 6.
@@ -19,31 +20,37 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-import shapely
-from shapely.geometry import Polygon
 
 from rover_nfs.geodesy import LocalFrame
 from rover_nfs.maps.model import Circle, Map
 from rover_nfs.mission.errors import FenceError, MissionError
-from rover_nfs.mission.fence import Fence, FenceCircle, FencePolygon
+from rover_nfs.mission.fence import Fence, FencePolygon
+from rover_nfs.mission.fence_capacity import FenceCapacity
+from rover_nfs.mission.fence_fit import (
+    ROUNDING_MARGIN_M,
+    FittedFence,
+    Zone,
+    back_to_local,
+    fence_circle,
+    fit_zones,
+    to_fence_vertices,
+)
 from rover_nfs.mission.model import (
     Command,
     Frame,
     Mission,
     MissionItem,
     MissionType,
-    degrees_to_e7,
-    e7_to_degrees,
 )
 from rover_nfs.mission.speed import check_speed_m_s
 from rover_nfs.planning.route import Route
 from rover_nfs.text import short_number
 
 __all__ = [
-    "ARDUPILOT_FENCE_ITEMS_MAX",
     "ARDUPILOT_OA_NODES_MAX",
     "ARDUPILOT_POLYGON_POINTS_MAX",
     "MAX_HOLD_S",
+    "fit_map_fence",
     "map_to_fence",
     "route_to_mission",
 ]
@@ -56,16 +63,8 @@ MAX_HOLD_S = 32767
 ARDUPILOT_POLYGON_POINTS_MAX = 70
 #: Rover's Dijkstra planner refuses 255 or more fence nodes (its node index is a byte).
 ARDUPILOT_OA_NODES_MAX = 254
-#: ``AC_PolyFence_loader::max_items()`` is at most 255 (the board's storage may allow fewer).
-ARDUPILOT_FENCE_ITEMS_MAX = 255
 #: Dijkstra turns each exclusion circle into a hexagon of this many nodes.
 _OA_NODES_PER_EXCLUSION_CIRCLE = 6
-
-# Vertices travel as 1e-7 degree integers: rounding moves a vertex by up to ~0.8 cm, which
-# could pull an exclusion edge inside the obstacle it must contain. Inflating by a little more
-# than that keeps "the fence contains the obstacle" true after rounding (checked below).
-_ROUNDING_MARGIN_M = 0.02
-
 
 def _check_number(value: float, name: str, *, minimum: float = 0.0) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
@@ -169,34 +168,6 @@ def route_to_mission(
     return Mission(tuple(items), MissionType.MISSION, home_seq0=home_seq0)
 
 
-def _to_fence_vertices(polygon: Polygon, frame: LocalFrame) -> tuple[tuple[float, float], ...]:
-    """Clockwise (as QGroundControl writes fences) lat/lon vertices, already on the 1e-7° grid."""
-    oriented = shapely.orient_polygons(polygon, exterior_cw=True)
-    coords = np.asarray(oriented.exterior.coords)[:-1]
-    lats, lons = frame.to_latlon(coords[:, 0], coords[:, 1])
-    return tuple(
-        (e7_to_degrees(degrees_to_e7(float(lat))), e7_to_degrees(degrees_to_e7(float(lon))))
-        for lat, lon in zip(np.atleast_1d(lats), np.atleast_1d(lons), strict=True)
-    )
-
-
-def _back_to_local(vertices: tuple[tuple[float, float], ...], frame: LocalFrame) -> Polygon:
-    lats = np.array([v[0] for v in vertices])
-    lons = np.array([v[1] for v in vertices])
-    xs, ys = frame.to_local(lats, lons)
-    return Polygon(np.column_stack([xs, ys]))
-
-
-def _fence_circle(circle: Circle, frame: LocalFrame, *, inclusion: bool, name: str
-                  ) -> FenceCircle:
-    """``circle`` as a fence circle, its centre on the 1e-7° grid (the radius travels as a
-    float: ArduPilot stores it so)."""
-    lat, lon = frame.to_latlon(*circle.center)
-    return FenceCircle((e7_to_degrees(degrees_to_e7(float(lat))),
-                        e7_to_degrees(degrees_to_e7(float(lon)))),
-                       circle.radius_m, inclusion=inclusion, name=name)
-
-
 def map_to_fence(
     map: Map,
     *,
@@ -204,8 +175,30 @@ def map_to_fence(
     frame: LocalFrame,
     max_points_per_polygon: int = ARDUPILOT_POLYGON_POINTS_MAX,
     max_total_nodes: int = ARDUPILOT_OA_NODES_MAX,
+    capacity: FenceCapacity | None = None,
+    tolerance_m: float | None = None,
+    without_fence: str = "leave the fence out",
 ) -> Fence:
-    """The map's boundary as an inclusion polygon, each obstacle inflated as an exclusion polygon.
+    """The map's geofence for the vehicle: :func:`fit_map_fence`'s fence."""
+    return fit_map_fence(map, clearance_m=clearance_m, frame=frame,
+                         max_points_per_polygon=max_points_per_polygon,
+                         max_total_nodes=max_total_nodes, capacity=capacity,
+                         tolerance_m=tolerance_m, without_fence=without_fence).fence
+
+
+def fit_map_fence(
+    map: Map,
+    *,
+    clearance_m: float,
+    frame: LocalFrame,
+    max_points_per_polygon: int = ARDUPILOT_POLYGON_POINTS_MAX,
+    max_total_nodes: int = ARDUPILOT_OA_NODES_MAX,
+    capacity: FenceCapacity | None = None,
+    tolerance_m: float | None = None,
+    without_fence: str = "leave the fence out",
+) -> FittedFence:
+    """The map's boundary as an inclusion polygon, each obstacle inflated as an exclusion
+    polygon, made to fit ``capacity`` (default: ArduPilot's 672 bytes, 84 items).
 
     A circle stays a circle (boundary: an inclusion circle as it is; obstacle: an exclusion
     circle, its radius grown by ``clearance_m``).
@@ -215,55 +208,73 @@ def map_to_fence(
     the obstacle; that stays true after the vertices are rounded to 1e-7° (checked).
     Rover's own avoidance adds ``OA_MARGIN_MAX`` on top of this.
 
+    A fence that does not fit ``capacity`` is simplified within the clearance's slack
+    (:func:`~rover_nfs.mission.fence_fit.fit_zones`: nearly round obstacles as circles, then
+    fewer vertices), giving up at most ``tolerance_m`` of the clearance (default: half of
+    it); the result's ``notes`` say what changed.
+
     Raises :class:`FenceError` naming the polygon when one has more than
-    ``max_points_per_polygon`` vertices, and naming the largest polygons when the fence has
-    more than ``max_total_nodes`` nodes in total.
+    ``max_points_per_polygon`` vertices, naming the largest polygons when the fence has
+    more than ``max_total_nodes`` nodes in total, and naming what it needs and the vehicle
+    holds when even simplified it does not fit (``without_fence`` is the last fix it offers).
     """
     clearance = _check_number(clearance_m, "clearance_m")
-    polygons: list[tuple[str, FencePolygon]] = []
-    circles: list[FenceCircle] = []
+    tolerance = clearance / 2 if tolerance_m is None else _check_number(tolerance_m,
+                                                                        "tolerance_m")
+    zones: list[Zone] = []
     if map.boundary_circle is not None:
-        circles.append(_fence_circle(map.boundary_circle, frame, inclusion=True,
-                                     name="boundary"))
+        zones.append(Zone("boundary", fence_circle(map.boundary_circle, frame, inclusion=True,
+                                                   name="boundary")))
     elif map.boundary is not None:
-        vertices = _to_fence_vertices(map.boundary, frame)
-        polygons.append(("boundary", FencePolygon(vertices, inclusion=True, name="boundary")))
+        vertices = to_fence_vertices(map.boundary, frame)
+        zones.append(Zone("boundary", FencePolygon(vertices, inclusion=True, name="boundary"),
+                          map.boundary))
     for i, obstacle in enumerate(map.obstacles):
         if obstacle.circle is not None:
             # The true circle grown by the clearance: the planning polygon (the circumscribed
             # polygon grown by the clearance) contains it, so a planned route never breaches.
             grown = Circle(obstacle.circle.center,
-                           obstacle.circle.radius_m + clearance + _ROUNDING_MARGIN_M)
-            circles.append(_fence_circle(grown, frame, inclusion=False, name=obstacle.id))
+                           obstacle.circle.radius_m + clearance + ROUNDING_MARGIN_M)
+            zones.append(Zone(f"obstacles[{i}]", fence_circle(grown, frame, inclusion=False,
+                                                              name=obstacle.id)))
             continue
+        # Inflated by a little more than rounding moves a vertex, so that "the fence contains
+        # the obstacle" stays true after rounding (checked).
         inflated = obstacle.polygon.convex_hull.buffer(
-            clearance + _ROUNDING_MARGIN_M, join_style="mitre", mitre_limit=2.0)
-        vertices = _to_fence_vertices(inflated, frame)
-        if not _back_to_local(vertices, frame).contains(obstacle.polygon):
+            clearance + ROUNDING_MARGIN_M, join_style="mitre", mitre_limit=2.0)
+        vertices = to_fence_vertices(inflated, frame)
+        if not back_to_local(vertices, frame).contains(obstacle.polygon):
             raise FenceError(  # would be a bug in the inflation: never upload such a fence
                 "the exclusion polygon does not contain the obstacle after rounding",
                 field=f"obstacles[{i}]", value=obstacle.id)
-        polygons.append((f"obstacles[{i}]",
-                         FencePolygon(vertices, inclusion=False, name=obstacle.id)))
+        zones.append(Zone(f"obstacles[{i}]",
+                          FencePolygon(vertices, inclusion=False, name=obstacle.id),
+                          obstacle.polygon))
+    fitted = fit_zones(zones, clearance_m=clearance, tolerance_m=min(tolerance, clearance),
+                       frame=frame, capacity=capacity or FenceCapacity.ardupilot_default(),
+                       without_fence=without_fence)
+    _check_dijkstra_limits(fitted.fence, zones, max_points_per_polygon=max_points_per_polygon,
+                           max_total_nodes=max_total_nodes)
+    return fitted
 
-    for field_path, polygon in polygons:
+
+def _check_dijkstra_limits(fence: Fence, zones: Sequence[Zone], *, max_points_per_polygon: int,
+                           max_total_nodes: int) -> None:
+    """ArduPilot's points per polygon, and the nodes Rover's Dijkstra avoidance takes."""
+    fields = {id(z.item): z.field for z in zones}
+    for polygon in fence.polygons:
         if len(polygon.vertices) > max_points_per_polygon:
             raise FenceError(
                 f"{polygon.label} has {len(polygon.vertices)} vertices; ArduPilot takes at most "
                 f"{max_points_per_polygon} per polygon (simplify the outline or use fewer, "
                 "larger obstacles)",
-                field=field_path, value=len(polygon.vertices))
-    fence = Fence(tuple(p for _, p in polygons), tuple(circles))
+                field=fields.get(id(polygon), "obstacles"), value=len(polygon.vertices))
     nodes = fence.vertex_count + _OA_NODES_PER_EXCLUSION_CIRCLE * sum(
         1 for c in fence.circles if not c.inclusion)
     if nodes > max_total_nodes:
-        largest = sorted(polygons, key=lambda fp: -len(fp[1].vertices))[:3]
-        detail = ", ".join(f"{p.label}: {len(p.vertices)}" for _, p in largest)
+        largest = sorted(fence.polygons, key=lambda p: -len(p.vertices))[:3]
+        detail = ", ".join(f"{p.label}: {len(p.vertices)}" for p in largest)
         raise FenceError(
             f"the fence has {nodes} nodes; Rover's Dijkstra avoidance takes at most "
             f"{max_total_nodes} (largest: {detail})",
             field="obstacles", value=nodes)
-    if len(fence.to_mission()) > ARDUPILOT_FENCE_ITEMS_MAX:
-        raise FenceError(f"the fence needs more than {ARDUPILOT_FENCE_ITEMS_MAX} items",
-                         value=len(fence.to_mission()))
-    return fence

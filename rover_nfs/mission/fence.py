@@ -143,6 +143,14 @@ class Fence:
         object.__setattr__(self, "circles", tuple(self.circles))
 
     @property
+    def zones_text(self) -> str:
+        """``3 polygons and 1 circle``: the zones, for summaries."""
+        def count(n: int, word: str) -> str:
+            return f"{n} {word}{'' if n == 1 else 's'}"
+        polygons = count(len(self.polygons), "polygon")
+        return f"{polygons} and {count(len(self.circles), 'circle')}" if self.circles else polygons
+
+    @property
     def vertex_count(self) -> int:
         """Polygon vertices in total (one mission item each)."""
         return sum(len(p.vertices) for p in self.polygons)

@@ -54,7 +54,14 @@ from rover_nfs.interrupts import shielded, stop_signals
 from rover_nfs.link import TransferMethod, UploadReport, VehicleLink, connect
 from rover_nfs.link.signing import load_signing_key
 from rover_nfs.maps.model import Map
-from rover_nfs.mission import Command, Fence, Mission, map_to_fence, route_to_mission
+from rover_nfs.mission import (
+    Command,
+    Fence,
+    FenceCapacity,
+    Mission,
+    fit_map_fence,
+    route_to_mission,
+)
 from rover_nfs.mission.through import ThroughResult, route_mission_through
 from rover_nfs.planning import (
     DEFAULT_CLEARANCE_M,
@@ -198,6 +205,9 @@ class FieldRun:
         #: What :meth:`restore_params` did (``None``: not yet).
         self.restore_report: RestoreReport | None = None
         self._map_fence: Fence | None = None
+        #: What was simplified to fit the map's fence into the vehicle's fence storage
+        #: (:attr:`map_fence`; empty when nothing was).
+        self.fence_notes: list[str] = []
         self._safety_checked = False
 
     @classmethod
@@ -480,10 +490,16 @@ class FieldRun:
 
     @property
     def map_fence(self) -> Fence:
-        """The map as a geofence (boundary and obstacles grown by ``clearance_m``)."""
+        """The map as a geofence (boundary and obstacles grown by ``clearance_m``), fitted to
+        the vehicle's fence storage (its ``BRD_SD_FENCE``, read with its safety state; else
+        ArduPilot's 672 bytes): what was simplified is in :attr:`fence_notes`."""
         if self._map_fence is None:
-            self._map_fence = map_to_fence(self.map, clearance_m=self.clearance_m,
-                                           frame=self.frame)
+            params = self.safety.params if self.safety is not None else {}
+            fitted = fit_map_fence(self.map, clearance_m=self.clearance_m, frame=self.frame,
+                                   capacity=FenceCapacity.from_params(params),
+                                   without_fence="leave out --fence")
+            self._map_fence = fitted.fence
+            self.fence_notes = fitted.notes
         return self._map_fence
 
     @property

@@ -36,6 +36,7 @@ from rover_nfs.errors import UnsafeRunError
 from rover_nfs.geodesy import GeoOrigin, LocalFrame
 from rover_nfs.maps.model import Map
 from rover_nfs.mission.fence import Fence, Rally
+from rover_nfs.mission.fence_capacity import SD_FENCE_PARAM
 from rover_nfs.run.fence_zones import Zone, first_breach, zones_of
 from rover_nfs.run.position import describe_xy
 from rover_nfs.run.return_paths import RallyRule, blocked_returns
@@ -54,10 +55,12 @@ __all__ = [
 
 Point = tuple[float, float]
 
-#: The parameters read (``FS_THR_ENABLE`` is Rover's radio failsafe; some vehicles lack it).
+#: The parameters read (``FS_THR_ENABLE`` is Rover's radio failsafe; some vehicles lack it;
+#: ``BRD_SD_FENCE`` sizes the fence storage the map's fence must fit, boards without an SD
+#: card lack it).
 SAFETY_PARAMS = ("FENCE_ENABLE", "FENCE_TYPE", "FENCE_ACTION", "FENCE_RADIUS", "FENCE_MARGIN",
                  "FS_ACTION", "FS_GCS_ENABLE", "FS_TIMEOUT", "FS_THR_ENABLE",
-                 "RALLY_INCL_HOME", "RALLY_LIMIT_KM")
+                 "RALLY_INCL_HOME", "RALLY_LIMIT_KM", SD_FENCE_PARAM)
 
 #: Rover's ``FENCE_ACTION`` values (AC_Fence.cpp, ``@Values{Rover}``).
 FENCE_ACTIONS = {0: "Report only", 1: "RTL or Hold", 2: "Hold", 3: "SmartRTL or RTL or Hold",
