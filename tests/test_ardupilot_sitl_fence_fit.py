@@ -16,10 +16,12 @@ from __future__ import annotations
 
 import math
 import os
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
 from shapely.geometry import Polygon
+from test_ardupilot_sitl import _config as sitl_config
 
 from rover_nfs.geodesy import GeoOrigin, LocalFrame
 from rover_nfs.link import connect
@@ -54,14 +56,13 @@ HOME = (-35.3632621, 149.1652374)
 
 
 def _config(tmp_path: Path, *extra_params: str) -> ArduPilotConfig:
-    assert BINARY
-    defaults = [Path(p) for p in os.environ.get("ARDUPILOT_SITL_DEFAULTS", "").split(",") if p]
-    if extra_params:
-        extra = tmp_path / "extra.parm"
-        extra.write_text("".join(f"{line}\n" for line in extra_params))
-        defaults.append(extra)
-    return ArduPilotConfig(binary=Path(BINARY), home=(*HOME, 584.0, 0.0), port=0,
-                           speedup=5.0, defaults=tuple(defaults), workdir=tmp_path)
+    """test_ardupilot_sitl's SITL, with ``extra_params`` lines in a parameter file of its own."""
+    config = sitl_config(tmp_path)
+    if not extra_params:
+        return config
+    extra = tmp_path / "extra.parm"
+    extra.write_text("".join(f"{line}\n" for line in extra_params))
+    return replace(config, defaults=(*config.defaults, extra))
 
 
 def _polygon(k: int, n: int) -> FencePolygon:

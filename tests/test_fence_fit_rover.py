@@ -1,7 +1,8 @@
 """Fences that fit the vehicle, on the simulated rover over UDP: it refuses a fence as ArduPilot
 does (a count over 84 items: NO_SPACE; more bytes than its 672: ERROR and "Fence exceeds
 storage size"), the link says why, BRD_SD_FENCE gives it more, and a map's fence simplified to
-fit its storage is uploaded and read back as sent."""
+fit its storage is uploaded and read back as sent; a run (in memory) fits the map's fence to
+the vehicle's BRD_SD_FENCE."""
 
 from __future__ import annotations
 
@@ -11,14 +12,17 @@ from pathlib import Path
 
 import pytest
 from link_fixtures import flight_plan, scaled_config
+from memory_vehicle import MemoryConnection, TestClock, ground_link, memory_vehicle
 from sitl_fixtures import HOME_LAT_DEG, HOME_LON_DEG, start_rover  # noqa: F401
 
-from rover_nfs.cli.exit_codes import ExitCode
+from rover_nfs.cli.exit_codes import ExitCode, exit_code_for
 from rover_nfs.cli.main import main
 from rover_nfs.errors import ErrorKind
 from rover_nfs.link import connect
+from rover_nfs.maps.io import load_map
 from rover_nfs.mission import (
     Fence,
+    FenceCapacity,
     FencePolygon,
     MissionType,
     first_difference,
@@ -27,6 +31,7 @@ from rover_nfs.mission import (
 from rover_nfs.mission.fence_capacity import fence_item_count, fence_storage_bytes
 from rover_nfs.mission.plan_file import Plan
 from rover_nfs.protocol import MissionResult, VehicleRejectedError
+from rover_nfs.run import FieldRun
 
 SPEEDUP = 20.0
 
@@ -142,3 +147,23 @@ def test_upload_of_a_file_fence_that_does_not_fit_is_refused_before_sending(
         "fence storage); simplify it, set BRD_SD_FENCE (kB of the SD card for the fence, then "
         "reboot), or give --fence-map MAP (simplified to fit) (got 685)\n")
     assert rover.state.fence_items == () and rover.state.mission_items == ()
+
+
+@pytest.mark.parametrize(("sd_fence_kb", "simplified"), [(0, True), (2, False)])
+def test_run_fits_the_maps_fence_to_the_vehicles_brd_sd_fence(tmp_path: Path, sd_fence_kb: int,
+                                                              simplified: bool) -> None:
+    clock = TestClock()
+    sim = memory_vehicle(params={"BRD_SD_FENCE": sd_fence_kb})
+    link = ground_link(MemoryConnection(sim, clock))
+    orchard = load_map(orchard_file(tmp_path))
+    run = FieldRun(link, orchard, clearance_m=2.0, fence=True)
+    run.plan()
+    fence = run.run_safety.fence  # the map's, as the run will upload it
+    capacity = FenceCapacity.from_params({"BRD_SD_FENCE": sd_fence_kb})
+    assert capacity.fits(fence) and run.map_fence == fence
+    assert bool(run.fence_notes) is simplified
+    if simplified:  # ArduPilot's 672 bytes: trees became circles
+        assert run.fence_notes[1] == "  exclusion zone 'tree-0': 12 vertices → a circle"
+    else:  # 2 kB of SD card hold it as drawn
+        assert fence_storage_bytes(fence) == 1179 and not fence.circles
+    assert exit_code_for(ErrorKind.VEHICLE_REJECTED) == ExitCode.VEHICLE_REJECTED == 6

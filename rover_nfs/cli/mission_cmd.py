@@ -31,21 +31,15 @@ from rover_nfs.cli.plan_cmd import (
     tour_goals,
     usage_error,
 )
-from rover_nfs.cli.transfer_common import file_with_suffix, map_frame
+from rover_nfs.cli.transfer_common import file_with_suffix, map_fence, map_frame
 from rover_nfs.errors import NoRouteError
-from rover_nfs.geodesy import LocalFrame
-from rover_nfs.maps.model import Map
 from rover_nfs.mission import (
     Command,
-    Fence,
-    FenceCapacity,
     Mission,
     Plan,
-    fit_map_fence,
     route_to_mission,
     save_mission_file,
 )
-from rover_nfs.mission.fence_capacity import SD_FENCE_PARAM
 from rover_nfs.mission.files import FENCE_SUFFIXES, WRITE_SUFFIXES
 from rover_nfs.planning import Route, plan, prepare
 from rover_nfs.text import format_number, short_number
@@ -197,19 +191,6 @@ def run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
                 suffix in FENCE_SUFFIXES else "")
         print(f"wrote {path}: {written}{_goals_written(mission, goals, request.hold_s)}")
     return ExitCode.OK
-
-
-def map_fence(args: argparse.Namespace, map_: Map, frame: LocalFrame) -> Fence | None:
-    """With ``--fence``, the map's fence fitted to ``--sd-fence`` (or ArduPilot's storage),
-    printing what was simplified to make it fit."""
-    if not args.fence:
-        return None
-    fitted = fit_map_fence(map_, clearance_m=args.clearance, frame=frame,
-                           capacity=FenceCapacity.from_params({SD_FENCE_PARAM: args.sd_fence}),
-                           without_fence="leave out --fence")
-    for line in fitted.notes:
-        print(line)
-    return fitted.fence
 
 
 def _route_summary(route: Route) -> str:

@@ -13,9 +13,8 @@ from pathlib import Path
 
 from rover_nfs.cli.arguments import load_map_argument
 from rover_nfs.cli.exit_codes import ExitCode
-from rover_nfs.cli.mission_cmd import map_fence
 from rover_nfs.cli.plan_cmd import UsageError, usage_error
-from rover_nfs.cli.transfer_common import map_frame
+from rover_nfs.cli.transfer_common import map_fence, map_frame
 from rover_nfs.mission import (
     Command,
     Plan,

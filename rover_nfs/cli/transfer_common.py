@@ -16,6 +16,8 @@ from rover_nfs.geodesy import LocalFrame
 from rover_nfs.link import DEFAULT_RETRIES, TransferMethod, VehicleLink, connect, link_config
 from rover_nfs.link.signing import SigningKey, load_signing_key
 from rover_nfs.maps.model import Map
+from rover_nfs.mission import Fence, FenceCapacity, fit_map_fence
+from rover_nfs.mission.fence_capacity import SD_FENCE_PARAM
 from rover_nfs.mission.model import MissionType
 from rover_nfs.protocol import Operation, Progress
 from rover_nfs.protocol.identity import DEFAULT_SOURCE_COMPONENT, DEFAULT_SOURCE_SYSTEM
@@ -27,6 +29,7 @@ __all__ = [
     "add_source_arguments",
     "add_transfer_argument",
     "file_with_suffix",
+    "map_fence",
     "map_frame",
     "open_link",
     "positive_number",
@@ -236,3 +239,16 @@ class ProgressBars:
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
                  tb: TracebackType | None) -> None:
         self.close()
+
+
+def map_fence(args: argparse.Namespace, map_: Map, frame: LocalFrame) -> Fence | None:
+    """With ``--fence``, the map's fence fitted to ``--sd-fence`` (or ArduPilot's storage),
+    printing what was simplified to make it fit."""
+    if not args.fence:
+        return None
+    fitted = fit_map_fence(map_, clearance_m=args.clearance, frame=frame,
+                           capacity=FenceCapacity.from_params({SD_FENCE_PARAM: args.sd_fence}),
+                           without_fence="leave out --fence")
+    for line in fitted.notes:
+        print(line)
+    return fitted.fence

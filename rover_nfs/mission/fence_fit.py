@@ -35,6 +35,7 @@ import numpy as np
 import numpy.typing as npt
 import shapely
 from shapely.geometry import Point, Polygon
+from shapely.geometry.base import BaseGeometry
 
 from rover_nfs.geodesy import LocalFrame
 from rover_nfs.geometry.polygons import MITRE_LIMIT
@@ -310,9 +311,19 @@ def _walk(ring: FloatArray, allowed: Callable[[npt.NDArray[np.object_]], npt.NDA
     return best
 
 
-def _ring(polygon: Polygon) -> FloatArray:
-    oriented = shapely.orient_polygons(polygon)
-    return np.asarray(oriented.exterior.coords, dtype=float)[:-1]
+def _fewest_vertices(outer: Polygon, inner: BaseGeometry, *, fewer_than: int) -> Polygon | None:
+    """As few of ``outer``'s vertices as keep every chord inside ``outer`` and clear of
+    ``inner`` (:func:`_walk`), when that is fewer than ``fewer_than``."""
+    cover = outer.buffer(1e-7)  # a chord along an edge is covered despite rounding
+    shapely.prepare(inner)
+    shapely.prepare(cover)
+    ring = np.asarray(shapely.orient_polygons(outer).exterior.coords, dtype=float)[:-1]
+
+    def allowed(chords: npt.NDArray[np.object_]) -> npt.NDArray[np.bool_]:
+        return ~shapely.intersects(inner, chords) & shapely.covered_by(chords, cover)
+
+    path = _walk(ring, allowed)
+    return None if path is None or len(path) >= fewer_than else Polygon(ring[path])
 
 
 def _inner_offset(obstacle: Polygon, distance_m: float) -> Polygon:
@@ -333,18 +344,10 @@ def _fewer_vertices(zone: Zone, clearance_m: float, tolerance_m: float, frame: L
     if not isinstance(outer, Polygon):
         return None
     inner = _inner_offset(obstacle, keep_m) if keep_m > 0 else obstacle
-    cover = outer.buffer(1e-7)
-    shapely.prepare(inner)
-    shapely.prepare(cover)
-    ring = _ring(outer)
-
-    def allowed(chords: npt.NDArray[np.object_]) -> npt.NDArray[np.bool_]:
-        return ~shapely.intersects(inner, chords) & shapely.covered_by(chords, cover)
-
-    path = _walk(ring, allowed)
-    if path is None or len(path) >= len(zone.item.vertices):
+    chosen = _fewest_vertices(outer, inner, fewer_than=len(zone.item.vertices))
+    if chosen is None:
         return None
-    vertices = to_fence_vertices(Polygon(ring[path]), frame)
+    vertices = to_fence_vertices(chosen, frame)
     held = back_to_local(vertices, frame)
     # As it travels: a valid polygon that holds the obstacle (grown by what it must keep) and
     # lies within the obstacle grown by the clearance, which the route keeps out of.
@@ -365,21 +368,13 @@ def _smaller_boundary(zone: Zone, clearance_m: float, tolerance_m: float, frame:
     planned = boundary.buffer(-clearance_m, join_style="mitre", mitre_limit=MITRE_LIMIT)
     if inner.is_empty or planned.is_empty:
         return None
-    cover = boundary.buffer(1e-7)
-    shapely.prepare(inner)
-    shapely.prepare(cover)
-    ring = _ring(boundary)
-
-    def allowed(chords: npt.NDArray[np.object_]) -> npt.NDArray[np.bool_]:
-        return ~shapely.intersects(inner, chords) & shapely.covered_by(chords, cover)
-
-    path = _walk(ring, allowed)
-    if path is None or len(path) >= len(zone.item.vertices):
+    chosen = _fewest_vertices(boundary, inner, fewer_than=len(zone.item.vertices))
+    if chosen is None:
         return None
-    chosen = Polygon(ring[path])
     # Every chord is inside the map's boundary (a subset of its vertices, each the same point
     # on the grid as before), and the room the planner routes in (the boundary shrunk by the
     # clearance) is inside the new one.
-    if not (chosen.is_valid and cover.contains(chosen) and chosen.contains(planned)):
+    if not (chosen.is_valid and boundary.buffer(1e-7).contains(chosen)
+            and chosen.contains(planned)):
         return None
     return FencePolygon(to_fence_vertices(chosen, frame), inclusion=True, name=zone.item.name)
