@@ -25,6 +25,7 @@ from rover_nfs.mission import (
     FenceCapacity,
     FencePolygon,
     MissionType,
+    VerifyError,
     first_difference,
     save_mission_file,
 )
@@ -167,3 +168,16 @@ def test_run_fits_the_maps_fence_to_the_vehicles_brd_sd_fence(tmp_path: Path, sd
     else:  # 2 kB of SD card hold it as drawn
         assert fence_storage_bytes(fence) == 1179 and not fence.circles
     assert exit_code_for(ErrorKind.VEHICLE_REJECTED) == ExitCode.VEHICLE_REJECTED == 6
+
+
+def test_by_mavftp_a_fence_too_big_is_dropped_and_auto_then_says_why(start_rover) -> None:  # noqa: F811
+    # ArduPilot takes the fence.dat and keeps nothing of it (seen on SITL); the read-back
+    # differs, and "auto" asks again by the mission protocol, whose refusal names the reason.
+    rover, url = udp_rover(start_rover)
+    too_big = polygons_of([21] * 4)
+    with connect(url, timeout_s=5.0, config=scaled_config(3.0)) as link:
+        with pytest.raises(VerifyError, match="item count: sent 84, read back 0"):
+            link.upload(too_big.to_mission(), transfer="ftp")
+        with pytest.raises(VehicleRejectedError, match="Fence exceeds storage size"):
+            link.upload(too_big.to_mission())
+    assert rover.state.fence_items == ()
