@@ -15,13 +15,13 @@ how to run it, and run it alone: SITL binds fixed ports).
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import replace
 from pathlib import Path
 
 import pytest
 from shapely.geometry import Polygon
 from test_ardupilot_sitl import _config as sitl_config
+from test_ardupilot_sitl import pytestmark as sitl_pytestmark
 
 from rover_nfs.geodesy import GeoOrigin, LocalFrame
 from rover_nfs.link import connect
@@ -42,15 +42,10 @@ from rover_nfs.mission.fence_capacity import (
 )
 from rover_nfs.protocol import MissionResult, VehicleRejectedError
 from rover_nfs.run.params import read_params_if_present
-from sitl.ardupilot import ARDUPILOT_BIN_ENV, ArduPilotConfig, ArduPilotSitl
+from sitl.ardupilot import ArduPilotConfig, ArduPilotSitl
 
-BINARY = os.environ.get(ARDUPILOT_BIN_ENV)
-
-pytestmark = [
-    pytest.mark.ardupilot,
-    pytest.mark.skipif(not BINARY, reason=f"set {ARDUPILOT_BIN_ENV} to an ArduPilot Rover SITL "
-                                          "binary (ardurover)"),
-]
+# Opt-in, as test_ardupilot_sitl's tests are (ARDUPILOT_SITL_BIN).
+pytestmark = sitl_pytestmark
 
 HOME = (-35.3632621, 149.1652374)
 

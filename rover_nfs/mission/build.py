@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import TypedDict, Unpack
 
 import numpy as np
 
@@ -50,6 +51,7 @@ __all__ = [
     "ARDUPILOT_OA_NODES_MAX",
     "ARDUPILOT_POLYGON_POINTS_MAX",
     "MAX_HOLD_S",
+    "FenceOptions",
     "fit_map_fence",
     "map_to_fence",
     "route_to_mission",
@@ -168,22 +170,20 @@ def route_to_mission(
     return Mission(tuple(items), MissionType.MISSION, home_seq0=home_seq0)
 
 
-def map_to_fence(
-    map: Map,
-    *,
-    clearance_m: float,
-    frame: LocalFrame,
-    max_points_per_polygon: int = ARDUPILOT_POLYGON_POINTS_MAX,
-    max_total_nodes: int = ARDUPILOT_OA_NODES_MAX,
-    capacity: FenceCapacity | None = None,
-    tolerance_m: float | None = None,
-    without_fence: str = "leave the fence out",
-) -> Fence:
+class FenceOptions(TypedDict, total=False):
+    """The options of :func:`fit_map_fence` after the map, clearance and frame."""
+
+    max_points_per_polygon: int
+    max_total_nodes: int
+    capacity: FenceCapacity | None
+    tolerance_m: float | None
+    without_fence: str
+
+
+def map_to_fence(map: Map, *, clearance_m: float, frame: LocalFrame,
+                 **options: Unpack[FenceOptions]) -> Fence:
     """The map's geofence for the vehicle: :func:`fit_map_fence`'s fence."""
-    return fit_map_fence(map, clearance_m=clearance_m, frame=frame,
-                         max_points_per_polygon=max_points_per_polygon,
-                         max_total_nodes=max_total_nodes, capacity=capacity,
-                         tolerance_m=tolerance_m, without_fence=without_fence).fence
+    return fit_map_fence(map, clearance_m=clearance_m, frame=frame, **options).fence
 
 
 def fit_map_fence(
