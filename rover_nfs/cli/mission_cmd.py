@@ -14,6 +14,7 @@ from rover_nfs.cli.arguments import (
     add_planning_arguments,
     load_map_argument,
     output_file,
+    sd_fence_kb,
     speed_m_s,
 )
 from rover_nfs.cli.exit_codes import ExitCode
@@ -30,13 +31,12 @@ from rover_nfs.cli.plan_cmd import (
     tour_goals,
     usage_error,
 )
-from rover_nfs.cli.transfer_common import file_with_suffix, map_frame
+from rover_nfs.cli.transfer_common import file_with_suffix, map_fence, map_frame
 from rover_nfs.errors import NoRouteError
 from rover_nfs.mission import (
     Command,
     Mission,
     Plan,
-    map_to_fence,
     route_to_mission,
     save_mission_file,
 )
@@ -124,6 +124,10 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--fence", action="store_true",
                         help="also write the geofence (boundary and inflated obstacles) into "
                              "the .plan and .geojson files")
+    parser.add_argument("--sd-fence", type=sd_fence_kb, default=0, metavar="KB",
+                        help="the vehicle's BRD_SD_FENCE: fit the fence into that many kB of "
+                             "SD card instead of ArduPilot's 672 bytes (84 items); a fence "
+                             "that does not fit is simplified within the clearance")
     parser.add_argument("--through", metavar="MISSION",
                         help="a mission file (.waypoints, .txt or .plan) to route around the "
                              "map's obstacles instead of planning from START to GOAL: every "
@@ -171,7 +175,7 @@ def run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
     mission = route_to_mission(route, frame, home_seq0=True, alt_m=args.alt,
                                speed_m_s=args.speed, goal_hold_s=holds,
                                leg_speeds_m_s=speeds or None)
-    fence = map_to_fence(map_, clearance_m=args.clearance, frame=frame) if args.fence else None
+    fence = map_fence(args, map_, frame)
     for warning in route.warnings:
         print(f"warning: {warning}", file=sys.stderr)
     print(summary)
@@ -183,7 +187,7 @@ def run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
             written = "route and waypoints" + (", fence" if fence is not None else "")
         else:
             written = f"{len(mission)} mission items" + (
-                f", fence of {len(fence.polygons)} polygons" if fence is not None and
+                f", fence of {fence.zones_text}" if fence is not None and
                 suffix in FENCE_SUFFIXES else "")
         print(f"wrote {path}: {written}{_goals_written(mission, goals, request.hold_s)}")
     return ExitCode.OK
