@@ -255,6 +255,15 @@ def to_local_points(
     return points
 
 
+def geographic_frame(map: Map, format_name: str) -> LocalFrame:
+    """The frame of ``map``'s origin, for a writer of latitudes and longitudes, or an error
+    saying the map cannot be written as ``format_name`` without an origin."""
+    if map.origin is None:
+        raise MapError(f"a map without an origin cannot be written as {format_name} "
+                       "(set origin to the geographic point of local (0, 0))", field="origin")
+    return LocalFrame(map.origin)
+
+
 def latlon_text(lat_deg: float, lon_deg: float) -> str:
     """``lat -35.3632000, lon 149.1652000``: a position as errors show it, never an exponent."""
     return (f"lat {format_number(lat_deg, f'.{_LATLON_DECIMALS}f')}, "
@@ -484,7 +493,8 @@ def _placed(label: str, ring: _Ring, raw_coordinates: Any) -> _Placed | None:
 
 
 def parse_geojson(
-    data: object, *, source: str | None = None, origin: GeoOrigin | None = None
+    data: object, *, source: str | None = None, origin: GeoOrigin | None = None,
+    labels: Sequence[str] | None = None,
 ) -> Map:
     """A :class:`Map` from a decoded GeoJSON FeatureCollection (see the module docstring).
 
@@ -496,6 +506,10 @@ def parse_geojson(
         File name put into errors; ``None`` for in-memory data.
     origin
         The geographic point of local (0, 0); overrides an ``origin`` feature.
+    labels
+        What errors, notes and sources call each feature instead of ``features[i]``: for a
+        reader of another format that hands its features over as GeoJSON (a KML's
+        ``Placemark 'Pond' (line 42)``). Field paths inside a feature follow its label.
 
     Returns
     -------
@@ -512,7 +526,7 @@ def parse_geojson(
     (GeoOrigin(lat_deg=52.0, lon_deg=5.0, alt_m=0.0), 'the origin point, features[0]', 111.27)
     """
     try:
-        return _parse(data, origin)
+        return _parse(data, origin, labels)
     except MapError as err:
         raise err.with_source(source) if source else err from None
 
@@ -532,8 +546,8 @@ class _Feature:
     """One feature of the collection, its parts checked as far as every kind needs, with the
     field paths the kind-specific readers name in their errors."""
 
-    def __init__(self, index: int, raw_feature: object) -> None:
-        self.path = f"features[{index}]"
+    def __init__(self, index: int, raw_feature: object, label: str | None = None) -> None:
+        self.path = f"features[{index}]" if label is None else label
         # Foreign members (bbox, title, styling, ...) are legal GeoJSON, hence allow_unknown.
         self.feature = check_object(raw_feature, self.path, required=("type", "geometry"),
                                     allow_unknown=True)
@@ -620,9 +634,10 @@ class _Collected:
         return self.read_rings
 
 
-def _parse(data: object, origin: GeoOrigin | None) -> Map:
+def _parse(data: object, origin: GeoOrigin | None, labels: Sequence[str] | None) -> Map:
     top, raw_features = _feature_list(data)
-    features = [_Feature(index, raw) for index, raw in enumerate(raw_features)]
+    features = [_Feature(index, raw, None if labels is None else labels[index])
+                for index, raw in enumerate(raw_features)]
     collected = _Collected()
     try:
         collected.notes.extend(_apply_role_rule(features))
@@ -1152,11 +1167,8 @@ def dump_geojson(map: Map) -> dict[str, Any]:
     MapError
         If the map has no origin: without one, local metres have no latitude/longitude.
     """
-    if map.origin is None:
-        raise MapError("a map without an origin cannot be written as GeoJSON "
-                       "(set origin to the geographic point of local (0, 0))", field="origin")
-    frame = LocalFrame(map.origin)
-    o = map.origin
+    frame = geographic_frame(map, "GeoJSON")
+    o = frame.origin
     features = [_feature("origin", {"type": "Point", "coordinates": [o.lon_deg, o.lat_deg,
                                                                      o.alt_m]})]
     if map.boundary is not None:
