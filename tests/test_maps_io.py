@@ -95,8 +95,8 @@ def test_explicit_format(tmp_path: Path) -> None:
 
 
 def test_unknown_format_name(tmp_path: Path) -> None:
-    err = load_error(DATA / "field.json", format="kml")
-    assert err.value == "kml" and "local-json" in err.reason
+    err = load_error(DATA / "field.json", format="gpx")
+    assert err.value == "gpx" and "local-json" in err.reason
 
 
 def test_unknown_format_from_content_and_extension(tmp_path: Path) -> None:
@@ -104,7 +104,7 @@ def test_unknown_format_from_content_and_extension(tmp_path: Path) -> None:
     assert "accepted formats" in err.reason
 
 
-@pytest.mark.parametrize("suffix", [".json", ".geojson", ".plan"])
+@pytest.mark.parametrize("suffix", [".json", ".geojson", ".plan", ".kml"])
 def test_save_then_load_round_trips(tmp_path: Path, suffix: str) -> None:
     m = load_map(DATA / "field.json")
     path = tmp_path / f"out{suffix}"
@@ -128,7 +128,7 @@ def test_save_writes_utf8_and_a_format_given_by_name(tmp_path: Path) -> None:
 
 def test_save_with_unknown_extension(tmp_path: Path) -> None:
     with pytest.raises(MapError) as info:
-        save_map(Map(), tmp_path / "out.kml")
+        save_map(Map(), tmp_path / "out.gpx")
     assert "accepted formats" in info.value.reason and info.value.source is not None
 
 

@@ -12,9 +12,13 @@ Formats (names for the ``format`` arguments):
     :mod:`rover_nfs.maps.geojson`, extension ``.geojson``
 ``"qgc-plan"``
     :mod:`rover_nfs.maps.qgc_plan`, extension ``.plan``
+``"kml"``
+    :mod:`rover_nfs.maps.kml`, extensions ``.kml`` and ``.kmz`` (read; written as ``.kml``)
 
-When reading, the content decides first (:func:`detect_format`), the extension second.
-Files are UTF-8 (a leading byte-order mark is allowed) and at most :data:`MAX_MAP_FILE_BYTES`.
+When reading, the content decides first (:func:`detect_format`; a byte format such as KML by
+its first bytes), the extension second. Files are at most :data:`MAX_MAP_FILE_BYTES`; the JSON
+formats are UTF-8 (a leading byte-order mark is allowed), the byte formats are handed their
+file's bytes (KML declares its own encoding; KMZ is a zip).
 
 The mission file formats read and write through the same two functions,
 :func:`read_text_file` and :func:`write_text_file` (a missing file, a folder, a file that
@@ -36,20 +40,31 @@ from typing import Any
 
 from rover_nfs.errors import InputError, MapError
 from rover_nfs.maps.geojson import dump_geojson, parse_geojson
+from rover_nfs.maps.kml import dump_kml, is_kml, parse_kml
 from rover_nfs.maps.local_json import dump_local_json, parse_local_json
 from rover_nfs.maps.model import Map
 from rover_nfs.maps.qgc_plan import dump_qgc_plan_geofence, parse_qgc_plan
 
 __all__ = ["FORMATS", "MAX_MAP_FILE_BYTES", "check_save_order", "detect_format", "format_of_file",
-           "load_map", "read_text_file", "save_map", "write_text_file"]
+           "load_map", "read_bytes_file", "read_text_file", "save_map", "write_text_file"]
 
 MAX_MAP_FILE_BYTES = 20 * 1024 * 1024
 """Largest map file read (bytes): far above any real field, small enough to parse quickly."""
 
-FORMATS = ("local-json", "geojson", "qgc-plan")
+FORMATS = ("local-json", "geojson", "qgc-plan", "kml")
 """The format names :func:`load_map` and :func:`save_map` accept."""
 
-_EXTENSIONS = {".json": "local-json", ".geojson": "geojson", ".plan": "qgc-plan"}
+_EXTENSIONS = {".json": "local-json", ".geojson": "geojson", ".plan": "qgc-plan",
+               ".kml": "kml", ".kmz": "kml"}
+#: The formats read from the file's bytes, not its text: each with its parser (bytes ->
+#: Map) and the test that tells it by its first bytes.
+_BYTE_FORMATS: dict[str, tuple[Callable[..., Map], Callable[[bytes], bool]]] = {
+    "kml": (parse_kml, is_kml),
+}
+#: The formats written as text by their own writer, not as JSON.
+_TEXT_DUMPERS: dict[str, Callable[[Map], str]] = {"kml": dump_kml}
+#: Extensions read but not written, and what to write instead.
+_READ_ONLY = {".kmz": "KMZ is read, not written: save the map as .kml (Google Earth opens it)"}
 _PARSERS: dict[str, Callable[..., Map]] = {
     "local-json": parse_local_json,
     "geojson": parse_geojson,
@@ -111,6 +126,14 @@ def read_text_file(path: PathLike, *, what: str = "map file", error: ErrorType =
     """The text of file ``path`` (UTF-8, a byte-order mark allowed), or ``error`` naming the
     file and what is wrong, in words that say ``what`` was expected: no such file, a folder,
     no permission, more than ``max_bytes``, not UTF-8 (with the line), or empty."""
+    return _decoded(read_bytes_file(path, what=what, error=error, max_bytes=max_bytes), path,
+                    what=what, error=error)
+
+
+def read_bytes_file(path: PathLike, *, what: str = "map file", error: ErrorType = MapError,
+                    max_bytes: int = MAX_MAP_FILE_BYTES) -> bytes:
+    """The bytes of file ``path``, or ``error`` as :func:`read_text_file` words it: no such
+    file, a folder, no permission, more than ``max_bytes``, or empty (nothing but blanks)."""
     source = str(path)
     try:
         info = os.stat(path)
@@ -139,6 +162,13 @@ def read_text_file(path: PathLike, *, what: str = "map file", error: ErrorType =
         raise error(f"cannot read the {what} ({err.strerror or err})", source=source) from None
     if len(raw) > max_bytes:
         raise error(f"{what} is more than the limit of {max_bytes} bytes", source=source)
+    if not raw or raw.isspace():  # as ``not raw.strip()``, without copying the bytes
+        raise error(f"{what} is empty", source=source)
+    return raw
+
+
+def _decoded(raw: bytes, path: PathLike, *, what: str, error: ErrorType) -> str:
+    source = str(path)
     try:
         text = raw.decode("utf-8-sig")  # utf-8-sig: UTF-8, with or without a byte-order mark
     except UnicodeDecodeError as err:
@@ -260,7 +290,15 @@ def load_map(path: PathLike, *, format: str | None = None) -> Map:
     source = str(path)
     if format is not None:
         _check_format(format, source)
-    text = read_text_file(path)
+    raw = read_bytes_file(path)
+    byte_format = _byte_format(raw, path, format)
+    if byte_format is not None:
+        with cyclic_gc_paused():
+            try:
+                return _BYTE_FORMATS[byte_format][0](raw, source=source)
+            except MapError as err:
+                raise err.with_source(source) from None
+    text = _decoded(raw, path, what="map file", error=MapError)
     with cyclic_gc_paused():
         data = _decode_json(text, source)
         fmt = format if format is not None else detect_format(data, path)
@@ -270,11 +308,23 @@ def load_map(path: PathLike, *, format: str | None = None) -> Map:
             raise err.with_source(source) from None
 
 
+def _byte_format(raw: bytes, path: PathLike, format: str | None) -> str | None:
+    """The byte format file ``path`` (holding ``raw``) is read as, or ``None`` for the JSON
+    formats: the one given, else the one its first bytes tell, else its extension's."""
+    name = format or next((name for name, (_, sniff) in _BYTE_FORMATS.items() if sniff(raw)),
+                          None) or _format_from_extension(path)
+    return name if name in _BYTE_FORMATS else None
+
+
 def format_of_file(path: PathLike) -> str:
     """The format :func:`load_map` reads file ``path`` as (for a file it can read; a file
     it cannot read raises the same :class:`MapError` as :func:`load_map`)."""
     source = str(path)
-    data = _decode_json(read_text_file(path), source)
+    raw = read_bytes_file(path)
+    byte_format = _byte_format(raw, path, None)
+    if byte_format is not None:
+        return byte_format
+    data = _decode_json(_decoded(raw, path, what="map file", error=MapError), source)
     return detect_format(data, path)
 
 
@@ -296,7 +346,7 @@ def cyclic_gc_paused() -> Iterator[None]:
 
 
 def save_map(map: Map, path: PathLike, *, format: str | None = None) -> None:
-    """Write ``map`` to file ``path`` as UTF-8 JSON, replacing the file if it exists.
+    """Write ``map`` to file ``path`` as UTF-8 (JSON, or KML), replacing the file if it exists.
 
     Parameters
     ----------
@@ -317,6 +367,8 @@ def save_map(map: Map, path: PathLike, *, format: str | None = None) -> None:
     """
     check_save_order("save_map", map, Map, path)
     source = str(path)
+    if Path(path).suffix.lower() in _READ_ONLY:
+        raise MapError(_READ_ONLY[Path(path).suffix.lower()], source=source)
     if format is None:
         format = _format_from_extension(path)
         if format is None:
@@ -324,9 +376,12 @@ def save_map(map: Map, path: PathLike, *, format: str | None = None) -> None:
                            source=source)
     _check_format(format, source)
     try:
-        data = _DUMPERS[format](map)
-        # allow_nan=False: a NaN written as bare NaN would not be JSON for other readers.
-        text = json.dumps(data, indent=2, ensure_ascii=False, allow_nan=False) + "\n"
+        if format in _TEXT_DUMPERS:
+            text = _TEXT_DUMPERS[format](map)
+        else:
+            data = _DUMPERS[format](map)
+            # allow_nan=False: a NaN written as bare NaN would not be JSON for other readers.
+            text = json.dumps(data, indent=2, ensure_ascii=False, allow_nan=False) + "\n"
     except MapError as err:
         raise err.with_source(source) from None
     except ValueError as err:
