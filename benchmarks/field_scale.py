@@ -20,7 +20,7 @@ start and goal. Clearance 1 m. Mixed-shape orchards: the 100×100 orchard (``--q
 of its diameter and 0.7 of it, a random heading), the rest as polygons; their floor reads
 the same obstacles written as polygons (``floor.py`` reads polygons only), and the one-shot
 nfs of that polygon file is timed beside theirs. Formats: the same orchard written in each
-geographic map format (GeoJSON, a QGroundControl ``.plan`` geofence; placed at
+geographic map format (GeoJSON, a QGroundControl ``.plan`` geofence, KML; placed at
 ``FORMAT_ORIGIN``), planned one-shot from that file against the floor reading that file
 (``floor.py`` reads each format: decoding it and putting degrees into metres are work any
 reader of it must do).
@@ -40,6 +40,7 @@ otherwise compile it again in every run).
     python benchmarks/field_scale.py                  # the full table and the plot
     python benchmarks/field_scale.py --quick          # small cases only
     python benchmarks/field_scale.py --only 100x100   # the 100×100 orchards only
+    python benchmarks/field_scale.py --only kml       # the orchard as KML only
     python benchmarks/field_scale.py --peer --plot benchmarks/field_scale.png
 """
 
@@ -67,7 +68,8 @@ from machine import describe
 import rover_nfs
 from rover_nfs import plan, prepare
 from rover_nfs.geodesy import GeoOrigin
-from rover_nfs.maps.io import load_map, save_map
+from rover_nfs.maps.io import cyclic_gc_paused, load_map, save_map
+from rover_nfs.maps.kml import parse_kml
 from rover_nfs.maps.model import Map, Point
 from rover_nfs.testing import orchard, random_field
 
@@ -99,6 +101,8 @@ class Case:
     rectangles: float = 0.0
     #: The map format the case is written in (``None``: local JSON), for kind "format".
     fmt: str | None = None
+    #: Of the KML case: how long fastkml and parse_kml take to read its file.
+    readers: str = ""
     obstacles: int = 0
     load_s: float = 0.0
     prepare_nfs_s: float = 0.0
@@ -161,7 +165,24 @@ def plan_args(path: str, planner: str, ends: tuple[Point, Point] | None = None) 
 #: Where a map in local metres is put on the Earth to be written in a geographic format.
 FORMAT_ORIGIN = GeoOrigin(-35.363261, 149.165230, 584.0)
 #: The file extension each map format is written with.
-FORMAT_EXTENSIONS = {"geojson": ".geojson", "qgc-plan": ".plan"}
+FORMAT_EXTENSIONS = {"geojson": ".geojson", "qgc-plan": ".plan", "kml": ".kml"}
+
+
+def kml_readers(path: Path) -> str:
+    """How long fastkml (the KML library) and ``parse_kml`` take to read the KML at ``path``,
+    once each in this process, the cyclic collector paused for both as ``load_map`` pauses
+    it: why the map reader reads with lxml rather than fastkml."""
+    import fastkml
+
+    data = path.read_bytes()
+    with cyclic_gc_paused():
+        t0 = time.perf_counter()
+        fastkml.kml.KML.from_string(data)
+        t1 = time.perf_counter()
+        parse_kml(data)
+        t2 = time.perf_counter()
+    return (f"reading the .kml ({len(data) / 1e6:.1f} MB): fastkml {fastkml.__version__} "
+            f"{t1 - t0:.2f} s, parse_kml {t2 - t1:.2f} s")
 
 
 def check_route(case: Case, map_: Map, planner: str, points: list[list[float]]) -> None:
@@ -206,6 +227,8 @@ def measure(case: Case, folder: Path, with_exact: bool) -> None:
         path = str(folder / f"{case.name}{FORMAT_EXTENSIONS[case.fmt]}")
         save_map(dataclasses.replace(map_, origin=FORMAT_ORIGIN), path, format=case.fmt)
         floor_path = path  # the floor reads the same file (floor.py knows each format)
+        if case.fmt == "kml":
+            case.readers = kml_readers(Path(path))
     if case.rectangles:
         floor_path = str(folder / f"{case.name}-polygons.json")
         write_rectangles(Path(path), case.rectangles, Path(floor_path))
@@ -371,7 +394,8 @@ def mixed_targets(rows: list[Case]) -> list[str]:
             ratio = statistics.median(c.nfs_s) / statistics.median(c.floor_s)
             out.append(f"{c.name}: one-shot nfs {ratio:.2f}× the floor reading the same "
                        f"file (target {TARGET_NFS_OVER_FLOOR}×): "
-                       f"{'met' if ratio <= TARGET_NFS_OVER_FLOOR else 'NOT met'}")
+                       f"{'met' if ratio <= TARGET_NFS_OVER_FLOOR else 'NOT met'}"
+                       + (f"; {c.readers}" if c.readers else ""))
         if c.kind == "mixed":
             nfs_s = statistics.median(c.nfs_s)
             ratio = nfs_s / statistics.median(c.floor_s)

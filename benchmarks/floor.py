@@ -8,10 +8,11 @@ and divides by its wall time.
 
 The file's extension says how its obstacles are read: ``.json`` a local JSON map's
 ``polygon`` lists (metres); ``.geojson`` the outer rings of its Polygon features, ``.plan``
-the polygons of its ``geoFence`` (degrees, put into metres around the first position, on the
-sphere: any reader must do at least that much with them).
+the polygons of its ``geoFence``, ``.kml`` the outer boundaries of its Polygons but the one
+named ``boundary`` (XML, read with lxml; degrees, put into metres around the first position,
+on the sphere: any reader must do at least that much with them).
 
-    python benchmarks/floor.py MAP.json|MAP.geojson|MAP.plan [CLEARANCE_M]
+    python benchmarks/floor.py MAP.json|MAP.geojson|MAP.plan|MAP.kml [CLEARANCE_M]
 """
 
 import json
@@ -31,9 +32,30 @@ def metres(lon_lat: np.ndarray) -> np.ndarray:
                             (lon_lat[:, 1] - lat0) * scale])
 
 
+def kml_rings(path: str) -> list[list[list[float]]]:
+    """The outer boundary of every Polygon of a KML file but the boundary's, ``[lon, lat]``."""
+    from lxml import etree
+
+    root = etree.parse(path, etree.XMLParser(resolve_entities=False, no_network=True)).getroot()
+    texts = [placemark.find(".//{*}outerBoundaryIs//{*}coordinates").text
+             for placemark in root.iter("{*}Placemark")
+             if placemark.findtext("{*}name") != "boundary"
+             and placemark.find(".//{*}Polygon") is not None]
+    rings = []
+    for text in texts:
+        values = list(map(float, text.replace(",", " ").split()))
+        width = len(values) // len(text.split())
+        rings.append([values[k:k + 2] for k in range(0, len(values), width)])
+    return rings
+
+
 def read_rings(path: str) -> tuple[np.ndarray, np.ndarray]:
     """Every obstacle's ring of the map file at ``path``: all points (n, 2) in metres, and
     the number of points of each ring."""
+    if path.endswith(".kml"):
+        rings = kml_rings(path)
+        counts = np.fromiter(map(len, rings), dtype=np.int64, count=len(rings))
+        return metres(np.array([p for ring in rings for p in ring], dtype=np.float64)), counts
     with open(path, encoding="utf-8") as file:
         data = json.load(file)
     if path.endswith(".geojson"):
