@@ -474,6 +474,14 @@ def test_kmz_without_kml_and_unnamed_placemarks_are_named(tmp_path: Path,
     assert str(info.value) == (f"{path}: a KMZ (zip) without a .kml file inside (it holds "
                                "images/overlay.png)")
     assert main(["plan", str(path)]) == ExitCode.BAD_INPUT
+    # A zip bomb: a small KMZ whose KML would unpack past the limit is refused unread.
+    bomb = tmp_path / "bomb.kmz"
+    with zipfile.ZipFile(bomb, "w", compression=zipfile.ZIP_DEFLATED) as archive:
+        archive.writestr("doc.kml", b"<kml>" + b" " * MAX_KML_BYTES + b"</kml>")
+    assert bomb.stat().st_size < 100_000
+    with pytest.raises(MapError, match=rf"the KMZ's doc.kml unpacks to {MAX_KML_BYTES + 11} "
+                                       rf"bytes, more than the limit of {MAX_KML_BYTES} bytes"):
+        load_map(bomb)
     # A Placemark without a name is named by its folders and its number among its siblings.
     unnamed = GOOGLE_EARTH_KML.replace("<name>Tree</name>\n\t\t\t\t<Polygon>", "<Polygon>")
     unnamed = unnamed.replace("149.1656841380685,-35.3630197331652,0", "149.1,-95.0,0")
