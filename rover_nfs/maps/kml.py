@@ -34,10 +34,10 @@ The XML is read by lxml, with entities left unexpanded (``resolve_entities=False
 loaded and no network: a file that declares a DOCTYPE is refused, so no entity bomb or
 external entity is ever expanded or fetched. fastkml (1.4), the well-kept KML library the run
 record writes its track with, was measured first and is not used here: on the 100 × 100
-orchard of ``benchmarks/field_scale.py`` (9,710 Placemarks, 8 MB) it took 3 to 5 times as long
+orchard of ``benchmarks/field_scale.py`` (9,710 Placemarks, 8 MB) it took 3 to 6 times as long
 only to parse the file into its objects as :func:`parse_kml` takes to make the checked map
-(6.7 s against 1.45 s in the last run of ``python benchmarks/field_scale.py --only kml``, which
-prints both, on this project's busy 2-core machine; 3.0 s against 1.0 s in another). The
+(runs of ``python benchmarks/field_scale.py --only kml``, which prints both, on this project's
+busy 2-core machine: 3.0 s against 1.0 s, 6.7 s against 1.45 s, 8.3 s against 1.4 s). The
 coordinates of all polygons are read from their text at once: a Python call per tuple cost
 most of the reading.
 
