@@ -25,6 +25,7 @@ from rover_nfs.mission import (
     map_to_fence,
     route_to_mission,
 )
+from rover_nfs.mission.build import fence_growth_m, fit_map_fence
 from rover_nfs.mission.fence_capacity import FenceCapacity
 from rover_nfs.planning.route import ExactTrace, Route
 
@@ -99,10 +100,14 @@ def test_fence_is_boundary_plus_inflated_obstacles_that_contain_them(clearance_m
         assert not polygon.inclusion
         fence_local = local_polygon(polygon)
         assert fence_local.contains(obstacle.polygon)  # after the 1e-7° rounding
-        assert fence_local.contains(obstacle.polygon.convex_hull.buffer(clearance_m * 0.999))
+        growth_m = fence_growth_m(clearance_m)
+        assert fence_local.contains(obstacle.polygon.buffer(growth_m - 0.012))
+        # ... and a route planned at the clearance (outside the obstacle grown with mitred
+        # corners, as the planners grow it) passes outside it
+        assert obstacle.polygon.buffer(max(clearance_m, 0.04) - 0.005, join_style="mitre",
+                                       mitre_limit=2.0).contains(fence_local)
         # the mitre keeps it tight: a cut corner lies about mitre_limit × clearance out
-        assert fence_local.hausdorff_distance(obstacle.polygon.convex_hull) <= (
-            2.1 * (clearance_m + 0.02) + 1e-3)
+        assert fence_local.hausdorff_distance(obstacle.polygon) <= 2.1 * growth_m + 0.012
         assert fence_local.exterior.is_ccw is False  # clockwise, as QGroundControl writes
 
 
@@ -188,12 +193,50 @@ def test_circles_of_the_map_are_fence_circles_an_obstacle_one_grown_by_the_clear
     inclusion, pole = fence.circles
     assert inclusion.inclusion and inclusion.radius_m == 80.0
     assert not pole.inclusion and pole.name == "pole"
-    assert pole.radius_m == pytest.approx(3.0 + 1.5, abs=0.03) and pole.radius_m > 4.5
+    assert pole.radius_m == pytest.approx(3.0 + 1.5 - 0.02)
     x, y = FRAME.to_local(*pole.center)
     assert math.dist((float(x), float(y)), (20.0, 5.0)) < 0.01
-    # The circumscribed polygon grown as a polygon's fence is (the clearance and the 2 cm
-    # rounding margin) holds the fence circle: the circle is no wider than a polygon fence.
-    grown = field.obstacles[0].polygon.buffer(1.52 + 1e-6, join_style="mitre")
+    # The planning polygon (circumscribed, grown by the clearance) holds the fence circle
+    # with a centimetre to spare: a route planned around it never breaches.
+    grown = field.obstacles[0].polygon.buffer(1.5 - 0.01, join_style="mitre")
     assert grown.contains(Polygon(np.column_stack([
         20.0 + pole.radius_m * np.cos(np.linspace(0, 2 * math.pi, 90)),
         5.0 + pole.radius_m * np.sin(np.linspace(0, 2 * math.pi, 90))])))
+
+
+@pytest.mark.parametrize("clearance_m", [0.5, 1.0, 2.0])
+def test_a_route_planned_at_the_clearance_never_enters_the_maps_fence(clearance_m) -> None:
+    """``mission --fence`` plans at the clearance and uploads the zones: the route keeps out
+    of every one (a zone grown by the full clearance and the rounding margin was entered by
+    2 cm along its edges, and a hull covered bays a route drives into)."""
+    from shapely.geometry import LineString
+
+    from rover_nfs import plan
+    from rover_nfs.examples import load_example
+    from rover_nfs.mission.fence_capacity import FenceCapacity
+    from rover_nfs.testing import random_endpoints, random_field
+
+    bays = Map.create([[(0, 0), (30, 0), (30, 30), (20, 30), (20, 8), (10, 8), (10, 30),
+                        (0, 30)]], boundary=[(-40, -40), (70, -40), (70, 70), (-40, 70)])
+    roomy = FenceCapacity(items=10_000, storage_bytes=1 << 20)
+    cases = [(load_example("paper"), None), (load_example("field"), None),
+             (bays, [((15, 25), (15, -20))])] + [
+        (random_field(12, seed=seed), None) for seed in range(3)]
+    for field, pairs in cases:
+        frame = FRAME if field.origin is None else LocalFrame(field.origin)
+        fence = fit_map_fence(field, clearance_m=clearance_m, frame=frame,
+                              capacity=roomy).fence
+        zones = [local_polygon_in(p, frame) for p in fence.polygons if not p.inclusion]
+        for start, goal in pairs or random_endpoints(field, 3, seed=1, clearance_m=clearance_m):
+            for planner in ("nfs", "exact"):
+                route = LineString(plan(field, start, goal, planner=planner,
+                                        clearance_m=clearance_m).points)
+                entered = [z for z in zones if route.intersection(z).length > 1e-9]
+                assert not entered, (field.name, planner, start, goal)
+
+
+def local_polygon_in(polygon: FencePolygon, frame: LocalFrame) -> Polygon:
+    lats = np.array([v[0] for v in polygon.vertices])
+    lons = np.array([v[1] for v in polygon.vertices])
+    xs, ys = frame.to_local(lats, lons)
+    return Polygon(np.column_stack([xs, ys]))

@@ -52,6 +52,7 @@ __all__ = [
     "ARDUPILOT_POLYGON_POINTS_MAX",
     "MAX_HOLD_S",
     "FenceOptions",
+    "fence_growth_m",
     "fit_map_fence",
     "map_to_fence",
     "route_to_mission",
@@ -180,6 +181,20 @@ class FenceOptions(TypedDict, total=False):
     without_fence: str
 
 
+def fence_growth_m(clearance_m: float) -> float:
+    """How far an obstacle's fence zone reaches out from it: the clearance less twice what
+    rounding a vertex to 1e-7° moves it (:data:`ROUNDING_MARGIN_M`), so the zone still holds
+    the obstacle after rounding and a route planned at the clearance passes outside it by
+    about a centimetre at least. Below 4 cm of clearance there is no such room: the zone is
+    grown by the rounding margin alone, and a route may touch it (``run`` plans with
+    WP_RADIUS on top, so its routes never do).
+
+    >>> fence_growth_m(1.0), fence_growth_m(0.0)
+    (0.98, 0.02)
+    """
+    return max(clearance_m - ROUNDING_MARGIN_M, ROUNDING_MARGIN_M)
+
+
 def map_to_fence(map: Map, *, clearance_m: float, frame: LocalFrame,
                  **options: Unpack[FenceOptions]) -> Fence:
     """The map's geofence for the vehicle: :func:`fit_map_fence`'s fence."""
@@ -203,10 +218,13 @@ def fit_map_fence(
     A circle stays a circle (boundary: an inclusion circle as it is; obstacle: an exclusion
     circle, its radius grown by ``clearance_m``).
 
-    An obstacle's fence is its convex hull grown by ``clearance_m`` with mitred corners
-    (``mitre_limit=2``: a corner sharper than 60° is cut, adding one vertex), so it contains
-    the obstacle; that stays true after the vertices are rounded to 1e-7° (checked).
-    Rover's own avoidance adds ``OA_MARGIN_MAX`` on top of this.
+    An obstacle's zone lies between the obstacle and where a route planned at
+    ``clearance_m`` may pass, so that such a route never breaches it: the obstacle grown by
+    :func:`fence_growth_m` (the clearance less 2 cm, for the rounding of vertices to 1e-7°)
+    with mitred corners (``mitre_limit=2``: a corner sharper than 60° is cut, adding one
+    vertex): its convex hull when the obstacle is convex, its own outline when not (the hull
+    would cover bays a route may drive into). That it contains the obstacle after rounding
+    is checked. Rover's own avoidance adds ``OA_MARGIN_MAX`` on top of this.
 
     A fence that does not fit ``capacity`` is simplified within the clearance's slack
     (:func:`~rover_nfs.mission.fence_fit.fit_zones`: nearly round obstacles as circles, then
@@ -229,19 +247,18 @@ def fit_map_fence(
         vertices = to_fence_vertices(map.boundary, frame)
         zones.append(Zone("boundary", FencePolygon(vertices, inclusion=True, name="boundary"),
                           map.boundary))
+    growth_m = fence_growth_m(clearance)
     for i, obstacle in enumerate(map.obstacles):
         if obstacle.circle is not None:
-            # The true circle grown by the clearance: the planning polygon (the circumscribed
-            # polygon grown by the clearance) contains it, so a planned route never breaches.
-            grown = Circle(obstacle.circle.center,
-                           obstacle.circle.radius_m + clearance + ROUNDING_MARGIN_M)
+            # The true circle grown a little less than the clearance: the planning polygon
+            # (the circumscribed polygon grown by the clearance) holds it with room to spare,
+            # so a planned route never breaches.
+            grown = Circle(obstacle.circle.center, obstacle.circle.radius_m + growth_m)
             zones.append(Zone(f"obstacles[{i}]", fence_circle(grown, frame, inclusion=False,
                                                               name=obstacle.id)))
             continue
-        # Inflated by a little more than rounding moves a vertex, so that "the fence contains
-        # the obstacle" stays true after rounding (checked).
-        inflated = obstacle.polygon.convex_hull.buffer(
-            clearance + ROUNDING_MARGIN_M, join_style="mitre", mitre_limit=2.0)
+        outline = obstacle.polygon.convex_hull if obstacle.is_convex else obstacle.polygon
+        inflated = outline.buffer(growth_m, join_style="mitre", mitre_limit=2.0)
         vertices = to_fence_vertices(inflated, frame)
         if not back_to_local(vertices, frame).contains(obstacle.polygon):
             raise FenceError(  # would be a bug in the inflation: never upload such a fence
