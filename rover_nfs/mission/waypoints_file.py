@@ -30,19 +30,17 @@ alike). A file written here therefore loads back to the same mission up to that 
 
 from __future__ import annotations
 
-import math
 import os
-from decimal import Decimal
 
 from rover_nfs.errors import InputError
 from rover_nfs.maps.io import check_save_order, read_text_file, write_text_file
+from rover_nfs.maps.wpl import HEADER, format_wpl_number, is_wpl, wpl_rows
 from rover_nfs.mission.errors import MissionError
 from rover_nfs.mission.model import Frame, Mission, MissionItem, MissionType
 
 __all__ = ["HEADER", "SUFFIXES", "dumps_waypoints", "is_waypoints", "load_waypoints",
            "loads_waypoints", "save_waypoints"]
 
-HEADER = "QGC WPL 110"
 #: The file extensions of this format: Mission Planner's and QGroundControl's ``.waypoints``,
 #: and the ``.txt`` of MAVProxy's ``wp save`` and ArduPilot's autotest missions.
 SUFFIXES = (".waypoints", ".txt")
@@ -54,30 +52,17 @@ _FILE_FRAME: dict[int, int] = {
     Frame.GLOBAL_RELATIVE_ALT_INT: Frame.GLOBAL_RELATIVE_ALT,
     Frame.GLOBAL_TERRAIN_ALT_INT: Frame.GLOBAL_TERRAIN_ALT,
 }
-_FIELDS = ("index", "current", "frame", "command", "param1", "param2", "param3", "param4",
-           "x/latitude", "y/longitude", "z/altitude", "autocontinue")
-
-
-def _format_number(value: float) -> str:
-    """Shortest text that reads back as exactly ``value``, never in exponent notation."""
-    if math.isnan(value):
-        return "nan"
-    text = repr(float(value))
-    if "e" in text or "E" in text:
-        # Decimal spells the same shortest digits out in full (2.2e-16 → 0.00…022), which
-        # every reader parses back to the same float; a fixed "%.17f" would round them away.
-        text = format(Decimal(text), "f")
-    return text
 
 
 def is_waypoints(text: str) -> bool:
     """Whether ``text`` is QGC WPL text: its first line says so (a ``.txt`` file can be
-    anything; this is what tells).
+    anything; this is what tells). A fence in the same text is a map:
+    :mod:`rover_nfs.maps.polyfence` reads it.
 
     >>> is_waypoints("QGC WPL 110\\n"), is_waypoints('{"fileType": "Plan"}')
     (True, False)
     """
-    return text.lstrip("\ufeff").lstrip().startswith("QGC WPL")
+    return is_wpl(text)
 
 
 def dumps_waypoints(mission: Mission) -> str:
@@ -103,26 +88,12 @@ def dumps_waypoints(mission: Mission) -> str:
         fields = [
             str(seq), str(current), str(_FILE_FRAME.get(item.frame, item.frame)),
             str(item.command),
-            *(_format_number(v) for v in (item.param1, item.param2, item.param3, item.param4,
+            *(format_wpl_number(v) for v in (item.param1, item.param2, item.param3, item.param4,
                                           item.lat_deg, item.lon_deg, item.alt_m)),
             str(int(item.autocontinue)),
         ]
         lines.append("\t".join(fields))
     return "\n".join(lines) + "\n"
-
-
-def _parse_int(text: str, name: str, line: int) -> int:
-    try:
-        return int(text)
-    except ValueError:
-        raise MissionError("expected an integer", line=line, field=name, value=text) from None
-
-
-def _parse_float(text: str, name: str, line: int) -> float:
-    try:
-        return float(text)
-    except ValueError:
-        raise MissionError("expected a number", line=line, field=name, value=text) from None
 
 
 def loads_waypoints(text: str, *, source: str | None = None, home_seq0: bool = True) -> Mission:
@@ -134,40 +105,18 @@ def loads_waypoints(text: str, *, source: str | None = None, home_seq0: bool = T
 
 
 def _parse(text: str, home_seq0: bool) -> Mission:
-    lines = text.splitlines()
-    if not lines or lines[0].strip() != HEADER:
-        raise MissionError(f"not a waypoints file: the first line must be {HEADER!r}", line=1,
-                           value=lines[0] if lines else "")
     items: list[MissionItem] = []
-    for line_no, raw in enumerate(lines[1:], start=2):
-        stripped = raw.strip()
-        if not stripped or stripped.startswith("#"):
-            continue
-        # Tabs by the format; any whitespace, as MAVProxy and Mission Planner accept.
-        parts = stripped.split()
-        if len(parts) != len(_FIELDS):
-            raise MissionError(f"expected {len(_FIELDS)} tab-separated fields", line=line_no,
-                               value=len(parts))
-        seq = _parse_int(parts[0], "index", line_no)
-        if seq != len(items):
-            raise MissionError(f"items must be numbered 0, 1, 2, ...: expected {len(items)}",
-                               line=line_no, field="index", value=seq)
-        _parse_int(parts[1], "current", line_no)  # checked, not kept: uploads send current=0
-        autocontinue = _parse_int(parts[11], "autocontinue", line_no)
-        if autocontinue not in (0, 1):
-            raise MissionError("autocontinue must be 0 or 1", line=line_no,
-                               field="autocontinue", value=autocontinue)
-        values = [_parse_float(parts[i], _FIELDS[i], line_no) for i in range(4, 11)]
+    for row in wpl_rows(text, error=MissionError):
+        # ``current`` is checked by the row parser, not kept: uploads send current=0.
         try:
             items.append(MissionItem(
-                command=_parse_int(parts[3], "command", line_no),
-                frame=_parse_int(parts[2], "frame", line_no),
-                param1=values[0], param2=values[1], param3=values[2], param4=values[3],
-                lat_deg=values[4], lon_deg=values[5], alt_m=values[6],
-                autocontinue=bool(autocontinue),
+                command=row.command, frame=row.frame,
+                param1=row.params[0], param2=row.params[1], param3=row.params[2],
+                param4=row.params[3], lat_deg=row.x, lon_deg=row.y, alt_m=row.z,
+                autocontinue=row.autocontinue,
             ))
         except MissionError as error:
-            raise MissionError(error.reason, line=line_no, field=error.field,
+            raise MissionError(error.reason, line=row.line, field=error.field,
                                **({"value": error.value} if error.has_value else {})) from None
     return Mission(tuple(items), MissionType.MISSION, home_seq0=home_seq0 and bool(items))
 
