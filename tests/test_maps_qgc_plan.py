@@ -82,7 +82,12 @@ def test_sample_file() -> None:
     goal_x, goal_y = FRAME.to_local(-35.3624, 149.1660)
     assert m.goal == pytest.approx((float(goal_x), float(goal_y)), abs=1e-9)
     assert m.goal_source == "mission.items[0], the mission's waypoint"
-    assert m.origin_source == "mission.plannedHomePosition" and m.notes == ()
+    assert m.origin_source == "mission.plannedHomePosition"
+    # Its breach return and rally point are no obstacles, and said so with their positions.
+    assert m.notes == (
+        "the fence's return point (lat -35.3632000, lon 149.1652000) is no obstacle; "
+        "ArduPilot Rover does not use it",
+        "rally point 1 (lat -35.3625000, lon 149.1645000) is no obstacle")
 
 
 def test_positions_are_lat_lon() -> None:
@@ -150,7 +155,7 @@ def test_origin_falls_back_to_the_fence_bounding_box_centre() -> None:
     del data["mission"]
     m = parse_qgc_plan(data)
     assert m.origin is not None and m.origin.alt_m == 0.0
-    assert m.origin_source == "the centre of the geofence's bounding box, at altitude 0"
+    assert m.origin_source == "the centre of the fence zones' bounding box, at altitude 0"
     assert m.start is None and m.start_source is None and m.goal is None
     assert m.boundary is not None
     min_x, min_y, max_x, max_y = m.boundary.bounds
@@ -248,11 +253,38 @@ def test_unsupported_plan_version() -> None:
     assert err.field == "version" and err.value == 2
 
 
-def test_old_geofence_version() -> None:
-    data = plan()
-    data["geoFence"] = {"polygon": BOX["polygon"], "version": 1}
+def test_unknown_geofence_version() -> None:
+    data = plan([BOX])
+    data["geoFence"]["version"] = 3
     err = bad(data)
-    assert err.field == "geoFence.version" and err.value == 1
+    assert err.field == "geoFence.version" and err.value == 3
+
+
+def test_geofence_version_1_is_one_inclusion_polygon_and_its_breach_return() -> None:
+    # As QGroundControl's GeoFenceController::save wrote it (2016-2017): "version": 1, the
+    # breach return point as [lat, lon], and QGCMapPolygon::saveToJson's "polygon" of
+    # [lat, lon] pairs, the one (inclusion) polygon of the fences of that time.
+    data = plan()
+    data["geoFence"] = {"breachReturn": latlon(10, 20), "polygon": BOX["polygon"],
+                        "version": 1}
+    m = parse_qgc_plan(data)
+    assert m.boundary is not None and m.boundary.area == pytest.approx(200 * 200, rel=1e-6)
+    assert m.obstacles == ()
+    # The breach return point is not a zone; QGroundControl kept it, and so do the notes.
+    (lat_deg, lon_deg) = latlon(10, 20)
+    assert m.notes[0].startswith(f"the fence's return point (lat {lat_deg:.7f}, lon "
+                                 f"{lon_deg:.7f}) is no obstacle")
+    v2 = parse_qgc_plan(plan([BOX]))
+    assert m.boundary.equals_exact(v2.boundary, 1e-9)
+    empty = plan()
+    empty["geoFence"] = {"polygon": [], "version": 1}
+    assert parse_qgc_plan(empty).boundary is None
+
+
+def test_geofence_version_1_bad_vertex_names_its_field() -> None:
+    data = plan()
+    data["geoFence"] = {"polygon": [latlon(0, 0), latlon(10, 0), "x"], "version": 1}
+    assert bad(data).field == "geoFence.polygon[2]"
 
 
 def test_polygons_not_a_list() -> None:
@@ -262,15 +294,42 @@ def test_polygons_not_a_list() -> None:
     assert err.field == "geoFence.polygons"
 
 
-def test_two_inclusion_polygons() -> None:
-    err = bad(plan([BOX, polygon_zone(True, (0, 0), (5, 0), (5, 5))]))
-    assert err.field == "geoFence.polygons[1].polygon"
-    assert "geoFence.polygons[0].polygon" in err.reason and "merge" in err.reason
+def test_two_inclusion_polygons_are_their_intersection() -> None:
+    # BOX is -100..100 m square; the second zone overlaps its east half.
+    m = parse_qgc_plan(plan([BOX, polygon_zone(True, (0, -150), (150, -150), (150, 150),
+                                               (0, 150))]))
+    assert m.boundary is not None
+    min_x, min_y, max_x, max_y = m.boundary.bounds
+    assert (min_x, min_y, max_x, max_y) == pytest.approx((0, -100, 100, 100), abs=0.01)
+    assert ("the boundary is the intersection of the 2 inclusion zones "
+            "(geoFence.polygons[0].polygon, geoFence.polygons[1].polygon): ArduPilot keeps "
+            "the vehicle inside all of them") in m.notes
 
 
-def test_inclusion_polygon_and_inclusion_circle() -> None:
-    err = bad(plan([BOX], [circle_zone(True, (0, 0), 50)]))
-    assert err.field == "geoFence.circles[0].circle"
+def test_inclusion_polygon_and_inclusion_circle_are_their_intersection() -> None:
+    m = parse_qgc_plan(plan([BOX], [circle_zone(True, (100, 0), 50)]))
+    assert m.boundary is not None and m.boundary_circle is None
+    min_x, _min_y, max_x, _max_y = m.boundary.bounds
+    # The circle's inscribed 16-gon, cut by the box's east edge.
+    assert (min_x, max_x) == pytest.approx((100 - 50 * math.cos(math.pi / 16), 100), abs=0.01)
+    assert "a circle among them taken as the inscribed polygon" in m.notes[0]
+
+
+def test_inclusion_zones_with_nothing_in_common_name_them() -> None:
+    err = bad(plan([BOX, polygon_zone(True, (300, 0), (350, 0), (350, 50))]))
+    assert err.field == "geoFence.polygons[0].polygon"
+    assert ("the 2 inclusion zones (geoFence.polygons[0].polygon, "
+            "geoFence.polygons[1].polygon) have no ground in common") in err.reason
+
+
+def test_inclusion_zones_meeting_in_two_pieces_are_refused() -> None:
+    # A U-shaped zone over a bar: they overlap in its two arms.
+    u_shape = polygon_zone(True, (-90, -90), (90, -90), (90, 90), (50, 90), (50, -50),
+                           (-50, -50), (-50, 90), (-90, 90))
+    bar = polygon_zone(True, (-95, 60), (95, 60), (95, 80), (-95, 80))
+    err = bad(plan([u_shape, bar]))
+    assert "intersection of the 2 inclusion zones" in err.reason
+    assert "is in 2 pieces" in err.reason
 
 
 def test_inclusion_not_a_boolean() -> None:

@@ -16,14 +16,25 @@ A ``.plan`` is JSON (QGroundControl "Plan File Format"). The parts read here::
         "version": 2,
         "polygons": [{"inclusion": false, "polygon": [[lat, lon], ...], "version": 1}],
         "circles": [{"circle": {"center": [lat, lon], "radius": 12.5}, "inclusion": false,
-                     "version": 1}]
+                     "version": 1}],
+        "breachReturn": [lat, lon, alt_m]
       },
-      "rallyPoints": {...}
+      "rallyPoints": {"points": [[lat, lon, alt_m], ...], "version": 2}
     }
 
 Positions are ``[lat, lon]``, latitude first, unlike GeoJSON (a position that looks written
-the other way round is said to). Rally points are ignored, as are keys this reader does not use
-(QGroundControl and its forks add some, such as ``fenceAction`` or ``breachReturn``).
+the other way round is said to). Keys this reader does not use are ignored (QGroundControl
+and its forks add some, such as ``fenceAction``).
+
+**geoFence version 1**, which QGroundControl wrote until its fences had several zones
+(``GeoFenceController::save``: ``"version": 1``, an optional ``breachReturn`` ``[lat, lon]``,
+and ``QGCMapPolygon::saveToJson``'s ``"polygon"``: the one polygon of ``[lat, lon]`` pairs
+the vehicle stays inside)::
+
+    "geoFence": {"version": 1, "breachReturn": [lat, lon], "polygon": [[lat, lon], ...]}
+
+is read as that one inclusion polygon (current QGroundControl drops such a fence without a
+word: ``GeoFenceController::load`` returns early for version 1).
 
 The mission gives the map its endpoints: the start is ``plannedHomePosition`` (where the
 vehicle is expected to be), the goal the last mission item with a position, that is, the
@@ -37,22 +48,16 @@ file: :mod:`rover_nfs.mission.visit_file` reads every one as a goal). Complex it
 (surveys, corridor scans) hold no position of their own and are skipped; one after the goal
 is mentioned in the map's ``notes``.
 
-How fences become a map, conservatively (the route may only lose room, never gain it):
-
-* an exclusion polygon becomes an obstacle ``exclusion-polygon-N``;
-* an exclusion circle becomes an obstacle ``exclusion-circle-N`` that keeps the circle
-  (:attr:`Obstacle.circle <rover_nfs.maps.model.Obstacle.circle>`) and is planned around as
-  a regular polygon *circumscribing* it (its edges touch the circle from outside), so all of
-  the circle is kept out;
-* the inclusion zone (polygon, or circle kept as the map's ``boundary_circle`` and planned
-  within as an *inscribed* regular polygon, which lies inside the circle) becomes the
-  boundary. More than one inclusion zone is an error:
-  ArduPilot keeps the vehicle inside all of them, and a map has one boundary; merge them.
-
-N counts exclusion polygons (or circles) from 1 in file order. Circles get
-``circle_sides`` sides (16 by default). The local origin is ``mission.plannedHomePosition``
-when the plan has one, else the centre of the fence's bounding box (vertices and circle
-centres) at altitude 0; the map's ``origin_source`` says which.
+The zones become the map by the one rule of fences
+(:func:`rover_nfs.maps.fence_map.fence_to_map`): exclusion polygons are obstacles
+``exclusion-polygon-N``, exclusion circles circle obstacles ``exclusion-circle-N``, the
+inclusion zones the boundary (one inclusion circle stays ``boundary_circle``; several zones
+make their intersection, as ArduPilot keeps the vehicle inside all of them, and a note says
+so), the breach return and the rally points notes. Errors name the JSON field of the zone
+(``geoFence.polygons[1].polygon[3]``). Circles get ``circle_sides`` sides (16 by default).
+The local origin is ``mission.plannedHomePosition`` when the plan has one, else the centre of
+the zones' bounding box (vertices and circle centres) at altitude 0; the map's
+``origin_source`` says which.
 
 :func:`dump_qgc_plan_geofence` writes a whole, minimal plan that QGroundControl loads: an
 empty ArduPilot rover mission whose planned home is the map origin, the boundary as the
@@ -65,17 +70,26 @@ No I/O here; :mod:`rover_nfs.maps.io` reads and writes the files.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 from shapely.geometry import Polygon
 
 from rover_nfs.errors import MapError
 from rover_nfs.geodesy import GeoOrigin, LocalFrame
+from rover_nfs.maps.fence_map import (
+    CircleZone,
+    FencePoint,
+    FenceZones,
+    Place,
+    PolygonZone,
+    RallyPoints,
+    ZoneKind,
+    fence_to_map,
+)
 from rover_nfs.maps.geojson import (
     MAX_DISTANCE_FROM_ORIGIN_M,
     LatLon,
-    bounding_box_centre,
-    check_not_collinear,
     check_position,
     from_local_points,
     to_local_points,
@@ -94,10 +108,8 @@ from rover_nfs.maps.model import (
     CIRCLE_POLYGON_SIDES,
     Circle,
     Map,
-    Obstacle,
     Point,
     circle_polygon,
-    make_polygon,
 )
 
 __all__ = [
@@ -286,69 +298,29 @@ def _parse(data: object, circle_sides: int) -> Map:
                                   lat_first=True, label="the planned home")
         goal, notes = _last_waypoint(mission)
 
-    zones: list[_Zone] = []
-    if top.get("geoFence") is not None:
-        fence = check_object(top["geoFence"], "geoFence", allow_unknown=True)
-        version = fence.get("version")
-        if version != 2:
-            # QGroundControl itself skips older fences without a word; do not lose them silently.
-            raise MapError("only geoFence version 2 is supported (re-save the plan with a "
-                           "current QGroundControl)", field="geoFence.version", value=version)
-        raw_polygons = fence.get("polygons")
-        for i, raw in enumerate([] if raw_polygons is None
-                                else check_list(raw_polygons, "geoFence.polygons")):
-            zones.append(_parse_polygon_zone(raw, f"geoFence.polygons[{i}]"))
-        raw_circles = fence.get("circles")
-        for i, raw in enumerate([] if raw_circles is None
-                                else check_list(raw_circles, "geoFence.circles")):
-            zones.append(_parse_circle_zone(raw, f"geoFence.circles[{i}]"))
-
-    if home is not None:
-        origin = GeoOrigin(*home)
-        origin_source = "mission.plannedHomePosition"
-    elif zones:
-        origin_source = "the centre of the geofence's bounding box, at altitude 0"
-        lat_deg, lon_deg = bounding_box_centre([p for zone in zones for p in zone.positions])
-        origin = GeoOrigin(lat_deg, lon_deg, 0.0)
-    else:
+    zones, breach_return = _parse_geofence(top.get("geoFence"))
+    if not zones and home is None:
         raise MapError("the plan has neither geofence zones nor a planned home position, "
                        "so there is no map in it", field="geoFence")
-    origin_note = f"the origin is {origin_source}"
-    frame = LocalFrame(origin)
+    polygon_zones = [z for z in zones if z.radius_m is None]
+    circle_zones = [z for z in zones if z.radius_m is not None]
+    fence = FenceZones(
+        tuple(PolygonZone(tuple(z.positions), z.inclusion) for z in polygon_zones),
+        tuple(CircleZone(z.positions[0], float(z.radius_m or 0.0), z.inclusion)
+              for z in circle_zones),
+        breach_return,
+    )
 
-    inclusions = [zone for zone in zones if zone.inclusion]
-    if len(inclusions) > 1:
-        raise MapError(
-            f"{len(inclusions)} inclusion zones ({', '.join(z.path for z in inclusions)}); "
-            "a map has one boundary, so merge them into one inclusion polygon",
-            field=inclusions[1].path)
+    def source_names(kind: ZoneKind, index: int, vertex: int | None) -> Place:
+        zone = (polygon_zones if kind == "polygon" else circle_zones)[index]
+        return Place(zone.path if vertex is None else zone.paths[vertex])
 
-    boundary: Polygon | None = None
-    boundary_circle: Circle | None = None
-    obstacles: list[Obstacle] = []
-    counts = {"polygon": 0, "circle": 0}
-    for zone in zones:
-        points = to_local_points(frame, zone.positions, zone.paths, origin_note=origin_note,
-                                 lat_first=True)
-        if zone.radius_m is not None:
-            circle = Circle(points[0], zone.radius_m)
-            if zone.inclusion:
-                # Stay within the inscribed polygon: all of it lies inside the circle.
-                boundary_circle = circle
-                boundary = circle.polygon(circumscribe=False, sides=circle_sides)
-            else:
-                # Keep out of the circumscribed polygon: all of the circle lies inside it.
-                counts["circle"] += 1
-                obstacles.append(Obstacle.of_circle(f"exclusion-circle-{counts['circle']}",
-                                                    circle, sides=circle_sides))
-            continue
-        check_not_collinear(zone.positions, zone.path)
-        polygon = make_polygon(points, zone.path)
-        if zone.inclusion:
-            boundary = polygon
-        else:
-            counts["polygon"] += 1
-            obstacles.append(Obstacle(f"exclusion-polygon-{counts['polygon']}", polygon))
+    origin = None if home is None else GeoOrigin(*home)
+    m = fence_to_map(fence, origin=origin, rally=_rally(top.get("rallyPoints")),
+                     source_names=source_names, circle_sides=circle_sides,
+                     origin_source=None if home is None else "mission.plannedHomePosition")
+    assert m.origin is not None and m.origin_source is not None
+    frame = LocalFrame(m.origin)
 
     # Home is the origin when there is one, so the start is local (0, 0) exactly.
     start = (0.0, 0.0) if home is not None else None
@@ -356,16 +328,61 @@ def _parse(data: object, circle_sides: int) -> Map:
     goal_source = None
     if goal is not None:
         (goal_point,) = to_local_points(frame, [goal.position], [goal.path],
-                                        origin_note=origin_note, lat_first=True)
+                                        origin_note=f"the origin is {m.origin_source}",
+                                        lat_first=True)
         item_path = goal.path.removesuffix(".params")
         goal_source = (f"{item_path}, the last of {goal.count} mission waypoints; the route "
                        "does not visit the others; --visit with this file visits them all"
                        if goal.count > 1
                        else f"{item_path}, the mission's waypoint")
-    return Map.create(obstacles, boundary=boundary, boundary_circle=boundary_circle,
-                      origin=origin, start=start, goal=goal_point, origin_source=origin_source,
-                      start_source="mission.plannedHomePosition" if start is not None else None,
-                      goal_source=goal_source, notes=notes)
+    located = m.with_endpoints(start, goal_point, goal_source=goal_source,
+                               start_source="mission.plannedHomePosition")
+    return replace(located, notes=(*m.notes, *notes))
+
+
+def _parse_geofence(value: object) -> tuple[list[_Zone], FencePoint | None]:
+    """The zones of the plan's ``geoFence`` and its breach return point: version 2 (polygons
+    and circles), or version 1, which older QGroundControl wrote (see the module docstring)."""
+    if value is None:
+        return [], None
+    fence = check_object(value, "geoFence", allow_unknown=True)
+    version = fence.get("version")
+    breach_return = None
+    if fence.get("breachReturn") is not None:
+        lat_deg, lon_deg, _alt_m = check_position(fence["breachReturn"], "geoFence.breachReturn",
+                                                  lat_first=True, label="the breach return")
+        breach_return = FencePoint(lat_deg, lon_deg)
+    zones: list[_Zone] = []
+    if version == 1:
+        if fence.get("polygon") is not None:  # one inclusion polygon (or none drawn)
+            zone = _parse_polygon_zone({"polygon": fence["polygon"], "inclusion": True},
+                                       "geoFence")
+            zones.extend([zone] if zone.positions else [])
+        return zones, breach_return
+    if version != 2:
+        raise MapError("only geoFence versions 1 and 2 are known", field="geoFence.version",
+                       value=version)
+    raw_polygons = fence.get("polygons")
+    for i, raw in enumerate([] if raw_polygons is None
+                            else check_list(raw_polygons, "geoFence.polygons")):
+        zones.append(_parse_polygon_zone(raw, f"geoFence.polygons[{i}]"))
+    raw_circles = fence.get("circles")
+    for i, raw in enumerate([] if raw_circles is None
+                            else check_list(raw_circles, "geoFence.circles")):
+        zones.append(_parse_circle_zone(raw, f"geoFence.circles[{i}]"))
+    return zones, breach_return
+
+
+def _rally(value: object) -> RallyPoints | None:
+    """The plan's rally points (``rallyPoints.points``: ``[lat, lon, alt]`` each), for notes."""
+    if not isinstance(value, dict) or value.get("points") is None:
+        return None
+    points = []
+    for i, raw in enumerate(check_list(value["points"], "rallyPoints.points")):
+        lat_deg, lon_deg, _alt_m = check_position(raw, f"rallyPoints.points[{i}]",
+                                                  lat_first=True, label="a rally point")
+        points.append(FencePoint(lat_deg, lon_deg))
+    return RallyPoints(tuple(points)) if points else None
 
 
 def _fence_polygon(frame: LocalFrame, polygon: Polygon, path: str, inclusion: bool
