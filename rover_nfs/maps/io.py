@@ -12,8 +12,14 @@ Formats (names for the ``format`` arguments):
     :mod:`rover_nfs.maps.geojson`, extension ``.geojson``
 ``"qgc-plan"``
     :mod:`rover_nfs.maps.qgc_plan`, extension ``.plan``
+``"polyfence"``
+    :mod:`rover_nfs.maps.polyfence` (text, not JSON), extensions ``.waypoints`` and ``.txt``
 
-When reading, the content decides first (:func:`detect_format`), the extension second.
+When reading, the content decides first (:func:`detect_format`), the extension second. A
+text file is a polyfence file when it is QGC WPL text or legacy ``lat lon`` lines
+(:func:`~rover_nfs.maps.polyfence.is_polyfence`): the extensions ``.waypoints`` and ``.txt``
+are a mission's too, so a QGC WPL file of mission commands read as a map is refused with the
+line that shows it is a mission.
 Files are UTF-8 (a leading byte-order mark is allowed) and at most :data:`MAX_MAP_FILE_BYTES`.
 
 The mission file formats read and write through the same two functions,
@@ -38,7 +44,9 @@ from rover_nfs.errors import InputError, MapError
 from rover_nfs.maps.geojson import dump_geojson, parse_geojson
 from rover_nfs.maps.local_json import dump_local_json, parse_local_json
 from rover_nfs.maps.model import Map
+from rover_nfs.maps.polyfence import dump_polyfence, is_polyfence, parse_polyfence
 from rover_nfs.maps.qgc_plan import dump_qgc_plan_geofence, parse_qgc_plan
+from rover_nfs.maps.wpl import is_wpl
 
 __all__ = ["FORMATS", "MAX_MAP_FILE_BYTES", "check_save_order", "detect_format", "format_of_file",
            "load_map", "read_text_file", "save_map", "write_text_file"]
@@ -46,10 +54,15 @@ __all__ = ["FORMATS", "MAX_MAP_FILE_BYTES", "check_save_order", "detect_format",
 MAX_MAP_FILE_BYTES = 20 * 1024 * 1024
 """Largest map file read (bytes): far above any real field, small enough to parse quickly."""
 
-FORMATS = ("local-json", "geojson", "qgc-plan")
+FORMATS = ("local-json", "geojson", "qgc-plan", "polyfence")
 """The format names :func:`load_map` and :func:`save_map` accept."""
 
-_EXTENSIONS = {".json": "local-json", ".geojson": "geojson", ".plan": "qgc-plan"}
+_EXTENSIONS = {".json": "local-json", ".geojson": "geojson", ".plan": "qgc-plan",
+               ".waypoints": "polyfence", ".txt": "polyfence"}
+#: The formats that are text rather than JSON: read and written by these.
+_TEXT_FORMATS: dict[str, tuple[Callable[..., Map], Callable[[Map], str]]] = {
+    "polyfence": (parse_polyfence, dump_polyfence),
+}
 _PARSERS: dict[str, Callable[..., Map]] = {
     "local-json": parse_local_json,
     "geojson": parse_geojson,
@@ -100,6 +113,8 @@ def detect_format(data: object, path: PathLike | None = None) -> str:
         if "frame" in data:
             return "local-json"
     by_extension = None if path is None else _format_from_extension(path)
+    if by_extension in _TEXT_FORMATS:
+        by_extension = None  # JSON is none of the text formats, whatever the name says
     if by_extension is None:
         raise MapError(f"cannot tell the map format from the content or the extension "
                        f"({_accepted()})", source=None if path is None else str(path))
@@ -261,6 +276,9 @@ def load_map(path: PathLike, *, format: str | None = None) -> Map:
     if format is not None:
         _check_format(format, source)
     text = read_text_file(path)
+    if format in _TEXT_FORMATS or (format is None and (is_wpl(text) or is_polyfence(text))):
+        parse = _TEXT_FORMATS[format or "polyfence"][0]
+        return parse(text, source=source)
     with cyclic_gc_paused():
         data = _decode_json(text, source)
         fmt = format if format is not None else detect_format(data, path)
@@ -296,7 +314,8 @@ def cyclic_gc_paused() -> Iterator[None]:
 
 
 def save_map(map: Map, path: PathLike, *, format: str | None = None) -> None:
-    """Write ``map`` to file ``path`` as UTF-8 JSON, replacing the file if it exists.
+    """Write ``map`` to file ``path`` as UTF-8 (JSON, or a polyfence file's text), replacing
+    the file if it exists.
 
     Parameters
     ----------
@@ -323,6 +342,13 @@ def save_map(map: Map, path: PathLike, *, format: str | None = None) -> None:
             raise MapError(f"cannot tell the map format from the extension ({_accepted()})",
                            source=source)
     _check_format(format, source)
+    if format in _TEXT_FORMATS:
+        try:
+            text = _TEXT_FORMATS[format][1](map)
+        except MapError as err:
+            raise err.with_source(source) from None
+        write_text_file(path, text)
+        return
     try:
         data = _DUMPERS[format](map)
         # allow_nan=False: a NaN written as bare NaN would not be JSON for other readers.

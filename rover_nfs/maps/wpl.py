@@ -5,7 +5,8 @@ accepted, as MAVProxy and Mission Planner accept it)::
 
     INDEX CURRENT FRAME COMMAND PARAM1 PARAM2 PARAM3 PARAM4 X/LAT Y/LON Z/ALT AUTOCONTINUE
 
-Blank lines and lines starting with ``#`` (MAVProxy writes an item's comment so) are skipped.
+Blank lines are skipped; a line starting with ``#`` is the comment of the item after it (as
+pymavlink's ``MissionItemProtocol`` reads and writes it: ``# text`` above the row).
 The same text holds a mission (:mod:`rover_nfs.mission.waypoints_file`, which builds mission
 items from the rows) or a fence (:mod:`rover_nfs.maps.polyfence`, which builds a map from
 them): this module reads the rows for both, and checks what every row must be (twelve
@@ -38,7 +39,8 @@ ErrorType = Callable[..., InputError]
 
 @dataclass(frozen=True, slots=True)
 class WplRow:
-    """One item line: its 1-based ``line`` in the text and its fields as numbers."""
+    """One item line: its 1-based ``line`` in the text, its fields as numbers, and the
+    comment above it (``None``: none)."""
 
     line: int
     index: int
@@ -50,6 +52,7 @@ class WplRow:
     y: float
     z: float
     autocontinue: bool
+    comment: str | None = None
 
 
 def format_wpl_number(value: float) -> str:
@@ -105,9 +108,13 @@ def wpl_rows(text: str, *, error: ErrorType = MapError) -> list[WplRow]:
         raise error(f"not a waypoints file: the first line must be {HEADER!r}", line=1,
                     value=lines[0] if lines else "")
     rows: list[WplRow] = []
+    comment: str | None = None
     for line_no, raw in enumerate(lines[1:], start=2):
         stripped = raw.strip()
-        if not stripped or stripped.startswith("#"):
+        if stripped.startswith("#"):
+            comment = stripped[1:].strip() or None
+            continue
+        if not stripped:
             continue
         parts = stripped.split()
         if len(parts) != len(FIELDS):
@@ -129,5 +136,7 @@ def wpl_rows(text: str, *, error: ErrorType = MapError) -> list[WplRow]:
             line=line_no, index=seq, current=current, frame=frame, command=command,
             params=(values[0], values[1], values[2], values[3]),
             x=values[4], y=values[5], z=values[6], autocontinue=bool(autocontinue),
+            comment=comment,
         ))
+        comment = None
     return rows
