@@ -562,3 +562,43 @@ def test_two_features_that_are_each_others_mirror_are_not_called_swapped() -> No
     assert m.origin is not None
     assert (m.origin.lat_deg, m.origin.lon_deg) == pytest.approx((45.25005, 45.25005))
     assert len(m.obstacles) == 2
+
+
+def test_circles_are_written_with_their_circle_and_read_back_as_circles() -> None:
+    from rover_nfs.maps.model import Circle, Obstacle
+
+    field = Map.create([Obstacle("shed", shapely.box(10, 10, 20, 18)),
+                        Obstacle.of_circle("pole", Circle((-30.0, 25.0), 2.5))],
+                       boundary_circle=Circle((0.0, 0.0), 90.0), origin=ORIGIN)
+    data = dump_geojson(field)
+    boundary, shed, pole = data["features"][1:]
+    assert boundary["properties"]["circle"]["radius_m"] == 90.0
+    assert "circle" not in shed["properties"]
+    lon, lat = pole["properties"]["circle"]["center"]
+    assert (lat, lon) == pytest.approx(tuple(map(float, FRAME.to_latlon(-30.0, 25.0))),
+                                       abs=1e-12)
+    again = parse_geojson(json.loads(json.dumps(data)))
+    assert again.boundary_circle is not None and again.boundary_circle.radius_m == 90.0
+    assert again.boundary_circle.center == pytest.approx((0.0, 0.0), abs=1e-6)
+    assert again.boundary is not None and field.boundary is not None
+    assert again.boundary.equals_exact(field.boundary, 1e-6)
+    assert [o.id for o in again.obstacles] == ["shed", "pole"]
+    assert again.obstacles[0].circle is None
+    assert again.obstacles[0].polygon.equals_exact(field.obstacles[0].polygon, 1e-6)
+    circle = again.obstacles[1].circle
+    assert circle is not None and circle.radius_m == 2.5
+    assert circle.center == pytest.approx((-30.0, 25.0), abs=1e-6)
+    assert again.obstacles[1].polygon.equals_exact(field.obstacles[1].polygon, 1e-6)
+
+
+def test_a_circle_property_off_its_polygon_is_an_error() -> None:
+    from rover_nfs.maps.model import Circle, Obstacle
+
+    data = dump_geojson(Map.create([Obstacle.of_circle("pole", Circle((0.0, 0.0), 2.0))],
+                                   origin=ORIGIN))
+    lat, lon = FRAME.to_latlon(50.0, 0.0)
+    data["features"][1]["properties"]["circle"]["center"] = [float(lon), float(lat)]
+    with pytest.raises(MapError) as caught:
+        parse_geojson(data)
+    assert caught.value.field == "features[1].properties.circle"
+    assert "outside the polygon drawn for it" in caught.value.reason

@@ -37,6 +37,12 @@ What the rule decided is in the map's ``notes`` (``rover-nfs plan`` prints them)
 obstacle names that more than one obstacle had: the second ``Tree`` is ``Tree (2)``, the
 third ``Tree (3)``, in file order. Duplicate explicit ids remain an error.
 
+A circle (a fence's circle zone: an obstacle, or the boundary) is written as the Polygon that
+stands for it (the circumscribed regular polygon of an obstacle, the inscribed one of the
+boundary), which every GIS tool shows, with the property ``"circle": {"center": [lon, lat],
+"radius_m": r}``; read back, that property makes the feature the circle again
+(:class:`~rover_nfs.maps.model.Circle`), its centre checked to lie in the polygon drawn.
+
 Positions are ``[lon, lat]`` or ``[lon, lat, alt]`` (RFC 7946 order, degrees) in WGS 84; a
 ``crs`` member (which QGIS writes) must name WGS 84. The altitude of vertices is ignored. Rings
 may be closed or not; obstacles with holes are rejected. Unnamed obstacles get ``obstacle-N``,
@@ -82,7 +88,14 @@ from rover_nfs.maps.local_json import (
     join_path,
     polygon_points,
 )
-from rover_nfs.maps.model import Map, Obstacle, Point, make_polygon, polygons_of_rings_or_none
+from rover_nfs.maps.model import (
+    Circle,
+    Map,
+    Obstacle,
+    Point,
+    make_polygon,
+    polygons_of_rings_or_none,
+)
 from rover_nfs.text import format_number, short_number
 
 __all__ = ["GEOJSON_AXES_FIX", "MAX_DISTANCE_FROM_ORIGIN_M", "dump_geojson",
@@ -603,6 +616,7 @@ class _Collected:
 
     def __init__(self) -> None:
         self.boundary: _Ring | None = None
+        self.boundary_feature = ""  # the boundary feature's path
         # (id, feature path, ring, whether the id is a name that may be made unique)
         self.obstacles: list[tuple[str, str, _Ring, bool]] = []
         # role -> (feature path, (lat_deg, lon_deg, alt_m))
@@ -611,6 +625,8 @@ class _Collected:
         self.read_rings: list[_Ring] = []  # every polygon ring, in file order
         self.obstacle_features = 0
         self.notes: list[str] = []
+        # feature path -> (lat_deg, lon_deg, radius_m): a Polygon that stands for a circle
+        self.circles: dict[str, tuple[float, float, float]] = {}
 
     def place(self, first: _Placed | None) -> None:
         self.placed.extend([first] if first else [])
@@ -817,8 +833,9 @@ def _read_boundary(collected: _Collected, feature: _Feature) -> None:
         raise MapError(f"more than one boundary (also {collected.boundary.path})",
                        field=feature.role_path, value=feature.role)
     exterior, *holes = feature.polygon_parts("the boundary")[0]
-    collected.boundary = exterior
+    collected.boundary, collected.boundary_feature = exterior, feature.path
     collected.read_rings.extend([exterior, *holes])
+    _read_circle(collected, feature)
     raw = feature.coordinates if feature.geometry_type == "Polygon" else feature.coordinates[0]
     collected.place(_placed("the boundary", exterior, raw))
     name = feature.name or "boundary"
@@ -864,6 +881,7 @@ def _read_obstacle(collected: _Collected, feature: _Feature) -> None:
         collected.obstacles.append((base_id, feature.path, ring, is_name))
         collected.read_rings.append(ring)
         collected.place(_placed(label, ring, coordinates))
+        _read_circle(collected, feature)
         return
     parts = check_list(coordinates, coordinates_path)
     if not parts:
@@ -878,6 +896,22 @@ def _read_obstacle(collected: _Collected, feature: _Feature) -> None:
         collected.read_rings.append(ring)
         first = first or _placed(label, ring, part_coordinates)
     collected.place(first)
+
+
+def _read_circle(collected: _Collected, feature: _Feature) -> None:
+    """A Polygon's ``circle`` property (``{"center": [lon, lat], "radius_m": r}``, as
+    :func:`dump_geojson` writes a circle), kept to make the shape that circle."""
+    if "circle" not in feature.properties or feature.geometry_type != "Polygon":
+        return
+    path = join_path(feature.properties_path, "circle")
+    circle = check_object(feature.properties["circle"], path, required=("center", "radius_m"))
+    lat_deg, lon_deg, _alt_m = check_position(circle["center"], join_path(path, "center"),
+                                              lat_first=False, label="a circle's centre")
+    radius_m = check_number(circle["radius_m"], join_path(path, "radius_m"))
+    if radius_m <= 0.0:
+        raise MapError("a circle's radius must be > 0 m", field=join_path(path, "radius_m"),
+                       value=circle["radius_m"])
+    collected.circles[feature.path] = (lat_deg, lon_deg, radius_m)
 
 
 def _read_point(collected: _Collected, feature: _Feature) -> None:
@@ -954,13 +988,36 @@ def _build_map(top: dict[str, Any], collected: _Collected, origin: GeoOrigin | N
         except MapError as err:
             raise _in_degrees(err, frame) from None
 
+    def local_circle(feature_path: str, drawn: Polygon) -> Circle | None:
+        if feature_path not in collected.circles:
+            return None
+        lat_deg, lon_deg, radius_m = collected.circles[feature_path]
+        field = f"{feature_path}.properties.circle"
+        (center,) = to_local_points(frame, [(lat_deg, lon_deg)], [f"{field}.center"],
+                                    origin_note=origin_note, lat_first=False)
+        if not drawn.contains(shapely.Point(center)):
+            raise MapError("the circle's centre is outside the polygon drawn for it: the "
+                           "shape was changed since it was written; drop the circle property "
+                           "or the polygon", field=field)
+        return Circle(center, radius_m)
+
+    def obstacle(obstacle_id: str, feature_path: str, polygon: Polygon) -> Obstacle:
+        circle = local_circle(feature_path, polygon)
+        return Obstacle(obstacle_id, polygon) if circle is None else Obstacle.of_circle(
+            obstacle_id, circle)
+
     ids, notes = _unique_ids(collected.obstacles)
     rings = [ring for _, _, ring, _ in collected.obstacles]
     polygons = _local_polygons_or_none(frame, rings)
     if polygons is None:  # one by one, to name what is wrong
         polygons = [local_polygon(ring) for ring in rings]
-    built = [Obstacle(obstacle_id, polygon)
-             for obstacle_id, polygon in zip(ids, polygons, strict=True)]
+    built = [obstacle(obstacle_id, path, polygon) for obstacle_id, (_, path, _, _), polygon
+             in zip(ids, collected.obstacles, polygons, strict=True)]
+    boundary = None if collected.boundary is None else local_polygon(collected.boundary)
+    boundary_circle = None
+    if boundary is not None:
+        boundary_circle = local_circle(collected.boundary_feature, boundary)
+        boundary = None if boundary_circle is not None else boundary
 
     def local_point(role: str) -> Point | None:
         if role not in points:
@@ -975,7 +1032,8 @@ def _build_map(top: dict[str, Any], collected: _Collected, origin: GeoOrigin | N
     raw_name = top.get("name")
     return Map.create(
         built,
-        boundary=None if collected.boundary is None else local_polygon(collected.boundary),
+        boundary=boundary,
+        boundary_circle=boundary_circle,
         start=local_point("start"),
         goal=local_point("goal"),
         origin=origin,
@@ -1137,7 +1195,15 @@ def _ring_coordinates(frame: LocalFrame, polygon: Polygon, path: str) -> list[li
     return [*ring, ring[0]]
 
 
-def _feature(role: str, geometry: dict[str, Any], **properties: str) -> dict[str, Any]:
+def _circle_property(frame: LocalFrame, circle: Circle | None) -> dict[str, Any]:
+    """``{"circle": {"center": [lon, lat], "radius_m": r}}`` for a circle, else nothing."""
+    if circle is None:
+        return {}
+    ((lat_deg, lon_deg),) = from_local_points(frame, [circle.center])
+    return {"circle": {"center": [lon_deg, lat_deg], "radius_m": circle.radius_m}}
+
+
+def _feature(role: str, geometry: dict[str, Any], **properties: Any) -> dict[str, Any]:
     return {"type": "Feature", "properties": {"role": role, **properties}, "geometry": geometry}
 
 
@@ -1145,7 +1211,8 @@ def dump_geojson(map: Map) -> dict[str, Any]:
     """``map`` as a JSON-ready GeoJSON FeatureCollection; needs ``map.origin``.
 
     The origin is written as an ``origin`` feature, so :func:`parse_geojson` reads the map back
-    in the same local frame (to well under a millimetre).
+    in the same local frame (to well under a millimetre); circles carry their ``circle``
+    property (module docstring), so they read back as circles.
 
     Raises
     ------
@@ -1162,12 +1229,12 @@ def dump_geojson(map: Map) -> dict[str, Any]:
     if map.boundary is not None:
         features.append(_feature("boundary", {
             "type": "Polygon", "coordinates": [_ring_coordinates(frame, map.boundary, "boundary")],
-        }))
+        }, **_circle_property(frame, map.boundary_circle)))
     for i, obs in enumerate(map.obstacles):
         features.append(_feature("obstacle", {
             "type": "Polygon",
             "coordinates": [_ring_coordinates(frame, obs.polygon, f"obstacles[{i}]")],
-        }, id=obs.id))
+        }, id=obs.id, **_circle_property(frame, obs.circle)))
     for role, point in (("start", map.start), ("goal", map.goal)):
         if point is not None:
             ((lat_deg, lon_deg),) = from_local_points(frame, [point])
