@@ -165,3 +165,12 @@ def test_thousands_of_zones_take_one_pass() -> None:
     assert len(m.obstacles) == 2000
     assert m.obstacles[0].polygon.area == pytest.approx(1.0, rel=1e-6)
     assert elapsed_s < 1.0, elapsed_s  # 0.05 s here; zone by zone, 0.38 s
+
+
+def test_a_name_given_twice_is_told_apart() -> None:
+    fence = FenceZones((PolygonZone(box(0, 0, 5, 5), False, "pole"),),
+                       (CircleZone(latlon(20, 20), 1.0, False, "pole"),
+                        CircleZone(latlon(30, 20), 1.0, False, "pole")))
+    m = fence_to_map(fence, origin=HOME)
+    assert [o.id for o in m.obstacles] == ["pole", "pole (2)", "pole (3)"]
+    assert m.notes == ("3 zones are named 'pole': read as 'pole', 'pole (2)', ...",)

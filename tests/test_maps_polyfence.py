@@ -294,3 +294,10 @@ def test_cli_bad_fence_file_is_exit_3(tmp_path: Path, capsys) -> None:
     assert main(["plan", str(path), "--goal", "0,0"]) == ExitCode.BAD_INPUT
     err = capsys.readouterr().err
     assert f"{path}: line 2: param1:" in err and "Traceback" not in err
+
+
+def test_a_home_row_of_zeros_is_no_origin() -> None:
+    rows = [row(0, 16, 0, (0.0, 0.0))] + [row(i + 1, 5001, 4, p)
+                                           for i, p in enumerate(square(0, 0, 50))]
+    m = parse_polyfence(wpl(*rows))
+    assert m.origin_source == "the centre of the fence zones' bounding box, at altitude 0"

@@ -10,7 +10,8 @@ a :class:`~rover_nfs.maps.model.Map`, and every source of fences goes through it
 taken as they are). The rule, conservative (the route may only lose room, never gain it):
 
 * an **exclusion polygon** is an obstacle named after the zone (``FencePolygon.name``, when the
-  source has one), else ``exclusion-polygon-N``;
+  source has one; a name given twice is told apart in order, ``pole``, ``pole (2)``), else
+  ``exclusion-polygon-N``;
 * an **exclusion circle** is a circle obstacle
   (:meth:`Obstacle.of_circle <rover_nfs.maps.model.Obstacle.of_circle>`: planned around as
   the regular polygon that circumscribes it), named after the zone, else
@@ -286,13 +287,14 @@ def fence_to_map(
     inclusions: list[tuple[Place, Polygon, Circle | None]] = []
     obstacles: list[Obstacle] = []
     excluded = {"polygon": 0, "circle": 0}
+    names = _Names()
     for i, (zone, polygon) in enumerate(zip(polygons, built, strict=True)):
         if zone.inclusion:
             inclusions.append((source_names("polygon", i, None), polygon, None))
         else:
             excluded["polygon"] += 1
-            obstacles.append(Obstacle(zone.name or f"exclusion-polygon-{excluded['polygon']}",
-                                      polygon))
+            obstacles.append(Obstacle(
+                names.take(zone.name, f"exclusion-polygon-{excluded['polygon']}"), polygon))
     for i, disc in enumerate(circles):
         place = source_names("circle", i, None)
         lat_deg, lon_deg = disc.center
@@ -308,9 +310,10 @@ def fence_to_map(
         else:
             excluded["circle"] += 1
             obstacles.append(Obstacle.of_circle(
-                disc.name or f"exclusion-circle-{excluded['circle']}", circle, sides=circle_sides))
+                names.take(disc.name, f"exclusion-circle-{excluded['circle']}"), circle,
+                sides=circle_sides))
 
-    notes: list[str] = []
+    notes: list[str] = names.notes()
     boundary, boundary_circle = _boundary(inclusions, inclusion_union, obstacles, notes)
     if fence.return_point is not None:
         rp = fence.return_point
@@ -321,6 +324,30 @@ def fence_to_map(
                      "obstacle")
     return Map.create(obstacles, boundary=boundary, boundary_circle=boundary_circle,
                       origin=origin, origin_source=origin_source, notes=notes)
+
+
+class _Names:
+    """Obstacle ids from the zones' names, unique: a name given twice is told apart in the
+    fence's order (``pole``, ``pole (2)``), as GeoJSON names are; no name, the default."""
+
+    def __init__(self) -> None:
+        self.taken: set[str] = set()
+        self.repeated: dict[str, int] = {}
+
+    def take(self, name: str | None, default: str) -> str:
+        wanted = name or default
+        chosen, k = wanted, 1
+        while chosen in self.taken:
+            k += 1
+            chosen = f"{wanted} ({k})"
+        if k > 1:
+            self.repeated[wanted] = self.repeated.get(wanted, 1) + 1
+        self.taken.add(chosen)
+        return chosen
+
+    def notes(self) -> list[str]:
+        return [f"{count} zones are named {name!r}: read as {name!r}, {name + ' (2)'!r}"
+                + (", ..." if count > 2 else "") for name, count in self.repeated.items()]
 
 
 def _vertices(zone: _PolygonLike) -> list[LatLon]:

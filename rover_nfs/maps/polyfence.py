@@ -18,7 +18,7 @@ is a global one (ArduPilot hands out fence items with frame 0 and takes 0, 3, 5,
 ``current`` and ``autocontinue`` mean nothing to a fence and are not read. A comment line
 ``# text`` above a zone's first row (pymavlink writes an item's comment so) is the zone's
 name. A ``.waypoints`` file from Mission Planner starts with a home row (index 0, command 16):
-above fence rows it is read as the map's origin.
+above fence rows it is read as the map's origin (unless it is 0, 0: no home known).
 
 **The legacy fence format** (ArduPilot's older FENCE_POINT protocol; pymavlink
 ``mavwp.MAVFenceLoader``, which MAVProxy's ``fence load`` still reads): a ``lat lon`` pair
@@ -149,8 +149,9 @@ def _parse(text: str) -> Map:
     home: GeoOrigin | None = None
     if _is_home(rows[0]) and len(rows) > 1:
         first = rows[0]
-        home = GeoOrigin(_latitude(first.x, first.line), _longitude(first.y, first.line),
-                         first.z)
+        if (first.x, first.y) != (0.0, 0.0):  # 0, 0: Mission Planner knew no home
+            home = GeoOrigin(_latitude(first.x, first.line), _longitude(first.y, first.line),
+                             first.z)
         rows = rows[1:]
     polygons: list[tuple[PolygonZone, list[int]]] = []
     circles: list[tuple[CircleZone, int]] = []
