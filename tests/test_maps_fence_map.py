@@ -174,3 +174,11 @@ def test_a_name_given_twice_is_told_apart() -> None:
     m = fence_to_map(fence, origin=HOME)
     assert [o.id for o in m.obstacles] == ["pole", "pole (2)", "pole (3)"]
     assert m.notes == ("3 zones are named 'pole': read as 'pole', 'pole (2)', ...",)
+
+
+def test_a_circle_far_out_is_named() -> None:
+    fence = FenceZones(circles=(CircleZone(latlon(0, 0), 1.0, False),
+                                CircleZone((53.0, 5.0), 1.0, False)))
+    with pytest.raises(MapError) as caught:
+        fence_to_map(fence, origin=HOME)
+    assert caught.value.field == "circles[1]" and "km from the map origin" in caught.value.reason

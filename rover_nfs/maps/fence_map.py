@@ -41,7 +41,9 @@ latitude/longitude.
 
 The fence types are described by what is read of them (:class:`FenceLike`,
 :class:`RallyLike`), so that this layer needs nothing of the mission layer; readers of files
-build :class:`FenceZones`. Pure: no I/O, one pass over the zones, one projection call per zone.
+build :class:`FenceZones`. Pure: no I/O; all vertices are projected in one call, and the
+polygons built at once when they are plainly good, so a file of thousands of zones loads as
+fast as any map.
 """
 
 from __future__ import annotations
@@ -295,12 +297,10 @@ def fence_to_map(
             excluded["polygon"] += 1
             obstacles.append(Obstacle(
                 names.take(zone.name, f"exclusion-polygon-{excluded['polygon']}"), polygon))
-    for i, disc in enumerate(circles):
+    centers = _local_centers(circles, frame, origin_note, source_names)
+    for i, (disc, center) in enumerate(zip(circles, centers, strict=True)):
         place = source_names("circle", i, None)
-        lat_deg, lon_deg = disc.center
         try:
-            (center,) = to_local_points(frame, [(float(lat_deg), float(lon_deg))], ["zone"],
-                                        origin_note=origin_note, lat_first=True)
             circle = Circle(center, disc.radius_m)
         except MapError as err:
             raise _at(err, place) from None
@@ -333,14 +333,16 @@ class _Names:
     def __init__(self) -> None:
         self.taken: set[str] = set()
         self.repeated: dict[str, int] = {}
+        self.last: dict[str, int] = {}  # name -> the last k of ``name (k)`` given
 
     def take(self, name: str | None, default: str) -> str:
         wanted = name or default
-        chosen, k = wanted, 1
+        chosen, k = wanted, self.last.get(wanted, 1)
         while chosen in self.taken:
             k += 1
             chosen = f"{wanted} ({k})"
-        if k > 1:
+        if chosen != wanted:
+            self.last[wanted] = k
             self.repeated[wanted] = self.repeated.get(wanted, 1) + 1
         self.taken.add(chosen)
         return chosen
@@ -385,6 +387,17 @@ def _local_polygons(zone_vertices: list[list[LatLon]], frame: LocalFrame, origin
         except MapError as err:
             raise _at(_in_degrees(err, frame), source_names("polygon", i, None)) from None
     return built
+
+
+def _local_centers(circles: list[_CircleLike], frame: LocalFrame, origin_note: str,
+                   source_names: SourceNames) -> list[Point]:
+    """Every circle's centre in local metres, projected in one call."""
+    keys = [str(i) for i in range(len(circles))]
+    try:
+        return to_local_points(frame, [(float(c.center[0]), float(c.center[1])) for c in circles],
+                               keys, origin_note=origin_note, lat_first=True)
+    except MapError as err:
+        raise _at(err, source_names("circle", int(str(err.field)), None)) from None
 
 
 def _any_collinear(zone_vertices: list[list[LatLon]]) -> bool:
