@@ -278,7 +278,8 @@ def load_map(path: PathLike, *, format: str | None = None) -> Map:
     text = read_text_file(path)
     if format in _TEXT_FORMATS or (format is None and (is_wpl(text) or is_polyfence(text))):
         parse = _TEXT_FORMATS[format or "polyfence"][0]
-        return parse(text, source=source)
+        with cyclic_gc_paused():  # a row is a few objects; a fence of trees, 100,000 rows
+            return parse(text, source=source)
     with cyclic_gc_paused():
         data = _decode_json(text, source)
         fmt = format if format is not None else detect_format(data, path)
