@@ -91,7 +91,22 @@ def test_bad_files_and_formats_are_clean_errors(tmp_path: Path,
     assert main(["map", "check", str(bad)]) == 3
     err = capsys.readouterr().err
     assert str(bad) in err and "line 1" in err and "Traceback" not in err
-    assert main(["map", "convert", "example:field", str(tmp_path / "f.txt")]) == 3
+    assert main(["map", "convert", "example:field", str(tmp_path / "f.dxf")]) == 3
     assert "cannot tell the map format from the extension" in capsys.readouterr().err
     assert main(["map", "convert", "example:field", str(tmp_path / "f.x"), "--to", "dxf"]) == 2
     assert "invalid choice: 'dxf'" in capsys.readouterr().err
+
+
+def test_convert_to_a_polyfence_file_reads_back_the_same_map(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "fence.waypoints"
+    assert main(["map", "convert", "example:field", str(out), "--origin",
+                 "-35.363261,149.16523"]) == 0
+    printed = capsys.readouterr().out
+    assert f"wrote {out} (polyfence):" in printed
+    # A fence holds no start or goal; the rest (its origin rides in a comment) is kept.
+    assert f"note: read back, {out} does not keep: the start; the goal\n" in printed
+    assert out.read_text().startswith(
+        "QGC WPL 110\n# origin -35.363261 149.16523 0.0\n# boundary\n0\t0\t0\t5001\t")
+    assert main(["map", "check", str(out), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["format"] == "polyfence"

@@ -148,7 +148,8 @@ def test_round_trip_keeps_shapes_names_and_circles(tmp_path: Path, boundary_circ
     path = tmp_path / "fence.waypoints"
     save_map(m, path)
     again = load_map(path)
-    assert again.origin is not None
+    # The origin rides in a comment: the map reads back in the same local frame.
+    assert again.origin == ORIGIN and again.origin_source == "the origin comment, line 2"
     shift = LocalFrame(again.origin)
 
     def same(a, b) -> None:  # a in m's frame, b in again's: compared in degrees
@@ -301,3 +302,8 @@ def test_a_home_row_of_zeros_is_no_origin() -> None:
                                            for i, p in enumerate(square(0, 0, 50))]
     m = parse_polyfence(wpl(*rows))
     assert m.origin_source == "the centre of the fence zones' bounding box, at altitude 0"
+
+
+def test_a_bad_origin_comment_names_its_line() -> None:
+    err = bad(wpl("# origin -35.3 east", row(0, 5004, 5, (-35.3, 149.1))))
+    assert err.line == 2 and "'# origin LAT LON ALT_M'" in err.reason

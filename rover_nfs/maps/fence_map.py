@@ -65,6 +65,7 @@ from rover_nfs.maps.geojson import (
     bounding_box_centre,
     check_not_collinear,
     latlon_text,
+    local_polygons_or_none,
     to_local_points,
 )
 from rover_nfs.maps.model import (
@@ -74,7 +75,6 @@ from rover_nfs.maps.model import (
     Obstacle,
     Point,
     make_polygon,
-    make_polygons_or_none,
 )
 
 __all__ = [
@@ -361,29 +361,29 @@ def _vertices(zone: _PolygonLike) -> list[LatLon]:
 
 def _local_polygons(zone_vertices: list[list[LatLon]], frame: LocalFrame, origin_note: str,
                     source_names: SourceNames) -> list[Polygon]:
-    """Every polygon zone in local metres, checked: all vertices projected in one call, and
-    the polygons built at once when they are plainly good (a fence file of thousands of
-    zones loads as fast as any map); else zone by zone, to name what is wrong and where."""
+    """Every polygon zone in local metres, checked: all at once when they are plainly good
+    (:func:`~rover_nfs.maps.geojson.local_polygons_or_none`, one projection for all: a file
+    of thousands of zones loads as fast as any map); else zone by zone, to name what is wrong
+    and where."""
+    if not zone_vertices:
+        return []
+    counts = np.array([len(vertices) for vertices in zone_vertices], dtype=np.int64)
     flat = [v for vertices in zone_vertices for v in vertices]
-    keys = [f"{i} {v}" for i, vertices in enumerate(zone_vertices) for v in range(len(vertices))]
-    try:
-        points = to_local_points(frame, flat, keys, origin_note=origin_note, lat_first=True)
-    except MapError as err:
-        i, v = (int(k) for k in str(err.field).split())
-        raise _at(err, source_names("polygon", i, v)) from None
-    lists: list[list[Point]] = []
-    start = 0
-    for vertices in zone_vertices:
-        lists.append(points[start:start + len(vertices)])
-        start += len(vertices)
-    fast = make_polygons_or_none(lists) if all(len(v) >= 3 for v in zone_vertices) else None
-    if fast is not None and not _any_collinear(zone_vertices):
+    fast = local_polygons_or_none(frame, np.array(flat, dtype=np.float64).reshape(-1, 2),
+                                  counts) if flat else None
+    if fast is not None:
         return fast
     built = []
-    for i, (vertices, local) in enumerate(zip(zone_vertices, lists, strict=True)):
+    for i, vertices in enumerate(zone_vertices):
+        keys = [str(v) for v in range(len(vertices))]
+        try:
+            points = to_local_points(frame, vertices, keys, origin_note=origin_note,
+                                     lat_first=True)
+        except MapError as err:
+            raise _at(err, source_names("polygon", i, int(str(err.field)))) from None
         try:
             check_not_collinear(vertices, "zone")
-            built.append(make_polygon(local, "zone"))
+            built.append(make_polygon(points, "zone"))
         except MapError as err:
             raise _at(_in_degrees(err, frame), source_names("polygon", i, None)) from None
     return built
@@ -398,18 +398,6 @@ def _local_centers(circles: list[_CircleLike], frame: LocalFrame, origin_note: s
                                keys, origin_note=origin_note, lat_first=True)
     except MapError as err:
         raise _at(err, source_names("circle", int(str(err.field)), None)) from None
-
-
-def _any_collinear(zone_vertices: list[list[LatLon]]) -> bool:
-    """Whether a zone's vertices lie on one line as written (:func:`check_not_collinear`,
-    for all zones in a few GEOS calls): projected, such a zone would pass as a sliver."""
-    counts = [len(v) for v in zone_vertices]
-    if not counts:
-        return False
-    coords = np.array([p for vertices in zone_vertices for p in vertices], dtype=np.float64)
-    hulls = shapely.convex_hull(shapely.multipoints(coords, indices=np.repeat(
-        np.arange(len(counts)), counts)))
-    return bool((shapely.area(hulls) == 0.0).any())
 
 
 def _boundary(

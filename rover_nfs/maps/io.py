@@ -276,7 +276,7 @@ def load_map(path: PathLike, *, format: str | None = None) -> Map:
     if format is not None:
         _check_format(format, source)
     text = read_text_file(path)
-    if format in _TEXT_FORMATS or (format is None and (is_wpl(text) or is_polyfence(text))):
+    if format in _TEXT_FORMATS or (format is None and _is_text_format(text)):
         parse = _TEXT_FORMATS[format or "polyfence"][0]
         with cyclic_gc_paused():  # a row is a few objects; a fence of trees, 100,000 rows
             return parse(text, source=source)
@@ -293,8 +293,16 @@ def format_of_file(path: PathLike) -> str:
     """The format :func:`load_map` reads file ``path`` as (for a file it can read; a file
     it cannot read raises the same :class:`MapError` as :func:`load_map`)."""
     source = str(path)
-    data = _decode_json(read_text_file(path), source)
-    return detect_format(data, path)
+    text = read_text_file(path)
+    if _is_text_format(text):
+        return "polyfence"
+    return detect_format(_decode_json(text, source), path)
+
+
+def _is_text_format(text: str) -> bool:
+    """Whether ``text`` is read as a polyfence file: QGC WPL text (a mission in it is refused
+    there, naming the line) or legacy ``lat lon`` lines."""
+    return is_wpl(text) or is_polyfence(text)
 
 
 @contextlib.contextmanager

@@ -17,8 +17,10 @@ is a global one (ArduPilot hands out fence items with frame 0 and takes 0, 3, 5,
 11: ``MissionItemProtocol_Fence::convert_MISSION_ITEM_INT_to_AC_PolyFenceItem``); altitude,
 ``current`` and ``autocontinue`` mean nothing to a fence and are not read. A comment line
 ``# text`` above a zone's first row (pymavlink writes an item's comment so) is the zone's
-name. A ``.waypoints`` file from Mission Planner starts with a home row (index 0, command 16):
-above fence rows it is read as the map's origin (unless it is 0, 0: no home known).
+name. A comment ``# origin LAT LON ALT_M`` above the first row (as :func:`dump_polyfence`
+writes it) is the map's origin. A ``.waypoints`` file from Mission Planner starts with a home
+row (index 0, command 16): above fence rows it is read as the origin (unless it is 0, 0: no
+home known).
 
 **The legacy fence format** (ArduPilot's older FENCE_POINT protocol; pymavlink
 ``mavwp.MAVFenceLoader``, which MAVProxy's ``fence load`` still reads): a ``lat lon`` pair
@@ -40,8 +42,8 @@ common.
 :func:`dump_polyfence` writes a map as a fence file MAVProxy's ``fence load`` takes: the
 boundary as an inclusion polygon (or circle), each obstacle as an exclusion polygon (or
 circle), the zones as they are in the map (not grown by any clearance), polygons before
-circles, each zone's name as the comment above it, positions to the last digit (read back,
-the same floats).
+circles, each zone's name as the comment above it, the map's origin in a comment at the
+top, positions to the last digit (read back: the same floats, in the same local frame).
 
 Pure: text in, map out, and back; :mod:`rover_nfs.maps.io` reads and writes the files.
 """
@@ -88,6 +90,8 @@ _NAV_WAYPOINT = 16  # Mission Planner's home row
 _GLOBAL_FRAMES = frozenset({0, 3, 5, 6, 10, 11})
 #: A legacy line: two numbers (pymavlink's own test for the format, ``[-0-9.]+\s+[-0-9.]+``).
 _LEGACY_LINE = re.compile(r"^\s*[-+0-9.eE]+\s+[-+0-9.eE]+\s*$")
+#: The comment that carries a map's origin (:func:`dump_polyfence`).
+_ORIGIN_COMMENT = re.compile(r"^#\s*origin\s+(?P<values>.*)$")
 
 
 def _first_line(text: str) -> str | None:
@@ -146,12 +150,13 @@ def _parse(text: str) -> Map:
     rows = wpl_rows(text)
     if not rows:
         raise MapError("the file holds no fence items, so there is no map in it", line=1)
-    home: GeoOrigin | None = None
+    home, home_source = _origin_comment(text)
     if _is_home(rows[0]) and len(rows) > 1:
         first = rows[0]
-        if (first.x, first.y) != (0.0, 0.0):  # 0, 0: Mission Planner knew no home
+        if home is None and (first.x, first.y) != (0.0, 0.0):  # 0, 0: no home known
             home = GeoOrigin(_latitude(first.x, first.line), _longitude(first.y, first.line),
                              first.z)
+            home_source = f"the home row, line {first.line}"
         rows = rows[1:]
     polygons: list[tuple[PolygonZone, list[int]]] = []
     circles: list[tuple[CircleZone, int]] = []
@@ -187,7 +192,31 @@ def _parse(text: str) -> Map:
         i += 1
     return _to_map(FenceZones(tuple(p for p, _ in polygons), tuple(c for c, _ in circles),
                               return_point),
-                   [lines for _, lines in polygons], [line for _, line in circles], home)
+                   [lines for _, lines in polygons], [line for _, line in circles], home,
+                   home_source)
+
+
+def _origin_comment(text: str) -> tuple[GeoOrigin | None, str | None]:
+    """The origin a ``# origin LAT LON ALT`` comment above the first row gives (as
+    :func:`dump_polyfence` writes it), and where it is; ``(None, None)`` without one."""
+    for line_no, raw in enumerate(text.lstrip("\ufeff").splitlines()[1:], start=2):
+        stripped = raw.strip()
+        if stripped and not stripped.startswith("#"):
+            break
+        found = _ORIGIN_COMMENT.match(stripped)
+        if found is None:
+            continue
+        try:
+            lat_deg, lon_deg, alt_m = (float(v) for v in found["values"].split())
+        except ValueError:
+            raise MapError("an origin comment is '# origin LAT LON ALT_M', in degrees and "
+                           "metres", line=line_no, value=stripped) from None
+        if not math.isfinite(alt_m):
+            raise MapError("the origin's altitude must be a number of metres", line=line_no,
+                           value=stripped)
+        return (GeoOrigin(_latitude(lat_deg, line_no), _longitude(lon_deg, line_no), alt_m),
+                f"the origin comment, line {line_no}")
+    return None, None
 
 
 def _check_fence_row(row: WplRow) -> None:
@@ -251,7 +280,7 @@ def _degrees(value: float, limit_deg: float, field: str, line: int) -> float:
 
 
 def _to_map(fence: FenceZones, polygon_lines: list[list[int]], circle_lines: list[int],
-            home: GeoOrigin | None) -> Map:
+            home: GeoOrigin | None, home_source: str | None = None) -> Map:
     def source_names(kind: ZoneKind, index: int, vertex: int | None) -> Place:
         if kind == "circle":
             zone = fence.circles[index]
@@ -264,7 +293,7 @@ def _to_map(fence: FenceZones, polygon_lines: list[list[int]], circle_lines: lis
         return Place(f"the {what} polygon of lines {lines[0]}-{lines[-1]}", lines[0])
 
     return fence_to_map(fence, origin=home, source_names=source_names,
-                        origin_source=None if home is None else "the home row, line 2")
+                        origin_source=home_source)
 
 
 def _parse_legacy(text: str) -> Map:
@@ -326,7 +355,11 @@ def dump_polyfence(map: Map) -> str:
         raise MapError("a map with neither boundary nor obstacles has no fence to write",
                        field="obstacles")
     frame = LocalFrame(map.origin)
-    lines = [HEADER]
+    o = map.origin
+    # The origin rides in a comment (a fence has no place for it; every tool skips comments),
+    # so that the map reads back in the same local frame.
+    lines = [HEADER, f"# origin {format_wpl_number(o.lat_deg)} {format_wpl_number(o.lon_deg)} "
+                     f"{format_wpl_number(o.alt_m)}"]
     rows = 0
 
     def zone(name: str, command: int, param1: float, latlons: list[tuple[float, float]]) -> None:
