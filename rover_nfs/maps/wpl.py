@@ -116,27 +116,41 @@ def wpl_rows(text: str, *, error: ErrorType = MapError) -> list[WplRow]:
             continue
         if not stripped:
             continue
-        parts = stripped.split()
-        if len(parts) != len(FIELDS):
-            raise error(f"expected {len(FIELDS)} tab-separated fields", line=line_no,
-                        value=len(parts))
-        seq = _parse_int(parts[0], "index", line_no, error)
-        if seq != len(rows):
-            raise error(f"items must be numbered 0, 1, 2, ...: expected {len(rows)}",
-                        line=line_no, field="index", value=seq)
-        current = _parse_int(parts[1], "current", line_no, error)
-        autocontinue = _parse_int(parts[11], "autocontinue", line_no, error)
-        if autocontinue not in (0, 1):
-            raise error("autocontinue must be 0 or 1", line=line_no, field="autocontinue",
-                        value=autocontinue)
-        values = [_parse_float(parts[i], FIELDS[i], line_no, error) for i in range(4, 11)]
-        command = _parse_int(parts[3], "command", line_no, error)
-        frame = _parse_int(parts[2], "frame", line_no, error)
-        rows.append(WplRow(
-            line=line_no, index=seq, current=current, frame=frame, command=command,
-            params=(values[0], values[1], values[2], values[3]),
-            x=values[4], y=values[5], z=values[6], autocontinue=bool(autocontinue),
-            comment=comment,
-        ))
+        p = stripped.split()
+        try:
+            # The plain row in one go (a fence of 10,000 trees is over 100,000 rows: a
+            # checked call per field cost a quarter more); the checks below say what is wrong.
+            autocontinue = int(p[11])
+            row = WplRow(line_no, int(p[0]), int(p[1]), int(p[2]), int(p[3]),
+                         (float(p[4]), float(p[5]), float(p[6]), float(p[7])),
+                         float(p[8]), float(p[9]), float(p[10]), autocontinue == 1, comment)
+            plain = (len(p) == len(FIELDS) and row.index == len(rows)
+                     and autocontinue in (0, 1))
+        except (ValueError, IndexError):
+            plain = False
+        if not plain:
+            _check_row(line_no, p, len(rows), error)
+            raise AssertionError(f"line {line_no}: a row the checks pass reads in one go")
+        rows.append(row)
         comment = None
     return rows
+
+
+def _check_row(line_no: int, parts: list[str], expected_index: int, error: ErrorType) -> None:
+    """Raise ``error`` for the first thing wrong with the row, field by field."""
+    if len(parts) != len(FIELDS):
+        raise error(f"expected {len(FIELDS)} tab-separated fields", line=line_no,
+                    value=len(parts))
+    seq = _parse_int(parts[0], "index", line_no, error)
+    if seq != expected_index:
+        raise error(f"items must be numbered 0, 1, 2, ...: expected {expected_index}",
+                    line=line_no, field="index", value=seq)
+    _parse_int(parts[1], "current", line_no, error)
+    autocontinue = _parse_int(parts[11], "autocontinue", line_no, error)
+    if autocontinue not in (0, 1):
+        raise error("autocontinue must be 0 or 1", line=line_no, field="autocontinue",
+                    value=autocontinue)
+    for i in range(4, 11):
+        _parse_float(parts[i], FIELDS[i], line_no, error)
+    _parse_int(parts[3], "command", line_no, error)
+    _parse_int(parts[2], "frame", line_no, error)
