@@ -307,3 +307,21 @@ def test_a_home_row_of_zeros_is_no_origin() -> None:
 def test_a_bad_origin_comment_names_its_line() -> None:
     err = bad(wpl("# origin -35.3 east", row(0, 5004, 5, (-35.3, 149.1))))
     assert err.line == 2 and "'# origin LAT LON ALT_M'" in err.reason
+
+
+def test_mission_planners_layout_a_home_line_then_rows_in_its_alt_frame() -> None:
+    # FlightPlanner.savewaypoints: the home line "0 1 0 16 0 0 0 0 lat lon alt 1" (six
+    # decimals), then each row numbered from 1 in the alt-mode frame (3: relative), params and
+    # positions with eight decimals, autocontinue 1.
+    home = latlon(0, 0)
+    lines = ["QGC WPL 110",
+             f"0\t1\t0\t16\t0\t0\t0\t0\t{home[0]:.6f}\t{home[1]:.6f}\t584.000000\t1"]
+    for i, (lat, lon) in enumerate(square(10, 10, 5), start=1):
+        lines.append("\t".join([str(i), "0", "3", "5002", f"{4:.8f}", *[f"{0:.8f}"] * 3,
+                                f"{lat:.8f}", f"{lon:.8f}", f"{0:.6f}", "1"]))
+    m = parse_polyfence("\n".join(lines) + "\n")
+    assert m.origin is not None and m.origin.alt_m == 584.0
+    assert m.origin_source == "the home row, line 2"
+    (shed,) = m.obstacles
+    assert shed.polygon.area == pytest.approx(100.0, rel=1e-3)  # eight decimals: 1 mm
+    assert shed.polygon.centroid.coords[0] == pytest.approx((10, 10), abs=0.1)  # home: 6
