@@ -164,7 +164,7 @@ def test_thousands_of_zones_take_one_pass() -> None:
     elapsed_s = time.perf_counter() - started
     assert len(m.obstacles) == 2000
     assert m.obstacles[0].polygon.area == pytest.approx(1.0, rel=1e-6)
-    assert elapsed_s < 1.0, elapsed_s  # 0.05 s here; zone by zone, 0.38 s
+    assert elapsed_s < 1.0, elapsed_s  # 0.01 s of CPU here; zone by zone, 0.37 s
 
 
 def test_a_name_given_twice_is_told_apart() -> None:
