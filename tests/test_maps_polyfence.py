@@ -325,3 +325,23 @@ def test_mission_planners_layout_a_home_line_then_rows_in_its_alt_frame() -> Non
     (shed,) = m.obstacles
     assert shed.polygon.area == pytest.approx(100.0, rel=1e-3)  # eight decimals: 1 mm
     assert shed.polygon.centroid.coords[0] == pytest.approx((10, 10), abs=0.1)  # home: 6
+
+
+def test_ardupilots_own_autotest_fence_file_is_read() -> None:
+    # Tools/autotest/ArduRover_Tests/PolyFenceObjectAvoidanceAuto, in the ArduPilot tree
+    # above $ARDUPILOT_SITL_BIN's build/ (opt-in: the tree is not part of this project).
+    import os
+
+    binary = os.environ.get("ARDUPILOT_SITL_BIN")
+    if not binary:
+        pytest.skip("set ARDUPILOT_SITL_BIN to an ArduPilot build to read its autotest fence")
+    path = (Path(binary).resolve().parents[3] / "Tools/autotest/ArduRover_Tests"
+            / "PolyFenceObjectAvoidanceAuto/rover-path-planning-fence.txt")
+    if not path.exists():
+        pytest.skip(f"{path} is not there")
+    m = load_map(path)
+    assert m.boundary is not None and len(m.boundary.exterior.coords) == 19 + 1
+    polygon, circle = m.obstacles
+    assert (polygon.id, len(polygon.polygon.exterior.coords)) == ("exclusion-polygon-1", 5)
+    assert circle.circle is not None and circle.circle.radius_m == 20.0
+    assert m.boundary.area == pytest.approx(68_900, rel=0.01)  # 6.89 ha
