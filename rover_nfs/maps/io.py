@@ -14,11 +14,17 @@ Formats (names for the ``format`` arguments):
     :mod:`rover_nfs.maps.qgc_plan`, extension ``.plan``
 ``"kml"``
     :mod:`rover_nfs.maps.kml`, extensions ``.kml`` and ``.kmz`` (read; written as ``.kml``)
+``"polyfence"``
+    :mod:`rover_nfs.maps.polyfence` (text, not JSON), extensions ``.waypoints`` and ``.txt``
 
 When reading, the content decides first (:func:`detect_format`; a byte format such as KML by
-its first bytes), the extension second. Files are at most :data:`MAX_MAP_FILE_BYTES`; the JSON
-formats are UTF-8 (a leading byte-order mark is allowed), the byte formats are handed their
-file's bytes (KML declares its own encoding; KMZ is a zip).
+its first bytes), the extension second. A text file is a polyfence file when it is QGC WPL
+text or legacy ``lat lon`` lines (:func:`~rover_nfs.maps.polyfence.is_polyfence`): the
+extensions ``.waypoints`` and ``.txt`` are a mission's too, so a QGC WPL file of mission
+commands read as a map is refused with the line that shows it is a mission. Files are at most
+:data:`MAX_MAP_FILE_BYTES`; the JSON and polyfence formats are UTF-8 (a leading byte-order
+mark is allowed), the byte formats are handed their file's bytes (KML declares its own
+encoding; KMZ is a zip).
 
 The mission file formats read and write through the same two functions,
 :func:`read_text_file` and :func:`write_text_file` (a missing file, a folder, a file that
@@ -43,7 +49,9 @@ from rover_nfs.maps.geojson import dump_geojson, parse_geojson
 from rover_nfs.maps.kml import dump_kml, is_kml, parse_kml
 from rover_nfs.maps.local_json import dump_local_json, parse_local_json
 from rover_nfs.maps.model import Map
+from rover_nfs.maps.polyfence import dump_polyfence, is_polyfence, parse_polyfence
 from rover_nfs.maps.qgc_plan import dump_qgc_plan_geofence, parse_qgc_plan
+from rover_nfs.maps.wpl import is_wpl
 
 __all__ = ["FORMATS", "MAX_MAP_FILE_BYTES", "check_save_order", "detect_format", "format_of_file",
            "load_map", "read_bytes_file", "read_text_file", "save_map", "write_text_file"]
@@ -51,18 +59,20 @@ __all__ = ["FORMATS", "MAX_MAP_FILE_BYTES", "check_save_order", "detect_format",
 MAX_MAP_FILE_BYTES = 20 * 1024 * 1024
 """Largest map file read (bytes): far above any real field, small enough to parse quickly."""
 
-FORMATS = ("local-json", "geojson", "qgc-plan", "kml")
+FORMATS = ("local-json", "geojson", "qgc-plan", "kml", "polyfence")
 """The format names :func:`load_map` and :func:`save_map` accept."""
 
 _EXTENSIONS = {".json": "local-json", ".geojson": "geojson", ".plan": "qgc-plan",
-               ".kml": "kml", ".kmz": "kml"}
+               ".kml": "kml", ".kmz": "kml", ".waypoints": "polyfence", ".txt": "polyfence"}
 #: The formats read from the file's bytes, not its text: each with its parser (bytes ->
 #: Map) and the test that tells it by its first bytes.
 _BYTE_FORMATS: dict[str, tuple[Callable[..., Map], Callable[[bytes], bool]]] = {
     "kml": (parse_kml, is_kml),
 }
+#: The formats that are text rather than JSON, read by these (text -> Map).
+_TEXT_PARSERS: dict[str, Callable[..., Map]] = {"polyfence": parse_polyfence}
 #: The formats written as text by their own writer, not as JSON.
-_TEXT_DUMPERS: dict[str, Callable[[Map], str]] = {"kml": dump_kml}
+_TEXT_DUMPERS: dict[str, Callable[[Map], str]] = {"kml": dump_kml, "polyfence": dump_polyfence}
 #: Extensions read but not written, and what to write instead.
 _READ_ONLY = {".kmz": "KMZ is read, not written: save the map as .kml (Google Earth opens it)"}
 _PARSERS: dict[str, Callable[..., Map]] = {
@@ -115,6 +125,8 @@ def detect_format(data: object, path: PathLike | None = None) -> str:
         if "frame" in data:
             return "local-json"
     by_extension = None if path is None else _format_from_extension(path)
+    if by_extension in _TEXT_PARSERS:
+        by_extension = None  # JSON is none of the text formats, whatever the name says
     if by_extension is None:
         raise MapError(f"cannot tell the map format from the content or the extension "
                        f"({_accepted()})", source=None if path is None else str(path))
@@ -299,6 +311,10 @@ def load_map(path: PathLike, *, format: str | None = None) -> Map:
             except MapError as err:
                 raise err.with_source(source) from None
     text = _decoded(raw, path, what="map file", error=MapError)
+    text_format = _text_format(text, format)
+    if text_format is not None:
+        with cyclic_gc_paused():  # a row is a few objects; a fence of trees, 100,000 rows
+            return _TEXT_PARSERS[text_format](text, source=source)
     with cyclic_gc_paused():
         data = _decode_json(text, source)
         fmt = format if format is not None else detect_format(data, path)
@@ -324,8 +340,17 @@ def format_of_file(path: PathLike) -> str:
     byte_format = _byte_format(raw, path, None)
     if byte_format is not None:
         return byte_format
-    data = _decode_json(_decoded(raw, path, what="map file", error=MapError), source)
-    return detect_format(data, path)
+    text = _decoded(raw, path, what="map file", error=MapError)
+    return _text_format(text, None) or detect_format(_decode_json(text, source), path)
+
+
+def _text_format(text: str, format: str | None) -> str | None:
+    """The text (not JSON) format ``text`` is read as, or ``None`` for the JSON formats: the
+    one given, else polyfence for QGC WPL text (a mission in it is refused there, naming the
+    line) or legacy ``lat lon`` lines."""
+    if format is not None:
+        return format if format in _TEXT_PARSERS else None
+    return "polyfence" if is_wpl(text) or is_polyfence(text) else None
 
 
 @contextlib.contextmanager
@@ -346,7 +371,8 @@ def cyclic_gc_paused() -> Iterator[None]:
 
 
 def save_map(map: Map, path: PathLike, *, format: str | None = None) -> None:
-    """Write ``map`` to file ``path`` as UTF-8 (JSON, or KML), replacing the file if it exists.
+    """Write ``map`` to file ``path`` as UTF-8 (JSON, KML or a polyfence file's text),
+    replacing the file if it exists.
 
     Parameters
     ----------
