@@ -12,9 +12,13 @@ Formats (names for the ``format`` arguments):
     :mod:`rover_nfs.maps.geojson`, extension ``.geojson``
 ``"qgc-plan"``
     :mod:`rover_nfs.maps.qgc_plan`, extension ``.plan``
+``"shapefile"``
+    :mod:`rover_nfs.maps.shapefile`, extensions ``.shp`` (its ``.shx``, ``.dbf``, ``.prj``
+    and ``.cpg`` beside it) and ``.zip``; read only
 
-When reading, the content decides first (:func:`detect_format`), the extension second.
-Files are UTF-8 (a leading byte-order mark is allowed) and at most :data:`MAX_MAP_FILE_BYTES`.
+When reading, the content decides first (:func:`detect_format`), the extension second; the
+binary formats (shapefiles) go by the extension or ``format`` alone. Text files are UTF-8 (a
+leading byte-order mark is allowed); every file is at most :data:`MAX_MAP_FILE_BYTES`.
 
 The mission file formats read and write through the same two functions,
 :func:`read_text_file` and :func:`write_text_file` (a missing file, a folder, a file that
@@ -39,6 +43,7 @@ from rover_nfs.maps.geojson import dump_geojson, parse_geojson
 from rover_nfs.maps.local_json import dump_local_json, parse_local_json
 from rover_nfs.maps.model import Map
 from rover_nfs.maps.qgc_plan import dump_qgc_plan_geofence, parse_qgc_plan
+from rover_nfs.maps.shapefile import SIDECAR_EXTENSIONS, parse_shapefile
 
 __all__ = ["FORMATS", "MAX_MAP_FILE_BYTES", "check_save_order", "detect_format", "load_map",
            "read_text_file", "save_map", "write_text_file"]
@@ -46,10 +51,11 @@ __all__ = ["FORMATS", "MAX_MAP_FILE_BYTES", "check_save_order", "detect_format",
 MAX_MAP_FILE_BYTES = 20 * 1024 * 1024
 """Largest map file read (bytes): far above any real field, small enough to parse quickly."""
 
-FORMATS = ("local-json", "geojson", "qgc-plan")
+FORMATS = ("local-json", "geojson", "qgc-plan", "shapefile")
 """The format names :func:`load_map` and :func:`save_map` accept."""
 
-_EXTENSIONS = {".json": "local-json", ".geojson": "geojson", ".plan": "qgc-plan"}
+_EXTENSIONS = {".json": "local-json", ".geojson": "geojson", ".plan": "qgc-plan",
+               ".shp": "shapefile", ".zip": "shapefile"}
 _PARSERS: dict[str, Callable[..., Map]] = {
     "local-json": parse_local_json,
     "geojson": parse_geojson,
@@ -60,6 +66,14 @@ _DUMPERS: dict[str, Callable[[Map], dict[str, Any]]] = {
     "geojson": dump_geojson,
     "qgc-plan": dump_qgc_plan_geofence,
 }
+#: Formats read from the files' bytes rather than decoded JSON: each parser takes the name of
+#: the file and {name: bytes} of it and of its sidecars (:data:`_SIDECARS`).
+_FILE_SET_PARSERS: dict[str, Callable[..., Map]] = {"shapefile": parse_shapefile}
+#: The files beside a file of these extensions that are read with it: same stem, any case.
+_SIDECARS = {".shp": SIDECAR_EXTENSIONS}
+#: Formats read, not written, and what to write instead.
+_READ_ONLY = {"shapefile": "shapefiles are read, not written: save the map as .geojson "
+                           "(QGIS and farm software read it) or .plan"}
 
 PathLike = str | os.PathLike[str]
 #: Makes the error a file wrapper raises: :class:`MapError`, or a mission file's own.
@@ -112,6 +126,24 @@ def read_text_file(path: PathLike, *, what: str = "map file", error: ErrorType =
     file and what is wrong, in words that say ``what`` was expected: no such file, a folder,
     no permission, more than ``max_bytes``, not UTF-8 (with the line), or empty."""
     source = str(path)
+    raw = read_file_bytes(path, what=what, error=error, max_bytes=max_bytes)
+    try:
+        text = raw.decode("utf-8-sig")  # utf-8-sig: UTF-8, with or without a byte-order mark
+    except UnicodeDecodeError as err:
+        line = raw.count(b"\n", 0, err.start) + 1
+        raise error(f"not UTF-8 text (byte 0x{raw[err.start]:02x} at offset {err.start})",
+                    source=source, line=line) from None
+    if not text or text.isspace():  # as ``not text.strip()``, without copying the text
+        raise error(f"{what} is empty", source=source)
+    return text
+
+
+def read_file_bytes(path: PathLike, *, what: str = "map file", error: ErrorType = MapError,
+                    max_bytes: int = MAX_MAP_FILE_BYTES) -> bytes:
+    """The bytes of file ``path``, or ``error`` naming the file and what is wrong, in words
+    that say ``what`` was expected: no such file, a folder, no permission, more than
+    ``max_bytes``."""
+    source = str(path)
     try:
         info = os.stat(path)
     except ValueError:  # a NUL byte in the name: no file can be called that
@@ -139,15 +171,22 @@ def read_text_file(path: PathLike, *, what: str = "map file", error: ErrorType =
         raise error(f"cannot read the {what} ({err.strerror or err})", source=source) from None
     if len(raw) > max_bytes:
         raise error(f"{what} is more than the limit of {max_bytes} bytes", source=source)
-    try:
-        text = raw.decode("utf-8-sig")  # utf-8-sig: UTF-8, with or without a byte-order mark
-    except UnicodeDecodeError as err:
-        line = raw.count(b"\n", 0, err.start) + 1
-        raise error(f"not UTF-8 text (byte 0x{raw[err.start]:02x} at offset {err.start})",
-                    source=source, line=line) from None
-    if not text or text.isspace():  # as ``not text.strip()``, without copying the text
-        raise error(f"{what} is empty", source=source)
-    return text
+    return raw
+
+
+def _read_file_set(path: PathLike) -> dict[str, bytes]:
+    """{name: bytes} of file ``path`` and of its sidecars beside it (:data:`_SIDECARS`: a
+    ``.shp``'s ``.shx``, ``.dbf``, ...), each as :func:`read_file_bytes` reads it."""
+    main = Path(path)
+    files = {main.name: read_file_bytes(main)}
+    wanted = _SIDECARS.get(main.suffix.lower(), ())
+    stem = main.stem.lower()
+    with contextlib.suppress(OSError):  # a folder that cannot be listed: no sidecars found
+        for sibling in main.parent.iterdir():
+            if (sibling.suffix.lower() in wanted and sibling.stem.lower() == stem
+                    and sibling.is_file()):
+                files[sibling.name] = read_file_bytes(sibling)
+    return files
 
 
 def write_text_file(path: PathLike, text: str, *, what: str = "map file",
@@ -260,6 +299,14 @@ def load_map(path: PathLike, *, format: str | None = None) -> Map:
     source = str(path)
     if format is not None:
         _check_format(format, source)
+    file_set_format = format if format is not None else _format_from_extension(path)
+    if file_set_format in _FILE_SET_PARSERS:
+        files = _read_file_set(path)
+        with cyclic_gc_paused():
+            try:
+                return _FILE_SET_PARSERS[file_set_format](Path(path).name, files, source=source)
+            except MapError as err:
+                raise err.with_source(source) from None
     text = read_text_file(path)
     with cyclic_gc_paused():
         data = _decode_json(text, source)
@@ -315,6 +362,8 @@ def save_map(map: Map, path: PathLike, *, format: str | None = None) -> None:
             raise MapError(f"cannot tell the map format from the extension ({_accepted()})",
                            source=source)
     _check_format(format, source)
+    if format in _READ_ONLY:
+        raise MapError(_READ_ONLY[format], source=source)
     try:
         data = _DUMPERS[format](map)
         # allow_nan=False: a NaN written as bare NaN would not be JSON for other readers.

@@ -1,0 +1,571 @@
+"""The ESRI shapefile map format, as farm-management software and QGIS export it.
+
+A shapefile is a set of files with one stem: ``field.shp`` (the shapes), ``field.shx`` (their
+index), ``field.dbf`` (one attribute record per shape), and usually ``field.prj`` (the
+coordinate system, as WKT) and ``field.cpg`` (the text encoding of the ``.dbf``). They come
+as a ``.zip`` (the files at its top or in a folder inside it) or as a ``.shp`` with the others
+beside it. A ``.shx`` and a ``.dbf`` are required; an error names the one that is missing.
+
+**Layers.** Every shapefile (layer) in a zip is read: a field boundary, the obstacles and a
+home point are often three layers of one export. Layers are read in the order of their paths,
+records in file order; layers of PolyLine (tracks, AB lines) or MultiPatch shapes are not
+read, and the map's notes say so, as they say which layers were read.
+
+**Shapes.** Polygon, PolygonZ and PolygonM records become polygons (Z and M values are
+ignored). ESRI writes outer rings clockwise and holes counter-clockwise, and a record with
+several outer rings has several parts: the rings are grouped into parts by pyshp's
+``organize_polygon_rings`` and written as a GeoJSON Polygon or MultiPolygon, each ring
+reversed to RFC 7946's right-hand rule. Point and PointZ/M records become points; a MultiPoint
+record gives one point per member. Records with no shape (null) are skipped and noted.
+
+**Attributes.** A field named ``NAME`` (any case; the ``.dbf`` keeps field names of up to 10
+characters, usually upper case) gives the record's name, one named ``ROLE`` (any case; its
+value in any case) its role: ``boundary``, ``obstacle``, ``start``, ``goal`` or ``origin``,
+as a GeoJSON feature's ``role``. Other fields are not read. The ``.dbf``'s text is decoded as
+its ``.cpg`` says (``UTF-8``, ``1252``, ``ANSI 1252``, ``ISO 88591``, ...); without a
+``.cpg`` as UTF-8, else, when that fails, as Windows-1252 (said in the notes).
+
+**Coordinates.** The ``.prj`` is read with pyproj: WGS 84 longitude/latitude is taken as it is;
+any other coordinate system PROJ knows (UTM zones, national grids such as the British National
+Grid EPSG:27700 or New Zealand's EPSG:2193, other datums) is transformed to WGS 84 longitude
+/latitude. A ``.prj`` that PROJ cannot read, or a system it cannot transform to WGS 84 (a
+local engineering system), is an error. Without a ``.prj`` the coordinates are taken as WGS 84
+longitude/latitude only if they plainly are (longitudes within ±180°, latitudes within ±90°,
+all within :data:`NO_PRJ_MAX_SPAN_DEG` of each other), and the notes say so; otherwise the
+error asks for the ``.prj``.
+
+**The map.** The records are translated into a GeoJSON FeatureCollection and read by
+:func:`rover_nfs.maps.geojson.parse_geojson`, so that shapefiles follow the same role rule
+for files without roles (the polygon containing all others is the boundary, the others are
+obstacles, points named start/home and goal are those), the same naming, checks and choice of
+origin. Errors and notes name the shapefile's own things instead of GeoJSON's:
+``field.shp record 12 'Pond' part 2`` (records counted from 0, as GDAL and QGIS number a
+shapefile's features, parts and points from 1).
+
+Shapefiles are read, not written.
+
+No I/O here: :func:`parse_shapefile` takes the files' bytes (:func:`rover_nfs.maps.io.load_map`
+reads them).
+"""
+
+from __future__ import annotations
+
+import codecs
+import io
+import math
+import posixpath
+import re
+import struct
+import zipfile
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from rover_nfs.errors import MapError
+from rover_nfs.maps.geojson import parse_geojson
+from rover_nfs.maps.model import Map
+
+if TYPE_CHECKING:
+    from rover_nfs.geodesy import GeoOrigin
+
+__all__ = ["MAX_UNZIPPED_BYTES", "NO_PRJ_MAX_SPAN_DEG", "SIDECAR_EXTENSIONS", "parse_shapefile"]
+
+MAX_UNZIPPED_BYTES = 200 * 1024 * 1024
+"""Most bytes the files of a zipped shapefile may hold once unpacked: ten times a map file's
+limit, so that a zip of a real field always opens and a zip bomb never does."""
+
+NO_PRJ_MAX_SPAN_DEG = 1.0
+"""Without a ``.prj``, the widest span (degrees, in longitude and in latitude) of coordinates
+taken as longitude/latitude: a field spans far less. Coordinates in metres of a small local
+system (0 to 150, say) lie within ±90 too, but span far more than this."""
+
+SIDECAR_EXTENSIONS = (".shx", ".dbf", ".prj", ".cpg")
+"""The files read beside a ``.shp`` (same stem, extension in any case)."""
+
+#: ESRI's file code, the first four bytes (big-endian) of every .shp and .shx.
+_SHAPEFILE_CODE = 9994
+#: The files of one shapefile, by extension (lower case); .shp, .shx and .dbf are required.
+_SIDECARS = {".shx": "the shape index", ".dbf": "the attribute table"}
+_POLYGON_TYPES = {5: "Polygon", 15: "PolygonZ", 25: "PolygonM"}
+_POINT_TYPES = {1: "Point", 11: "PointZ", 21: "PointM"}
+_MULTIPOINT_TYPES = {8: "MultiPoint", 18: "MultiPointZ", 28: "MultiPointM"}
+_NOT_READ_TYPES = {3: "PolyLine", 13: "PolyLineZ", 23: "PolyLineM", 31: "MultiPatch"}
+_NULL_SHAPE = 0
+#: .cpg texts that are not codec names Python knows, and the codec each means.
+_CPG_NAMES = {"ansi 1252": "cp1252", "iso 88591": "latin-1", "88591": "latin-1",
+              "iso 88592": "iso8859-2", "utf8": "utf-8", "65001": "utf-8"}
+#: The fix named whenever the coordinate system is missing or cannot be used.
+_PRJ_FIX = ("export the layer with its .prj (QGIS and farm software write one), or in "
+            "WGS 84 (EPSG:4326)")
+
+
+@dataclass
+class _Layer:
+    """One shapefile of the set: its path (in the zip, or the file's name) and its files."""
+
+    path: str
+    files: dict[str, bytes]  # extension (lower case) -> bytes
+    #: Whether the layer is one of a zip's: then its records are named with its file name.
+    zipped: bool = True
+
+    @property
+    def name(self) -> str:
+        return posixpath.basename(self.path)
+
+    def record_label(self, index: int) -> str:
+        return f"{self.name + ' ' if self.zipped else ''}record {index}"
+
+    @property
+    def field(self) -> str | None:
+        """Where an error about the whole layer is: its path in the zip (a ``.shp`` named by
+        the user is the error's source already)."""
+        return self.path if self.zipped else None
+
+    @property
+    def title(self) -> str:
+        """The layer as a sentence names it."""
+        return self.name if self.zipped else "the .shp"
+
+
+@dataclass
+class _Record:
+    """One feature written from a record: where it came from, and how to map GeoJSON paths
+    inside its geometry back to the record's parts and points."""
+
+    label: str  # ``field.shp record 12 'Pond'``
+    name: str | None
+    role_field: str | None
+    #: For polygons: (part index in GeoJSON, ring index) -> (the record's part, its length).
+    rings: dict[tuple[int, int], tuple[int, int]] = field(default_factory=dict)
+    multipolygon: bool = False
+
+
+@dataclass
+class _Collection:
+    features: list[dict[str, Any]] = field(default_factory=list)
+    records: list[_Record] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+
+def parse_shapefile(name: str, files: Mapping[str, bytes], *, source: str | None = None,
+                    origin: GeoOrigin | None = None) -> Map:
+    """A :class:`Map` from a shapefile (see the module docstring).
+
+    Parameters
+    ----------
+    name
+        The file the user named, a key of ``files``: a ``.zip`` holding the shapefile(s), or
+        a ``.shp``.
+    files
+        File name -> bytes: the ``.zip``, or the ``.shp`` and the files beside it that share
+        its stem (``field.shx``, ``field.dbf``, ``field.prj``, ``field.cpg``).
+    source
+        File name put into errors; ``None`` for in-memory data.
+    origin
+        The geographic point of local (0, 0), as :func:`~rover_nfs.maps.geojson.parse_geojson`
+        takes it.
+    """
+    try:
+        layers = _layers(name, files)
+        collection = _Collection()
+        for layer in layers:
+            _read_layer(layer, collection)
+        if not collection.features:
+            raise MapError("no polygon or point records to read"
+                           + (f" ({'; '.join(collection.notes)})" if collection.notes else ""))
+        stem = posixpath.splitext(layers[0].name if len(layers) == 1 else
+                                  posixpath.basename(name))[0]
+        data = {"type": "FeatureCollection", "name": stem, "features": collection.features}
+        try:
+            read = parse_geojson(data, origin=origin)
+        except MapError as err:
+            raise _in_file_terms(err, collection.records) from None
+        return replace(
+            read,
+            origin_source=_relabel(read.origin_source, collection.records),
+            start_source=_relabel(read.start_source, collection.records),
+            goal_source=_relabel(read.goal_source, collection.records),
+            notes=(*collection.notes,
+                   *(_relabel(n, collection.records) or n for n in read.notes)))
+    except MapError as err:
+        raise err.with_source(source) if source else err from None
+
+
+# --- the files ------------------------------------------------------------------------------
+
+
+def _layers(name: str, files: Mapping[str, bytes]) -> list[_Layer]:
+    """Every shapefile in ``files`` (unpacked first when ``name`` is a zip), with its files."""
+    if name.lower().endswith(".zip"):
+        members = _unzip(files[name])
+        where = "in the zip"
+    else:
+        members = dict(files)
+        where = "beside it"
+    by_stem: dict[str, dict[str, bytes]] = {}
+    shp_paths: dict[str, str] = {}
+    for path, data in members.items():
+        stem, ext = posixpath.splitext(path)
+        by_stem.setdefault(stem.lower(), {})[ext.lower()] = data
+        if ext.lower() == ".shp":
+            shp_paths[stem.lower()] = path
+    if not shp_paths:
+        listed = ", ".join(sorted(members)[:8]) + (", ..." if len(members) > 8 else "")
+        raise MapError(f"the zip holds no shapefile (.shp): it holds {listed or 'nothing'}; "
+                       "zip the layer's .shp with its .shx, .dbf and .prj")
+    layers = []
+    for stem_key in sorted(shp_paths):
+        path = shp_paths[stem_key]
+        layer = _Layer(path, by_stem[stem_key], zipped=where == "in the zip")
+        for ext, what in _SIDECARS.items():
+            if ext not in layer.files:
+                sidecar = posixpath.splitext(layer.name)[0] + ext
+                raise MapError(f"{layer.title} has no {sidecar} ({what}) {where}: a shapefile "
+                               f"is the .shp with its .shx and .dbf (and .prj); "
+                               + ("zip them together" if where == "in the zip" else
+                                  "keep them in one folder"),
+                               field=layer.field)
+        layers.append(layer)
+    return layers
+
+
+def _unzip(data: bytes) -> dict[str, bytes]:
+    """The files of the zip ``data`` by path (folders and macOS's resource forks left out)."""
+    try:
+        archive = zipfile.ZipFile(io.BytesIO(data))
+    except zipfile.BadZipFile as err:
+        raise MapError(f"not a zip archive ({err})") from None
+    with archive:
+        infos = [i for i in archive.infolist() if not i.is_dir() and not _macos_fork(i.filename)]
+        total = sum(i.file_size for i in infos)
+        if total > MAX_UNZIPPED_BYTES:
+            raise MapError(f"the zip's files hold {total} bytes unpacked, more than the limit "
+                           f"of {MAX_UNZIPPED_BYTES} bytes")
+        out: dict[str, bytes] = {}
+        for info in infos:
+            try:
+                # Read one byte past the size the zip states: a member that says less than it
+                # holds is not unpacked past the limit.
+                with archive.open(info) as member:
+                    content = member.read(info.file_size + 1)
+            except (zipfile.BadZipFile, RuntimeError, NotImplementedError, OSError,
+                    EOFError, zipfile.LargeZipFile) as err:
+                # RuntimeError: encrypted; NotImplementedError: an unknown compression.
+                raise MapError(f"cannot unpack {info.filename} from the zip ({err})") from None
+            if len(content) > info.file_size:
+                raise MapError(f"{info.filename} in the zip holds more than the size it states")
+            out[info.filename] = content
+    return out
+
+
+def _macos_fork(path: str) -> bool:
+    """macOS's zip adds ``__MACOSX/`` and ``._name`` files (resource forks): no layers."""
+    return path.startswith("__MACOSX/") or posixpath.basename(path).startswith("._")
+
+
+# --- one layer ------------------------------------------------------------------------------
+
+
+def _read_layer(layer: _Layer, collection: _Collection) -> None:
+    """The records of one layer, as GeoJSON features, added to ``collection``."""
+    import shapefile as pyshp  # pyshp; imported here: only shapefiles need it
+
+    for ext in (".shp", ".shx"):
+        head = layer.files[ext][:4]
+        if len(head) < 4 or struct.unpack(">i", head)[0] != _SHAPEFILE_CODE:
+            raise MapError(f"not a shapefile's {ext} (its file code is not {_SHAPEFILE_CODE})",
+                           field=_file_name(layer, ext))
+    encoding = _encoding(layer)
+    try:
+        reader = _open(pyshp, layer, encoding or "utf-8")
+        try:
+            records = reader.records()
+        except (pyshp.ShapefileException, UnicodeDecodeError):
+            if encoding is not None:
+                raise
+            # No .cpg and not UTF-8: Windows-1252, what older ESRI tools wrote.
+            collection.notes.append(f"{_file_name(layer, '.dbf')} is not UTF-8 and has no "
+                                    ".cpg: its text was read as Windows-1252")
+            reader = _open(pyshp, layer, "cp1252")
+            records = reader.records()
+        shapes = reader.shapes()
+    except (pyshp.ShapefileException, struct.error, ValueError, IndexError, EOFError,
+            UnicodeDecodeError) as err:
+        raise MapError(f"cannot read the shapefile ({_short(err)}); it may be damaged: "
+                       "export it again", field=layer.field) from None
+    shape_type = reader.shapeType
+    type_name = {**_POLYGON_TYPES, **_POINT_TYPES, **_MULTIPOINT_TYPES,
+                 **_NOT_READ_TYPES}.get(shape_type, f"shape type {shape_type}")
+    if shape_type in _NOT_READ_TYPES or shape_type not in (
+            *_POLYGON_TYPES, *_POINT_TYPES, *_MULTIPOINT_TYPES):
+        collection.notes.append(f"{layer.name} not read: its records are {type_name}s (only "
+                                "polygons and points are read)")
+        return
+    if len(records) != len(shapes):
+        raise MapError(f"{layer.title} has {len(shapes)} shapes but "
+                       f"{_file_name(layer, '.dbf')} {len(records)} records: the files are "
+                       "not of one shapefile", field=layer.field)
+    names = _field_names(reader, "NAME")
+    roles = _field_names(reader, "ROLE")
+    xs, ys, nulls = _coordinates(shapes)
+    to_lonlat, crs_text = _lonlat_transform(layer, xs, ys)
+    lons, lats = to_lonlat(xs, ys)
+    offset = 0
+    counts = {"polygon": 0, "point": 0}
+    for index, (shape, record) in enumerate(zip(shapes, records, strict=True)):
+        n = len(shape.points)
+        if shape.shapeType == _NULL_SHAPE or n == 0:
+            continue
+        lonlat = list(zip(lons[offset:offset + n].tolist(), lats[offset:offset + n].tolist(),
+                          strict=True))
+        offset += n
+        attributes = record.as_dict()
+        name = _text(attributes, names)
+        role = _text(attributes, roles)
+        label = layer.record_label(index) + (f" {name!r}" if name else "")
+        properties: dict[str, Any] = {} if name is None else {"name": name}
+        if role is not None:
+            properties["role"] = role.lower()
+        entry = _Record(label, name, roles[0] if roles else None)
+        if shape_type in _POLYGON_TYPES:
+            geometry = _polygon_geometry(pyshp, shape.parts, lonlat, entry)
+            counts["polygon"] += 1
+            collection.features.append({"type": "Feature", "properties": properties,
+                                        "geometry": geometry})
+            collection.records.append(entry)
+            continue
+        for k, position in enumerate(lonlat):
+            point_entry = entry
+            if shape_type in _MULTIPOINT_TYPES and n > 1:
+                point_entry = _Record(f"{label} point {k + 1}", name, entry.role_field)
+            counts["point"] += 1
+            collection.features.append({"type": "Feature", "properties": dict(properties),
+                                        "geometry": {"type": "Point",
+                                                     "coordinates": list(position)}})
+            collection.records.append(point_entry)
+    what = ", ".join(f"{count} {kind}{'s' if count != 1 else ''}"
+                     for kind, count in counts.items() if count)
+    collection.notes.append(f"read {layer.path}: {what or 'nothing'} ({crs_text})")
+    if nulls:
+        collection.notes.append(f"{layer.name}: {len(nulls)} record"
+                                f"{'s' if len(nulls) > 1 else ''} without a shape not read "
+                                f"(record {', '.join(map(str, nulls[:5]))}"
+                                f"{', ...' if len(nulls) > 5 else ''})")
+
+
+def _open(pyshp: Any, layer: _Layer, encoding: str) -> Any:
+    return pyshp.Reader(shp=io.BytesIO(layer.files[".shp"]),
+                        shx=io.BytesIO(layer.files[".shx"]),
+                        dbf=io.BytesIO(layer.files[".dbf"]), encoding=encoding)
+
+
+def _file_name(layer: _Layer, ext: str) -> str:
+    return posixpath.splitext(layer.name)[0] + ext
+
+
+def _short(err: BaseException) -> str:
+    text = str(err) or type(err).__name__
+    return text if len(text) <= 160 else text[:157] + "..."
+
+
+def _encoding(layer: _Layer) -> str | None:
+    """The ``.dbf``'s text encoding as its ``.cpg`` names it; ``None`` without a ``.cpg``."""
+    raw = layer.files.get(".cpg")
+    if raw is None:
+        return None
+    text = raw.decode("ascii", errors="replace").strip()
+    key = text.lower()
+    candidate = _CPG_NAMES.get(key) or (f"cp{key}" if key.isdigit() else key)
+    try:
+        return codecs.lookup(candidate).name
+    except LookupError:
+        raise MapError("unknown text encoding in the .cpg: write UTF-8 in it, or the encoding "
+                       "the .dbf was written in", field=_file_name(layer, ".cpg"),
+                       value=text) from None
+
+
+def _field_names(reader: Any, wanted: str) -> list[str]:
+    """The ``.dbf`` fields named ``wanted`` in any case (``NAME``, ``Name``, ``name``)."""
+    return [f.name for f in reader.fields[1:] if f.name.upper() == wanted]
+
+
+def _text(attributes: dict[str, Any], keys: list[str]) -> str | None:
+    """The first non-empty value of ``keys`` as text (numbers too: a name may be 7)."""
+    for key in keys:
+        value = attributes.get(key)
+        if isinstance(value, bytes):
+            continue
+        if isinstance(value, float) and value.is_integer():
+            value = int(value)
+        if value is not None and str(value).strip():
+            return str(value).strip()
+    return None
+
+
+def _coordinates(shapes: list[Any]) -> tuple[np.ndarray, np.ndarray, list[int]]:
+    """All points of all shapes as two arrays (x, y), and the records without a shape."""
+    nulls = [i for i, s in enumerate(shapes) if s.shapeType == _NULL_SHAPE or not s.points]
+    points = [p for s in shapes if s.shapeType != _NULL_SHAPE for p in s.points]
+    if not points:
+        return np.zeros(0), np.zeros(0), nulls
+    coords = np.array([p[:2] for p in points], dtype=np.float64)
+    return coords[:, 0].copy(), coords[:, 1].copy(), nulls
+
+
+def _polygon_geometry(pyshp: Any, parts: list[int], lonlat: list[tuple[float, float]],
+                      entry: _Record) -> dict[str, Any]:
+    """A GeoJSON Polygon or MultiPolygon from one record's rings (``parts`` starts), the
+    rings grouped by orientation as ESRI writes them and each reversed for GeoJSON."""
+    bounds = [*parts, len(lonlat)]
+    rings = [lonlat[bounds[k]:bounds[k + 1]] for k in range(len(parts))]
+    part_of = {id(ring): k for k, ring in enumerate(rings)}
+    polygons = pyshp.organize_polygon_rings(rings)
+    entry.multipolygon = len(polygons) > 1
+    coordinates = []
+    for p, polygon in enumerate(polygons):
+        out = []
+        for r, ring in enumerate(polygon):
+            # A ring pyshp rebuilt (all rings counter-clockwise) is the part of its place.
+            k = part_of.get(id(ring), p if r == 0 else -1)
+            entry.rings[(p, r)] = (k, len(ring))
+            out.append([list(position) for position in reversed(ring)])
+        coordinates.append(out)
+    if len(coordinates) == 1:
+        return {"type": "Polygon", "coordinates": coordinates[0]}
+    return {"type": "MultiPolygon", "coordinates": coordinates}
+
+
+# --- the coordinate system ------------------------------------------------------------------
+
+
+def _lonlat_transform(layer: _Layer, xs: np.ndarray, ys: np.ndarray) -> tuple[Any, str]:
+    """A function (x, y) -> (lon, lat) arrays for the layer's coordinates, from its ``.prj``,
+    and the words for the notes that say which system they were in."""
+    raw = layer.files.get(".prj")
+    prj_name = _file_name(layer, ".prj")
+    if raw is None or not raw.strip():
+        _check_plain_lonlat(layer, xs, ys)
+        return (lambda x, y: (x, y)), (f"no {prj_name}: the coordinates are plainly WGS 84 "
+                                       "longitude/latitude and were read as such")
+    import pyproj  # imported here: only shapefiles with a .prj need it
+
+    text = raw.decode("utf-8", errors="replace").strip()
+    try:
+        crs = pyproj.CRS.from_user_input(text)
+    except pyproj.exceptions.CRSError:
+        raise MapError(f"the coordinate system in {prj_name} cannot be read (not WKT PROJ "
+                       f"knows); {_PRJ_FIX}", field=prj_name, value=text) from None
+    epsg = crs.to_epsg()
+    described = f"{crs.name}" + (f", EPSG:{epsg}" if epsg else "")
+    if epsg == 4326:
+        return (lambda x, y: (x, y)), f"{described}: WGS 84 longitude/latitude as they are"
+    try:
+        transformer = pyproj.Transformer.from_crs(crs, "EPSG:4326", always_xy=True)
+    except pyproj.exceptions.ProjError:
+        raise MapError(f"the coordinate system {crs.name!r} in {prj_name} cannot be "
+                       f"transformed to WGS 84 longitude/latitude (it is of the type "
+                       f"{crs.type_name!r}); "
+                       f"{_PRJ_FIX}", field=prj_name) from None
+
+    def transform(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        lon, lat = transformer.transform(x, y, errcheck=False)
+        lon, lat = np.asarray(lon, dtype=np.float64), np.asarray(lat, dtype=np.float64)
+        bad = ~(np.isfinite(lon) & np.isfinite(lat))
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise MapError(f"a point ({_xy_text(float(x[i]), float(y[i]))}) lies outside "
+                           f"where {crs.name!r} (from {prj_name}) can be transformed to WGS 84: "
+                           "check that the .prj is the layer's own", field=layer.field)
+        return lon, lat
+
+    return transform, f"{described}, transformed to WGS 84 longitude/latitude"
+
+
+def _check_plain_lonlat(layer: _Layer, xs: np.ndarray, ys: np.ndarray) -> None:
+    """Refuse coordinates without a ``.prj`` that are not plainly longitude/latitude."""
+    if not len(xs):
+        return
+    finite = np.isfinite(xs).all() and np.isfinite(ys).all()
+    x0, x1, y0, y1 = (float(xs.min()), float(xs.max()), float(ys.min()), float(ys.max()))
+    plain = (finite and max(abs(x0), abs(x1)) <= 180.0 and max(abs(y0), abs(y1)) <= 90.0
+             and x1 - x0 <= NO_PRJ_MAX_SPAN_DEG and y1 - y0 <= NO_PRJ_MAX_SPAN_DEG)
+    if not plain:
+        raise MapError(f"{layer.title} has no .prj and its coordinates (x {_span(x0, x1)}, "
+                       f"y {_span(y0, y1)}) are not plainly longitude/latitude degrees of one "
+                       f"field, so their coordinate system is unknown: {_PRJ_FIX}",
+                       field=layer.field)
+
+
+def _span(low: float, high: float) -> str:
+    return f"{_number(low)} to {_number(high)}"
+
+
+def _xy_text(x: float, y: float) -> str:
+    return f"x {_number(x)}, y {_number(y)}"
+
+
+def _number(value: float) -> str:
+    """A coordinate as the user wrote it, never with an exponent."""
+    if not math.isfinite(value):
+        return str(value)
+    return f"{value:.6f}".rstrip("0").rstrip(".") if abs(value) < 1e15 else f"{value:.0f}"
+
+
+# --- GeoJSON's words in the shapefile's ----------------------------------------------------
+
+
+_FEATURE_PATH = re.compile(r"features\[(\d+)\]((?:\.[A-Za-z_]+|\[\d+\])*)")
+_INDICES = re.compile(r"\[(\d+)\]")
+
+
+def _relabel(text: str | None, records: list[_Record]) -> str | None:
+    """``text`` with every ``features[i]...`` path named as the shapefile's record."""
+    if text is None:
+        return None
+
+    def name(found: re.Match[str]) -> str:
+        return _record_path(records[int(found[1])], found[2])
+
+    return _FEATURE_PATH.sub(name, text)
+
+
+def _record_path(record: _Record, rest: str) -> str:
+    """A GeoJSON path inside feature ``record`` (``.geometry.coordinates[0][3]``) as the
+    record's part and point (counted from 1), or its attribute (``ROLE``)."""
+    if rest.startswith(".properties.role") and record.role_field:
+        return f"{record.label} {record.role_field}"
+    if not rest.startswith(".geometry.coordinates") or not record.rings:
+        return record.label
+    indices = [int(i) for i in _INDICES.findall(rest)]
+    if not record.multipolygon:
+        indices = [0, *indices]
+    if len(indices) < 2 or (indices[0], indices[1]) not in record.rings:
+        return record.label
+    part, length = record.rings[(indices[0], indices[1])]
+    if part < 0:
+        return record.label
+    out = f"{record.label} part {part + 1}"
+    if len(indices) >= 3 and 0 <= indices[2] < length:
+        out += f" point {length - indices[2]}"  # the ring was reversed
+    return out
+
+
+def _in_file_terms(err: MapError, records: list[_Record]) -> MapError:
+    """``err`` from reading the GeoJSON translation, naming the shapefile's records."""
+    found = _FEATURE_PATH.match(err.field or "")
+    reason = err.reason
+    field_text = err.field
+    if found:
+        record = records[int(found[1])]
+        field_text = _record_path(record, found[2]) + (err.field or "")[found.end():]
+        if record.name:  # the label has the name: GeoJSON's "(the feature 'Pond')" repeats it
+            reason = reason.removesuffix(f" (the feature {record.name!r})")
+        if record.role_field:
+            reason = reason.replace("properties.role", f"a {record.role_field} value")
+    reason = _relabel(reason, records) or reason
+    reason = reason.replace("a Polygon feature", "a polygon").replace(
+        "a MultiPolygon feature", "a polygon").replace("a Point feature", "a point")
+    return MapError(reason, field=field_text, line=err.line,
+                    **({"value": err.value} if err.has_value else {}))
