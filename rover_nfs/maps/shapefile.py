@@ -510,7 +510,8 @@ def _number(value: float) -> str:
     """A coordinate as the user wrote it, never with an exponent."""
     if not math.isfinite(value):
         return str(value)
-    return f"{value:.6f}".rstrip("0").rstrip(".") if abs(value) < 1e15 else f"{value:.0f}"
+    decimals = 6 if abs(value) < 1000.0 else 2  # degrees to 0.1 m; metres to the centimetre
+    return f"{value:.{decimals}f}".rstrip("0").rstrip(".")
 
 
 # --- GeoJSON's words in the shapefile's ----------------------------------------------------
