@@ -19,7 +19,10 @@ start and goal. Clearance 1 m. Mixed-shape orchards: the 100×100 orchard (``--q
 30×30) with 3% and with half of its trees written as ``rectangle``s (a tree's centre, sides
 of its diameter and 0.7 of it, a random heading), the rest as polygons; their floor reads
 the same obstacles written as polygons (``floor.py`` reads polygons only), and the one-shot
-nfs of that polygon file is timed beside theirs.
+nfs of that polygon file is timed beside theirs. The shapefile orchard: the 100×100 orchard
+(``--quick``: the 30×30) as a zipped shapefile written with pyshp as QGIS exports one (a
+polygon layer with NAME, a point layer with ``home`` and ``goal``, WGS 84 ``.prj``s); its
+floor reads the same obstacles as local JSON, whose one-shot nfs is timed beside it.
 
 ``--peer`` adds extremitypathfinder at 400 random obstacles (``pip install -e '.[bench]'``,
 best in a venv of its own): its preparation plus query against this project's one-shot nfs
@@ -36,6 +39,7 @@ otherwise compile it again in every run).
     python benchmarks/field_scale.py                  # the full table and the plot
     python benchmarks/field_scale.py --quick          # small cases only
     python benchmarks/field_scale.py --only 100x100   # the 100×100 orchards only
+    python benchmarks/field_scale.py --only shapefile --no-exact   # the shapefile orchard
     python benchmarks/field_scale.py --peer --plot benchmarks/field_scale.png
 """
 
@@ -43,6 +47,7 @@ from __future__ import annotations
 
 import argparse
 import compileall
+import io
 import json
 import math
 import statistics
@@ -50,6 +55,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -61,6 +67,7 @@ from machine import describe
 
 import rover_nfs
 from rover_nfs import plan, prepare
+from rover_nfs.geodesy import GeoOrigin, LocalFrame
 from rover_nfs.maps.io import load_map, save_map
 from rover_nfs.maps.model import Map
 from rover_nfs.testing import orchard, random_field
@@ -86,7 +93,7 @@ DEFAULT_PLOT = Path(__file__).resolve().parent / "field_scale.png"
 @dataclass
 class Case:
     name: str
-    kind: str  # "orchard", "mixed" (an orchard with rectangles) or "random"
+    kind: str  # "orchard", "mixed" (an orchard with rectangles), "shapefile" or "random"
     make: object  # () -> Map
     obstacles_wanted: int = 0
     #: The share of the trees written as rectangles (0: every obstacle a polygon).
@@ -99,7 +106,7 @@ class Case:
     query_exact_s: float = float("nan")
     floor_s: list[float] = field(default_factory=list)
     nfs_s: list[float] = field(default_factory=list)
-    #: One-shot nfs of a mixed-shape orchard's obstacles all written as polygons.
+    #: One-shot nfs of a mixed-shape (or shapefile) orchard's obstacles as local JSON polygons.
     polygons_nfs_s: list[float] = field(default_factory=list)
     exact_s: float = float("nan")
     floor_mb: float = 0.0
@@ -173,6 +180,48 @@ def write_rectangles(path: Path, share: float, polygons_path: Path) -> None:
     save_map(load_map(path), polygons_path)
 
 
+#: The .prj QGIS writes for WGS 84 (WKT1_ESRI).
+WGS84_PRJ = ('GEOGCS["GCS_WGS_1984",DATUM["D_WGS_1984",SPHEROID["WGS_1984",6378137.0,'
+             '298.257223563]],PRIMEM["Greenwich",0.0],UNIT["Degree",0.0174532925199433]]')
+
+
+def write_shapefile(map_: Map, path: Path) -> None:
+    """``map_`` (an origin is given it) as a zipped shapefile, as QGIS exports one: a layer of
+    polygons (the boundary, then the obstacles; outer rings clockwise) with a NAME field, a
+    layer of points named ``home`` and ``goal``, each with a WGS 84 ``.prj``; written with
+    pyshp, the format's own library."""
+    import shapefile as pyshp
+
+    frame = LocalFrame(GeoOrigin(48.85, 2.35, 0.0))
+
+    def lonlat(points: np.ndarray) -> list[list[float]]:
+        lats, lons = frame.to_latlon(points[:, 0], points[:, 1])
+        return np.column_stack([lons, lats]).tolist()
+
+    layers = {}
+    for layer, shape_type in (("orchard", pyshp.POLYGON), ("points", pyshp.POINT)):
+        shp, shx, dbf = io.BytesIO(), io.BytesIO(), io.BytesIO()
+        writer = pyshp.Writer(shp=shp, shx=shx, dbf=dbf, shapeType=shape_type)
+        writer.field("NAME", "C", 40)
+        if shape_type == pyshp.POLYGON:
+            assert map_.boundary is not None
+            for name, polygon in [("field", map_.boundary),
+                                  *((o.id, o.polygon) for o in map_.obstacles)]:
+                writer.poly([lonlat(np.asarray(polygon.exterior.coords)[::-1])])  # clockwise
+                writer.record(name)
+        else:
+            for name, point in (("home", map_.start), ("goal", map_.goal)):
+                writer.point(*lonlat(np.array([point]))[0])
+                writer.record(name)
+        writer.close()
+        layers[layer] = {".shp": shp.getvalue(), ".shx": shx.getvalue(),
+                         ".dbf": dbf.getvalue(), ".prj": WGS84_PRJ.encode()}
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as archive:
+        for layer, files in layers.items():
+            for ext, data in files.items():
+                archive.writestr(f"{path.stem}/{layer}{ext}", data)
+
+
 def measure(case: Case, folder: Path, with_exact: bool) -> None:
     map_ = case.make()  # type: ignore[operator]
     case.obstacles = len(map_.obstacles)
@@ -184,6 +233,10 @@ def measure(case: Case, folder: Path, with_exact: bool) -> None:
         floor_path = str(folder / f"{case.name}-polygons.json")
         write_rectangles(Path(path), case.rectangles, Path(floor_path))
         map_ = load_map(path)  # the trees the file holds, rectangles among them
+    if case.kind == "shapefile":
+        path = str(folder / f"{case.name}.zip")
+        write_shapefile(map_, Path(path))
+        map_ = load_map(path)  # in the frame the shapefile gives
     # In this process, step by step: the median of REPEATS runs of each, every run from the
     # file (the first run also pays for anything made once per process).
     steps: list[tuple[float, float, float]] = []
@@ -206,7 +259,7 @@ def measure(case: Case, folder: Path, with_exact: bool) -> None:
         wall_s, peak_mb, out = run_child(plan_args(path, "nfs"))
         case.nfs_s.append(wall_s)
         case.nfs_mb = max(case.nfs_mb, peak_mb)
-        if case.rectangles:
+        if floor_path != path:
             case.polygons_nfs_s.append(run_child(plan_args(floor_path, "nfs"))[0])
     nfs = json.loads(out)
     case.nfs_m = nfs["length_m"]
@@ -244,6 +297,8 @@ def cases(quick: bool) -> list[Case]:
     out += [Case(f"orchard-{mixed}x{mixed} {share:.0%} rectangles", "mixed",
                  lambda: orchard(mixed, mixed, seed=0), mixed * mixed, rectangles=share)
             for share in (0.03, 0.5)]
+    out.append(Case(f"orchard-{mixed}x{mixed} shapefile", "shapefile",
+                    lambda: orchard(mixed, mixed, seed=0), mixed * mixed))
     sizes = (100, 400) if quick else (100, 400, 1000, 3000, 10000)
     out += [Case(f"random-{n}", "random", lambda n=n: random_field(n, seed=0), n)
             for n in sizes]
@@ -335,10 +390,11 @@ def targets(rows: list[Case]) -> list[str]:
 
 
 def mixed_targets(rows: list[Case]) -> list[str]:
-    """The one-shot nfs of each mixed-shape orchard against the target over its floor."""
+    """The one-shot nfs of each mixed-shape and shapefile orchard against the target over its
+    floor."""
     out = []
     for c in rows:
-        if c.kind == "mixed":
+        if c.kind in ("mixed", "shapefile"):
             nfs_s = statistics.median(c.nfs_s)
             ratio = nfs_s / statistics.median(c.floor_s)
             out.append(f"{c.name}: one-shot nfs {ratio:.2f}× the floor (target "

@@ -312,14 +312,15 @@ def _read_layer(layer: _Layer, collection: _Collection) -> None:
     xs, ys, nulls = _coordinates(shapes)
     to_lonlat, crs_text = _lonlat_transform(layer, xs, ys)
     lons, lats = to_lonlat(xs, ys)
+    # [lon, lat] lists made in one call: GeoJSON positions, shared by the rings that slice them.
+    positions = np.column_stack([lons, lats]).tolist()
     offset = 0
     counts = {"polygon": 0, "point": 0}
     for index, (shape, record) in enumerate(zip(shapes, records, strict=True)):
         n = len(shape.points)
         if shape.shapeType == _NULL_SHAPE or n == 0:
             continue
-        lonlat = list(zip(lons[offset:offset + n].tolist(), lats[offset:offset + n].tolist(),
-                          strict=True))
+        lonlat = positions[offset:offset + n]
         offset += n
         attributes = record.as_dict()
         name = _text(attributes, names)
@@ -343,7 +344,7 @@ def _read_layer(layer: _Layer, collection: _Collection) -> None:
             counts["point"] += 1
             collection.features.append({"type": "Feature", "properties": dict(properties),
                                         "geometry": {"type": "Point",
-                                                     "coordinates": list(position)}})
+                                                     "coordinates": position}})
             collection.records.append(point_entry)
     what = ", ".join(f"{count} {kind}{'s' if count != 1 else ''}"
                      for kind, count in counts.items() if count)
@@ -414,10 +415,13 @@ def _coordinates(shapes: list[Any]) -> tuple[np.ndarray, np.ndarray, list[int]]:
     return coords[:, 0].copy(), coords[:, 1].copy(), nulls
 
 
-def _polygon_geometry(pyshp: Any, parts: list[int], lonlat: list[tuple[float, float]],
+def _polygon_geometry(pyshp: Any, parts: list[int], lonlat: list[list[float]],
                       entry: _Record) -> dict[str, Any]:
     """A GeoJSON Polygon or MultiPolygon from one record's rings (``parts`` starts), the
     rings grouped by orientation as ESRI writes them and each reversed for GeoJSON."""
+    if len(parts) == 1:  # one ring is the exterior whatever its orientation (as pyshp has it)
+        entry.rings[(0, 0)] = (0, len(lonlat))
+        return {"type": "Polygon", "coordinates": [lonlat[::-1]]}
     bounds = [*parts, len(lonlat)]
     rings = [lonlat[bounds[k]:bounds[k + 1]] for k in range(len(parts))]
     part_of = {id(ring): k for k, ring in enumerate(rings)}
@@ -425,13 +429,10 @@ def _polygon_geometry(pyshp: Any, parts: list[int], lonlat: list[tuple[float, fl
     entry.multipolygon = len(polygons) > 1
     coordinates = []
     for p, polygon in enumerate(polygons):
-        out = []
         for r, ring in enumerate(polygon):
             # A ring pyshp rebuilt (all rings counter-clockwise) is the part of its place.
-            k = part_of.get(id(ring), p if r == 0 else -1)
-            entry.rings[(p, r)] = (k, len(ring))
-            out.append([list(position) for position in reversed(ring)])
-        coordinates.append(out)
+            entry.rings[(p, r)] = (part_of.get(id(ring), p if r == 0 else -1), len(ring))
+        coordinates.append([ring[::-1] for ring in polygon])
     if len(coordinates) == 1:
         return {"type": "Polygon", "coordinates": coordinates[0]}
     return {"type": "MultiPolygon", "coordinates": coordinates}
