@@ -23,6 +23,7 @@ from rover_nfs.cli.exit_codes import ExitCode
 from rover_nfs.cli.main import main
 from rover_nfs.errors import MapError
 from rover_nfs.geodesy import GeoOrigin, LocalFrame
+from rover_nfs.maps import shapefile as shapefile_module
 from rover_nfs.maps.io import load_map, save_map
 from rover_nfs.maps.model import Map
 
@@ -108,7 +109,9 @@ class Layer:
         if self.roles is not None:
             writer.field("ROLE", "C", 12)
         for k, (shape, name) in enumerate(zip(self.shapes, self.names, strict=True)):
-            if self.shape_type in (pyshp.POLYGON, pyshp.POLYGONZ):
+            if shape is None:
+                writer.null()
+            elif self.shape_type in (pyshp.POLYGON, pyshp.POLYGONZ):
                 rings = [self.to_crs(ring) for ring in shape]  # type: ignore[attr-defined]
                 if self.shape_type == pyshp.POLYGONZ:
                     writer.polyz([[(x, y, 35.0) for x, y in ring] for ring in rings])
@@ -118,8 +121,6 @@ class Layer:
                 writer.line([self.to_crs(shape)])  # type: ignore[arg-type]
             elif self.shape_type == pyshp.MULTIPOINT:
                 writer.multipoint(self.to_crs(shape))  # type: ignore[arg-type]
-            elif shape is None:
-                writer.null()
             else:
                 writer.point(*self.to_crs([shape])[0])  # type: ignore[list-item]
             writer.record(*([name] if self.roles is None else [name, self.roles[k]]))
@@ -235,9 +236,33 @@ def test_a_projected_field_is_the_same_map_as_in_wgs84(tmp_path: Path, epsg: int
     assert f"EPSG:{epsg}, transformed to WGS 84 longitude/latitude" in projected.notes[0]
 
 
-def test_utm_prj_as_qgis_writes_it_is_pyproj_s_own() -> None:
-    # The hand-written .prj above is what PROJ writes for EPSG:32631 as WKT1_ESRI.
+def test_prj_texts_as_qgis_writes_them_are_proj_s_own() -> None:
+    # The hand-written .prj texts above are what PROJ writes as WKT1_ESRI; the WGS 84 one the
+    # reader knows without PROJ is the same, and PROJ reads it as EPSG:4326.
     assert pyproj.CRS.from_epsg(32631).to_wkt("WKT1_ESRI") == UTM31N_PRJ
+    assert pyproj.CRS.from_epsg(4326).to_wkt("WKT1_ESRI") == WGS84_PRJ
+    assert {pyproj.CRS.from_wkt(text).to_epsg() for text in shapefile_module._WGS84_PRJ} == {
+        4326}
+
+
+def test_the_direct_read_of_polygon_layers_is_pyshp_s() -> None:
+    sheds = [box(60, -50, 70, -40), box(75, -50, 85, -40)]
+    files = polygons("field", [[PADDOCK, hole(POND)], sheds, [TREE_A]],
+                     ["Paddock", "Sheds", "Tree"]).files()
+    shp, shx = files["field.shp"], files["field.shx"]
+    direct = shapefile_module._plain_polygons(shp, shx)
+    by_pyshp = shapefile_module._Geometry.of(
+        pyshp.Reader(shp=io.BytesIO(shp), shx=io.BytesIO(shx)).shapes())
+    assert direct is not None
+    assert direct.parts == by_pyshp.parts == [[0, 5], [0, 5], [0]]
+    assert direct.counts == by_pyshp.counts
+    assert np.array_equal(direct.xs, by_pyshp.xs) and np.array_equal(direct.ys, by_pyshp.ys)
+    # Anything else is pyshp's to read: PolygonZ, a null shape, a record cut short.
+    z = Layer("trees", pyshp.POLYGONZ, [[TREE_A]], ["Tree"]).files()
+    assert shapefile_module._plain_polygons(z["trees.shp"], z["trees.shx"]) is None
+    null = Layer("f", pyshp.POLYGON, [[TREE_A], None], ["Tree", ""]).files()
+    assert shapefile_module._plain_polygons(null["f.shp"], null["f.shx"]) is None
+    assert shapefile_module._plain_polygons(shp[:-8], shx) is None
 
 
 def test_holes_several_outer_rings_polygonz_multipoint_and_skipped_layers(tmp_path: Path,
@@ -260,6 +285,13 @@ def test_holes_several_outer_rings_polygonz_multipoint_and_skipped_layers(tmp_pa
     assert "tracks.shp not read: its records are PolyLines (only polygons and points" in notes
     # A MultiPoint record is one point per member, each read by the rule.
     assert "points 'gate', 'gate' not read (named neither start, goal nor home)" in notes
+
+
+def test_records_without_a_shape_are_skipped_and_said(tmp_path: Path) -> None:
+    layer = Layer("field", pyshp.POLYGON, [[PADDOCK], None, [POND]], ["Paddock", "Gone", "Pond"])
+    m = load_map(write_zip(tmp_path / "f.zip", layer))
+    assert [o.id for o in m.obstacles] == ["Pond"]
+    assert "field.shp: 1 record without a shape not read (record 1)" in m.notes
 
 
 def test_roles_from_a_role_field_in_any_case(tmp_path: Path) -> None:

@@ -52,6 +52,7 @@ from __future__ import annotations
 
 import codecs
 import io
+import itertools
 import math
 import posixpath
 import re
@@ -96,6 +97,12 @@ _NULL_SHAPE = 0
 #: .cpg texts that are not codec names Python knows, and the codec each means.
 _CPG_NAMES = {"ansi 1252": "cp1252", "iso 88591": "latin-1", "88591": "latin-1",
               "iso 88592": "iso8859-2", "utf8": "utf-8", "65001": "utf-8"}
+#: The .prj QGIS, ArcGIS and GDAL write for WGS 84 longitude/latitude (PROJ's WKT1_ESRI of
+#: EPSG:4326), known without asking PROJ: importing pyproj and reading the text cost a tenth
+#: of a second, a fifth of a one-shot plan's floor.
+_WGS84_PRJ = frozenset({
+    'GEOGCS["GCS_WGS_1984",DATUM["D_WGS_1984",SPHEROID["WGS_1984",6378137.0,298.257223563]],'
+    'PRIMEM["Greenwich",0.0],UNIT["Degree",0.0174532925199433]]'})
 #: The fix named whenever the coordinate system is missing or cannot be used.
 _PRJ_FIX = ("export the layer with its .prj (QGIS and farm software write one), or in "
             "WGS 84 (EPSG:4326)")
@@ -290,7 +297,9 @@ def _read_layer(layer: _Layer, collection: _Collection) -> None:
                                     ".cpg: its text was read as Windows-1252")
             reader = _open(pyshp, layer, "cp1252")
             records = reader.records()
-        shapes = reader.shapes()
+        geometry = _plain_polygons(layer.files[".shp"], layer.files[".shx"])
+        if geometry is None:  # any other shapefile: pyshp's own reading, which names damage
+            geometry = _Geometry.of(reader.shapes())
     except (pyshp.ShapefileException, struct.error, ValueError, IndexError, EOFError,
             UnicodeDecodeError) as err:
         raise MapError(f"cannot read the shapefile ({_short(err)}); it may be damaged: "
@@ -303,22 +312,22 @@ def _read_layer(layer: _Layer, collection: _Collection) -> None:
         collection.notes.append(f"{layer.name} not read: its records are {type_name}s (only "
                                 "polygons and points are read)")
         return
-    if len(records) != len(shapes):
-        raise MapError(f"{layer.title} has {len(shapes)} shapes but "
+    if len(records) != len(geometry.parts):
+        raise MapError(f"{layer.title} has {len(geometry.parts)} shapes but "
                        f"{_file_name(layer, '.dbf')} {len(records)} records: the files are "
                        "not of one shapefile", field=layer.field)
     names = _field_names(reader, "NAME")
     roles = _field_names(reader, "ROLE")
-    xs, ys, nulls = _coordinates(shapes)
+    xs, ys, nulls = geometry.xs, geometry.ys, geometry.nulls
     to_lonlat, crs_text = _lonlat_transform(layer, xs, ys)
     lons, lats = to_lonlat(xs, ys)
     # [lon, lat] lists made in one call: GeoJSON positions, shared by the rings that slice them.
     positions = np.column_stack([lons, lats]).tolist()
     offset = 0
     counts = {"polygon": 0, "point": 0}
-    for index, (shape, record) in enumerate(zip(shapes, records, strict=True)):
-        n = len(shape.points)
-        if shape.shapeType == _NULL_SHAPE or n == 0:
+    for index, (parts, record) in enumerate(zip(geometry.parts, records, strict=True)):
+        n = geometry.counts[index]
+        if n == 0:
             continue
         lonlat = positions[offset:offset + n]
         offset += n
@@ -331,10 +340,10 @@ def _read_layer(layer: _Layer, collection: _Collection) -> None:
             properties["role"] = role.lower()
         entry = _Record(label, name, roles[0] if roles else None)
         if shape_type in _POLYGON_TYPES:
-            geometry = _polygon_geometry(pyshp, shape.parts, lonlat, entry)
             counts["polygon"] += 1
             collection.features.append({"type": "Feature", "properties": properties,
-                                        "geometry": geometry})
+                                        "geometry": _polygon_geometry(pyshp, parts, lonlat,
+                                                                      entry)})
             collection.records.append(entry)
             continue
         for k, position in enumerate(lonlat):
@@ -405,14 +414,69 @@ def _text(attributes: dict[str, Any], keys: list[str]) -> str | None:
     return None
 
 
-def _coordinates(shapes: list[Any]) -> tuple[np.ndarray, np.ndarray, list[int]]:
-    """All points of all shapes as two arrays (x, y), and the records without a shape."""
-    nulls = [i for i, s in enumerate(shapes) if s.shapeType == _NULL_SHAPE or not s.points]
-    points = [p for s in shapes if s.shapeType != _NULL_SHAPE for p in s.points]
-    if not points:
-        return np.zeros(0), np.zeros(0), nulls
-    coords = np.array([p[:2] for p in points], dtype=np.float64)
-    return coords[:, 0].copy(), coords[:, 1].copy(), nulls
+@dataclass
+class _Geometry:
+    """The shapes of one layer: each record's part starts and number of points (0: a null
+    shape), and all their points' x and y in one array each."""
+
+    parts: list[list[int]]
+    counts: list[int]
+    xs: np.ndarray
+    ys: np.ndarray
+
+    @property
+    def nulls(self) -> list[int]:
+        """The records without a shape."""
+        return [i for i, n in enumerate(self.counts) if n == 0]
+
+    @classmethod
+    def of(cls, shapes: list[Any]) -> _Geometry:
+        """From pyshp's shapes."""
+        kept: list[list[Any]] = [[] if s.shapeType == _NULL_SHAPE else s.points
+                                 for s in shapes]
+        points = [p[:2] for shape_points in kept for p in shape_points]
+        coords = np.array(points, dtype=np.float64).reshape(-1, 2)
+        return cls([list(getattr(s, "parts", [0])) for s in shapes], list(map(len, kept)),
+                   coords[:, 0].copy(), coords[:, 1].copy())
+
+
+def _plain_polygons(shp: bytes, shx: bytes) -> _Geometry | None:
+    """The shapes of a Polygon layer read straight from the bytes of its ``.shp`` (as the
+    ``.shx`` places them), or ``None`` when the layer is not plainly that (another shape type,
+    a null shape, any length or part that does not add up), for pyshp to read.
+
+    pyshp builds a Python object per shape and a tuple per point: 0.2 s for an orchard of
+    10,000 trees, a third of all the rest of planning. The format is ESRI's (the Shapefile
+    Technical Description, 1998): a record is a big-endian header (number, content length in
+    16-bit words), then little-endian the shape type (5), the box (4 doubles), the numbers of
+    parts and points, the part starts and the points (x, y doubles). The records are read as
+    pyshp reads them, by the offsets of the ``.shx``.
+    """
+    if len(shp) < 100 or len(shx) < 100 or (len(shx) - 100) % 8 or struct.unpack_from(
+            "<i", shp, 32)[0] != 5:
+        return None
+    index = (np.frombuffer(shx, dtype=">i4", offset=100).reshape(-1, 2).astype(np.int64) * 2)
+    view = memoryview(shp)
+    parts_all: list[list[int]] = []
+    counts: list[int] = []
+    chunks = []
+    for offset, length in index.tolist():
+        if length < 52 or offset < 100 or offset + 8 + length > len(shp):
+            return None
+        shape_type, _box, n_parts, n_points = struct.unpack_from("<i32sii", shp, offset + 8)
+        if (shape_type != 5 or n_parts < 1 or n_points < 1
+                or length != 44 + 4 * n_parts + 16 * n_points):
+            return None
+        parts = list(struct.unpack_from(f"<{n_parts}i", shp, offset + 52))
+        if parts[0] != 0 or parts[-1] >= n_points or any(
+                b <= a for a, b in itertools.pairwise(parts)):
+            return None
+        start = offset + 52 + 4 * n_parts
+        parts_all.append(parts)
+        counts.append(n_points)
+        chunks.append(view[start:start + 16 * n_points])
+    coords = np.frombuffer(b"".join(chunks), dtype="<f8").reshape(-1, 2)
+    return _Geometry(parts_all, counts, coords[:, 0].copy(), coords[:, 1].copy())
 
 
 def _polygon_geometry(pyshp: Any, parts: list[int], lonlat: list[list[float]],
@@ -450,9 +514,11 @@ def _lonlat_transform(layer: _Layer, xs: np.ndarray, ys: np.ndarray) -> tuple[An
         _check_plain_lonlat(layer, xs, ys)
         return (lambda x, y: (x, y)), (f"no {prj_name}: the coordinates are plainly WGS 84 "
                                        "longitude/latitude and were read as such")
-    import pyproj  # imported here: only shapefiles with a .prj need it
-
     text = raw.decode("utf-8", errors="replace").strip()
+    if text in _WGS84_PRJ:
+        return (lambda x, y: (x, y)), "WGS 84, EPSG:4326: WGS 84 longitude/latitude as they are"
+    import pyproj  # imported here: only shapefiles in other systems need it
+
     try:
         crs = pyproj.CRS.from_user_input(text)
     except pyproj.exceptions.CRSError:
