@@ -105,9 +105,9 @@ class Layer:
         shp, shx, dbf = io.BytesIO(), io.BytesIO(), io.BytesIO()
         writer = pyshp.Writer(shp=shp, shx=shx, dbf=dbf, shapeType=self.shape_type,
                               encoding=self.encoding)
-        writer.field("NAME", "C", 40)
-        if self.roles is not None:
+        if self.roles is not None:  # before NAME, as a layer's fields may come in any order
             writer.field("ROLE", "C", 12)
+        writer.field("NAME", "C", 40)
         for k, (shape, name) in enumerate(zip(self.shapes, self.names, strict=True)):
             if shape is None:
                 writer.null()
@@ -123,7 +123,7 @@ class Layer:
                 writer.multipoint(self.to_crs(shape))  # type: ignore[arg-type]
             else:
                 writer.point(*self.to_crs([shape])[0])  # type: ignore[list-item]
-            writer.record(*([name] if self.roles is None else [name, self.roles[k]]))
+            writer.record(*([name] if self.roles is None else [self.roles[k], name]))
         writer.close()
         out = {f"{self.name}.shp": shp.getvalue(), f"{self.name}.shx": shx.getvalue(),
                f"{self.name}.dbf": dbf.getvalue()}

@@ -288,7 +288,7 @@ def _read_layer(layer: _Layer, collection: _Collection) -> None:
     try:
         reader = _open(pyshp, layer, encoding or "utf-8")
         try:
-            records = reader.records()
+            records = _attributes(reader)
         except (pyshp.ShapefileException, UnicodeDecodeError):
             if encoding is not None:
                 raise
@@ -296,7 +296,7 @@ def _read_layer(layer: _Layer, collection: _Collection) -> None:
             collection.notes.append(f"{_file_name(layer, '.dbf')} is not UTF-8 and has no "
                                     ".cpg: its text was read as Windows-1252")
             reader = _open(pyshp, layer, "cp1252")
-            records = reader.records()
+            records = _attributes(reader)
         geometry = _plain_polygons(layer.files[".shp"], layer.files[".shx"])
         if geometry is None:  # any other shapefile: pyshp's own reading, which names damage
             geometry = _Geometry.of(reader.shapes())
@@ -318,6 +318,10 @@ def _read_layer(layer: _Layer, collection: _Collection) -> None:
                        "not of one shapefile", field=layer.field)
     names = _field_names(reader, "NAME")
     roles = _field_names(reader, "ROLE")
+    # pyshp gives the values of the fields asked for in the order of the file's fields.
+    order = [f.name for f in reader.fields[1:] if f.name in (*names, *roles)]
+    name_at = [order.index(key) for key in names]
+    role_at = [order.index(key) for key in roles]
     xs, ys, nulls = geometry.xs, geometry.ys, geometry.nulls
     to_lonlat, crs_text = _lonlat_transform(layer, xs, ys)
     lons, lats = to_lonlat(xs, ys)
@@ -331,9 +335,8 @@ def _read_layer(layer: _Layer, collection: _Collection) -> None:
             continue
         lonlat = positions[offset:offset + n]
         offset += n
-        attributes = record.as_dict()
-        name = _text(attributes, names)
-        role = _text(attributes, roles)
+        name = _text(record, name_at)
+        role = _text(record, role_at)
         label = layer.record_label(index) + (f" {name!r}" if name else "")
         properties: dict[str, Any] = {} if name is None else {"name": name}
         if role is not None:
@@ -401,10 +404,20 @@ def _field_names(reader: Any, wanted: str) -> list[str]:
     return [f.name for f in reader.fields[1:] if f.name.upper() == wanted]
 
 
-def _text(attributes: dict[str, Any], keys: list[str]) -> str | None:
-    """The first non-empty value of ``keys`` as text (numbers too: a name may be 7)."""
-    for key in keys:
-        value = attributes.get(key)
+def _attributes(reader: Any) -> list[list[Any]]:
+    """The NAME and ROLE values (:func:`_field_names`) of every record, in that order: only
+    those are decoded (pyshp decoding every field of 10,000 records took a tenth of a
+    second, and a column of another encoding than the names' cannot stop the map)."""
+    wanted = [*_field_names(reader, "NAME"), *_field_names(reader, "ROLE")]
+    if not wanted:
+        return [[] for _ in range(len(reader))]
+    return [list(record) for record in reader.iterRecords(fields=wanted)]
+
+
+def _text(record: list[Any], indices: list[int]) -> str | None:
+    """The first non-empty value at ``indices`` as text (numbers too: a name may be 7)."""
+    for i in indices:
+        value = record[i]
         if isinstance(value, bytes):
             continue
         if isinstance(value, float) and value.is_integer():
