@@ -15,20 +15,29 @@ read, and the map's notes say so, as they say which layers were read.
 ignored). ESRI writes outer rings clockwise and holes counter-clockwise, and a record with
 several outer rings has several parts: the rings are grouped into parts by pyshp's
 ``organize_polygon_rings`` and written as a GeoJSON Polygon or MultiPolygon, each ring
-reversed to RFC 7946's right-hand rule. Point and PointZ/M records become points; a MultiPoint
+reversed to RFC 7946's right-hand rule (a record of one ring is its exterior, whatever its
+direction). A field's holes become obstacles, as GeoJSON's boundary holes do; an obstacle
+with holes is refused, as in GeoJSON. Point and PointZ/M records become points; a MultiPoint
 record gives one point per member. Records with no shape (null) are skipped and noted.
+PolyLine layers are not read.
+
+**Reading.** pyshp (pure Python, no GDAL to install) reads every layer, except that a plain
+Polygon layer's shapes are read straight from the ``.shp`` bytes by the ``.shx`` offsets
+(:func:`_plain_polygons`, equal to pyshp's reading, tested): pyshp's object per shape took
+0.2 s for an orchard of 10,000 trees. Anything else in such a layer (a null shape, a length
+that does not add up) leaves it to pyshp, whose errors then name the damage.
 
 **Attributes.** A field named ``NAME`` (any case; the ``.dbf`` keeps field names of up to 10
 characters, usually upper case) gives the record's name, one named ``ROLE`` (any case; its
 value in any case) its role: ``boundary``, ``obstacle``, ``start``, ``goal`` or ``origin``,
-as a GeoJSON feature's ``role``. Other fields are not read. The ``.dbf``'s text is decoded as
-its ``.cpg`` says (``UTF-8``, ``1252``, ``ANSI 1252``, ``ISO 88591``, ...); without a
-``.cpg`` as UTF-8, else, when that fails, as Windows-1252 (said in the notes).
+as a GeoJSON feature's ``role``. Other fields are not read (nor decoded). The ``.dbf``'s
+text is decoded as its ``.cpg`` says (``UTF-8``, ``1252``, ``ANSI 1252``, ``ISO 88591``,
+...); without a ``.cpg`` as UTF-8, else, when that fails, as Windows-1252 (said in the notes).
 
-**Coordinates.** The ``.prj`` is read with pyproj: WGS 84 longitude/latitude is taken as it is;
-any other coordinate system PROJ knows (UTM zones, national grids such as the British National
-Grid EPSG:27700 or New Zealand's EPSG:2193, other datums) is transformed to WGS 84 longitude
-/latitude. A ``.prj`` that PROJ cannot read, or a system it cannot transform to WGS 84 (a
+**Coordinates.** The ``.prj`` is read with pyproj (the WGS 84 text QGIS and ArcGIS write is
+known without it): WGS 84 longitude/latitude is taken as it is; any other coordinate system
+PROJ knows (UTM zones, national grids such as the British National Grid EPSG:27700 or New
+Zealand's EPSG:2193, other datums) is transformed to WGS 84 longitude/latitude. A ``.prj`` that PROJ cannot read, or a system it cannot transform to WGS 84 (a
 local engineering system), is an error. Without a ``.prj`` the coordinates are taken as WGS 84
 longitude/latitude only if they plainly are (longitudes within ±180°, latitudes within ±90°,
 all within :data:`NO_PRJ_MAX_SPAN_DEG` of each other), and the notes say so; otherwise the
