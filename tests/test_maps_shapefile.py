@@ -4,9 +4,11 @@ rule through them, and each error as the CLI shows it."""
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import io
 import json
+import random
 import re
 import zipfile
 from collections.abc import Sequence
@@ -428,3 +430,29 @@ def test_plan_field_zip_end_to_end(tmp_path: Path, capsys: Capsys) -> None:
     assert main(["plan", str(path)]) == ExitCode.OK
     text = capsys.readouterr().out
     assert "note: read field/field.shp: 4 polygons (WGS 84 / UTM zone 31N, EPSG:32631" in text
+
+
+def damaged(data: bytes, rng: random.Random) -> bytes:
+    """``data`` with a few bytes changed, or cut short, as a bad copy leaves a file."""
+    out = bytearray(data)
+    for _ in range(rng.randint(1, 6)):
+        out[rng.randrange(len(out))] = rng.randrange(256)
+    return bytes(out[:rng.randrange(len(out))] if rng.random() < 0.3 else out)
+
+
+def test_damaged_files_and_zips_are_map_errors_never_anything_else(tmp_path: Path) -> None:
+    # Seeded: the exceptions pyshp and zipfile raise on damaged bytes (KeyError, zlib.error,
+    # NotImplementedError, ...) all become MapErrors; some damage is harmless and reads.
+    rng = random.Random(0)
+    layers = field_layers()
+    files = {**layers[0].files(), **layers[1].files()}
+    targets = [name for name in files if name.endswith((".shp", ".shx", ".dbf"))]
+    for _ in range(150):
+        name = rng.choice(targets)
+        with contextlib.suppress(MapError):
+            shapefile_module.parse_shapefile("field.shp", {**files, name: damaged(files[name],
+                                                                                  rng)})
+    zipped = write_zip(tmp_path / "f.zip", *layers, folder="x/").read_bytes()
+    for _ in range(150):
+        with contextlib.suppress(MapError):
+            shapefile_module.parse_shapefile("f.zip", {"f.zip": damaged(zipped, rng)})

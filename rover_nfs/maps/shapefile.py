@@ -37,11 +37,12 @@ text is decoded as its ``.cpg`` says (``UTF-8``, ``1252``, ``ANSI 1252``, ``ISO 
 **Coordinates.** The ``.prj`` is read with pyproj (the WGS 84 text QGIS and ArcGIS write is
 known without it): WGS 84 longitude/latitude is taken as it is; any other coordinate system
 PROJ knows (UTM zones, national grids such as the British National Grid EPSG:27700 or New
-Zealand's EPSG:2193, other datums) is transformed to WGS 84 longitude/latitude. A ``.prj`` that PROJ cannot read, or a system it cannot transform to WGS 84 (a
-local engineering system), is an error. Without a ``.prj`` the coordinates are taken as WGS 84
-longitude/latitude only if they plainly are (longitudes within ±180°, latitudes within ±90°,
-all within :data:`NO_PRJ_MAX_SPAN_DEG` of each other), and the notes say so; otherwise the
-error asks for the ``.prj``.
+Zealand's EPSG:2193, other datums) is transformed to WGS 84 longitude/latitude. A ``.prj``
+that PROJ cannot read, or a system it cannot transform to WGS 84 (a local engineering
+system), is an error. Without a ``.prj`` the coordinates are taken as WGS 84 longitude
+/latitude only if they plainly are (longitudes within ±180°, latitudes within ±90°, all within
+:data:`NO_PRJ_MAX_SPAN_DEG` of each other), and the notes say so; otherwise the error asks
+for the ``.prj``.
 
 **The map.** The records are translated into a GeoJSON FeatureCollection and read by
 :func:`rover_nfs.maps.geojson.parse_geojson`, so that shapefiles follow the same role rule
@@ -66,7 +67,9 @@ import math
 import posixpath
 import re
 import struct
+import warnings
 import zipfile
+import zlib
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
@@ -251,8 +254,8 @@ def _unzip(data: bytes) -> dict[str, bytes]:
     """The files of the zip ``data`` by path (folders and macOS's resource forks left out)."""
     try:
         archive = zipfile.ZipFile(io.BytesIO(data))
-    except zipfile.BadZipFile as err:
-        raise MapError(f"not a zip archive ({err})") from None
+    except _ZIP_ERRORS as err:
+        raise MapError(f"not a zip archive, or a damaged one ({_short(err)})") from None
     with archive:
         infos = [i for i in archive.infolist() if not i.is_dir() and not _macos_fork(i.filename)]
         total = sum(i.file_size for i in infos)
@@ -266,14 +269,19 @@ def _unzip(data: bytes) -> dict[str, bytes]:
                 # holds is not unpacked past the limit.
                 with archive.open(info) as member:
                     content = member.read(info.file_size + 1)
-            except (zipfile.BadZipFile, RuntimeError, NotImplementedError, OSError,
-                    EOFError, zipfile.LargeZipFile) as err:
-                # RuntimeError: encrypted; NotImplementedError: an unknown compression.
-                raise MapError(f"cannot unpack {info.filename} from the zip ({err})") from None
+            except (*_ZIP_ERRORS, RuntimeError) as err:  # RuntimeError: encrypted
+                raise MapError(f"cannot unpack {info.filename} from the zip "
+                               f"({_short(err)})") from None
             if len(content) > info.file_size:
                 raise MapError(f"{info.filename} in the zip holds more than the size it states")
             out[info.filename] = content
     return out
+
+
+#: What zipfile raises on a damaged archive (found by fuzzing): NotImplementedError for an
+#: unknown compression, zlib.error for damaged deflated data, UnicodeDecodeError for a name.
+_ZIP_ERRORS = (zipfile.BadZipFile, zipfile.LargeZipFile, NotImplementedError, zlib.error,
+               ValueError, OSError, EOFError, UnicodeDecodeError)
 
 
 def _macos_fork(path: str) -> bool:
@@ -294,25 +302,14 @@ def _read_layer(layer: _Layer, collection: _Collection) -> None:
             raise MapError(f"not a shapefile's {ext} (its file code is not {_SHAPEFILE_CODE})",
                            field=_file_name(layer, ext))
     encoding = _encoding(layer)
-    try:
-        reader = _open(pyshp, layer, encoding or "utf-8")
-        try:
-            records = _attributes(reader)
-        except (pyshp.ShapefileException, UnicodeDecodeError):
-            if encoding is not None:
-                raise
-            # No .cpg and not UTF-8: Windows-1252, what older ESRI tools wrote.
-            collection.notes.append(f"{_file_name(layer, '.dbf')} is not UTF-8 and has no "
-                                    ".cpg: its text was read as Windows-1252")
-            reader = _open(pyshp, layer, "cp1252")
-            records = _attributes(reader)
-        geometry = _plain_polygons(layer.files[".shp"], layer.files[".shx"])
-        if geometry is None:  # any other shapefile: pyshp's own reading, which names damage
-            geometry = _Geometry.of(reader.shapes())
-    except (pyshp.ShapefileException, struct.error, ValueError, IndexError, EOFError,
-            UnicodeDecodeError) as err:
-        raise MapError(f"cannot read the shapefile ({_short(err)}); it may be damaged: "
-                       "export it again", field=layer.field) from None
+    with warnings.catch_warnings(record=True) as warned:
+        # pyshp warns of damage it reads past (a bad deletion flag, a missing end byte): a
+        # note, not a line on the user's terminal.
+        warnings.simplefilter("always")
+        reader, records, geometry = _read_files(pyshp, layer, encoding, collection)
+    if warned:
+        collection.notes.append(f"{layer.name} may be damaged (pyshp read past: "
+                                f"{_short(warned[0].message)})")
     shape_type = reader.shapeType
     type_name = {**_POLYGON_TYPES, **_POINT_TYPES, **_MULTIPOINT_TYPES,
                  **_NOT_READ_TYPES}.get(shape_type, f"shape type {shape_type}")
@@ -377,6 +374,33 @@ def _read_layer(layer: _Layer, collection: _Collection) -> None:
                                 f"{', ...' if len(nulls) > 5 else ''})")
 
 
+def _read_files(pyshp: Any, layer: _Layer, encoding: str | None, collection: _Collection
+                ) -> tuple[Any, list[list[Any]], _Geometry]:
+    """pyshp's reader of the layer, the NAME and ROLE values of its records and its shapes;
+    damage pyshp cannot read past is a :class:`MapError`."""
+    try:
+        reader = _open(pyshp, layer, encoding or "utf-8")
+        try:
+            records = _attributes(reader)
+        except (pyshp.ShapefileException, UnicodeDecodeError):
+            if encoding is not None:
+                raise
+            # No .cpg and not UTF-8: Windows-1252, what older ESRI tools wrote.
+            collection.notes.append(f"{_file_name(layer, '.dbf')} is not UTF-8 and has no "
+                                    ".cpg: its text was read as Windows-1252")
+            reader = _open(pyshp, layer, "cp1252")
+            records = _attributes(reader)
+        geometry = _plain_polygons(layer.files[".shp"], layer.files[".shx"])
+        if geometry is None:  # any other shapefile: pyshp's own reading, which names damage
+            geometry = _Geometry.of(reader.shapes())
+    except (pyshp.ShapefileException, struct.error, ValueError, IndexError, KeyError,
+            TypeError, OverflowError, EOFError, UnicodeDecodeError) as err:
+        # KeyError, TypeError ...: what pyshp raises on some damaged bytes (found by fuzzing).
+        raise MapError(f"cannot read the shapefile ({_short(err)}); it may be damaged: "
+                       "export it again", field=layer.field) from None
+    return reader, records, geometry
+
+
 def _open(pyshp: Any, layer: _Layer, encoding: str) -> Any:
     return pyshp.Reader(shp=io.BytesIO(layer.files[".shp"]),
                         shx=io.BytesIO(layer.files[".shx"]),
@@ -387,7 +411,7 @@ def _file_name(layer: _Layer, ext: str) -> str:
     return posixpath.splitext(layer.name)[0] + ext
 
 
-def _short(err: BaseException) -> str:
+def _short(err: object) -> str:
     text = str(err) or type(err).__name__
     return text if len(text) <= 160 else text[:157] + "..."
 
@@ -510,6 +534,10 @@ def _polygon_geometry(pyshp: Any, parts: list[int], lonlat: list[list[float]],
         return {"type": "Polygon", "coordinates": [lonlat[::-1]]}
     bounds = [*parts, len(lonlat)]
     rings = [lonlat[bounds[k]:bounds[k + 1]] for k in range(len(parts))]
+    for k, ring in enumerate(rings):
+        if len(ring) < 3:  # pyshp's grouping cannot take it, and it is no polygon
+            raise MapError(f"a ring of {len(ring)} point{'s' if len(ring) != 1 else ''}: a "
+                           "polygon needs at least 3", field=f"{entry.label} part {k + 1}")
     part_of = {id(ring): k for k, ring in enumerate(rings)}
     polygons = pyshp.organize_polygon_rings(rings)
     entry.multipolygon = len(polygons) > 1
