@@ -1,7 +1,8 @@
 """Maps: the :class:`Map` model and its file formats.
 
-Formats are pure ``parse_*`` / ``dump_*`` functions on decoded JSON; :func:`load_map` and
-:func:`save_map` are the thin file wrappers that pick a format from the content and extension.
+Formats are pure ``parse_*`` / ``dump_*`` functions on decoded JSON (shapefiles: on the
+files' bytes); :func:`load_map` and :func:`save_map` are the thin file wrappers that pick a
+format from the content and extension.
 """
 
 from rover_nfs.maps.geojson import dump_geojson, parse_geojson
@@ -9,6 +10,7 @@ from rover_nfs.maps.io import FORMATS, MAX_MAP_FILE_BYTES, detect_format, load_m
 from rover_nfs.maps.local_json import dump_local_json, parse_local_json
 from rover_nfs.maps.model import Map, Obstacle, Point, make_polygon
 from rover_nfs.maps.qgc_plan import dump_qgc_plan_geofence, parse_qgc_plan
+from rover_nfs.maps.shapefile import parse_shapefile
 
 __all__ = [
     "FORMATS",
@@ -25,5 +27,6 @@ __all__ = [
     "parse_geojson",
     "parse_local_json",
     "parse_qgc_plan",
+    "parse_shapefile",
     "save_map",
 ]
