@@ -231,6 +231,8 @@ def _layers(name: str, files: Mapping[str, bytes]) -> list[_Layer]:
         if ext.lower() == ".shp":
             shp_paths[stem.lower()] = path
     if not shp_paths:
+        if where != "in the zip":
+            raise MapError("not a shapefile: name its .shp, or a .zip that holds it")
         listed = ", ".join(sorted(members)[:8]) + (", ..." if len(members) > 8 else "")
         raise MapError(f"the zip holds no shapefile (.shp): it holds {listed or 'nothing'}; "
                        "zip the layer's .shp with its .shx, .dbf and .prj")
@@ -682,6 +684,8 @@ def _in_file_terms(err: MapError, records: list[_Record]) -> MapError:
             reason = reason.removesuffix(f" (the feature {record.name!r})")
         if record.role_field:
             reason = reason.replace("properties.role", f"a {record.role_field} value")
+    if field_text == "features":  # the collection as a whole: the file is the error's source
+        field_text = None
     reason = _relabel(reason, records) or reason
     reason = reason.replace("a Polygon feature", "a polygon").replace(
         "a MultiPolygon feature", "a polygon").replace("a Point feature", "a point")
