@@ -215,6 +215,9 @@ def test_a_shp_with_its_sidecars_beside_it_is_the_same_map(tmp_path: Path) -> No
     alone = load_map(shp, format="shapefile")
     assert alone.obstacles == zipped.obstacles and alone.boundary == zipped.boundary
     assert alone.start is None
+    # A Windows zip tool's folder, written with a backslash, is a folder too.
+    windows = load_map(write_zip(tmp_path / "win.zip", *field_layers(), folder="Export\\"))
+    assert windows == zipped and windows.notes[0].startswith("read Export/field.shp: ")
     (tmp_path / "layers" / "field.DBF").write_bytes((tmp_path / "layers" / "field.dbf")
                                                     .read_bytes())
     (tmp_path / "layers" / "field.dbf").unlink()  # sidecars are found in any case

@@ -259,7 +259,8 @@ def _unzip(data: bytes) -> dict[str, bytes]:
     except _ZIP_ERRORS as err:
         raise MapError(f"not a zip archive, or a damaged one ({_short(err)})") from None
     with archive:
-        infos = [i for i in archive.infolist() if not i.is_dir() and not _macos_fork(i.filename)]
+        infos = [i for i in archive.infolist()
+                 if not i.is_dir() and not _macos_fork(i.filename.replace("\\", "/"))]
         total = sum(i.file_size for i in infos)
         if total > MAX_UNZIPPED_BYTES:
             raise MapError(f"the zip's files hold {total} bytes unpacked, more than the limit "
@@ -276,7 +277,8 @@ def _unzip(data: bytes) -> dict[str, bytes]:
                                f"({_short(err)})") from None
             if len(content) > info.file_size:
                 raise MapError(f"{info.filename} in the zip holds more than the size it states")
-            out[info.filename] = content
+            # Some Windows zip tools write folders with backslashes.
+            out[info.filename.replace("\\", "/")] = content
     return out
 
 
