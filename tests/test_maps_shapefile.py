@@ -250,24 +250,55 @@ def test_prj_texts_as_qgis_writes_them_are_proj_s_own() -> None:
         4326}
 
 
-def test_the_direct_read_of_polygon_layers_is_pyshp_s() -> None:
+def test_the_direct_read_of_polygon_and_point_layers_is_pyshp_s() -> None:
     sheds = [box(60, -50, 70, -40), box(75, -50, 85, -40)]
     files = polygons("field", [[PADDOCK, hole(POND)], sheds, [TREE_A]],
                      ["Paddock", "Sheds", "Tree"]).files()
     shp, shx = files["field.shp"], files["field.shx"]
-    direct = shapefile_module._plain_polygons(shp, shx)
+    plain = shapefile_module._plain_shapes(shp, shx)
     by_pyshp = shapefile_module._Geometry.of(
         pyshp.Reader(shp=io.BytesIO(shp), shx=io.BytesIO(shx)).shapes())
-    assert direct is not None
+    assert plain is not None and plain[0] == pyshp.POLYGON
+    direct = plain[1]
     assert direct.parts == by_pyshp.parts == [[0, 5], [0, 5], [0]]
     assert direct.counts == by_pyshp.counts
     assert np.array_equal(direct.xs, by_pyshp.xs) and np.array_equal(direct.ys, by_pyshp.ys)
     # Anything else is pyshp's to read: PolygonZ, a null shape, a record cut short.
     z = Layer("trees", pyshp.POLYGONZ, [[TREE_A]], ["Tree"]).files()
-    assert shapefile_module._plain_polygons(z["trees.shp"], z["trees.shx"]) is None
+    assert shapefile_module._plain_shapes(z["trees.shp"], z["trees.shx"]) is None
     null = Layer("f", pyshp.POLYGON, [[TREE_A], None], ["Tree", ""]).files()
-    assert shapefile_module._plain_polygons(null["f.shp"], null["f.shx"]) is None
-    assert shapefile_module._plain_polygons(shp[:-8], shx) is None
+    assert shapefile_module._plain_shapes(null["f.shp"], null["f.shx"]) is None
+    assert shapefile_module._plain_shapes(shp[:-8], shx) is None
+    # Points too.
+    ends = points("p", [(-90.0, 0.0), (90.0, 5.0)], ["Home", "Goal"]).files()
+    plain = shapefile_module._plain_shapes(ends["p.shp"], ends["p.shx"])
+    by_pyshp = shapefile_module._Geometry.of(
+        pyshp.Reader(shp=io.BytesIO(ends["p.shp"]), shx=io.BytesIO(ends["p.shx"])).shapes())
+    assert plain is not None and plain[0] == pyshp.POINT
+    assert plain[1].counts == by_pyshp.counts == [1, 1]
+    assert np.array_equal(plain[1].xs, by_pyshp.xs) and np.array_equal(plain[1].ys, by_pyshp.ys)
+
+
+@pytest.mark.parametrize("layer", [
+    polygons("f", [[PADDOCK], [POND], [TREE_A]], ["Paddock", "", "Étang"],
+             roles=["boundary", "", "Obstacle"], encoding="cp1252", cpg="1252"),
+    points("f", [(0.0, 0.0), (1.0, 1.0)], ["Home", "Tree 7"]),
+])
+def test_the_direct_read_of_a_dbf_is_pyshp_s(layer: Layer) -> None:
+    files = layer.files()
+    encoding = layer.encoding
+    direct = shapefile_module._plain_table(files["f.dbf"], encoding)
+    reader = pyshp.Reader(dbf=io.BytesIO(files["f.dbf"]), encoding=encoding)
+    assert direct == shapefile_module._attributes(reader)
+    assert direct is not None
+    # The values of ROLE and NAME, in the order of the fields (ROLE is written first).
+    assert direct.values[-1] == (["Obstacle", "Étang"] if layer.roles else ["Tree 7"])
+    # Not plainly text in the encoding: pyshp's to read (and to say why).
+    if layer.cpg:
+        assert shapefile_module._plain_table(files["f.dbf"], "utf-8") is None
+    deleted = bytearray(files["f.dbf"])
+    deleted[deleted.index(b"\r") + 1] = ord("*")  # the first record marked deleted
+    assert shapefile_module._plain_table(bytes(deleted), encoding) is None
 
 
 def test_holes_several_outer_rings_polygonz_multipoint_and_skipped_layers(tmp_path: Path,

@@ -22,10 +22,12 @@ record gives one point per member. Records with no shape (null) are skipped and 
 PolyLine layers are not read.
 
 **Reading.** pyshp (pure Python, no GDAL to install) reads every layer, except that a plain
-Polygon layer's shapes are read straight from the ``.shp`` bytes by the ``.shx`` offsets
-(:func:`_plain_polygons`, equal to pyshp's reading, tested): pyshp's object per shape took
-0.2 s for an orchard of 10,000 trees. Anything else in such a layer (a null shape, a length
-that does not add up) leaves it to pyshp, whose errors then name the damage.
+Polygon or Point layer is read straight from the bytes, its shapes from the ``.shp`` by the
+``.shx`` offsets (:func:`_plain_shapes`) and its NAME and ROLE text from the ``.dbf``
+(:func:`_plain_table`), each tested equal to pyshp's reading: pyshp took 0.25 s for an
+orchard of 10,000 trees, and its import another 0.05 s. Anything not plainly such a layer
+(another shape type, a null shape, a deleted record, a length that does not add up, text
+that does not decode) is pyshp's to read, whose errors then name the damage.
 
 **Attributes.** A field named ``NAME`` (any case; the ``.dbf`` keeps field names of up to 10
 characters, usually upper case) gives the record's name, one named ``ROLE`` (any case; its
@@ -298,23 +300,26 @@ def _macos_fork(path: str) -> bool:
 
 def _read_layer(layer: _Layer, collection: _Collection) -> None:
     """The records of one layer, as GeoJSON features, added to ``collection``."""
-    import shapefile as pyshp  # pyshp; imported here: only shapefiles need it
-
     for ext in (".shp", ".shx"):
         head = layer.files[ext][:4]
         if len(head) < 4 or struct.unpack(">i", head)[0] != _SHAPEFILE_CODE:
             raise MapError(f"not a shapefile's {ext} (its file code is not {_SHAPEFILE_CODE})",
                            field=_file_name(layer, ext))
     encoding = _encoding(layer)
-    with warnings.catch_warnings(record=True) as warned:
-        # pyshp warns of damage it reads past (a bad deletion flag, a missing end byte): a
-        # note, not a line on the user's terminal.
-        warnings.simplefilter("always")
-        reader, records, geometry = _read_files(pyshp, layer, encoding, collection)
-    if warned:
-        collection.notes.append(f"{layer.name} may be damaged (pyshp read past: "
-                                f"{_short(warned[0].message)})")
-    shape_type = reader.shapeType
+    plain = _plain_shapes(layer.files[".shp"], layer.files[".shx"])
+    table = None if plain is None else _plain_table(layer.files[".dbf"], encoding or "utf-8")
+    if plain is not None and table is not None:
+        shape_type, geometry = plain
+    else:
+        with warnings.catch_warnings(record=True) as warned:
+            # pyshp warns of damage it reads past (a bad deletion flag, a missing end byte):
+            # a note, not a line on the user's terminal.
+            warnings.simplefilter("always")
+            shape_type, table, geometry = _read_files(
+                layer, encoding, None if plain is None else plain[1], collection)
+        if warned:
+            collection.notes.append(f"{layer.name} may be damaged (pyshp read past: "
+                                    f"{_short(warned[0].message)})")
     type_name = {**_POLYGON_TYPES, **_POINT_TYPES, **_MULTIPOINT_TYPES,
                  **_NOT_READ_TYPES}.get(shape_type, f"shape type {shape_type}")
     if shape_type in _NOT_READ_TYPES or shape_type not in (
@@ -322,14 +327,14 @@ def _read_layer(layer: _Layer, collection: _Collection) -> None:
         collection.notes.append(f"{layer.name} not read: its records are {type_name}s (only "
                                 "polygons and points are read)")
         return
+    records = table.values
     if len(records) != len(geometry.parts):
         raise MapError(f"{layer.title} has {len(geometry.parts)} shapes but "
                        f"{_file_name(layer, '.dbf')} {len(records)} records: the files are "
                        "not of one shapefile", field=layer.field)
-    names = _field_names(reader, "NAME")
-    roles = _field_names(reader, "ROLE")
-    # pyshp gives the values of the fields asked for in the order of the file's fields.
-    order = [f.name for f in reader.fields[1:] if f.name in (*names, *roles)]
+    names, roles = _field_names(table.fields, "NAME"), _field_names(table.fields, "ROLE")
+    # The values are those of the NAME and ROLE fields, in the order of the file's fields.
+    order = [name for name in table.fields if name in (*names, *roles)]
     name_at = [order.index(key) for key in names]
     role_at = [order.index(key) for key in roles]
     xs, ys, nulls = geometry.xs, geometry.ys, geometry.nulls
@@ -355,8 +360,7 @@ def _read_layer(layer: _Layer, collection: _Collection) -> None:
         if shape_type in _POLYGON_TYPES:
             counts["polygon"] += 1
             collection.features.append({"type": "Feature", "properties": properties,
-                                        "geometry": _polygon_geometry(pyshp, parts, lonlat,
-                                                                      entry)})
+                                        "geometry": _polygon_geometry(parts, lonlat, entry)})
             collection.records.append(entry)
             continue
         for k, position in enumerate(lonlat):
@@ -378,14 +382,17 @@ def _read_layer(layer: _Layer, collection: _Collection) -> None:
                                 f"{', ...' if len(nulls) > 5 else ''})")
 
 
-def _read_files(pyshp: Any, layer: _Layer, encoding: str | None, collection: _Collection
-                ) -> tuple[Any, list[list[Any]], _Geometry]:
-    """pyshp's reader of the layer, the NAME and ROLE values of its records and its shapes;
-    damage pyshp cannot read past is a :class:`MapError`."""
+def _read_files(layer: _Layer, encoding: str | None, geometry: _Geometry | None,
+                collection: _Collection) -> tuple[int, _Table, _Geometry]:
+    """The layer's shape type, the NAME and ROLE values of its records and its shapes (those
+    of ``geometry`` when read already), read by pyshp; damage pyshp cannot read past is a
+    :class:`MapError`."""
+    import shapefile as pyshp  # imported here: only shapefiles that need it pay for it
+
     try:
         reader = _open(pyshp, layer, encoding or "utf-8")
         try:
-            records = _attributes(reader)
+            table = _attributes(reader)
         except (pyshp.ShapefileException, UnicodeDecodeError):
             if encoding is not None:
                 raise
@@ -393,16 +400,15 @@ def _read_files(pyshp: Any, layer: _Layer, encoding: str | None, collection: _Co
             collection.notes.append(f"{_file_name(layer, '.dbf')} is not UTF-8 and has no "
                                     ".cpg: its text was read as Windows-1252")
             reader = _open(pyshp, layer, "cp1252")
-            records = _attributes(reader)
-        geometry = _plain_polygons(layer.files[".shp"], layer.files[".shx"])
+            table = _attributes(reader)
         if geometry is None:  # any other shapefile: pyshp's own reading, which names damage
             geometry = _Geometry.of(reader.shapes())
+        return reader.shapeType, table, geometry
     except (pyshp.ShapefileException, struct.error, ValueError, IndexError, KeyError,
             TypeError, OverflowError, EOFError, UnicodeDecodeError) as err:
         # KeyError, TypeError ...: what pyshp raises on some damaged bytes (found by fuzzing).
         raise MapError(f"cannot read the shapefile ({_short(err)}); it may be damaged: "
                        "export it again", field=layer.field) from None
-    return reader, records, geometry
 
 
 def _open(pyshp: Any, layer: _Layer, encoding: str) -> Any:
@@ -436,19 +442,73 @@ def _encoding(layer: _Layer) -> str | None:
                        value=text) from None
 
 
-def _field_names(reader: Any, wanted: str) -> list[str]:
+def _field_names(fields: list[str], wanted: str) -> list[str]:
     """The ``.dbf`` fields named ``wanted`` in any case (``NAME``, ``Name``, ``name``)."""
-    return [f.name for f in reader.fields[1:] if f.name.upper() == wanted]
+    return [name for name in fields if name.upper() == wanted]
 
 
-def _attributes(reader: Any) -> list[list[Any]]:
-    """The NAME and ROLE values (:func:`_field_names`) of every record, in that order: only
-    those are decoded (pyshp decoding every field of 10,000 records took a tenth of a
-    second, and a column of another encoding than the names' cannot stop the map)."""
-    wanted = [*_field_names(reader, "NAME"), *_field_names(reader, "ROLE")]
+@dataclass
+class _Table:
+    """What is read of a ``.dbf``: its field names, and for each record the values of its
+    NAME and ROLE fields (:func:`_field_names`), in the order of the fields. Only those are
+    decoded: pyshp decoding every field of 10,000 records took a tenth of a second, and a
+    column in another encoding than the names' must not stop the map."""
+
+    fields: list[str]
+    values: list[list[Any]]
+
+
+def _attributes(reader: Any) -> _Table:
+    """The table, read by pyshp."""
+    fields = [f.name for f in reader.fields[1:]]
+    wanted = [*_field_names(fields, "NAME"), *_field_names(fields, "ROLE")]
     if not wanted:
-        return [[] for _ in range(len(reader))]
-    return [list(record) for record in reader.iterRecords(fields=wanted)]
+        return _Table(fields, [[] for _ in range(len(reader))])
+    return _Table(fields, [list(record) for record in reader.iterRecords(fields=wanted)])
+
+
+def _plain_table(dbf: bytes, encoding: str) -> _Table | None:
+    """The table read straight from the ``.dbf``'s bytes, or ``None`` when it is not plainly
+    one (a deleted or damaged record, a NAME or ROLE field that is not text, text that does
+    not decode), for pyshp to read: with :func:`_plain_shapes`, a plain Polygon or Point
+    layer then never imports pyshp (whose import of urllib, http and email took 0.05 s).
+
+    dBASE III as ESRI uses it: a 32-byte header (the number of records at byte 4, the header's
+    and a record's lengths at 8 and 10), 32-byte field descriptors (name, type, length) ended
+    by 0x0D, then fixed-length records, each a deletion flag (a space when kept) and the
+    fields. Text is decoded as pyshp does: trailing spaces and NULs dropped.
+    """
+    if len(dbf) < 33:
+        return None
+    n_records, header_length, record_length = struct.unpack_from("<IHH", dbf, 4)
+    if header_length > len(dbf):
+        return None
+    fields: list[tuple[str, str, int, int]] = []
+    at, offset = 32, 1
+    while at + 32 <= header_length and dbf[at] != 0x0D:
+        raw_name = dbf[at:at + 11].split(b"\0", 1)[0]
+        if not raw_name.isascii():
+            return None
+        fields.append((raw_name.decode("ascii"), chr(dbf[at + 11]), offset, dbf[at + 16]))
+        offset += dbf[at + 16]
+        at += 32
+    if (offset != record_length or dbf[at:at + 1] != b"\r"
+            or header_length + n_records * record_length > len(dbf)):
+        return None
+    names = [name for name, *_ in fields]
+    wanted = {*_field_names(names, "NAME"), *_field_names(names, "ROLE")}
+    columns = [(start, start + size) for name, kind, start, size in fields if name in wanted]
+    if any(kind != "C" for name, kind, _, _ in fields if name in wanted):
+        return None
+    body = dbf[header_length:header_length + n_records * record_length]
+    if body[::record_length] != b" " * n_records:  # every deletion flag a space
+        return None
+    try:
+        values = [[body[row + a:row + b].rstrip(b" \0").decode(encoding) for a, b in columns]
+                  for row in range(0, len(body), record_length)]
+    except UnicodeDecodeError:
+        return None
+    return _Table(names, values)
 
 
 def _text(record: list[Any], indices: list[int]) -> str | None:
@@ -490,20 +550,24 @@ class _Geometry:
                    coords[:, 0].copy(), coords[:, 1].copy())
 
 
-def _plain_polygons(shp: bytes, shx: bytes) -> _Geometry | None:
-    """The shapes of a Polygon layer read straight from the bytes of its ``.shp`` (as the
-    ``.shx`` places them), or ``None`` when the layer is not plainly that (another shape type,
-    a null shape, any length or part that does not add up), for pyshp to read.
+def _plain_shapes(shp: bytes, shx: bytes) -> tuple[int, _Geometry] | None:
+    """The shape type and shapes of a Polygon or Point layer read straight from the bytes of
+    its ``.shp`` (as the ``.shx`` places them), or ``None`` when the layer is not plainly that
+    (another shape type, a null shape, any length or part that does not add up), for pyshp
+    to read.
 
     pyshp builds a Python object per shape and a tuple per point: 0.2 s for an orchard of
     10,000 trees, a third of all the rest of planning. The format is ESRI's (the Shapefile
     Technical Description, 1998): a record is a big-endian header (number, content length in
-    16-bit words), then little-endian the shape type (5), the box (4 doubles), the numbers of
-    parts and points, the part starts and the points (x, y doubles). The records are read as
-    pyshp reads them, by the offsets of the ``.shx``.
+    16-bit words), then little-endian the shape type, and for a Polygon (5) the box (4
+    doubles), the numbers of parts and points, the part starts and the points (x, y
+    doubles), for a Point (1) its x and y. The records are read as pyshp reads them, by the
+    offsets of the ``.shx``.
     """
-    if len(shp) < 100 or len(shx) < 100 or (len(shx) - 100) % 8 or struct.unpack_from(
-            "<i", shp, 32)[0] != 5:
+    if len(shp) < 100 or len(shx) < 100 or (len(shx) - 100) % 8:
+        return None
+    layer_type = struct.unpack_from("<i", shp, 32)[0]
+    if layer_type not in (1, 5):
         return None
     index = (np.frombuffer(shx, dtype=">i4", offset=100).reshape(-1, 2).astype(np.int64) * 2)
     view = memoryview(shp)
@@ -511,11 +575,20 @@ def _plain_polygons(shp: bytes, shx: bytes) -> _Geometry | None:
     counts: list[int] = []
     chunks = []
     for offset, length in index.tolist():
-        if length < 52 or offset < 100 or offset + 8 + length > len(shp):
+        if length < 20 or offset < 100 or offset + 8 + length > len(shp) or struct.unpack_from(
+                "<i", shp, offset + 8)[0] != layer_type:
             return None
-        shape_type, _box, n_parts, n_points = struct.unpack_from("<i32sii", shp, offset + 8)
-        if (shape_type != 5 or n_parts < 1 or n_points < 1
-                or length != 44 + 4 * n_parts + 16 * n_points):
+        if layer_type == 1:
+            if length != 20:
+                return None
+            parts_all.append([0])
+            counts.append(1)
+            chunks.append(view[offset + 12:offset + 28])
+            continue
+        if length < 52:
+            return None
+        n_parts, n_points = struct.unpack_from("<ii", shp, offset + 44)
+        if n_parts < 1 or n_points < 1 or length != 44 + 4 * n_parts + 16 * n_points:
             return None
         parts = list(struct.unpack_from(f"<{n_parts}i", shp, offset + 52))
         if parts[0] != 0 or parts[-1] >= n_points or any(
@@ -526,11 +599,11 @@ def _plain_polygons(shp: bytes, shx: bytes) -> _Geometry | None:
         counts.append(n_points)
         chunks.append(view[start:start + 16 * n_points])
     coords = np.frombuffer(b"".join(chunks), dtype="<f8").reshape(-1, 2)
-    return _Geometry(parts_all, counts, coords[:, 0].copy(), coords[:, 1].copy())
+    return layer_type, _Geometry(parts_all, counts, coords[:, 0].copy(), coords[:, 1].copy())
 
 
-def _polygon_geometry(pyshp: Any, parts: list[int], lonlat: list[list[float]],
-                      entry: _Record) -> dict[str, Any]:
+def _polygon_geometry(parts: list[int], lonlat: list[list[float]], entry: _Record
+                      ) -> dict[str, Any]:
     """A GeoJSON Polygon or MultiPolygon from one record's rings (``parts`` starts), the
     rings grouped by orientation as ESRI writes them and each reversed for GeoJSON."""
     if len(parts) == 1:  # one ring is the exterior whatever its orientation (as pyshp has it)
@@ -543,6 +616,8 @@ def _polygon_geometry(pyshp: Any, parts: list[int], lonlat: list[list[float]],
             raise MapError(f"a ring of {len(ring)} point{'s' if len(ring) != 1 else ''}: a "
                            "polygon needs at least 3", field=f"{entry.label} part {k + 1}")
     part_of = {id(ring): k for k, ring in enumerate(rings)}
+    import shapefile as pyshp  # imported here: a layer of one ring per record never needs it
+
     polygons = pyshp.organize_polygon_rings(rings)
     entry.multipolygon = len(polygons) > 1
     coordinates = []
