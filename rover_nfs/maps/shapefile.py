@@ -135,8 +135,10 @@ class _Layer:
     def name(self) -> str:
         return posixpath.basename(self.path)
 
-    def record_label(self, index: int) -> str:
-        return f"{self.name + ' ' if self.zipped else ''}record {index}"
+    @property
+    def record_prefix(self) -> str:
+        """What names a record of the layer before its number: ``field.shp record ``."""
+        return f"{self.name + ' ' if self.zipped else ''}record "
 
     @property
     def field(self) -> str | None:
@@ -344,6 +346,7 @@ def _read_layer(layer: _Layer, collection: _Collection) -> None:
     positions = np.column_stack([lons, lats]).tolist()
     offset = 0
     counts = {"polygon": 0, "point": 0}
+    prefix = layer.record_prefix
     for index, (parts, record) in enumerate(zip(geometry.parts, records, strict=True)):
         n = geometry.counts[index]
         if n == 0:
@@ -352,7 +355,7 @@ def _read_layer(layer: _Layer, collection: _Collection) -> None:
         offset += n
         name = _text(record, name_at)
         role = _text(record, role_at)
-        label = layer.record_label(index) + (f" {name!r}" if name else "")
+        label = f"{prefix}{index}" + (f" {name!r}" if name else "")
         properties: dict[str, Any] = {} if name is None else {"name": name}
         if role is not None:
             properties["role"] = role.lower()
@@ -515,6 +518,10 @@ def _text(record: list[Any], indices: list[int]) -> str | None:
     """The first non-empty value at ``indices`` as text (numbers too: a name may be 7)."""
     for i in indices:
         value = record[i]
+        if type(value) is str:  # the usual: text, stripped only when it must be
+            if value and not value.isspace():
+                return value if value[0] != " " and value[-1] != " " else value.strip()
+            continue
         if isinstance(value, bytes):
             continue
         if isinstance(value, float) and value.is_integer():
