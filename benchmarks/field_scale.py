@@ -20,7 +20,8 @@ start and goal. Clearance 1 m. Mixed-shape orchards: the 100×100 orchard (``--q
 of its diameter and 0.7 of it, a random heading), the rest as polygons; their floor reads
 the same obstacles written as polygons (``floor.py`` reads polygons only), and the one-shot
 nfs of that polygon file is timed beside theirs. Formats: the same orchard written in each
-geographic map format (GeoJSON, a QGroundControl ``.plan`` geofence, KML; placed at
+geographic map format (GeoJSON, a QGroundControl ``.plan`` geofence, KML, a zipped
+shapefile written with pyshp as QGIS exports one, without roles; placed at
 ``FORMAT_ORIGIN``), planned one-shot from that file against the floor reading that file
 (``floor.py`` reads each format: decoding it and putting degrees into metres are work any
 reader of it must do).
@@ -41,6 +42,7 @@ otherwise compile it again in every run).
     python benchmarks/field_scale.py --quick          # small cases only
     python benchmarks/field_scale.py --only 100x100   # the 100×100 orchards only
     python benchmarks/field_scale.py --only kml       # the orchard as KML only
+    python benchmarks/field_scale.py --only "as "     # the orchard in every map format
     python benchmarks/field_scale.py --peer --plot benchmarks/field_scale.png
 """
 
@@ -49,6 +51,7 @@ from __future__ import annotations
 import argparse
 import compileall
 import dataclasses
+import io
 import json
 import math
 import statistics
@@ -56,6 +59,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -67,7 +71,7 @@ from machine import describe
 
 import rover_nfs
 from rover_nfs import plan, prepare
-from rover_nfs.geodesy import GeoOrigin
+from rover_nfs.geodesy import GeoOrigin, LocalFrame
 from rover_nfs.maps.io import cyclic_gc_paused, load_map, save_map
 from rover_nfs.maps.kml import parse_kml
 from rover_nfs.maps.model import Map, Point
@@ -165,7 +169,50 @@ def plan_args(path: str, planner: str, ends: tuple[Point, Point] | None = None) 
 #: Where a map in local metres is put on the Earth to be written in a geographic format.
 FORMAT_ORIGIN = GeoOrigin(-35.363261, 149.165230, 584.0)
 #: The file extension each map format is written with.
-FORMAT_EXTENSIONS = {"geojson": ".geojson", "qgc-plan": ".plan", "kml": ".kml"}
+FORMAT_EXTENSIONS = {"geojson": ".geojson", "qgc-plan": ".plan", "kml": ".kml",
+                     "shapefile": ".zip"}
+#: The .prj QGIS writes for WGS 84 (WKT1_ESRI).
+WGS84_PRJ = ('GEOGCS["GCS_WGS_1984",DATUM["D_WGS_1984",SPHEROID["WGS_1984",6378137.0,'
+             '298.257223563]],PRIMEM["Greenwich",0.0],UNIT["Degree",0.0174532925199433]]')
+
+
+
+
+def write_shapefile(map_: Map, path: Path) -> None:
+    """``map_`` (which has an origin) as a zipped shapefile, as QGIS exports one, without
+    roles: a layer of polygons (the boundary, named ``field``, then the obstacles; outer
+    rings clockwise) with a NAME field, a layer of points named ``home`` and ``goal``, each
+    with a WGS 84 ``.prj``; written with pyshp, the format's own library."""
+    import shapefile as pyshp
+
+    assert map_.origin is not None and map_.boundary is not None
+    frame = LocalFrame(map_.origin)
+
+    def lonlat(points: np.ndarray) -> list[list[float]]:
+        lats, lons = frame.to_latlon(points[:, 0], points[:, 1])
+        return np.column_stack([lons, lats]).tolist()
+
+    layers = {}
+    for layer, shape_type in (("orchard", pyshp.POLYGON), ("points", pyshp.POINT)):
+        shp, shx, dbf = io.BytesIO(), io.BytesIO(), io.BytesIO()
+        writer = pyshp.Writer(shp=shp, shx=shx, dbf=dbf, shapeType=shape_type)
+        writer.field("NAME", "C", 40)
+        if shape_type == pyshp.POLYGON:
+            for name, polygon in [("field", map_.boundary),
+                                  *((o.id, o.polygon) for o in map_.obstacles)]:
+                writer.poly([lonlat(np.asarray(polygon.exterior.coords)[::-1])])  # clockwise
+                writer.record(name)
+        else:
+            for name, point in (("home", map_.start), ("goal", map_.goal)):
+                writer.point(*lonlat(np.array([point]))[0])
+                writer.record(name)
+        writer.close()
+        layers[layer] = {".shp": shp.getvalue(), ".shx": shx.getvalue(),
+                         ".dbf": dbf.getvalue(), ".prj": WGS84_PRJ.encode()}
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as archive:
+        for layer, files in layers.items():
+            for ext, data in files.items():
+                archive.writestr(f"{path.stem}/{layer}{ext}", data)
 
 
 def kml_readers(path: Path) -> str:
@@ -225,7 +272,13 @@ def measure(case: Case, folder: Path, with_exact: bool) -> None:
         assert map_.start is not None and map_.goal is not None
         ends = (map_.start, map_.goal)
         path = str(folder / f"{case.name}{FORMAT_EXTENSIONS[case.fmt]}")
-        save_map(dataclasses.replace(map_, origin=FORMAT_ORIGIN), path, format=case.fmt)
+        placed = dataclasses.replace(map_, origin=FORMAT_ORIGIN)
+        if case.fmt == "shapefile":  # read, not written, by rover-nfs
+            write_shapefile(placed, Path(path))
+            # Its own start and goal, in the frame the file gives (no origin in it).
+            map_, ends = load_map(path), None
+        else:
+            save_map(placed, path, format=case.fmt)
         floor_path = path  # the floor reads the same file (floor.py knows each format)
         if case.fmt == "kml":
             case.readers = kml_readers(Path(path))

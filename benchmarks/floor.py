@@ -9,10 +9,11 @@ and divides by its wall time.
 The file's extension says how its obstacles are read: ``.json`` a local JSON map's
 ``polygon`` lists (metres); ``.geojson`` the outer rings of its Polygon features, ``.plan``
 the polygons of its ``geoFence``, ``.kml`` the outer boundaries of its Polygons but the one
-named ``boundary`` (XML, read with lxml; degrees, put into metres around the first position,
-on the sphere: any reader must do at least that much with them).
+named ``boundary`` (XML, read with lxml), ``.zip`` a zipped shapefile's polygon records but
+the one named ``field`` (read with pyshp) — degrees, put into metres around the first
+position, on the sphere: any reader must do at least that much with them.
 
-    python benchmarks/floor.py MAP.json|MAP.geojson|MAP.plan|MAP.kml [CLEARANCE_M]
+    python benchmarks/floor.py MAP.json|MAP.geojson|MAP.plan|MAP.kml|MAP.zip [CLEARANCE_M]
 """
 
 import json
@@ -49,11 +50,38 @@ def kml_rings(path: str) -> list[list[list[float]]]:
     return rings
 
 
+def shapefile_rings(path: str) -> list[list[list[float]]]:
+    """The first part of every polygon record of a zipped shapefile's polygon layers but the
+    one named ``field``, ``[lon, lat]``."""
+    import io
+    import zipfile
+
+    import shapefile as pyshp
+
+    rings = []
+    with zipfile.ZipFile(path) as archive:
+        names = archive.namelist()
+        for shp in (n for n in names if n.lower().endswith(".shp")):
+            stem = shp[:-4]
+            reader = pyshp.Reader(shp=io.BytesIO(archive.read(shp)),
+                                  shx=io.BytesIO(archive.read(stem + ".shx")),
+                                  dbf=io.BytesIO(archive.read(stem + ".dbf")))
+            if reader.shapeType != pyshp.POLYGON:
+                continue
+            for record in reader.iterShapeRecords():
+                if record.record[0] != "field":
+                    points = record.shape.points
+                    rings.append([list(p) for p in points[:record.shape.parts[1]
+                                                          if len(record.shape.parts) > 1
+                                                          else len(points)]])
+    return rings
+
+
 def read_rings(path: str) -> tuple[np.ndarray, np.ndarray]:
     """Every obstacle's ring of the map file at ``path``: all points (n, 2) in metres, and
     the number of points of each ring."""
-    if path.endswith(".kml"):
-        rings = kml_rings(path)
+    if path.endswith((".kml", ".zip")):
+        rings = kml_rings(path) if path.endswith(".kml") else shapefile_rings(path)
         counts = np.fromiter(map(len, rings), dtype=np.int64, count=len(rings))
         return metres(np.array([p for ring in rings for p in ring], dtype=np.float64)), counts
     with open(path, encoding="utf-8") as file:

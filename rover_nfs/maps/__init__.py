@@ -1,9 +1,9 @@
 """Maps: the :class:`Map` model and its file formats.
 
 Formats are pure ``parse_*`` / ``dump_*`` functions on decoded JSON (on text for polyfence
-files, on the file's bytes for KML); fences of every source become maps by one rule
-(:func:`fence_to_map`); :func:`load_map` and :func:`save_map` are the thin file wrappers that
-pick a format from the content and extension.
+files, on the file's bytes for KML and shapefiles); fences of every source become maps by one
+rule (:func:`fence_to_map`); :func:`load_map` and :func:`save_map` are the thin file wrappers
+that pick a format from the content and extension.
 """
 
 from rover_nfs.maps.fence_map import fence_to_map
@@ -14,6 +14,7 @@ from rover_nfs.maps.local_json import dump_local_json, parse_local_json
 from rover_nfs.maps.model import Map, Obstacle, Point, make_polygon
 from rover_nfs.maps.polyfence import dump_polyfence, parse_polyfence
 from rover_nfs.maps.qgc_plan import dump_qgc_plan_geofence, parse_qgc_plan
+from rover_nfs.maps.shapefile import parse_shapefile
 
 __all__ = [
     "FORMATS",
@@ -35,5 +36,6 @@ __all__ = [
     "parse_local_json",
     "parse_polyfence",
     "parse_qgc_plan",
+    "parse_shapefile",
     "save_map",
 ]

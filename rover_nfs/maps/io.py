@@ -16,15 +16,19 @@ Formats (names for the ``format`` arguments):
     :mod:`rover_nfs.maps.kml`, extensions ``.kml`` and ``.kmz`` (read; written as ``.kml``)
 ``"polyfence"``
     :mod:`rover_nfs.maps.polyfence` (text, not JSON), extensions ``.waypoints`` and ``.txt``
+``"shapefile"``
+    :mod:`rover_nfs.maps.shapefile`, extensions ``.shp`` (its ``.shx``, ``.dbf``, ``.prj``
+    and ``.cpg`` beside it) and ``.zip``; read only
 
 When reading, the content decides first (:func:`detect_format`; a byte format such as KML by
-its first bytes), the extension second. A text file is a polyfence file when it is QGC WPL
+its first bytes), the extension second; a shapefile goes by the extension or ``format`` (a
+``.zip`` holding a ``.kml`` is a KMZ). A text file is a polyfence file when it is QGC WPL
 text or legacy ``lat lon`` lines (:func:`~rover_nfs.maps.polyfence.is_polyfence`): the
 extensions ``.waypoints`` and ``.txt`` are a mission's too, so a QGC WPL file of mission
 commands read as a map is refused with the line that shows it is a mission. Files are at most
 :data:`MAX_MAP_FILE_BYTES`; the JSON and polyfence formats are UTF-8 (a leading byte-order
 mark is allowed), the byte formats are handed their file's bytes (KML declares its own
-encoding; KMZ is a zip).
+encoding; KMZ and a zipped shapefile are zips).
 
 The mission file formats read and write through the same two functions,
 :func:`read_text_file` and :func:`write_text_file` (a missing file, a folder, a file that
@@ -51,6 +55,7 @@ from rover_nfs.maps.local_json import dump_local_json, parse_local_json
 from rover_nfs.maps.model import Map
 from rover_nfs.maps.polyfence import dump_polyfence, is_polyfence, parse_polyfence
 from rover_nfs.maps.qgc_plan import dump_qgc_plan_geofence, parse_qgc_plan
+from rover_nfs.maps.shapefile import SIDECAR_EXTENSIONS, parse_shapefile
 from rover_nfs.maps.wpl import is_wpl
 
 __all__ = ["FORMATS", "MAX_MAP_FILE_BYTES", "check_save_order", "detect_format", "format_of_file",
@@ -59,11 +64,12 @@ __all__ = ["FORMATS", "MAX_MAP_FILE_BYTES", "check_save_order", "detect_format",
 MAX_MAP_FILE_BYTES = 20 * 1024 * 1024
 """Largest map file read (bytes): far above any real field, small enough to parse quickly."""
 
-FORMATS = ("local-json", "geojson", "qgc-plan", "kml", "polyfence")
+FORMATS = ("local-json", "geojson", "qgc-plan", "kml", "polyfence", "shapefile")
 """The format names :func:`load_map` and :func:`save_map` accept."""
 
 _EXTENSIONS = {".json": "local-json", ".geojson": "geojson", ".plan": "qgc-plan",
-               ".kml": "kml", ".kmz": "kml", ".waypoints": "polyfence", ".txt": "polyfence"}
+               ".kml": "kml", ".kmz": "kml", ".waypoints": "polyfence", ".txt": "polyfence",
+               ".shp": "shapefile", ".zip": "shapefile"}
 #: The formats read from the file's bytes, not its text: each with its parser (bytes ->
 #: Map) and the test that tells it by its first bytes.
 _BYTE_FORMATS: dict[str, tuple[Callable[..., Map], Callable[[bytes], bool]]] = {
@@ -73,8 +79,16 @@ _BYTE_FORMATS: dict[str, tuple[Callable[..., Map], Callable[[bytes], bool]]] = {
 _TEXT_PARSERS: dict[str, Callable[..., Map]] = {"polyfence": parse_polyfence}
 #: The formats written as text by their own writer, not as JSON.
 _TEXT_DUMPERS: dict[str, Callable[[Map], str]] = {"kml": dump_kml, "polyfence": dump_polyfence}
+#: Formats read from the bytes of a set of files: each parser takes the name of the file and
+#: {name: bytes} of it and of its sidecars (:data:`_SIDECARS`).
+_FILE_SET_PARSERS: dict[str, Callable[..., Map]] = {"shapefile": parse_shapefile}
+#: The files beside a file of these extensions that are read with it: same stem, any case.
+_SIDECARS = {".shp": SIDECAR_EXTENSIONS}
+_SHAPEFILES_READ_ONLY = ("shapefiles are read, not written: save the map as .geojson (QGIS "
+                         "and farm software read it) or .plan")
 #: Extensions read but not written, and what to write instead.
-_READ_ONLY = {".kmz": "KMZ is read, not written: save the map as .kml (Google Earth opens it)"}
+_READ_ONLY = {".kmz": "KMZ is read, not written: save the map as .kml (Google Earth opens it)",
+              ".shp": _SHAPEFILES_READ_ONLY, ".zip": _SHAPEFILES_READ_ONLY}
 _PARSERS: dict[str, Callable[..., Map]] = {
     "local-json": parse_local_json,
     "geojson": parse_geojson,
@@ -190,6 +204,22 @@ def _decoded(raw: bytes, path: PathLike, *, what: str, error: ErrorType) -> str:
     if not text or text.isspace():  # as ``not text.strip()``, without copying the text
         raise error(f"{what} is empty", source=source)
     return text
+
+
+def _read_file_set(path: PathLike, raw: bytes) -> dict[str, bytes]:
+    """{name: bytes} of file ``path`` (holding ``raw``) and of its sidecars beside it
+    (:data:`_SIDECARS`: a ``.shp``'s ``.shx``, ``.dbf``, ...), each as
+    :func:`read_bytes_file` reads it."""
+    main = Path(path)
+    files = {main.name: raw}
+    wanted = _SIDECARS.get(main.suffix.lower(), ())
+    stem = main.stem.lower()
+    with contextlib.suppress(OSError):  # a folder that cannot be listed: no sidecars found
+        for sibling in main.parent.iterdir():
+            if (sibling.suffix.lower() in wanted and sibling.stem.lower() == stem
+                    and sibling.is_file()):
+                files[sibling.name] = read_bytes_file(sibling)
+    return files
 
 
 def write_text_file(path: PathLike, text: str, *, what: str = "map file",
@@ -310,6 +340,15 @@ def load_map(path: PathLike, *, format: str | None = None) -> Map:
                 return _BYTE_FORMATS[byte_format][0](raw, source=source)
             except MapError as err:
                 raise err.with_source(source) from None
+    if (format or _format_from_extension(path)) in _FILE_SET_PARSERS:
+        fmt = format or _format_from_extension(path)
+        assert fmt is not None
+        files = _read_file_set(path, raw)
+        with cyclic_gc_paused():
+            try:
+                return _FILE_SET_PARSERS[fmt](Path(path).name, files, source=source)
+            except MapError as err:
+                raise err.with_source(source) from None
     text = _decoded(raw, path, what="map file", error=MapError)
     text_format = _text_format(text, format)
     if text_format is not None:
@@ -340,6 +379,9 @@ def format_of_file(path: PathLike) -> str:
     byte_format = _byte_format(raw, path, None)
     if byte_format is not None:
         return byte_format
+    by_extension = _format_from_extension(path)
+    if by_extension in _FILE_SET_PARSERS:
+        return by_extension
     text = _decoded(raw, path, what="map file", error=MapError)
     return _text_format(text, None) or detect_format(_decode_json(text, source), path)
 
@@ -401,6 +443,8 @@ def save_map(map: Map, path: PathLike, *, format: str | None = None) -> None:
             raise MapError(f"cannot tell the map format from the extension ({_accepted()})",
                            source=source)
     _check_format(format, source)
+    if format in _READ_ONLY:
+        raise MapError(_READ_ONLY[format], source=source)
     try:
         if format in _TEXT_DUMPERS:
             text = _TEXT_DUMPERS[format](map)
