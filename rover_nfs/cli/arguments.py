@@ -13,6 +13,7 @@ import math
 import os
 from pathlib import Path
 
+from rover_nfs.errors import MapError
 from rover_nfs.maps.local_json import MAX_LOCAL_DISTANCE_M
 from rover_nfs.maps.model import Map
 from rover_nfs.mission.speed import MAX_SPEED_M_S, MIN_SPEED_M_S, speed_range_words
@@ -198,19 +199,27 @@ def picture_path(text: str) -> str:
 
 def load_map_argument(text: str) -> Map:
     """A map file, or a built-in example written ``example:NAME``, read as
-    ``rover_nfs.load_map`` reads it."""
+    ``rover_nfs.load_map`` reads it. ``vehicle:`` is for the commands that connect
+    (:mod:`rover_nfs.cli.map_source`); here it is an error that says so."""
     from rover_nfs.examples import load_map
+
+    if text.strip().lower() == "vehicle:":
+        raise MapError("the vehicle's fence as the map is read by plan, mission, run and "
+                       "upload --fence-map, with --connect URL; give a map file here",
+                       source=text)
 
     return load_map(text)
 
 
 def add_planning_arguments(parser: argparse.ArgumentParser, *, clearance_default_m: float,
-                           clearance_help: str) -> None:
+                           clearance_help: str,
+                           map_help: str = "map file, or example:paper / example:field"
+                           ) -> None:
     """``MAP``, ``--start``, ``--planner`` and ``--clearance``, as ``plan`` and ``mission``
     take them (the goals: :func:`rover_nfs.cli.goals.add_goal_arguments`)."""
     from rover_nfs.planning import Planner
 
-    parser.add_argument("map", metavar="MAP", help="map file, or example:paper / example:field")
+    parser.add_argument("map", metavar="MAP", help=map_help)
     parser.add_argument("--start", type=point_xy, metavar="X,Y",
                         help="start in metres (default: the map's start)")
     parser.add_argument("--planner", choices=[p.value for p in Planner], default="nfs",

@@ -12,13 +12,18 @@ from typing import Any
 from rover_nfs.cli.arguments import (
     DEFAULT_CLEARANCE_M,
     add_planning_arguments,
-    load_map_argument,
     output_file,
     sd_fence_kb,
     speed_m_s,
 )
 from rover_nfs.cli.exit_codes import ExitCode
 from rover_nfs.cli.goals import add_tour_arguments
+from rover_nfs.cli.map_source import (
+    MAP_HELP,
+    add_vehicle_map_arguments,
+    check_map_link,
+    load_map_or_vehicle,
+)
 from rover_nfs.cli.plan_cmd import (
     UsageError,
     add_latlon_arguments,
@@ -48,7 +53,8 @@ DESCRIPTION = """\
 Plan a route from START to GOAL around the obstacles of MAP, as `rover-nfs plan` does, and write
 it as an ArduPilot mission: home at seq 0 (the route's start), a DO_CHANGE_SPEED if --speed is
 given, then one NAV_WAYPOINT per corner and the goal. MAP needs a geographic origin, which ties
-its local metres to latitude and longitude.
+its local metres to latitude and longitude; MAP vehicle: with --connect URL is the fence the
+vehicle holds, with its home as the origin (see `rover-nfs plan`).
 
 Through several goals (--goal and --goal-latlon repeated, --visit FILE; see `rover-nfs plan`),
 the mission is one route through them all: each goal is a NAV_WAYPOINT, held --hold S seconds,
@@ -77,6 +83,8 @@ examples:
   rover-nfs mission field.json --clearance 2 --speed 1.5 --fence -o field.plan -o field.geojson
   rover-nfs mission example:field --goal 40,20 --goal 100,45 --hold 10 --return -o stops.plan
   rover-nfs mission field.json --visit stops.csv --skip-unreachable -o stops.waypoints
+  rover-nfs mission vehicle: --connect udp:0.0.0.0:14550 --goal-latlon -35.3625,149.1658 \
+      -o onboard-fence.waypoints
 """
 
 _with_suffix = file_with_suffix(*WRITE_SUFFIXES)
@@ -109,7 +117,7 @@ def register(subparsers: Any) -> None:
         parser, clearance_default_m=DEFAULT_CLEARANCE_M,
         clearance_help="metres every leg keeps from obstacles and the boundary, and the "
                        "fence adds around each obstacle (default: "
-                       f"{short_number(DEFAULT_CLEARANCE_M)})")
+                       f"{short_number(DEFAULT_CLEARANCE_M)})", map_help=MAP_HELP)
     add_latlon_arguments(parser)
     add_tour_arguments(parser)
     parser.add_argument("-o", "--output", action="append", required=True, metavar="FILE",
@@ -133,6 +141,7 @@ def register(subparsers: Any) -> None:
                              "map's obstacles instead of planning from START to GOAL: every "
                              "item is kept, and waypoints are inserted where a leg comes "
                              "closer than --clearance to an obstacle")
+    add_vehicle_map_arguments(parser, "mission")
     parser.set_defaults(handler=functools.partial(run, parser=parser))
 
 
@@ -143,11 +152,14 @@ def run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
             f"argument --fence: a {' or '.join(sorted(set(suffixes)))} file holds no fence: add "
             f"an output that carries one ({' or '.join(FENCE_SUFFIXES)}, with -o FILE), or "
             "leave out --fence"))
+    problem = check_map_link(args)
+    if problem is not None:
+        return usage_error(parser, UsageError(problem))
     if args.through is not None:
         from rover_nfs.cli.through_cmd import run_through  # the whole of mission --through
 
         return run_through(args, parser=parser)
-    map_ = load_map_argument(args.map)
+    map_ = load_map_or_vehicle(args)
     frame = map_frame(map_, args.map)
     try:
         map_, request = map_and_tour(args, map_)

@@ -22,7 +22,6 @@ from rover_nfs.cli.arguments import (
     DEFAULT_CLEARANCE_M,
     add_planning_arguments,
     latlon,
-    load_map_argument,
     picture_path,
 )
 from rover_nfs.cli.exit_codes import ExitCode
@@ -34,6 +33,12 @@ from rover_nfs.cli.goals import (
     add_tour_arguments,
     place_point,
     tour_request,
+)
+from rover_nfs.cli.map_source import (
+    MAP_HELP,
+    add_vehicle_map_arguments,
+    check_map_link,
+    load_map_or_vehicle,
 )
 from rover_nfs.errors import InputError, NoRouteError
 from rover_nfs.geodesy import LocalFrame
@@ -75,7 +80,9 @@ DESCRIPTION = """\
 Plan a route from START to GOAL around the obstacles of MAP.
 
 MAP is a map file (local JSON, GeoJSON or a QGroundControl .plan; the format is recognised
-from the content) or a built-in example: example:paper, example:field.
+from the content), a built-in example (example:paper, example:field), or vehicle: with
+--connect URL, the fence the vehicle holds (downloaded, with its home as the origin and the
+start; its zones read as drawn).
 Coordinates are local metres, x east and y north of the map's origin; --start-latlon and
 --goal-latlon take degrees instead, on a map with a geographic origin. The output says where
 the origin, start and goal came from.
@@ -104,6 +111,7 @@ examples:
   rover-nfs plan field.geojson --goal-latlon -35.3625,149.1658
   rover-nfs plan example:field --goal 40,20 --goal 100,45 --goal 20,100 --return
   rover-nfs plan field.plan --visit field.plan --skip-unreachable --json
+  rover-nfs plan vehicle: --connect udp:0.0.0.0:14550 --goal-latlon -35.3625,149.1658
 """
 
 #: Decimals of degrees printed: 1e-7°, about 1 cm, as MAVLink's integer positions.
@@ -400,7 +408,7 @@ def register(subparsers: Any) -> None:
         parser, clearance_default_m=DEFAULT_CLEARANCE_M,
         clearance_help="metres every leg keeps from obstacles and the boundary: half the "
                        f"rover's width plus a margin (default: "
-                       f"{short_number(DEFAULT_CLEARANCE_M)})")
+                       f"{short_number(DEFAULT_CLEARANCE_M)})", map_help=MAP_HELP)
     add_latlon_arguments(parser)
     add_tour_arguments(parser)
     parser.add_argument("--json", action="store_true",
@@ -411,6 +419,7 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--plot", metavar="FILE", type=picture_path,
                         help="draw map and route into FILE (.png, .svg or .pdf; its folder "
                              "must exist)")
+    add_vehicle_map_arguments(parser, "plan")
     parser.set_defaults(handler=functools.partial(run, parser=parser))
 
 
@@ -422,7 +431,10 @@ def run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
 
 
 def _run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
-    map_ = load_map_argument(args.map)
+    problem = check_map_link(args)
+    if problem is not None:
+        return usage_error(parser, UsageError(problem))
+    map_ = load_map_or_vehicle(args, stdout_is_data=args.json)
     try:
         map_, request = map_and_tour(args, map_)
     except UsageError as error:

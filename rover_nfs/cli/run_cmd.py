@@ -28,6 +28,7 @@ from rover_nfs.cli.goals import (
     add_tour_arguments,
     tour_request,
 )
+from rover_nfs.cli.map_source import MAP_HELP, VEHICLE_MAP, download_map, is_vehicle_map
 from rover_nfs.cli.output import say
 from rover_nfs.cli.plan_cmd import UsageError, usage_error
 from rover_nfs.cli.through_cmd import (
@@ -230,7 +231,7 @@ def register(subparsers: Any) -> None:
         description=DESCRIPTION, epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("map", metavar="MAP", help="map file, or example:paper / example:field")
+    parser.add_argument("map", metavar="MAP", help=MAP_HELP)
     add_goal_arguments(parser)
     add_tour_arguments(parser)
     parser.add_argument("--through", metavar="MISSION",
@@ -607,12 +608,23 @@ def _finish_record(run: FieldRun, record: RunRecord, *, result: RunResult | None
         say(f"warning: run record: {problem}")
 
 
-def open_record(args: argparse.Namespace, map_: Map) -> RunRecord:
+def open_record(args: argparse.Namespace, map_: Map | None) -> RunRecord:
     """The run's record, opened before the vehicle is contacted: ``--record DIR`` (refused if
-    it exists and holds anything), or a new ``runs/<date-time>`` folder."""
+    it exists and holds anything), or a new ``runs/<date-time>`` folder. The map is saved in
+    it now (``None``: MAP ``vehicle:``, saved once read from the vehicle)."""
     record = RunRecord.create(args.record) if args.record else RunRecord.create_new("runs")
-    record.save_map(map_, args.map)
+    if map_ is not None:
+        record.save_map(map_, args.map)
     return record
+
+
+def _file_map(args: argparse.Namespace) -> Map:
+    """MAP read from its file (or example), with the origin a run needs."""
+    map_ = load_map_argument(args.map)
+    if map_.origin is None:
+        raise MapError("the map has no geographic origin, so it cannot be driven: add "
+                       "\"origin\" (lat_deg, lon_deg, alt_m)", source=args.map, field="origin")
+    return map_
 
 
 def run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
@@ -622,28 +634,45 @@ def run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
             check_through_options(args, RUN_EXCLUDED)
         except UsageError as error:
             return usage_error(parser, error)
-    map_ = load_map_argument(args.map)
-    if map_.origin is None:
-        raise MapError("the map has no geographic origin, so it cannot be driven: add "
-                       "\"origin\" (lat_deg, lon_deg, alt_m)", source=args.map, field="origin")
+    onboard = is_vehicle_map(args.map)
+    if onboard and args.resume:
+        raise InputError(f"--resume checks that MAP is the one the recorded run drove, by its "
+                         f"file: save the vehicle's fence first (rover-nfs download --fence -o "
+                         f"fence.plan) and run that file (MAP {VEHICLE_MAP} is read anew on "
+                         "each run)", field="--resume", value=args.resume)
+    map_ = None if onboard else _file_map(args)
     if args.through is not None:
         through = read_through(args.through)
     if args.resume:
         _check_resume_alone(args)
     remaining = read_remaining(args.resume) if args.resume else None
     tour = (None if through is not None else _resumed_tour(args, remaining)
-            if remaining is not None else _tour(args, map_))
+            if remaining is not None else None if map_ is None else _tour(args, map_))
     record = open_record(args, map_)
     try:
-        if remaining is not None:
+        if remaining is not None and map_ is not None:
             _check_same_map(record, remaining, args.map)
         link = open_link(args)
     except BaseException:
         record.abandon()  # nothing happened on any vehicle: no record of it
         raise
+    vehicle_fence = None
+    if map_ is None:
+        try:
+            # The vehicle's fence is the map: read on the run's own link, and kept as it is.
+            held = download_map(link, args)
+            map_, vehicle_fence = held.map, held.fence
+            print(f"map: {held.map.name} ({VEHICLE_MAP}), its home the origin")
+            if through is None:
+                tour = _tour(args, map_)
+        except BaseException:
+            link.close()
+            record.abandon()  # only read from the vehicle: nothing to keep a record of
+            raise
+        record.save_map(map_, None)
     extra: dict[str, Any] = {} if remaining is None else {"resumes": str(remaining.record)}
     with FieldRun(link, map_, clearance_m=args.clearance, planner=args.planner,
-                  speed_m_s=args.speed, fence=args.fence,
+                  speed_m_s=args.speed, fence=args.fence, vehicle_fence=vehicle_fence,
                   run_config=run_config(args), transfer=args.transfer) as field_run:
         record.attach(field_run)
         if remaining is not None:

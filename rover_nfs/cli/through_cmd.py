@@ -11,8 +11,8 @@ import sys
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
-from rover_nfs.cli.arguments import load_map_argument
 from rover_nfs.cli.exit_codes import ExitCode
+from rover_nfs.cli.map_source import load_map_or_vehicle
 from rover_nfs.cli.plan_cmd import UsageError, usage_error
 from rover_nfs.cli.transfer_common import map_fence, map_frame
 from rover_nfs.mission import (
@@ -91,7 +91,7 @@ def run_through(args: argparse.Namespace, *, parser: argparse.ArgumentParser) ->
         check_through_options(args)
     except UsageError as error:
         return usage_error(parser, error)
-    map_ = load_map_argument(args.map)
+    map_ = load_map_or_vehicle(args)
     frame = map_frame(map_, args.map)
     source = read_through(args.through)
     prepared = prepare(map_, args.clearance)

@@ -97,15 +97,18 @@ def _signing_key(text: str) -> SigningKey:
         raise argparse.ArgumentTypeError(str(error)) from None
 
 
-def add_link_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--connect``, ``--target-system``, ``--timeout``, ``--retries``, ``--signing-key``,
+def add_link_arguments(parser: argparse.ArgumentParser, *, required: bool = True,
+                       connect_help: str = "") -> None:
+    """``--connect`` (``required`` or not; ``connect_help`` said after its usual help),
+    ``--target-system``, ``--timeout``, ``--retries``, ``--signing-key``,
     ``--source-system``, ``--source-component``, ``--quiet``."""
     group = parser.add_argument_group("link")
-    group.add_argument("--connect", required=True, metavar="URL",
+    group.add_argument("--connect", required=required, metavar="URL",
                        help="the vehicle's link: tcp:HOST:PORT, udp:HOST:PORT (listen), "
                             "udpout:HOST:PORT (send to), a serial device such as "
                             "/dev/ttyUSB0,57600 (a telemetry radio; 'rover-nfs ports' lists "
-                            "them), or auto[,BAUD]: the serial port a vehicle answers on")
+                            "them), or auto[,BAUD]: the serial port a vehicle answers on"
+                            + connect_help)
     group.add_argument("--target-system", type=_system_id, metavar="N",
                        help="the vehicle's MAVLink system id (default: the first vehicle heard)")
     group.add_argument("--timeout", type=positive_number, default=DEFAULT_TIMEOUT_S,
@@ -154,14 +157,16 @@ def add_transfer_argument(parser: argparse.ArgumentParser) -> None:
              "when MAVFTP fails before the vehicle's copy could change (default: auto)")
 
 
-def open_link(args: argparse.Namespace) -> VehicleLink:
-    """Connect as the link options say, and say which vehicle answered."""
+def open_link(args: argparse.Namespace, *,
+              announce: Callable[[str], None] = print) -> VehicleLink:
+    """Connect as the link options say, and say which vehicle answered (``announce``: on
+    stdout, or where a command whose stdout is JSON says it)."""
     link = connect(args.connect, target_system=args.target_system, timeout_s=args.timeout,
                    config=link_config(retries=args.retries),
                    signing_key=getattr(args, "signing_key", None), notice=print_note,
                    source_system=args.source_system, source_component=args.source_component,
                    forward=getattr(args, "forward", None) or (), forward_notice=print_said)
-    print(f"vehicle: {link.vehicle.describe()} on {link.url}")
+    announce(f"vehicle: {link.vehicle.describe()} on {link.url}")
     warning = link.signing_warning()
     if warning is not None:
         print(f"warning: {warning}", file=sys.stderr)

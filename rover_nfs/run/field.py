@@ -132,6 +132,7 @@ class FieldRun:
         speed_m_s: float | None = None,
         alt_m: float = 0.0,
         fence: bool = False,
+        vehicle_fence: Fence | None = None,
         run_config: RunConfig | None = None,
         transfer: TransferMethod | str = TransferMethod.AUTO,
         force: bool = False,
@@ -151,6 +152,10 @@ class FieldRun:
         self.speed_m_s = speed_m_s
         self.alt_m = alt_m
         self.fence = fence
+        #: The fence the map was read from, as the vehicle holds it (MAP ``vehicle:``,
+        #: :mod:`rover_nfs.run.vehicle_map`): it stays on the vehicle as it is. ``fence`` then
+        #: enables it rather than uploading another, and planning checks it is still the same.
+        self.vehicle_fence = vehicle_fence
         #: How the mission (and fence) travel: MAVFTP or the mission protocol (``auto``).
         self.transfer = TransferMethod.parse(transfer)
         self.run_config = run_config or RunConfig()
@@ -390,6 +395,7 @@ class FieldRun:
             goal_count=len(tour.order))
         # Read afresh for every plan: home follows a disarmed rover, and settings change.
         self.read_safety()
+        self._check_vehicle_fence()
         self._safety_checked = False
         return self.route
 
@@ -409,6 +415,7 @@ class FieldRun:
         begin, prepared = self._planning_start(start)
         # Read first: an RTL item drives to the vehicle's home, not to the file's seq 0.
         self.read_safety()
+        self._check_vehicle_fence()
         routed = self._with_vehicle_home(mission)
         result = route_mission_through(routed, prepared, self.frame,
                                        planner=self.planner, start_xy=begin)
@@ -492,7 +499,10 @@ class FieldRun:
     def map_fence(self) -> Fence:
         """The map as a geofence (boundary and obstacles grown by ``clearance_m``), fitted to
         the vehicle's fence storage (its ``BRD_SD_FENCE``, read with its safety state; else
-        ArduPilot's 672 bytes): what was simplified is in :attr:`fence_notes`."""
+        ArduPilot's 672 bytes): what was simplified is in :attr:`fence_notes`. For a map read
+        from the vehicle's fence, that fence as it is."""
+        if self.vehicle_fence is not None:
+            return self.vehicle_fence
         if self._map_fence is None:
             params = self.safety.params if self.safety is not None else {}
             fitted = fit_map_fence(self.map, clearance_m=self.clearance_m, frame=self.frame,
@@ -502,6 +512,18 @@ class FieldRun:
             self.fence_notes = fitted.notes
         return self._map_fence
 
+    def _check_vehicle_fence(self) -> None:
+        """A map read from the vehicle's fence stands only while the vehicle holds that fence:
+        one changed since (another ground station wrote its own) is refused."""
+        assert self.safety is not None
+        if self.vehicle_fence is None or self.safety.fence == self.vehicle_fence:
+            return
+        raise MapError("the vehicle's fence changed after it was read as the map (another "
+                       f"ground station wrote one?): it now holds {self.safety.zone_count} "
+                       f"zones, the map was read from {_zone_words(self.vehicle_fence)}; run "
+                       "again to plan on the fence it holds now", source=self.map.name,
+                       field="fence")
+
     @property
     def run_safety(self) -> VehicleSafety:
         """The vehicle's safety state as this run leaves it (the map's fence with ``fence``,
@@ -510,6 +532,7 @@ class FieldRun:
             raise RuntimeError("plan() first: the vehicle's safety state is read when planning")
         return self.safety.for_run(
             fence=self.map_fence if self.fence else None,
+            fence_kept=self.vehicle_fence is not None,
             fence_action=HOLD_ACTION if self.fence_action == "hold" else None,
             failsafe_action=HOLD_ACTION if self.failsafe_action == "hold" else None)
 
@@ -594,8 +617,10 @@ class FieldRun:
             if choice == "hold":
                 self.param_changes.set(name, HOLD_ACTION, before=self.safety.value(name))
         if self.fence:
-            self.uploads.append(self.link.upload(self.map_fence.to_mission(), verify=verify,
-                                                 progress=progress, transfer=self.transfer))
+            if self.vehicle_fence is None:  # the vehicle's own fence is the map: it stays
+                self.uploads.append(self.link.upload(
+                    self.map_fence.to_mission(), verify=verify, progress=progress,
+                    transfer=self.transfer))
             self.param_changes.set("FENCE_ENABLE", 1.0,
                                    before=self.safety.value("FENCE_ENABLE"))
         return self.uploads
@@ -675,6 +700,11 @@ class FieldRun:
             record = RunRecord.create(directory, overwrite=overwrite)
             record.save_map(self.map, None)
         return record.finish(self, result=result, extra=summary)
+
+
+def _zone_words(fence: Fence) -> str:
+    count = len(fence.polygons) + len(fence.circles)
+    return f"{count} zone{'s' if count != 1 else ''}"
 
 
 def _action_choice(value: str, name: str) -> str:

@@ -182,15 +182,18 @@ class VehicleSafety:
     # -- the run's changes ---------------------------------------------------------------------
 
     def for_run(self, *, fence: Fence | None = None, fence_action: float | None = None,
-                failsafe_action: float | None = None) -> VehicleSafety:
+                failsafe_action: float | None = None, fence_kept: bool = False
+                ) -> VehicleSafety:
         """This state as the run leaves it: ``fence`` replacing the vehicle's and enabled
-        (``--fence``), ``FENCE_ACTION``/``FS_ACTION`` set (``--fence-action``,
-        ``--failsafe-action``)."""
+        (``--fence``; ``fence_kept``: it is the vehicle's own, the map was read from it),
+        ``FENCE_ACTION``/``FS_ACTION`` set (``--fence-action``, ``--failsafe-action``)."""
         params = dict(self.params)
         changes = list(self.changes)
         if fence is not None:
             params["FENCE_ENABLE"] = 1.0
-            changes.append("the map's fence replaces the vehicle's and is enabled (--fence)")
+            changes.append("the vehicle's fence, which is the map, stays and is enabled "
+                           "(--fence)" if fence_kept else
+                           "the map's fence replaces the vehicle's and is enabled (--fence)")
         for name, value, option, words in (
                 ("FENCE_ACTION", fence_action, "--fence-action", FENCE_ACTIONS),
                 ("FS_ACTION", failsafe_action, "--failsafe-action", FS_ACTIONS)):

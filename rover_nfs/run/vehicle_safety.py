@@ -42,6 +42,8 @@ class HomeWait:
         self.retry_interval_s = retry_interval_s
         self.deadline_s = now_s + timeout_s
         self.result: tuple[float, float] | None = None
+        #: Home's altitude above mean sea level, with ``result``.
+        self.alt_m: float | None = None
         self._timed_out = False
         self._next_send_s = now_s
         self._out: list[Message] = []
@@ -59,6 +61,7 @@ class HomeWait:
         if (not self.finished and message.get_type() == "HOME_POSITION"
                 and message.get_srcSystem() == self.target[0]):
             self.result = (message.latitude / 1e7, message.longitude / 1e7)
+            self.alt_m = message.altitude / 1e3  # millimetres
 
     def handle_timer(self, now_s: float) -> None:
         if self.finished:
