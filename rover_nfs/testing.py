@@ -95,7 +95,7 @@ def random_endpoints(
     inner = (xmin + clearance_m + 1, ymin + clearance_m + 1, xmax - clearance_m - 1,
              ymax - clearance_m - 1)
     # The planner inflates with mitred corners, which reach further than a round buffer.
-    grown = [inflate(o.polygon, clearance_m + 0.01) for o in map_.obstacles]
+    grown = [inflate(o.polygon, o.margin_m(clearance_m) + 0.01) for o in map_.obstacles]
     tree = STRtree(grown) if grown else None
     span = math.hypot(xmax - xmin, ymax - ymin)
 

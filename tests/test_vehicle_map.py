@@ -20,7 +20,7 @@ from memory_vehicle import memory_vehicle as make_vehicle
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from shapely.geometry import LineString, Point
 
-from rover_nfs.cli import download_cmd, run_cmd, transfer_common
+from rover_nfs.cli import download_cmd, run_cmd, transfer_common, upload_cmd
 from rover_nfs.cli.exit_codes import ExitCode
 from rover_nfs.cli.main import main
 from rover_nfs.geodesy import GeoOrigin, LocalFrame
@@ -94,11 +94,16 @@ def rover(monkeypatch: pytest.MonkeyPatch) -> DroppingMemoryConnection:
     connection = DroppingMemoryConnection(vehicle, TestClock())
     ground_link(connection)  # booted: its heartbeat heard
     assert gcs_upload(connection, fence_items(), 1) == mavlink2.MAV_MISSION_ACCEPTED
+    # And a mission, as a ground station leaves one: seq 0 home, then a waypoint.
+    waypoints = [mavlink2.MAVLink_mission_item_int_message(
+        1, 1, seq, 0, 16, 0, 1, 0, 0, 0, 0, round(lat * 1e7), round(lon * 1e7), 0.0, 0)
+        for seq, (lat, lon) in enumerate([HOME[:2], latlon(-5.0, 20.0)])]
+    assert gcs_upload(connection, waypoints, 0) == mavlink2.MAV_MISSION_ACCEPTED
 
     def link(args: Any, **_: Any) -> Any:
         return ground_link(connection, timeout_s=20.0)
 
-    for module in (transfer_common, run_cmd, download_cmd):
+    for module in (transfer_common, run_cmd, download_cmd, upload_cmd):
         monkeypatch.setattr(module, "open_link", link)
     return connection
 
@@ -188,6 +193,25 @@ def test_download_fence_geojson_then_plan_gives_the_vehicle_s_route(
         assert len(from_file["points_latlon"]) == len(onboard["points_latlon"]), name
         for got, want in zip(from_file["points_latlon"], onboard["points_latlon"], strict=True):
             assert got == pytest.approx(want, abs=1e-7), name  # about a centimetre
+
+
+def test_mission_vehicle_then_upload_keeping_the_vehicle_s_fence(
+        rover: MemoryConnection, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    before = on_vehicle(rover)
+    path = tmp_path / "m.plan"
+    assert main(["mission", VEHICLE_MAP, "--connect", "memory:vehicle", "--goal-latlon",
+                 GOAL_ARG, "--fence", "-o", str(path)]) == ExitCode.OK
+    assert "note: the map is the fence on memory:vehicle, 3 zones" in capsys.readouterr().out
+    written = json.loads(path.read_text(encoding="utf-8"))["geoFence"]
+    assert written["roverNfsClearance_m"] == 1.0  # its zones grown by the clearance: marked
+    code = main(["upload", str(path), "--connect", "memory:vehicle", "--fence-map",
+                 VEHICLE_MAP, "-q"])
+    out = capsys.readouterr().out
+    assert code == ExitCode.OK, out
+    assert "fence: the vehicle's own (vehicle:), kept as it is" in out
+    assert [line.split(":")[0] for line in out.splitlines() if "uploaded" in line] == [
+        "mission"]
+    assert on_vehicle(rover) == before
 
 
 def test_a_vehicle_without_a_fence_is_a_clear_error(

@@ -8,6 +8,7 @@ from typing import Any
 
 from rover_nfs.cli.arguments import DEFAULT_CLEARANCE_M, load_map_argument, metres
 from rover_nfs.cli.exit_codes import ExitCode
+from rover_nfs.cli.map_source import VEHICLE_MAP, download_map, is_vehicle_map
 from rover_nfs.cli.transfer_common import (
     TRANSFER_EXIT_CODES,
     ProgressBars,
@@ -79,6 +80,7 @@ examples:
   rover-nfs upload saved-by-mavproxy.txt --connect udp:0.0.0.0:14550
   rover-nfs upload mission.plan --connect udp:0.0.0.0:14550 --fence-map field.json --clearance 2
   rover-nfs upload mission.waypoints --connect /dev/ttyUSB0,57600 --retries 15
+  rover-nfs upload mission.plan --connect udp:0.0.0.0:14550 --fence-map vehicle:
 """
 
 
@@ -103,7 +105,9 @@ def register(subparsers: Any) -> None:
     parser.add_argument("file", metavar="FILE", type=file_with_suffix(*READ_SUFFIXES),
                         help="the mission: .waypoints or .txt (QGC WPL 110), or .plan")
     parser.add_argument("--fence-map", metavar="MAP",
-                        help="upload a geofence built from MAP (a map file or example:NAME)")
+                        help="upload a geofence built from MAP (a map file or example:NAME); "
+                             "vehicle: keeps the vehicle's own fence (and uploads no other, "
+                             "not even the .plan's)")
     parser.add_argument("--fence", nargs="?", action=_FenceNeedsAMap, help=argparse.SUPPRESS)
     parser.add_argument("--clearance", type=metres, default=DEFAULT_CLEARANCE_M, metavar="M",
                         help="metres the fence's exclusion polygons add around each obstacle "
@@ -139,7 +143,7 @@ def _load(args: argparse.Namespace) -> tuple[list[tuple[str, Mission]], Fence | 
     if plan.rally is not None and plan.rally.points:
         uploads.append(("rally", plan.rally.to_mission()))
     fence_map: tuple[Map, LocalFrame] | None = None
-    if args.fence_map:
+    if args.fence_map and not is_vehicle_map(args.fence_map):
         map_ = load_map_argument(args.fence_map)
         fence_map = (map_, map_frame(map_, args.fence_map))
     uploads.append(("mission", mission))
@@ -230,7 +234,12 @@ def check_inside_fence(fix: VehicleFix, fence: Fence, *, force: bool) -> None:
 def run(args: argparse.Namespace) -> int:
     uploads, fence, fence_map = _load(args)
     with open_link(args) as link, ProgressBars(enabled=not args.quiet) as bars:
-        fence = fit_fence(link, uploads, fence, fence_map, clearance_m=args.clearance)
+        if args.fence_map and is_vehicle_map(args.fence_map):
+            # The vehicle's own fence: kept as it is (nothing to upload), and checked below.
+            fence = download_map(link, args).fence
+            print(f"fence: the vehicle's own ({VEHICLE_MAP}), kept as it is")
+        else:
+            fence = fit_fence(link, uploads, fence, fence_map, clearance_m=args.clearance)
         fix = vehicle_fix_or_warn(link)
         if fix is not None:
             check_distance(fix, uploads[-1][1], max_distance_m=args.max_distance,

@@ -59,14 +59,24 @@ def inflate(polygon: Polygon, distance_m: float) -> Polygon:
     return inflate_all([polygon], distance_m)[0]
 
 
-def inflate_all(polygons: Sequence[Polygon], distance_m: float) -> list[Polygon]:
-    """:func:`inflate` for each of ``polygons``, in one call to GEOS for them all."""
+def inflate_all(polygons: Sequence[Polygon],
+                distance_m: float | Sequence[float] | FloatArray) -> list[Polygon]:
+    """:func:`inflate` for each of ``polygons``, in one call to GEOS for them all;
+    ``distance_m`` one distance for all, or one per polygon."""
     # GEOS returns an empty polygon for subnormal distances; nothing below a picometre is real.
     # Oriented either way, so that the result always runs counter-clockwise.
-    if distance_m <= 1e-12:
-        return list(shapely.orient_polygons(np.asarray(polygons, dtype=object)))
-    grown = shapely.buffer(np.asarray(polygons, dtype=object), distance_m, join_style="mitre",
-                           mitre_limit=MITRE_LIMIT)
+    array = np.asarray(polygons, dtype=object)
+    if np.ndim(distance_m) == 0:
+        if float(distance_m) <= 1e-12:  # type: ignore[arg-type]
+            return list(shapely.orient_polygons(array))
+        grown = shapely.buffer(array, distance_m, join_style="mitre", mitre_limit=MITRE_LIMIT)
+        return list(shapely.orient_polygons(grown))
+    distances = np.asarray(distance_m, dtype=np.float64)
+    grown = array.copy()
+    some = distances > 1e-12
+    if some.any():
+        grown[some] = shapely.buffer(array[some], distances[some], join_style="mitre",
+                                     mitre_limit=MITRE_LIMIT)
     return list(shapely.orient_polygons(grown))
 
 

@@ -31,7 +31,11 @@ to every feature without a ``role`` (an explicit ``role`` always wins, so a file
 * every other polygon is an obstacle; when no polygon contains all the others, all are
   obstacles and the map has no boundary;
 * a Point named ``start`` or ``home`` is the start, one named ``goal`` the goal (any case);
-  other points are not read.
+  other points are not read, nor are lines (a LineString such as a route drawn on the map).
+
+An obstacle feature with a ``clearance_m`` property already holds that much clearance around
+the real obstacle (rover-nfs writes one so: :mod:`rover_nfs.maps.inflated`); it is read with
+that :attr:`~rover_nfs.maps.model.Obstacle.inflated_m`, so as not to be grown twice.
 
 What the rule decided is in the map's ``notes`` (``rover-nfs plan`` prints them), and so are
 obstacle names that more than one obstacle had: the second ``Tree`` is ``Tree (2)``, the
@@ -79,6 +83,7 @@ from shapely.geometry import MultiPoint, Polygon
 
 from rover_nfs.errors import MapError
 from rover_nfs.geodesy import GeoOrigin, LocalFrame
+from rover_nfs.maps.inflated import GEOJSON_PROPERTY, held_note, read_mark
 from rover_nfs.maps.local_json import (
     MAX_LOCAL_DISTANCE_M,
     check_list,
@@ -115,6 +120,8 @@ _EARTH_RADIUS_M = 6_371_008.8  # mean radius: the sphere is within 0.5 % of WGS8
 _SPHERE_SLACK = 1.01
 
 _POLYGON_ROLES = ("obstacle", "boundary")
+#: Geometry types that are lines: no area, so no role of a map (one without a role is not read).
+_LINE_TYPES = ("LineString", "MultiLineString")
 _POINT_ROLES = ("start", "goal", "origin")
 #: The properties a feature's name is taken from, in order (see the module docstring).
 _NAME_KEYS = ("name", "Name", "NAME", "title")
@@ -641,6 +648,8 @@ class _Collected:
         self.notes: list[str] = []
         # feature path -> (lat_deg, lon_deg, radius_m): a Polygon that stands for a circle
         self.circles: dict[str, tuple[float, float, float]] = {}
+        # feature path -> the clearance its obstacles already hold (``clearance_m``)
+        self.held: dict[str, float] = {}
 
     def place(self, first: _Placed | None) -> None:
         self.placed.extend([first] if first else [])
@@ -831,6 +840,9 @@ def _read_feature(collected: _Collected, feature: _Feature) -> None:
             _read_obstacle(collected, feature)
     elif feature.geometry_type == "Point":
         _read_point(collected, feature)
+    elif feature.role is None and feature.geometry_type in _LINE_TYPES:
+        collected.notes.append(f"{feature.title()} (a {feature.geometry_type}) not read: a "
+                               "line is neither an obstacle nor the boundary")
     else:
         raise MapError(
             "unsupported geometry type; use Polygon or MultiPolygon for obstacles and the "
@@ -884,6 +896,7 @@ def _obstacle_id(collected: _Collected, feature: _Feature) -> tuple[str, bool]:
 def _read_obstacle(collected: _Collected, feature: _Feature) -> None:
     """An obstacle: a Polygon, or a MultiPolygon giving one obstacle per part."""
     collected.obstacle_features += 1
+    _read_held(collected, feature)
     base_id, is_name = _obstacle_id(collected, feature)
     label = f"the obstacle {base_id!r}"
     coordinates, coordinates_path = feature.coordinates, feature.coordinates_path
@@ -911,6 +924,14 @@ def _read_obstacle(collected: _Collected, feature: _Feature) -> None:
         collected.read_rings.append(ring)
         first = first or _placed(label, ring, part_coordinates)
     collected.place(first)
+
+
+def _read_held(collected: _Collected, feature: _Feature) -> None:
+    """An obstacle feature's ``clearance_m``: what it already holds (see
+    :mod:`rover_nfs.maps.inflated`)."""
+    held_m = read_mark(feature.properties, GEOJSON_PROPERTY, feature.properties_path)
+    if held_m:
+        collected.held[feature.path] = held_m
 
 
 def _read_circle(collected: _Collected, feature: _Feature) -> None:
@@ -1018,8 +1039,9 @@ def _build_map(top: dict[str, Any], collected: _Collected, origin: GeoOrigin | N
 
     def obstacle(obstacle_id: str, feature_path: str, polygon: Polygon) -> Obstacle:
         circle = local_circle(feature_path, polygon)
-        return Obstacle(obstacle_id, polygon) if circle is None else Obstacle.of_circle(
-            obstacle_id, circle)
+        held_m = collected.held.get(feature_path, 0.0)
+        return Obstacle(obstacle_id, polygon, inflated_m=held_m) if circle is None else (
+            Obstacle.of_circle(obstacle_id, circle, inflated_m=held_m))
 
     ids, notes = _unique_ids(collected.obstacles)
     rings = [ring for _, _, ring, _ in collected.obstacles]
@@ -1028,6 +1050,9 @@ def _build_map(top: dict[str, Any], collected: _Collected, origin: GeoOrigin | N
         polygons = [local_polygon(ring) for ring in rings]
     built = [obstacle(obstacle_id, path, polygon) for obstacle_id, (_, path, _, _), polygon
              in zip(ids, collected.obstacles, polygons, strict=True)]
+    held = [o.inflated_m for o in built if o.inflated_m]
+    if held:
+        notes.append(held_note(max(held), len(held), len(built)))
     boundary = None if collected.boundary is None else local_polygon(collected.boundary)
     boundary_circle = None
     if boundary is not None:
@@ -1247,6 +1272,8 @@ def dump_geojson(map: Map) -> dict[str, Any]:
             "type": "Polygon",
             "coordinates": [_ring_coordinates(frame, obs.polygon, f"obstacles[{i}]")],
         }, id=obs.id, **_circle_property(frame, obs.circle)))
+        if obs.inflated_m:
+            features[-1]["properties"][GEOJSON_PROPERTY] = obs.inflated_m
     for role, point in (("start", map.start), ("goal", map.goal)):
         if point is not None:
             ((lat_deg, lon_deg),) = from_local_points(frame, [point])

@@ -234,22 +234,48 @@ class Obstacle:
     ``polygon`` is a polygon around the circle (circumscribed: every point of the circle is in
     it), which is what the planners avoid, so a route kept clear of the polygon is as clear of
     the true circle. :meth:`of_circle` builds one.
+
+    ``inflated_m``: the polygon (and circle) already holds this many metres of clearance
+    around the real obstacle, as in a file rover-nfs wrote with its obstacles grown by the
+    clearance (a ``.plan``'s fence, a GeoJSON export). Planning grows it by what is left of a
+    clearance (:meth:`margin_m`), and every check that measures to it counts the same, so the
+    obstacle is not grown twice. 0 (as drawn) for every other obstacle.
     """
 
     id: str
     polygon: Polygon
     circle: Circle | None = None
+    inflated_m: float = 0.0
+
+    def __post_init__(self) -> None:
+        grown = self.inflated_m
+        if type(grown) is float and grown == 0.0:  # nearly every obstacle: checked at once
+            return
+        if (not isinstance(grown, (int, float)) or isinstance(grown, bool)
+                or not math.isfinite(grown) or not 0.0 <= grown <= MAX_EXTENT_M):
+            raise MapError("an obstacle's clearance already held must be a number of metres "
+                           ">= 0", field=f"obstacle {self.id!r}.inflated_m", value=grown)
+
+    def margin_m(self, clearance_m: float) -> float:
+        """How far a route must keep from the polygon to keep ``clearance_m`` from the real
+        obstacle: ``clearance_m`` less what the polygon already holds, never below 0.
+
+        >>> Obstacle("shed", Polygon([(0, 0), (1, 0), (1, 1)]), inflated_m=1.5).margin_m(2.0)
+        0.5
+        """
+        return max(clearance_m - self.inflated_m, 0.0)
 
     @classmethod
     def of_circle(cls, obstacle_id: str, circle: Circle, *,
-                  sides: int = CIRCLE_POLYGON_SIDES) -> Obstacle:
+                  sides: int = CIRCLE_POLYGON_SIDES, inflated_m: float = 0.0) -> Obstacle:
         """An obstacle that is ``circle``, planned around as its circumscribed ``sides``-gon.
 
         >>> o = Obstacle.of_circle("pole", Circle((0.0, 0.0), 1.0), sides=4)
         >>> round(o.polygon.area, 9), o.circle.radius_m
         (4.0, 1.0)
         """
-        return cls(obstacle_id, circle.polygon(circumscribe=True, sides=sides), circle)
+        return cls(obstacle_id, circle.polygon(circumscribe=True, sides=sides), circle,
+                   inflated_m)
 
     @property
     def is_convex(self) -> bool:

@@ -94,6 +94,7 @@ from rover_nfs.maps.geojson import (
     from_local_points,
     to_local_points,
 )
+from rover_nfs.maps.inflated import PLAN_KEY, with_plan_mark
 from rover_nfs.maps.local_json import (
     check_lat_deg,
     check_list,
@@ -337,7 +338,8 @@ def _parse(data: object, circle_sides: int) -> Map:
                        else f"{item_path}, the mission's waypoint")
     located = m.with_endpoints(start, goal_point, goal_source=goal_source,
                                start_source="mission.plannedHomePosition")
-    return replace(located, notes=(*m.notes, *notes))
+    # Zones rover-nfs wrote already grown by the clearance are not grown again.
+    return with_plan_mark(replace(located, notes=(*m.notes, *notes)), top.get("geoFence"))
 
 
 def _parse_geofence(value: object) -> tuple[list[_Zone], FencePoint | None]:
@@ -432,9 +434,13 @@ def dump_qgc_plan_geofence(map: Map) -> dict[str, Any]:
             polygons.append(_fence_polygon(frame, obs.polygon, f"obstacles[{i}]",
                                            inclusion=False))
     o = map.origin
+    geofence: dict[str, Any] = {"circles": circles, "polygons": polygons, "version": 2}
+    held = {obs.inflated_m for obs in map.obstacles}
+    if len(held) == 1 and held != {0.0}:  # the mark is the fence's: one value for every zone
+        geofence[PLAN_KEY] = held.pop()
     return {
         "fileType": "Plan",
-        "geoFence": {"circles": circles, "polygons": polygons, "version": 2},
+        "geoFence": geofence,
         "groundStation": "QGroundControl",
         "mission": {
             "firmwareType": _MAV_AUTOPILOT_ARDUPILOTMEGA,

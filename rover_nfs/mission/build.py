@@ -16,6 +16,7 @@ with an error that names the polygon:
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from typing import TypedDict, Unpack
@@ -218,6 +219,14 @@ def fit_map_fence(
     A circle stays a circle (boundary: an inclusion circle as it is; obstacle: an exclusion
     circle, its radius grown by ``clearance_m``).
 
+    An obstacle whose polygon already holds some clearance
+    (:attr:`~rover_nfs.maps.model.Obstacle.inflated_m`, a fence read back) is grown only by
+    the rest (:meth:`~rover_nfs.maps.model.Obstacle.margin_m`), as the planner grows it: a
+    fence written again from its own file is the same fence (a rounding margin aside), not
+    one grown twice; such a zone is not simplified to fit. The fence says how much
+    clearance its exclusion zones hold at least (:attr:`Fence.clearance_m
+    <rover_nfs.mission.fence.Fence.clearance_m>`), for the files that hold it.
+
     An obstacle's zone lies between the obstacle and where a route planned at
     ``clearance_m`` may pass, so that such a route never breaches it: the obstacle grown by
     :func:`fence_growth_m` (the clearance less 2 cm, for the rounding of vertices to 1e-7°)
@@ -253,26 +262,39 @@ def fit_map_fence(
             # The true circle grown a little less than the clearance: the planning polygon
             # (the circumscribed polygon grown by the clearance) holds it with room to spare,
             # so a planned route never breaches.
-            grown = Circle(obstacle.circle.center, obstacle.circle.radius_m + growth_m)
+            grown = Circle(obstacle.circle.center, obstacle.circle.radius_m + (
+                fence_growth_m(obstacle.margin_m(clearance)) if obstacle.inflated_m
+                else growth_m))
             zones.append(Zone(f"obstacles[{i}]", fence_circle(grown, frame, inclusion=False,
                                                               name=obstacle.id)))
             continue
         outline = obstacle.polygon.convex_hull if obstacle.is_convex else obstacle.polygon
-        inflated = outline.buffer(growth_m, join_style="mitre", mitre_limit=2.0)
+        inflated = outline.buffer(
+            fence_growth_m(obstacle.margin_m(clearance)) if obstacle.inflated_m else growth_m,
+            join_style="mitre", mitre_limit=2.0)
         vertices = to_fence_vertices(inflated, frame)
         if not back_to_local(vertices, frame).contains(obstacle.polygon):
             raise FenceError(  # would be a bug in the inflation: never upload such a fence
                 "the exclusion polygon does not contain the obstacle after rounding",
                 field=f"obstacles[{i}]", value=obstacle.id)
+        # A polygon that already holds some clearance is not the obstacle the simplifier
+        # would redraw around (it grows its shape by the whole clearance): left as drawn.
         zones.append(Zone(f"obstacles[{i}]",
                           FencePolygon(vertices, inclusion=False, name=obstacle.id),
-                          obstacle.polygon))
+                          None if obstacle.inflated_m else obstacle.polygon))
     fitted = fit_zones(zones, clearance_m=clearance, tolerance_m=min(tolerance, clearance),
                        frame=frame, capacity=capacity or FenceCapacity.ardupilot_default(),
                        without_fence=without_fence)
     _check_dijkstra_limits(fitted.fence, zones, max_points_per_polygon=max_points_per_polygon,
                            max_total_nodes=max_total_nodes)
-    return fitted
+    # What each exclusion zone holds around its obstacle at least, rounding counted (a zone
+    # redrawn to fit lies outside the obstacle grown by the clearance less the tolerance):
+    # the files that hold the fence say so, and read back it is not grown again.
+    held_m = growth_m - ROUNDING_MARGIN_M
+    if fitted.changes:
+        held_m = min(held_m, clearance - min(tolerance, clearance))
+    return dataclasses.replace(fitted, fence=dataclasses.replace(
+        fitted.fence, clearance_m=max(held_m, 0.0)))
 
 
 def _check_dijkstra_limits(fence: Fence, zones: Sequence[Zone], *, max_points_per_polygon: int,

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from rover_nfs.mission.errors import FenceError
 from rover_nfs.mission.model import Command, Frame, Mission, MissionItem, MissionType
@@ -132,11 +132,20 @@ FenceItem = FencePolygon | FenceCircle | FenceReturnPoint
 
 @dataclass(frozen=True, slots=True)
 class Fence:
-    """A geofence: polygons, circles and an optional return point."""
+    """A geofence: polygons, circles and an optional return point.
+
+    ``clearance_m``: the exclusion zones already hold this many metres of clearance around
+    the real obstacles (a fence :func:`~rover_nfs.mission.build.map_to_fence` grew); the files
+    that hold a fence say so (:mod:`rover_nfs.mission.plan_file`,
+    :mod:`rover_nfs.mission.geojson_export`), so that reading one as a map does not grow them
+    again. ``None``: drawn as they are, as every fence read from a vehicle (the vehicle keeps
+    no such word). It takes no part in comparing fences: the zones are the fence.
+    """
 
     polygons: tuple[FencePolygon, ...] = ()
     circles: tuple[FenceCircle, ...] = ()
     return_point: FenceReturnPoint | None = None
+    clearance_m: float | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "polygons", tuple(self.polygons))

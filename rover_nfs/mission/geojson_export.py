@@ -6,6 +6,15 @@ circle, so a fence circle is a Point with a ``radius_m`` property. Every feature
 ``kind`` property: ``route``, ``home``, ``waypoint``, ``fence_inclusion``,
 ``fence_exclusion``, ``fence_circle_inclusion``, ``fence_circle_exclusion``,
 ``fence_return_point`` or ``rally_point``.
+
+The file reads back as a map (:mod:`rover_nfs.maps.geojson`): the fence's features carry the
+map's ``role`` too (an inclusion zone the ``boundary``, an exclusion zone an ``obstacle`` with
+its ``id``: the obstacle's, or ``exclusion-polygon-N`` / ``exclusion-circle-N`` as a ``.plan``'s
+zones are named), and so does home (the ``start``); the route, the waypoints, the return point
+and the rally points have none and are not read. A fence whose exclusion zones rover-nfs grew
+by the clearance (:attr:`Fence.clearance_m <rover_nfs.mission.fence.Fence.clearance_m>`) says
+so in each of them, ``clearance_m`` (:mod:`rover_nfs.maps.inflated`): read back, they are not
+grown again.
 """
 
 from __future__ import annotations
@@ -14,6 +23,7 @@ import json
 import os
 from typing import Any
 
+from rover_nfs.maps.inflated import GEOJSON_PROPERTY
 from rover_nfs.maps.io import check_save_order, write_text_file
 from rover_nfs.mission.errors import MissionError
 from rover_nfs.mission.fence import Fence, FencePolygon, Rally
@@ -59,26 +69,40 @@ def dump_geojson(
             is_home = mission.home_seq0 and seq == 0
             if is_home or item.command in _NAV_COMMANDS_WITH_POSITION:
                 line.append([item.lon_deg, item.lat_deg])
+            roles = {"role": "start"} if is_home else {}
             features.append(_feature(
                 _point(item.lat_deg, item.lon_deg),
                 kind="home" if is_home else "waypoint", seq=seq, command=item.command,
-                alt_m=item.alt_m,
+                alt_m=item.alt_m, **roles,
             ))
         if len(line) >= 2:
             features.insert(0, _feature({"type": "LineString", "coordinates": line},
                                         kind="route"))
     if fence is not None:
+        exclusions = {"polygon": 0, "circle": 0}
+
+        def map_role(inclusion: bool, shape: str, name: str | None) -> dict[str, Any]:
+            """The properties that make the zone a map's boundary or obstacle."""
+            if inclusion:
+                return {"role": "boundary"}
+            exclusions[shape] += 1
+            held = {} if fence.clearance_m is None else {GEOJSON_PROPERTY: fence.clearance_m}
+            return {"role": "obstacle", "id": name or f"exclusion-{shape}-{exclusions[shape]}",
+                    **held}
+
         for i, polygon in enumerate(fence.polygons):
             features.append(_feature(
                 {"type": "Polygon", "coordinates": [_ring_ccw(polygon)]},
                 kind="fence_inclusion" if polygon.inclusion else "fence_exclusion",
                 index=i, name=polygon.name,
+                **map_role(polygon.inclusion, "polygon", polygon.name),
             ))
         for i, circle in enumerate(fence.circles):
             features.append(_feature(
                 _point(*circle.center),
                 kind="fence_circle_inclusion" if circle.inclusion else "fence_circle_exclusion",
                 index=i, radius_m=circle.radius_m,
+                **map_role(circle.inclusion, "circle", circle.name),
             ))
         if fence.return_point is not None:
             rp = fence.return_point

@@ -14,6 +14,10 @@ Follows QGroundControl's documented schema (file ``version`` 1, ``fileType`` ``"
   ``version`` 1}), ``circles`` ({``circle`` = {``center``, ``radius``}, ``inclusion``,
   ``version`` 1}), optional ``breachReturn`` = [lat, lon, alt]. (QGroundControl's loader
   accepts only version 1 for the polygon and circle objects.)
+  A fence whose exclusion zones rover-nfs grew by the clearance (:attr:`Fence.clearance_m
+  <rover_nfs.mission.fence.Fence.clearance_m>`) has ``roverNfsClearance_m`` too, the metres
+  they hold (:data:`CLEARANCE_KEY`): QGroundControl ignores a geoFence key it does not know,
+  and :mod:`rover_nfs.maps.qgc_plan` reads the plan as a map without growing them again.
 - ``rallyPoints`` (version 2): ``points`` = [[lat, lon, alt above home], ...].
 
 Complex items (surveys, corridor scans) are QGroundControl's own and are refused on reading.
@@ -31,6 +35,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from rover_nfs.errors import InputError
+from rover_nfs.maps.inflated import PLAN_KEY
 from rover_nfs.maps.io import check_save_order, read_text_file, write_text_file
 from rover_nfs.mission.errors import MissionError
 from rover_nfs.mission.fence import (
@@ -43,11 +48,14 @@ from rover_nfs.mission.fence import (
 )
 from rover_nfs.mission.model import Command, Frame, Mission, MissionItem, MissionType
 
-__all__ = ["Plan", "dump_plan", "dumps_plan", "load_plan", "loads_plan", "parse_plan",
-           "save_plan"]
+__all__ = ["CLEARANCE_KEY", "Plan", "dump_plan", "dumps_plan", "load_plan", "loads_plan",
+           "parse_plan", "save_plan"]
 
 MAV_AUTOPILOT_ARDUPILOTMEGA = 3
 MAV_TYPE_GROUND_ROVER = 10
+#: The geoFence key that says how many metres of clearance its exclusion zones already hold
+#: (:mod:`rover_nfs.maps.inflated`).
+CLEARANCE_KEY = PLAN_KEY
 #: ArduPilot Rover's default ``WP_SPEED`` (m/s), written when the mission sets no speed.
 _DEFAULT_SPEED_M_S = 2.0
 #: QGroundControl's "relative to home" plan-wide altitude mode.
@@ -133,6 +141,10 @@ def dump_plan(
     if fence.return_point is not None:
         rp = fence.return_point
         geofence["breachReturn"] = [rp.lat_deg, rp.lon_deg, rp.alt_m]
+    if fence.clearance_m is not None:
+        # QGroundControl checks only the geoFence keys it knows (JsonHelper::validateKeys):
+        # this one it leaves alone, and rover-nfs reads it back (maps.qgc_plan).
+        geofence[CLEARANCE_KEY] = fence.clearance_m
     rally = plan.rally or Rally()
     return {
         "fileType": "Plan",
@@ -252,7 +264,12 @@ def _fence(obj: Any) -> Fence:
     if breach is not None:
         lat, lon, alt = _coordinate(breach, f"{path}.breachReturn", 3)
         return_point = FenceReturnPoint(lat, lon, alt)
-    return Fence(tuple(polygons), tuple(circles), return_point)
+    clearance = _get(obj, CLEARANCE_KEY, (int, float), path, required=False)
+    if clearance is not None and not (math.isfinite(clearance) and clearance >= 0):
+        raise MissionError("expected metres >= 0", field=f"{path}.{CLEARANCE_KEY}",
+                           value=clearance)
+    return Fence(tuple(polygons), tuple(circles), return_point,
+                 clearance_m=None if clearance is None else float(clearance))
 
 
 def _rally(obj: Any) -> Rally:

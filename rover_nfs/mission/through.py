@@ -514,8 +514,9 @@ class _Router:
             nearest = min(obstacles[k].ids,
                           key=lambda i: _ring_gap_m(by_id[i].polygon, xy, r, disc=disc))
             gap_m = _ring_gap_m(by_id[nearest].polygon, xy, r, disc=disc)
-            raise NoRouteError(f"{what} {self._gap_words(gap_m, f'obstacle {nearest!r}')}",
-                               obstacle_id=nearest)
+            margin_m = by_id[nearest].margin_m(self.prepared.clearance_m)
+            said = self._gap_words(gap_m, f"obstacle {nearest!r}", margin_m)
+            raise NoRouteError(f"{what} {said}", obstacle_id=nearest)
 
     def _blocking_tree(self) -> STRtree:
         tree: STRtree | None = getattr(self, "_tree", None)
@@ -526,13 +527,16 @@ class _Router:
     def _obstacles_by_id(self) -> dict[str, Obstacle]:
         return {o.id: o for o in self.prepared.map.obstacles}
 
-    def _gap_words(self, gap_m: float, what: str) -> str:
-        clearance = short_number(self.prepared.clearance_m)
+    def _gap_words(self, gap_m: float, what: str, margin_m: float | None = None) -> str:
+        """How close ``gap_m`` comes to ``what``, against the clearance (``margin_m``: what
+        is left of it for an obstacle whose polygon already holds some)."""
+        needed_m = self.prepared.clearance_m if margin_m is None else margin_m
+        clearance = short_number(needed_m)
         if gap_m < 0.0:
             verb = "reaches" if what == "the boundary" else "runs"
             where = "beyond" if what == "the boundary" else "into"
             return f"{verb} {short_number(-gap_m)} m {where} {what}"
-        if gap_m < self.prepared.clearance_m:
+        if gap_m < needed_m:
             return f"comes {short_number(gap_m)} m from {what}, closer than the clearance " \
                    f"{clearance} m"
         # Only at a corner: the planner grows obstacles with mitred corners.

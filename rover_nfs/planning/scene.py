@@ -527,7 +527,13 @@ class PreparedMap:
         self.clearance_note = clearance_note
         _check_extent(map_)
         self.map = map_
-        self._inflated = inflate_all([o.polygon for o in map_.obstacles], self.clearance_m)
+        # Each obstacle grown by what its polygon does not hold already (Obstacle.margin_m):
+        # one distance for all when none holds any, as nearly every map.
+        obstacles = map_.obstacles
+        distance: float | list[float] = self.clearance_m
+        if any(o.inflated_m for o in obstacles):
+            distance = [o.margin_m(self.clearance_m) for o in obstacles]
+        self._inflated = inflate_all([o.polygon for o in obstacles], distance)
         self._inflated_tree = STRtree(self._inflated) if self._inflated else None
         self.boundary: Polygon | None = None
         if map_.boundary is not None:
@@ -731,12 +737,18 @@ class PreparedMap:
                      f"lon {format_number(float(lon), '.7f')}")
         return text + ")"
 
-    def _too_close(self, gap_m: float, what: str) -> str:
-        """``1.2 m from obstacle 'shed', closer than the clearance 3 m (...)``."""
-        gap, clearance = short_number(gap_m), short_number(self.clearance_m)
+    def _too_close(self, gap_m: float, what: str, *, held_m: float = 0.0) -> str:
+        """``1.2 m from obstacle 'shed', closer than the clearance 3 m (...)``; ``held_m``:
+        what the obstacle's polygon already holds of it (the gap is measured to the polygon)."""
+        margin_m = max(self.clearance_m - held_m, 0.0)
+        gap, needed = short_number(gap_m), short_number(margin_m)
         # A point on the inflated edge itself is refused too (no node can be placed there).
-        relation = "at the edge of" if gap == clearance else "closer than"
-        return f"{gap} m from {what}, {relation} the clearance {self._clearance_words()}"
+        relation = "at the edge of" if gap == needed else "closer than"
+        said = f"{gap} m from {what}, {relation} the clearance {self._clearance_words()}"
+        if held_m:
+            said += (f" less the {short_number(held_m)} m its polygon already holds "
+                     f"({needed} m)")
+        return said
 
     def check_endpoint(self, name: str, point: XY) -> None:
         """Raise :class:`NoRouteError` when ``point`` (start or goal) cannot be driven to,
@@ -772,7 +784,8 @@ class PreparedMap:
                                   f"({short_number(inside_m)} m from its edge)")
                     else:
                         reason = "is " + self._too_close(obstacle.polygon.distance(here),
-                                                         f"obstacle {obstacle.id!r}")
+                                                         f"obstacle {obstacle.id!r}",
+                                                         held_m=obstacle.inflated_m)
                     raise NoRouteError(f"{where()} {reason}", obstacle_id=obstacle.id)
         # Not inside any one obstacle, but perhaps in a pocket that merged ones close (their
         # union's holes are filled): only clusters of several can hold such a point.

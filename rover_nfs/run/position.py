@@ -152,6 +152,10 @@ def check_vehicle_on_map(map_: Map, fix: VehicleFix, *, clearance_m: float,
                 f"route's clearance {clearance}: drive it further in first")
     for obstacle in map_.obstacles:
         polygon = obstacle.polygon
+        if polygon.covers(point) and obstacle.inflated_m:
+            raise VehiclePositionError(
+                f"{vehicle} is inside obstacle {obstacle.id!r}, whose polygon holds "
+                f"{_m(obstacle.inflated_m)} m of clearance around it: drive it clear first")
         if polygon.covers(point):
             raise VehiclePositionError(
                 f"{vehicle} is inside obstacle {obstacle.id!r} "
@@ -159,10 +163,12 @@ def check_vehicle_on_map(map_: Map, fix: VehicleFix, *, clearance_m: float,
                 "vehicle's position is wrong")
     for obstacle in map_.obstacles:
         gap_m = obstacle.polygon.distance(point)
-        if gap_m < clearance_m:
+        if gap_m < obstacle.margin_m(clearance_m):
             raise VehiclePositionError(
                 f"{vehicle} is {_m(gap_m)} m from obstacle {obstacle.id!r}, closer than the "
-                f"route's clearance {clearance}: drive it clear first")
+                f"route's clearance {clearance}" + (
+                    f" less the {_m(obstacle.inflated_m)} m its polygon already holds"
+                    if obstacle.inflated_m else "") + ": drive it clear first")
     return here
 
 
