@@ -116,7 +116,7 @@ def test_planning_and_the_checks_count_what_the_polygon_holds(inflated_m: float)
         prepared.check_endpoint("start", near)
         check_vehicle_on_map(map_, fix, clearance_m=clearance_m)
     else:
-        with pytest.raises(NoRouteError, match="closer than the clearance 1.5 m"):
+        with pytest.raises(NoRouteError, match=r"closer than the clearance 1\.5 m"):
             prepared.check_endpoint("start", near)
         with pytest.raises(VehiclePositionError, match="closer than the route's clearance"):
             check_vehicle_on_map(map_, fix, clearance_m=clearance_m)

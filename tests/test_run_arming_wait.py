@@ -253,6 +253,7 @@ def test_texts_that_are_not_refusals_are_not_shown() -> None:
     ("Arm: Bad GPS Position", Clears.BY_ITSELF),
     ("PreArm: GPS and AHRS differ by 12.3m", Clears.BY_ITSELF),
     ("Arm: Fence requires position", Clears.BY_ITSELF),
+    ("Arm: Polygon fence(s) invalid", Clears.BY_ITSELF),  # until the EKF has an origin
     ("Arm: System not initialised", Clears.BY_ITSELF),
     ("PreArm: Battery below minimum", Clears.NEVER),
     ("Arm: Hardware safety switch", Clears.NEVER),

@@ -49,6 +49,11 @@ REASONS: tuple[tuple[str, bool], ...] = (
     ("ekf", True),  # "EKF3 ...", "EKF failsafe", "EKF attitude is bad"
     ("need position estimate", True),  # AP_Arming_Rover: the EKF has no position yet
     ("fence requires position", True),  # AC_Fence: the same, for the fence's check
+    # AC_PolyFence_loader loads the stored fence only once the EKF has an origin
+    # (load_from_storage): until then "Polygon fence(s) invalid". Seen on Rover SITL with a
+    # fence uploaded at boot: gone within a second of "EKF3 IMU0 origin set". A fence that
+    # cannot load at all keeps it, and the run waits for its --ready-timeout.
+    ("polygon fence(s) invalid", True),
     ("need 3d fix", True),
     ("bad gps position", True),  # gps_checks: no 3D fix, or home not set yet
     ("gps", True),  # "GPS 1: Bad fix", "GPS is not healthy", "GPS and AHRS differ by ..."
