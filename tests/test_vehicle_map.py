@@ -82,10 +82,9 @@ def on_vehicle(connection: MemoryConnection) -> Fence:
     return Fence.from_mission(ground_link(connection).download(MissionType.FENCE))
 
 
-@pytest.fixture
-def rover(monkeypatch: pytest.MonkeyPatch) -> DroppingMemoryConnection:
-    """The simulated rover at home, with the fence written by a ground station; every command
-    reaches it in memory."""
+def _rover(monkeypatch: pytest.MonkeyPatch, *, with_mission: bool) -> DroppingMemoryConnection:
+    """The simulated rover at home, with the fence written by a ground station (and a
+    mission, ``with_mission``); every command reaches it in memory."""
     # Its collision monitor watches the real zones: a track into one is a collision.
     zones = Map.create([BLOCK, Obstacle.of_circle("circle", Circle(*CIRCLE), sides=64)],
                        origin=GeoOrigin(*HOME))
@@ -94,11 +93,11 @@ def rover(monkeypatch: pytest.MonkeyPatch) -> DroppingMemoryConnection:
     connection = DroppingMemoryConnection(vehicle, TestClock())
     ground_link(connection)  # booted: its heartbeat heard
     assert gcs_upload(connection, fence_items(), 1) == mavlink2.MAV_MISSION_ACCEPTED
-    # And a mission, as a ground station leaves one: seq 0 home, then a waypoint.
-    waypoints = [mavlink2.MAVLink_mission_item_int_message(
-        1, 1, seq, 0, 16, 0, 1, 0, 0, 0, 0, round(lat * 1e7), round(lon * 1e7), 0.0, 0)
-        for seq, (lat, lon) in enumerate([HOME[:2], latlon(-5.0, 20.0)])]
-    assert gcs_upload(connection, waypoints, 0) == mavlink2.MAV_MISSION_ACCEPTED
+    if with_mission:  # as a ground station leaves one: seq 0 home, then a waypoint
+        waypoints = [mavlink2.MAVLink_mission_item_int_message(
+            1, 1, seq, 0, 16, 0, 1, 0, 0, 0, 0, round(lat * 1e7), round(lon * 1e7), 0.0, 0)
+            for seq, (lat, lon) in enumerate([HOME[:2], latlon(-5.0, 20.0)])]
+        assert gcs_upload(connection, waypoints, 0) == mavlink2.MAV_MISSION_ACCEPTED
 
     def link(args: Any, **_: Any) -> Any:
         return ground_link(connection, timeout_s=20.0)
@@ -106,6 +105,12 @@ def rover(monkeypatch: pytest.MonkeyPatch) -> DroppingMemoryConnection:
     for module in (transfer_common, run_cmd, download_cmd, upload_cmd):
         monkeypatch.setattr(module, "open_link", link)
     return connection
+
+
+@pytest.fixture
+def rover(monkeypatch: pytest.MonkeyPatch) -> DroppingMemoryConnection:
+    """The rover with the fence and a mission."""
+    return _rover(monkeypatch, with_mission=True)
 
 
 def plan_json(capsys: pytest.CaptureFixture[str], *args: str) -> dict[str, Any]:
@@ -181,8 +186,12 @@ def test_run_vehicle_drives_around_the_fence_to_the_goal_and_leaves_it_as_it_was
     assert on_vehicle(rover) == before
 
 
+@pytest.mark.parametrize("with_mission", [True, False])
 def test_download_fence_geojson_then_plan_gives_the_vehicle_s_route(
-        rover: MemoryConnection, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+        with_mission: bool, monkeypatch: pytest.MonkeyPatch, tmp_path: Path,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    # Without a mission there is no home at its seq 0: the file gets the vehicle's.
+    _rover(monkeypatch, with_mission=with_mission)
     onboard = plan_json(capsys, VEHICLE_MAP, "--connect", "memory:vehicle")
     for name in ("f.geojson", "f.plan"):
         path = tmp_path / name

@@ -72,12 +72,19 @@ def run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
         print(f"{parser.prog}: error: argument --fence: a {suffix} file holds no fence: "
               "write a .plan or .geojson (-o FILE) to download the fence too", file=sys.stderr)
         return ExitCode.USAGE
+    home = None
     with open_link(args) as link, ProgressBars(enabled=not args.quiet) as bars:
         mission = link.download(MissionType.MISSION, progress=bars, transfer=args.transfer)
         fence = Fence.from_mission(link.download(MissionType.FENCE, progress=bars,
                                                  transfer=args.transfer)) \
             if args.fence else None
-    save_mission_file(Plan(mission, fence), args.output)
+        if fence is not None and not mission.items:
+            # No mission, so no home at its seq 0: the file's home (its map's origin and
+            # start, read back) is the vehicle's, asked for.
+            from rover_nfs.run.vehicle_map import read_home_position
+
+            home = read_home_position(link)
+    save_mission_file(Plan(mission, fence, planned_home=home), args.output)
     what = f"{len(mission)} mission items"
     if fence is not None:
         what += f" and a fence of {len(fence.polygons)} polygons, {len(fence.circles)} circles"

@@ -60,7 +60,8 @@ def save_mission_file(plan: Plan, path: str | os.PathLike[str]) -> None:
     elif suffix == ".plan":
         save_plan(plan, path)
     elif suffix == ".geojson":
-        save_geojson(plan.mission, path, fence=plan.fence, rally=plan.rally)
+        save_geojson(plan.mission, path, fence=plan.fence, rally=plan.rally,
+                     home=plan.planned_home)
     else:
         raise MissionError(f"the extension picks the format: use one of "
                            f"{', '.join(WRITE_SUFFIXES)}", source=str(path), value=suffix)

@@ -57,10 +57,16 @@ def dump_geojson(
     *,
     fence: Fence | None = None,
     rally: Rally | None = None,
+    home: tuple[float, float, float] | None = None,
 ) -> dict[str, Any]:
     """A FeatureCollection of the route (LineString through home and the waypoints), one Point
-    per positional item, the fence's polygons, circles and return point, and rally points."""
+    per positional item, the fence's polygons, circles and return point, and rally points.
+    ``home`` (lat_deg, lon_deg, alt_m): written as home when the mission has none of its own
+    (an empty one)."""
     features: list[dict[str, Any]] = []
+    if home is not None and (mission is None or not mission.home_seq0 or not mission.items):
+        features.append(_feature(_point(home[0], home[1]), kind="home", alt_m=home[2],
+                                 role="start"))
     if mission is not None:
         line: list[list[float]] = []
         for seq, item in enumerate(mission.items):
@@ -116,14 +122,16 @@ def dump_geojson(
 
 
 def dumps_geojson(mission: Mission | None = None, *, fence: Fence | None = None,
-                  rally: Rally | None = None) -> str:
+                  rally: Rally | None = None,
+                  home: tuple[float, float, float] | None = None) -> str:
     """:func:`dump_geojson` as text."""
-    return json.dumps(dump_geojson(mission, fence=fence, rally=rally), indent=2,
+    return json.dumps(dump_geojson(mission, fence=fence, rally=rally, home=home), indent=2,
                       allow_nan=False) + "\n"
 
 
 def save_geojson(mission: Mission | None, path: str | os.PathLike[str], *,
-                 fence: Fence | None = None, rally: Rally | None = None) -> None:
+                 fence: Fence | None = None, rally: Rally | None = None,
+                 home: tuple[float, float, float] | None = None) -> None:
     """Write :func:`dump_geojson` to ``path``: the mission (or ``None``, for a fence alone)
     first, then the path, as every ``save_*``."""
     if mission is not None:
@@ -131,5 +139,5 @@ def save_geojson(mission: Mission | None, path: str | os.PathLike[str], *,
     elif not isinstance(path, (str, os.PathLike)):
         raise TypeError(f"save_geojson(mission, path): expected a path second, got "
                         f"{type(path).__name__}")
-    write_text_file(path, dumps_geojson(mission, fence=fence, rally=rally),
+    write_text_file(path, dumps_geojson(mission, fence=fence, rally=rally, home=home),
                     what="GeoJSON file", error=MissionError)

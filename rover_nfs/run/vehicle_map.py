@@ -41,7 +41,7 @@ from rover_nfs.run.params import read_params_if_present
 from rover_nfs.run.vehicle_safety import HomeWait
 
 __all__ = ["FENCE_OPTION_INCLUSION_UNION", "VEHICLE_MAP", "VehicleMap", "fence_map",
-           "is_vehicle_map", "read_vehicle_map"]
+           "is_vehicle_map", "read_home_position", "read_vehicle_map"]
 
 #: The MAP that names the vehicle's own fence.
 VEHICLE_MAP = "vehicle:"
@@ -123,6 +123,15 @@ def fence_map(fence: Fence, *, rally: Rally | None = None, home: LatLonAlt | Non
         notes=(*read.notes, *notes))
 
 
+def read_home_position(link: VehicleLink, *, timeout_s: float = 3.0) -> LatLonAlt | None:
+    """The vehicle's home (lat_deg, lon_deg, AMSL alt_m) from ``HOME_POSITION``, asked for;
+    ``None`` when it reports none within ``timeout_s``."""
+    wait = HomeWait((link.vehicle.system_id, link.vehicle.component_id), now_s=link.clock(),
+                    timeout_s=timeout_s)
+    link.run(wait)
+    return None if wait.result is None else (*wait.result, wait.alt_m or 0.0)
+
+
 def read_vehicle_map(link: VehicleLink, *,
                      transfer: TransferMethod | str = TransferMethod.AUTO,
                      home_timeout_s: float = 3.0) -> VehicleMap:
@@ -146,10 +155,7 @@ def read_vehicle_map(link: VehicleLink, *,
     except VehicleRejectedError:
         rally = Rally()  # a vehicle built without rally points: none to count
     downloaded = f"{datetime.now(UTC):%Y-%m-%d %H:%M:%S} UTC by {how}"
-    wait = HomeWait((link.vehicle.system_id, link.vehicle.component_id), now_s=link.clock(),
-                    timeout_s=home_timeout_s)
-    link.run(wait)
-    home = None if wait.result is None else (*wait.result, wait.alt_m or 0.0)
+    home = read_home_position(link, timeout_s=home_timeout_s)
     union = options is not None and bool(int(options) & FENCE_OPTION_INCLUSION_UNION)
     map_ = fence_map(fence, rally=rally, home=home, inclusion_union=union, where=link.url,
                      downloaded=downloaded)
