@@ -270,3 +270,19 @@ def _mission(items: list[Any]) -> Any:
     return Mission(tuple(MissionItem(command=i.command, frame=6, param1=i.param1,
                                      lat_deg=i.x / 1e7, lon_deg=i.y / 1e7) for i in items),
                    MissionType.FENCE)
+
+
+def test_a_fence_changed_after_it_was_read_is_refused(rover: DroppingMemoryConnection) -> None:
+    from rover_nfs.errors import MapError
+    from rover_nfs.run import FieldRun
+
+    link = ground_link(rover, timeout_s=20.0)
+    held = read_vehicle_map(link)
+    # Another ground station writes a fence of its own: the inclusion rectangle alone.
+    assert gcs_upload(rover, fence_items()[:len(INCLUSION)], 1) == (
+        mavlink2.MAV_MISSION_ACCEPTED)
+    with FieldRun(link, held.map, clearance_m=CLEARANCE_M, vehicle_fence=held.fence) as run, \
+            pytest.raises(MapError, match="the vehicle's fence changed after it was read as "
+                                          "the map") as refused:
+        run.plan(goal=GOAL_XY)
+    assert "it now holds 1 zone, the map was read from 3 zones" in str(refused.value)

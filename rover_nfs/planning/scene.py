@@ -51,7 +51,7 @@ from rover_nfs.geometry.polygons import (
     rings_of,
     take_rings,
 )
-from rover_nfs.maps.model import MAX_EXTENT_M, Map
+from rover_nfs.maps.model import MAX_EXTENT_M, Map, Obstacle
 from rover_nfs.maps.model import Point as XY
 from rover_nfs.planning.changes import ChangeKind, MapChange, summarise
 from rover_nfs.planning.clearance import DEFAULT_CLEARANCE_M, check_clearance_m
@@ -737,10 +737,12 @@ class PreparedMap:
                      f"lon {format_number(float(lon), '.7f')}")
         return text + ")"
 
-    def _too_close(self, gap_m: float, what: str, *, held_m: float = 0.0) -> str:
-        """``1.2 m from obstacle 'shed', closer than the clearance 3 m (...)``; ``held_m``:
-        what the obstacle's polygon already holds of it (the gap is measured to the polygon)."""
-        margin_m = max(self.clearance_m - held_m, 0.0)
+    def _too_close(self, gap_m: float, what: str, *, obstacle: Obstacle | None = None) -> str:
+        """``1.2 m from obstacle 'shed', closer than the clearance 3 m (...)``; ``obstacle``:
+        the one measured to, whose polygon may hold some of the clearance already."""
+        held_m = obstacle.inflated_m if obstacle is not None else 0.0
+        margin_m = obstacle.margin_m(self.clearance_m) if obstacle is not None else (
+            self.clearance_m)
         gap, needed = short_number(gap_m), short_number(margin_m)
         # A point on the inflated edge itself is refused too (no node can be placed there).
         relation = "at the edge of" if gap == needed else "closer than"
@@ -785,7 +787,7 @@ class PreparedMap:
                     else:
                         reason = "is " + self._too_close(obstacle.polygon.distance(here),
                                                          f"obstacle {obstacle.id!r}",
-                                                         held_m=obstacle.inflated_m)
+                                                         obstacle=obstacle)
                     raise NoRouteError(f"{where()} {reason}", obstacle_id=obstacle.id)
         # Not inside any one obstacle, but perhaps in a pocket that merged ones close (their
         # union's holes are filled): only clusters of several can hold such a point.

@@ -519,8 +519,9 @@ class FieldRun:
         if self.vehicle_fence is None or self.safety.fence == self.vehicle_fence:
             return
         raise MapError("the vehicle's fence changed after it was read as the map (another "
-                       f"ground station wrote one?): it now holds {self.safety.zone_count} "
-                       f"zones, the map was read from {_zone_words(self.vehicle_fence)}; run "
+                       f"ground station wrote one?): it now holds "
+                       f"{_zone_words(self.safety.fence)}, the map was read from "
+                       f"{_zone_words(self.vehicle_fence)}; run "
                        "again to plan on the fence it holds now", source=self.map.name,
                        field="fence")
 
