@@ -155,3 +155,24 @@ def test_a_bad_mark_is_named() -> None:
         parse_geojson(data)
     with pytest.raises(MapError, match="inflated_m"):
         Obstacle("x", _shed(0.0).obstacles[0].polygon, inflated_m=math.nan)
+
+
+def test_a_fence_written_again_from_its_own_file_is_the_same_fence(
+        written: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    again = written / "again.plan"
+    assert main(["mission", str(written / "x.plan"), "--clearance", CLEARANCE, "--fence", "-o",
+                 str(again)]) == ExitCode.OK
+    capsys.readouterr()
+    first, second = (load_plan(path).fence for path in (written / "x.plan", again))
+    assert first is not None and second is not None
+    assert len(first.polygons) == len(second.polygons)
+    frame = LocalFrame(ORIGIN)
+
+    def local(vertices: tuple[tuple[float, float], ...]) -> Any:
+        from shapely.geometry import Polygon
+
+        return Polygon([frame.to_local(lat, lon) for lat, lon in vertices])
+
+    for a, b in zip(first.polygons, second.polygons, strict=True):
+        # Grown by the rounding margin (2 cm) again, not by the clearance (1.5 m).
+        assert local(a.vertices).hausdorff_distance(local(b.vertices)) < 0.05, a.name

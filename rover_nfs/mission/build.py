@@ -217,7 +217,11 @@ def fit_map_fence(
     polygon, made to fit ``capacity`` (default: ArduPilot's 672 bytes, 84 items).
 
     A circle stays a circle (boundary: an inclusion circle as it is; obstacle: an exclusion
-    circle, its radius grown by ``clearance_m``).
+    circle, its radius grown by ``clearance_m``). An obstacle whose polygon already holds some
+    clearance (:attr:`~rover_nfs.maps.model.Obstacle.inflated_m`, a fence read back) is grown
+    only by the rest (:meth:`~rover_nfs.maps.model.Obstacle.margin_m`), as the planner grows
+    it: a fence written again from its own file is the same fence (its 2 cm rounding margin
+    aside), not one grown twice.
 
     An obstacle whose polygon already holds some clearance
     (:attr:`~rover_nfs.maps.model.Obstacle.inflated_m`, a fence read back) is grown only by
