@@ -20,7 +20,7 @@ from memory_vehicle import memory_vehicle as make_vehicle
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from shapely.geometry import LineString, Point
 
-from rover_nfs.cli import download_cmd, run_cmd, transfer_common, upload_cmd
+from rover_nfs.cli import transfer_common
 from rover_nfs.cli.exit_codes import ExitCode
 from rover_nfs.cli.main import main
 from rover_nfs.geodesy import GeoOrigin, LocalFrame
@@ -99,11 +99,10 @@ def _rover(monkeypatch: pytest.MonkeyPatch, *, with_mission: bool) -> DroppingMe
             for seq, (lat, lon) in enumerate([HOME[:2], latlon(-5.0, 20.0)])]
         assert gcs_upload(connection, waypoints, 0) == mavlink2.MAV_MISSION_ACCEPTED
 
-    def link(args: Any, **_: Any) -> Any:
-        return ground_link(connection, timeout_s=20.0)
-
-    for module in (transfer_common, run_cmd, download_cmd, upload_cmd):
-        monkeypatch.setattr(module, "open_link", link)
+    # Every command's link opens as it does on a socket (open_link, its announcement and its
+    # checks), to this vehicle.
+    monkeypatch.setattr(transfer_common, "connect",
+                        lambda url, **_: ground_link(connection, timeout_s=20.0))
     return connection
 
 
@@ -118,7 +117,9 @@ def plan_json(capsys: pytest.CaptureFixture[str], *args: str) -> dict[str, Any]:
                  "--json"])
     captured = capsys.readouterr()
     assert code == ExitCode.OK, captured.err
-    result: dict[str, Any] = json.loads(captured.out)
+    result: dict[str, Any] = json.loads(captured.out)  # the whole of stdout: JSON alone
+    if VEHICLE_MAP in args:
+        assert "vehicle: " in captured.err  # which vehicle answered: on stderr
     return result
 
 
@@ -226,8 +227,7 @@ def test_mission_vehicle_then_upload_keeping_the_vehicle_s_fence(
 def test_a_vehicle_without_a_fence_is_a_clear_error(
         monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
     connection = MemoryConnection(make_vehicle(home=HOME), TestClock())
-    monkeypatch.setattr(transfer_common, "open_link",
-                        lambda args, **_: ground_link(connection))
+    monkeypatch.setattr(transfer_common, "connect", lambda url, **_: ground_link(connection))
     code = main(["plan", VEHICLE_MAP, "--connect", "memory:vehicle", "--goal", "10,0"])
     err = capsys.readouterr().err
     assert code == ExitCode.BAD_INPUT
@@ -286,3 +286,18 @@ def test_a_fence_changed_after_it_was_read_is_refused(rover: DroppingMemoryConne
                                           "the map") as refused:
         run.plan(goal=GOAL_XY)
     assert "it now holds 1 zone, the map was read from 3 zones" in str(refused.value)
+
+
+@pytest.mark.parametrize(("union", "rule"), [
+    (False, "keeps the rover in all of them at once"),
+    (True, "keeps the rover in any one of them (FENCE_OPTIONS bit 1, INCLUSION_UNION)")])
+def test_several_inclusion_zones_are_refused_saying_how_the_vehicle_keeps_them(
+        union: bool, rule: str) -> None:
+    from rover_nfs.errors import MapError
+    from rover_nfs.mission.fence import FenceCircle
+
+    fence = Fence.from_mission(_mission(fence_items()))
+    two = Fence(fence.polygons, (FenceCircle(latlon(0.0, 0.0), 50.0, inclusion=True),))
+    with pytest.raises(MapError, match="holds 2 inclusion zones") as refused:
+        fence_map(two, home=HOME, inclusion_union=union, where="udp:x")
+    assert rule in str(refused.value) and "merge them into one" in str(refused.value)
