@@ -4,6 +4,7 @@ Formats are pure ``parse_*`` / ``dump_*`` functions on decoded JSON (on text for
 files, on the file's bytes for KML and shapefiles); fences of every source become maps by one
 rule (:func:`fence_to_map`); :func:`load_map` and :func:`save_map` are the thin file wrappers
 that pick a format from the content and extension.
+:mod:`rover_nfs.maps.inflated` is how a file says its obstacles already hold a clearance.
 """
 
 from rover_nfs.maps.fence_map import fence_to_map

@@ -24,6 +24,8 @@
   home, rally points); :mod:`~rover_nfs.run.safety` holds it as a value and checks a route
   against it before arming, with :mod:`~rover_nfs.run.fence_zones` (where a route first
   breaks a fence zone) and :mod:`~rover_nfs.run.return_paths` (RTL's straight lines).
+- :mod:`~rover_nfs.run.vehicle_map`: the fence the vehicle holds as a map (MAP ``vehicle:``),
+  downloaded with its rally points, home and ``FENCE_OPTIONS``.
 - :mod:`~rover_nfs.run.field`: :class:`FieldRun`, the Python API for field run scripts.
 """
 
