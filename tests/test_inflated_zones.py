@@ -40,8 +40,10 @@ def plan_json(capsys: pytest.CaptureFixture[str], *args: str) -> dict[str, Any]:
 @pytest.fixture
 def written(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> Path:
     """``mission example:field --fence`` written as .plan and .geojson, at --clearance 1.5."""
-    assert main(["mission", "example:field", "--clearance", CLEARANCE, "--fence", "-o",
-                 str(tmp_path / "x.plan"), "-o", str(tmp_path / "x.geojson")]) == ExitCode.OK
+    # --sd-fence: the field's 31 zones as drawn, none simplified to fit ArduPilot's 672 bytes.
+    assert main(["mission", "example:field", "--clearance", CLEARANCE, "--fence", "--sd-fence",
+                 "4", "-o", str(tmp_path / "x.plan"), "-o", str(tmp_path / "x.geojson")]) == (
+        ExitCode.OK)
     capsys.readouterr()
     return tmp_path
 
@@ -160,8 +162,8 @@ def test_a_bad_mark_is_named() -> None:
 def test_a_fence_written_again_from_its_own_file_is_the_same_fence(
         written: Path, capsys: pytest.CaptureFixture[str]) -> None:
     again = written / "again.plan"
-    assert main(["mission", str(written / "x.plan"), "--clearance", CLEARANCE, "--fence", "-o",
-                 str(again)]) == ExitCode.OK
+    assert main(["mission", str(written / "x.plan"), "--clearance", CLEARANCE, "--fence",
+                 "--sd-fence", "4", "-o", str(again)]) == ExitCode.OK
     capsys.readouterr()
     first, second = (load_plan(path).fence for path in (written / "x.plan", again))
     assert first is not None and second is not None
@@ -176,3 +178,20 @@ def test_a_fence_written_again_from_its_own_file_is_the_same_fence(
     for a, b in zip(first.polygons, second.polygons, strict=True):
         # Grown by the rounding margin (2 cm) again, not by the clearance (1.5 m).
         assert local(a.vertices).hausdorff_distance(local(b.vertices)) < 0.05, a.name
+
+
+def test_a_fence_simplified_to_fit_says_the_least_it_holds() -> None:
+    from rover_nfs.maps.model import circle_polygon
+    from rover_nfs.mission.build import fit_map_fence
+
+    # Three nearly round obstacles of 48 vertices do not fit ArduPilot's 672 bytes: some
+    # become circles, which hold at least the clearance less the tolerance (half of it).
+    trees = [circle_polygon((x, 0.0), 3.0, sides=48, circumscribe=True) for x in (0, 20, 40)]
+    map_ = Map.create(trees, boundary=[(-20, -20), (60, -20), (60, 20), (-20, 20)],
+                      origin=ORIGIN)
+    fitted = fit_map_fence(map_, clearance_m=2.0, frame=LocalFrame(ORIGIN))
+    assert fitted.changes and fitted.fence.circles
+    assert fitted.fence.clearance_m == 1.0
+    as_drawn = fit_map_fence(Map.create(trees[:1], origin=ORIGIN), clearance_m=2.0,
+                             frame=LocalFrame(ORIGIN))
+    assert not as_drawn.changes and as_drawn.fence.clearance_m == 2.0

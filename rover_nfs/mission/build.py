@@ -221,7 +221,10 @@ def fit_map_fence(
     clearance (:attr:`~rover_nfs.maps.model.Obstacle.inflated_m`, a fence read back) is grown
     only by the rest (:meth:`~rover_nfs.maps.model.Obstacle.margin_m`), as the planner grows
     it: a fence written again from its own file is the same fence (its 2 cm rounding margin
-    aside), not one grown twice.
+    aside), not one grown twice; such a zone is not simplified to fit. The fence says how
+    much clearance its exclusion zones hold at least (:attr:`Fence.clearance_m
+    <rover_nfs.mission.fence.Fence.clearance_m>`: ``clearance_m``, less the tolerance when a
+    zone was simplified), for the files that hold it.
 
     An obstacle whose polygon already holds some clearance
     (:attr:`~rover_nfs.maps.model.Obstacle.inflated_m`, a fence read back) is grown only by
