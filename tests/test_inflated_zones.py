@@ -48,19 +48,26 @@ def written(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> Path:
     return tmp_path
 
 
+#: What the fence's zones hold at least: grown by the clearance less 2 cm (so that a route at
+#: the clearance passes outside them), less 2 cm more that rounding to 1e-7 degree may take.
+HELD_M = 1.46
+
+
 def test_the_written_fence_is_marked_with_its_clearance(written: Path) -> None:
     data = json.loads((written / "x.plan").read_text(encoding="utf-8"))
-    assert data["geoFence"][CLEARANCE_KEY] == 1.5
-    assert load_plan(written / "x.plan").fence.clearance_m == 1.5  # type: ignore[union-attr]
+    assert data["geoFence"][CLEARANCE_KEY] == pytest.approx(HELD_M)
+    fence = load_plan(written / "x.plan").fence
+    assert fence is not None and fence.clearance_m == pytest.approx(HELD_M)
     features = json.loads((written / "x.geojson").read_text(encoding="utf-8"))["features"]
     obstacles = [f["properties"] for f in features if f["properties"].get("role") == "obstacle"]
-    assert obstacles and all(p["clearance_m"] == 1.5 for p in obstacles)
+    assert obstacles and all(p["clearance_m"] == pytest.approx(HELD_M) for p in obstacles)
     boundary = [f["properties"] for f in features if f["properties"].get("role") == "boundary"]
     assert len(boundary) == 1 and "clearance_m" not in boundary[0]  # the boundary is not grown
     for name in ("x.plan", "x.geojson"):
         map_ = load_map(written / name)
-        assert {o.inflated_m for o in map_.obstacles} == {1.5}, name
-        assert any("already hold 1.5 m of clearance (written so by rover-nfs)" in note
+        assert [o.inflated_m for o in map_.obstacles] == pytest.approx(
+            [HELD_M] * len(map_.obstacles)), name
+        assert any("already hold 1.46 m of clearance (written so by rover-nfs)" in note
                    for note in map_.notes), name
 
 
@@ -194,4 +201,4 @@ def test_a_fence_simplified_to_fit_says_the_least_it_holds() -> None:
     assert fitted.fence.clearance_m == 1.0
     as_drawn = fit_map_fence(Map.create(trees[:1], origin=ORIGIN), clearance_m=2.0,
                              frame=LocalFrame(ORIGIN))
-    assert not as_drawn.changes and as_drawn.fence.clearance_m == 2.0
+    assert not as_drawn.changes and as_drawn.fence.clearance_m == pytest.approx(1.96)

@@ -213,7 +213,8 @@ def test_mission_vehicle_then_upload_keeping_the_vehicle_s_fence(
                  GOAL_ARG, "--fence", "-o", str(path)]) == ExitCode.OK
     assert "note: the map is the fence on memory:vehicle, 3 zones" in capsys.readouterr().out
     written = json.loads(path.read_text(encoding="utf-8"))["geoFence"]
-    assert written["roverNfsClearance_m"] == 1.0  # its zones grown by the clearance: marked
+    # Its zones grown by the clearance (less 2 cm, and 2 cm more for rounding): marked.
+    assert written["roverNfsClearance_m"] == pytest.approx(0.96)
     code = main(["upload", str(path), "--connect", "memory:vehicle", "--fence-map",
                  VEHICLE_MAP, "-q"])
     out = capsys.readouterr().out
@@ -288,16 +289,18 @@ def test_a_fence_changed_after_it_was_read_is_refused(rover: DroppingMemoryConne
     assert "it now holds 1 zone, the map was read from 3 zones" in str(refused.value)
 
 
-@pytest.mark.parametrize(("union", "rule"), [
-    (False, "keeps the rover in all of them at once"),
-    (True, "keeps the rover in any one of them (FENCE_OPTIONS bit 1, INCLUSION_UNION)")])
-def test_several_inclusion_zones_are_refused_saying_how_the_vehicle_keeps_them(
-        union: bool, rule: str) -> None:
-    from rover_nfs.errors import MapError
+@pytest.mark.parametrize("union", [False, True])
+def test_several_inclusion_zones_are_kept_as_the_vehicle_keeps_them(union: bool) -> None:
     from rover_nfs.mission.fence import FenceCircle
 
     fence = Fence.from_mission(_mission(fence_items()))
     two = Fence(fence.polygons, (FenceCircle(latlon(0.0, 0.0), 50.0, inclusion=True),))
-    with pytest.raises(MapError, match="holds 2 inclusion zones") as refused:
-        fence_map(two, home=HOME, inclusion_union=union, where="udp:x")
-    assert rule in str(refused.value) and "merge them into one" in str(refused.value)
+    map_ = fence_map(two, home=HOME, inclusion_union=union, where="udp:x")
+    rectangle_m2 = 120.0 * 60.0
+    assert map_.boundary is not None
+    # Inside all of them (FENCE_OPTIONS bit 1 unset): their intersection; inside any one of
+    # them (set): their union.
+    if union:
+        assert map_.boundary.area > rectangle_m2
+    else:
+        assert map_.boundary.area < rectangle_m2

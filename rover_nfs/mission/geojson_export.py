@@ -2,7 +2,9 @@
 
 Coordinates are [longitude, latitude] (RFC 7946 §3.1.1), altitude left out; polygon rings are
 closed and their exterior is counter-clockwise (the right-hand rule of §3.1.6). GeoJSON has no
-circle, so a fence circle is a Point with a ``radius_m`` property. Every feature has a
+circle, so a fence circle is the Polygon that stands for it (circumscribed for an exclusion,
+inscribed for an inclusion), with ``radius_m`` and the ``circle`` property a map's GeoJSON
+gives one (:mod:`rover_nfs.maps.geojson`). Every feature has a
 ``kind`` property: ``route``, ``home``, ``waypoint``, ``fence_inclusion``,
 ``fence_exclusion``, ``fence_circle_inclusion``, ``fence_circle_exclusion``,
 ``fence_return_point`` or ``rally_point``.
@@ -10,7 +12,8 @@ circle, so a fence circle is a Point with a ``radius_m`` property. Every feature
 The file reads back as a map (:mod:`rover_nfs.maps.geojson`): the fence's features carry the
 map's ``role`` too (an inclusion zone the ``boundary``, an exclusion zone an ``obstacle`` with
 its ``id``: the obstacle's, or ``exclusion-polygon-N`` / ``exclusion-circle-N`` as a ``.plan``'s
-zones are named), and so does home (the ``start``); the route, the waypoints, the return point
+zones are named; a circle, with its ``circle`` property, reads back as the circle), and so
+does home (the ``start``); the route, the waypoints, the return point
 and the rally points have none and are not read. A fence whose exclusion zones rover-nfs grew
 by the clearance (:attr:`Fence.clearance_m <rover_nfs.mission.fence.Fence.clearance_m>`) says
 so in each of them, ``clearance_m`` (:mod:`rover_nfs.maps.inflated`): read back, they are not
@@ -23,10 +26,14 @@ import json
 import os
 from typing import Any
 
+import numpy as np
+
+from rover_nfs.geodesy import GeoOrigin, LocalFrame
 from rover_nfs.maps.inflated import GEOJSON_PROPERTY
 from rover_nfs.maps.io import check_save_order, write_text_file
+from rover_nfs.maps.model import circle_polygon
 from rover_nfs.mission.errors import MissionError
-from rover_nfs.mission.fence import Fence, FencePolygon, Rally
+from rover_nfs.mission.fence import Fence, FenceCircle, FencePolygon, Rally
 from rover_nfs.mission.model import Command, Mission
 
 __all__ = ["dump_geojson", "dumps_geojson", "save_geojson"]
@@ -40,6 +47,17 @@ def _point(lat_deg: float, lon_deg: float) -> dict[str, Any]:
 
 def _feature(geometry: dict[str, Any], **properties: Any) -> dict[str, Any]:
     return {"type": "Feature", "geometry": geometry, "properties": properties}
+
+
+def _circle_ring(circle: FenceCircle) -> dict[str, Any]:
+    """The Polygon that stands for a fence circle, as a map's GeoJSON draws one
+    (:mod:`rover_nfs.maps.geojson`): circumscribed for a zone to keep out of, inscribed for one
+    to stay in; its ``circle`` property makes it the circle again when read as a map."""
+    frame = LocalFrame(GeoOrigin(circle.center[0], circle.center[1], 0.0))
+    ring = circle_polygon((0.0, 0.0), circle.radius_m, circumscribe=not circle.inclusion)
+    lats, lons = frame.to_latlon(np.array([p[0] for p in ring]), np.array([p[1] for p in ring]))
+    coordinates = [[float(lon), float(lat)] for lat, lon in zip(lats, lons, strict=True)]
+    return {"type": "Polygon", "coordinates": [[*coordinates, coordinates[0]]]}
 
 
 def _ring_ccw(polygon: FencePolygon) -> list[list[float]]:
@@ -105,9 +123,11 @@ def dump_geojson(
             ))
         for i, circle in enumerate(fence.circles):
             features.append(_feature(
-                _point(*circle.center),
+                _circle_ring(circle),
                 kind="fence_circle_inclusion" if circle.inclusion else "fence_circle_exclusion",
                 index=i, radius_m=circle.radius_m,
+                circle={"center": [circle.center[1], circle.center[0]],
+                        "radius_m": circle.radius_m},
                 **map_role(circle.inclusion, "circle", circle.name),
             ))
         if fence.return_point is not None:

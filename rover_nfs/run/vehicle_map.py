@@ -8,9 +8,10 @@ home (``HOME_POSITION``) and reads ``FENCE_OPTIONS``, whose bit 1 (``INCLUSION_U
 the vehicle stand in any one of its inclusion zones instead of in all of them.
 :func:`fence_map` turns what was read into a :class:`~rover_nfs.maps.model.Map`, and is pure:
 
-- the inclusion zone is the boundary, each exclusion polygon an obstacle
-  ``exclusion-polygon-N`` and each exclusion circle an obstacle ``exclusion-circle-N`` that
-  keeps its circle (as a ``.plan``'s geofence is read: :mod:`rover_nfs.maps.qgc_plan`);
+- by the one rule of fences (:func:`~rover_nfs.maps.fence_map.fence_to_map`): the inclusion
+  zones are the boundary (several: their intersection, or with ``INCLUSION_UNION`` their
+  union), each exclusion polygon an obstacle ``exclusion-polygon-N`` and each exclusion circle
+  an obstacle ``exclusion-circle-N`` that keeps its circle;
 - home is the origin and the start (a vehicle that reports no home: the centre of the fence's
   bounding box is the origin, and the map has no start);
 - the zones are read as drawn: a fence on a vehicle carries no word of any clearance already
@@ -18,7 +19,7 @@ the vehicle stand in any one of its inclusion zones instead of in all of them.
   (each obstacle grown by the clearance) is then kept away from by the clearance again: the
   route is further from the real obstacle than asked, never closer;
 - rally points and the fence's return point are places to go, not zones: they are no part of
-  the map (its notes count them; ``run`` checks RTL's straight lines to them).
+  the map (its notes give them; ``run`` checks RTL's straight lines to them).
 
 The map's notes say where it came from (``the fence on tcp:..., 3 zones, downloaded ...``).
 """
@@ -30,12 +31,12 @@ from dataclasses import dataclass
 from datetime import UTC, datetime
 
 from rover_nfs.errors import MapError
+from rover_nfs.geodesy import GeoOrigin
 from rover_nfs.link import TransferMethod, VehicleLink
+from rover_nfs.maps.fence_map import fence_to_map
 from rover_nfs.maps.model import Map
-from rover_nfs.maps.qgc_plan import parse_qgc_plan
 from rover_nfs.mission.fence import Fence, Rally
-from rover_nfs.mission.model import Mission, MissionType
-from rover_nfs.mission.plan_file import Plan, dump_plan
+from rover_nfs.mission.model import MissionType
 from rover_nfs.protocol.errors import VehicleRejectedError
 from rover_nfs.run.params import read_params_if_present
 from rover_nfs.run.vehicle_safety import HomeWait
@@ -75,16 +76,17 @@ def _zones_words(fence: Fence) -> str:
 def fence_map(fence: Fence, *, rally: Rally | None = None, home: LatLonAlt | None = None,
               inclusion_union: bool = False, where: str = "the vehicle",
               downloaded: str | None = None) -> Map:
-    """The map of a vehicle's ``fence`` (see the module docstring), with ``home`` (lat_deg,
-    lon_deg, AMSL alt_m) as its origin and start. ``where`` names the vehicle's connection and
-    ``downloaded`` when (and how) the fence was read, for the map's notes.
+    """The map of a vehicle's ``fence`` (see the module docstring), by the one rule of fences
+    (:func:`~rover_nfs.maps.fence_map.fence_to_map`), with ``home`` (lat_deg, lon_deg, AMSL
+    alt_m) as its origin and start. ``where`` names the vehicle's connection and ``downloaded``
+    when (and how) the fence was read, for the map's notes.
 
     Raises
     ------
     MapError
-        For a fence without zones (no map in it, with what to do), one with several inclusion
-        zones, and zones the map model refuses (a self-intersecting polygon), named as the
-        ``.plan`` reader names them.
+        For a fence without zones (no map in it, with what to do), and as
+        :func:`~rover_nfs.maps.fence_map.fence_to_map` (inclusion zones that make no one
+        boundary, a self-intersecting polygon).
     """
     if not fence.polygons and not fence.circles:
         raise MapError(
@@ -92,35 +94,24 @@ def fence_map(fence: Fence, *, rally: Rally | None = None, home: LatLonAlt | Non
             "upload one first (rover-nfs upload MISSION --connect URL --fence-map MAP, or draw "
             "it in QGroundControl or Mission Planner and write it to the vehicle), or give a "
             "map file as MAP", source=VEHICLE_MAP)
-    inclusions = sum(p.inclusion for p in fence.polygons) + sum(c.inclusion for c in fence.circles)
-    if inclusions > 1:
-        rule = ("any one of them (FENCE_OPTIONS bit 1, INCLUSION_UNION)" if inclusion_union
-                else "all of them at once")
-        raise MapError(f"{where} holds {inclusions} inclusion zones, and keeps the rover in "
-                       f"{rule}; a map has one boundary: merge them into one inclusion zone",
-                       source=VEHICLE_MAP, field="fence")
-    data = dump_plan(Plan(Mission((), MissionType.MISSION), fence, rally, planned_home=home))
-    if home is None:
-        del data["mission"]["plannedHomePosition"]  # else a home at 0, 0 would be the origin
-    read = parse_qgc_plan(data, source=VEHICLE_MAP)
+    try:
+        read = fence_to_map(fence, origin=None if home is None else GeoOrigin(*home),
+                            rally=rally, inclusion_union=inclusion_union,
+                            origin_source="the vehicle's home (HOME_POSITION)")
+    except MapError as error:
+        raise error.with_source(VEHICLE_MAP) from None
     notes = [f"the map is the fence on {where}, {_zones_words(fence)}"
              + (f", downloaded {downloaded}" if downloaded else ""),
              "its zones are read as drawn (a fence says nothing of a clearance already in it): "
              "the route keeps the whole clearance from each"]
     if home is None:
-        notes.append("the vehicle reported no home: the origin is the centre of its fence")
-    places = len(rally.points) if rally is not None else 0
-    if places or fence.return_point is not None:
-        said = [f"{places} rally point{'s' if places != 1 else ''}"] if places else []
-        said += ["the fence's return point"] if fence.return_point is not None else []
-        notes.append(f"{' and '.join(said)} on the vehicle: places to go, not zones, so no part "
-                     "of the map")
-    return dataclasses.replace(
-        read, name=f"the fence on {where}",
-        origin_source=("the vehicle's home (HOME_POSITION)" if home is not None
-                       else read.origin_source),
-        start_source="the vehicle's home" if read.start is not None else None,
-        notes=(*read.notes, *notes))
+        notes.append("the vehicle reported no home: the origin is the centre of its fence, and "
+                     "the map has no start")
+    # Home is the origin, so the start is local (0, 0) exactly.
+    located = read.with_endpoints((0.0, 0.0), start_source="the vehicle's home") if (
+        home is not None) else read
+    return dataclasses.replace(located, name=f"the fence on {where}",
+                               notes=(*notes, *read.notes))
 
 
 def read_home_position(link: VehicleLink, *, timeout_s: float = 3.0) -> LatLonAlt | None:
