@@ -110,3 +110,17 @@ def test_convert_to_a_polyfence_file_reads_back_the_same_map(
         "QGC WPL 110\n# origin -35.363261 149.16523 0.0\n# boundary\n0\t0\t0\t5001\t")
     assert main(["map", "check", str(out), "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["format"] == "polyfence"
+
+
+def test_convert_matches_obstacles_read_back_in_another_order(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # A .plan keeps circles apart from polygons: the circle comes back after the shed.
+    field = Map.create(
+        [Obstacle.of_circle("pole", Circle((30.0, 0.0), 2.0)),
+         Obstacle("shed", Map.create([[(0, 0), (4, 0), (4, 4), (0, 4)]]).obstacles[0].polygon)],
+        boundary=[(-50, -50), (50, -50), (50, 50), (-50, 50)], origin=GeoOrigin(52.0, 5.0))
+    source = tmp_path / "yard.geojson"
+    save_map(field, source)
+    assert main(["map", "convert", str(source), str(tmp_path / "yard.plan")]) == 0
+    said = capsys.readouterr().out
+    assert "does not keep: the names of 2 obstacles" in said and "shapes" not in said

@@ -273,19 +273,36 @@ def compare_maps(written: Map, read_back: Map) -> list[str]:
         lost.append(f"the number of obstacles ({len(written.obstacles)} written, "
                     f"{len(read_back.obstacles)} read back)")
         return lost
-    renamed = sum(a.id != b.id for a, b in zip(written.obstacles, read_back.obstacles,
-                                              strict=True))
+    pairs = _matched(written.obstacles, read_back.obstacles)
+    kept_ids = {o.id for o in read_back.obstacles}
+    renamed = sum(o.id not in kept_ids for o in written.obstacles)
     if renamed:
         lost.append(f"the names of {renamed} obstacle{'s' if renamed != 1 else ''}")
-    circles = sum((a.circle is not None) and b.circle is None
-                  for a, b in zip(written.obstacles, read_back.obstacles, strict=True))
+    circles = sum((a.circle is not None) and b.circle is None for a, b in pairs)
     if circles:
         lost.append(f"{circles} circle{'s' if circles != 1 else ''} (written as polygons)")
-    reshaped = sum(_shape_changed(a, b) for a, b in zip(written.obstacles, read_back.obstacles,
-                                                        strict=True))
+    reshaped = sum(_shape_changed(a, b) for a, b in pairs)
     if reshaped > circles:
         lost.append(f"the shapes of {reshaped - circles} obstacles")
     return lost
+
+
+def _matched(written: tuple[Obstacle, ...], read_back: tuple[Obstacle, ...]
+             ) -> list[tuple[Obstacle, Obstacle]]:
+    """Each written obstacle with the one read back for it: the one of the same id, else the
+    one nearest its centre (a format may keep no names, or write circles after polygons)."""
+    import shapely
+
+    by_id = {o.id: o for o in read_back}
+    tree = shapely.STRtree([o.polygon for o in read_back])
+    pairs = []
+    for obstacle in written:
+        match = by_id.get(obstacle.id)
+        if match is None:
+            nearest = tree.nearest(obstacle.polygon.centroid)
+            match = read_back[int(nearest)]
+        pairs.append((obstacle, match))
+    return pairs
 
 
 def run_convert(args: argparse.Namespace) -> int:
