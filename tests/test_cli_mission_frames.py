@@ -57,7 +57,7 @@ def test_output_says_the_frame(tmp_path: Path, capsys) -> None:
     assert lines[1] == (f'origin: lat {o.lat_deg:.7f}, lon {o.lon_deg:.7f}, alt {o.alt_m:.2f} m '
                         '("origin" in the file)')
     assert lines[2].startswith("start: x 4.00, y 4.00 m; lat ")
-    assert lines[-1] == f"wrote {tmp_path / 'm.waypoints'}: 8 mission items"
+    assert lines[-1] == f"wrote {tmp_path / 'm.waypoints'}: 9 mission items"
 
 
 def test_goal_latlon_becomes_the_last_waypoint(tmp_path: Path, capsys) -> None:
@@ -130,5 +130,6 @@ def test_a_plan_written_by_mission_reads_back_with_the_routes_ends(tmp_path: Pat
     assert out["points"][0] == [0.0, 0.0]  # home is the origin of a .plan map
     assert out["points_latlon"][0] == pytest.approx([start_lat, start_lon], abs=1e-7)
     assert out["points_latlon"][-1] == pytest.approx([goal_lat, goal_lon], abs=1e-7)
-    assert "the last of 7 mission waypoints" in out["goal"]["source"]
+    # The corners placed for the track Rover drives (planned at 1.2 m): 7 of them.
+    assert "the last of 8 mission waypoints" in out["goal"]["source"]
     assert math.isfinite(out["length_m"])

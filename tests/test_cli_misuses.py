@@ -216,7 +216,8 @@ def test_a_goal_refused_for_its_wp_radius_says_so(tmp_path: Path, capsys) -> Non
     map_ = load_example("paper")
     with rover_on_start(map_, wp_radius_m=2.0) as rover:
         code = main(["run", "example:paper", "--connect", rover.endpoints[0], "--goal",
-                     "13.5,0", "--quiet", "--record", str(tmp_path / "rec")])
+                     "13.5,0", "--quiet", "--record", str(tmp_path / "rec"),
+                     "--corners", "wide"])
         armed = rover.state.armed
     err = capsys.readouterr().err
     assert_clean(code, ExitCode.NO_ROUTE, err)
@@ -231,7 +232,7 @@ def test_a_start_refused_for_its_wp_radius_says_so(tmp_path: Path, capsys) -> No
                         start=(13.5, 0.0), goal=map_.goal)
     with rover_on_start(stands, wp_radius_m=2.0) as rover:
         code = main(["run", "example:paper", "--connect", rover.endpoints[0], "--quiet",
-                     "--record", str(tmp_path / "rec")])
+                     "--record", str(tmp_path / "rec"), "--corners", "wide"])
     err = capsys.readouterr().err
     assert_clean(code, ExitCode.VEHICLE_POSITION, err)
     assert ("is 1.5 m from obstacle 'obstacle-1', closer than the clearance 3 m (clearance 1 m "

@@ -17,7 +17,10 @@ SCRIPT = Path(__file__).resolve().parent.parent / "examples" / "field_run.py"
 def test_field_run_script_drives_the_simulated_rover(tmp_path: Path) -> None:
     map_ = load_example("paper")
     save_map(map_, tmp_path / "paddock.json")
-    with rover_on_start(map_, speedup=100.0) as rover:  # the script's drive, soon over
+    # The simulated rover turns for the next waypoint once within WP_RADIUS, which cuts a
+    # corner more than ArduPilot's blend (the model the corners are placed for) at 1 m; at
+    # 0.5 m its cut is within the model's.
+    with rover_on_start(map_, speedup=100.0, wp_radius_m=0.5) as rover:  # soon over
         result = subprocess.run(
             [sys.executable, str(SCRIPT), "--connect", rover.endpoints[0], "--map",
              str(tmp_path / "paddock.json")],

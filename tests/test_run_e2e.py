@@ -27,14 +27,18 @@ CLEARANCE_M = 1.0
 FAST = 100.0
 
 
-@pytest.mark.parametrize("name", ["paper", "field"])
-def test_rover_reaches_the_goal_keeping_the_clearance_at_corners(name: str,
+@pytest.mark.parametrize(("name", "corners"), [("paper", "placed"), ("field", "placed"),
+                                               ("paper", "wide"), ("field", "wide")])
+def test_rover_reaches_the_goal_keeping_the_clearance_at_corners(name: str, corners: str,
                                                                  tmp_path: Path) -> None:
     map_ = load_example(name)
-    with rover_on_start(map_, speedup=FAST) as rover, FieldRun(connect(rover.endpoints[0]), map_,
-                                                 clearance_m=CLEARANCE_M) as run:
+    with rover_on_start(map_, speedup=FAST) as rover, FieldRun(
+            connect(rover.endpoints[0]), map_, clearance_m=CLEARANCE_M, corners=corners) as run:
         route = run.plan()
-        assert run.planning_clearance_m == pytest.approx(CLEARANCE_M + 1.0)  # + WP_RADIUS
+        # placed: + the margin, each corner pushed out for the cut; wide: + WP_RADIUS.
+        extra_m = 0.2 if corners == "placed" else 1.0
+        assert run.planning_clearance_m == pytest.approx(CLEARANCE_M + extra_m)
+        assert run.driving_plan is not None and run.driving_plan.how == corners
         run.upload()
         result = run.start()
         paths = run.write_record(tmp_path / name, result)
@@ -59,7 +63,7 @@ def test_without_the_corner_allowance_the_cut_corners_come_too_close() -> None:
     # what the allowance is for, and shows the simulated rover cuts corners as Rover does.
     map_ = load_example("paper")
     with rover_on_start(map_, wp_radius_m=2.0, speedup=FAST) as rover, FieldRun(
-            connect(rover.endpoints[0]), map_, clearance_m=CLEARANCE_M) as run:
+            connect(rover.endpoints[0]), map_, clearance_m=CLEARANCE_M, corners="wide") as run:
         run.allowance = corner_allowance(0.0)
         run.plan()
         run.upload()
@@ -152,8 +156,9 @@ def test_rover_nfs_run_cli_reaches_the_goal(tmp_path: Path, capsys) -> None:
                      str(tmp_path / "rec"), "--quiet"])
     out = capsys.readouterr().out
     assert code == ExitCode.OK, out
-    assert "planned with 2 m = clearance 1 m + WP_RADIUS 1 m" in out
-    assert "done: goal reached, 4 waypoints in" in out
+    assert "planned with 1.2 m = clearance 1 m + 0.2 m (a 0.2 m margin, corners placed)" in out
+    assert "expected driving time 58.1 s (corners placed: 2 pushed, 0 merged" in out
+    assert "done: goal reached, 4 waypoints in" in out and "(expected 58.1 s)" in out
 
 
 def test_run_against_nothing_is_a_link_error(capsys) -> None:
@@ -183,7 +188,7 @@ def test_fence_breach_during_the_run_is_reported_with_its_own_code() -> None:
     map_ = load_example("paper")
     with rover_on_start(map_, wp_radius_m=2.0, speedup=FAST) as rover, FieldRun(
             connect(rover.endpoints[0]), map_, clearance_m=CLEARANCE_M, fence=True,
-            force=True) as run:
+            force=True, corners="wide") as run:
         run.allowance = corner_allowance(0.0)
         run.plan()
         run.upload()

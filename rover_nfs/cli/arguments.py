@@ -17,6 +17,8 @@ from rover_nfs.maps.local_json import MAX_LOCAL_DISTANCE_M
 from rover_nfs.maps.model import Map
 from rover_nfs.mission.speed import MAX_SPEED_M_S, MIN_SPEED_M_S, speed_range_words
 from rover_nfs.planning.clearance import DEFAULT_CLEARANCE_M
+from rover_nfs.planning.corner_model import DrivingParams
+from rover_nfs.planning.corner_place import LENGTH_EXCESS, PREFER_CHOICES
 from rover_nfs.text import short_number
 
 __all__ = [
@@ -201,3 +203,47 @@ def add_planning_arguments(parser: argparse.ArgumentParser, *, clearance_default
                         help="planner to use (default: nfs)")
     parser.add_argument("--clearance", type=metres, default=clearance_default_m, metavar="M",
                         help=clearance_help)
+
+
+def add_corner_arguments(parser: argparse.ArgumentParser, *, corners_default: str,
+                         choices: tuple[str, ...]) -> None:
+    """``--corners`` and ``--prefer``: how the corners Rover cuts are allowed for, and which
+    of near-equal routes to drive (see :mod:`rover_nfs.planning.driving`)."""
+    said = {"placed": "placed: the legs at the clearance + 0.2 m, each corner pushed out as "
+                      "far as the track Rover drives through it needs, runs of small corners "
+                      "merged (planned wide where that cannot keep the clearance)",
+            "wide": "wide: the legs at the clearance + WP_RADIUS everywhere",
+            "none": "none: the legs at the clearance, the corners as planned (Rover cuts "
+                    "them)"}
+    parser.add_argument("--corners", choices=choices, default=corners_default,
+                        help="how the corners Rover cuts are allowed for: "
+                             + "; ".join(said[c] for c in choices)
+                             + f" (default: {corners_default})")
+    parser.add_argument("--prefer", choices=PREFER_CHOICES, default="time",
+                        help="with --corners placed, of the routes that keep the clearance: "
+                             "time, the quickest to drive (by the model of Rover's driving) "
+                             f"among those at most {LENGTH_EXCESS * 100:g}%% longer than the "
+                             "shortest, as arriving sooner is what a run waits for; length, "
+                             "the shortest (default: time)")
+
+
+def add_driving_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--wp-speed`` and ``--wp-radius``: the vehicle's parameters the expected driving time
+    and placed corners are worked out with (ArduPilot's defaults otherwise)."""
+    parser.add_argument("--wp-speed", type=speed_m_s, metavar="M/S",
+                        help="the rover's WP_SPEED, for the driving time and the corners "
+                             "(default: ArduPilot's, 2)")
+    parser.add_argument("--wp-radius", type=metres, metavar="M",
+                        help="the rover's WP_RADIUS, likewise (default: ArduPilot's, 2)")
+
+
+def driving_params(args: argparse.Namespace) -> DrivingParams:
+    """The :class:`~rover_nfs.planning.corner_model.DrivingParams` of ``--wp-speed`` and
+    ``--wp-radius`` (``--speed``, a mission's own speed, before ``--wp-speed``)."""
+    values: dict[str, float] = {}
+    speed = getattr(args, "speed", None) or args.wp_speed
+    if speed is not None:
+        values["WP_SPEED"] = speed
+    if args.wp_radius is not None:
+        values["WP_RADIUS"] = args.wp_radius
+    return DrivingParams.from_params(values)

@@ -145,7 +145,8 @@ def run(args: argparse.Namespace) -> int:
                 record.abandon()
                 raise
             with FieldRun(link, map_, clearance_m=args.clearance, planner=args.planner,
-                          speed_m_s=args.speed, run_config=run_config(args)) as field_run:
+                          speed_m_s=args.speed, run_config=run_config(args),
+                          corners=args.corners, prefer=args.prefer) as field_run:
                 record.attach(field_run)
                 code = execute(field_run, args, record=record, start=None, goal=None)
             collisions = rover.state.collisions

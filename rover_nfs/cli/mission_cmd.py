@@ -11,7 +11,10 @@ from typing import Any
 
 from rover_nfs.cli.arguments import (
     DEFAULT_CLEARANCE_M,
+    add_corner_arguments,
+    add_driving_arguments,
     add_planning_arguments,
+    driving_params,
     load_map_argument,
     output_file,
     speed_m_s,
@@ -21,10 +24,13 @@ from rover_nfs.cli.goals import add_tour_arguments
 from rover_nfs.cli.plan_cmd import (
     UsageError,
     add_latlon_arguments,
+    driving_lines,
+    driving_tour,
     explain_no_route,
     frame_lines,
     leg_lines,
     map_and_tour,
+    one_leg,
     plan_request,
     tour_corners,
     tour_goals,
@@ -42,6 +48,7 @@ from rover_nfs.mission import (
 )
 from rover_nfs.mission.files import FENCE_SUFFIXES, WRITE_SUFFIXES
 from rover_nfs.planning import Route, plan, prepare
+from rover_nfs.planning.driving import drive_as_planned
 from rover_nfs.text import format_number, short_number
 
 DESCRIPTION = """\
@@ -49,6 +56,14 @@ Plan a route from START to GOAL around the obstacles of MAP, as `rover-nfs plan`
 it as an ArduPilot mission: home at seq 0 (the route's start), a DO_CHANGE_SPEED if --speed is
 given, then one NAV_WAYPOINT per corner and the goal. MAP needs a geographic origin, which ties
 its local metres to latitude and longitude.
+
+Rover blends each corner, cutting it by up to WP_RADIUS: with --corners placed (the default)
+the legs are planned at --clearance plus 0.2 m and each corner is placed so that the track
+Rover drives through it (worked out with --wp-speed, --wp-radius, ArduPilot's defaults
+otherwise) keeps --clearance, runs of small corners merged (--prefer picks between near-equal
+routes); where that cannot be done the route is planned at --clearance plus WP_RADIUS, as
+--corners wide does everywhere; --corners none plans the legs at --clearance and leaves the
+corners as planned. The driving time the model expects is printed.
 
 Through several goals (--goal and --goal-latlon repeated, --visit FILE; see `rover-nfs plan`),
 the mission is one route through them all: each goal is a NAV_WAYPOINT, held --hold S seconds,
@@ -112,6 +127,8 @@ def register(subparsers: Any) -> None:
                        f"{short_number(DEFAULT_CLEARANCE_M)})")
     add_latlon_arguments(parser)
     add_tour_arguments(parser)
+    add_corner_arguments(parser, corners_default="placed", choices=("placed", "wide", "none"))
+    add_driving_arguments(parser)
     parser.add_argument("-o", "--output", action="append", required=True, metavar="FILE",
                         type=_output,
                         help="file to write (.waypoints, .txt, .plan or .geojson; its folder "
@@ -151,23 +168,34 @@ def run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
         return usage_error(parser, error)
     legs: list[str] = []
     holds: int | list[int] = request.hold_s
+    params = driving_params(args)
+    driving = None
+    if args.corners != "none":
+        driving = driving_tour(args, map_, request, params=params)
     if request.is_tour:
-        tour = plan_request(map_, prepare(map_, args.clearance), request, planner=args.planner)
+        tour = (driving.tour if driving is not None else
+                plan_request(map_, prepare(map_, args.clearance), request, planner=args.planner))
         route = tour.route
         speeds = tour.per_leg(request.speeds_of(range(len(tour.goals))), None)
         goals = len(tour.order)
         holds = tour.per_leg([request.hold_s] * len(tour.goals), 0)
         legs = leg_lines(tour, tour_goals(map_, request))
         summary = (f"route: {route.planner}, {goals} goals, {tour_corners(tour)} corners, "
-                   f"{format_number(route.length_m)} m, clearance "
-                   f"{short_number(route.clearance_m)} m")
+                   f"{format_number(route.length_m)} m, {_clearance_words(args, route)}")
     else:
-        try:
-            route = plan(map_, planner=args.planner, clearance_m=args.clearance)
-        except NoRouteError as error:
-            raise explain_no_route(error, map_) from None
+        if driving is not None:
+            route = driving.tour.legs[0].route
+        else:
+            try:
+                route = plan(map_, planner=args.planner, clearance_m=args.clearance)
+            except NoRouteError as error:
+                raise explain_no_route(error, map_) from None
         speeds, goals = list(request.leg_speeds_m_s), 1
-        summary = _route_summary(route)
+        summary = _route_summary(route, _clearance_words(args, route))
+    if driving is None:
+        driving = drive_as_planned(tour if request.is_tour else one_leg(route), params,
+                                   corners="none", planning_clearance_m=args.clearance,
+                                   hold_s=request.hold_s)
     mission = route_to_mission(route, frame, home_seq0=True, alt_m=args.alt,
                                speed_m_s=args.speed, goal_hold_s=holds,
                                leg_speeds_m_s=speeds or None)
@@ -175,7 +203,7 @@ def run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
     for warning in route.warnings:
         print(f"warning: {warning}", file=sys.stderr)
     print(summary)
-    for line in [*frame_lines(map_), *legs]:
+    for line in [*frame_lines(map_), *legs, *driving_lines(driving)]:
         print(line)
     for path, suffix in zip(args.output, suffixes, strict=True):
         save_mission_file(Plan(mission, fence), path)
@@ -189,9 +217,18 @@ def run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
     return ExitCode.OK
 
 
-def _route_summary(route: Route) -> str:
+def _route_summary(route: Route, clearance: str) -> str:
     return (f"route: {route.planner}, {len(route.points) - 2} corners, "
-            f"{format_number(route.length_m)} m, clearance {short_number(route.clearance_m)} m")
+            f"{format_number(route.length_m)} m, {clearance}")
+
+
+def _clearance_words(args: argparse.Namespace, route: Route) -> str:
+    """``clearance 1 m`` (the clearance asked, which the driven track keeps), and the legs'
+    own when they were planned further out (``legs at 1.2 m``)."""
+    words = f"clearance {short_number(args.clearance)} m"
+    if route.clearance_m != args.clearance:
+        words += f" (legs at {short_number(route.clearance_m)} m)"
+    return words
 
 
 def _goals_written(mission: Mission, goals: int, hold_s: int) -> str:

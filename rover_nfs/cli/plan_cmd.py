@@ -20,7 +20,10 @@ import numpy as np
 
 from rover_nfs.cli.arguments import (
     DEFAULT_CLEARANCE_M,
+    add_corner_arguments,
+    add_driving_arguments,
     add_planning_arguments,
+    driving_params,
     latlon,
     load_map_argument,
     picture_path,
@@ -50,12 +53,16 @@ from rover_nfs.planning import (
     plan_tour,
     prepare,
 )
-from rover_nfs.planning.tour import goal_name
+from rover_nfs.planning.corner_model import DrivingParams
+from rover_nfs.planning.driving import DrivingPlan, drive_as_planned, plan_to_drive
+from rover_nfs.planning.tour import Leg, goal_name
 from rover_nfs.text import format_number, short_number
 
 __all__ = [
     "UsageError",
     "add_latlon_arguments",
+    "driving_lines",
+    "driving_tour",
     "explain_no_route",
     "frame_lines",
     "leg_lines",
@@ -209,6 +216,44 @@ def plan_request(map_: Map, prepared: PreparedMap, request: TourRequest, *,
         print(f"warning: skipped {_goal_reason(skipped, len(goals))} "
               f"({goals[skipped.goal_index].source})", file=sys.stderr)
     return tour
+
+
+def driving_tour(args: argparse.Namespace, map_: Map, request: TourRequest, *,
+                 params: DrivingParams) -> DrivingPlan:
+    """The route ``request`` asks for planned for driving, its corners as ``--corners`` says
+    (``placed`` or ``wide``; see :mod:`rover_nfs.planning.driving`), ``--prefer`` choosing;
+    its skipped goals said on stderr, and a goal that cannot be reached named with its
+    source (as :func:`plan_request`)."""
+    goals = tour_goals(map_, request)
+    try:
+        driving = plan_to_drive(map_, map_.start, request.points, clearance_m=args.clearance,
+                                params=params, planner=args.planner, corners=args.corners,
+                                prefer=args.prefer, order=request.order,
+                                return_to_start=request.returns,
+                                skip_unreachable=request.skip_unreachable,
+                                hold_s=request.hold_s)
+    except NoRouteError as error:
+        raise _explain_goal(explain_no_route(error, map_), goals) from None
+    for skipped in driving.tour.skipped:
+        print(f"warning: skipped {_goal_reason(skipped, len(goals))} "
+              f"({goals[skipped.goal_index].source})", file=sys.stderr)
+    return driving
+
+
+def one_leg(route: Route) -> Tour:
+    """``route`` (one goal) as a tour of one leg."""
+    return Tour(start=route.start, goals=(route.goal,), order=(0,), legs=(Leg(0, route),),
+                returns=False, planner=route.planner, clearance_m=route.clearance_m)
+
+
+def driving_lines(driving: DrivingPlan) -> list[str]:
+    """``expected driving time ...`` and the parameters it was worked out with."""
+    p = driving.params
+    return [driving.describe(),
+            f"driving parameters: WP_SPEED {short_number(p.wp_speed_m_s)} m/s, WP_RADIUS "
+            f"{short_number(p.wp_radius_m)} m, acceleration {short_number(p.accel_m_s2)} "
+            f"m/s², lateral {short_number(p.lat_accel_m_s2, 2)} m/s² (ArduPilot's defaults "
+            "unless given)"]
 
 
 def _goal_reason(skipped: UnreachableGoal, count: int) -> str:
@@ -403,6 +448,8 @@ def register(subparsers: Any) -> None:
                        f"{short_number(DEFAULT_CLEARANCE_M)})")
     add_latlon_arguments(parser)
     add_tour_arguments(parser)
+    add_corner_arguments(parser, corners_default="none", choices=("none", "placed", "wide"))
+    add_driving_arguments(parser)
     parser.add_argument("--json", action="store_true",
                         help="print one JSON object instead of text")
     parser.add_argument("--verbose", action="store_true",
@@ -427,6 +474,8 @@ def _run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
         map_, request = map_and_tour(args, map_)
     except UsageError as error:
         return usage_error(parser, error)
+    if args.corners != "none":
+        return _run_driving(args, map_, request)
     started = time.perf_counter()
     prepared = prepare(map_, args.clearance)
     # Build the view the planner searches now, so the planning time below is the query alone
@@ -444,9 +493,19 @@ def _run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
     except NoRouteError as error:
         raise explain_no_route(error, map_) from None
     elapsed_s = time.perf_counter() - started
+    driving = drive_as_planned(one_leg(route), driving_params(args), corners="none",
+                               planning_clearance_m=args.clearance)
+    return _print_route(args, map_, route, prepared, driving, elapsed_s=elapsed_s,
+                        prepare_s=prepare_s)
+
+
+def _print_route(args: argparse.Namespace, map_: Map, route: Route,
+                 prepared: PreparedMap | None, driving: DrivingPlan, *, elapsed_s: float,
+                 prepare_s: float) -> int:
     _plot(args, map_, route, prepared)
     if args.json:
         out = _route_json(map_, route)
+        out["driving"] = driving.to_json()
         _print_json(out, elapsed_s=elapsed_s, prepare_s=prepare_s)
         return ExitCode.OK
     print_warnings(route, verbose=args.verbose)
@@ -455,7 +514,7 @@ def _run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
         f"planned in {elapsed_s * 1e3:.1f} ms (map prepared in {prepare_s * 1e3:.0f} ms), "
         f"clearance {short_number(route.clearance_m)} m{_fallback_note(route)}"
     )
-    for line in frame_lines(map_):
+    for line in [*frame_lines(map_), *driving_lines(driving)]:
         print(line)
     _print_points(route)
     if args.plot:
@@ -466,24 +525,46 @@ def _run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
 def _run_tour(args: argparse.Namespace, map_: Map, prepared: PreparedMap,
               request: TourRequest, *, prepare_s: float) -> int:
     """``plan`` through several goals (or there and back): each leg, and the whole route."""
-    goals = tour_goals(map_, request)
     started = time.perf_counter()
     tour = plan_request(map_, prepared, request, planner=args.planner)
     elapsed_s = time.perf_counter() - started
+    driving = drive_as_planned(tour, driving_params(args), corners="none",
+                               planning_clearance_m=args.clearance, hold_s=request.hold_s)
+    return _print_tour(args, map_, prepared, request, driving, elapsed_s=elapsed_s,
+                       prepare_s=prepare_s)
+
+
+def _run_driving(args: argparse.Namespace, map_: Map, request: TourRequest) -> int:
+    """``plan --corners placed|wide``: the route (or tour) planned for driving."""
+    started = time.perf_counter()
+    driving = driving_tour(args, map_, request, params=driving_params(args))
+    elapsed_s = time.perf_counter() - started
+    tour = driving.tour
+    if request.is_tour:
+        return _print_tour(args, map_, None, request, driving, elapsed_s=elapsed_s,
+                           prepare_s=0.0)
+    return _print_route(args, map_, tour.legs[0].route, None, driving, elapsed_s=elapsed_s,
+                        prepare_s=0.0)
+
+
+def _print_tour(args: argparse.Namespace, map_: Map, prepared: PreparedMap | None,
+                request: TourRequest, driving: DrivingPlan, *, elapsed_s: float,
+                prepare_s: float) -> int:
+    goals = tour_goals(map_, request)
+    tour = driving.tour
     route = tour.route
     labels = [f"goal {i + 1}" for i in tour.order]
     _plot(args, map_, route, prepared, goal_labels=labels)
     if args.json:
-        _print_json(tour_json(map_, tour, goals, request), elapsed_s=elapsed_s,
-                    prepare_s=prepare_s)
+        out = tour_json(map_, tour, goals, request)
+        out["driving"] = driving.to_json()
+        _print_json(out, elapsed_s=elapsed_s, prepare_s=prepare_s)
         return ExitCode.OK
     print_warnings(route, verbose=args.verbose)
     print(f"{route.planner}: {_plural(len(tour.order), 'goal')}, {tour_corners(tour)} corners, "
           f"{format_number(tour.length_m)} m, planned in {elapsed_s * 1e3:.1f} ms (map "
           f"prepared in {prepare_s * 1e3:.0f} ms), clearance {short_number(route.clearance_m)} m")
-    for line in frame_lines(map_):
-        print(line)
-    for line in leg_lines(tour, goals):
+    for line in [*frame_lines(map_), *leg_lines(tour, goals), *driving_lines(driving)]:
         print(line)
     _print_points(route, dict(zip(route.goal_indices, [*labels, "back"], strict=False)))
     if args.plot:
@@ -491,7 +572,7 @@ def _run_tour(args: argparse.Namespace, map_: Map, prepared: PreparedMap,
     return ExitCode.OK
 
 
-def _plot(args: argparse.Namespace, map_: Map, route: Route, prepared: PreparedMap,
+def _plot(args: argparse.Namespace, map_: Map, route: Route, prepared: PreparedMap | None,
           goal_labels: Sequence[str] | None = None) -> None:
     if not args.plot:
         return

@@ -12,6 +12,7 @@ from typing import Any
 
 from rover_nfs.cli.arguments import (
     DEFAULT_CLEARANCE_M,
+    add_corner_arguments,
     latlon,
     load_map_argument,
     metres,
@@ -50,6 +51,7 @@ from rover_nfs.link.forward import parse_forward
 from rover_nfs.maps.model import Map
 from rover_nfs.mission import Plan
 from rover_nfs.planning import Planner
+from rover_nfs.planning.corner_place import TRACK_MARGIN_M
 from rover_nfs.run.driver import RunResult
 from rover_nfs.run.field import ACTION_CHOICES, FieldRun
 from rover_nfs.run.position import describe_xy
@@ -98,9 +100,15 @@ NAV_DELAY are waited out without counting as a stall. The goal and tour options,
 --resume are refused with it (exit code 2); an item in an obstacle is exit code 4, before
 anything is uploaded.
 
-The route is planned with --clearance plus the vehicle's WP_RADIUS: Rover turns for the next
-waypoint once within WP_RADIUS of a corner and so cuts it by up to that much; the track it
-drives keeps --clearance. --wp-radius sets WP_RADIUS on the vehicle first.
+Rover blends each corner, cutting it by up to WP_RADIUS. The route's legs are planned at
+--clearance plus 0.2 m, and each corner is placed (pushed out along its bisector) so that the
+track Rover drives through it, worked out from the vehicle's own parameters (WP_SPEED,
+WP_RADIUS, ATC_ACCEL_MAX, ATC_TURN_MAX_G, ...), keeps --clearance; runs of small corners (a
+circle drawn as a polygon) are merged; --prefer picks between near-equal routes. Where no
+placed route keeps it (a narrow gap), the route is planned at --clearance plus WP_RADIUS, as
+--corners wide does everywhere. The driving time the model expects is printed with the route
+and kept in the record beside the time driven. --wp-radius sets WP_RADIUS on the vehicle
+first. A --through mission is routed at --clearance plus WP_RADIUS.
 
 The end is taken from every signal the vehicle gives (last waypoint reached, mission
 complete, position within WP_RADIUS of the goal), so one lost message does not hide it. No
@@ -185,6 +193,7 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
                              "WP_SPEED)")
     parser.add_argument("--wp-radius", type=metres, metavar="M",
                         help="set the vehicle's WP_RADIUS first (default: keep its own)")
+    add_corner_arguments(parser, corners_default="placed", choices=("placed", "wide"))
     parser.add_argument("--link-timeout", type=positive_number, default=5.0, metavar="S",
                         help="seconds without a heartbeat that count as a lost link (default: 5)")
     parser.add_argument("--ready-timeout", type=positive_number, default=90.0, metavar="S",
@@ -440,6 +449,8 @@ def execute(run: FieldRun, args: argparse.Namespace, *, record: RunRecord,
         goals = f"{result.goal_count} goals" if result.goal_count > 1 else "goal"
         line = (f"done: {goals} reached, {waypoints} waypoint{plural} in "
                 f"{result.driving_s or 0:.1f} s")
+        if run.driving_plan is not None:
+            line += f" (expected {run.driving_plan.time_s:.1f} s)"
         seqs = set(run.mission_route.waypoint_seqs) if run.mission_route is not None else set()
         reported = len(seqs.intersection(result.reached))
         if reported < waypoints:
@@ -504,6 +515,8 @@ def _plan_upload_follow(run: FieldRun, args: argparse.Namespace, record: RunReco
               f"{describe_xy(route.points[0])} m on the map")
     waypoints = len(route.points) - 1
     planned = _planned_with(run)
+    if run.driving_plan is not None:
+        planned += f"; {run.driving_plan.describe()}"
     legs = run.tour.legs if run.tour is not None else ()
     goals = len(run.tour.order) if run.tour is not None else 1
     hold = (f", holding {run.hold_s} s at {'each' if goals > 1 else 'the'} goal"
@@ -546,8 +559,17 @@ def _plan_upload_follow(run: FieldRun, args: argparse.Namespace, record: RunReco
 def _planned_with(run: FieldRun) -> str:
     """``planned with 3 m = clearance 1 m + WP_RADIUS 2 m``: the planning clearance."""
     assert run.allowance is not None  # read before planning
-    return (f"planned with {run.planning_clearance_m:g} m = clearance {run.clearance_m:g} m "
-            f"+ WP_RADIUS {run.allowance.wp_radius_m:g} m")
+    plan = run.driving_plan
+    if run.through is None and plan is not None and plan.how.startswith("placed"):
+        made_of = f"a {TRACK_MARGIN_M:g} m margin, corners placed"
+    elif plan is not None and run.through is None and plan.corners == "placed":
+        made_of = "the corner radius: no placed route kept the clearance"
+    else:
+        made_of = f"WP_RADIUS {run.allowance.wp_radius_m:g} m"
+    head = f"planned with {run.planning_clearance_m:g} m = clearance {run.clearance_m:g} m"
+    if made_of.startswith("WP_RADIUS"):
+        return f"{head} + {made_of}"
+    return f"{head} + {run.planning_clearance_m - run.clearance_m:g} m ({made_of})"
 
 
 def _through_lines(run: FieldRun) -> list[str]:
@@ -642,7 +664,8 @@ def run(args: argparse.Namespace, *, parser: argparse.ArgumentParser) -> int:
     extra: dict[str, Any] = {} if remaining is None else {"resumes": str(remaining.record)}
     with FieldRun(link, map_, clearance_m=args.clearance, planner=args.planner,
                   speed_m_s=args.speed, fence=args.fence,
-                  run_config=run_config(args), transfer=args.transfer) as field_run:
+                  run_config=run_config(args), transfer=args.transfer,
+                  corners=args.corners, prefer=args.prefer) as field_run:
         record.attach(field_run)
         if remaining is not None:
             field_run.goal_numbers = tuple(goal.number for goal in remaining.goals)

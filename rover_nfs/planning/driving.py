@@ -45,6 +45,7 @@ __all__ = [
     "CORNER_CHOICES",
     "DrivingPlan",
     "check_choice",
+    "drive_as_planned",
     "plan_to_drive",
     "planning_clearance_m",
 ]
@@ -118,6 +119,16 @@ def _holds(tour: Tour, hold_s: Sequence[int] | int) -> dict[int, float]:
     return {at: float(h) for at, h in zip(tour.goal_indices, holds, strict=True) if h > 0}
 
 
+def drive_as_planned(tour: Tour, params: DrivingParams, *, corners: str,
+                     planning_clearance_m: float, hold_s: Sequence[int] | int = 0,
+                     prefer: str = "time") -> DrivingPlan:
+    """``tour`` as it was planned (``corners`` ``"wide"`` or ``"none"``), with the driving
+    time the model expects."""
+    prediction = predict_route(tour.points, params, holds_s=_holds(tour, hold_s))
+    return DrivingPlan(tour, prediction, params, corners, corners, planning_clearance_m,
+                       prefer=prefer)
+
+
 def _with_points(tour: Tour, points: Sequence[XY], goal_at: Sequence[int]) -> Tour:
     """``tour`` with its legs cut from ``points`` at ``goal_at``."""
     legs: list[Leg] = []
@@ -184,10 +195,10 @@ def plan_to_drive(
 
     first = tour_at(at, prepared if prepared is not None and prepared.clearance_m == at
                     else None)
-    holds = _holds(first, hold_s)
     if corners != "placed":
-        prediction = predict_route(first.points, params, holds_s=holds)
-        return DrivingPlan(first, prediction, params, corners, corners, at, prefer=prefer)
+        return drive_as_planned(first, params, corners=corners, planning_clearance_m=at,
+                                hold_s=hold_s, prefer=prefer)
+    holds = _holds(first, hold_s)
     shapes = TrueShapes(map_)
     candidates = _placed_candidates(first, shapes, params, clearance_m, holds)
     wide_at = planning_clearance_m(clearance_m, "wide", params)

@@ -24,11 +24,17 @@ that drive to a position (``GoalReached`` for each, at its first visit); the way
 are none; the vehicle's fence and RTL lines are checked along everything the mission drives
 (its ``DO_JUMP`` legs and loiter circles too).
 
-Planning accounts for the corners ArduPilot Rover cuts (see :mod:`rover_nfs.run.corners`): the
-route is planned with ``clearance_m`` plus the vehicle's ``WP_RADIUS``, so the track it drives
-keeps ``clearance_m``. Planning also checks where the vehicle stands (see
-:mod:`rover_nfs.run.position`): on the map, inside its boundary, clear of every obstacle, and at
-the start given, if one is; the run checks it again before arming.
+Planning accounts for the corners ArduPilot Rover cuts: with ``corners="placed"`` (the
+default) the legs are planned at ``clearance_m`` plus a 0.2 m margin and each corner is placed
+for the track the vehicle drives through it, as its own parameters (:attr:`FieldRun.
+driving_params`, read from it) make it (see :mod:`rover_nfs.planning.driving`); with
+``corners="wide"`` the route is planned with ``clearance_m`` plus the vehicle's ``WP_RADIUS``
+everywhere (see :mod:`rover_nfs.run.corners`). Either way the track it drives keeps
+``clearance_m``, and :attr:`FieldRun.driving_plan` says the driving time the model expects.
+A mission of one's own (:meth:`FieldRun.plan_through`) is routed wide. Planning also checks
+where the vehicle stands (see :mod:`rover_nfs.run.position`): on the map, inside its boundary,
+clear of every obstacle, and at the start given, if one is; the run checks it again before
+arming.
 
 Planning also reads the vehicle's own safety state (:attr:`FieldRun.safety`: its fence,
 failsafes, home and rally points, :mod:`rover_nfs.run.vehicle_safety`), and the route is
@@ -63,6 +69,15 @@ from rover_nfs.planning import (
     Route,
     check_clearance_m,
     prepare,
+)
+from rover_nfs.planning.corner_model import DrivingParams
+from rover_nfs.planning.corner_place import PREFER_CHOICES, TRACK_MARGIN_M
+from rover_nfs.planning.driving import (
+    CORNER_CHOICES,
+    DrivingPlan,
+    check_choice,
+    drive_as_planned,
+    plan_to_drive,
 )
 from rover_nfs.planning.route import TourTrace
 from rover_nfs.planning.tour import Tour, plan_tour
@@ -131,6 +146,8 @@ class FieldRun:
         fence_action: str = "keep",
         failsafe_action: str = "keep",
         keep_params: bool = False,
+        corners: str = "placed",
+        prefer: str = "time",
     ) -> None:
         if map_.origin is None:
             raise MapError("the map has no geographic origin, so its routes cannot become a "
@@ -147,7 +164,15 @@ class FieldRun:
         #: How the mission (and fence) travel: MAVFTP or the mission protocol (``auto``).
         self.transfer = TransferMethod.parse(transfer)
         self.run_config = run_config or RunConfig()
+        #: How corners are allowed for: ``"placed"`` or ``"wide"`` (see the module).
+        self.corners = check_choice(corners, CORNER_CHOICES[:2], "corners")
+        #: Among near-equal placed routes, the quickest (``"time"``) or the shortest.
+        self.prefer = check_choice(prefer, PREFER_CHOICES, "prefer")
         self.allowance: CornerAllowance | None = None
+        #: The vehicle's parameters that shape how it drives the route (read when planning).
+        self.driving_params: DrivingParams | None = None
+        #: The route to drive, as planned for the vehicle, with its expected driving time.
+        self.driving_plan: DrivingPlan | None = None
         self.prepared: PreparedMap | None = None
         self.route: Route | None = None
         #: The goals and legs planned (one leg for one goal; the way back with a return).
@@ -305,6 +330,14 @@ class FieldRun:
         self.allowance = corner_allowance(values["WP_RADIUS"], speed_m_s=speed,
                                           turn_rate_deg_s=values["ATC_STR_RAT_MAX"])
         self.warnings.extend(self.allowance.warnings)
+        # The rest of what shapes the track (ArduPilot's defaults where the vehicle lacks one).
+        others = read_params_if_present(
+            self.link, [name for name in DrivingParams.NAMES if name not in values])
+        self.vehicle_params.update(others)
+        known = {**values, **{k: v for k, v in others.items() if v is not None}}
+        if self.speed_m_s is not None:
+            known["WP_SPEED"] = self.speed_m_s  # the mission's DO_CHANGE_SPEED
+        self.driving_params = DrivingParams.from_params(known)
         if self.speed_m_s is not None:
             # A speed asked for: can this vehicle drive it? (Its own WP_SPEED it can.)
             limits = read_params_if_present(self.link, SPEED_PARAMS)
@@ -318,16 +351,34 @@ class FieldRun:
     def clearance_note(self) -> str:
         """What the planning clearance is made of, for messages (``clearance 1 m + WP_RADIUS
         2 m``); empty when nothing is added to the clearance."""
+        return self._clearance_and_note(self._corners_now)[1]
+
+    @property
+    def _corners_now(self) -> str:
+        """How the current plan allows for corners (a mission of one's own: wide)."""
+        return "wide" if self.through is not None else self.corners
+
+    def _clearance_and_note(self, corners: str) -> tuple[float, str]:
+        """The clearance the legs are planned at for ``corners``, and what it is made of."""
+        if corners == "placed":
+            return self.clearance_m + TRACK_MARGIN_M, (
+                f"clearance {short_number(self.clearance_m)} m + a "
+                f"{short_number(TRACK_MARGIN_M)} m margin")
         allowance = self.allowance
         if allowance is None or not allowance.extra_m:
-            return ""
-        return (f"clearance {short_number(self.clearance_m)} m + WP_RADIUS "
-                f"{short_number(allowance.wp_radius_m)} m")
+            return self.clearance_m, ""
+        return self.clearance_m + allowance.extra_m, (
+            f"clearance {short_number(self.clearance_m)} m + WP_RADIUS "
+            f"{short_number(allowance.wp_radius_m)} m")
 
     @property
     def planning_clearance_m(self) -> float:
-        allowance = self.allowance.extra_m if self.allowance is not None else 0.0
-        return self.clearance_m + allowance
+        """The clearance the legs are planned at: ``clearance_m`` plus the margin of placed
+        corners, or plus ``WP_RADIUS`` (``corners="wide"``). A placed route planned wide where
+        the placed ones did not keep the clearance says so in :attr:`driving_plan`."""
+        if self.driving_plan is not None and self.through is None:
+            return self.driving_plan.planning_clearance_m
+        return self._clearance_and_note(self._corners_now)[0]
 
     def plan(self, *, start: Sequence[float] | None = None,
              goal: Sequence[float] | None = None,
@@ -358,10 +409,27 @@ class FieldRun:
                 len(leg_speeds_m_s) != len(targets)):
             raise InputError(f"needs one speed (or None) per goal, {len(targets)}",
                              field="leg_speeds_m_s", value=len(leg_speeds_m_s))
+        self.driving_plan = None
         begin, prepared = self._planning_start(start)
-        tour = plan_tour(prepared, begin, targets, planner=self.planner, order=order,
-                         return_to_start=return_to_start, return_to=return_to,
-                         skip_unreachable=skip_unreachable)
+        params = self.driving_params
+        if params is None:  # an allowance given, not read: its WP_RADIUS, the rest defaults
+            assert self.allowance is not None
+            params = DrivingParams(wp_radius_m=self.allowance.wp_radius_m)
+        if self.corners == "placed":
+            driving = plan_to_drive(
+                self.map, begin, targets, clearance_m=self.clearance_m,
+                params=params, planner=self.planner, prefer=self.prefer,
+                order=order, return_to_start=return_to_start, return_to=return_to,
+                skip_unreachable=skip_unreachable, hold_s=hold_s, prepared=prepared)
+            tour = driving.tour
+        else:
+            tour = plan_tour(prepared, begin, targets, planner=self.planner, order=order,
+                             return_to_start=return_to_start, return_to=return_to,
+                             skip_unreachable=skip_unreachable)
+            driving = drive_as_planned(tour, params, corners=self.corners,
+                                       planning_clearance_m=prepared.clearance_m,
+                                       hold_s=hold_s)
+        self.driving_plan = driving
         self.tour = tour
         self.through = self.through_source = None
         self.hold_s = hold_s
@@ -396,7 +464,8 @@ class FieldRun:
         A mission that jumps for ever (or loiters for ever) never completes by itself: a
         warning says so; the run is the user's to stop (Ctrl-C, HOLD confirmed).
         """
-        begin, prepared = self._planning_start(start)
+        self.driving_plan = None
+        begin, prepared = self._planning_start(start, wide=True)
         # Read first: an RTL item drives to the vehicle's home, not to the file's seq 0.
         self.read_safety()
         routed = self._with_vehicle_home(mission)
@@ -448,15 +517,18 @@ class FieldRun:
         moved = replace(item, lat_deg=home[0], lon_deg=home[1])
         return replace(mission, items=(moved, *mission.items[1:]))
 
-    def _planning_start(self, start: Sequence[float] | None) -> tuple[Point, PreparedMap]:
+    def _planning_start(self, start: Sequence[float] | None, *, wide: bool = False,
+                        ) -> tuple[Point, PreparedMap]:
         """Where the plan starts, checked (see :meth:`plan`), and the map prepared for the
-        planning clearance (the corner allowance read from the vehicle unless known)."""
+        planning clearance (the corner allowance read from the vehicle unless known);
+        ``wide``: with ``WP_RADIUS`` added whatever :attr:`corners` says (a mission of one's
+        own: its waypoints are the user's, not placed)."""
         if self.allowance is None:
             self.corner_allowance()
         fix = self.vehicle_fix()
         here = check_vehicle_on_map(self.map, fix, clearance_m=self.clearance_m)
-        self.prepared = prepared = prepare(self.map, self.planning_clearance_m,
-                                           clearance_note=self.clearance_note)
+        clearance, note = self._clearance_and_note("wide" if wide else self.corners)
+        self.prepared = prepared = prepare(self.map, clearance, clearance_note=note)
         if start is None:
             self._check_planning_start(here)
             return here, prepared

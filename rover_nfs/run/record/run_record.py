@@ -423,6 +423,7 @@ class RunRecord:
         if vehicle_params is None and allowance is not None:
             vehicle_params = {"WP_RADIUS": allowance.wp_radius_m}
         safety = getattr(run, "safety", None)
+        driving = getattr(run, "driving_plan", None)
         restored = getattr(run, "restore_report", None)
         tlog = self._tlog
         return {
@@ -437,6 +438,9 @@ class RunRecord:
             "through": summaries.through_entry(run),
             **summaries.ending(result, error, exit_code),
             "driving_s": None if result is None else result.driving_s,
+            # What the model of Rover's driving expected, beside what it took.
+            "expected_driving_s": None if driving is None else driving.time_s,
+            "corners": None if driving is None else driving.to_json(),
             "driven_length_m": driven_m,
             "planned_length_m": None if route is None else route.length_m,
             "track_points": len(track),
