@@ -13,7 +13,9 @@ a 4-vertex exclusion polygon, a 20 m exclusion circle; MAVProxy's fence items 50
   fence and the mission uploaded, ``AVOID_ENABLE 3``, ``OA_TYPE 2``, ``FENCE_MARGIN 0`` (given
   as boot defaults, where the test reboots after setting them), AUTO, armed, then
   ``FENCE_ENABLE 1``;
-- **rover-nfs**: ``rover-nfs run MAP --clearance C`` (``--clearance``, default 2.5), the map
+- **rover-nfs**: ``rover-nfs run MAP --clearance C --corners K`` (``--clearance``, default
+  2.5; ``--corners``, default ``placed``: the corners placed for the track Rover drives,
+  ``wide``: the legs at the clearance + ``WP_RADIUS``, as before), the map
   being the same fence and mission as a QGroundControl ``.plan`` (:func:`fence_plan`:
   inclusion polygon as the boundary, the exclusion polygon and circle as obstacles, the
   mission's home as the start and its waypoint as the goal). This converts the fence here
@@ -290,11 +292,12 @@ def rover_nfs_side(args: argparse.Namespace, plan_path: Path, goal: tuple[float,
                 command = [str(Path(sys.executable).with_name("rover-nfs")), "run", str(plan_path),
                            "--connect", sitl.endpoint, "--clearance", f"{args.clearance:g}",
                            "--record", str(record), "--ready-timeout", "300",
-                           "--timeout", "60"]
+                           "--timeout", "60", "--corners", args.corners]
                 log(" ".join(command))
                 process = subprocess.Popen(command, stdout=subprocess.PIPE,
                                            stderr=subprocess.STDOUT, text=True)
-                drive = Drive(f"rover-nfs run --clearance {args.clearance:g}", [])
+                drive = Drive(f"rover-nfs run --clearance {args.clearance:g} --corners "
+                              f"{args.corners}", [])
                 watcher.recording = drive.record
                 watch(watcher, lambda: process.poll() is not None, 1200.0)
                 out, _ = process.communicate(timeout=60)
@@ -317,6 +320,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--ardupilot", type=Path, help="the ArduPilot checkout")
     parser.add_argument("--clearance", type=float, default=2.5)
+    parser.add_argument("--corners", choices=["placed", "wide"], default="placed")
     parser.add_argument("--speedup", type=float, default=10.0)
     parser.add_argument("--side", choices=["both", "ardupilot", "rover-nfs"], default="both")
     parser.add_argument("--repeats", type=int, default=1, help="runs of each side")

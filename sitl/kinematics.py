@@ -9,11 +9,12 @@ slow for large heading errors and before a final stop. Nothing here knows about 
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
-__all__ = ["LegCommand", "MotionLimits", "Pose", "Unicycle", "bearing_deg", "circling",
-           "follow_leg"]
+__all__ = ["LegCommand", "MotionLimits", "Pose", "Unicycle", "along_path_m", "bearing_deg",
+           "circling", "follow_leg", "follow_path"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -121,6 +122,58 @@ def follow_leg(
     speed = speed_m_s * max(math.cos(error_rad), floor)
     if stop_at_destination:
         speed = min(speed, math.sqrt(2.0 * accel_max_m_s2 * remaining_m))
+    return LegCommand(heading, speed)
+
+
+def along_path_m(path: tuple[tuple[float, float], ...], here: tuple[float, float],
+                 ) -> tuple[float, float]:
+    """The distance along ``path`` (a polyline) of its point nearest ``here``, and the path's
+    length."""
+    best_m, best_along, along = math.inf, 0.0, 0.0
+    for (ax, ay), (bx, by) in itertools.pairwise(path):
+        dx, dy = bx - ax, by - ay
+        seg = math.hypot(dx, dy)
+        t = 0.0 if seg == 0.0 else max(0.0, min(seg, ((here[0] - ax) * dx + (here[1] - ay) * dy)
+                                                / seg))
+        px, py = (ax + dx * t / seg, ay + dy * t / seg) if seg else (ax, ay)
+        gap = math.hypot(here[0] - px, here[1] - py)
+        if gap <= best_m:
+            best_m, best_along = gap, along + t
+        along += seg
+    return best_along, along
+
+
+def _point_at(path: tuple[tuple[float, float], ...], at_m: float) -> tuple[float, float]:
+    for (ax, ay), (bx, by) in itertools.pairwise(path):
+        seg = math.hypot(bx - ax, by - ay)
+        if at_m <= seg and seg > 0.0:
+            return (ax + (bx - ax) * at_m / seg, ay + (by - ay) * at_m / seg)
+        at_m -= seg
+    return path[-1]
+
+
+def follow_path(
+    pose: Pose,
+    path: tuple[tuple[float, float], ...],
+    *,
+    speed_m_s: float,
+    accel_max_m_s2: float,
+    lookahead_m: float,
+    stop_at_m: float | None,
+) -> LegCommand:
+    """Heading and speed to follow the polyline ``path`` (a corner's blend, the leg, the next
+    corner's): aims ``lookahead_m`` along it beyond the rover's nearest point, slows with the
+    cosine of the heading error, and with ``stop_at_m`` brakes to stop that far along it."""
+    here = (pose.x_east_m, pose.y_north_m)
+    along, length = along_path_m(path, here)
+    aim = _point_at(path, min(along + lookahead_m, length))
+    if math.hypot(aim[0] - here[0], aim[1] - here[1]) < 1e-6:
+        return LegCommand(pose.heading_deg, 0.0)
+    heading = bearing_deg(here, aim)
+    error_rad = math.radians(_wrap_180(heading - pose.heading_deg))
+    speed = speed_m_s * max(math.cos(error_rad), 0.1)
+    if stop_at_m is not None:
+        speed = min(speed, math.sqrt(2.0 * accel_max_m_s2 * max(stop_at_m - along, 0.0)))
     return LegCommand(heading, speed)
 
 

@@ -3,8 +3,13 @@
 :class:`MissionExecutor` walks the stored items: it starts each navigation command (STATUSTEXT
 "Mission: N WP", a ``MISSION_CURRENT``), steers towards it and, once the rover is within
 ``WP_RADIUS`` of it (or has passed it), reports it ("Reached waypoint #N",
-``MISSION_ITEM_REACHED``) and turns towards the next one at once. Turning early is what makes
-Rover cut corners: the driven track comes closer to obstacles at corners than the planned legs.
+``MISSION_ITEM_REACHED``) and turns towards the next one at once. A waypoint Rover does not
+stop at, between legs long enough, is blended as Rover blends it
+(:func:`rover_nfs.planning.corner_model.corner_blend`: the curve that leaves the leg before the
+corner and joins the next one as far after it), and reached half-way round the curve, where
+the next leg begins. Cutting corners so, the driven track comes closer to obstacles at corners
+than the planned legs. (The speed along the curve is the rover's own steering law's, not the
+S-curve's.)
 The rover stops at the last waypoint and says "Mission Complete"; the mission is then complete
 and ``MISSION_CURRENT`` goes on reporting its last navigation item with state COMPLETE (what
 the vehicle does next, ``MIS_DONE_BEHAVE``, is :mod:`sitl.vehicle`'s).
@@ -46,8 +51,9 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from enum import Enum, IntEnum
 
+from rover_nfs.planning.corner_model import DrivingParams, corner_blend
 from sitl.codec import MavMessage, mavlink
-from sitl.kinematics import LegCommand, Pose, follow_leg
+from sitl.kinematics import LegCommand, Pose, along_path_m, follow_leg, follow_path
 from sitl.mission_items import StoredItem
 from sitl.vocabulary import statustext
 
@@ -126,6 +132,10 @@ class _ActiveNav:
     reached_s: float | None = None
     #: The hold the vehicle states on arriving ("Loiter for S seconds"; 0: none stated).
     stated_hold_s: int = 0
+    #: With a blend: the path driven (the last corner's curve from its middle, the leg, this
+    #: corner's curve and a little of the next leg), and how far along it this leg ends.
+    path: tuple[tuple[float, float], ...] | None = None
+    ends_at_m: float = 0.0
 
 
 def _whole_hold_s(param: float) -> int:
@@ -171,6 +181,8 @@ class MissionExecutor:
         self._jump_counts: dict[int, int] = {}
         #: from DO_CHANGE_SPEED; ``None``: use WP_SPEED
         self.speed_override_m_s: float | None = None
+        #: The second half of the last corner's blend, which the next leg starts on.
+        self._exit_curve: tuple[tuple[float, float], ...] = ()
 
     @property
     def running(self) -> bool:
@@ -211,6 +223,7 @@ class MissionExecutor:
         self._do_index = None
         self._jump_counts.clear()
         self.speed_override_m_s = None
+        self._exit_curve = ()
 
     def stop(self) -> None:
         """Leaving AUTO: a running mission stops and keeps its current item; a complete one
@@ -218,6 +231,7 @@ class MissionExecutor:
         if self._run_state is _RunState.RUNNING:
             self._run_state = _RunState.STOPPED
             self._nav = None
+            self._exit_curve = ()
 
     def start(
         self, items: Sequence[StoredItem], now_s: float, pose: Pose, ctx: NavContext,
@@ -281,6 +295,7 @@ class MissionExecutor:
             self._run_state = _RunState.STOPPED
             return True, [self.current_message(len(items))]
         self._nav = None
+        self._exit_curve = ()  # a new current item: its leg starts from here, not a blend
         out = self._advance(index, items, now_s, pose, ctx)
         return not self.complete, out
 
@@ -333,6 +348,22 @@ class MissionExecutor:
         self._jump_counts[index] = done + 1
         of = "unlimited" if repeats < 0 else str(repeats)
         return target, statustext(f"Mission: {index} Jump {done + 1}/{of}")
+
+    @staticmethod
+    def _blended_towards(nav: _ActiveNav, next_nav: int | None, items: Sequence[StoredItem],
+                         ctx: NavContext) -> tuple[float, float] | None:
+        """Where the leg after a waypoint Rover blends goes (``None``: it stops there, or the
+        next item has no place of its own)."""
+        if (nav.command != _C.MAV_CMD_NAV_WAYPOINT or nav.stop_at_destination
+                or nav.destination_xy is None or next_nav is None):
+            return None
+        following = items[next_nav]
+        if following.command not in _DRIVE_TO_COMMANDS or (
+                following.lat_e7, following.lon_e7) == (0, 0):
+            return None
+        if any(items[i].command == _C.MAV_CMD_DO_JUMP for i in range(nav.index + 1, next_nav)):
+            return None  # where the jump leads is known only once it is taken: no blend
+        return ctx.to_local(following.lat_e7, following.lon_e7)
 
     def _next_nav_after(self, index: int, items: Sequence[StoredItem]) -> int | None:
         for i in range(index + 1, len(items)):
@@ -413,13 +444,27 @@ class MissionExecutor:
         # ModeAuto::do_nav_wp: a waypoint with a hold, and every loiter, is stopped at.
         always_stop = command in (_C.MAV_CMD_NAV_LOITER_TIME, _C.MAV_CMD_NAV_LOITER_UNLIM,
                                   _C.MAV_CMD_NAV_RETURN_TO_LAUNCH)
-        self._nav = _ActiveNav(
+        self._nav = nav = _ActiveNav(
             index, command, destination, origin, wait_s,
             stop_at_destination=wait_s > 0 or next_nav is None or always_stop,
             started_s=now_s, stated_hold_s=stated_hold_s,
         )
         if destination is None:
             self._nav.reached_s = now_s
+        entry, self._exit_curve = self._exit_curve, ()
+        after = self._blended_towards(nav, next_nav, items, ctx)
+        if after is not None:
+            assert destination is not None
+            blend = _blend(origin, destination, after, ctx,
+                           self.speed_override_m_s or ctx.speed_m_s)
+            if blend is not None:
+                into, self._exit_curve = blend
+                nav.path = (*(entry or (origin,)), *into, *self._exit_curve)
+                nav.ends_at_m = along_path_m(nav.path, into[-1])[0]
+                return out
+        if entry and destination is not None:
+            nav.path = (*entry, destination)
+            nav.ends_at_m = along_path_m(nav.path, destination)[0]
         return out
 
     def _finish(self, item_count: int) -> list[MavMessage]:
@@ -468,6 +513,10 @@ class MissionExecutor:
         if nav.destination_xy is None or nav.reached_s is not None:
             return None, out
         speed = self.speed_override_m_s or ctx.speed_m_s
+        if nav.path is not None:
+            return follow_path(pose, nav.path, speed_m_s=speed, accel_max_m_s2=ctx.accel_max_m_s2,
+                               lookahead_m=_BLEND_LOOKAHEAD_M,
+                               stop_at_m=nav.ends_at_m if nav.stop_at_destination else None), out
         command = follow_leg(
             pose, nav.origin_xy, nav.destination_xy,
             speed_m_s=speed, accel_max_m_s2=ctx.accel_max_m_s2,
@@ -484,6 +533,10 @@ class MissionExecutor:
         entering a 3 m ``WP_RADIUS``). The mission's last plain waypoint, which Rover stops at
         too, keeps the simpler test: reached on entering ``WP_RADIUS``, the rover braking."""
         assert nav.destination_xy is not None
+        if nav.path is not None and not nav.stop_at_destination:
+            # A blended corner: the leg ends half-way round the curve (Rover's next leg begins).
+            here = (pose.x_east_m, pose.y_north_m)
+            return along_path_m(nav.path, here)[0] >= nav.ends_at_m
         stands = nav.stated_hold_s > 0 or nav.command in _LOITERS
         if stands and pose.speed_m_s > _STOPPED_M_S:
             return False
@@ -498,3 +551,35 @@ class MissionExecutor:
             return False
         along_m = ((here[0] - nav.origin_xy[0]) * dx + (here[1] - nav.origin_xy[1]) * dy) / leg_m
         return along_m >= leg_m
+
+
+#: Along a blend the rover aims this far ahead on the path: on the tightest blend (about 3 m
+#: round at ArduPilot's defaults) it runs inside the curve by about a tenth of a metre.
+_BLEND_LOOKAHEAD_M = 1.0
+
+
+def _blend(origin: tuple[float, float], corner: tuple[float, float], after: tuple[float, float],
+           ctx: NavContext, speed_m_s: float,
+           ) -> tuple[tuple[tuple[float, float], ...], tuple[tuple[float, float], ...]] | None:
+    """The curve through ``corner`` (legs from ``origin`` and to ``after``), split at its
+    middle, as Rover blends it at ``speed_m_s`` with this ``WP_RADIUS`` and acceleration;
+    ``None`` when a leg is too short for the blend (the rover then turns within
+    ``WP_RADIUS``) or there is no turn."""
+    l1 = math.dist(origin, corner)
+    l2 = math.dist(corner, after)
+    if l1 < 1e-6 or l2 < 1e-6:
+        return None
+    h1 = math.atan2(corner[1] - origin[1], corner[0] - origin[0])
+    h2 = math.atan2(after[1] - corner[1], after[0] - corner[0])
+    turn_deg = (math.degrees(h2 - h1) + 180.0) % 360.0 - 180.0
+    if abs(turn_deg) < 1e-3:
+        return None
+    params = DrivingParams(wp_speed_m_s=speed_m_s, wp_radius_m=ctx.wp_radius_m,
+                           atc_accel_max_m_s2=ctx.accel_max_m_s2)
+    blend = corner_blend(turn_deg, params)
+    if blend.overlap_s <= 0.0 or blend.start_m > 0.5 * min(l1, l2):
+        return None
+    c, s_ = math.cos(h1), math.sin(h1)
+    curve = [(corner[0] + x * c - y * s_, corner[1] + x * s_ + y * c) for x, y in blend.curve]
+    mid = len(curve) // 2
+    return tuple(curve[:mid + 1]), tuple(curve[mid:])

@@ -41,8 +41,11 @@ PURE = ("rover_nfs.geometry", "rover_nfs.planning", "rover_nfs.protocol",
 IMPURE_MODULES = ("time", "socket", "selectors", "threading", "subprocess", "multiprocessing",
                   "asyncio", "concurrent")
 
-#: What ``sitl`` may take from the ground side: the map model and the readers of map files.
-SITL_ALLOWED = ("rover_nfs.maps.model", "rover_nfs.maps.io", "rover_nfs.maps", "rover_nfs.examples")
+#: What ``sitl`` may take from the ground side: the map model and the readers of map files,
+#: and the model of how ArduPilot Rover blends a corner (checked against ArduPilot SITL, not
+#: against rover-nfs), which the simulated rover drives as Rover does.
+SITL_ALLOWED = ("rover_nfs.maps.model", "rover_nfs.maps.io", "rover_nfs.maps", "rover_nfs.examples",
+                "rover_nfs.planning.corner_model")
 
 
 def module_name(path: Path) -> str:

@@ -1,5 +1,5 @@
 """End to end over loopback: map → plan → upload → arm → AUTO → goal, against the simulated
-rover, which cuts corners within WP_RADIUS as ArduPilot Rover does."""
+rover, which blends corners as ArduPilot Rover does."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 from run_fixtures import CuttableRelay, closest_approach_m, rover_on_start
+from shapely.geometry import LineString, Point
 
 from rover_nfs.cli.exit_codes import ExitCode
 from rover_nfs.cli.main import main
@@ -54,6 +55,10 @@ def test_rover_reaches_the_goal_keeping_the_clearance_at_corners(name: str, corn
     # It really cut the corners: it passed well inside at least one planned corner.
     assert max(min(((x - cx) ** 2 + (y - cy) ** 2) ** 0.5 for x, y in track)
                for cx, cy in route.points[1:-1]) > 0.3
+    # ... as the model of Rover's driving says it does (the simulated rover blends each
+    # corner so): never more than a quarter metre off the predicted track.
+    predicted = LineString(run.driving_plan.prediction.track_xy())
+    assert max(predicted.distance(Point(p)) for p in track) < 0.25
     for kind in ("plan", "mission", "track_csv", "picture", "summary"):
         assert paths[kind].exists()
 

@@ -173,7 +173,12 @@ def test_a_complete_run_has_every_file_and_summary_field(tmp_path: Path) -> None
     # rover cuts its corners by up to WP_RADIUS).
     assert summary["driven_length_m"] == pytest.approx(run.route.length_m, rel=0.03)
     assert summary["driving_s"] > 30.0  # 111 m at 2 m/s, in simulated seconds
-    assert summary["goals"][0]["reached_s"] == summary["driving_s"]
+    # The goal is seen on the position stream (within WP_RADIUS) or on the vehicle's word,
+    # whichever comes first, the end on the vehicle's word: a position report apart.
+    assert summary["goals"][0]["reached_s"] == pytest.approx(summary["driving_s"], abs=0.1)
+    # What the model of Rover's driving expected, beside it.
+    assert summary["expected_driving_s"] == pytest.approx(run.driving_plan.time_s)
+    assert summary["corners"]["corners"] == "placed"
     assert summary["reached_waypoints"] == [1, 2, 3, 4]
     assert summary["vehicle_params"]["WP_RADIUS"] == 1.0
     assert summary["fence"] is True

@@ -8,9 +8,10 @@ or a closest approach below the clearance.
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 from typing import Any
+
+from shapely.geometry import LineString
 
 from rover_nfs.cli.arguments import output_directory
 from rover_nfs.cli.exit_codes import ExitCode
@@ -150,10 +151,14 @@ def run(args: argparse.Namespace) -> int:
                 record.attach(field_run)
                 code = execute(field_run, args, record=record, start=None, goal=None)
             collisions = rover.state.collisions
+            # The simulated rover's own track (every half metre it drove), not the telemetry:
+            # at a high speed-up the positions sent are seconds of driving apart, and the
+            # straight lines between them cut the corners the rover drove round.
+            driven = [(x, y) for _t, x, y in rover.state.track]
         approach = None
-        summary = out / name / "summary.json"
-        if summary.exists():
-            approach = json.loads(summary.read_text()).get("closest_approach_m")
+        if len(driven) > 1 and map_.obstacles:
+            line = LineString(driven)
+            approach = min(line.distance(o.polygon) for o in map_.obstacles)
         if collisions:
             print(f"collision monitor: {len(collisions)} contact(s): {collisions[0]}")
             code = max(code, ExitCode.VEHICLE_FAULT)

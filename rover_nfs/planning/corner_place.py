@@ -100,9 +100,12 @@ def swing_m(turn_deg: float) -> float:
 
 class TrueShapes:
     """A map's obstacles as they are (a circle as a circle, to :data:`CIRCLE_SIDES`) and its
-    boundary, for measuring how close a track comes to them."""
+    boundary, for measuring how close a track comes to them; and ``keep_out`` zones (a fence's
+    exclusion polygons, already grown by the clearance) whose distance counts ``keep_out_m``
+    more, so that a track clear of the obstacles by the clearance is clear of them too."""
 
-    def __init__(self, map_: Map) -> None:
+    def __init__(self, map_: Map, *, keep_out: Sequence[Polygon] = (),
+                 keep_out_m: float = 0.0) -> None:
         shapes: list[Polygon] = []
         for obstacle in map_.obstacles:
             if obstacle.circle is not None:
@@ -112,20 +115,21 @@ class TrueShapes:
         self.shapes = shapes
         self.tree = shapely.STRtree(shapes) if shapes else None
         self.boundary: Polygon | None = map_.boundary
+        self.keep_out_tree = shapely.STRtree(list(keep_out)) if keep_out else None
+        self.keep_out_m = keep_out_m
 
     def clearance_m(self, xy: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         """For each point of ``xy`` (n × 2), its distance to the nearest obstacle or the
         boundary (negative: inside an obstacle, or outside the boundary)."""
         points = shapely.points(xy)
         out = np.full(len(xy), np.inf)
-        if self.tree is not None:
-            index, dist = self.tree.query_nearest(points, return_distance=True, all_matches=False)
-            out[index[0]] = dist
-            inside = np.zeros(len(xy), dtype=bool)
-            hit = out == 0.0
-            if hit.any():
-                inside[hit] = True
-                out[hit] = -1.0
+        for tree, extra in ((self.tree, 0.0), (self.keep_out_tree, self.keep_out_m)):
+            if tree is not None:
+                index, dist = tree.query_nearest(points, return_distance=True,
+                                                 all_matches=False)
+                near = np.full(len(xy), np.inf)
+                near[index[0]] = np.where(dist == 0.0, -1.0, dist + extra)
+                out = np.minimum(out, near)
         if self.boundary is not None:
             edge = shapely.distance(points, self.boundary.exterior)
             within = shapely.contains_xy(self.boundary, xy[:, 0], xy[:, 1])
@@ -137,12 +141,12 @@ class TrueShapes:
         (negative: through an obstacle or out of the boundary)."""
         line = LineString(points)
         best = math.inf
-        if self.tree is not None:
-            near = self.tree.query_nearest(line, return_distance=True, all_matches=False)
-            if near[1].size:
-                best = float(near[1][0])
-            if best == 0.0:
-                best = -1.0
+        for tree, extra in ((self.tree, 0.0), (self.keep_out_tree, self.keep_out_m)):
+            if tree is not None:
+                near = tree.query_nearest(line, return_distance=True, all_matches=False)
+                if near[1].size:
+                    gap = float(near[1][0])
+                    best = min(best, -1.0 if gap == 0.0 else gap + extra)
         if self.boundary is not None:
             if not self.boundary.contains(line):
                 return -1.0

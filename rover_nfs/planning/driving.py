@@ -23,6 +23,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
+from shapely.geometry import Polygon
+
 from rover_nfs.errors import InputError, NoRouteError
 from rover_nfs.maps.model import Map
 from rover_nfs.maps.model import Point as XY
@@ -175,13 +177,16 @@ def plan_to_drive(
     skip_unreachable: bool = False,
     hold_s: Sequence[int] | int = 0,
     prepared: PreparedMap | None = None,
+    keep_out: Sequence[Polygon] = (),
 ) -> DrivingPlan:
     """Plan the tour from ``start`` through ``goals`` (as :func:`~rover_nfs.planning.
     plan_tour`) for driving with ``params`` (ArduPilot's defaults unless given), its corners
     allowed for as ``corners`` says (see the module), choosing by ``prefer`` (``"time"`` or
     ``"length"``, see :func:`~rover_nfs.planning.corner_place.choose`). ``hold_s``: the hold
     at every goal, or one per leg. ``prepared``: the map already prepared at
-    :func:`planning_clearance_m`, to reuse."""
+    :func:`planning_clearance_m`, to reuse. ``keep_out``: zones the track must stay out of by
+    the margin (the exclusion polygons of a fence grown by the clearance, which reach further
+    than the clearance at their mitred corners)."""
     params = params or DrivingParams()
     check_choice(corners, CORNER_CHOICES, "corners")
     check_choice(prefer, PREFER_CHOICES, "prefer")
@@ -199,7 +204,7 @@ def plan_to_drive(
         return drive_as_planned(first, params, corners=corners, planning_clearance_m=at,
                                 hold_s=hold_s, prefer=prefer)
     holds = _holds(first, hold_s)
-    shapes = TrueShapes(map_)
+    shapes = TrueShapes(map_, keep_out=keep_out, keep_out_m=clearance_m)
     candidates = _placed_candidates(first, shapes, params, clearance_m, holds)
     wide_at = planning_clearance_m(clearance_m, "wide", params)
     wide: Tour | None = None

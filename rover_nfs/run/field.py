@@ -54,6 +54,9 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any
 
+import numpy as np
+from shapely.geometry import Polygon
+
 from rover_nfs.errors import InputError, LinkError, MapError, NoRouteError
 from rover_nfs.geodesy import LocalFrame
 from rover_nfs.interrupts import shielded, stop_signals
@@ -420,7 +423,8 @@ class FieldRun:
                 self.map, begin, targets, clearance_m=self.clearance_m,
                 params=params, planner=self.planner, prefer=self.prefer,
                 order=order, return_to_start=return_to_start, return_to=return_to,
-                skip_unreachable=skip_unreachable, hold_s=hold_s, prepared=prepared)
+                skip_unreachable=skip_unreachable, hold_s=hold_s, prepared=prepared,
+                keep_out=self._fence_keep_out())
             tour = driving.tour
         else:
             tour = plan_tour(prepared, begin, targets, planner=self.planner, order=order,
@@ -516,6 +520,20 @@ class FieldRun:
                 "with the vehicle's")
         moved = replace(item, lat_deg=home[0], lon_deg=home[1])
         return replace(mission, items=(moved, *mission.items[1:]))
+
+    def _fence_keep_out(self) -> list[Polygon]:
+        """With ``fence``: the map fence's exclusion polygons in the map's metres (mitred at
+        their corners, so they reach further than the clearance there), for the placed
+        corners' track to keep out of; the fence's circles are the obstacles' own grown."""
+        if not self.fence:
+            return []
+        out = []
+        for polygon in self.map_fence.polygons:
+            if not polygon.inclusion:
+                xs, ys = self.frame.to_local(np.array([v[0] for v in polygon.vertices]),
+                                             np.array([v[1] for v in polygon.vertices]))
+                out.append(Polygon(np.column_stack([xs, ys])))
+        return out
 
     def _planning_start(self, start: Sequence[float] | None, *, wide: bool = False,
                         ) -> tuple[Point, PreparedMap]:
