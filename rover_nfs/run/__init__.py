@@ -11,8 +11,9 @@
   the small exchanges it and the run use, parameters, a mode change, waiting for a position,
   are the protocol layer's: :mod:`~rover_nfs.protocol.commands`,
   :mod:`~rover_nfs.protocol.exchanges`).
-- :mod:`~rover_nfs.run.corners`: the clearance to plan with so that the corners Rover cuts
-  (it turns once within ``WP_RADIUS``) still keep the clearance asked for.
+- :mod:`~rover_nfs.run.corners`: the flat allowance (``corners="wide"``: the clearance +
+  ``WP_RADIUS`` everywhere) so that the corners Rover cuts still keep the clearance asked for;
+  by default the corners are placed instead (:mod:`rover_nfs.planning.driving`).
 - :mod:`~rover_nfs.run.goals`: the goals of a run through several, each reached at the first
   of the vehicle's signals for it, and the hold at each (no stall).
 - :mod:`~rover_nfs.run.progress` and :mod:`~rover_nfs.run.record`: the mission's waypoints and
