@@ -582,4 +582,17 @@ def _blend(origin: tuple[float, float], corner: tuple[float, float], after: tupl
     c, s_ = math.cos(h1), math.sin(h1)
     curve = [(corner[0] + x * c - y * s_, corner[1] + x * s_ + y * c) for x, y in blend.curve]
     mid = len(curve) // 2
-    return tuple(curve[:mid + 1]), tuple(curve[mid:])
+    return _thinned(curve[:mid + 1]), _thinned(curve[mid:])
+
+
+#: The blend's points kept this far apart at least (its ends always): it is sampled every loop
+#: step, and the rover follows it each physics step.
+_PATH_SPACING_M = 0.25
+
+
+def _thinned(points: list[tuple[float, float]]) -> tuple[tuple[float, float], ...]:
+    kept = [points[0]]
+    for p in points[1:-1]:
+        if math.dist(p, kept[-1]) >= _PATH_SPACING_M:
+            kept.append(p)
+    return (*kept, points[-1]) if len(points) > 1 else tuple(kept)
