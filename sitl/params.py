@@ -72,6 +72,18 @@ DEFAULT_PARAMS: tuple[ParamDef, ...] = (
     ParamDef("MAV_GCS_SYSID", 255, _INT16),  # the ground station's system id (SYSID_MYGCS)
     ParamDef("SRTL_ACCURACY", 2.0),  # m: SmartRTL's breadcrumbs are at least this far apart
     ParamDef("SRTL_POINTS", 300, _INT16),  # SmartRTL's path holds this many points at most
+    # How Rover drives a route (AR_WPNav, AR_PivotTurn, AR_AttitudeControl), with its defaults:
+    # served as Rover serves them, so a ground station (and rover-nfs's corner model) reads the
+    # values a real Rover holds instead of waiting out names the vehicle lacks. The simulated
+    # rover's corner blend uses WP_SPEED, WP_RADIUS and ATC_ACCEL_MAX of these.
+    ParamDef("WP_ACCEL", 0.0),  # m/s² (0: ATC_ACCEL_MAX)
+    ParamDef("WP_JERK", 0.0),  # m/s³ (0: numerically the acceleration)
+    ParamDef("ATC_DECEL_MAX", 0.0),  # m/s² (0: ATC_ACCEL_MAX)
+    ParamDef("ATC_TURN_MAX_G", 0.6),  # g: lateral acceleration limit
+    ParamDef("TURN_RADIUS", 0.9),  # m
+    ParamDef("WP_PIVOT_ANGLE", 60, _INT16),  # deg: a skid-steering rover pivots beyond this
+    ParamDef("WP_PIVOT_RATE", 60, _INT16),  # deg/s
+    ParamDef("WP_PIVOT_DELAY", 0.0),  # s
 )
 
 

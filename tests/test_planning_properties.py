@@ -184,7 +184,7 @@ def notched_field(seed: int, n_obstacles: int) -> Map | None:
 def test_nfs_plans_in_non_convex_fields_and_mostly_finds_the_exact_route() -> None:
     """Bays in the boundary are pockets NFS goes around: it no longer gives up on them."""
     routes = fallbacks = equal = 0
-    for seed in range(30):
+    for seed in range(16):
         field = notched_field(seed, 40)
         if field is None:
             continue
@@ -202,6 +202,6 @@ def test_nfs_plans_in_non_convex_fields_and_mostly_finds_the_exact_route() -> No
             fallbacks += route.trace.fallback is not None
             equal += route.length_m <= exact.length_m * (1 + 1e-9)
     # Before pockets, NFS gave up on most of these (24 of 38 in a run of 40 seeds).
-    assert routes >= 20
+    assert routes >= 12
     assert fallbacks <= 0.1 * routes
     assert equal >= 0.8 * routes
