@@ -18,8 +18,9 @@ a 4-vertex exclusion polygon, a 20 m exclusion circle; MAVProxy's fence items 50
   ``wide``: the legs at the clearance + ``WP_RADIUS``, as before), the map
   being the same fence and mission as a QGroundControl ``.plan`` (:func:`fence_plan`:
   inclusion polygon as the boundary, the exclusion polygon and circle as obstacles, the
-  mission's home as the start and its waypoint as the goal). This converts the fence here
-  because ``rover-nfs plan`` does not read a polyfence file itself.
+  mission's home as the start and its waypoint as the goal: one file that holds the start
+  and goal too; ``rover-nfs`` reads the fence file itself as a polyfence map, but not the
+  mission beside it).
 
 Each side is watched on a connection of its own (SERIAL1 for the rover-nfs run, beside the
 run's own on SERIAL0), GLOBAL_POSITION_INT at 20 Hz of vehicle time. Printed per side: the
