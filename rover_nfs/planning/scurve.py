@@ -15,6 +15,7 @@ Pure: no I/O, no clock; the caller advances each leg's time.
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 
@@ -126,10 +127,10 @@ class SCurveLeg:
         self.segments: list[Segment] = [Segment(0.0, CONSTANT, 0.0, 0.0, 0.0, 0.0)]
         if length_m > 0.0:
             self._add_segments(length_m, snap_m_s4, jerk_m_s3)
-
-    @property
-    def valid(self) -> bool:
-        return len(self.segments) == SEGMENTS
+        # Made once: a route's prediction asks for them hundreds of thousands of times.
+        self.valid = len(self.segments) == SEGMENTS
+        self._end_times = [segment.end_time_s for segment in self.segments]
+        self.time_end_s = self.segments[SEG_DECEL_END].end_time_s if self.valid else 0.0
 
     # -- building (SCurve::add_segments and its helpers) --------------------------------------
     def _add(self, end_time: float, kind: int, jerk: float, accel: float, vel: float,
@@ -190,14 +191,10 @@ class SCurveLeg:
         self._jerks(tj, jm, t2)
         self.segments[SEG_DECEL_END].end_accel = 0.0
         self.segments[SEG_DECEL_END].end_vel = 0.0
-        if not self.valid:
+        if len(self.segments) != SEGMENTS:
             self.segments = self.segments[:1]
 
     # -- times (SCurve::time_end, get_time_remaining, time_accel_end, time_decel_start) -------
-    @property
-    def time_end_s(self) -> float:
-        return self.segments[SEG_DECEL_END].end_time_s if self.valid else 0.0
-
     @property
     def time_remaining_s(self) -> float:
         return self.time_end_s - self.time_s if self.valid else 0.0
@@ -224,10 +221,8 @@ class SCurveLeg:
         if not self.valid:
             return 0.0, 0.0, 0.0
         segs = self.segments
-        pnt = SEGMENTS
-        for i in range(SEGMENTS - 1, -1, -1):
-            if time_s < segs[i].end_time_s:
-                pnt = i
+        # The first segment ending after time_s (end times never decrease): SCurve's scan.
+        pnt = bisect.bisect_right(self._end_times, time_s)
         if pnt == 0 or pnt == SEGMENTS:
             s = segs[0] if pnt == 0 else segs[-1]
             kind, jm, tj, t0 = CONSTANT, 0.0, 0.0, s.end_time_s
