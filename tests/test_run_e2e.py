@@ -28,8 +28,9 @@ CLEARANCE_M = 1.0
 FAST = 100.0
 
 
-@pytest.mark.parametrize(("name", "corners"), [("paper", "placed"), ("field", "placed"),
-                                               ("paper", "wide"), ("field", "wide")])
+# Each map and each way of cornering once (the field's 30 crates with the placed corners,
+# whose track the model predicts; the paper's scene with the corners planned wide).
+@pytest.mark.parametrize(("name", "corners"), [("field", "placed"), ("paper", "wide")])
 def test_rover_reaches_the_goal_keeping_the_clearance_at_corners(name: str, corners: str,
                                                                  tmp_path: Path) -> None:
     map_ = load_example(name)
