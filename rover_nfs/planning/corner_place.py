@@ -231,6 +231,11 @@ def place_corners(points: Sequence[XY], shapes: TrueShapes, params: DrivingParam
         if closest >= need - 1e-9:
             if _swing_shortfall(pts, prediction, shapes, clearance_m, params):
                 return None
+            # The legs as straight lines keep the clearance too: a rover that stops at a
+            # waypoint (a skid-steering one pivots at sharp corners; the vehicle's steering
+            # is not known here) drives them so.
+            if pushed and shapes.line_clearance_m(pts) < clearance_m - 1e-9:
+                return None
             return Placed(tuple(pts), prediction, closest, len(pushed),
                           goal_at=tuple(sorted(keep - {0})))
         corners = prediction.corners
