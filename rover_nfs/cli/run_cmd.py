@@ -451,7 +451,11 @@ def execute(run: FieldRun, args: argparse.Namespace, *, record: RunRecord,
         line = (f"done: {goals} reached, {waypoints} waypoint{plural} in "
                 f"{result.driving_s or 0:.1f} s")
         if run.driving_plan is not None:
-            line += f" (expected {run.driving_plan.time_s:.1f} s)"
+            expected_s = run.driving_plan.time_s
+            speedup = getattr(args, "speedup", None)  # the demo's simulated rover runs faster
+            line += (f" (expected {expected_s:.1f} s)" if not speedup or speedup == 1 else
+                     f" (expected {expected_s:.1f} s of driving: {expected_s / speedup:.1f} s "
+                     f"at the simulated rover's speed-up {speedup:g})")
         seqs = set(run.mission_route.waypoint_seqs) if run.mission_route is not None else set()
         reported = len(seqs.intersection(result.reached))
         if reported < waypoints:
