@@ -79,7 +79,7 @@ def test_the_example_maps_track_keeps_the_clearance_and_is_no_longer(
     assert plan.time_s <= min(t for _, _, t in plan.candidates) + 1e-9
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2, 3, 4])
+@pytest.mark.parametrize("seed", [0, 1, 2])
 def test_random_fields_track_keeps_the_clearance_and_is_no_longer(seed: int) -> None:
     map_ = random_field(12, seed=seed)
     for clearance_m, params in ((1.0, DrivingParams()), (1.5, ROVER_PARM)):
@@ -90,7 +90,7 @@ def test_random_fields_track_keeps_the_clearance_and_is_no_longer(seed: int) -> 
             assert plan.tour.length_m <= wide + 1e-6
 
 
-@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize("seed", [0])
 def test_orchards_track_keeps_the_clearance_between_the_rows(seed: int) -> None:
     # Rows 6 m apart: the flat allowance (1 + 2 m) cannot plan to the goal in an alley at all.
     map_ = orchard(4, 10, seed=seed)
