@@ -49,7 +49,10 @@ def pytest_xdist_make_scheduler(config: pytest.Config, log: Any) -> Any:
 SLOW_MODULES = ("test_serial_run", "test_run_e2e", "test_run_ends", "test_examples",
                 "test_upload_benchmark_smoke", "test_run_field_trust", "test_link_forward",
                 "test_run_through", "test_serial_link", "test_run_safety_e2e",
-                "test_cli_options_demo")
+                "test_cli_options_demo", "test_run_goals_cli", "test_run_sequencer",
+                "test_sitl_socket", "test_cli_transfer", "test_run_record", "test_vehicle_map",
+                "test_serial_sitl", "test_run_arming_wait", "test_fence_fit_rover",
+                "test_link_transfer")
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
