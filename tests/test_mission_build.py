@@ -27,6 +27,7 @@ from rover_nfs.mission import (
 )
 from rover_nfs.mission.build import fence_growth_m, fit_map_fence
 from rover_nfs.mission.fence_capacity import FenceCapacity
+from rover_nfs.mission.fence_fit import back_to_local
 from rover_nfs.planning.route import ExactTrace, Route
 
 FRAME = LocalFrame(GeoOrigin(52.0, 5.0, 12.5))
@@ -77,10 +78,7 @@ def test_route_needs_two_points() -> None:
 
 
 def local_polygon(polygon: FencePolygon) -> Polygon:
-    lats = np.array([v[0] for v in polygon.vertices])
-    lons = np.array([v[1] for v in polygon.vertices])
-    xs, ys = FRAME.to_local(lats, lons)
-    return Polygon(np.column_stack([xs, ys]))
+    return back_to_local(polygon.vertices, FRAME)
 
 
 FIELD = Map.create(
@@ -226,17 +224,10 @@ def test_a_route_planned_at_the_clearance_never_enters_the_maps_fence(clearance_
         frame = FRAME if field.origin is None else LocalFrame(field.origin)
         fence = fit_map_fence(field, clearance_m=clearance_m, frame=frame,
                               capacity=roomy).fence
-        zones = [local_polygon_in(p, frame) for p in fence.polygons if not p.inclusion]
+        zones = [back_to_local(p.vertices, frame) for p in fence.polygons if not p.inclusion]
         for start, goal in pairs or random_endpoints(field, 3, seed=1, clearance_m=clearance_m):
             for planner in ("nfs", "exact"):
                 route = LineString(plan(field, start, goal, planner=planner,
                                         clearance_m=clearance_m).points)
                 entered = [z for z in zones if route.intersection(z).length > 1e-9]
                 assert not entered, (field.name, planner, start, goal)
-
-
-def local_polygon_in(polygon: FencePolygon, frame: LocalFrame) -> Polygon:
-    lats = np.array([v[0] for v in polygon.vertices])
-    lons = np.array([v[1] for v in polygon.vertices])
-    xs, ys = frame.to_local(lats, lons)
-    return Polygon(np.column_stack([xs, ys]))

@@ -54,7 +54,6 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any
 
-import numpy as np
 from shapely.geometry import Polygon
 
 from rover_nfs.errors import InputError, LinkError, MapError, NoRouteError
@@ -71,6 +70,7 @@ from rover_nfs.mission import (
     fit_map_fence,
     route_to_mission,
 )
+from rover_nfs.mission.fence_fit import back_to_local
 from rover_nfs.mission.through import ThroughResult, route_mission_through
 from rover_nfs.planning import (
     DEFAULT_CLEARANCE_M,
@@ -544,13 +544,8 @@ class FieldRun:
         corners' track to keep out of; the fence's circles are the obstacles' own grown."""
         if not self.fence:
             return []
-        out = []
-        for polygon in self.map_fence.polygons:
-            if not polygon.inclusion:
-                xs, ys = self.frame.to_local(np.array([v[0] for v in polygon.vertices]),
-                                             np.array([v[1] for v in polygon.vertices]))
-                out.append(Polygon(np.column_stack([xs, ys])))
-        return out
+        return [back_to_local(polygon.vertices, self.frame)
+                for polygon in self.map_fence.polygons if not polygon.inclusion]
 
     def _planning_start(self, start: Sequence[float] | None, *, wide: bool = False,
                         ) -> tuple[Point, PreparedMap]:
